@@ -1,0 +1,230 @@
+"""Emission: CasADi's C, template-rendered API/build files, manifest, serialized functions.
+
+Compute, print and write are separate steps (STYLE.md, PyDy): :func:`render_robot`
+returns the artifact as ``{file name: bytes}`` without touching the disk, and
+:func:`write_tree` puts a finished set of artifacts in place atomically, so a failed run
+never leaves a half-written ``generated/``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+
+import casadi as ca
+import jinja2
+import sympy as sp
+
+from derive.model import RobotModel
+from derive.report import model_report
+
+from .functions import FunctionSpec, function_specs
+
+TOOLKIT_VERSION = "0.1.0"
+SERIALIZED_NAME = "functions.casadi"
+
+# CasADi prints these signatures; under -Wextra some of their parameters are unused.
+_SIGNATURES = (
+    re.compile(r"^(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, "
+               r"casadi_int\* iw, casadi_real\* w, int mem\) \{)$", re.M),
+    re.compile(r"^(CASADI_SYMBOL_EXPORT void \w+_release\(int mem\) \{)$", re.M),
+)
+_CASTS = ("  (void)arg; (void)res; (void)iw; (void)w; (void)mem;", "  (void)mem;")
+
+
+def templates_dir() -> Path:
+    """`templates/` of the source tree, or its copy inside an installed wheel."""
+    packaged = Path(__file__).resolve().parent.parent / "templates"
+    if packaged.is_dir():
+        return packaged
+    return Path(__file__).resolve().parents[2] / "templates"
+
+
+def mark_unused_parameters(c_source: str) -> str:
+    """Add ``(void)p;`` to the bodies of CasADi's fixed-signature functions.
+
+    CasADi gives every evaluation function the same five-argument signature whether it
+    uses the workspaces or not, so ``-Wextra`` reports unused parameters (casadi#1875).
+    Marking them used is the C idiom that keeps the warning on for everything else.
+    """
+    for pattern, casts in zip(_SIGNATURES, _CASTS):
+        c_source = pattern.sub(lambda m, c=casts: m.group(1) + "\n" + c, c_source)
+    return c_source
+
+
+def _environment() -> jinja2.Environment:
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(templates_dir())),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+
+
+def _casadi_sources(prefix: str, functions: Mapping[str, ca.Function], real: str) -> dict:
+    """CasADi's own C for ``functions`` as one translation unit ``<prefix>.c/.h``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        gen = ca.CodeGenerator(f"{prefix}.c", {"with_header": True, "casadi_real": real})
+        for fn in functions.values():
+            gen.add(fn)
+        gen.generate(tmp + os.sep)
+        c_text = (Path(tmp) / f"{prefix}.c").read_text()
+        h_text = (Path(tmp) / f"{prefix}.h").read_text()
+    return {f"{prefix}.c": mark_unused_parameters(c_text).encode(), f"{prefix}.h": h_text.encode()}
+
+
+def _work_sizes(fn: ca.Function) -> dict[str, int]:
+    return {"arg": int(fn.sz_arg()), "res": int(fn.sz_res()), "iw": int(fn.sz_iw()),
+            "w": int(fn.sz_w())}
+
+
+def _port_json(port) -> dict:
+    return {"name": port.name, "shape": [port.rows, port.cols], "unit": port.unit,
+            "meaning": port.meaning}
+
+
+def _function_json(spec: FunctionSpec, fn: ca.Function, unit: str) -> dict:
+    return {
+        "name": spec.name,
+        "symbol": fn.name(),
+        "unit": unit,
+        "doc": spec.doc,
+        "inputs": [_port_json(p) for p in spec.inputs],
+        "outputs": [_port_json(p) for p in spec.outputs],
+        "work": _work_sizes(fn),
+    }
+
+
+def _parameter_json(params) -> list[dict]:
+    return [{"symbol": str(p.symbol), "value": p.value, "meaning": p.meaning} for p in params]
+
+
+def manifest(model: RobotModel, functions: Mapping[str, ca.Function],
+             files: Mapping[str, bytes]) -> dict:
+    """The machine-readable contract of one generated robot (sorted keys when dumped)."""
+    desc = model.description
+    name = desc.name
+    specs = function_specs(model)
+    return {
+        "robot": name,
+        "title": desc.title,
+        "dof": desc.dof,
+        "task": desc.task,
+        "description": {"file": Path(desc.path).name, "sha256": desc.sha256},
+        "generator": {"toolkit": TOOLKIT_VERSION, "sympy": sp.__version__,
+                      "casadi": ca.__version__},
+        "functions": [_function_json(s, functions[s.name], f"{name}_model") for s in specs],
+        "parameters": {
+            "kinematic": _parameter_json(model.symbols.kinematic),
+            "gravity": _parameter_json(model.symbols.dynamic),
+            "theta": _parameter_json(model.theta),
+        },
+        "plant": {
+            "joints": [
+                {"name": j.name, "coulomb_friction": j.coulomb_friction,
+                 "viscous_friction": j.viscous_friction, "rotor_inertia": j.rotor_inertia,
+                 "torque_per_volt": j.torque_per_volt, "voltage_limit": j.voltage_limit,
+                 "encoder_counts": j.encoder_counts, "lower": j.lower, "upper": j.upper,
+                 "velocity_limit": j.velocity_limit}
+                for j in desc.joints
+            ],
+        },
+        "files": {k: hashlib.sha256(v).hexdigest() for k, v in sorted(files.items())},
+    }
+
+
+def serialize(functions: Mapping[str, ca.Function]) -> bytes:
+    """All functions in one CasADi serialization (loadable without a C compiler)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, SERIALIZED_NAME)
+        writer = ca.FileSerializer(path)
+        writer.pack(list(functions.values()))
+        del writer
+        return Path(path).read_bytes()
+
+
+def render_robot(model: RobotModel, functions: Mapping[str, ca.Function]) -> dict[str, bytes]:
+    """Every file of ``generated/<robot>/`` as bytes; nothing is written."""
+    name = model.description.name
+    env = _environment()
+    specs = function_specs(model)
+    context = {
+        "robot": name,
+        "title": model.description.title,
+        "dof": model.description.dof,
+        "task": model.description.task,
+        "functions": [
+            {"spec": s, "symbol": functions[s.name].name(), "work": _work_sizes(functions[s.name]),
+             "in_size": sum(p.size for p in s.inputs),
+             "out_size": sum(p.size for p in s.outputs)}
+            for s in specs
+        ],
+        "model_unit": f"{name}_model",
+        "versions": {"sympy": sp.__version__, "casadi": ca.__version__,
+                     "toolkit": TOOLKIT_VERSION},
+        "report": model_report(model),
+        "description_file": Path(model.description.path).name,
+        "description_sha256": model.description.sha256,
+        "sources": [f"{name}_model.c", f"{name}.c"],
+    }
+    files: dict[str, bytes] = {}
+    files.update(_casadi_sources(f"{name}_model", functions, "double"))
+    for template, target in (("api.h.j2", f"{name}.h"), ("api.c.j2", f"{name}.c"),
+                             ("CMakeLists.txt.j2", "CMakeLists.txt"),
+                             ("MODEL.md.j2", "MODEL.md"), ("README.md.j2", "README.md")):
+        files[target] = env.get_template(template).render(**context).encode()
+    files[SERIALIZED_NAME] = serialize(functions)
+    data = manifest(model, functions, files)
+    files["manifest.json"] = (json.dumps(data, indent=2, sort_keys=True) + "\n").encode()
+    return files
+
+
+def write_files(folder: Path, files: Mapping[str, bytes]) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    for rel, data in sorted(files.items()):
+        (folder / rel).write_bytes(data)
+
+
+def write_tree(root: Path, artifacts: Mapping[str, Mapping[str, bytes]]) -> None:
+    """Replace ``root/<robot>/`` for every robot of ``artifacts``, all or nothing.
+
+    Everything is first written to a staging folder next to ``root``; only when all
+    robots are on disk are the folders swapped in by renames.
+    """
+    root.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=root))
+    try:
+        for robot, files in artifacts.items():
+            write_files(staging / robot, files)
+        for robot in artifacts:
+            target = root / robot
+            retired = staging / f".old-{robot}"
+            if target.exists():
+                target.rename(retired)
+            (staging / robot).rename(target)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def diff_tree(root: Path, artifacts: Mapping[str, Mapping[str, bytes]]) -> list[str]:
+    """Paths (relative to ``root``) that differ from, are missing in or extra to it."""
+    problems = []
+    for robot, files in sorted(artifacts.items()):
+        folder = root / robot
+        on_disk = {p.name for p in folder.iterdir() if p.is_file()} if folder.is_dir() else set()
+        for rel in sorted(set(files) | on_disk):
+            path = folder / rel
+            if rel not in files:
+                problems.append(f"{robot}/{rel} (not generated any more)")
+            elif rel not in on_disk:
+                problems.append(f"{robot}/{rel} (missing)")
+            elif path.read_bytes() != files[rel]:
+                problems.append(f"{robot}/{rel} (differs)")
+    return problems

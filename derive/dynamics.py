@@ -1,0 +1,103 @@
+"""Lagrangian dynamics (1): H(q), C(q, q̇) from Christoffel symbols, g(q), D, Y·θ.
+
+Written in the barycentric parameters of each link (mass m, first moment h = m c and
+inertia I_o about the link-frame origin), in which the kinetic energy
+
+    T = ½ m vᵀv + vᵀ(ω × R h) + ½ ωᵀ R I_o Rᵀ ω     (v: frame-origin velocity)
+
+and the potential energy U = −gᵀ(m p + R h) are linear: so are H, C, g, D, and the
+regressor of Property 3 is exactly Y = ∂(H q̈ + C q̇ + D q̇ + g)/∂θ.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+from sympy.simplify.fu import TR8
+
+from .description import RobotDescription
+from .kinematics import link_frames
+from .symbols import ModelSymbols
+
+
+def _skew(v: sp.Matrix) -> sp.Matrix:
+    return sp.Matrix([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    inertia: sp.Matrix  # H(q), links + reflected rotor inertia
+    coriolis: sp.Matrix  # C(q, q̇), Christoffel symbols of the first kind
+    gravity: sp.Matrix  # g(q) = ∂U/∂q
+    friction: sp.Matrix  # D, constant diagonal
+    inverse_dynamics: sp.Matrix  # H q̈ + C q̇ + D q̇ + g
+    regressor: sp.Matrix  # Y(q, q̇, q̈), columns for θ_used
+    theta_used: tuple  # indices into ModelSymbols.theta of the columns of Y
+
+
+def inertia_matrix(desc: RobotDescription, sym: ModelSymbols) -> sp.Matrix:
+    """H(q) = Σ_links [m JvᵀJv + JvᵀS(Rh)ᵀJω + JωᵀS(Rh)Jv + Jωᵀ R I_o Rᵀ Jω] + diag(I_r)."""
+    frames, _ = link_frames(desc, sym)
+    n = desc.dof
+    H = sp.zeros(n, n)
+    for frame, link in zip(frames, sym.links):
+        jv = frame.origin.jacobian(sym.q)
+        jw = frame.angular_jacobian
+        rh = frame.rotation * sp.Matrix(link.first_moment)
+        cross = jv.T * _skew(rh).T * jw
+        jw_local = frame.rotation.T * jw
+        H += link.mass * (jv.T * jv) + cross + cross.T + jw_local.T * link.inertia * jw_local
+    for i, link in enumerate(sym.links):
+        H[i, i] += link.rotor_inertia
+    return H
+
+
+def coriolis_matrix(H: sp.Matrix, q: sp.Matrix, qd: sp.Matrix) -> sp.Matrix:
+    """c_kj = Σᵢ ½ (∂h_kj/∂q_i + ∂h_ki/∂q_j − ∂h_ij/∂q_k) q̇_i (Property 2 holds)."""
+    n = H.shape[0]
+    dH = [H.diff(qi) for qi in q]
+    C = sp.zeros(n, n)
+    for k in range(n):
+        for j in range(n):
+            C[k, j] = sum(
+                (sp.Rational(1, 2) * (dH[i][k, j] + dH[j][k, i] - dH[k][i, j]) * qd[i]
+                 for i in range(n)),
+                sp.S.Zero,
+            )
+    return C
+
+
+def gravity_vector(desc: RobotDescription, sym: ModelSymbols) -> sp.Matrix:
+    """g(q) = ∂U/∂q with U = −Σ g_vecᵀ (m p + R h)."""
+    frames, _ = link_frames(desc, sym)
+    g_vec = sym.gravity * sp.Matrix(desc.gravity_direction)
+    potential = sp.S.Zero
+    for frame, link in zip(frames, sym.links):
+        moment = link.mass * frame.origin + frame.rotation * sp.Matrix(link.first_moment)
+        potential -= (g_vec.T * moment)[0, 0]
+    return sp.Matrix([potential]).jacobian(sym.q).T
+
+
+def product_to_sum(expr: sp.Matrix) -> sp.Matrix:
+    """Exact, cheap normal form for sums of sin/cos products of joint-angle sums.
+
+    Expanding, rewriting products as sums (Fu's TR8) and expanding again turns
+    l1 m2 (cos q1 cos(q1+q2) + sin q1 sin(q1+q2)) into l1 m2 cos q2 in milliseconds,
+    where `trigsimp` needs seconds (DESIGN.md, pitfalls).
+    """
+    return expr.applyfunc(lambda e: sp.expand(TR8(sp.expand(e))))
+
+
+def derive_dynamics(desc: RobotDescription, sym: ModelSymbols) -> Dynamics:
+    """Model (1) and its regressor form (Property 3)."""
+    H = product_to_sum(inertia_matrix(desc, sym))
+    C = product_to_sum(coriolis_matrix(H, sym.q, sym.qd))
+    g = product_to_sum(gravity_vector(desc, sym))
+    D = sp.diag(*[link.viscous_friction for link in sym.links])
+    tau = H * sym.qdd + C * sym.qd + D * sym.qd + g
+    theta = [p.symbol for p in sym.theta]
+    Y_full = tau.jacobian(theta)
+    used = tuple(k for k in range(len(theta)) if any(e != 0 for e in Y_full[:, k]))
+    Y = Y_full[:, list(used)]
+    return Dynamics(H, C, g, D, tau, Y, used)
