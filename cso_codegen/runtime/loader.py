@@ -1,0 +1,206 @@
+"""`load_robot`: the generated functions of a robot as numpy-in, numpy-out callables.
+
+Two backends behind one interface:
+
+- ``"compiled"``: the generated C built into a shared library (cached) and called through
+  ctypes with preallocated buffers — the hot path (sub-microsecond per call);
+- ``"serialized"``: the CasADi serialization, no compiler needed (~70 µs per call).
+
+``"auto"`` takes the compiled one when a C compiler is there.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+from .artifacts import ArtifactError, Artifacts, find_artifacts
+from .compiled import compiler, load_library
+
+BACKENDS = ("auto", "compiled", "serialized")
+
+
+class _Ports:
+    """Input/output layout of one function, from the manifest."""
+
+    def __init__(self, entry: dict):
+        self.name = entry["name"]
+        self.symbol = entry["symbol"]
+        self.inputs = [(p["name"], tuple(p["shape"])) for p in entry["inputs"]]
+        self.outputs = [(p["name"], tuple(p["shape"])) for p in entry["outputs"]]
+        self.in_sizes = [r * c for _, (r, c) in self.inputs]
+        self.out_sizes = [r * c for _, (r, c) in self.outputs]
+        self.in_offsets = np.concatenate(([0], np.cumsum(self.in_sizes))).astype(int)
+        self.out_offsets = np.concatenate(([0], np.cumsum(self.out_sizes))).astype(int)
+
+    def check_args(self, args) -> None:
+        if len(args) != len(self.inputs):
+            names = ", ".join(n for n, _ in self.inputs)
+            raise TypeError(f"{self.name}() takes {len(self.inputs)} arguments ({names}), "
+                            f"got {len(args)}")
+
+    def unpack(self, flat: np.ndarray):
+        """Flat output (…, out_size) → one array per output, column-major matrices."""
+        outs = []
+        for (_, (rows, cols)), lo, hi in zip(self.outputs, self.out_offsets[:-1],
+                                             self.out_offsets[1:]):
+            part = flat[..., lo:hi]
+            if cols == 1:
+                outs.append(part.copy())
+            else:
+                shape = part.shape[:-1] + (cols, rows)
+                outs.append(np.swapaxes(part.reshape(shape), -1, -2).copy())
+        return outs[0] if len(outs) == 1 else tuple(outs)
+
+    def pack_batch(self, args) -> np.ndarray:
+        """Inputs of a batch (each (N, size) or (N, rows, cols)) → (N, in_size) C-order."""
+        self.check_args(args)
+        arrays = []
+        count = None
+        for (name, (rows, cols)), arg in zip(self.inputs, args):
+            a = np.asarray(arg, dtype=float)
+            if cols > 1:
+                a = np.swapaxes(a, -1, -2)
+            a = a.reshape(a.shape[0], rows * cols) if a.ndim > 1 else a.reshape(1, -1)
+            if count is not None and a.shape[0] != count:
+                raise ValueError(f"{self.name}: batch input {name} has {a.shape[0]} rows, "
+                                 f"expected {count}")
+            count = a.shape[0]
+            arrays.append(a)
+        return np.ascontiguousarray(np.hstack(arrays))
+
+
+class CompiledFunction:
+    """One generated function called through ctypes on the flat `_eval`/`_batch` API."""
+
+    backend = "compiled"
+
+    def __init__(self, lib: ctypes.CDLL, ports: _Ports):
+        self.ports = ports
+        self.__name__ = ports.name
+        self._eval = getattr(lib, f"{ports.symbol}_eval")
+        self._eval.argtypes = (ctypes.c_void_p, ctypes.c_void_p)
+        self._eval.restype = ctypes.c_int
+        self._batch = getattr(lib, f"{ports.symbol}_batch")
+        self._batch.argtypes = (ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p)
+        self._batch.restype = ctypes.c_int
+        self._in = np.zeros(int(ports.in_offsets[-1]))
+        self._out = np.zeros(int(ports.out_offsets[-1]))
+        self._in_ptr = self._in.ctypes.data
+        self._out_ptr = self._out.ctypes.data
+        # Views into the buffers, made once: a call only copies numbers in and out.
+        self._in_views = []
+        for (_, (rows, cols)), lo, hi in zip(ports.inputs, ports.in_offsets[:-1],
+                                             ports.in_offsets[1:]):
+            view = self._in[lo:hi]
+            self._in_views.append(view if cols == 1 else view.reshape(cols, rows).T)
+        self._out_views = []
+        for (_, (rows, cols)), lo, hi in zip(ports.outputs, ports.out_offsets[:-1],
+                                             ports.out_offsets[1:]):
+            view = self._out[lo:hi]
+            self._out_views.append(view if cols == 1 else view.reshape(cols, rows).T)
+        self._single = len(self._out_views) == 1
+
+    def __call__(self, *args):
+        views = self._in_views
+        if len(args) != len(views):
+            self.ports.check_args(args)
+        for view, arg in zip(views, args):
+            view[...] = arg
+        status = self._eval(self._in_ptr, self._out_ptr)
+        if status != 0:
+            raise ArtifactError(f"{self.ports.symbol}_eval returned {status}")
+        if self._single:
+            return self._out_views[0].copy()
+        return tuple(v.copy() for v in self._out_views)
+
+    def batch(self, *args):
+        """Evaluate N states at once: each argument (N, size); outputs (N, …)."""
+        packed = self.ports.pack_batch(args)
+        out = np.empty((packed.shape[0], int(self.ports.out_offsets[-1])))
+        status = self._batch(packed.shape[0], packed.ctypes.data, out.ctypes.data)
+        if status != 0:
+            raise ArtifactError(f"{self.ports.symbol}_batch returned {status}")
+        return self.ports.unpack(out)
+
+
+class SerializedFunction:
+    """One generated function evaluated by CasADi from its serialized form."""
+
+    backend = "serialized"
+
+    def __init__(self, fn, ports: _Ports):
+        self.ports = ports
+        self.function = fn
+        self.__name__ = ports.name
+
+    def __call__(self, *args):
+        self.ports.check_args(args)
+        res = self.function.call([np.asarray(a, dtype=float) for a in args])
+        flat = np.concatenate([np.asarray(r).ravel(order="F") for r in res])
+        return self.ports.unpack(flat)
+
+    def batch(self, *args):
+        packed = self.ports.pack_batch(args)
+        count = packed.shape[0]
+        mapped = self.function.map(count)
+        ins = [packed[:, lo:hi].T for lo, hi in zip(self.ports.in_offsets[:-1],
+                                                     self.ports.in_offsets[1:])]
+        res = mapped.call(ins)
+        parts = []
+        for (_, (rows, cols)), r in zip(self.ports.outputs, res):
+            # map() concatenates outputs horizontally: [Y_1 Y_2 …], shape (rows, N cols)
+            a = np.asarray(r).reshape(rows, cols, count, order="F")
+            parts.append(np.transpose(a, (2, 1, 0)).reshape(count, rows * cols))
+        return self.ports.unpack(np.hstack(parts))
+
+
+class Robot:
+    """The generated functions of one robot, one attribute per function name."""
+
+    def __init__(self, artifacts: Artifacts, backend: str):
+        self.artifacts = artifacts
+        self.manifest = artifacts.manifest
+        self.name = artifacts.robot
+        self.dof = int(self.manifest["dof"])
+        self.backend = backend
+        self.functions: dict[str, CompiledFunction | SerializedFunction] = {}
+        entries = self.manifest["functions"]
+        if backend == "compiled":
+            lib = load_library(artifacts)
+            self.library = lib
+            for entry in entries:
+                self.functions[entry["name"]] = CompiledFunction(lib, _Ports(entry))
+        else:
+            import casadi as ca
+
+            reader = ca.FileDeserializer(str(artifacts.path("functions.casadi")))
+            by_symbol = {fn.name(): fn for fn in reader.unpack()}
+            for entry in entries:
+                if entry["symbol"] not in by_symbol:
+                    raise ArtifactError(f"{self.name}: {entry['symbol']} not serialized")
+                self.functions[entry["name"]] = SerializedFunction(by_symbol[entry["symbol"]],
+                                                                   _Ports(entry))
+
+    def __getattr__(self, name: str):
+        functions = self.__dict__.get("functions", {})
+        if name in functions:
+            return functions[name]
+        raise AttributeError(f"robot {self.__dict__.get('name')!r} has no function {name!r}")
+
+    def __dir__(self):
+        return sorted(set(super().__dir__()) | set(self.functions))
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, dof={self.dof}, backend={self.backend!r})"
+
+
+def load_robot(name: str, backend: str = "auto", root=None) -> Robot:
+    """Load ``generated/<name>/``; ``backend`` is "auto", "compiled" or "serialized"."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    artifacts = find_artifacts(name, root)
+    if backend == "auto":
+        backend = "compiled" if compiler() is not None else "serialized"
+    return Robot(artifacts, backend)
