@@ -77,6 +77,7 @@ def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
     """Load, derive and render every description; raises DescriptionError on bad input."""
     from cso_codegen.build.emit import render_robot
     from cso_codegen.build.functions import build_functions
+    from cso_codegen.build.law import build_law
 
     descriptions = [clock.timed(f"load + validate {p.name}", load_description, p)
                     for p in paths]
@@ -89,6 +90,8 @@ def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
         model = derive_model(desc, clock.stage)
         functions = clock.timed("CasADi functions (SymPy -> SX, CSE)",
                                 build_functions, model, desc.name)
+        functions.update(clock.timed("control-observer law (5)-(18): cso_init, cso_step",
+                                     build_law, model, desc.name))
         artifacts[desc.name] = clock.timed("emit C, header, CMake, manifest, MODEL.md",
                                            render_robot, model, functions)
     return artifacts

@@ -25,6 +25,7 @@ from derive.model import RobotModel
 from derive.report import model_report
 
 from .functions import FunctionSpec, function_specs
+from .law import OBSERVER_START, gain_layout, law_specs
 
 TOOLKIT_VERSION = "0.1.0"
 SERIALIZED_NAME = "functions.casadi"
@@ -106,21 +107,29 @@ def _parameter_json(params) -> list[dict]:
     return [{"symbol": str(p.symbol), "value": p.value, "meaning": p.meaning} for p in params]
 
 
+def _units(model: RobotModel) -> list[tuple[str, tuple[FunctionSpec, ...]]]:
+    """Translation units: the model (plant, tests) and the model-free controller."""
+    name = model.description.name
+    return [(f"{name}_model", function_specs(model)), (f"{name}_controller", law_specs(model))]
+
+
 def manifest(model: RobotModel, functions: Mapping[str, ca.Function],
              files: Mapping[str, bytes]) -> dict:
     """The machine-readable contract of one generated robot (sorted keys when dumped)."""
     desc = model.description
-    name = desc.name
-    specs = function_specs(model)
     return {
-        "robot": name,
+        "robot": desc.name,
         "title": desc.title,
         "dof": desc.dof,
         "task": desc.task,
         "description": {"file": Path(desc.path).name, "sha256": desc.sha256},
         "generator": {"toolkit": TOOLKIT_VERSION, "sympy": sp.__version__,
                       "casadi": ca.__version__},
-        "functions": [_function_json(s, functions[s.name], f"{name}_model") for s in specs],
+        "functions": [_function_json(s, functions[s.name], unit)
+                      for unit, specs in _units(model) for s in specs],
+        "controller": {"gain_layout": gain_layout(desc.dof),
+                       "observer_start": OBSERVER_START,
+                       "state_layout": ["xhat", "xhat_dot_o", "sigma", "s0"]},
         "parameters": {
             "kinematic": _parameter_json(model.symbols.kinematic),
             "gravity": _parameter_json(model.symbols.dynamic),
@@ -154,7 +163,7 @@ def render_robot(model: RobotModel, functions: Mapping[str, ca.Function]) -> dic
     """Every file of ``generated/<robot>/`` as bytes; nothing is written."""
     name = model.description.name
     env = _environment()
-    specs = function_specs(model)
+    units = _units(model)
     context = {
         "robot": name,
         "title": model.description.title,
@@ -164,18 +173,19 @@ def render_robot(model: RobotModel, functions: Mapping[str, ca.Function]) -> dic
             {"spec": s, "symbol": functions[s.name].name(), "work": _work_sizes(functions[s.name]),
              "in_size": sum(p.size for p in s.inputs),
              "out_size": sum(p.size for p in s.outputs)}
-            for s in specs
+            for _, specs in units for s in specs
         ],
-        "model_unit": f"{name}_model",
+        "units": [unit for unit, _ in units],
         "versions": {"sympy": sp.__version__, "casadi": ca.__version__,
                      "toolkit": TOOLKIT_VERSION},
         "report": model_report(model),
         "description_file": Path(model.description.path).name,
         "description_sha256": model.description.sha256,
-        "sources": [f"{name}_model.c", f"{name}.c"],
+        "sources": [f"{unit}.c" for unit, _ in units] + [f"{name}.c"],
     }
     files: dict[str, bytes] = {}
-    files.update(_casadi_sources(f"{name}_model", functions, "double"))
+    for unit, specs in units:
+        files.update(_casadi_sources(unit, {s.name: functions[s.name] for s in specs}, "double"))
     for template, target in (("api.h.j2", f"{name}.h"), ("api.c.j2", f"{name}.c"),
                              ("CMakeLists.txt.j2", "CMakeLists.txt"),
                              ("MODEL.md.j2", "MODEL.md"), ("README.md.j2", "README.md")):

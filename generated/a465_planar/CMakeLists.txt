@@ -9,6 +9,7 @@ project(a465_planar LANGUAGES C)
 
 add_library(a465_planar STATIC
     a465_planar_model.c
+    a465_planar_controller.c
     a465_planar.c
 )
 target_include_directories(a465_planar PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

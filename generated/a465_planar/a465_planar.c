@@ -382,3 +382,67 @@ int a465_planar_task_gravity_batch(long count, const casadi_real *in, casadi_rea
     return 0;
 }
 
+int a465_planar_cso_init_eval(const casadi_real *in, casadi_real *out)
+{
+    const casadi_real *arg[5];
+    casadi_real *res[1];
+    casadi_int iw[1];
+    casadi_real w[12];
+    arg[0] = in + 0;
+    arg[1] = in + 3;
+    arg[2] = in + 6;
+    arg[3] = in + 9;
+    arg[4] = in + 27;
+    res[0] = out + 0;
+    return a465_planar_cso_init(arg, res, iw, w, 0);
+}
+
+int a465_planar_cso_init_batch(long count, const casadi_real *in, casadi_real *out)
+{
+    long k;
+    for (k = 0; k < count; ++k) {
+        int status = a465_planar_cso_init_eval(in + k * 28, out + k * 12);
+        if (status != 0) {
+            return status;
+        }
+    }
+    return 0;
+}
+
+int a465_planar_cso_step_eval(const casadi_real *in, casadi_real *out)
+{
+    const casadi_real *arg[8];
+    casadi_real *res[8];
+    casadi_int iw[1];
+    casadi_real w[61];
+    arg[0] = in + 0;
+    arg[1] = in + 3;
+    arg[2] = in + 4;
+    arg[3] = in + 16;
+    arg[4] = in + 19;
+    arg[5] = in + 22;
+    arg[6] = in + 25;
+    arg[7] = in + 43;
+    res[0] = out + 0;
+    res[1] = out + 3;
+    res[2] = out + 15;
+    res[3] = out + 18;
+    res[4] = out + 21;
+    res[5] = out + 24;
+    res[6] = out + 27;
+    res[7] = out + 30;
+    return a465_planar_cso_step(arg, res, iw, w, 0);
+}
+
+int a465_planar_cso_step_batch(long count, const casadi_real *in, casadi_real *out)
+{
+    long k;
+    for (k = 0; k < count; ++k) {
+        int status = a465_planar_cso_step_eval(in + k * 44, out + k * 31);
+        if (status != 0) {
+            return status;
+        }
+    }
+    return 0;
+}
+

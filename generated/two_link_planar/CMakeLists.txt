@@ -9,6 +9,7 @@ project(two_link_planar LANGUAGES C)
 
 add_library(two_link_planar STATIC
     two_link_planar_model.c
+    two_link_planar_controller.c
     two_link_planar.c
 )
 target_include_directories(two_link_planar PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

@@ -382,3 +382,67 @@ int two_link_planar_task_gravity_batch(long count, const casadi_real *in, casadi
     return 0;
 }
 
+int two_link_planar_cso_init_eval(const casadi_real *in, casadi_real *out)
+{
+    const casadi_real *arg[5];
+    casadi_real *res[1];
+    casadi_int iw[1];
+    casadi_real w[9];
+    arg[0] = in + 0;
+    arg[1] = in + 2;
+    arg[2] = in + 4;
+    arg[3] = in + 6;
+    arg[4] = in + 19;
+    res[0] = out + 0;
+    return two_link_planar_cso_init(arg, res, iw, w, 0);
+}
+
+int two_link_planar_cso_init_batch(long count, const casadi_real *in, casadi_real *out)
+{
+    long k;
+    for (k = 0; k < count; ++k) {
+        int status = two_link_planar_cso_init_eval(in + k * 20, out + k * 8);
+        if (status != 0) {
+            return status;
+        }
+    }
+    return 0;
+}
+
+int two_link_planar_cso_step_eval(const casadi_real *in, casadi_real *out)
+{
+    const casadi_real *arg[8];
+    casadi_real *res[8];
+    casadi_int iw[1];
+    casadi_real w[40];
+    arg[0] = in + 0;
+    arg[1] = in + 2;
+    arg[2] = in + 3;
+    arg[3] = in + 11;
+    arg[4] = in + 13;
+    arg[5] = in + 15;
+    arg[6] = in + 17;
+    arg[7] = in + 30;
+    res[0] = out + 0;
+    res[1] = out + 2;
+    res[2] = out + 10;
+    res[3] = out + 12;
+    res[4] = out + 14;
+    res[5] = out + 16;
+    res[6] = out + 18;
+    res[7] = out + 20;
+    return two_link_planar_cso_step(arg, res, iw, w, 0);
+}
+
+int two_link_planar_cso_step_batch(long count, const casadi_real *in, casadi_real *out)
+{
+    long k;
+    for (k = 0; k < count; ++k) {
+        int status = two_link_planar_cso_step_eval(in + k * 31, out + k * 21);
+        if (status != 0) {
+            return status;
+        }
+    }
+    return 0;
+}
+

@@ -4,7 +4,7 @@
  *
  * Two-link planar arm in a vertical plane (textbook example)
  *
- * Flat entry points to the model functions of two_link_planar_model.c. Every function
+ * Flat entry points to the functions of two_link_planar_model.c and two_link_planar_controller.c. Every function
  * takes its inputs concatenated in one array and writes its outputs concatenated in
  * another; matrices are dense and column-major (CasADi's storage). Work arrays live on
  * the stack, sized at generation time: no heap, no globals, re-entrant.
@@ -15,6 +15,7 @@
 #define TWO_LINK_PLANAR_H
 
 #include "two_link_planar_model.h"
+#include "two_link_planar_controller.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -175,6 +176,42 @@ int two_link_planar_task_friction_batch(long count, const casadi_real *in, casad
 #define TWO_LINK_PLANAR_TASK_GRAVITY_OUT_SIZE 2
 int two_link_planar_task_gravity_eval(const casadi_real *in, casadi_real *out);
 int two_link_planar_task_gravity_batch(long count, const casadi_real *in, casadi_real *out);
+
+/* cso_init: initial controller state (paper, Sec. 3: xhat_dot(0) = 0)
+ * in  q[2x1] at offset 0: first measured joint positions [rad]
+ * in  x_d[2x1] at offset 2: desired pose [[m, m]]
+ * in  xd_dot[2x1] at offset 4: desired velocity [[m, m]/s]
+ * in  gains[13x1] at offset 6: [Kp, Lambda_x, Lambda_z, K_beta, K_gamma (n each), k_d, k, sign_eps] [see gain layout]
+ * in  observer_start[1x1] at offset 19: 0: xhat(0) = x(0), 1: xhat(0) = x_d(0) [1]
+ * out state[8x1] at offset 0: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m], [m, m]/s, [m, m] s, [m, m]/s]
+ */
+#define TWO_LINK_PLANAR_CSO_INIT_IN_SIZE 20
+#define TWO_LINK_PLANAR_CSO_INIT_OUT_SIZE 8
+int two_link_planar_cso_init_eval(const casadi_real *in, casadi_real *out);
+int two_link_planar_cso_init_batch(long count, const casadi_real *in, casadi_real *out);
+
+/* cso_step: one sample of the control-observer law, eqs. (5)-(18)
+ * in  q[2x1] at offset 0: measured joint positions [rad]
+ * in  t[1x1] at offset 2: time since start [s]
+ * in  state[8x1] at offset 3: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m], [m, m]/s, [m, m] s, [m, m]/s]
+ * in  x_d[2x1] at offset 11: desired pose [[m, m]]
+ * in  xd_dot[2x1] at offset 13: desired velocity [[m, m]/s]
+ * in  xd_ddot[2x1] at offset 15: desired acceleration [[m, m]/s^2]
+ * in  gains[13x1] at offset 17: [Kp, Lambda_x, Lambda_z, K_beta, K_gamma (n each), k_d, k, sign_eps] [see gain layout]
+ * in  T[1x1] at offset 30: sample period [s]
+ * out tau[2x1] at offset 0: control input tau = -Kp J^-1 s_o, eq. (18) [input units]
+ * out state_next[8x1] at offset 2: state at the next sample [[m, m], [m, m]/s, [m, m] s, [m, m]/s]
+ * out x[2x1] at offset 10: x = f(q) [[m, m]]
+ * out z[2x1] at offset 12: observation error x - xhat, eq. (5) [[m, m]]
+ * out xhat_dot[2x1] at offset 14: observer velocity, eq. (7) [[m, m]/s]
+ * out s[2x1] at offset 16: sliding surface, eq. (11) [[m, m]/s]
+ * out s1[2x1] at offset 18: s - s_d, eq. (12) [[m, m]/s]
+ * out conditioning[1x1] at offset 20: n / (|J|_F |J^-1|_F) [1]
+ */
+#define TWO_LINK_PLANAR_CSO_STEP_IN_SIZE 31
+#define TWO_LINK_PLANAR_CSO_STEP_OUT_SIZE 21
+int two_link_planar_cso_step_eval(const casadi_real *in, casadi_real *out);
+int two_link_planar_cso_step_batch(long count, const casadi_real *in, casadi_real *out);
 
 #ifdef __cplusplus
 }
