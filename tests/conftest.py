@@ -1,0 +1,73 @@
+"""Shared fixtures: derived models, their CasADi functions, the loaded runtime robots."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+os.environ.setdefault("CSO_GENERATED_DIR", str(ROOT / "generated"))
+
+
+@pytest.fixture(scope="session")
+def root() -> Path:
+    return ROOT
+
+
+@pytest.fixture(scope="session")
+def descriptions():
+    from derive import load_description, shipped_descriptions
+
+    return {name: load_description(path) for name, path in shipped_descriptions().items()}
+
+
+@pytest.fixture(scope="session")
+def models(descriptions):
+    from derive import derive_model
+
+    return {name: derive_model(desc) for name, desc in descriptions.items()}
+
+
+@pytest.fixture(scope="session")
+def casadi_functions(models):
+    from cso_codegen.build.functions import build_functions
+    from cso_codegen.build.law import build_law
+
+    out = {}
+    for name, model in models.items():
+        fns = build_functions(model, name)
+        fns.update(build_law(model, name))
+        out[name] = fns
+    return out
+
+
+@pytest.fixture(scope="session")
+def a465(models):
+    return models["a465_planar"]
+
+
+@pytest.fixture(scope="session")
+def a465_fns(casadi_functions):
+    return casadi_functions["a465_planar"]
+
+
+@pytest.fixture(scope="session")
+def robot():
+    from cso_codegen import load_robot
+
+    return load_robot("a465_planar", backend="compiled")
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20061)
+
+
+def random_configurations(rng, count: int, dof: int = 3) -> np.ndarray:
+    """Joint positions away from the elbow singularity (|sin q2| >= sin 0.3)."""
+    q = rng.uniform(-np.pi, np.pi, size=(count, dof))
+    q[:, 1] = rng.choice([-1.0, 1.0], size=count) * rng.uniform(0.3, np.pi - 0.3, size=count)
+    return q
