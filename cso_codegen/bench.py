@@ -1,0 +1,190 @@
+"""`python -m cso_codegen bench`: how fast the pipeline and the generated code are.
+
+Prints a table and writes JSON. Times are medians of repeated runs measured in this one
+invocation (ratios between rows are meaningful; absolute numbers depend on the machine).
+Nothing here is asserted by the tests.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .runtime.artifacts import find_artifacts
+from .runtime.compiled import compiler
+from .runtime.loader import load_robot
+
+
+def _median_time(fn, repeats: int, number: int) -> float:
+    """Median over ``repeats`` of the mean seconds per call over ``number`` calls."""
+    samples = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        samples.append((time.perf_counter() - t0) / number)
+    return statistics.median(samples)
+
+
+def derive_stages(robot: str, repeats: int = 3) -> dict:
+    """Wall time of the whole `python -m derive --robot R` (imports included), and the
+    stage lines it prints, medians over ``repeats`` runs."""
+    walls, stages = [], {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            out = subprocess.run([sys.executable, "-m", "derive", "--robot", robot, "--out", tmp],
+                                 capture_output=True, text=True, check=True).stdout
+            walls.append(time.perf_counter() - t0)
+            for line in out.splitlines():
+                if line.startswith("  ") and line.rstrip().endswith(" ms"):
+                    name, value = line.strip().rsplit(None, 2)[0], line.split()[-2]
+                    stages.setdefault(name, []).append(float(value))
+    return {"command_s": statistics.median(walls),
+            "stages_ms": {k: statistics.median(v) for k, v in stages.items()}}
+
+
+def c_harness(robot: str, calls: int = 20000, repeats: int = 9) -> dict:
+    """ns per call of every generated function, from a C program built with -O2."""
+    cc = compiler()
+    if cc is None:
+        return {"skipped": "no C compiler"}
+    import jinja2
+
+    from .build.emit import templates_dir
+
+    art = find_artifacts(robot)
+    functions = [{"name": e["name"], "symbol": e["symbol"],
+                  "in_size": sum(a * b for a, b in (p["shape"] for p in e["inputs"]))}
+                 for e in art.manifest["functions"]]
+    sizes = [sum(a * b for a, b in (p["shape"] for p in e["outputs"]))
+             for e in art.manifest["functions"]]
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(templates_dir())),
+                             undefined=jinja2.StrictUndefined, trim_blocks=True,
+                             lstrip_blocks=True)
+    source = env.get_template("bench_harness.c.j2").render(
+        robot=robot, functions=functions, calls=calls, repeats=repeats,
+        max_in=max(f["in_size"] for f in functions), max_out=max(sizes))
+    with tempfile.TemporaryDirectory() as tmp:
+        main = Path(tmp) / "bench.c"
+        main.write_text(source)
+        exe = Path(tmp) / "bench"
+        subprocess.run([cc, "-std=c99", "-O2", "-I", str(art.folder), "-o", str(exe), str(main),
+                        *[str(p) for p in art.c_sources()], "-lm"], check=True)
+        out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
+    return {"compiler": cc, "flags": "-O2",
+            "ns_per_call": {line.split()[0]: float(line.split()[1]) for line in out.splitlines()}}
+
+
+def python_calls(robot: str, batch: int = 10000) -> dict:
+    """µs per single call and per state in a batch, compiled vs serialized backends."""
+    rng = np.random.default_rng(0)
+    out = {}
+    backends = ["compiled", "serialized"] if compiler() else ["serialized"]
+    for backend in backends:
+        r = load_robot(robot, backend=backend)
+        q = rng.uniform(-1, 1, r.dof)
+        qd = rng.normal(size=r.dof)
+        Q = rng.uniform(-1, 1, (batch, r.dof))
+        QD = rng.normal(size=(batch, r.dof))
+        number = 20000 if backend == "compiled" else 2000
+        out[backend] = {
+            "single_us": {
+                "fk": 1e6 * _median_time(lambda: r.fk(q), 5, number),
+                "jacobian_inv": 1e6 * _median_time(lambda: r.jacobian_inv(q), 5, number),
+                "coriolis": 1e6 * _median_time(lambda: r.coriolis(q, qd), 5, number),
+                "forward_dynamics": 1e6 * _median_time(
+                    lambda: r.forward_dynamics(q, qd, qd), 5, number),
+            },
+            "batch_us_per_state": {
+                "inertia": 1e6 * _median_time(lambda: r.inertia.batch(Q), 5, 1) / batch,
+                "coriolis": 1e6 * _median_time(lambda: r.coriolis.batch(Q, QD), 5, 1) / batch,
+                "gravity": 1e6 * _median_time(lambda: r.gravity.batch(Q), 5, 1) / batch,
+            },
+        }
+    if "compiled" in out:
+        c, s = out["compiled"], out["serialized"]
+        out["ratio_serialized_over_compiled"] = {
+            "single_" + k: s["single_us"][k] / c["single_us"][k] for k in c["single_us"]}
+        out["ratio_serialized_over_compiled"].update({
+            "batch_" + k: s["batch_us_per_state"][k] / c["batch_us_per_state"][k]
+            for k in c["batch_us_per_state"]})
+    return out
+
+
+def _optional(module: str) -> dict | None:
+    """Benchmarks contributed by other modules, when they are present."""
+    import importlib
+
+    try:
+        mod = importlib.import_module(f"cso_codegen.{module}")
+    except ImportError:
+        return None
+    return mod.run()
+
+
+def _table(results: dict) -> str:
+    lines = []
+    d = results["derive"]
+    lines.append(f"python -m derive --robot {results['robot']}: {d['command_s']:.2f} s "
+                 "(whole command, imports included; median)")
+    for name, ms in d["stages_ms"].items():
+        lines.append(f"  {name:<56s} {ms:9.1f} ms")
+    c = results["c_harness"]
+    if "ns_per_call" in c:
+        lines.append(f"\ngenerated C, ns per call ({c['compiler']} {c['flags']}, median)")
+        for name, ns in c["ns_per_call"].items():
+            lines.append(f"  {name:<24s} {ns:9.1f} ns")
+    p = results["python"]
+    backends = [b for b in ("compiled", "serialized") if b in p]
+    lines.append("\nfrom Python, µs" + "".join(f"{b:>14s}" for b in backends) + "   ratio s/c")
+    ratio = p.get("ratio_serialized_over_compiled", {})
+    for kind, key in (("single", "single_us"), ("batch", "batch_us_per_state")):
+        for name in p[backends[0]][key]:
+            row = "".join(f"{p[b][key][name]:14.3f}" for b in backends)
+            extra = f"{ratio[kind + '_' + name]:11.1f}" if ratio else ""
+            label = f"{name} ({'per call' if kind == 'single' else 'per state, batch 10k'})"
+            lines.append(f"  {label:<38s}{row}{extra}")
+    for key, title in (("closed_loop", "closed loop"), ("firmware", "firmware"),
+                       ("models_vs_pinocchio", "models vs Pinocchio")):
+        if results.get(key):
+            lines.append(f"\n{title}:")
+            lines.append(json.dumps(results[key], indent=2, sort_keys=True))
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m cso_codegen bench",
+                                     description=__doc__.splitlines()[0])
+    parser.add_argument("--robot", default="a465_planar")
+    parser.add_argument("--json", type=Path, default=Path("bench/results.json"),
+                        help="where to write the results (default bench/results.json)")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats")
+    args = parser.parse_args(argv)
+    repeats = 1 if args.quick else 3
+    results = {
+        "robot": args.robot,
+        "machine": {"python": platform.python_version(), "processor": platform.machine(),
+                    "cpus": os.cpu_count()},
+        "derive": derive_stages(args.robot, repeats),
+        "c_harness": c_harness(args.robot),
+        "python": python_calls(args.robot),
+        "closed_loop": _optional("bench_loop"),
+        "firmware": _optional("bench_firmware"),
+        "models_vs_pinocchio": _optional("bench_models"),
+    }
+    print(_table(results))
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(results, indent=2, sort_keys=True) + "\n")
+    print(f"\nwrote {args.json}")
+    return 0

@@ -1,0 +1,68 @@
+"""Project-level rules: the README's commands, CI, and the one-way data flow."""
+
+from __future__ import annotations
+
+import ast
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module)
+    return names
+
+
+def _setup_commands() -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    return re.findall(r"^    (python3 -m venv .*)$", text, flags=re.M)
+
+
+def test_readme_has_exactly_two_setup_commands_and_ci_runs_the_test_one():
+    commands = _setup_commands()
+    assert len(commands) == 2, commands
+    main_job, tests = commands
+    assert "python -m derive" in main_job and "simulate" in main_job
+    assert "pytest" in tests
+    after_activate = tests.split(". .venv/bin/activate && ", 1)[1]
+    assert after_activate in (ROOT / ".ci" / "run").read_text()
+
+
+def test_derive_never_imports_the_codegen_side():
+    for path in (ROOT / "derive").glob("*.py"):
+        if path.name == "__main__.py":  # the orchestrator on top of the pipeline
+            continue
+        bad = {m for m in _imports(path) if m.split(".")[0] in ("cso_codegen", "casadi")}
+        assert not bad, f"{path.name} imports {bad}"
+
+
+def test_runtime_never_imports_sympy_or_the_build_side():
+    for path in (ROOT / "cso_codegen" / "runtime").glob("*.py"):
+        bad = {m for m in _imports(path)
+               if m.split(".")[0] in ("sympy", "derive") or m.startswith("cso_codegen.build")}
+        assert not bad, f"{path.name} imports {bad}"
+    code = ("import sys, numpy as np; from cso_codegen import load_robot; "
+            "r = load_robot('a465_planar'); r.fk(np.zeros(3)); r.cso_step; "
+            "assert 'sympy' not in sys.modules and 'cso_codegen.build' not in sys.modules; "
+            "print('ok')")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert out.stdout.strip() == "ok", out.stderr
+
+
+def test_the_law_is_built_from_kinematics_only():
+    """law.py must not touch the dynamic model (H, C, g, D live in model.dynamics)."""
+    tree = ast.parse((ROOT / "cso_codegen" / "build" / "law.py").read_text())
+    used = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
+    used |= {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
+    forbidden = {"dynamics", "task_space", "inertia", "coriolis", "gravity", "friction", "theta"}
+    assert used & forbidden == set()
+    assert "kinematics" in used
