@@ -86,32 +86,34 @@ def c_harness(robot: str, calls: int = 20000, repeats: int = 9) -> dict:
             "ns_per_call": {line.split()[0]: float(line.split()[1]) for line in out.splitlines()}}
 
 
+def _backend_timings(r, rng, batch: int, number: int) -> dict:
+    q = rng.uniform(-1, 1, r.dof)
+    qd = rng.normal(size=r.dof)
+    Q = rng.uniform(-1, 1, (batch, r.dof))
+    QD = rng.normal(size=(batch, r.dof))
+    return {
+        "single_us": {
+            "fk": 1e6 * _median_time(lambda: r.fk(q), 5, number),
+            "jacobian_inv": 1e6 * _median_time(lambda: r.jacobian_inv(q), 5, number),
+            "coriolis": 1e6 * _median_time(lambda: r.coriolis(q, qd), 5, number),
+            "forward_dynamics": 1e6 * _median_time(lambda: r.forward_dynamics(q, qd, qd), 5,
+                                                   number),
+        },
+        "batch_us_per_state": {
+            "inertia": 1e6 * _median_time(lambda: r.inertia.batch(Q), 5, 1) / batch,
+            "coriolis": 1e6 * _median_time(lambda: r.coriolis.batch(Q, QD), 5, 1) / batch,
+            "gravity": 1e6 * _median_time(lambda: r.gravity.batch(Q), 5, 1) / batch,
+        },
+    }
+
+
 def python_calls(robot: str, batch: int = 10000) -> dict:
     """µs per single call and per state in a batch, compiled vs serialized backends."""
     rng = np.random.default_rng(0)
-    out = {}
     backends = ["compiled", "serialized"] if compiler() else ["serialized"]
-    for backend in backends:
-        r = load_robot(robot, backend=backend)
-        q = rng.uniform(-1, 1, r.dof)
-        qd = rng.normal(size=r.dof)
-        Q = rng.uniform(-1, 1, (batch, r.dof))
-        QD = rng.normal(size=(batch, r.dof))
-        number = 20000 if backend == "compiled" else 2000
-        out[backend] = {
-            "single_us": {
-                "fk": 1e6 * _median_time(lambda: r.fk(q), 5, number),
-                "jacobian_inv": 1e6 * _median_time(lambda: r.jacobian_inv(q), 5, number),
-                "coriolis": 1e6 * _median_time(lambda: r.coriolis(q, qd), 5, number),
-                "forward_dynamics": 1e6 * _median_time(
-                    lambda: r.forward_dynamics(q, qd, qd), 5, number),
-            },
-            "batch_us_per_state": {
-                "inertia": 1e6 * _median_time(lambda: r.inertia.batch(Q), 5, 1) / batch,
-                "coriolis": 1e6 * _median_time(lambda: r.coriolis.batch(Q, QD), 5, 1) / batch,
-                "gravity": 1e6 * _median_time(lambda: r.gravity.batch(Q), 5, 1) / batch,
-            },
-        }
+    out = {b: _backend_timings(load_robot(robot, backend=b), rng, batch,
+                               20000 if b == "compiled" else 2000)
+           for b in backends}
     if "compiled" in out:
         c, s = out["compiled"], out["serialized"]
         out["ratio_serialized_over_compiled"] = {

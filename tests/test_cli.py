@@ -82,7 +82,8 @@ def test_controller_is_model_free(tmp_path):
     new, shipped = out / "a465_planar", ROOT / "generated" / "a465_planar"
     for name in ("a465_planar_controller.c", "a465_planar_controller.h"):
         assert (new / name).read_bytes() == (shipped / name).read_bytes(), name
-    assert (new / "a465_planar_model.c").read_bytes() != (shipped / "a465_planar_model.c").read_bytes()
+    model = "a465_planar_model.c"
+    assert (new / model).read_bytes() != (shipped / model).read_bytes()
 
 
 MALFORMED = [

@@ -23,7 +23,7 @@ import casadi as ca
 from derive.model import RobotModel
 
 from .bridge import SxConverter
-from .functions import FunctionSpec, Port, TASK_UNITS
+from .functions import TASK_UNITS, FunctionSpec, Port
 
 OBSERVER_START = {"measured": 0.0, "desired": 1.0}
 GAIN_BLOCKS = ("Kp", "Lambda_x", "Lambda_z", "K_beta", "K_gamma")
