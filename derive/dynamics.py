@@ -101,3 +101,84 @@ def derive_dynamics(desc: RobotDescription, sym: ModelSymbols) -> Dynamics:
     used = tuple(k for k in range(len(theta)) if any(e != 0 for e in Y_full[:, k]))
     Y = Y_full[:, list(used)]
     return Dynamics(H, C, g, D, tau, Y, used)
+
+
+# --- general serial chains -------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SpatialDynamics:
+    """H(q), g(q), D of a general chain; C, Y by CasADi AD of these at emission.
+
+    At six axes the Christoffel symbols written out by SymPy cost seconds and a tree of
+    millions of nodes (DESIGN.md); CasADi differentiates the converted H on its graph:
+    C = ½ (Ḣ + ∂(H q̇)/∂q − ∂(H q̇)/∂qᵀ), which is the Christoffel form of Property 2.
+    """
+
+    inertia: sp.Matrix
+    gravity: sp.Matrix
+    friction: sp.Matrix
+    theta_used: tuple  # indices into ModelSymbols.theta that enter H, g or D
+    coriolis = None
+    inverse_dynamics = None
+    regressor = None
+
+
+def spatial_inertia_matrix(frames, sym: ModelSymbols) -> sp.Matrix:
+    """H(q) = Σ_links [m JvᵀJv + JvᵀS(Rh)ᵀJω + JωᵀS(Rh)Jv + Jωᵀ R I_o Rᵀ Jω] + diag(I_r),
+    with the geometric Jacobians of the link-frame origins (no symbolic differentiation)."""
+    n = len(frames)
+    H = sp.zeros(n, n)
+    for frame, link in zip(frames, sym.links):
+        jv, jw = frame.linear_jacobian, frame.angular_jacobian
+        rh = frame.rotation * sp.Matrix(link.first_moment)
+        cross = jv.T * _skew(rh).T * jw
+        jw_local = frame.rotation.T * jw
+        H += link.mass * (jv.T * jv) + cross + cross.T + jw_local.T * link.inertia * jw_local
+    for i, link in enumerate(sym.links):
+        H[i, i] += link.rotor_inertia
+    return H
+
+
+def spatial_gravity_vector(desc: RobotDescription, frames, sym: ModelSymbols) -> sp.Matrix:
+    """g_j = ∂U/∂q_j, U = −g_vecᵀ Σᵢ (mᵢ pᵢ + Rᵢ hᵢ): the virtual work of gravity on joint
+    j, −g_vecᵀ Σ_{i≥j} zⱼ × (mᵢ (pᵢ − oⱼ) + Rᵢ hᵢ) (revolute) or −g_vecᵀ zⱼ Σ mᵢ (prismatic)."""
+    g_vec = sym.gravity * sp.Matrix(desc.gravity_direction)
+    n = len(frames)
+    out = sp.zeros(n, 1)
+    for j, fj in enumerate(frames):
+        if fj.revolute:
+            total = sp.zeros(3, 1)
+            for frame, link in zip(frames[j:], sym.links[j:]):
+                rh = frame.rotation * sp.Matrix(link.first_moment)
+                total += link.mass * (frame.origin - fj.origin) + rh
+            force = fj.axis.cross(total)
+        else:
+            force = fj.axis * sum((link.mass for link in sym.links[j:]), sp.S.Zero)
+        out[j] = -(g_vec.T * force)[0, 0]
+    return out
+
+
+def dag_free_symbols(exprs) -> set:
+    """Free symbols of expressions, visiting each shared subexpression once."""
+    seen, found = set(), set()
+    stack = list(exprs)
+    while stack:
+        node = stack.pop()
+        if node in seen:
+            continue
+        seen.add(node)
+        if node.is_Symbol:
+            found.add(node)
+        stack.extend(node.args)
+    return found
+
+
+def derive_spatial_dynamics(desc: RobotDescription, sym: ModelSymbols,
+                            frames) -> SpatialDynamics:
+    H = spatial_inertia_matrix(frames, sym)
+    g = spatial_gravity_vector(desc, frames, sym)
+    D = sp.diag(*[link.viscous_friction for link in sym.links])
+    present = dag_free_symbols(list(H) + list(g) + list(D))
+    used = tuple(k for k, p in enumerate(sym.theta) if p.symbol in present)
+    return SpatialDynamics(H, g, D, used)

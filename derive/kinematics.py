@@ -1,8 +1,15 @@
 """Direct kinematics and the analytical Jacobian, eqs. (3), (4) and (21).
 
-Frames of a planar revolute chain: link frame i is rotated by the absolute angle
-q1 + … + qi about z and sits at the end of link i − 1. Absolute angles keep the trees
-in the compact form of eq. (21) (c12 = cos(q1 + q2)) without any simplification.
+Planar chains (first half): link frame i is rotated by the absolute angle q1 + … + qi
+about z and sits at the end of link i − 1. Absolute angles keep the trees in the compact
+form of eq. (21) (c12 = cos(q1 + q2)) without any simplification, and J⁻¹ is the
+adjugate over the determinant in a product-to-sum normal form.
+
+General chains (DH, modified DH, URDF; second half): joint frames from the exact
+origins of the description, the geometric Jacobian from the joint axes
+(zⱼ × (p − oⱼ), zⱼ), and J_A = blockdiag(I, T(φ)⁻¹) J_g for the task's orientation
+representation (:mod:`derive.orientation`). J̇ and J⁻¹ of these are taken on the CasADi
+side (AD and an unrolled QR solve): the symbolic adjugate does not scale to six axes.
 """
 
 from __future__ import annotations
@@ -13,7 +20,9 @@ import sympy as sp
 from sympy.simplify.fu import TR8
 
 from .description import RobotDescription
+from .orientation import TASK_REPRESENTATION, Orientation, planar, rpy, zyz
 from .symbols import ModelSymbols
+from .transforms import Transform, apply, matrix_rpy, quarter_turns
 
 
 @dataclass(frozen=True)
@@ -85,3 +94,156 @@ def derive_kinematics(desc: RobotDescription, sym: ModelSymbols) -> Kinematics:
     jac_inv = adjugate / det
     jac_inv_dot = -jac_inv * jac_dot * jac_inv
     return Kinematics(x, jac, jac_dot, det, jac_inv, jac_inv_dot)
+
+
+# --- general serial chains (DH, modified DH, URDF) -------------------------------------
+#
+# Joint frame i = joint frame i-1 · origin_i · motion_i(q_i) (see derive.description).
+# No trigonometric normal form here: trees stay as built, shared in memory, and the
+# derivatives of the model are taken by CasADi AD at emission (DESIGN.md, six-axis
+# pitfalls). Twists are exact multiples of π/2 wherever the description's floats are.
+
+
+def exact_angle(angle: float) -> sp.Expr:
+    """k·π/2 exactly when ``angle`` is that to 1e-12 (DESIGN.md pitfall), else a Float."""
+    k = quarter_turns(angle)
+    if k is not None:
+        return sp.pi * sp.Rational(k, 2)
+    return sp.Float(angle)
+
+
+def exact_number(value: float) -> sp.Expr:
+    """0 and ±1 exactly (axis components), other values as Floats."""
+    if value in (0.0, 1.0, -1.0):
+        return sp.Integer(int(value))
+    return sp.Float(value)
+
+
+def _rot_x(angle: sp.Expr) -> sp.Matrix:
+    c, s = sp.cos(angle), sp.sin(angle)
+    return sp.Matrix([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+
+def _rot_y(angle: sp.Expr) -> sp.Matrix:
+    c, s = sp.cos(angle), sp.sin(angle)
+    return sp.Matrix([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+
+def rpy_rotation(rpy) -> sp.Matrix:
+    """R = Rz(y) Ry(p) Rx(r) with exact right angles."""
+    r, p, y = (exact_angle(a) for a in rpy)
+    return _rot_z(y) * _rot_y(p) * _rot_x(r)
+
+
+def axis_rotation(axis: sp.Matrix, angle: sp.Expr) -> sp.Matrix:
+    """Rotation by ``angle`` about the unit ``axis`` (a coordinate axis: Rx, Ry, Rz)."""
+    for k, rot in enumerate((_rot_x, _rot_y, _rot_z)):
+        if all(axis[j] == 0 for j in range(3) if j != k) and axis[k] in (1, -1):
+            return rot(axis[k] * angle)
+    c, s = sp.cos(angle), sp.sin(angle)
+    K = sp.Matrix([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return sp.eye(3) + s * K + (1 - c) * K * K
+
+
+@dataclass(frozen=True)
+class ChainFrame:
+    """Joint frame i of a general chain: pose, joint axis and Jacobians of its origin."""
+
+    origin: sp.Matrix  # 3x1, base frame
+    rotation: sp.Matrix  # 3x3
+    axis: sp.Matrix  # 3x1, joint axis in the base frame
+    revolute: bool
+    linear_jacobian: sp.Matrix  # 3xn, v = Jv q̇ of the frame origin
+    angular_jacobian: sp.Matrix  # 3xn, ω = Jω q̇
+
+
+def point_jacobian(frames, point: sp.Matrix, upto: int, n: int) -> sp.Matrix:
+    """Geometric Jacobian of a point fixed to link ``upto``: zⱼ × (p − oⱼ) or zⱼ."""
+    jac = sp.zeros(3, n)
+    for j in range(upto + 1):
+        f = frames[j]
+        col = f.axis.cross(point - f.origin) if f.revolute else f.axis
+        jac[:, j] = col
+    return jac
+
+
+def chain_frames(desc: RobotDescription, sym: ModelSymbols) -> tuple[tuple, sp.Matrix,
+                                                                      sp.Matrix]:
+    """Joint frames 1…n, and the tool frame's origin and rotation, in the base frame."""
+    n = desc.dof
+    position, rotation = sp.zeros(3, 1), sp.eye(3)
+    frames = []
+    angular = sp.zeros(3, n)
+    for i, joint in enumerate(desc.joints):
+        position = position + rotation * sym.origins[i]
+        rotation = rotation * rpy_rotation(joint.origin_rpy)
+        local_axis = sp.Matrix([exact_number(v) for v in joint.axis])
+        axis = rotation * local_axis
+        if joint.revolute:
+            rotation = rotation * axis_rotation(local_axis, sym.q[i])
+            angular = angular.copy()
+            angular[:, i] = axis
+            origin = position
+        else:
+            origin = position + axis * sym.q[i]
+        frame = ChainFrame(origin, rotation, axis, joint.revolute, sp.zeros(3, n), angular)
+        frames.append(frame)
+        position = origin
+    frames = [ChainFrame(f.origin, f.rotation, f.axis, f.revolute,
+                         point_jacobian(frames, f.origin, i, n), f.angular_jacobian)
+              for i, f in enumerate(frames)]
+    tool_origin = position + rotation * sym.tool_origin
+    tool_rotation = rotation * rpy_rotation(desc.tool_rpy)
+    return tuple(frames), tool_origin, tool_rotation
+
+
+def _planar_angle(desc: RobotDescription, sym: ModelSymbols) -> sp.Expr:
+    """φ = Σ ±q_i + φ₀ for revolute joints about the base z axis (validated on load)."""
+    frame = Transform()
+    angle = sp.S.Zero
+    for q, joint in zip(sym.q, desc.joints):
+        frame = frame @ joint.origin
+        sign = int(round(apply(frame.rotation, joint.axis)[2]))
+        angle += sign * q
+    frame = frame @ desc.tool
+    yaw = matrix_rpy(frame.rotation)[2]
+    return angle + exact_angle(yaw)
+
+
+@dataclass(frozen=True)
+class SpatialKinematics:
+    """x(q) and the analytical Jacobian of a general chain; J̇, J⁻¹ are CasADi's."""
+
+    x: sp.Matrix  # f(q) = [p; φ]
+    jacobian: sp.Matrix  # J_A = blockdiag(I, T⁻¹) J_geometric, eq. (3)
+    geometric_jacobian: sp.Matrix  # 6 x n, [v; ω] of the tool point, base axes
+    tool_origin: sp.Matrix
+    tool_rotation: sp.Matrix
+    orientation: Orientation | None  # None for position-only tasks
+    frames: tuple
+    jacobian_dot = None
+    jacobian_det = None
+    jacobian_inv = None
+    jacobian_inv_dot = None
+
+
+def derive_spatial_kinematics(desc: RobotDescription, sym: ModelSymbols) -> SpatialKinematics:
+    """x = [p; φ] and J_A for the task of ``desc`` (derive.orientation)."""
+    frames, p, R = chain_frames(desc, sym)
+    n = desc.dof
+    jv = point_jacobian(frames, p, n - 1, n)
+    jw = frames[-1].angular_jacobian
+    geometric = jv.col_join(jw)
+    task = desc.task
+    if task in ("spatial_position", "planar_position"):
+        rows = 3 if task == "spatial_position" else 2
+        return SpatialKinematics(p[:rows, :], jv[:rows, :], geometric, p, R, None, frames)
+    rep = TASK_REPRESENTATION[task]
+    if rep == "planar":
+        orient = planar(_planar_angle(desc, sym))
+        return SpatialKinematics(p[:2, :].col_join(orient.angles),
+                                 jv[:2, :].col_join(jw[2:3, :]), geometric, p, R, orient,
+                                 frames)
+    orient = zyz(R) if rep == "zyz" else rpy(R)
+    jac = jv.col_join(orient.rate_map_inverse * jw)
+    return SpatialKinematics(p.col_join(orient.angles), jac, geometric, p, R, orient, frames)

@@ -9,21 +9,37 @@ from dataclasses import dataclass
 import sympy as sp
 
 from .description import RobotDescription
-from .dynamics import Dynamics, derive_dynamics
-from .kinematics import Kinematics, derive_kinematics
+from .dynamics import Dynamics, SpatialDynamics, derive_dynamics, derive_spatial_dynamics
+from .kinematics import (
+    Kinematics,
+    SpatialKinematics,
+    derive_kinematics,
+    derive_spatial_kinematics,
+)
 from .symbols import ModelSymbols, Parameter, make_symbols
 from .task_space import TaskSpaceModel, derive_task_space
 
 
 @dataclass(frozen=True)
 class RobotModel:
-    """Description, symbols and derived expressions of one robot (SymPy only)."""
+    """Description, symbols and derived expressions of one robot (SymPy only).
+
+    Planar chains are derived completely here (J⁻¹ as adjugate over determinant, C from
+    Christoffel symbols, all in a product-to-sum normal form). General chains
+    (``symbolic_derivatives`` false) get x(q), J_A, H, g and D from SymPy; J̇, J⁻¹, C,
+    the regressor and the task-space model are then computed on the CasADi side
+    (AD and an unrolled solve), which is what keeps six axes within seconds.
+    """
 
     description: RobotDescription
     symbols: ModelSymbols
-    kinematics: Kinematics
-    dynamics: Dynamics
-    task_space: TaskSpaceModel
+    kinematics: Kinematics | SpatialKinematics
+    dynamics: Dynamics | SpatialDynamics
+    task_space: TaskSpaceModel | None
+
+    @property
+    def symbolic_derivatives(self) -> bool:
+        return self.description.chain == "planar"
 
     @property
     def parameters(self) -> tuple[Parameter, ...]:
@@ -50,7 +66,15 @@ def derive_model(desc: RobotDescription,
         return out
 
     sym = stage("symbols", make_symbols, desc)
-    kin = stage("kinematics: x(q), J, J_dot, J_inv, J_inv_dot", derive_kinematics, desc, sym)
-    dyn = stage("dynamics: H, C (Christoffel), g, D, regressor", derive_dynamics, desc, sym)
-    task = stage("task-space model: H_r, C_r, D_r, g_r", derive_task_space, kin, dyn)
-    return RobotModel(desc, sym, kin, dyn, task)
+    if desc.chain == "planar":
+        kin = stage("kinematics: x(q), J, J_dot, J_inv, J_inv_dot", derive_kinematics, desc,
+                    sym)
+        dyn = stage("dynamics: H, C (Christoffel), g, D, regressor", derive_dynamics, desc,
+                    sym)
+        task = stage("task-space model: H_r, C_r, D_r, g_r", derive_task_space, kin, dyn)
+        return RobotModel(desc, sym, kin, dyn, task)
+    kin = stage("kinematics: frames, x(q) = [p; phi], analytical J", derive_spatial_kinematics,
+                desc, sym)
+    dyn = stage("dynamics: H (Jacobian products), g, D", derive_spatial_dynamics, desc, sym,
+                kin.frames)
+    return RobotModel(desc, sym, kin, dyn, None)

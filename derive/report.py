@@ -6,6 +6,27 @@ import sympy as sp
 
 from .model import RobotModel
 
+#: General chains: an expression whose tree (written out, shared parts counted each time
+#: they occur) is larger than this is summarised instead of printed. Printing walks the
+#: full tree (DESIGN.md: the six-axis C has ~2 million nodes written out).
+PRINT_LIMIT = 400
+
+
+def tree_size(expr: sp.Basic, memo: dict | None = None) -> int:
+    """Nodes of ``expr`` written out as a tree, counted over the shared DAG (linear time)."""
+    memo = {} if memo is None else memo
+    stack = [(expr, False)]
+    while stack:
+        node, ready = stack.pop()
+        if node in memo:
+            continue
+        if ready or not node.args:
+            memo[node] = 1 + sum(memo[a] for a in node.args)
+            continue
+        stack.append((node, True))
+        stack.extend((a, False) for a in node.args if a not in memo)
+    return memo[expr]
+
 
 def model_report(model: RobotModel) -> dict:
     """LaTeX strings and parameter tables of ``model`` (rendered by the MODEL template)."""
@@ -15,8 +36,16 @@ def model_report(model: RobotModel) -> dict:
     for i, (q, qd) in enumerate(zip(sym.q, sym.qd), start=1):
         names[q] = f"q_{{{i}}}"
         names[qd] = f"\\dot q_{{{i}}}"
+    memo: dict = {}
+    summarise = not model.symbolic_derivatives
 
     def _tex(expr) -> str:
+        if summarise:
+            entries = list(expr) if isinstance(expr, sp.MatrixBase) else [expr]
+            size = sum(tree_size(e, memo) for e in entries)
+            if size > PRINT_LIMIT * len(entries):
+                return (f"\\text{{(not printed: {size} nodes written out; evaluated by the "
+                        f"generated C)}}")
         return sp.latex(expr, mat_delim="[", mat_str="matrix", symbol_names=names)
 
     def _columns(mat: sp.Matrix, name: str) -> list[dict]:
@@ -25,19 +54,13 @@ def model_report(model: RobotModel) -> dict:
                 for j in range(mat.shape[1])]
 
     theta = [p.symbol for p in model.theta]
-    return {
+    out = {
         "q": _tex(sym.q),
         "x": _tex(kin.x),
         "jacobian": _tex(kin.jacobian),
-        "jacobian_det": _tex(kin.jacobian_det),
-        "jacobian_inv": _columns(kin.jacobian_inv, "J^{-1}"),
         "inertia": [
             {"lhs": f"h_{{{i + 1}{j + 1}}}", "rhs": _tex(dyn.inertia[i, j])}
             for i in range(dyn.inertia.shape[0]) for j in range(i, dyn.inertia.shape[1])
-        ],
-        "coriolis": [
-            {"lhs": f"c_{{{i + 1}{j + 1}}}", "rhs": _tex(dyn.coriolis[i, j])}
-            for i in range(dyn.coriolis.shape[0]) for j in range(dyn.coriolis.shape[1])
         ],
         "gravity": [{"lhs": f"g_{{{i + 1}}}", "rhs": _tex(e)} for i, e in enumerate(dyn.gravity)],
         "friction": _tex(dyn.friction),
@@ -54,4 +77,40 @@ def model_report(model: RobotModel) -> dict:
             {"symbol": _tex(p.symbol), "value": f"{p.value:.6g}", "meaning": p.meaning}
             for p in sym.kinematic + sym.dynamic
         ],
+    }
+    if model.symbolic_derivatives:
+        out["jacobian_det"] = _tex(kin.jacobian_det)
+        out["jacobian_inv"] = _columns(kin.jacobian_inv, "J^{-1}")
+        out["coriolis"] = [
+            {"lhs": f"c_{{{i + 1}{j + 1}}}", "rhs": _tex(dyn.coriolis[i, j])}
+            for i in range(dyn.coriolis.shape[0]) for j in range(dyn.coriolis.shape[1])
+        ]
+        return out
+    out.update(_general_chain_notes(model))
+    return out
+
+
+_REPRESENTATION_TEX = {
+    None: ("1", "\\text{position only: } J = J_v"),
+    "planar": ("1", "\\text{planar angle: } \\dot\\phi = \\omega_z"),
+    "zyz": ("-\\sin\\vartheta", "\\text{ZYZ Euler angles, } R = R_z(\\phi) R_y(\\vartheta) "
+            "R_z(\\psi)\\text{; singular at } \\sin\\vartheta = 0 \\text{ (tool z axis "
+            "vertical)}"),
+    "rpy": ("\\cos p", "\\text{roll-pitch-yaw, } R = R_z(y) R_y(p) R_x(r)\\text{; singular "
+            "at } \\cos p = 0 \\text{ (tool x axis vertical)}"),
+}
+
+
+def _general_chain_notes(model: RobotModel) -> dict:
+    """What MODEL.md says where a general chain's quantities are computed numerically."""
+    orient = model.kinematics.orientation
+    det_t, what = _REPRESENTATION_TEX[orient.name if orient is not None else None]
+    return {
+        "jacobian_det": (f"\\det J_g(q) \\,/\\, \\det T(\\phi), \\quad \\det T = {det_t}, "
+                         f"\\quad {what}"),
+        "jacobian_inv": [{"lhs": "J^{-1}", "rhs": "\\text{unrolled QR solve of } J X = I "
+                          "\\text{ in CasADi (generated function jacobian\\_inv)}"}],
+        "coriolis": [{"lhs": "C", "rhs": "\\tfrac12\\big(\\dot H + \\partial(H\\dot q)/"
+                      "\\partial q - (\\partial(H\\dot q)/\\partial q)^T\\big) \\text{ "
+                      "(Christoffel symbols of the first kind, by CasADi AD of } H)"}],
     }

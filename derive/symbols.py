@@ -51,6 +51,8 @@ class ModelSymbols:
     kinematic: tuple  # Parameters: lengths
     dynamic: tuple  # Parameters: gravity (not part of θ)
     theta: tuple  # Parameters: θ in a fixed order
+    origins: tuple = ()  # general chains: origin of joint frame i in its parent (3x1)
+    tool_origin: sp.Matrix | None = None  # general chains: tool origin in the last frame
 
 
 def inertia_about_origin(joint) -> list[list[float]]:
@@ -67,11 +69,16 @@ def make_symbols(desc: RobotDescription) -> ModelSymbols:
     q = sp.Matrix(sp.symbols(f"q1:{n + 1}", real=True))
     qd = sp.Matrix(sp.symbols(f"qd1:{n + 1}", real=True))
     qdd = sp.Matrix(sp.symbols(f"qdd1:{n + 1}", real=True))
-    lengths = sp.symbols(f"l1:{n + 1}", positive=True)
     g = sp.Symbol("g", nonnegative=True)
-    kinematic = tuple(Parameter(lengths[i], j.length, f"length of link {i + 1} ({j.name})",
-                                f"l_{{{i + 1}}}")
-                      for i, j in enumerate(desc.joints))
+    origins, tool_origin = (), None
+    if desc.chain == "planar":
+        lengths = sp.symbols(f"l1:{n + 1}", positive=True)
+        kinematic = tuple(Parameter(lengths[i], length, f"length of link {i + 1} ({j.name})",
+                                    f"l_{{{i + 1}}}")
+                          for i, (j, length) in enumerate(zip(desc.joints, desc.link_lengths)))
+    else:
+        lengths = ()
+        kinematic, origins, tool_origin = _origin_symbols(desc)
     theta: list[Parameter] = []
     links = []
 
@@ -95,14 +102,39 @@ def make_symbols(desc: RobotDescription) -> ModelSymbols:
                           origin[r][k],
                           f"inertia of link {i} about its frame origin, {_AXES[r]}{_AXES[k]}")
             inertia[r, k] = inertia[k, r] = entry
-        rotor = param(f"Ir{i}", f"I_{{r,{i}}}", joint.rotor_inertia, f"reflected rotor inertia, joint {i}",
-                      nonnegative=True)
-        friction = param(f"d{i}", f"d_{{{i}}}", joint.viscous_friction, f"viscous friction, joint {i}",
-                         nonnegative=True)
+        rotor = param(f"Ir{i}", f"I_{{r,{i}}}", joint.rotor_inertia,
+                      f"reflected rotor inertia, joint {i}", nonnegative=True)
+        friction = param(f"d{i}", f"d_{{{i}}}", joint.viscous_friction,
+                         f"viscous friction, joint {i}", nonnegative=True)
         links.append(LinkParameters(mass, first, inertia, rotor, friction))
     return ModelSymbols(
         q=q, qd=qd, qdd=qdd, lengths=lengths, gravity=g, links=tuple(links),
         kinematic=kinematic,
         dynamic=(Parameter(g, desc.gravity, "gravitational acceleration", "g"),),
         theta=tuple(theta),
+        origins=origins,
+        tool_origin=tool_origin,
     )
+
+
+def _origin_symbols(desc: RobotDescription) -> tuple[tuple, tuple, sp.Matrix]:
+    """A symbol for every nonzero coordinate of a joint or tool origin (general chains)."""
+    kinematic: list[Parameter] = []
+
+    def vector(xyz, tag: str, latex: str, what: str) -> sp.Matrix:
+        out = []
+        for a, value in enumerate(xyz):
+            if value == 0.0:
+                out.append(sp.S.Zero)
+                continue
+            sym = sp.Symbol(f"p{tag}{_AXES[a]}", real=True)
+            kinematic.append(Parameter(sym, value, f"{what}, {_AXES[a]}",
+                                       f"p_{{{latex},{_AXES[a]}}}"))
+            out.append(sym)
+        return sp.Matrix(out)
+
+    origins = tuple(vector(j.origin_xyz, str(i), str(i),
+                           f"origin of joint frame {i} ({j.name}) in its parent frame")
+                    for i, j in enumerate(desc.joints, start=1))
+    tool = vector(desc.tool_xyz, "t", "t", "origin of the tool frame in the last joint frame")
+    return tuple(kinematic), origins, tool

@@ -1,17 +1,22 @@
 """Pinocchio as referee: a shipped robot description rebuilt as a `pinocchio.Model`.
 
 The model is built from the `RobotDescription` alone, never from `derive`'s symbolic
-model, so that agreement with the generated functions means something. The planar chain
-maps onto Pinocchio one to one: joint i is a revolute-Z joint whose frame is link frame i
-(placed at the previous link's length along the previous link's x axis), the link's body
-is appended to it with its mass, centre of mass and inertia about the centre of mass, the
-reflected rotor inertia goes to ``model.armature`` (added to the diagonal of H by
-`pinocchio.crba` and to the torque by `pinocchio.rnea`), and an operational frame sits at
-the tool point. Viscous friction is left out: Pinocchio's RNEA has no D q̇ term.
+model, so that agreement with the generated functions means something; a robot imported
+from URDF is built by `pinocchio.buildModelFromUrdf` straight from the same URDF file,
+so that Pinocchio's own parser checks ours as well.
+
+Every description maps onto Pinocchio one to one: joint i is a revolute (or prismatic)
+joint about (along) its axis, placed at its origin (xyz and rpy, Pinocchio's own
+`rpyToMatrix`) in its parent joint's frame; the link's body is appended to it with its
+mass, centre of mass and inertia about the centre of mass; the reflected rotor inertia
+goes to ``model.armature`` (added to the diagonal of H by `pinocchio.crba` and to the
+torque by `pinocchio.rnea`), and an operational frame sits at the tool frame. Viscous
+friction is left out: Pinocchio's RNEA has no D q̇ term.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -23,29 +28,50 @@ from derive import RobotDescription
 TOOL_FRAME = "tool"
 
 
-def _translation_x(length: float) -> pin.SE3:
-    return pin.SE3(np.eye(3), np.array([length, 0.0, 0.0]))
+def _placement(xyz, rpy) -> pin.SE3:
+    return pin.SE3(pin.rpy.rpyToMatrix(*(float(a) for a in rpy)), np.array(xyz, dtype=float))
 
 
-def build_model(desc: RobotDescription) -> pin.Model:
-    """The Pinocchio model of a planar chain description, with a ``tool`` frame."""
-    if desc.chain != "planar":
-        raise ValueError(f"{desc.path}: chain {desc.chain!r}: only 'planar' is mapped")
+def _joint_model(joint) -> pin.JointModel:
+    axis = np.array(joint.axis, dtype=float)
+    if joint.type == "prismatic":
+        return pin.JointModelPrismaticUnaligned(axis)
+    if tuple(joint.axis) == (0.0, 0.0, 1.0):
+        return pin.JointModelRZ()
+    return pin.JointModelRevoluteUnaligned(axis)
+
+
+def build_model(desc: RobotDescription, from_urdf: bool = True) -> pin.Model:
+    """The Pinocchio model of a description, with a ``tool`` frame; a URDF import is read
+    from its file by Pinocchio unless ``from_urdf`` is false."""
+    if desc.chain == "urdf" and from_urdf:
+        return _from_urdf(desc)
     model = pin.Model()
     model.name = desc.name
     joint_id = 0  # the universe
-    offset = 0.0  # link frame i sits at the previous link's length along its x axis
     for joint in desc.joints:
-        joint_id = model.addJoint(joint_id, pin.JointModelRZ(), _translation_x(offset),
-                                  joint.name)
+        joint_id = model.addJoint(joint_id, _joint_model(joint),
+                                  _placement(joint.origin_xyz, joint.origin_rpy), joint.name)
         inertia = pin.Inertia(joint.mass, np.array(joint.com), np.array(joint.inertia))
         model.appendBodyToJoint(joint_id, inertia, pin.SE3.Identity())
-        offset = joint.length
+    return _finish(model, desc, joint_id, _placement(desc.tool_xyz, desc.tool_rpy))
+
+
+def _from_urdf(desc: RobotDescription) -> pin.Model:
+    """`buildModelFromUrdf` of the description's URDF; tool = the frame of its tool link
+    (Pinocchio keeps every URDF link as a frame on its joint)."""
+    model = pin.buildModelFromUrdf(desc.urdf_path)
+    assert [model.names[i] for i in range(1, model.njoints)] == [j.name for j in desc.joints]
+    frame = model.frames[model.getFrameId(desc.tool_link)]
+    return _finish(model, desc, model.njoints - 1, pin.SE3(frame.placement))
+
+
+def _finish(model: pin.Model, desc: RobotDescription, joint_id: int,
+            tool: pin.SE3) -> pin.Model:
     model.armature = np.array([joint.rotor_inertia for joint in desc.joints])
     model.gravity = pin.Motion(desc.gravity * np.array(desc.gravity_direction, dtype=float),
                                np.zeros(3))
-    tool = pin.Frame(TOOL_FRAME, joint_id, _translation_x(offset), pin.FrameType.OP_FRAME)
-    model.addFrame(tool, False)
+    model.addFrame(pin.Frame(TOOL_FRAME, joint_id, tool, pin.FrameType.OP_FRAME), False)
     return model
 
 
@@ -58,8 +84,8 @@ class Reference:
     tool: int
 
     @classmethod
-    def from_description(cls, desc: RobotDescription) -> Reference:
-        model = build_model(desc)
+    def from_description(cls, desc: RobotDescription, from_urdf: bool = True) -> Reference:
+        model = build_model(desc, from_urdf)
         return cls(model, model.createData(), model.getFrameId(TOOL_FRAME))
 
     def inertia(self, q: np.ndarray) -> np.ndarray:
@@ -79,6 +105,20 @@ class Reference:
         """C(q, q̇) q̇ + g(q): RNEA at zero acceleration."""
         return pin.rnea(self.model, self.data, q, qd, np.zeros(self.model.nv)).copy()
 
+    def inertia_rate(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Ḣ(q, q̇) exactly: column j is ∂(H(q) eⱼ)/∂q · q̇, the RNEA derivative at v = 0,
+        a = eⱼ without gravity (the armature is constant)."""
+        n = self.model.nv
+        weightless = self.model.copy()
+        weightless.gravity = pin.Motion.Zero()
+        data = weightless.createData()
+        out = np.empty((n, n))
+        for j in range(n):
+            dtau_dq, _, _ = pin.computeRNEADerivatives(weightless, data, q, np.zeros(n),
+                                                       np.eye(n)[j])
+            out[:, j] = dtau_dq @ qd
+        return out
+
     def tool_placement(self, q: np.ndarray) -> pin.SE3:
         """Placement of the tool frame in the base frame."""
         pin.framesForwardKinematics(self.model, self.data, q)
@@ -88,6 +128,40 @@ class Reference:
         """6 x n geometric Jacobian of the tool point, LOCAL_WORLD_ALIGNED: [v; ω]."""
         return pin.computeFrameJacobian(self.model, self.data, q, self.tool,
                                         pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+
+
+def rotation_of(representation: str, angles: np.ndarray) -> np.ndarray:
+    """R from ZYZ Euler angles or roll-pitch-yaw (written here independently of derive)."""
+    def rx(a):
+        c, s = math.cos(a), math.sin(a)
+        return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+
+    def ry(a):
+        c, s = math.cos(a), math.sin(a)
+        return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+
+    def rz(a):
+        c, s = math.cos(a), math.sin(a)
+        return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+
+    if representation == "zyz":
+        return rz(angles[0]) @ ry(angles[1]) @ rz(angles[2])
+    if representation == "rpy":
+        return rz(angles[2]) @ ry(angles[1]) @ rx(angles[0])
+    raise ValueError(representation)
+
+
+def angular_rate_map(representation: str, angles: np.ndarray) -> np.ndarray:
+    """T(φ) with ω = T(φ) φ̇: the textbook closed forms (Siciliano et al., Sec. 3.6)."""
+    if representation == "zyz":
+        f, t, _ = angles
+        return np.array([[0.0, -math.sin(f), math.cos(f) * math.sin(t)],
+                         [0.0, math.cos(f), math.sin(f) * math.sin(t)],
+                         [1.0, 0.0, math.cos(t)]])
+    _, p, y = angles
+    return np.array([[math.cos(y) * math.cos(p), -math.sin(y), 0.0],
+                     [math.sin(y) * math.cos(p), math.cos(y), 0.0],
+                     [-math.sin(p), 0.0, 1.0]])
 
 
 def time_pinocchio_batch(desc: RobotDescription,

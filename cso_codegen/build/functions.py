@@ -39,7 +39,9 @@ class FunctionSpec:
     outputs: tuple[Port, ...]
 
 
-TASK_UNITS = {"planar": "[m, m, rad]", "planar_position": "[m, m]"}
+TASK_UNITS = {"planar": "[m, m, rad]", "planar_position": "[m, m]",
+              "spatial_position": "[m, m, m]", "spatial_zyz": "[m, m, m, rad, rad, rad]",
+              "spatial_rpy": "[m, m, m, rad, rad, rad]"}
 
 
 def _ports(n: int, task: str) -> dict[str, Port]:
@@ -59,11 +61,18 @@ def _ports(n: int, task: str) -> dict[str, Port]:
         "C": Port("C", n, n, "kg m^2/s", "Coriolis matrix (Christoffel symbols, first kind)"),
         "g": Port("g", n, 1, "N m", "gravity torques"),
         "H_r": Port("H_r", n, n, f"task units {tu}", "task-space inertia J^-T H J^-1"),
-        "C_r": Port("C_r", n, n, f"task units {tu}", "task-space Coriolis J^-T (C J^-1 + H dJ^-1/dt)"),
+        "C_r": Port("C_r", n, n, f"task units {tu}",
+                    "task-space Coriolis J^-T (C J^-1 + H dJ^-1/dt)"),
         "D_r": Port("D_r", n, n, f"task units {tu}", "task-space friction J^-T D J^-1"),
         "g_r": Port("g_r", n, 1, f"task units {tu}", "task-space gravity J^-T g"),
         "conditioning": Port("conditioning", 1, 1, "1",
                              "n / (|J|_F |J^-1|_F): 1 isotropic, 0 singular"),
+        "kinematic": Port("kinematic", 1, 1, "1",
+                          "n / (|J_g|_F |J_g^-1|_F) of the geometric Jacobian's task rows: "
+                          "0 at a kinematic singularity"),
+        "representation": Port("representation", 1, 1, "1",
+                               "distance to the orientation representation's singularity "
+                               "(sin theta for ZYZ, cos pitch for RPY, 1 if none)"),
     }
 
 
@@ -100,7 +109,9 @@ def function_specs(model: RobotModel) -> tuple[FunctionSpec, ...]:
              ["C_r"]),
         spec("task_friction", "D_r = J^-T D J^-1, eq. (B.15)", ["q"], ["D_r"]),
         spec("task_gravity", "g_r = J^-T g", ["q"], ["g_r"]),
-    )
+    ) + ((spec("singularity", "kinematic and representation singularity measures "
+               "(Assumption 1, Remark 1)", ["q"], ["kinematic", "representation"]),)
+         if not model.symbolic_derivatives else ())
 
 
 def cholesky_solve(A: ca.SX, b: ca.SX) -> ca.SX:
@@ -128,8 +139,160 @@ def cholesky_solve(A: ca.SX, b: ca.SX) -> ca.SX:
     return ca.vertcat(*x)
 
 
+def square_inverse(J: ca.SX) -> ca.SX:
+    """J⁻¹ of a square SX matrix: CasADi's unrolled QR solve of J X = I.
+
+    Used for general chains (DH, URDF), where the symbolic adjugate does not scale
+    (six axes: about 800 SX instructions this way). It divides by zero only where J is
+    singular; callers check the conditioning first.
+    """
+    return ca.solve(J, ca.SX.eye(J.shape[0]))
+
+
+def conditioning_of(J: ca.SX, J_inv: ca.SX, guarded: bool = False) -> ca.SX:
+    """n / (|J|_F |J⁻¹|_F) ∈ (0, 1]: 1 isotropic, → 0 at a singularity.
+
+    ``guarded``: exactly at a singularity the QR solve of a general chain gives NaN;
+    fmax(NaN, 0) = 0 makes the measure 0 there, so that a threshold test sees it.
+    """
+    value = J.shape[0] / (ca.sqrt(ca.sumsqr(J)) * ca.sqrt(ca.sumsqr(J_inv)))
+    return ca.fmax(value, 0.0) if guarded else value
+
+
+def task_kinematics(kin, conv: SxConverter,
+                    symbolic_inverse: bool) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """x(q), J(q), J⁻¹(q) and the conditioning from the kinematics alone (law.py).
+
+    ``symbolic_inverse`` (planar chains): convert SymPy's x, J and adjugate J⁻¹; else
+    convert x and J and invert J on the CasADi side (:func:`square_inverse`).
+    """
+    x = conv.matrix(kin.x)
+    J = conv.matrix(kin.jacobian)
+    if symbolic_inverse:
+        J_inv = conv.matrix(kin.jacobian_inv)
+        return x, J, J_inv, conditioning_of(J, J_inv)
+    J_inv = square_inverse(J)
+    return x, J, J_inv, conditioning_of(J, J_inv, guarded=True)
+
+
+def christoffel_coriolis(H: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
+    """C(q, q̇) from the Christoffel symbols of H, by AD on the SX graph.
+
+    c_kj = Σᵢ ½ (∂h_kj/∂qᵢ + ∂h_ki/∂qⱼ − ∂h_ij/∂q_k) q̇ᵢ = ½ (Ḣ + A − Aᵀ)_kj with
+    Ḣ = Σᵢ ∂H/∂qᵢ q̇ᵢ and A = [∂H/∂q₁ q̇, …, ∂H/∂qₙ q̇] (H symmetric): one forward
+    Jacobian of H. Property 2 (Ḣ − 2C = A − Aᵀ skew) holds by construction.
+    """
+    n = H.shape[0]
+    dH = ca.jacobian(ca.vec(H), q)
+    slices = [ca.reshape(dH[:, i], n, n) for i in range(n)]
+    H_dot = sum((slices[i] * qd[i] for i in range(1, n)), slices[0] * qd[0])
+    A = ca.horzcat(*[ca.mtimes(slices[j], qd) for j in range(n)])
+    return 0.5 * (H_dot + A - A.T)
+
+
+def coriolis_times_velocity(H: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
+    """C(q, q̇) q̇ = Ḣ q̇ − ½ ∂(q̇ᵀ H q̇)/∂q without forming C (about half the work)."""
+    Hqd = ca.mtimes(H, qd)
+    return ca.jtimes(Hqd, q, qd) - 0.5 * ca.gradient(ca.dot(qd, Hqd), q)
+
+
+def _task_rows(model: RobotModel, geometric: ca.SX) -> ca.SX:
+    """The rows of the 6 x n geometric Jacobian [v; ω] that the task coordinates use."""
+    task = model.description.task
+    if task == "planar":
+        return ca.vertcat(geometric[0:2, :], geometric[5, :])
+    return geometric[:{"planar_position": 2, "spatial_position": 3}.get(task, 6), :]
+
+
+def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
+    """The function set of a general chain: SymPy's x, J_A, H, g; the rest by CasADi.
+
+    Each costly piece is generated once and called where it is needed (code size, and
+    with it the C compiler's time, is what limits six axes): the model-only functions
+    that share C, J⁻¹ or the inverse dynamics are thin MX wrappers around the SX
+    functions ``coriolis``, ``jacobian_inv``, ``jacobian_inv_dot``, ``inertia`` and an
+    internal τ(q, q̇, q̈, θ). The regressor is τ evaluated at the unit vectors of θ
+    (τ is linear in θ, Property 3: Y eₖ = τ(θ = eₖ) exactly). ``forward_dynamics`` and
+    ``inertia`` stay plain SX functions: the plant builds its own graph from them.
+    """
+    sym, kin, dyn = model.symbols, model.kinematics, model.dynamics
+    n = model.description.dof
+    q, qd, qdd, tau = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd", "tau"))
+    used = [sym.theta[k] for k in dyn.theta_used]
+    theta = ca.SX.sym("theta", len(used))
+    theta_values = ca.DM([p.value for p in used])
+
+    def converter(symbolic_theta: bool) -> SxConverter:
+        bindings: dict = {p.symbol: p.value for p in sym.kinematic + sym.dynamic + sym.theta}
+        if symbolic_theta:
+            bindings.update({p.symbol: theta[k] for k, p in enumerate(used)})
+        for i in range(n):
+            bindings[sym.q[i]] = q[i]
+            bindings[sym.qd[i]] = qd[i]
+        return SxConverter(bindings)
+
+    conv = converter(False)
+    x, J, J_inv, conditioning = task_kinematics(kin, conv, symbolic_inverse=False)
+    J_dot = ca.reshape(ca.jtimes(ca.vec(J), q, qd), n, n)
+    J_inv_dot = -ca.mtimes([J_inv, J_dot, J_inv])
+    H = conv.matrix(dyn.inertia)
+    g = conv.matrix(dyn.gravity)
+    D = conv.matrix(dyn.friction)
+    C = christoffel_coriolis(H, q, qd)
+    bias = coriolis_times_velocity(H, q, qd) + ca.mtimes(D, qd) + g
+    geometric = _task_rows(model, conv.matrix(kin.geometric_jacobian))
+    representation = (conv.scalar(kin.orientation.singularity_measure)
+                      if kin.orientation is not None else ca.SX(1.0))
+    sx_values = {
+        "fk": [x], "jacobian": [J], "jacobian_dot": [J_dot], "jacobian_inv": [J_inv],
+        "jacobian_inv_dot": [J_inv_dot], "conditioning": [conditioning], "inertia": [H],
+        "coriolis": [C], "gravity": [g], "forward_dynamics": [cholesky_solve(H, tau - bias)],
+        "singularity": [conditioning_of(geometric, square_inverse(geometric), guarded=True),
+                        representation],
+    }
+    inputs = {"q": q, "qd": qd, "qdd": qdd, "tau": tau}
+    specs = {spec.name: spec for spec in function_specs(model)}
+
+    def make(spec: FunctionSpec, args, outs) -> ca.Function:
+        return ca.Function(f"{prefix}_{spec.name}", args, [ca.densify(o) for o in outs],
+                           [p.name for p in spec.inputs], [p.name for p in spec.outputs],
+                           {"cse": True})
+
+    functions = {name: make(spec, [inputs[p.name] for p in spec.inputs], sx_values[name])
+                 for name, spec in specs.items() if name in sx_values}
+
+    ct = converter(True)
+    H_t, g_t = ct.matrix(dyn.inertia), ct.matrix(dyn.gravity)
+    tau_t = (ca.mtimes(H_t, qdd) + coriolis_times_velocity(H_t, q, qd)
+             + ca.mtimes(ct.matrix(dyn.friction), qd) + g_t)
+    tau_theta = ca.Function(f"{prefix}_inverse_dynamics_theta", [q, qd, qdd, theta], [tau_t],
+                            ["q", "qd", "qdd", "theta"], ["tau"], {"cse": True})
+
+    mq, mqd, mqdd = (ca.MX.sym(s, n) for s in ("q", "qd", "qdd"))
+    m_in = {"q": mq, "qd": mqd, "qdd": mqdd}
+    Ji = functions["jacobian_inv"](mq)
+    Hm = functions["inertia"](mq)
+    p = len(used)
+    wrapped = {
+        "inverse_dynamics": tau_theta(mq, mqd, mqdd, theta_values),
+        "regressor": tau_theta.map(p)(ca.repmat(mq, 1, p), ca.repmat(mqd, 1, p),
+                                      ca.repmat(mqdd, 1, p), ca.DM.eye(p)),
+        "task_inertia": ca.mtimes([Ji.T, Hm, Ji]),
+        "task_coriolis": ca.mtimes(Ji.T, ca.mtimes(functions["coriolis"](mq, mqd), Ji)
+                                   + ca.mtimes(Hm, functions["jacobian_inv_dot"](mq, mqd))),
+        "task_friction": ca.mtimes([Ji.T, ca.DM(ca.evalf(D)), Ji]),
+        "task_gravity": ca.mtimes(Ji.T, functions["gravity"](mq)),
+    }
+    for name, value in wrapped.items():
+        spec = specs[name]
+        functions[name] = make(spec, [m_in[p.name] for p in spec.inputs], [value])
+    return {spec.name: functions[spec.name] for spec in function_specs(model)}
+
+
 def build_functions(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     """One casadi.Function per spec, named ``<prefix>_<name>``, numbers substituted."""
+    if not model.symbolic_derivatives:
+        return _build_spatial(model, prefix)
     sym = model.symbols
     n = model.description.dof
     q, qd, qdd, tau = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd", "tau"))
@@ -177,3 +340,4 @@ def build_functions(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
             {"cse": True},
         )
     return functions
+

@@ -23,7 +23,7 @@ import casadi as ca
 from derive.model import RobotModel
 
 from .bridge import SxConverter
-from .functions import TASK_UNITS, FunctionSpec, Port
+from .functions import TASK_UNITS, FunctionSpec, Port, task_kinematics
 
 OBSERVER_START = {"measured": 0.0, "desired": 1.0}
 GAIN_BLOCKS = ("Kp", "Lambda_x", "Lambda_z", "K_beta", "K_gamma")
@@ -90,15 +90,12 @@ def _sign(s: ca.SX, eps: ca.SX) -> ca.SX:
 def build_law(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     """`<prefix>_cso_init` and `<prefix>_cso_step` from f(q) and J⁻¹(q) alone."""
     n = model.description.dof
-    kin = model.kinematics
     q = ca.SX.sym("q", n)
     bindings = {s.symbol: s.value for s in model.symbols.kinematic}
     bindings.update({model.symbols.q[i]: q[i] for i in range(n)})
     conv = SxConverter(bindings)
-    x_of_q = conv.matrix(kin.x)
-    J = conv.matrix(kin.jacobian)
-    J_inv = conv.matrix(kin.jacobian_inv)
-    conditioning = n / (ca.sqrt(ca.sumsqr(J)) * ca.sqrt(ca.sumsqr(J_inv)))
+    x_of_q, J, J_inv, conditioning = task_kinematics(model.kinematics, conv,
+                                                     model.symbolic_derivatives)
 
     gains = ca.SX.sym("gains", 5 * n + 3)
     G = _split_gains(gains, n)

@@ -1,0 +1,171 @@
+"""The control-observer of the paper, sample by sample, and the baseline it improves on.
+
+`ControlObserver` is a thin stateful layer over the generated, model-free
+``cso_init``/``cso_step`` (eqs. (5)–(18), forward Euler at the sample period ``dt``; see
+``cso_codegen/build/law.py`` for the discretisation): it owns the controller state
+[x̂, x̂˙_o, σ, s(0)] and keeps the last diagnostics (x, z, x̂˙, s, s_1, conditioning).
+
+`BackwardDifferenceController` is the paper's motivation: the same law (10)–(18) fed by a
+backward-difference velocity instead of the observer (x̂ = x, x̂˙ = (x_k − x_{k−1})/T,
+z = 0), computed here in numpy from x = f(q) and J⁻¹(q) only.
+
+Both take only measured joint positions q and the reference (x_d, ẋ_d, ẍ_d); neither sees
+the dynamic model. Both can run "without s_d" (s(0) forced to 0, so s_d ≡ 0, eq. (13)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .gains import Gains, GainsError
+
+OBSERVER_STARTS = ("desired", "measured")
+
+
+def _gain_vector(robot, gains: Gains | np.ndarray) -> np.ndarray:
+    n = robot.dof
+    layout = robot.manifest["controller"]["gain_layout"]
+    if isinstance(gains, Gains):
+        return gains.vector(n, layout)
+    vec = np.asarray(gains, dtype=float).ravel()
+    size = max(e["offset"] + e["size"] for e in layout)
+    if vec.shape != (size,):
+        raise GainsError(f"gain vector: has {vec.size} entries, the layout of {robot.name} "
+                         f"needs {size} (5n + 3)")
+    return vec.copy()
+
+
+def _check_dt(dt: float) -> float:
+    dt = float(dt)
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"sample period dt must be a positive number of seconds, got {dt!r}")
+    return dt
+
+
+class ControlObserver:
+    """Cartesian control-observer (5)–(18) on the generated ``cso_step``.
+
+    ``observer_start`` is the reading of x̂(0) (EQUATIONS.md, "Readings the paper leaves
+    open"): ``"desired"`` starts the observer at x_d(0) (s(0) = 0, s_d ≡ 0, the initial
+    error shows up as observation error), ``"measured"`` at x(0) (z(0) = 0,
+    s(0) = Λ_x (x(0) − x_d(0))). Both start with x̂˙(0) = 0 and σ(0) = 0.
+    ``with_sd=False`` forces s(0) = 0, i.e. the law without s_d.
+    """
+
+    def __init__(self, robot, gains: Gains | np.ndarray, dt: float = 1e-3,
+                 observer_start: str = "desired", with_sd: bool = True):
+        controller = robot.manifest["controller"]
+        if observer_start not in controller["observer_start"]:
+            raise ValueError(f"observer_start must be one of "
+                             f"{', '.join(sorted(controller['observer_start']))}, got "
+                             f"{observer_start!r}")
+        self.robot = robot
+        self.n = robot.dof
+        self.gains = gains
+        self.gain_vector = _gain_vector(robot, gains)
+        self.dt = _check_dt(dt)
+        self.observer_start = observer_start
+        self.with_sd = bool(with_sd)
+        self._start_code = float(controller["observer_start"][observer_start])
+        layout = controller["state_layout"]
+        n = self.n
+        self._blocks = {name: slice(i * n, (i + 1) * n) for i, name in enumerate(layout)}
+        self._init = robot.cso_init
+        self._step = robot.cso_step
+        self.state: np.ndarray | None = None
+        self._clear_diagnostics()
+
+    def _clear_diagnostics(self) -> None:
+        nan = np.full(self.n, np.nan)
+        self.x, self.z, self.xhat_dot, self.s, self.s1 = (nan.copy() for _ in range(5))
+        self.conditioning = np.nan
+
+    def reset(self, q0, reference_at_0) -> None:
+        """Initial state from the first measurement q0 and (x_d(0), ẋ_d(0), …)."""
+        x_d0, xd_dot0 = reference_at_0[0], reference_at_0[1]
+        self.state = np.asarray(self._init(q0, x_d0, xd_dot0, self.gain_vector,
+                                           self._start_code), dtype=float).ravel()
+        if not self.with_sd:
+            self.state[self._blocks["s0"]] = 0.0
+        self._clear_diagnostics()
+
+    def step(self, t: float, q, reference) -> np.ndarray:
+        """τ at sample time t from measured q and (x_d, ẋ_d, ẍ_d); advances the state."""
+        if self.state is None:
+            raise RuntimeError("ControlObserver.step before reset()")
+        x_d, xd_dot, xd_ddot = reference
+        (tau, self.state, self.x, self.z, self.xhat_dot, self.s, self.s1,
+         conditioning) = self._step(q, t, self.state, x_d, xd_dot, xd_ddot,
+                                    self.gain_vector, self.dt)
+        self.conditioning = float(conditioning[0])
+        return tau
+
+    def block(self, name: str) -> np.ndarray:
+        """One block of the state to be used at the next sample: xhat, xhat_dot_o, sigma, s0."""
+        return self.state[self._blocks[name]]
+
+
+class BackwardDifferenceController:
+    """The law (10)–(18) with x̂ = x, x̂˙ = (x_k − x_{k−1})/T and z = 0 (no observer).
+
+    x̂˙ at the first sample is 0 (x_{−1} = x_0), matching the observer's x̂˙(0) = 0, and
+    s(0) = −ẋ_d(0) + Λ_x (x(0) − x_d(0)); σ integrates (16) by forward Euler, like the
+    generated law.
+    """
+
+    def __init__(self, robot, gains: Gains | np.ndarray, dt: float = 1e-3,
+                 with_sd: bool = True):
+        self.robot = robot
+        self.n = n = robot.dof
+        self.gains = gains
+        self.gain_vector = vec = _gain_vector(robot, gains)
+        self.dt = _check_dt(dt)
+        self.with_sd = bool(with_sd)
+        blocks = {e["name"]: vec[e["offset"]:e["offset"] + e["size"]]
+                  for e in robot.manifest["controller"]["gain_layout"]}
+        self._Kp, self._Lx = blocks["Kp"], blocks["Lambda_x"]
+        self._Kb, self._Kg = blocks["K_beta"], blocks["K_gamma"]
+        self._k, self._eps = float(blocks["k"][0]), float(blocks["sign_eps"][0])
+        self._fk = robot.fk
+        self._jacobian_inv = robot.jacobian_inv
+        self._conditioning = robot.conditioning
+        self._x_prev = np.zeros(n)
+        self.sigma = np.zeros(n)
+        self.s0 = np.zeros(n)
+        self._ready = False
+        self.z = np.zeros(n)
+        self.x = self.xhat_dot = self.s = self.s1 = np.full(n, np.nan)
+        self.conditioning = np.nan
+
+    def reset(self, q0, reference_at_0) -> None:
+        x_d0, xd_dot0 = reference_at_0[0], reference_at_0[1]
+        x0 = self._fk(q0)
+        self._x_prev[:] = x0
+        self.sigma[:] = 0.0
+        if self.with_sd:
+            self.s0[:] = -np.asarray(xd_dot0) + self._Lx * (x0 - np.asarray(x_d0))
+        else:
+            self.s0[:] = 0.0
+        self._ready = True
+
+    def _sign(self, s1: np.ndarray) -> np.ndarray:
+        return np.tanh(s1 / self._eps) if self._eps > 0 else np.sign(s1)
+
+    def step(self, t: float, q, reference) -> np.ndarray:
+        if not self._ready:
+            raise RuntimeError("BackwardDifferenceController.step before reset()")
+        x_d, xd_dot, _ = reference
+        x = self._fk(q)
+        xhat_dot = (x - self._x_prev) / self.dt          # backward difference, x̂ = x
+        x_bar = x - x_d
+        s = xhat_dot - xd_dot + self._Lx * x_bar         # (11)
+        s_d = self.s0 * np.exp(-self._k * t)             # (13)
+        s1 = s - s_d                                     # (12)
+        xr_dot = xd_dot - self._Lx * x_bar + s_d - self._Kg * self.sigma  # (10)
+        s_o = xhat_dot - xr_dot                          # (17) with z = 0: ẋ_o = x̂˙
+        tau = -self._Kp * (self._jacobian_inv(q) @ s_o)  # (18)
+        self.sigma += self.dt * (self._Kb * s1 + self._sign(s1))  # (16)
+        self._x_prev[:] = x
+        self.x, self.xhat_dot, self.s, self.s1 = x, xhat_dot, s, s1
+        self.conditioning = float(self._conditioning(q)[0])
+        return tau

@@ -1,0 +1,389 @@
+"""The paper's Section 4 experiment, closed in simulation.
+
+An experiment file (``data/paper_experiment.toml`` is the paper's) names the robot, the
+gains, the initial pose x(0), the desired quintic x_d(t), the duration and sample period,
+the plant switches and the metric bands. `run_experiment` closes the loop
+
+    plant.measure() → q (quantised) → controller.step(t_k, q, x_d(t_k)) → u → plant.step(u)
+
+for duration / T samples (plus the final sample, t = duration) and returns the time
+series and the metrics. q(0) is solved from x(0) offline by Newton steps on f(q) from
+``joint_guess`` (setup, not control); the arm starts at rest.
+
+Variants (`compare_variants`): the observer with either reading of x̂(0), the observer
+without s_d, and the backward-difference baseline with and without s_d.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .artifacts import ArtifactError, find_artifacts
+from .control_observer import OBSERVER_STARTS, BackwardDifferenceController, ControlObserver
+from .gains import DATA, Gains, load_gains
+from .plant import Plant
+from .trajectory import QuinticTrajectory
+
+PAPER_EXPERIMENT = DATA / "paper_experiment.toml"
+ANGLE_UNITS = {"deg": math.pi / 180.0, "rad": 1.0}
+CONTROLLERS = ("observer", "backward_difference")
+
+
+class ExperimentError(ValueError):
+    """An experiment file breaks a rule; the message names the file, the field and the rule."""
+
+
+def task_angle_mask(manifest: dict) -> np.ndarray:
+    """Which task coordinates are angles, from the unit of ``fk``'s output ("[m, m, rad]")."""
+    for entry in manifest["functions"]:
+        if entry["name"] == "fk":
+            units = entry["outputs"][0]["unit"].strip("[]").split(",")
+            return np.array([u.strip() == "rad" for u in units])
+    raise ArtifactError(f"{manifest.get('robot')}: the manifest has no fk function")
+
+
+@dataclass(frozen=True)
+class Variant:
+    """Which controller runs: the observer or the backward-difference baseline."""
+
+    name: str
+    controller: str = "observer"
+    observer_start: str = "desired"
+    with_sd: bool = True
+
+    def __post_init__(self) -> None:
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"variant {self.name}: controller must be one of "
+                             f"{', '.join(CONTROLLERS)}, got {self.controller!r}")
+        if self.observer_start not in OBSERVER_STARTS:
+            raise ValueError(f"variant {self.name}: observer_start must be one of "
+                             f"{', '.join(OBSERVER_STARTS)}, got {self.observer_start!r}")
+
+    @property
+    def label(self) -> str:
+        if self.controller == "backward_difference":
+            text = "backward-difference velocity (x̂ = x, z = 0)"
+        else:
+            text = f"observer, x̂(0) = {'x_d(0)' if self.observer_start == 'desired' else 'x(0)'}"
+        return text if self.with_sd else f"{text}, without s_d"
+
+
+def compare_variants(observer_start: str = "desired") -> tuple[Variant, ...]:
+    """The variants of ``--compare``; the first is the default run.
+
+    Without s_d only differs from the observer when s(0) ≠ 0, i.e. when x̂(0) = x(0), so
+    that variant starts the observer at the measured pose. The baseline has x̂ = x, which
+    is the measured start too; it runs with s_d (the same law) and without.
+    """
+    other = "measured" if observer_start == "desired" else "desired"
+    return (
+        Variant("observer", "observer", observer_start),
+        Variant(f"observer_{other}", "observer", other),
+        Variant("observer_no_sd", "observer", "measured", with_sd=False),
+        Variant("backward_difference", "backward_difference", "measured"),
+        Variant("backward_difference_no_sd", "backward_difference", "measured",
+                with_sd=False),
+    )
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One experiment, SI units throughout (angles in rad)."""
+
+    robot: str
+    gains_file: Path
+    duration: float
+    sample_period: float
+    observer_start: str
+    initial_pose: tuple[float, ...]
+    joint_guess: tuple[float, ...]
+    trajectory: QuinticTrajectory
+    coulomb: bool = True
+    substeps: int = 10
+    quantize: bool = True
+    settle_time: float = 2.0
+    position_band: float = 1e-3
+    orientation_band: float = math.radians(0.5)
+    source: str = "<experiment>"
+
+    @property
+    def samples(self) -> int:
+        return int(round(self.duration / self.sample_period))
+
+    def gains(self) -> Gains:
+        return load_gains(self.gains_file)
+
+
+class _Reader:
+    """Typed access to one table of an experiment file, with messages for people."""
+
+    def __init__(self, doc: dict, table: str, source: str, required: bool = True):
+        self.source, self.table = source, table
+        if table not in doc and not required:
+            doc = {table: {}}
+        if table not in doc:
+            raise ExperimentError(f"{source}: [{table}]: missing table")
+        if not isinstance(doc[table], dict):
+            raise ExperimentError(f"{source}: [{table}]: must be a table")
+        self.data = doc[table]
+
+    def fail(self, key: str, rule: str):
+        raise ExperimentError(f"{self.source}: {self.table}.{key}: {rule}")
+
+    def check_keys(self, allowed: tuple[str, ...]) -> None:
+        for key in self.data:
+            if key not in allowed:
+                self.fail(key, f"unknown key (known: {', '.join(allowed)})")
+
+    def raw(self, key: str, default=None):
+        if key not in self.data:
+            if default is None:
+                self.fail(key, "missing (required)")
+            return default
+        return self.data[key]
+
+    def number(self, key: str, default=None, positive=True) -> float:
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            self.fail(key, f"must be a number, got {value!r}")
+        if not math.isfinite(value) or (positive and value <= 0):
+            self.fail(key, f"must be a finite number{' > 0' if positive else ''}, got {value!r}")
+        return float(value)
+
+    def flag(self, key: str, default: bool) -> bool:
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            self.fail(key, f"must be true or false, got {value!r}")
+        return value
+
+    def vector(self, key: str, n: int) -> np.ndarray:
+        value = self.raw(key)
+        if not isinstance(value, list) or len(value) != n:
+            self.fail(key, f"must be a list of {n} numbers, got {value!r}")
+        for i, v in enumerate(value):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                self.fail(f"{key}[{i}]", f"must be a finite number, got {v!r}")
+        return np.array(value, dtype=float)
+
+    def choice(self, key: str, options, default=None) -> str:
+        value = self.raw(key, default)
+        if value not in options:
+            self.fail(key, f"must be one of {', '.join(options)}, got {value!r}")
+        return value
+
+
+def load_experiment(path: str | Path, robot: str | None = None) -> Experiment:
+    """Read and validate an experiment file (format: ``data/paper_experiment.toml``).
+
+    ``robot`` replaces the file's robot before the file is checked against it.
+    """
+    path = Path(path)
+    source = str(path)
+    try:
+        doc = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise ExperimentError(f"{source}: cannot read the experiment file "
+                              f"({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ExperimentError(f"{source}: not valid TOML ({exc})") from None
+    tables = ("experiment", "initial", "trajectory", "plant", "metrics")
+    for key in doc:
+        if key not in tables:
+            raise ExperimentError(f"{source}: [{key}]: unknown table (known: "
+                                  f"{', '.join(tables)})")
+    main = _Reader(doc, "experiment", source)
+    main.check_keys(("robot", "gains", "duration", "sample_period", "observer_start",
+                     "angle_unit"))
+    robot = robot or main.raw("robot")
+    if not isinstance(robot, str):
+        main.fail("robot", f"must be a robot name, got {robot!r}")
+    try:
+        manifest = find_artifacts(robot).manifest
+    except ArtifactError as exc:
+        main.fail("robot", str(exc))
+    angles = task_angle_mask(manifest)
+    n = int(manifest["dof"])
+    gains_name = main.raw("gains")
+    if not isinstance(gains_name, str):
+        main.fail("gains", f"must be a file name, got {gains_name!r}")
+    gains_file = (path.parent / gains_name).resolve()
+    if not gains_file.is_file():
+        main.fail("gains", f"no such file {gains_file}")
+    unit = ANGLE_UNITS[main.choice("angle_unit", tuple(ANGLE_UNITS), "rad")]
+    task_scale = np.where(angles, unit, 1.0)
+    duration = main.number("duration")
+    sample_period = main.number("sample_period")
+    if sample_period > duration:
+        main.fail("sample_period", f"must not exceed duration ({duration} s)")
+
+    initial = _Reader(doc, "initial", source)
+    initial.check_keys(("pose", "joint_guess"))
+    pose = initial.vector("pose", n) * task_scale
+    guess = initial.vector("joint_guess", n) * unit
+
+    traj = _Reader(doc, "trajectory", source)
+    traj.check_keys(("start", "goal", "t_final"))
+    trajectory = QuinticTrajectory(tuple(traj.vector("start", n) * task_scale),
+                                   tuple(traj.vector("goal", n) * task_scale),
+                                   traj.number("t_final"))
+
+    plant = _Reader(doc, "plant", source, required=False)
+    plant.check_keys(("coulomb", "substeps", "quantize"))
+    substeps = plant.raw("substeps", 10)
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+        plant.fail("substeps", f"must be a positive integer, got {substeps!r}")
+
+    metrics = _Reader(doc, "metrics", source, required=False)
+    metrics.check_keys(("settle_time", "position_band", "orientation_band"))
+    settle_time = metrics.number("settle_time", 2.0, positive=False)
+    if settle_time < 0:
+        metrics.fail("settle_time", f"must be >= 0, got {settle_time!r}")
+    return Experiment(
+        robot=robot, gains_file=gains_file, duration=duration, sample_period=sample_period,
+        observer_start=main.choice("observer_start", OBSERVER_STARTS, "desired"),
+        initial_pose=tuple(pose), joint_guess=tuple(guess), trajectory=trajectory,
+        coulomb=plant.flag("coulomb", True), substeps=substeps,
+        quantize=plant.flag("quantize", True),
+        settle_time=settle_time,
+        position_band=metrics.number("position_band", 1e-3),
+        orientation_band=metrics.number("orientation_band", 0.5) * unit,
+        source=source)
+
+
+def paper_experiment() -> Experiment:
+    """Section 4 of the paper (shipped ``data/paper_experiment.toml``)."""
+    return load_experiment(PAPER_EXPERIMENT)
+
+
+def initial_joints(robot, pose, guess, tol: float = 1e-12, iterations: int = 20) -> np.ndarray:
+    """q with f(q) = pose by Newton steps q ← q + J⁻¹(q)(pose − f(q)) from ``guess``."""
+    q = np.array(guess, dtype=float)
+    pose = np.asarray(pose, dtype=float)
+    for _ in range(iterations):
+        error = pose - robot.fk(q)
+        if np.max(np.abs(error)) < tol:
+            return q
+        q = q + robot.jacobian_inv(q) @ error
+    raise ExperimentError(f"no joint configuration found for x(0) = {pose.tolist()} from "
+                          f"{np.asarray(guess).tolist()} in {iterations} Newton steps "
+                          f"(residual {np.max(np.abs(pose - robot.fk(q))):.3g})")
+
+
+@dataclass
+class ExperimentResult:
+    """Time series (one row per sample, SI units) and metrics of one run."""
+
+    experiment: Experiment
+    variant: Variant
+    series: dict[str, np.ndarray]
+    metrics: dict
+
+
+def run_experiment(experiment: Experiment | None = None, variant: Variant | None = None, *,
+                   robot=None, gains: Gains | None = None, plant: Plant | None = None
+                   ) -> ExperimentResult:
+    """Close the loop of ``experiment`` (default: the paper's) with ``variant``."""
+    from .loader import load_robot
+
+    experiment = experiment or paper_experiment()
+    variant = variant or Variant("observer", observer_start=experiment.observer_start)
+    robot = robot or load_robot(experiment.robot)
+    gains = gains or experiment.gains()
+    T = experiment.sample_period
+    if plant is None:
+        plant = Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps, dt=T,
+                      quantize=experiment.quantize)
+    if variant.controller == "observer":
+        controller = ControlObserver(robot, gains, T, variant.observer_start, variant.with_sd)
+    else:
+        controller = BackwardDifferenceController(robot, gains, T, variant.with_sd)
+
+    n, count = robot.dof, experiment.samples + 1
+    t = np.arange(count) * T
+    x_d, xd_dot, xd_ddot = experiment.trajectory.sample(t)
+    q0 = initial_joints(robot, experiment.initial_pose, experiment.joint_guess)
+    series = {name: np.empty((count, n)) for name in (
+        "q", "qd", "q_measured", "x_measured", "z", "xhat_dot", "s", "s1", "u",
+        "tau_joint", "tau_friction")}
+    conditioning = np.empty(count)
+    q_, qd_, qm_, xm_, z_, xhd_, s_, s1_, u_, tj_, tf_ = (series[k] for k in (
+        "q", "qd", "q_measured", "x_measured", "z", "xhat_dot", "s", "s1", "u",
+        "tau_joint", "tau_friction"))
+
+    plant.reset(q0)
+    controller.reset(plant.measure(), (x_d[0], xd_dot[0], xd_ddot[0]))
+    for k in range(count):
+        q_[k], qd_[k] = plant.q, plant.qd
+        qm = plant.measure()
+        u = controller.step(t[k], qm, (x_d[k], xd_dot[k], xd_ddot[k]))
+        qm_[k], u_[k] = qm, u
+        xm_[k], z_[k], xhd_[k] = controller.x, controller.z, controller.xhat_dot
+        s_[k], s1_[k] = controller.s, controller.s1
+        conditioning[k] = controller.conditioning
+        if k + 1 < count:
+            plant.step(u)
+        tj_[k], tf_[k] = plant.tau_joint, plant.tau_friction
+
+    series.update(t=t, x=robot.fk.batch(q_), x_d=x_d, xd_dot=xd_dot, xd_ddot=xd_ddot,
+                  u_applied=np.clip(u_, -plant.voltage_limit, plant.voltage_limit),
+                  saturated=np.abs(u_) > plant.voltage_limit, conditioning=conditioning)
+    series["tracking_error"] = series["x"] - x_d
+    metrics = compute_metrics(series, experiment, plant, task_angle_mask(robot.manifest))
+    return ExperimentResult(experiment, variant, series, metrics)
+
+
+def _error_stats(error: np.ndarray, t: np.ndarray, settle: float, band: np.ndarray) -> dict:
+    after = t >= settle
+    inside = np.abs(error) < band
+    # a run shorter than the settle time has no "after": None (JSON null) per axis
+    late = (np.max(np.abs(error[after]), axis=0).tolist() if after.any()
+            else [None] * error.shape[1])
+    return {
+        "rms": np.sqrt(np.mean(error**2, axis=0)).tolist(),
+        "max_abs": np.max(np.abs(error), axis=0).tolist(),
+        "max_abs_after_settle": late,
+        "final": error[-1].tolist(),
+        "share_inside_band": np.mean(inside, axis=0).tolist(),
+        "share_all_inside_band": float(np.mean(np.all(inside, axis=1))),
+    }
+
+
+def compute_metrics(series: dict, experiment: Experiment, plant: Plant,
+                    angle_mask: np.ndarray) -> dict:
+    """Tracking/observation error statistics and input measures (SI units, per axis/joint).
+
+    ``total_variation_per_second`` = Σ_k |u_{k+1} − u_k| / duration per joint: a smooth
+    input sweeping a few volts has ~1 V/s, chattering raises it by orders of magnitude.
+    """
+    t = series["t"]
+    band = np.where(angle_mask, experiment.orientation_band, experiment.position_band)
+    u = series["u"]
+    duration = t[-1] - t[0]
+    q = series["q"]
+    return {
+        "units": {"task": ["rad" if a else "m" for a in angle_mask], "input": "V",
+                  "time": "s"},
+        "settle_time": experiment.settle_time,
+        "band": band.tolist(),
+        "tracking_error": _error_stats(series["tracking_error"], t, experiment.settle_time,
+                                       band),
+        "observation_error": _error_stats(series["z"], t, experiment.settle_time, band),
+        "input": {
+            "min": u.min(axis=0).tolist(),
+            "max": u.max(axis=0).tolist(),
+            "saturation_count": int(series["saturated"].sum()),
+            "saturation_count_per_joint": series["saturated"].sum(axis=0).tolist(),
+            "total_variation_per_second": (np.abs(np.diff(u, axis=0)).sum(axis=0)
+                                           / duration).tolist(),
+        },
+        "joints": {
+            "inside_limits": bool(np.all((q >= plant.lower) & (q <= plant.upper))),
+            "max_speed": np.max(np.abs(series["qd"]), axis=0).tolist(),
+            "min_conditioning": float(np.min(series["conditioning"])),
+        },
+    }

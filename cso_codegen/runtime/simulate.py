@@ -1,0 +1,180 @@
+"""`python -m cso_codegen simulate`: the paper's Section 4 experiment in simulation.
+
+Runs the experiment (default: the shipped ``data/paper_experiment.toml``) with the
+control-observer — or, with ``--compare``, every variant of `compare_variants` — and
+writes into ``--out``:
+
+- ``metrics.json``: per variant the tracking/observation error statistics, the input
+  range, saturation count and total variation per second (SI units, stated inside);
+- ``timeseries.npz``: every series of every variant, keys ``<variant>/<series>``;
+- ``fig3_tracking.png``, ``fig4_errors.png``, ``fig5_inputs.png``: the paper's Figs. 3–5
+  for the first variant (with ``--compare`` also ``<variant>/fig*.png`` for the others).
+
+All files are produced in a temporary folder first and moved into place at the end, so
+a failed run leaves ``--out`` as it was. Bad input (experiment or gain file) is reported
+as ``file: field: rule`` with exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .artifacts import ArtifactError
+from .control_observer import OBSERVER_STARTS
+from .experiment import (
+    PAPER_EXPERIMENT,
+    ExperimentError,
+    Variant,
+    compare_variants,
+    load_experiment,
+    run_experiment,
+    task_angle_mask,
+)
+from .gains import GainsError, load_gains
+
+EXIT_BAD_INPUT = 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m cso_codegen simulate",
+        description="Close the control-observer loop on the simulated robot (the paper's "
+                    "Section 4 by default) and write metrics.json, timeseries.npz and "
+                    "the paper's Figs. 3-5 as PNG.")
+    parser.add_argument("--experiment", type=Path, default=PAPER_EXPERIMENT, metavar="FILE",
+                        help="experiment TOML (default: the shipped paper_experiment.toml)")
+    parser.add_argument("--robot", metavar="NAME",
+                        help="generated robot to use instead of the experiment's")
+    parser.add_argument("--gains", type=Path, metavar="FILE",
+                        help="gain TOML instead of the experiment's (default: the paper's)")
+    parser.add_argument("--out", type=Path, default=Path("out/simulate"), metavar="DIR",
+                        help="output folder (default: ./out/simulate)")
+    parser.add_argument("--compare", action="store_true",
+                        help="also run the observer with the other x̂(0), without s_d, and "
+                             "the backward-difference baseline with and without s_d")
+    parser.add_argument("--observer-start", choices=OBSERVER_STARTS, default=None,
+                        help="x̂(0) = x_d(0) ('desired') or x(0) ('measured'); default: "
+                             "the experiment file's")
+    return parser
+
+
+def _mm_deg(values, mask) -> np.ndarray:
+    return np.asarray(values, dtype=float) * np.where(mask, 180.0 / np.pi, 1e3)
+
+
+def metrics_table(results, mask: np.ndarray) -> str:
+    """One row per variant: the numbers of the paper's claims, in mm, degrees and volts."""
+    def triple(v, fmt="{:6.3f}"):
+        return " ".join(fmt.format(x) for x in v)
+
+    width = max(len(r.variant.name) for r in results)
+    axes = "[mm mm °]"
+    head = (f"{'variant':<{width}}  {'RMS Δx ' + axes:<20s}  {'max Δx t≥2s ' + axes:<20s}  "
+            f"{'in band':>7s}  {'max z t≥2s ' + axes:<20s}  {'u min..max [V]':>14s}  "
+            f"{'sat':>4s}  {'TV [V/s] per joint':<20s}")
+    lines = [head, "-" * len(head)]
+    for r in results:
+        m = r.metrics
+        te, oe, u = m["tracking_error"], m["observation_error"], m["input"]
+        lines.append(
+            f"{r.variant.name:<{width}}  {triple(_mm_deg(te['rms'], mask)):<20s}  "
+            f"{triple(_mm_deg(te['max_abs_after_settle'], mask)):<20s}  "
+            f"{100 * te['share_all_inside_band']:6.1f}%  "
+            f"{triple(_mm_deg(oe['max_abs_after_settle'], mask)):<20s}  "
+            f"{min(u['min']):6.2f}..{max(u['max']):5.2f}  {u['saturation_count']:4d}  "
+            f"{triple(u['total_variation_per_second'], '{:6.2f}'):<20s}")
+    return "\n".join(lines)
+
+
+def _write_outputs(results, folder: Path, voltage_limit, compare: bool) -> None:
+    from .plots import paper_figures
+
+    experiment = results[0].experiment
+    doc = {
+        "experiment": {
+            "source": experiment.source, "robot": experiment.robot,
+            "gains": str(experiment.gains_file), "duration": experiment.duration,
+            "sample_period": experiment.sample_period, "coulomb": experiment.coulomb,
+            "substeps": experiment.substeps, "quantize": experiment.quantize,
+        },
+        "variants": {
+            r.variant.name: {"label": r.variant.label, "controller": r.variant.controller,
+                             "observer_start": r.variant.observer_start,
+                             "with_sd": r.variant.with_sd, "metrics": r.metrics}
+            for r in results},
+    }
+    (folder / "metrics.json").write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n")
+    arrays = {f"{r.variant.name}/{key}": value for r in results
+              for key, value in r.series.items()}
+    np.savez(folder / "timeseries.npz", **arrays)
+    paper_figures(results[0], folder, voltage_limit)
+    if compare:
+        for r in results[1:]:
+            paper_figures(r, folder / r.variant.name, voltage_limit)
+
+
+def _move_into(source: Path, target: Path) -> None:
+    """Move every file of ``source`` into ``target`` (replacing), keeping sub-folders."""
+    for path in sorted(source.rglob("*")):
+        if path.is_file():
+            dest = target / path.relative_to(source)
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.move(str(path), str(dest))
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    start = time.perf_counter()
+
+    def say(text: str) -> None:
+        print(f"[{time.perf_counter() - start:6.2f} s] {text}", flush=True)
+
+    from .loader import load_robot
+    from .plant import Plant
+
+    try:
+        experiment = load_experiment(args.experiment, robot=args.robot)
+        if args.observer_start:
+            experiment = replace(experiment, observer_start=args.observer_start)
+        gains = load_gains(args.gains) if args.gains else experiment.gains()
+        robot = load_robot(experiment.robot)
+        gains.vector(robot.dof, robot.manifest["controller"]["gain_layout"])
+    except (ExperimentError, GainsError, ArtifactError) as exc:
+        sys.stderr.write(f"error: {exc}\n")
+        return EXIT_BAD_INPUT
+    say(f"robot {robot.name} ({robot.backend}), gains {gains.source}, "
+        f"{experiment.samples} samples of {experiment.sample_period * 1e3:g} ms")
+
+    plant = Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps,
+                  dt=experiment.sample_period, quantize=experiment.quantize)
+    variants = (compare_variants(experiment.observer_start) if args.compare else
+                (Variant("observer", observer_start=experiment.observer_start),))
+    results = []
+    for variant in variants:
+        t0 = time.perf_counter()
+        results.append(run_experiment(experiment, variant, robot=robot, gains=gains,
+                                      plant=plant))
+        say(f"{variant.name:<28s} {variant.label}: {time.perf_counter() - t0:5.2f} s")
+
+    say("writing metrics, time series and figures")
+    args.out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=args.out, prefix=".simulate-") as tmp:
+        _write_outputs(results, Path(tmp), plant.voltage_limit, args.compare)
+        _move_into(Path(tmp), args.out)
+    say(f"wrote metrics.json, timeseries.npz and Figs. 3-5 to {args.out}")
+    print()
+    print(metrics_table(results, task_angle_mask(robot.manifest)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

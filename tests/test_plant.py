@@ -1,0 +1,205 @@
+"""The simulated A465: RK4 against a hand-written integrator, fourth-order convergence,
+energy, exact stick-slip, amplifier saturation and encoder quantisation."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from cso_codegen.runtime.plant import Plant, coulomb_velocity
+
+START = np.radians([90.0, -90.0, 0.0])
+
+
+def _column(robot, key):
+    return np.array([float(j[key]) for j in robot.manifest["plant"]["joints"]])
+
+
+def _rk4_reference(robot, q, qd, tau, dt, substeps):
+    """Classical RK4 on q̈ = forward_dynamics(q, q̇, τ), written out, τ held."""
+    h = dt / substeps
+    fd = robot.forward_dynamics
+    for _ in range(substeps):
+        k1q, k1v = qd, fd(q, qd, tau)
+        k2q, k2v = qd + h / 2 * k1v, fd(q + h / 2 * k1q, qd + h / 2 * k1v, tau)
+        k3q, k3v = qd + h / 2 * k2v, fd(q + h / 2 * k2q, qd + h / 2 * k2v, tau)
+        k4q, k4v = qd + h * k3v, fd(q + h * k3q, qd + h * k3v, tau)
+        q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+        qd = qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    return q, qd
+
+
+def test_without_coulomb_a_sample_is_rk4_of_the_generated_dynamics(robot):
+    plant = Plant(robot, coulomb=False)
+    q0, qd0 = np.radians([60.0, -40.0, 30.0]), np.array([0.7, -1.1, 2.0])
+    plant.reset(q0, qd0)
+    q, qd = q0, qd0
+    tpv = _column(robot, "torque_per_volt")
+    for k in range(25):
+        u = np.array([1.5, -2.0, 0.5]) * np.cos(0.3 * k)
+        plant.step(u)
+        q, qd = _rk4_reference(robot, q, qd, tpv * u, 1e-3, 10)
+        np.testing.assert_allclose(plant.q, q, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(plant.qd, qd, rtol=0, atol=1e-11)
+    assert plant.t == pytest.approx(0.025)
+
+
+def test_rk4_converges_with_fourth_order(robot):
+    q0, qd0, u = np.radians([60.0, -40.0, 30.0]), np.array([2.0, -3.0, 4.0]), [5.0, -4.0, 3.0]
+
+    def run(substeps):
+        plant = Plant(robot, coulomb=False, substeps=substeps, backend="vm")
+        plant.reset(q0, qd0)
+        for _ in range(20):
+            plant.step(u)
+        return np.r_[plant.q, plant.qd]
+
+    fine = run(80)
+    err5, err10 = (np.abs(run(s) - fine).max() for s in (5, 10))
+    assert err10 < 1e-10
+    assert 10 < err5 / err10 < 25  # 2⁴ = 16
+
+
+def test_compiled_and_virtual_machine_plants_agree(robot):
+    a, b = Plant(robot, backend="compiled"), Plant(robot, backend="vm")
+    for plant in (a, b):
+        plant.reset(START + 0.01)
+    for k in range(200):
+        u = np.array([0.9, 1.5, 0.1]) + 0.5 * np.sin(0.05 * k)
+        a.step(u)
+        b.step(u)
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(a.tau_friction, b.tau_friction, rtol=0, atol=1e-10)
+
+
+def _energy_terms(robot, qs, qds, dt):
+    """Kinetic energy per sample and the cumulated ∫ g(q)ᵀq̇ dt, ∫ q̇ᵀ D q̇ dt (trapezoid)."""
+    H = robot.inertia.batch(qs)
+    kinetic = 0.5 * np.einsum("ki,kij,kj->k", qds, H, qds)
+    g = robot.gravity.batch(qs)
+    D = _column(robot, "viscous_friction")
+    power_g = np.einsum("ki,ki->k", g, qds)
+    power_d = np.einsum("ki,ki->k", qds * D, qds)
+
+    def cumulated(p):
+        return np.concatenate([[0.0], np.cumsum(0.5 * (p[1:] + p[:-1]) * dt)])
+
+    return kinetic, cumulated(power_g), cumulated(power_d)
+
+
+def _free_run(robot, coulomb, samples=600):
+    plant = Plant(robot, coulomb=coulomb)
+    plant.reset(np.radians([70.0, -50.0, 20.0]), np.array([0.5, -0.8, 1.5]))
+    qs, qds = [plant.q.copy()], [plant.qd.copy()]
+    for _ in range(samples):
+        plant.step(np.zeros(3))
+        qs.append(plant.q.copy())
+        qds.append(plant.qd.copy())
+    return np.array(qs), np.array(qds)
+
+
+def test_energy_balance_without_coulomb(robot):
+    """u = 0: KE + U + viscous losses stays constant (U from ∫ gᵀ q̇, gravity = ∂U/∂q)."""
+    qs, qds = _free_run(robot, coulomb=False)
+    kinetic, potential, lost = _energy_terms(robot, qs, qds, 1e-3)
+    total = kinetic + potential + lost
+    swing = np.ptp(kinetic)
+    assert swing > 1.0  # the arm really falls: joules move between KE and U
+    assert np.max(np.abs(total - total[0])) < 1e-4 * swing
+
+
+def test_coulomb_friction_only_removes_energy(robot):
+    qs, qds = _free_run(robot, coulomb=True)
+    kinetic, potential, lost = _energy_terms(robot, qs, qds, 1e-3)
+    total = kinetic + potential + lost
+    swing = np.ptp(kinetic)
+    assert np.all(np.diff(total) < 1e-6 * swing)
+    assert total[-1] < total[0] - 0.01 * swing  # and it does remove some
+
+
+def test_stiction_holds_exactly_below_the_coulomb_level(robot):
+    plant = Plant(robot)
+    tpv, fc = _column(robot, "torque_per_volt"), _column(robot, "coulomb_friction")
+    plant.reset(START)
+    push = 0.9 * fc * np.array([1.0, -1.0, 1.0])
+    u = (robot.gravity(START) + push) / tpv
+    for _ in range(1000):
+        plant.step(u)
+    np.testing.assert_array_equal(plant.qd, np.zeros(3))
+    np.testing.assert_allclose(plant.q, START, rtol=0, atol=1e-12)
+    # The friction torque is the holding torque, inside its cone. The reported value is
+    # H (v⁺ − v*)/h and v* carries the viscous drag of the predicted motion, O(h d/2H):
+    # 0.7 % on the wrist (d/H ≈ 136 1/s, h = 0.1 ms); the motion itself is exact.
+    np.testing.assert_allclose(plant.tau_friction, -push, rtol=1e-2)
+    assert np.all(np.abs(plant.tau_friction) <= fc)
+
+
+def test_breakaway_above_the_coulomb_level(robot):
+    """Joint 3 pushed by 1.5 f_c3 slides (to the viscous terminal speed) while 1, 2 stick."""
+    plant = Plant(robot)
+    tpv, fc = _column(robot, "torque_per_volt"), _column(robot, "coulomb_friction")
+    d3 = _column(robot, "viscous_friction")[2]
+    plant.reset(START)
+    u = (robot.gravity(START) + np.array([0.0, 0.0, 1.5 * fc[2]])) / tpv
+    for _ in range(100):
+        plant.step(u)
+    assert plant.qd[0] == 0.0 and plant.qd[1] == 0.0
+    terminal = 0.5 * fc[2] / d3
+    assert plant.qd[2] == pytest.approx(terminal, rel=0.05)
+    np.testing.assert_allclose(plant.tau_friction[2], -fc[2], rtol=1e-9)
+
+
+def test_coulomb_step_satisfies_the_friction_cone(robot, rng):
+    """v⁺ of the implicit step: τ_f = H (v⁺ − v*)/h is −f sign(v⁺) when sliding, |τ_f| ≤ f
+    when stuck (checked on random inertias of the workspace and random predictions)."""
+    fc, h = _column(robot, "coulomb_friction"), 1e-4
+    for _ in range(60):
+        q = np.array([rng.uniform(0, np.pi), rng.uniform(-3.4, 0.3), rng.uniform(-1.8, 1.8)])
+        H = robot.inertia(q)
+        v_star = rng.normal(size=3) * rng.choice([1e-4, 1e-3, 1e-2])
+        v = np.asarray(coulomb_velocity(ca.DM(H), ca.DM(v_star), ca.DM(h * fc), 40)).ravel()
+        tau_f = H @ (v - v_star) / h
+        sliding = v != 0
+        np.testing.assert_allclose(tau_f[sliding], -fc[sliding] * np.sign(v[sliding]),
+                                   rtol=1e-6, atol=1e-9)
+        assert np.all(np.abs(tau_f[~sliding]) <= fc[~sliding] * (1 + 1e-6))
+
+
+def test_amplifier_saturation(robot):
+    plant = Plant(robot, coulomb=False)
+    plant.reset(START)
+    u = np.array([100.0, -100.0, 5.0])
+    plant.step(u)
+    tpv, limit = _column(robot, "torque_per_volt"), _column(robot, "voltage_limit")
+    np.testing.assert_allclose(plant.tau_joint, tpv * np.clip(u, -limit, limit))
+    np.testing.assert_array_equal(plant.saturated(u), [True, True, False])
+
+
+def test_encoder_quantisation(robot, rng):
+    plant = Plant(robot)
+    counts = _column(robot, "encoder_counts")
+    np.testing.assert_allclose(plant.resolution, 2 * np.pi / counts)
+    assert plant.resolution[0] == pytest.approx(1.5708e-5, rel=1e-4)  # 400,000 counts
+    assert plant.resolution[2] == pytest.approx(3.1105e-5, rel=1e-4)  # 202,000 counts
+    for _ in range(100):
+        q = rng.uniform(-3.0, 3.0, size=3)
+        plant.reset(q)
+        m = plant.measure()
+        ticks = m / plant.resolution
+        np.testing.assert_allclose(ticks, np.round(ticks), rtol=0, atol=1e-6)
+        assert np.all(np.abs(m - q) <= plant.resolution / 2 * (1 + 1e-9))
+    exact = Plant(robot, quantize=False)
+    exact.reset(q)
+    np.testing.assert_array_equal(exact.measure(), q)
+
+
+def test_plant_arguments_are_checked(robot):
+    with pytest.raises(ValueError, match="substeps"):
+        Plant(robot, substeps=0)
+    with pytest.raises(ValueError, match="dt"):
+        Plant(robot, dt=-1e-3)
+    with pytest.raises(ValueError, match="coulomb_friction"):
+        Plant(robot, coulomb_friction=[-1.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="backend"):
+        Plant(robot, backend="gpu")

@@ -1,0 +1,157 @@
+"""Singularity pre-flight (Remark 1): trajectories near singularities are refused in time.
+
+The six-axis A465 has a wrist singularity (q5 = 0), a representation singularity of its
+ZYZ angles (tool axis vertical) and a reach limit; the planar arm an elbow singularity.
+Each is crossed by a desired trajectory here, and the check must refuse it naming a time
+and pose where it happens; a trajectory that keeps clear is accepted.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from generated_robots import artifacts_root, load_shipped
+
+from cso_codegen.runtime.preflight import (
+    PreflightError,
+    check_trajectory,
+    main,
+    solve_ik,
+)
+from cso_codegen.runtime.trajectory import QuinticTrajectory
+
+WORK_POSE = np.radians([10, 20, -30, 20, -50, 30])  # wrist bent, tool axis tilted
+
+
+@pytest.fixture(scope="module")
+def a465():
+    return load_shipped("a465")
+
+
+@pytest.fixture(scope="module")
+def planar():
+    return load_shipped("a465_planar")
+
+
+def samples(trajectory: QuinticTrajectory, count: int = 201):
+    t = np.linspace(0.0, trajectory.t_final, count)
+    return t, trajectory.sample(t)[0]
+
+
+def between(robot, qa, qb, t_final=2.0):
+    return QuinticTrajectory(tuple(robot.fk(qa)), tuple(robot.fk(qb)), t_final)
+
+
+def test_clear_trajectory_is_accepted(a465):
+    _, robot = a465
+    x = robot.fk(WORK_POSE)
+    goal = x + np.array([0.05, 0.06, -0.05, math.radians(15), math.radians(10),
+                         math.radians(-15)])
+    report = check_trajectory(robot, samples(QuinticTrajectory(tuple(x), tuple(goal), 3.0)),
+                              0.02, q_guess=WORK_POSE)
+    assert report.ok, report.message
+    assert report.message.startswith("accepted")
+    assert report.residual.max() < 1e-9
+    for q, x_d in zip(report.q[::20], report.x_d[::20]):
+        np.testing.assert_allclose(robot.fk(q), x_d, atol=1e-9)
+    assert report.conditioning.min() > 0.1 and report.representation.min() > 0.4
+
+
+def test_wrist_singularity_is_refused_naming_time_and_pose(a465):
+    _, robot = a465
+    qa, qb = WORK_POSE.copy(), WORK_POSE.copy()
+    qa[4], qb[4] = math.radians(-30), math.radians(30)  # the wrist passes q5 = 0
+    report = check_trajectory(robot, samples(between(robot, qa, qb)), 0.02, q_guess=qa)
+    assert not report.ok
+    first = report.problems[0]
+    assert "kinematic singularity" in first and "at t = " in first and "pose x_d = [" in first
+    k = report.worst
+    assert 0.8 < report.t[k] < 1.2  # mid-way, where q5 crosses 0
+    assert abs(report.q[k, 4]) < 0.05
+    assert report.representation[k] > 0.5  # not the representation's fault
+
+
+def test_representation_singularity_is_refused(a465):
+    _, robot = a465
+    x = robot.fk(WORK_POSE)
+    goal = x.copy()
+    goal[4] = math.radians(2.0)  # ZYZ theta -> 0: the tool axis turns vertical
+    report = check_trajectory(robot, samples(QuinticTrajectory(tuple(x), tuple(goal), 2.0)),
+                              0.05, q_guess=WORK_POSE)
+    assert not report.ok
+    assert any("representation singularity" in p for p in report.problems)
+    assert report.representation.min() < 0.05 < report.kinematic[report.worst]
+
+
+def test_out_of_reach_is_refused(a465):
+    _, robot = a465
+    x = robot.fk(WORK_POSE)
+    goal = x + np.array([0.6, 0, 0, 0, 0, 0])
+    report = check_trajectory(robot, samples(QuinticTrajectory(tuple(x), tuple(goal), 2.0)),
+                              0.02, q_guess=WORK_POSE)
+    assert not report.ok and "not reachable" in report.problems[0]
+
+
+def test_branch_cut_is_refused(a465):
+    _, robot = a465
+    x = robot.fk(WORK_POSE)
+    goal = x.copy()
+    goal[5] = math.pi - 0.02  # psi up to its branch cut at +-pi
+    report = check_trajectory(robot, samples(QuinticTrajectory(tuple(x), tuple(goal), 2.0)),
+                              0.02, q_guess=WORK_POSE)
+    assert any("branch cut" in p for p in report.problems), report.problems[:3]
+
+
+def test_planar_paper_trajectory_accepted_and_elbow_singularity_refused(planar):
+    _, robot = planar
+    guess = np.radians([90.0, -90.0, 0.0])
+    paper = QuinticTrajectory((0.406, 0.305, 0.0), (0.45, 0.35, math.radians(45)), 15.0)
+    report = check_trajectory(robot, samples(paper), 0.05, q_guess=guess)
+    assert report.ok, report.message
+    stretched = QuinticTrajectory((0.406, 0.305, 0.0), (0.604, 0.35, 0.0), 5.0)  # elbow straight
+    report = check_trajectory(robot, samples(stretched), 0.05, q_guess=guess)
+    assert not report.ok
+    assert "kinematic singularity" in report.problems[0]
+    assert 3.5 < report.t[report.worst] <= 5.0
+
+
+def test_inverse_kinematics_solves_fk(a465, planar):
+    for _, robot in (a465, planar):
+        rng = np.random.default_rng(7)
+        for _ in range(10):
+            q = rng.uniform(-1.0, 1.0, robot.dof)
+            if float(robot.conditioning(q)[0]) < 0.05:
+                continue
+            solved, residual = solve_ik(robot, robot.fk(q), q + rng.normal(scale=0.05,
+                                                                        size=robot.dof))
+            assert residual < 1e-10
+            np.testing.assert_allclose(robot.fk(solved), robot.fk(q), atol=1e-10)
+
+
+def test_bad_samples_are_rejected(a465):
+    _, robot = a465
+    with pytest.raises(PreflightError, match="shape"):
+        check_trajectory(robot, (np.zeros(3), np.zeros((3, 5))), 0.02)
+    with pytest.raises(PreflightError, match="threshold"):
+        check_trajectory(robot, (np.zeros(1), np.zeros((1, 6))), 1.5)
+
+
+def test_command_line(a465, capsys):
+    desc, robot = a465
+    root = str(artifacts_root(desc))
+    x = robot.fk(WORK_POSE)
+    start = [*x[:3], *np.degrees(x[3:])]
+    guess = list(np.degrees(WORK_POSE))
+    common = ["--robot", "a465", "--generated", root, "--angle-unit", "deg", "--t-final", "3",
+              "--samples", "101", "--guess", *map(str, guess)]
+    good = [start[0] + 0.05, *start[1:]]
+    assert main([*common, "--start", *map(str, start), "--goal", *map(str, good)]) == 0
+    assert capsys.readouterr().out.startswith("accepted")
+    far = [start[0] + 0.6, *start[1:]]
+    assert main([*common, "--start", *map(str, start), "--goal", *map(str, far)]) == 1
+    out = capsys.readouterr().out
+    assert out.startswith("refused: at t = ") and "not reachable" in out
+    assert main([*common, "--start", "0.1", "--goal", *map(str, far)]) == 2
+    assert "error:" in capsys.readouterr().err
