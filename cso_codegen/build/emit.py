@@ -8,6 +8,7 @@ never leaves a half-written ``generated/``.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -24,6 +25,7 @@ import sympy as sp
 from derive.model import RobotModel
 from derive.report import model_report
 
+from .firmware import manifest_section, render_firmware
 from .functions import FunctionSpec, function_specs
 from .law import OBSERVER_START, gain_layout, law_specs
 
@@ -59,7 +61,9 @@ def mark_unused_parameters(c_source: str) -> str:
     return c_source
 
 
+@functools.lru_cache(maxsize=1)
 def _environment() -> jinja2.Environment:
+    """One environment per process: each template is compiled once for all robots."""
     return jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(templates_dir())),
         undefined=jinja2.StrictUndefined,
@@ -114,10 +118,10 @@ def _units(model: RobotModel) -> list[tuple[str, tuple[FunctionSpec, ...]]]:
 
 
 def manifest(model: RobotModel, functions: Mapping[str, ca.Function],
-             files: Mapping[str, bytes]) -> dict:
+             files: Mapping[str, bytes], firmware: dict | None = None) -> dict:
     """The machine-readable contract of one generated robot (sorted keys when dumped)."""
     desc = model.description
-    return {
+    data = {
         "robot": desc.name,
         "title": desc.title,
         "dof": desc.dof,
@@ -147,6 +151,9 @@ def manifest(model: RobotModel, functions: Mapping[str, ca.Function],
         },
         "files": {k: hashlib.sha256(v).hexdigest() for k, v in sorted(files.items())},
     }
+    if firmware is not None:
+        data["firmware"] = firmware
+    return data
 
 
 def serialize(functions: Mapping[str, ca.Function]) -> bytes:
@@ -186,20 +193,27 @@ def render_robot(model: RobotModel, functions: Mapping[str, ca.Function]) -> dic
     files: dict[str, bytes] = {}
     for unit, specs in units:
         files.update(_casadi_sources(unit, {s.name: functions[s.name] for s in specs}, "double"))
+    firmware_files, firmware = render_firmware(model, dict(functions), env, context,
+                                               mark_unused_parameters)
+    files.update(firmware_files)
+    context["firmware"] = firmware
     for template, target in (("api.h.j2", f"{name}.h"), ("api.c.j2", f"{name}.c"),
                              ("CMakeLists.txt.j2", "CMakeLists.txt"),
                              ("MODEL.md.j2", "MODEL.md"), ("README.md.j2", "README.md")):
         files[target] = env.get_template(template).render(**context).encode()
     files[SERIALIZED_NAME] = serialize(functions)
-    data = manifest(model, functions, files)
+    data = manifest(model, functions, files, manifest_section(firmware))
     files["manifest.json"] = (json.dumps(data, indent=2, sort_keys=True) + "\n").encode()
     return files
 
 
 def write_files(folder: Path, files: Mapping[str, bytes]) -> None:
+    """Write ``files`` (paths relative to ``folder``, '/'-separated) under ``folder``."""
     folder.mkdir(parents=True, exist_ok=True)
     for rel, data in sorted(files.items()):
-        (folder / rel).write_bytes(data)
+        path = folder / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data)
 
 
 def write_tree(root: Path, artifacts: Mapping[str, Mapping[str, bytes]]) -> None:
@@ -228,7 +242,8 @@ def diff_tree(root: Path, artifacts: Mapping[str, Mapping[str, bytes]]) -> list[
     problems = []
     for robot, files in sorted(artifacts.items()):
         folder = root / robot
-        on_disk = {p.name for p in folder.iterdir() if p.is_file()} if folder.is_dir() else set()
+        on_disk = ({p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()}
+                   if folder.is_dir() else set())
         for rel in sorted(set(files) | on_disk):
             path = folder / rel
             if rel not in files:

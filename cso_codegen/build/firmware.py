@@ -1,0 +1,485 @@
+"""The firmware controller library: `<robot>_cso.h/.c`, a single-precision kernel, a C demo.
+
+What a firmware build takes from ``generated/<robot>/`` (DESIGN.md, artifact contract):
+
+- ``<robot>_cso.h`` / ``<robot>_cso.c`` (templates ``firmware_cso.*.j2``): gains, state
+  and reference structs, status codes, ``<robot>_cso_control_init`` /
+  ``<robot>_cso_control_step`` around the CasADi ``cso_init`` / ``cso_step`` of law.py,
+  and a quintic reference generator. Work arrays are sized here, at generation time,
+  from CasADi's work sizes; no heap, no mutable globals.
+- ``<robot>_controller_f32.c/.h``: the same two functions emitted for ``casadi_real =
+  float`` with no double-precision arithmetic left in them (:func:`single_precision`),
+  and ``<robot>_float_math.h``, the libm names CasADi prints mapped to their ``f``
+  variants for that one translation unit.
+- ``demo/<robot>_demo.c`` (only for the robot of the paper's experiment): the experiment
+  of Section 4 in pure C, controller plus a plant that mirrors ``runtime/plant.py``.
+
+Why a separate float kernel rather than ``-Dcasadi_real=float`` on the double one: CasADi
+prints every constant as a double literal (``a=3.0499999999999999e-01;``) and calls
+``sin``, ``exp``, ``fmax`` … on its operands, so a float build of the double source
+promotes to double at every call and constant. Two generation-time measures remove both:
+
+1. every constant of the SX graph is replaced by its nearest binary32 value before code
+   generation, so each printed literal converts to float exactly (no
+   ``-Wfloat-conversion`` finding, nothing left to do at run time); ops that CasADi
+   prints with a literal inside an expression (``2.*x``, ``1./x``) or with a float used
+   as a truth value (``!x``, ``c?x:0``) are rewritten into exact equivalents or refused;
+2. the float kernel does not include ``<math.h>`` (CasADi's ``include_math`` option) but
+   a generated header that declares ``sinf`` … and defines ``sin(x)`` as ``sinf(x)``:
+   without the standard header those names are not reserved as macros in that
+   translation unit (C99 7.1.3), and unlike ``<tgmath.h>`` this works with newlib.
+
+Compute, print, write stay separate (STYLE.md): everything here returns text; emit.py
+puts it into the artifact.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from derive.model import RobotModel
+
+from .functions import TASK_UNITS, FunctionSpec
+from .law import OBSERVER_START, gain_layout, law_specs
+
+FLOAT_SUFFIX = "_f32"
+REAL_SINGLE = "float"
+
+# Experiment and gains of the paper (Section 4): the C demo runs the same experiment as
+# runtime/experiment.py and reads its numbers from the same files.
+RUNTIME_DATA = Path(__file__).resolve().parents[1] / "runtime" / "data"
+PAPER_EXPERIMENT = RUNTIME_DATA / "paper_experiment.toml"
+FRICTION_SWEEPS = 12  # runtime/plant.py: Plant(friction_sweeps=12)
+
+
+class FirmwareError(ValueError):
+    """A function cannot be emitted for the firmware library as asked."""
+
+
+# --- single precision -------------------------------------------------------------------
+
+_OP_NAMES = {getattr(ca, n): n for n in dir(ca) if n.startswith("OP_")}
+
+# C99 <math.h> names that CasADi prints (directly or inside its casadi_* helpers) for
+# the ops below; the float kernel maps each to its `f` variant.
+LIBM_NAMES = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh",
+              "asinh", "acosh", "atanh", "exp", "expm1", "log", "log1p", "pow", "sqrt",
+              "hypot", "erf", "floor", "ceil", "fmod", "fabs", "copysign", "fmin", "fmax")
+_LIBM_ARITY = {"atan2": 2, "pow": 2, "hypot": 2, "fmod": 2, "copysign": 2, "fmin": 2,
+               "fmax": 2}
+# The libm function each op ends up calling (directly or via casadi_fabs/fmin/fmax/…).
+_OP_LIBM = {getattr(ca, f"OP_{op.upper()}"): op for op in (
+    "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "asinh",
+    "acosh", "atanh", "exp", "expm1", "log", "log1p", "pow", "sqrt", "hypot", "erf",
+    "floor", "ceil", "fmod", "fabs", "copysign", "fmin", "fmax")}
+_OP_LIBM[ca.OP_CONSTPOW] = "pow"
+
+# Ops whose printed C has no double literal inside an expression and no float used as
+# a truth value: what the float kernel may contain after the rewrites below.
+_FLOAT_CLEAN_OPS = frozenset(getattr(ca, f"OP_{n}") for n in (
+    "INPUT", "OUTPUT", "CONST", "ADD", "SUB", "MUL", "DIV", "NEG", "SQ", "EXP", "LOG", "POW",
+    "CONSTPOW", "SQRT", "SIN", "COS", "TAN", "ASIN", "ACOS", "ATAN", "LT", "LE", "EQ", "NE",
+    "FLOOR", "CEIL", "FMOD", "FABS", "SIGN", "COPYSIGN", "ERF", "FMIN", "FMAX", "SINH",
+    "COSH", "TANH", "ASINH", "ACOSH", "ATANH", "ATAN2", "LOG1P", "EXPM1", "HYPOT"))
+# Results in {0, 1}: comparisons and logic.
+_TRUTH_OPS = frozenset((ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE, ca.OP_NOT, ca.OP_AND,
+                        ca.OP_OR))
+# Results that are finite whenever they are not NaN (|value| <= 1, or a finite constant).
+_BOUNDED_OPS = frozenset((ca.OP_SIN, ca.OP_COS, ca.OP_TANH, ca.OP_SIGN, ca.OP_CONST)
+                         ) | _TRUTH_OPS
+
+
+def float32_constant(value: float) -> float:
+    """The binary32 value nearest to ``value``; a nonzero constant never becomes 0.
+
+    A constant below the smallest normal float (e.g. law.py's 1e-300 guard in
+    tanh(s/max(ε, 1e-300))) becomes ±FLT_MIN, so a guard against division by zero
+    keeps guarding.
+    """
+    if not math.isfinite(value):
+        raise FirmwareError(f"constant {value!r}: the float kernel takes finite constants "
+                            "only (INFINITY/NAN come from <math.h>, which it does not include)")
+    with np.errstate(over="ignore"):
+        single = float(np.float32(value))
+    if math.isinf(single):
+        raise FirmwareError(f"constant {value!r} overflows single precision")
+    if single == 0.0 and value != 0.0:
+        single = math.copysign(float(np.finfo(np.float32).tiny), value)
+    return single
+
+
+def single_precision(fn: ca.Function, name: str, constant=float32_constant) -> ca.Function:
+    """``fn`` rebuilt as ``name`` with float32 constants and float-clean ops only.
+
+    Walks the SX algorithm instruction by instruction and rebuilds every node, replacing
+    constants by ``constant`` (:func:`float32_constant`; ``float`` keeps them, which the
+    tests use to show the rewrites are exact) and these ops by exact equivalents:
+    ``!c`` → ``c == 0``; ``c && d`` → ``(c != 0)·(d != 0)``; ``c || d`` →
+    ``((c != 0) + (d != 0)) != 0``; ``c ? x : 0`` → ``c·x`` when c is a comparison
+    (0 or 1) and x is bounded (sin, cos, tanh, sign, a constant, a comparison), where
+    the product is exact; ``1./x`` → ``4/(4·x)`` and ``2.*x`` → ``(4·x)/2``, exact (scaling
+    by powers of two) unless 4·x overflows, i.e. |x| > FLT_MAX/4, where 1/x is below the
+    smallest normal float anyway. SX would turn ``1/x`` and ``x + x`` straight back into
+    the ops that print literals. Anything else that would print badly raises FirmwareError.
+    """
+    ins = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+    outs = [ca.SX(fn.sparsity_out(i)) for i in range(fn.n_out())]
+    work: dict[int, ca.SX] = {}
+    made_by: dict[int, int] = {}
+    zero = ca.SX(0.0)
+
+    def truth(w: int) -> ca.SX:
+        return work[w] if made_by[w] in _TRUTH_OPS else (work[w] != zero)
+
+    for k in range(fn.n_instructions()):
+        op = fn.instruction_id(k)
+        arg = fn.instruction_input(k)
+        res = fn.instruction_output(k)
+        if op == ca.OP_INPUT:
+            work[res[0]] = ins[arg[0]].nz[arg[1]]
+        elif op == ca.OP_OUTPUT:
+            outs[res[0]].nz[res[1]] = work[arg[0]]
+            continue
+        elif op == ca.OP_CONST:
+            work[res[0]] = ca.SX(constant(fn.instruction_constant(k)))
+        elif op == ca.OP_NOT:
+            work[res[0]] = work[arg[0]] == zero
+        elif op == ca.OP_AND:
+            work[res[0]] = truth(arg[0]) * truth(arg[1])
+        elif op == ca.OP_OR:
+            work[res[0]] = (truth(arg[0]) + truth(arg[1])) != zero
+        elif op == ca.OP_INV:
+            four = ca.SX(constant(4.0))
+            work[res[0]] = ca.SX.binary(ca.OP_DIV, four, ca.SX.binary(ca.OP_MUL, four,
+                                                                      work[arg[0]]))
+        elif op == ca.OP_TWICE:
+            four = ca.SX(constant(4.0))
+            work[res[0]] = ca.SX.binary(ca.OP_DIV, ca.SX.binary(ca.OP_MUL, four, work[arg[0]]),
+                                        ca.SX(constant(2.0)))
+        elif op == ca.OP_IF_ELSE_ZERO:
+            if made_by[arg[1]] not in _BOUNDED_OPS:
+                raise FirmwareError(
+                    f"{fn.name()}: if_else of a value made by "
+                    f"{_OP_NAMES.get(made_by[arg[1]], made_by[arg[1]])} cannot be "
+                    "rewritten exactly for the float kernel (c ? x : 0 uses a float as a "
+                    "truth value)")
+            work[res[0]] = truth(arg[0]) * work[arg[1]]
+        elif len(arg) == 1:
+            work[res[0]] = ca.SX.unary(op, work[arg[0]])
+        else:
+            work[res[0]] = ca.SX.binary(op, work[arg[0]], work[arg[1]])
+        made_by[res[0]] = op
+    single = ca.Function(name, ins, outs, fn.name_in(), fn.name_out(), {"cse": True})
+    bad = sorted({_OP_NAMES.get(op, str(op)) for op in
+                  (single.instruction_id(k) for k in range(single.n_instructions()))
+                  if op not in _FLOAT_CLEAN_OPS})
+    if bad:
+        raise FirmwareError(f"{fn.name()}: ops {', '.join(bad)} print double literals or "
+                            "float truth values; no float kernel can be emitted")
+    return single
+
+
+# --- context for the templates -------------------------------------------------------------
+
+# Meaning and unit of each gain of law.gain_layout, for the header comments. Units: task
+# units tu per coordinate (m or rad), input units of the plant (V on the A465).
+GAIN_DOCS = {
+    "Kp": ("K_p, eq. (18): tau = -K_p J^-1(q) s_o (diagonal)", "input units per rad/s"),
+    "Lambda_x": ("Lambda_x, eqs. (8), (10), (11) (diagonal)", "1/s"),
+    "Lambda_z": ("Lambda_z, eqs. (6)-(8) (diagonal)", "1/s"),
+    "K_beta": ("K_beta, eqs. (14), (16): sigma_dot = K_beta s_1 + sign(s_1) (diagonal)",
+               "sigma_dot per tu/s; the paper gives sigma no unit"),
+    "K_gamma": ("K_gamma, eq. (10): xr_dot = ... - K_gamma sigma (diagonal)",
+                "tu/s per unit of sigma"),
+    "k_d": ("k_d, observer gain, eqs. (7), (8)", "1/s"),
+    "k": ("k, decay rate of s_d = s(0) exp(-k t), eq. (13)", "1/s"),
+    "sign_eps": ("0: exact sign() with sign(0) = 0 (the paper); > 0: tanh(s_1/sign_eps)",
+                 "tu/s"),
+}
+
+# Where each port of cso_init / cso_step comes from or goes to, in the C wrapper.
+STEP_INPUTS = {"q": "q", "t": "&t", "state": "st->x", "x_d": "ref->x_d",
+               "xd_dot": "ref->xd_dot", "xd_ddot": "ref->xd_ddot", "gains": "packed",
+               "T": "&g->sample_period"}
+STEP_OUTPUTS = {"tau": "out->tau", "state_next": "next", "x": "out->x", "z": "out->z",
+                "xhat_dot": "out->xhat_dot", "s": "out->s", "s1": "out->s1",
+                "conditioning": "&out->conditioning"}
+INIT_INPUTS = {"q": "q0", "x_d": "ref0->x_d", "xd_dot": "ref0->xd_dot", "gains": "packed",
+               "observer_start": "&start_code"}
+INIT_OUTPUTS = {"state": "fresh"}
+# At init the step runs once on the fresh state for its conditioning only.
+PROBE_INPUTS = dict(STEP_INPUTS, state="fresh", x_d="ref0->x_d", xd_dot="ref0->xd_dot",
+                    xd_ddot="ref0->xd_ddot", q="q0")
+PROBE_OUTPUTS = {"conditioning": "&conditioning"}
+
+
+def _task_units(task: str) -> list[str]:
+    return [u.strip() for u in TASK_UNITS[task].strip("[]").split(",")]
+
+
+def _work(fn: ca.Function) -> dict[str, int]:
+    return {"arg": int(fn.sz_arg()), "res": int(fn.sz_res()), "iw": int(fn.sz_iw()),
+            "w": int(fn.sz_w())}
+
+
+def _wiring(spec: FunctionSpec, inputs: dict, outputs: dict, every_output=True) -> dict:
+    """arg[i] / res[i] expressions of a kernel call, by port name ("0": not wanted).
+
+    A port the wrapper does not know (law.py grew one) fails generation here, by name,
+    instead of miscompiling; ``every_output=False`` lets a call ignore outputs.
+    """
+    for port in spec.inputs:
+        if port.name not in inputs:
+            raise FirmwareError(f"{spec.name}: the firmware wrapper has no source for "
+                                f"input {port.name!r}")
+    for port in spec.outputs:
+        if every_output and port.name not in outputs:
+            raise FirmwareError(f"{spec.name}: the firmware wrapper has no place for "
+                                f"output {port.name!r}")
+    return {"arg": [inputs[p.name] for p in spec.inputs],
+            "res": [outputs.get(p.name, "0") for p in spec.outputs]}
+
+
+def balanced_sum(terms: list[str]) -> str:
+    """``terms`` added as a balanced tree: log2(n) dependent adds instead of n."""
+    if len(terms) == 1:
+        return terms[0]
+    half = len(terms) // 2
+    return f"({balanced_sum(terms[:half])} + {balanced_sum(terms[half:])})"
+
+
+def _kernel(fn: ca.Function, header: str) -> dict:
+    return {"symbol": fn.name(), "header": header, "work": _work(fn)}
+
+
+@dataclass(frozen=True)
+class DemoExperiment:
+    """The numbers of the paper's experiment the C demo needs (SI, angles in rad)."""
+
+    source: str
+    gains: dict
+    duration: float
+    sample_period: float
+    observer_start: str
+    pose: tuple[float, ...]
+    joint_guess: tuple[float, ...]
+    start: tuple[float, ...]
+    goal: tuple[float, ...]
+    t_final: float
+    coulomb: bool
+    substeps: int
+    quantize: bool
+
+
+def _diagonal(value, n: int) -> list[float]:
+    return [float(v) for v in value] if isinstance(value, list) else [float(value)] * n
+
+
+def paper_experiment(model: RobotModel, path: Path = PAPER_EXPERIMENT) -> DemoExperiment | None:
+    """The experiment of ``path`` if it is about this robot, else None.
+
+    The file and its gain file are validated by runtime/experiment.py and runtime/gains.py
+    (their tests); here they are only read. A missing file means no demo.
+    """
+    if not path.is_file():
+        return None
+    doc = tomllib.loads(path.read_text())
+    main = doc["experiment"]
+    if main["robot"] != model.description.name:
+        return None
+    n = model.description.dof
+    unit = {"deg": math.pi / 180.0, "rad": 1.0}[main.get("angle_unit", "rad")]
+    scale = [unit if u == "rad" else 1.0 for u in _task_units(model.description.task)]
+    gains_doc = tomllib.loads((path.parent / main["gains"]).read_text())["gains"]
+    gains = {e["name"]: _diagonal(gains_doc.get(e["name"], 0.0), n)[:e["size"]]
+             for e in gain_layout(n)}
+    plant = doc.get("plant", {})
+
+    def pose(values):
+        return tuple(float(v) * s for v, s in zip(values, scale))
+
+    return DemoExperiment(
+        source=f"{path.parent.name}/{path.name}", gains=gains,
+        duration=float(main["duration"]), sample_period=float(main["sample_period"]),
+        observer_start=main.get("observer_start", "desired"),
+        pose=pose(doc["initial"]["pose"]),
+        joint_guess=tuple(float(v) * unit for v in doc["initial"]["joint_guess"]),
+        start=pose(doc["trajectory"]["start"]), goal=pose(doc["trajectory"]["goal"]),
+        t_final=float(doc["trajectory"]["t_final"]),
+        coulomb=bool(plant.get("coulomb", True)), substeps=int(plant.get("substeps", 10)),
+        quantize=bool(plant.get("quantize", True)))
+
+
+def _c_number(value: float) -> str:
+    """A double literal that parses back to exactly ``value``."""
+    text = repr(float(value))
+    return text if any(c in text for c in ".en") else text + ".0"
+
+
+def firmware_context(model: RobotModel, functions: dict[str, ca.Function],
+                     single: dict[str, ca.Function] | None) -> dict:
+    """Everything the firmware templates render, from the law's specs and functions."""
+    desc = model.description
+    name, n = desc.name, desc.dof
+    specs = {s.name: s for s in law_specs(model)}
+    state_port = specs["cso_init"].outputs[0]
+    layout = gain_layout(n)
+    units = _task_units(desc.task)
+    kernels = {"double": {"init": _kernel(functions["cso_init"], f"{name}_controller.h"),
+                          "step": _kernel(functions["cso_step"], f"{name}_controller.h")}}
+    if single is not None:
+        header = f"{name}_controller{FLOAT_SUFFIX}.h"
+        kernels["single"] = {"init": _kernel(single["cso_init"], header),
+                             "step": _kernel(single["cso_step"], header)}
+    outputs = [p for p in specs["cso_step"].outputs if p.name != "state_next"]
+    gain_size = sum(e["size"] for e in layout)
+    inputs_sum = balanced_sum(
+        [f"q[{i}]" for i in range(n)]
+        + [f"ref->{r}[{i}]" for r in ("x_d", "xd_dot", "xd_ddot") for i in range(n)]
+        + [f"packed[{i}]" for i in range(gain_size)]
+        + ["g->sample_period", "g->min_conditioning"])
+    results_sum = balanced_sum([f"out->tau[{i}]" for i in range(n)]
+                               + [f"next[{i}]" for i in range(state_port.size)])
+    context = {
+        "api": {"init": f"{name}_cso_control_init", "step": f"{name}_cso_control_step"},
+        "dof": n,
+        "task_units": units,
+        "state_size": state_port.size,
+        "state_blocks": [{"name": b, "offset": i * n, "size": n}
+                         for i, b in enumerate(("xhat", "xhat_dot_o", "sigma", "s0"))],
+        "state_unit": state_port.unit,
+        "gains": [dict(e, doc=GAIN_DOCS.get(e["name"], (e["name"], ""))[0],
+                       unit=GAIN_DOCS.get(e["name"], ("", ""))[1]) for e in layout],
+        "gain_size": gain_size,
+        "inputs_sum": inputs_sum,
+        "results_sum": results_sum,
+        "observer_start": {k: _c_number(v) for k, v in sorted(OBSERVER_START.items())},
+        "outputs": outputs,
+        "kernels": kernels,
+        "single": single is not None,
+        "wiring": {
+            "step": _wiring(specs["cso_step"], STEP_INPUTS, STEP_OUTPUTS),
+            "init": _wiring(specs["cso_init"], INIT_INPUTS, INIT_OUTPUTS),
+            "probe": _wiring(specs["cso_step"], PROBE_INPUTS, PROBE_OUTPUTS,
+                             every_output=False),
+        },
+        "files": {"header": f"{name}_cso.h", "source": f"{name}_cso.c",
+                  "kernel_double": f"{name}_controller.c",
+                  "kernel_single": f"{name}_controller{FLOAT_SUFFIX}.c" if single else None,
+                  "float_math": f"{name}_float_math.h" if single else None},
+    }
+    return context
+
+
+def demo_context(model: RobotModel, functions: dict[str, ca.Function],
+                 experiment: DemoExperiment) -> dict:
+    """What templates/firmware_demo.c.j2 needs: the experiment, the plant, the model calls."""
+    desc = model.description
+    joints = desc.joints
+    gains = {k: [_c_number(v) for v in vals] for k, vals in experiment.gains.items()}
+    text = {key: [_c_number(v) for v in getattr(experiment, key)]
+            for key in ("pose", "joint_guess", "start", "goal")}
+    text.update({key: _c_number(getattr(experiment, key))
+                 for key in ("duration", "sample_period", "t_final")})
+    return {
+        "experiment": experiment,
+        "text": text,
+        "gain_values": gains,
+        "plant": {
+            "torque_per_volt": [_c_number(j.torque_per_volt) for j in joints],
+            "voltage_limit": [_c_number(j.voltage_limit) for j in joints],
+            "coulomb_friction": [_c_number(j.coulomb_friction if experiment.coulomb else 0.0)
+                                 for j in joints],
+            "encoder_counts": [str(j.encoder_counts) for j in joints],
+            "friction_sweeps": FRICTION_SWEEPS,
+        },
+        "model": {k: {"symbol": functions[k].name(), "work": _work(functions[k])}
+                  for k in ("forward_dynamics", "inertia", "fk", "jacobian_inv")},
+        "file": f"demo/{desc.name}_demo.c",
+    }
+
+
+def float_kernel_sources(unit: str, math_header: str, functions: dict[str, ca.Function],
+                         mark_unused) -> dict[str, bytes]:
+    """CasADi's C of the float ``functions`` as ``<unit>.c/.h`` (``casadi_real`` = float)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        gen = ca.CodeGenerator(f"{unit}.c", {"with_header": True, "casadi_real": REAL_SINGLE,
+                                             "include_math": False})
+        gen.add_include(math_header, True)
+        for fn in functions.values():
+            gen.add(fn)
+        gen.generate(tmp + os.sep)
+        c_text = (Path(tmp) / f"{unit}.c").read_text()
+        h_text = (Path(tmp) / f"{unit}.h").read_text()
+    return {f"{unit}.c": mark_unused(c_text).encode(), f"{unit}.h": h_text.encode()}
+
+
+def libm_calls(functions) -> list[str]:
+    """The single-precision libm functions the float kernel calls (sinf, expf, …)."""
+    names = {_OP_LIBM[op] for fn in functions.values()
+             for op in (fn.instruction_id(k) for k in range(fn.n_instructions()))
+             if op in _OP_LIBM}
+    return sorted(f"{name}f" for name in names)
+
+
+def single_precision_law(model: RobotModel, functions: dict[str, ca.Function]
+                         ) -> tuple[dict[str, ca.Function] | None, str]:
+    """The float cso_init/cso_step, or (None, reason) when the law cannot be made float."""
+    try:
+        return {k: single_precision(functions[k], f"{functions[k].name()}{FLOAT_SUFFIX}")
+                for k in ("cso_init", "cso_step")}, ""
+    except FirmwareError as exc:
+        return None, str(exc)
+
+
+def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env, base: dict,
+                    mark_unused) -> tuple[dict[str, bytes], dict]:
+    """The firmware files of one robot as bytes, and the context emit.py renders with."""
+    name = model.description.name
+    single, reason = single_precision_law(model, functions)
+    context = dict(base, **firmware_context(model, functions, single))
+    context["single_reason"] = reason
+    context["libm_single"] = libm_calls(single) if single is not None else []
+    files: dict[str, bytes] = {}
+    if single is not None:
+        math_header = context["files"]["float_math"]
+        files[math_header] = env.get_template("firmware_float_math.h.j2").render(
+            **context, libm=[(f, _LIBM_ARITY.get(f, 1)) for f in LIBM_NAMES]).encode()
+        files.update(float_kernel_sources(f"{name}_controller{FLOAT_SUFFIX}", math_header,
+                                          single, mark_unused))
+    for template, target in (("firmware_cso.h.j2", context["files"]["header"]),
+                             ("firmware_cso.c.j2", context["files"]["source"])):
+        files[target] = env.get_template(template).render(**context).encode()
+    experiment = paper_experiment(model)
+    context["demo"] = None
+    if experiment is not None:
+        demo = demo_context(model, functions, experiment)
+        context["demo"] = demo
+        files[demo["file"]] = env.get_template("firmware_demo.c.j2").render(
+            **context, **demo).encode()
+    return files, context
+
+
+def manifest_section(context: dict) -> dict:
+    """The manifest's ``firmware`` entry: API symbols, kernels, files."""
+    return {
+        "api": context["api"],
+        "header": context["files"]["header"],
+        "sources": {"double": [context["files"]["source"], context["files"]["kernel_double"]],
+                    "single": ([context["files"]["source"], context["files"]["kernel_single"]]
+                               if context["single"] else None)},
+        "single_precision": context["single"] or context["single_reason"],
+        "libm_single": context["libm_single"],
+        "kernels": {precision: {k: {"symbol": v["symbol"], "work": v["work"]}
+                                for k, v in kernel.items()}
+                    for precision, kernel in context["kernels"].items()},
+        "demo": context["demo"]["file"] if context["demo"] else None,
+    }
