@@ -54,7 +54,7 @@ def law_specs(model: RobotModel) -> tuple[FunctionSpec, ...]:
     def v(name, meaning, unit="", rows=n):
         return Port(name, rows, 1, unit or tu, meaning)
 
-    state = Port("state", 4 * n, 1, f"{tu}, {tu}/s, {tu} s, {tu}/s",
+    state = Port("state", 4 * n, 1, f"{tu}, {tu}/s, (K_gamma sigma in {tu}/s), {tu}/s",
                  "controller state [xhat, xhat_dot_o, sigma, s0]")
     gains = Port("gains", n_gains, 1, "see gain layout",
                  "[Kp, Lambda_x, Lambda_z, K_beta, K_gamma (n each), k_d, k, sign_eps]")

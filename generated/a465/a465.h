@@ -193,7 +193,7 @@ int a465_singularity_batch(long count, const casadi_real *in, casadi_real *out);
  * in  xd_dot[6x1] at offset 12: desired velocity [[m, m, m, rad, rad, rad]/s]
  * in  gains[33x1] at offset 18: [Kp, Lambda_x, Lambda_z, K_beta, K_gamma (n each), k_d, k, sign_eps] [see gain layout]
  * in  observer_start[1x1] at offset 51: 0: xhat(0) = x(0), 1: xhat(0) = x_d(0) [1]
- * out state[24x1] at offset 0: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, m, rad, rad, rad], [m, m, m, rad, rad, rad]/s, [m, m, m, rad, rad, rad] s, [m, m, m, rad, rad, rad]/s]
+ * out state[24x1] at offset 0: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, m, rad, rad, rad], [m, m, m, rad, rad, rad]/s, (K_gamma sigma in [m, m, m, rad, rad, rad]/s), [m, m, m, rad, rad, rad]/s]
  */
 #define A465_CSO_INIT_IN_SIZE 52
 #define A465_CSO_INIT_OUT_SIZE 24
@@ -203,14 +203,14 @@ int a465_cso_init_batch(long count, const casadi_real *in, casadi_real *out);
 /* cso_step: one sample of the control-observer law, eqs. (5)-(18)
  * in  q[6x1] at offset 0: measured joint positions [rad]
  * in  t[1x1] at offset 6: time since start [s]
- * in  state[24x1] at offset 7: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, m, rad, rad, rad], [m, m, m, rad, rad, rad]/s, [m, m, m, rad, rad, rad] s, [m, m, m, rad, rad, rad]/s]
+ * in  state[24x1] at offset 7: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, m, rad, rad, rad], [m, m, m, rad, rad, rad]/s, (K_gamma sigma in [m, m, m, rad, rad, rad]/s), [m, m, m, rad, rad, rad]/s]
  * in  x_d[6x1] at offset 31: desired pose [[m, m, m, rad, rad, rad]]
  * in  xd_dot[6x1] at offset 37: desired velocity [[m, m, m, rad, rad, rad]/s]
  * in  xd_ddot[6x1] at offset 43: desired acceleration [[m, m, m, rad, rad, rad]/s^2]
  * in  gains[33x1] at offset 49: [Kp, Lambda_x, Lambda_z, K_beta, K_gamma (n each), k_d, k, sign_eps] [see gain layout]
  * in  T[1x1] at offset 82: sample period [s]
  * out tau[6x1] at offset 0: control input tau = -Kp J^-1 s_o, eq. (18) [input units]
- * out state_next[24x1] at offset 6: state at the next sample [[m, m, m, rad, rad, rad], [m, m, m, rad, rad, rad]/s, [m, m, m, rad, rad, rad] s, [m, m, m, rad, rad, rad]/s]
+ * out state_next[24x1] at offset 6: state at the next sample [[m, m, m, rad, rad, rad], [m, m, m, rad, rad, rad]/s, (K_gamma sigma in [m, m, m, rad, rad, rad]/s), [m, m, m, rad, rad, rad]/s]
  * out x[6x1] at offset 30: x = f(q) [[m, m, m, rad, rad, rad]]
  * out z[6x1] at offset 36: observation error x - xhat, eq. (5) [[m, m, m, rad, rad, rad]]
  * out xhat_dot[6x1] at offset 42: observer velocity, eq. (7) [[m, m, m, rad, rad, rad]/s]

@@ -93,7 +93,7 @@ typedef struct a465_cso_gains {
 } a465_cso_gains;
 
 /* Controller state (the caller's "data"): x = [xhat, xhat_dot_o, sigma, s0], units
- * [[m, m, m, rad, rad, rad], [m, m, m, rad, rad, rad]/s, [m, m, m, rad, rad, rad] s, [m, m, m, rad, rad, rad]/s], and the sample count; t = samples * T. */
+ * [[m, m, m, rad, rad, rad], [m, m, m, rad, rad, rad]/s, (K_gamma sigma in [m, m, m, rad, rad, rad]/s), [m, m, m, rad, rad, rad]/s], and the sample count; t = samples * T. */
 typedef struct a465_cso_state {
     a465_real x[24];
     long samples;          /* samples taken since init (saturates at LONG_MAX, never wraps) */

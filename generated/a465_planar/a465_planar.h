@@ -183,7 +183,7 @@ int a465_planar_task_gravity_batch(long count, const casadi_real *in, casadi_rea
  * in  xd_dot[3x1] at offset 6: desired velocity [[m, m, rad]/s]
  * in  gains[18x1] at offset 9: [Kp, Lambda_x, Lambda_z, K_beta, K_gamma (n each), k_d, k, sign_eps] [see gain layout]
  * in  observer_start[1x1] at offset 27: 0: xhat(0) = x(0), 1: xhat(0) = x_d(0) [1]
- * out state[12x1] at offset 0: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, rad], [m, m, rad]/s, [m, m, rad] s, [m, m, rad]/s]
+ * out state[12x1] at offset 0: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, rad], [m, m, rad]/s, (K_gamma sigma in [m, m, rad]/s), [m, m, rad]/s]
  */
 #define A465_PLANAR_CSO_INIT_IN_SIZE 28
 #define A465_PLANAR_CSO_INIT_OUT_SIZE 12
@@ -193,14 +193,14 @@ int a465_planar_cso_init_batch(long count, const casadi_real *in, casadi_real *o
 /* cso_step: one sample of the control-observer law, eqs. (5)-(18)
  * in  q[3x1] at offset 0: measured joint positions [rad]
  * in  t[1x1] at offset 3: time since start [s]
- * in  state[12x1] at offset 4: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, rad], [m, m, rad]/s, [m, m, rad] s, [m, m, rad]/s]
+ * in  state[12x1] at offset 4: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, rad], [m, m, rad]/s, (K_gamma sigma in [m, m, rad]/s), [m, m, rad]/s]
  * in  x_d[3x1] at offset 16: desired pose [[m, m, rad]]
  * in  xd_dot[3x1] at offset 19: desired velocity [[m, m, rad]/s]
  * in  xd_ddot[3x1] at offset 22: desired acceleration [[m, m, rad]/s^2]
  * in  gains[18x1] at offset 25: [Kp, Lambda_x, Lambda_z, K_beta, K_gamma (n each), k_d, k, sign_eps] [see gain layout]
  * in  T[1x1] at offset 43: sample period [s]
  * out tau[3x1] at offset 0: control input tau = -Kp J^-1 s_o, eq. (18) [input units]
- * out state_next[12x1] at offset 3: state at the next sample [[m, m, rad], [m, m, rad]/s, [m, m, rad] s, [m, m, rad]/s]
+ * out state_next[12x1] at offset 3: state at the next sample [[m, m, rad], [m, m, rad]/s, (K_gamma sigma in [m, m, rad]/s), [m, m, rad]/s]
  * out x[3x1] at offset 15: x = f(q) [[m, m, rad]]
  * out z[3x1] at offset 18: observation error x - xhat, eq. (5) [[m, m, rad]]
  * out xhat_dot[3x1] at offset 21: observer velocity, eq. (7) [[m, m, rad]/s]

@@ -93,7 +93,7 @@ typedef struct a465_planar_cso_gains {
 } a465_planar_cso_gains;
 
 /* Controller state (the caller's "data"): x = [xhat, xhat_dot_o, sigma, s0], units
- * [[m, m, rad], [m, m, rad]/s, [m, m, rad] s, [m, m, rad]/s], and the sample count; t = samples * T. */
+ * [[m, m, rad], [m, m, rad]/s, (K_gamma sigma in [m, m, rad]/s), [m, m, rad]/s], and the sample count; t = samples * T. */
 typedef struct a465_planar_cso_state {
     a465_planar_real x[12];
     long samples;          /* samples taken since init (saturates at LONG_MAX, never wraps) */

@@ -193,7 +193,7 @@ int rrp_arm_singularity_batch(long count, const casadi_real *in, casadi_real *ou
  * in  xd_dot[3x1] at offset 6: desired velocity [[m, m, m]/s]
  * in  gains[18x1] at offset 9: [Kp, Lambda_x, Lambda_z, K_beta, K_gamma (n each), k_d, k, sign_eps] [see gain layout]
  * in  observer_start[1x1] at offset 27: 0: xhat(0) = x(0), 1: xhat(0) = x_d(0) [1]
- * out state[12x1] at offset 0: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, m], [m, m, m]/s, [m, m, m] s, [m, m, m]/s]
+ * out state[12x1] at offset 0: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, m], [m, m, m]/s, (K_gamma sigma in [m, m, m]/s), [m, m, m]/s]
  */
 #define RRP_ARM_CSO_INIT_IN_SIZE 28
 #define RRP_ARM_CSO_INIT_OUT_SIZE 12
@@ -203,14 +203,14 @@ int rrp_arm_cso_init_batch(long count, const casadi_real *in, casadi_real *out);
 /* cso_step: one sample of the control-observer law, eqs. (5)-(18)
  * in  q[3x1] at offset 0: measured joint positions [rad]
  * in  t[1x1] at offset 3: time since start [s]
- * in  state[12x1] at offset 4: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, m], [m, m, m]/s, [m, m, m] s, [m, m, m]/s]
+ * in  state[12x1] at offset 4: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, m], [m, m, m]/s, (K_gamma sigma in [m, m, m]/s), [m, m, m]/s]
  * in  x_d[3x1] at offset 16: desired pose [[m, m, m]]
  * in  xd_dot[3x1] at offset 19: desired velocity [[m, m, m]/s]
  * in  xd_ddot[3x1] at offset 22: desired acceleration [[m, m, m]/s^2]
  * in  gains[18x1] at offset 25: [Kp, Lambda_x, Lambda_z, K_beta, K_gamma (n each), k_d, k, sign_eps] [see gain layout]
  * in  T[1x1] at offset 43: sample period [s]
  * out tau[3x1] at offset 0: control input tau = -Kp J^-1 s_o, eq. (18) [input units]
- * out state_next[12x1] at offset 3: state at the next sample [[m, m, m], [m, m, m]/s, [m, m, m] s, [m, m, m]/s]
+ * out state_next[12x1] at offset 3: state at the next sample [[m, m, m], [m, m, m]/s, (K_gamma sigma in [m, m, m]/s), [m, m, m]/s]
  * out x[3x1] at offset 15: x = f(q) [[m, m, m]]
  * out z[3x1] at offset 18: observation error x - xhat, eq. (5) [[m, m, m]]
  * out xhat_dot[3x1] at offset 21: observer velocity, eq. (7) [[m, m, m]/s]

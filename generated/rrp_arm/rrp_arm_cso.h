@@ -93,7 +93,7 @@ typedef struct rrp_arm_cso_gains {
 } rrp_arm_cso_gains;
 
 /* Controller state (the caller's "data"): x = [xhat, xhat_dot_o, sigma, s0], units
- * [[m, m, m], [m, m, m]/s, [m, m, m] s, [m, m, m]/s], and the sample count; t = samples * T. */
+ * [[m, m, m], [m, m, m]/s, (K_gamma sigma in [m, m, m]/s), [m, m, m]/s], and the sample count; t = samples * T. */
 typedef struct rrp_arm_cso_state {
     rrp_arm_real x[12];
     long samples;          /* samples taken since init (saturates at LONG_MAX, never wraps) */

@@ -183,7 +183,7 @@ int two_link_planar_task_gravity_batch(long count, const casadi_real *in, casadi
  * in  xd_dot[2x1] at offset 4: desired velocity [[m, m]/s]
  * in  gains[13x1] at offset 6: [Kp, Lambda_x, Lambda_z, K_beta, K_gamma (n each), k_d, k, sign_eps] [see gain layout]
  * in  observer_start[1x1] at offset 19: 0: xhat(0) = x(0), 1: xhat(0) = x_d(0) [1]
- * out state[8x1] at offset 0: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m], [m, m]/s, [m, m] s, [m, m]/s]
+ * out state[8x1] at offset 0: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m], [m, m]/s, (K_gamma sigma in [m, m]/s), [m, m]/s]
  */
 #define TWO_LINK_PLANAR_CSO_INIT_IN_SIZE 20
 #define TWO_LINK_PLANAR_CSO_INIT_OUT_SIZE 8
@@ -193,14 +193,14 @@ int two_link_planar_cso_init_batch(long count, const casadi_real *in, casadi_rea
 /* cso_step: one sample of the control-observer law, eqs. (5)-(18)
  * in  q[2x1] at offset 0: measured joint positions [rad]
  * in  t[1x1] at offset 2: time since start [s]
- * in  state[8x1] at offset 3: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m], [m, m]/s, [m, m] s, [m, m]/s]
+ * in  state[8x1] at offset 3: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m], [m, m]/s, (K_gamma sigma in [m, m]/s), [m, m]/s]
  * in  x_d[2x1] at offset 11: desired pose [[m, m]]
  * in  xd_dot[2x1] at offset 13: desired velocity [[m, m]/s]
  * in  xd_ddot[2x1] at offset 15: desired acceleration [[m, m]/s^2]
  * in  gains[13x1] at offset 17: [Kp, Lambda_x, Lambda_z, K_beta, K_gamma (n each), k_d, k, sign_eps] [see gain layout]
  * in  T[1x1] at offset 30: sample period [s]
  * out tau[2x1] at offset 0: control input tau = -Kp J^-1 s_o, eq. (18) [input units]
- * out state_next[8x1] at offset 2: state at the next sample [[m, m], [m, m]/s, [m, m] s, [m, m]/s]
+ * out state_next[8x1] at offset 2: state at the next sample [[m, m], [m, m]/s, (K_gamma sigma in [m, m]/s), [m, m]/s]
  * out x[2x1] at offset 10: x = f(q) [[m, m]]
  * out z[2x1] at offset 12: observation error x - xhat, eq. (5) [[m, m]]
  * out xhat_dot[2x1] at offset 14: observer velocity, eq. (7) [[m, m]/s]

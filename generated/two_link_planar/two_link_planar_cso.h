@@ -93,7 +93,7 @@ typedef struct two_link_planar_cso_gains {
 } two_link_planar_cso_gains;
 
 /* Controller state (the caller's "data"): x = [xhat, xhat_dot_o, sigma, s0], units
- * [[m, m], [m, m]/s, [m, m] s, [m, m]/s], and the sample count; t = samples * T. */
+ * [[m, m], [m, m]/s, (K_gamma sigma in [m, m]/s), [m, m]/s], and the sample count; t = samples * T. */
 typedef struct two_link_planar_cso_state {
     two_link_planar_real x[8];
     long samples;          /* samples taken since init (saturates at LONG_MAX, never wraps) */
