@@ -39,14 +39,19 @@ class Dynamics:
 def inertia_matrix(desc: RobotDescription, sym: ModelSymbols) -> sp.Matrix:
     """H(q) = Σ_links [m JvᵀJv + JvᵀS(Rh)ᵀJω + JωᵀS(Rh)Jv + Jωᵀ R I_o Rᵀ Jω] + diag(I_r)."""
     frames, _ = link_frames(desc, sym)
-    n = desc.dof
+    return _inertia_from_jacobians(
+        [(frame.origin.jacobian(sym.q), frame.angular_jacobian, frame.rotation)
+         for frame in frames], sym)
+
+
+def _inertia_from_jacobians(links, sym: ModelSymbols) -> sp.Matrix:
+    """Σ over (Jv, Jω, R) per link of the barycentric kinetic-energy form, + diag(I_r)."""
+    n = len(links)
     H = sp.zeros(n, n)
-    for frame, link in zip(frames, sym.links):
-        jv = frame.origin.jacobian(sym.q)
-        jw = frame.angular_jacobian
-        rh = frame.rotation * sp.Matrix(link.first_moment)
+    for (jv, jw, rotation), link in zip(links, sym.links):
+        rh = rotation * sp.Matrix(link.first_moment)
         cross = jv.T * _skew(rh).T * jw
-        jw_local = frame.rotation.T * jw
+        jw_local = rotation.T * jw
         H += link.mass * (jv.T * jv) + cross + cross.T + jw_local.T * link.inertia * jw_local
     for i, link in enumerate(sym.links):
         H[i, i] += link.rotor_inertia
@@ -127,17 +132,8 @@ class SpatialDynamics:
 def spatial_inertia_matrix(frames, sym: ModelSymbols) -> sp.Matrix:
     """H(q) = Σ_links [m JvᵀJv + JvᵀS(Rh)ᵀJω + JωᵀS(Rh)Jv + Jωᵀ R I_o Rᵀ Jω] + diag(I_r),
     with the geometric Jacobians of the link-frame origins (no symbolic differentiation)."""
-    n = len(frames)
-    H = sp.zeros(n, n)
-    for frame, link in zip(frames, sym.links):
-        jv, jw = frame.linear_jacobian, frame.angular_jacobian
-        rh = frame.rotation * sp.Matrix(link.first_moment)
-        cross = jv.T * _skew(rh).T * jw
-        jw_local = frame.rotation.T * jw
-        H += link.mass * (jv.T * jv) + cross + cross.T + jw_local.T * link.inertia * jw_local
-    for i, link in enumerate(sym.links):
-        H[i, i] += link.rotor_inertia
-    return H
+    return _inertia_from_jacobians(
+        [(f.linear_jacobian, f.angular_jacobian, f.rotation) for f in frames], sym)
 
 
 def spatial_gravity_vector(desc: RobotDescription, frames, sym: ModelSymbols) -> sp.Matrix:

@@ -12,7 +12,6 @@ import functools
 import hashlib
 import json
 import os
-import re
 import shutil
 import tempfile
 from collections.abc import Mapping
@@ -25,6 +24,7 @@ import sympy as sp
 from derive.model import RobotModel
 from derive.report import model_report
 
+from .casadi_c import casadi_sources
 from .firmware import manifest_section, render_firmware
 from .functions import FunctionSpec, function_specs
 from .law import OBSERVER_START, gain_layout, law_specs
@@ -32,33 +32,12 @@ from .law import OBSERVER_START, gain_layout, law_specs
 TOOLKIT_VERSION = "0.1.0"
 SERIALIZED_NAME = "functions.casadi"
 
-# CasADi prints these signatures; under -Wextra some of their parameters are unused.
-_SIGNATURES = (
-    re.compile(r"^(static int casadi_f\d+\(const casadi_real\*\* arg, casadi_real\*\* res, "
-               r"casadi_int\* iw, casadi_real\* w, int mem\) \{)$", re.M),
-    re.compile(r"^(CASADI_SYMBOL_EXPORT void \w+_release\(int mem\) \{)$", re.M),
-)
-_CASTS = ("  (void)arg; (void)res; (void)iw; (void)w; (void)mem;", "  (void)mem;")
-
-
 def templates_dir() -> Path:
     """`templates/` of the source tree, or its copy inside an installed wheel."""
     packaged = Path(__file__).resolve().parent.parent / "templates"
     if packaged.is_dir():
         return packaged
     return Path(__file__).resolve().parents[2] / "templates"
-
-
-def mark_unused_parameters(c_source: str) -> str:
-    """Add ``(void)p;`` to the bodies of CasADi's fixed-signature functions.
-
-    CasADi gives every evaluation function the same five-argument signature whether it
-    uses the workspaces or not, so ``-Wextra`` reports unused parameters (casadi#1875).
-    Marking them used is the C idiom that keeps the warning on for everything else.
-    """
-    for pattern, casts in zip(_SIGNATURES, _CASTS):
-        c_source = pattern.sub(lambda m, c=casts: m.group(1) + "\n" + c, c_source)
-    return c_source
 
 
 @functools.lru_cache(maxsize=1)
@@ -71,18 +50,6 @@ def _environment() -> jinja2.Environment:
         trim_blocks=True,
         lstrip_blocks=True,
     )
-
-
-def _casadi_sources(prefix: str, functions: Mapping[str, ca.Function], real: str) -> dict:
-    """CasADi's own C for ``functions`` as one translation unit ``<prefix>.c/.h``."""
-    with tempfile.TemporaryDirectory() as tmp:
-        gen = ca.CodeGenerator(f"{prefix}.c", {"with_header": True, "casadi_real": real})
-        for fn in functions.values():
-            gen.add(fn)
-        gen.generate(tmp + os.sep)
-        c_text = (Path(tmp) / f"{prefix}.c").read_text()
-        h_text = (Path(tmp) / f"{prefix}.h").read_text()
-    return {f"{prefix}.c": mark_unused_parameters(c_text).encode(), f"{prefix}.h": h_text.encode()}
 
 
 def _work_sizes(fn: ca.Function) -> dict[str, int]:
@@ -192,9 +159,8 @@ def render_robot(model: RobotModel, functions: Mapping[str, ca.Function]) -> dic
     }
     files: dict[str, bytes] = {}
     for unit, specs in units:
-        files.update(_casadi_sources(unit, {s.name: functions[s.name] for s in specs}, "double"))
-    firmware_files, firmware = render_firmware(model, dict(functions), env, context,
-                                               mark_unused_parameters)
+        files.update(casadi_sources(unit, {s.name: functions[s.name] for s in specs}))
+    firmware_files, firmware = render_firmware(model, dict(functions), env, context)
     files.update(firmware_files)
     context["firmware"] = firmware
     for template, target in (("api.h.j2", f"{name}.h"), ("api.c.j2", f"{name}.c"),

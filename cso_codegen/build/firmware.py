@@ -36,8 +36,6 @@ puts it into the artifact.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +45,7 @@ import numpy as np
 
 from derive.model import RobotModel
 
+from .casadi_c import casadi_sources
 from .functions import TASK_UNITS, FunctionSpec
 from .law import OBSERVER_START, gain_layout, law_specs
 
@@ -407,21 +406,6 @@ def demo_context(model: RobotModel, functions: dict[str, ca.Function],
     }
 
 
-def float_kernel_sources(unit: str, math_header: str, functions: dict[str, ca.Function],
-                         mark_unused) -> dict[str, bytes]:
-    """CasADi's C of the float ``functions`` as ``<unit>.c/.h`` (``casadi_real`` = float)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        gen = ca.CodeGenerator(f"{unit}.c", {"with_header": True, "casadi_real": REAL_SINGLE,
-                                             "include_math": False})
-        gen.add_include(math_header, True)
-        for fn in functions.values():
-            gen.add(fn)
-        gen.generate(tmp + os.sep)
-        c_text = (Path(tmp) / f"{unit}.c").read_text()
-        h_text = (Path(tmp) / f"{unit}.h").read_text()
-    return {f"{unit}.c": mark_unused(c_text).encode(), f"{unit}.h": h_text.encode()}
-
-
 def libm_calls(functions) -> list[str]:
     """The single-precision libm functions the float kernel calls (sinf, expf, …)."""
     names = {_OP_LIBM[op] for fn in functions.values()
@@ -440,8 +424,8 @@ def single_precision_law(model: RobotModel, functions: dict[str, ca.Function]
         return None, str(exc)
 
 
-def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env, base: dict,
-                    mark_unused) -> tuple[dict[str, bytes], dict]:
+def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env,
+                    base: dict) -> tuple[dict[str, bytes], dict]:
     """The firmware files of one robot as bytes, and the context emit.py renders with."""
     name = model.description.name
     single, reason = single_precision_law(model, functions)
@@ -453,8 +437,9 @@ def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env, b
         math_header = context["files"]["float_math"]
         files[math_header] = env.get_template("firmware_float_math.h.j2").render(
             **context, libm=[(f, _LIBM_ARITY.get(f, 1)) for f in LIBM_NAMES]).encode()
-        files.update(float_kernel_sources(f"{name}_controller{FLOAT_SUFFIX}", math_header,
-                                          single, mark_unused))
+        files.update(casadi_sources(f"{name}_controller{FLOAT_SUFFIX}", single,
+                                    real=REAL_SINGLE, include_math=False,
+                                    includes=(math_header,)))
     for template, target in (("firmware_cso.h.j2", context["files"]["header"]),
                              ("firmware_cso.c.j2", context["files"]["source"])):
         files[target] = env.get_template(template).render(**context).encode()
