@@ -68,3 +68,65 @@ def shared_library(art: Artifacts, extra_flags: tuple[str, ...] = ()) -> Path:
 
 def load_library(art: Artifacts) -> ctypes.CDLL:
     return ctypes.CDLL(str(shared_library(art)))
+
+
+class CompiledCasadi:
+    """A ``casadi.Function`` as CasADi-generated C, compiled once (cached by content as
+    above) and called through ctypes with CasADi's calling convention. ``extra_sources``
+    (file name → C text) are compiled into the same library (e.g. a loop calling it).
+
+    The library is shared; every `bind()` owns its buffers, so several users of one
+    function (two plants, two closed loops) never see each other's numbers.
+    """
+
+    def __init__(self, fn, library: str, extra_sources: dict[str, str] | None = None):
+        import casadi as ca
+
+        name = fn.name()
+        with tempfile.TemporaryDirectory() as folder:
+            generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+            generator.add(fn)
+            generator.generate(folder + "/")
+            for file_name, text in (extra_sources or {}).items():
+                (Path(folder) / file_name).write_text(text)
+            path = shared_library(Artifacts(Path(folder), {"robot": library}))
+        self.name = name
+        self.library = ctypes.CDLL(str(path))
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        getattr(self.library, f"{name}_work")(*(ctypes.byref(v) for v in sizes))
+        self.n_arg, self.n_res, self.n_iw, self.n_w = (max(int(v.value), 1) for v in sizes)
+        self.sizes_in = [fn.numel_in(i) for i in range(fn.n_in())]
+        self.sizes_out = [fn.numel_out(i) for i in range(fn.n_out())]
+        self.entry = getattr(self.library, name)
+        self.entry.argtypes = None  # called with prepared ctypes objects only
+        self.entry.restype = ctypes.c_int
+
+    def bind(self) -> BoundCall:
+        return BoundCall(self)
+
+
+class BoundCall:
+    """Buffers for one user of a `CompiledCasadi`: ``inputs`` (one array per input) and
+    ``outputs`` (views into the one flat ``output`` array); `call()` evaluates."""
+
+    def __init__(self, compiled: CompiledCasadi):
+        import numpy as np
+
+        self.compiled = compiled
+        self.inputs = [np.zeros(k) for k in compiled.sizes_in]
+        offsets = np.concatenate(([0], np.cumsum(compiled.sizes_out))).astype(int)
+        self.output = np.zeros(int(offsets[-1]))
+        self.outputs = [self.output[lo:hi] for lo, hi in zip(offsets[:-1], offsets[1:])]
+        self._iw = np.zeros(compiled.n_iw, dtype=np.int64)
+        self._w = np.zeros(compiled.n_w)
+        arg = (ctypes.c_void_p * compiled.n_arg)(*(a.ctypes.data for a in self.inputs))
+        res = (ctypes.c_void_p * compiled.n_res)(*(a.ctypes.data for a in self.outputs))
+        # The pointers as ctypes objects, made once: a call converts nothing.
+        self._args = (arg, res, ctypes.c_void_p(self._iw.ctypes.data),
+                      ctypes.c_void_p(self._w.ctypes.data), ctypes.c_int(0))
+        self._entry = compiled.entry
+
+    def call(self) -> None:
+        status = self._entry(*self._args)
+        if status != 0:
+            raise ArtifactError(f"{self.compiled.name} returned {status}")

@@ -72,6 +72,9 @@ class ControlObserver:
         self._blocks = {name: slice(i * n, (i + 1) * n) for i, name in enumerate(layout)}
         self._init = robot.cso_init
         self._step = robot.cso_step
+        # Compiled backend: buffers of our own, filled and read without per-call packing.
+        bind = getattr(self._step, "bind", None)
+        self._binding = bind() if bind is not None else None
         self.state: np.ndarray | None = None
         self._clear_diagnostics()
 
@@ -94,11 +97,29 @@ class ControlObserver:
         if self.state is None:
             raise RuntimeError("ControlObserver.step before reset()")
         x_d, xd_dot, xd_ddot = reference
-        (tau, self.state, self.x, self.z, self.xhat_dot, self.s, self.s1,
-         conditioning) = self._step(q, t, self.state, x_d, xd_dot, xd_ddot,
-                                    self.gain_vector, self.dt)
-        self.conditioning = float(conditioning[0])
-        return tau
+        binding = self._binding
+        if binding is None:
+            (tau, self.state, self.x, self.z, self.xhat_dot, self.s, self.s1,
+             conditioning) = self._step(q, t, self.state, x_d, xd_dot, xd_ddot,
+                                        self.gain_vector, self.dt)
+            self.conditioning = float(conditioning[0])
+            return tau
+        q_in, t_in, state_in, xd_in, xdd_in, xddd_in, gains_in, T_in = binding.inputs
+        q_in[...] = q
+        t_in[...] = t
+        state_in[...] = self.state
+        xd_in[...] = x_d
+        xdd_in[...] = xd_dot
+        xddd_in[...] = xd_ddot
+        gains_in[...] = self.gain_vector
+        T_in[...] = self.dt
+        binding.call()
+        out = binding.output.copy()  # one fresh array; the results are views into it
+        tau_, state_, x_, z_, xhat_dot_, s_, s1_, conditioning_ = binding.output_slices
+        self.state, self.x, self.z = out[state_], out[x_], out[z_]
+        self.xhat_dot, self.s, self.s1 = out[xhat_dot_], out[s_], out[s1_]
+        self.conditioning = float(out[conditioning_.start])
+        return out[tau_]
 
     def block(self, name: str) -> np.ndarray:
         """One block of the state to be used at the next sample: xhat, xhat_dot_o, sigma, s0."""

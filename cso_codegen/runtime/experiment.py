@@ -32,6 +32,9 @@ from .trajectory import QuinticTrajectory
 PAPER_EXPERIMENT = DATA / "paper_experiment.toml"
 ANGLE_UNITS = {"deg": math.pi / 180.0, "rad": 1.0}
 CONTROLLERS = ("observer", "backward_difference")
+# The per-sample series the loop records (rows: samples, columns: joints/axes), in order.
+RECORDED_SERIES = ("q", "qd", "q_measured", "x_measured", "z", "xhat_dot", "s", "s1", "u",
+                   "tau_joint", "tau_friction")
 
 
 class ExperimentError(ValueError):
@@ -307,34 +310,54 @@ def run_experiment(experiment: Experiment | None = None, variant: Variant | None
     t = np.arange(count) * T
     x_d, xd_dot, xd_ddot = experiment.trajectory.sample(t)
     q0 = initial_joints(robot, experiment.initial_pose, experiment.joint_guess)
-    series = {name: np.empty((count, n)) for name in (
-        "q", "qd", "q_measured", "x_measured", "z", "xhat_dot", "s", "s1", "u",
-        "tau_joint", "tau_friction")}
+    series = {name: np.empty((count, n)) for name in RECORDED_SERIES}
     conditioning = np.empty(count)
-    q_, qd_, qm_, xm_, z_, xhd_, s_, s1_, u_, tj_, tf_ = (series[k] for k in (
-        "q", "qd", "q_measured", "x_measured", "z", "xhat_dot", "s", "s1", "u",
-        "tau_joint", "tau_friction"))
+    q_, qd_, qm_, xm_, z_, xhd_, s_, s1_, u_, tj_, tf_ = (series[k] for k in RECORDED_SERIES)
 
     plant.reset(q0)
     controller.reset(plant.measure(), (x_d[0], xd_dot[0], xd_ddot[0]))
+    times = t.tolist()
+    references = list(zip(x_d, xd_dot, xd_ddot))
+    last = count - 1
     for k in range(count):
-        q_[k], qd_[k] = plant.q, plant.qd
+        q_[k] = plant.q
+        qd_[k] = plant.qd
         qm = plant.measure()
-        u = controller.step(t[k], qm, (x_d[k], xd_dot[k], xd_ddot[k]))
-        qm_[k], u_[k] = qm, u
-        xm_[k], z_[k], xhd_[k] = controller.x, controller.z, controller.xhat_dot
-        s_[k], s1_[k] = controller.s, controller.s1
+        u = controller.step(times[k], qm, references[k])
+        qm_[k] = qm
+        u_[k] = u
+        xm_[k] = controller.x
+        z_[k] = controller.z
+        xhd_[k] = controller.xhat_dot
+        s_[k] = controller.s
+        s1_[k] = controller.s1
         conditioning[k] = controller.conditioning
-        if k + 1 < count:
+        if k < last:
             plant.step(u)
-        tj_[k], tf_[k] = plant.tau_joint, plant.tau_friction
+        tj_[k] = plant.tau_joint
+        tf_[k] = plant.tau_friction
 
-    series.update(t=t, x=robot.fk.batch(q_), x_d=x_d, xd_dot=xd_dot, xd_ddot=xd_ddot,
-                  u_applied=np.clip(u_, -plant.voltage_limit, plant.voltage_limit),
-                  saturated=np.abs(u_) > plant.voltage_limit, conditioning=conditioning)
-    series["tracking_error"] = series["x"] - x_d
-    metrics = compute_metrics(series, experiment, plant, task_angle_mask(robot.manifest))
-    return ExperimentResult(experiment, variant, series, metrics)
+    series["conditioning"] = conditioning
+    return experiment_result(experiment, variant, robot, plant, series, t,
+                             (x_d, xd_dot, xd_ddot))
+
+
+def experiment_result(experiment: Experiment, variant: Variant, robot, plant: Plant,
+                      series: dict[str, np.ndarray], t: np.ndarray, references
+                      ) -> ExperimentResult:
+    """The recorded loop series completed (t, x = f(q), references, applied input,
+    saturation, tracking error) and the metrics: shared by every engine of the loop."""
+    x_d, xd_dot, xd_ddot = references
+    u = series["u"]
+    recorded = {name: series[name] for name in RECORDED_SERIES}  # one order, every engine
+    recorded.update(t=t, x=robot.fk.batch(series["q"]), x_d=x_d, xd_dot=xd_dot,
+                    xd_ddot=xd_ddot,
+                    u_applied=np.clip(u, -plant.voltage_limit, plant.voltage_limit),
+                    saturated=np.abs(u) > plant.voltage_limit,
+                    conditioning=series["conditioning"])
+    recorded["tracking_error"] = recorded["x"] - x_d
+    metrics = compute_metrics(recorded, experiment, plant, task_angle_mask(robot.manifest))
+    return ExperimentResult(experiment, variant, recorded, metrics)
 
 
 def _error_stats(error: np.ndarray, t: np.ndarray, settle: float, band: np.ndarray) -> dict:

@@ -71,6 +71,42 @@ class _Ports:
         return np.ascontiguousarray(np.hstack(arrays))
 
 
+class Binding:
+    """Buffers of one user of a compiled function, so that a call copies numbers only.
+
+    ``inputs``/``outputs`` are views (shaped as the manifest says, matrices column-major)
+    into the flat ``input``/``output`` arrays; `call()` evaluates input → output. Each
+    binding owns its buffers: two controllers on one robot never share numbers.
+    """
+
+    def __init__(self, fn: CompiledFunction):
+        ports = fn.ports
+        self.ports = ports
+        self.input = np.zeros(int(ports.in_offsets[-1]))
+        self.output = np.zeros(int(ports.out_offsets[-1]))
+        self.inputs = self._views(self.input, ports.inputs, ports.in_offsets)
+        self.outputs = self._views(self.output, ports.outputs, ports.out_offsets)
+        self.output_slices = tuple(slice(int(lo), int(hi)) for lo, hi in
+                                   zip(ports.out_offsets[:-1], ports.out_offsets[1:]))
+        # The pointers as ctypes objects, made once: a call converts nothing.
+        self._args = (ctypes.c_void_p(self.input.ctypes.data),
+                      ctypes.c_void_p(self.output.ctypes.data))
+        self._eval = fn._eval
+
+    @staticmethod
+    def _views(flat: np.ndarray, layout, offsets) -> tuple[np.ndarray, ...]:
+        views = []
+        for (_, (rows, cols)), lo, hi in zip(layout, offsets[:-1], offsets[1:]):
+            view = flat[lo:hi]
+            views.append(view if cols == 1 else view.reshape(cols, rows).T)
+        return tuple(views)
+
+    def call(self) -> None:
+        status = self._eval(*self._args)
+        if status != 0:
+            raise ArtifactError(f"{self.ports.symbol}_eval returned {status}")
+
+
 class CompiledFunction:
     """One generated function called through ctypes on the flat `_eval`/`_batch` API."""
 
@@ -80,27 +116,20 @@ class CompiledFunction:
         self.ports = ports
         self.__name__ = ports.name
         self._eval = getattr(lib, f"{ports.symbol}_eval")
-        self._eval.argtypes = (ctypes.c_void_p, ctypes.c_void_p)
+        self._eval.argtypes = None  # called with prepared ctypes.c_void_p objects only
         self._eval.restype = ctypes.c_int
         self._batch = getattr(lib, f"{ports.symbol}_batch")
         self._batch.argtypes = (ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p)
         self._batch.restype = ctypes.c_int
-        self._in = np.zeros(int(ports.in_offsets[-1]))
-        self._out = np.zeros(int(ports.out_offsets[-1]))
-        self._in_ptr = self._in.ctypes.data
-        self._out_ptr = self._out.ctypes.data
-        # Views into the buffers, made once: a call only copies numbers in and out.
-        self._in_views = []
-        for (_, (rows, cols)), lo, hi in zip(ports.inputs, ports.in_offsets[:-1],
-                                             ports.in_offsets[1:]):
-            view = self._in[lo:hi]
-            self._in_views.append(view if cols == 1 else view.reshape(cols, rows).T)
-        self._out_views = []
-        for (_, (rows, cols)), lo, hi in zip(ports.outputs, ports.out_offsets[:-1],
-                                             ports.out_offsets[1:]):
-            view = self._out[lo:hi]
-            self._out_views.append(view if cols == 1 else view.reshape(cols, rows).T)
+        binding = Binding(self)
+        self._call = binding.call
+        self._in_views = binding.inputs
+        self._out_views = binding.outputs
         self._single = len(self._out_views) == 1
+
+    def bind(self) -> Binding:
+        """Buffers of one's own for a hot loop (see `Binding`)."""
+        return Binding(self)
 
     def __call__(self, *args):
         views = self._in_views
@@ -108,9 +137,7 @@ class CompiledFunction:
             self.ports.check_args(args)
         for view, arg in zip(views, args):
             view[...] = arg
-        status = self._eval(self._in_ptr, self._out_ptr)
-        if status != 0:
-            raise ArtifactError(f"{self.ports.symbol}_eval returned {status}")
+        self._call()
         if self._single:
             return self._out_views[0].copy()
         return tuple(v.copy() for v in self._out_views)

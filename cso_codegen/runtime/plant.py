@@ -32,27 +32,75 @@ The sample map (all sub-steps, all three parts) is one CasADi graph built from t
 serialized ``forward_dynamics`` and ``inertia`` of ``generated/<robot>/functions.casadi``,
 so a sample costs one call. When the robot runs on its compiled backend (a C compiler is
 there), the graph is turned into C by CasADi and compiled once into the same cache as the
-robot's library (about 15 µs a sample from Python); otherwise CasADi's virtual machine
-evaluates it (about 60 µs a sample). Both give the same numbers.
+robot's library. At 10 sub-steps a sample then costs about 8 µs from Python, of which
+6.4 µs is the C itself: 40 forward-dynamics evaluations (9 sin/cos each) and 10
+stick-slip solves. Otherwise CasADi's virtual machine evaluates it, about 90 µs a
+sample. Both give the same numbers. `graph` is the same graph for other engines
+(runtime/closed_loop.py inlines it into the compiled closed loop).
+
+Sub-step convergence on the paper's experiment (16 s, the shipped gains, Coulomb and
+quantisation on; measured with runtime/closed_loop.py, which gives the Python loop's
+numbers bit for bit). The reference is 40 sub-steps. "Series" is the largest deviation
+of the tracking-error series x − x_d over the run from the reference's. The other
+columns are the run's metrics:
+
+    sub-   series max|Δe|   max |e| after 2 s   RMS e               in band  TV u
+    steps  [mm   mm   °]    [mm   mm    °]      [mm   mm    °]      [%]      [V/s]
+     1     0.55 1.17 0.23   0.399 0.781 0.226   0.405 0.957 0.171   96.713   2.98 3.16 2.58
+     2     0.40 0.90 0.21   0.402 0.779 0.192   0.405 0.959 0.169   96.706   2.96 3.13 2.56
+     5     0.40 1.10 0.16   0.394 0.774 0.177   0.402 0.948 0.166   96.706   2.91 3.21 2.61
+    10     0.42 0.92 0.18   0.403 0.778 0.184   0.411 0.972 0.169   96.706   3.10 2.91 2.60
+    20     0.39 0.92 0.21   0.397 0.785 0.216   0.402 0.954 0.172   96.706   2.94 3.23 2.61
+    40     0    0    0      0.398 0.779 0.180   0.403 0.951 0.166   96.706   2.96 3.16 2.61
+
+One sample: each sample is restarted from the 40-sub-step state and input, and the
+state one sample later is compared with the reference's. The table gives the largest
+|Δq| in encoder counts, and in how many of the 16,000 samples the encoder reading
+differs:
+
+    sub-   max |Δq| [counts]       readings
+    steps  q1      q2      q3      off
+     1     0.045   0.19    0.10    1215
+     2     0.011   0.047   0.071    729
+     5     0.0024  0.0074  0.026    263
+    10     5e-4    0.0018  0.0115   113
+    20     9e-5    3e-4    0.0039    40
+
+The series do not converge as the sub-steps grow, and that is the loop, not the plant.
+The closed loop amplifies any difference: encoder counts flip, joints stick or slip,
+sign(s_1) switches. Moving x(0) by 1e-12 m, at 10 sub-steps, changes the series by up
+to 0.37 mm, 0.57 mm and 0.18°. It changes the metrics by up to:
+- max after 2 s: 0.002 mm, 0.05°;
+- RMS: 0.004 mm, 0.005°;
+- in band: 0 %;
+- TV: 0.06 V/s.
+
+Against 40 sub-steps, every count from 1 to 20 gives the same metrics to:
+- max after 2 s: 0.006 mm, 0.05°;
+- RMS: 0.021 mm, 0.006°;
+- in band: one sample (0.007 %, at 1 sub-step only);
+- TV: 0.25 V/s (8 %).
+There is no trend with the count: 10 is no closer to 40 than 2 or 5 are. Per sample
+the plant does converge. The position error falls 2.3–5× per doubling, the velocity
+error 2–3× (the friction torque is held over a sub-step). The shipped default stays
+at 10: its one-sample error is 0.012 counts on the wrist. One sub-step gives a
+0.2-count error and an encoder reading off the reference 1,215 times in 16 s. The
+firmware demo mirrors the same setting.
 """
 
 from __future__ import annotations
 
-import ctypes
-import tempfile
-from pathlib import Path
-
 import casadi as ca
 import numpy as np
 
-from .artifacts import ArtifactError, Artifacts
-from .compiled import shared_library
+from .artifacts import ArtifactError
+from .compiled import CompiledCasadi
 
 _GRAPHS: dict[tuple, ca.Function] = {}
-_COMPILED: dict[str, object] = {}
+_COMPILED: dict[str, CompiledCasadi] = {}
 
 
-def _serialized(robot, name: str):
+def serialized_function(robot, name: str) -> ca.Function:
     """The CasADi Function ``name`` of ``robot``, from its serialization."""
     fn = robot.functions[name]
     if getattr(fn, "backend", "") == "serialized":
@@ -96,8 +144,8 @@ def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
     if key in _GRAPHS:
         return _GRAPHS[key]
     n = robot.dof
-    forward_dynamics = _serialized(robot, "forward_dynamics")
-    inertia = _serialized(robot, "inertia")
+    forward_dynamics = serialized_function(robot, "forward_dynamics")
+    inertia = serialized_function(robot, "inertia")
     x, u, p = ca.SX.sym("x", 2 * n), ca.SX.sym("u", n), ca.SX.sym("p", 3 * n)
     tpv, u_max, f_c = p[:n], p[n:2 * n], p[2 * n:]
     tau_u = tpv * ca.fmin(ca.fmax(u, -u_max), u_max)
@@ -141,40 +189,23 @@ class _VirtualMachineMap:
 
 
 class _CompiledMap:
-    """The sample map as CasADi-generated C, compiled once (cached by content), via ctypes."""
+    """The sample map as CasADi-generated C, compiled once (cached by content), via ctypes.
 
-    def __init__(self, fn: ca.Function, robot_name: str):
-        name = fn.name()
-        with tempfile.TemporaryDirectory() as folder:
-            generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
-            generator.add(fn)
-            generator.generate(folder + "/")
-            library = shared_library(Artifacts(Path(folder), {"robot": f"{robot_name}_plant"}))
-        lib = ctypes.CDLL(str(library))
-        sizes = [ctypes.c_longlong() for _ in range(4)]
-        getattr(lib, f"{name}_work")(*(ctypes.byref(v) for v in sizes))
-        n_arg, n_res, n_iw, n_w = (max(int(v.value), 1) for v in sizes)
-        self._fn = getattr(lib, name)
-        self._fn.argtypes = (ctypes.c_void_p,) * 4 + (ctypes.c_int,)
-        self._fn.restype = ctypes.c_int
-        sizes_in = [fn.numel_in(i) for i in range(fn.n_in())]
-        sizes_out = [fn.numel_out(i) for i in range(fn.n_out())]
-        self._inputs = [np.zeros(k) for k in sizes_in]
-        self._outputs = [np.zeros(k) for k in sizes_out]
-        self._iw = np.zeros(n_iw, dtype=np.int64)
-        self._w = np.zeros(n_w)
-        self._arg = (ctypes.c_void_p * n_arg)(*(a.ctypes.data for a in self._inputs))
-        self._res = (ctypes.c_void_p * n_res)(*(a.ctypes.data for a in self._outputs))
-        self._library = lib
+    Each map owns its buffers (`CompiledCasadi.bind`); the library is shared.
+    """
+
+    def __init__(self, compiled: CompiledCasadi):
+        self.call = compiled.bind()
+        self._x_in, self._u_in, self._p_in = self.call.inputs
+        self._split = self._x_in.size
 
     def __call__(self, x: np.ndarray, u: np.ndarray, p: np.ndarray):
-        self._inputs[0][:] = x
-        self._inputs[1][:] = u
-        self._inputs[2][:] = p
-        status = self._fn(self._arg, self._res, self._iw.ctypes.data, self._w.ctypes.data, 0)
-        if status != 0:
-            raise ArtifactError(f"plant sample map returned {status}")
-        return self._outputs[0].copy(), self._outputs[1].copy()
+        self._x_in[:] = x
+        self._u_in[:] = u
+        self._p_in[:] = p
+        self.call.call()
+        out = self.call.output.copy()
+        return out[:self._split], out[self._split:]
 
 
 def sample_map(robot, dt: float, substeps: int, sweeps: int, backend: str = "auto"):
@@ -192,8 +223,8 @@ def sample_map(robot, dt: float, substeps: int, sweeps: int, backend: str = "aut
         return _VirtualMachineMap(fn)
     key = fn.serialize()
     if key not in _COMPILED:
-        _COMPILED[key] = _CompiledMap(fn, robot.name)
-    return _COMPILED[key]
+        _COMPILED[key] = CompiledCasadi(fn, f"{robot.name}_plant")
+    return _CompiledMap(_COMPILED[key])
 
 
 class Plant:
@@ -235,7 +266,20 @@ class Plant:
         self.lower, self.upper = column("lower"), column("upper")
         self.friction_sweeps = int(friction_sweeps)
         self._map = sample_map(robot, self.dt, self.substeps, self.friction_sweeps, backend)
+        # Compiled map: step() fills its buffers itself (x and p are kept there by reset()
+        # and step(); only u changes per call) and makes one fresh array per sample.
+        self._call = self._map.call if isinstance(self._map, _CompiledMap) else None
         self.reset(np.zeros(n))
+
+    @property
+    def graph(self) -> ca.Function:
+        """The CasADi Function of one sample: (x = [q; q̇], u, p) -> (x⁺, [τ_u; mean τ_f])."""
+        return _sample_graph(self.robot, self.dt, self.substeps, self.friction_sweeps)
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """The ``p`` input of `graph` as set by the last `reset`: [tpv; u_max; f_c]."""
+        return self._p.copy()
 
     @property
     def t(self) -> float:
@@ -253,6 +297,10 @@ class Plant:
         friction = self.coulomb_friction if self.coulomb else np.zeros(n)
         self._p = np.concatenate([self.torque_per_volt, self.voltage_limit, friction])
         self._x = np.concatenate([self.q, self.qd])
+        if self._call is not None:
+            x_in, _, p_in = self._call.inputs
+            x_in[...] = self._x
+            p_in[...] = self._p
 
     def saturated(self, u) -> np.ndarray:
         """Per joint: does input u exceed the amplifier's ±voltage_limit?"""
@@ -264,14 +312,29 @@ class Plant:
         Afterwards ``tau_joint`` is the applied joint torque and ``tau_friction`` the mean
         Coulomb torque over the sample.
         """
-        self._x, torques = self._map(self._x, u, self._p)
         n = self.n
-        self.q, self.qd = self._x[:n], self._x[n:]
-        self.tau_joint, self.tau_friction = torques[:n], torques[n:]
+        call = self._call
+        if call is None:
+            self._x, torques = self._map(self._x, u, self._p)
+            self.q, self.qd = self._x[:n], self._x[n:]
+            self.tau_joint, self.tau_friction = torques[:n], torques[n:]
+        else:
+            x_in, u_in, _ = call.inputs
+            u_in[...] = u
+            call.call()
+            out = call.output.copy()  # [x⁺; τ_u; mean τ_f]
+            self._x = x = out[:2 * n]
+            x_in[...] = x
+            self.q, self.qd = out[:n], out[n:2 * n]
+            self.tau_joint, self.tau_friction = out[2 * n:3 * n], out[3 * n:]
         self.samples += 1
 
     def measure(self) -> np.ndarray:
         """Encoder reading of q: the nearest multiple of 2π / encoder_counts."""
         if not self.quantize:
             return self.q.copy()
-        return np.round(self.q / self.resolution) * self.resolution
+        # np.round with no decimals is np.rint (round half to even); in place: one array
+        counts = self.q / self.resolution
+        np.rint(counts, out=counts)
+        counts *= self.resolution
+        return counts

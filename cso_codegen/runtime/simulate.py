@@ -42,6 +42,7 @@ from .experiment import (
 from .gains import GainsError, load_gains
 
 EXIT_BAD_INPUT = 2
+ENGINES = ("python", "compiled")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -64,6 +65,13 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--observer-start", choices=OBSERVER_STARTS, default=None,
                         help="x̂(0) = x_d(0) ('desired') or x(0) ('measured'); default: "
                              "the experiment file's")
+    parser.add_argument("--engine", choices=ENGINES, default="python",
+                        help="python (default): the loop in Python over "
+                             "ControlObserver.step and Plant.step; compiled: the whole "
+                             "loop as one generated function compiled to C (same numbers, "
+                             "about twice as fast at 10 plant sub-steps; built once, "
+                             "cached). The backward-difference baselines of --compare run "
+                             "in Python")
     return parser
 
 
@@ -95,7 +103,8 @@ def metrics_table(results, mask: np.ndarray) -> str:
     return "\n".join(lines)
 
 
-def _write_outputs(results, folder: Path, voltage_limit, compare: bool) -> None:
+def _write_outputs(results, folder: Path, voltage_limit, compare: bool,
+                   engine: str = "python") -> None:
     from .plots import paper_figures
 
     experiment = results[0].experiment
@@ -105,6 +114,7 @@ def _write_outputs(results, folder: Path, voltage_limit, compare: bool) -> None:
             "gains": str(experiment.gains_file), "duration": experiment.duration,
             "sample_period": experiment.sample_period, "coulomb": experiment.coulomb,
             "substeps": experiment.substeps, "quantize": experiment.quantize,
+            "engine": engine,
         },
         "variants": {
             r.variant.name: {"label": r.variant.label, "controller": r.variant.controller,
@@ -154,21 +164,32 @@ def main(argv: list[str] | None = None) -> int:
     say(f"robot {robot.name} ({robot.backend}), gains {gains.source}, "
         f"{experiment.samples} samples of {experiment.sample_period * 1e3:g} ms")
 
-    plant = Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps,
-                  dt=experiment.sample_period, quantize=experiment.quantize)
     variants = (compare_variants(experiment.observer_start) if args.compare else
                 (Variant("observer", observer_start=experiment.observer_start),))
+    compiled = args.engine == "compiled"
+    python_loop = [not (compiled and v.controller == "observer") for v in variants]
+    # The compiled loop takes only the plant's graph: no compiled sample map needed.
+    plant = Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps,
+                  dt=experiment.sample_period, quantize=experiment.quantize,
+                  backend="auto" if any(python_loop) else "vm")
     results = []
-    for variant in variants:
+    for variant, in_python in zip(variants, python_loop):
         t0 = time.perf_counter()
-        results.append(run_experiment(experiment, variant, robot=robot, gains=gains,
-                                      plant=plant))
-        say(f"{variant.name:<28s} {variant.label}: {time.perf_counter() - t0:5.2f} s")
+        if in_python:
+            results.append(run_experiment(experiment, variant, robot=robot, gains=gains,
+                                          plant=plant))
+        else:
+            from .closed_loop import run_closed_loop
+
+            results.append(run_closed_loop(experiment, variant, robot=robot, gains=gains,
+                                           plant=plant))
+        engine = "" if in_python else " [compiled loop]"
+        say(f"{variant.name:<28s} {variant.label}{engine}: {time.perf_counter() - t0:5.2f} s")
 
     say("writing metrics, time series and figures")
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=args.out, prefix=".simulate-") as tmp:
-        _write_outputs(results, Path(tmp), plant.voltage_limit, args.compare)
+        _write_outputs(results, Path(tmp), plant.voltage_limit, args.compare, args.engine)
         _move_into(Path(tmp), args.out)
     say(f"wrote metrics.json, timeseries.npz and Figs. 3-5 to {args.out}")
     print()
