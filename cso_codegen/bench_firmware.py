@@ -1,6 +1,6 @@
 """How fast the firmware controller step is: `run()` for `python -m cso_codegen bench`.
 
-For the generated ``<robot>_cso_control_step`` (double, and single precision when the
+For the generated ``<robot>_cso_step`` (double, and single precision when the
 robot has a float kernel), built with ``cc -std=c99 -O2`` on this machine:
 
 - ``ns_per_step``: median over repeats of the mean wall time per step of a C loop
@@ -118,13 +118,13 @@ def _callgrind(exe: Path, symbol: str, steps: int, tmp: Path) -> dict:
 def _dominant(breakdown: dict) -> str:
     """One line: shares of libm, the CasADi kernel and the wrapper in the step."""
     total = sum(breakdown.values()) or 1.0
-    groups = {"CasADi kernel (cso_step arithmetic)": 0.0, "libm (sin/cos/exp/tanh/...)": 0.0,
+    groups = {"CasADi kernel (cso_law_step arithmetic)": 0.0, "libm (sin/cos/exp/tanh/...)": 0.0,
               "wrapper (checks, packing, copies)": 0.0}
     for name, count in breakdown.items():
-        if "cso_control_step" in name or "all_finite" in name or "pack_gains" in name:
+        if "cso_step" in name or "all_finite" in name or "pack_gains" in name:
             groups["wrapper (checks, packing, copies)"] += count
-        elif "controller" in name or "cso_step" in name or "casadi" in name:
-            groups["CasADi kernel (cso_step arithmetic)"] += count
+        elif "controller" in name or "cso_law_step" in name or "casadi" in name:
+            groups["CasADi kernel (cso_law_step arithmetic)"] += count
         else:
             groups["libm (sin/cos/exp/tanh/...)"] += count
     return ", ".join(f"{k}: {100 * v / total:.0f} %" for k, v in

@@ -106,7 +106,7 @@ class Api:
         self.real = R = ctypes.c_float if precision == "single" else ctypes.c_double
         self.dtype = np.float32 if precision == "single" else np.float64
         layout = data["controller"]["gain_layout"]
-        step = next(f for f in data["functions"] if f["name"] == "cso_step")
+        step = next(f for f in data["functions"] if f["name"] == "cso_law_step")
         state_size = next(p for p in step["outputs"] if p["name"] == "state_next")["shape"][0]
         outputs = [p for p in step["outputs"] if p["name"] != "state_next"]
 
@@ -182,8 +182,8 @@ def test_generation_adds_the_firmware_files_and_manifest_entry(gen):
     for robot in shipped():
         folder = gen / robot
         fw = manifest(folder)["firmware"]
-        assert fw["api"] == {"init": f"{robot}_cso_control_init",
-                             "step": f"{robot}_cso_control_step"}
+        assert fw["api"] == {"init": f"{robot}_cso_init",
+                             "step": f"{robot}_cso_step"}
         for precision in PRECISIONS:
             assert all(p.is_file() for p in sources(folder, precision)), precision
         assert (folder / fw["header"]).is_file()
@@ -295,7 +295,7 @@ static void init_fails(const char *name, const @robot@_cso_gains *g, const real 
     @robot@_cso_status got;
     memset(&st, 0xA5, sizeof st);
     memcpy(&pattern, &st, sizeof st);
-    got = @robot@_cso_control_init(&st, g, q0, ref, (@robot@_cso_start)start);
+    got = @robot@_cso_init(&st, g, q0, ref, (@robot@_cso_start)start);
     CHECK(name, got == want && memcmp(&st, &pattern, sizeof st) == 0);
 }
 
@@ -312,7 +312,7 @@ static void step_fails(const char *name, @robot@_cso_state *st, const @robot@_cs
     for (i = 0; i < N; ++i) {
         out.tau[i] = R(7.0);
     }
-    got = @robot@_cso_control_step(st, g, q, ref, &out);
+    got = @robot@_cso_step(st, g, q, ref, &out);
     CHECK(name, got == want && memcmp(&before, st, sizeof before) == 0 && tau_zero(&out));
     if (got != want) {
         printf("  got %d (%s), want %d\n", (int)got, @robot@_cso_status_text(got), (int)want);
@@ -378,13 +378,13 @@ static void bad_init(void)
                @R@_CSO_ERR_SINGULAR);
     init_fails("init rejects an unknown start", &g, q, &ref, 7, @R@_CSO_ERR_ARGUMENT);
     init_fails("init rejects NULL gains", 0, q, &ref, @R@_CSO_START_DESIRED, @R@_CSO_ERR_ARGUMENT);
-    CHECK("init rejects NULL state", @robot@_cso_control_init(0, &g, q, &ref, @R@_CSO_START_DESIRED)
+    CHECK("init rejects NULL state", @robot@_cso_init(0, &g, q, &ref, @R@_CSO_START_DESIRED)
           == @R@_CSO_ERR_ARGUMENT);
     CHECK("init succeeds (desired)",
-          @robot@_cso_control_init(&st, &g, q, &ref, @R@_CSO_START_DESIRED) == @R@_CSO_OK
+          @robot@_cso_init(&st, &g, q, &ref, @R@_CSO_START_DESIRED) == @R@_CSO_OK
           && st.samples == 0);
     CHECK("init succeeds (measured)",
-          @robot@_cso_control_init(&st, &g, q, &ref, @R@_CSO_START_MEASURED) == @R@_CSO_OK);
+          @robot@_cso_init(&st, &g, q, &ref, @R@_CSO_START_MEASURED) == @R@_CSO_OK);
 }
 
 static void bad_steps(void)
@@ -401,10 +401,10 @@ static void bad_steps(void)
     good_q(q, R(0.0));
     memset(&fresh, 0, sizeof fresh);
     step_fails("step before init", &fresh, &g, q, &ref, @R@_CSO_ERR_NOT_INITIALIZED);
-    CHECK("init", @robot@_cso_control_init(&st, &g, q, &ref, @R@_CSO_START_DESIRED) == @R@_CSO_OK);
+    CHECK("init", @robot@_cso_init(&st, &g, q, &ref, @R@_CSO_START_DESIRED) == @R@_CSO_OK);
     for (k = 0; k < 10; ++k) {
         good_q(q, R(1e-4) * (real)k);
-        CHECK("good step", @robot@_cso_control_step(&st, &g, q, &ref, &out) == @R@_CSO_OK);
+        CHECK("good step", @robot@_cso_step(&st, &g, q, &ref, &out) == @R@_CSO_OK);
     }
     CHECK("samples count the good steps", st.samples == 10);
     memcpy(&control, &st, sizeof st);
@@ -456,13 +456,13 @@ static void bad_steps(void)
     step_fails("step rejects a result that overflows", &st, &g, q, &ref_bad, @R@_CSO_ERR_RESULT);
     step_fails("step rejects NULL q", &st, &g, 0, &ref, @R@_CSO_ERR_ARGUMENT);
     CHECK("step rejects NULL out",
-          @robot@_cso_control_step(&st, &g, q, &ref, 0) == @R@_CSO_ERR_ARGUMENT);
+          @robot@_cso_step(&st, &g, q, &ref, 0) == @R@_CSO_ERR_ARGUMENT);
     CHECK("failed steps do not count", st.samples == samples);
 
     /* Nothing lost: the next good step is the one that would have come without them. */
-    CHECK("step after failures", @robot@_cso_control_step(&st, &g, q, &ref, &out) == @R@_CSO_OK);
+    CHECK("step after failures", @robot@_cso_step(&st, &g, q, &ref, &out) == @R@_CSO_OK);
     CHECK("control step",
-          @robot@_cso_control_step(&control, &g, q, &ref, &out_control) == @R@_CSO_OK);
+          @robot@_cso_step(&control, &g, q, &ref, &out_control) == @R@_CSO_OK);
     CHECK("failures leave no trace", memcmp(&st, &control, sizeof st) == 0
           && memcmp(out.tau, out_control.tau, sizeof out.tau) == 0);
 
@@ -472,7 +472,7 @@ static void bad_steps(void)
     memcpy(q_bad, q, sizeof q);
     q_bad[1] = R(2e-3);
     CHECK("min_conditioning = 0 accepts q near a singularity",
-          @robot@_cso_control_step(&control, &g_bad, q_bad, &ref, &out) == @R@_CSO_OK);
+          @robot@_cso_step(&control, &g_bad, q_bad, &ref, &out) == @R@_CSO_OK);
 }
 
 #define STEPS 300
@@ -497,26 +497,26 @@ static void two_controllers(void)
     for (c = 0; c < 2; ++c) {           /* each alone */
         good_q(q, R(0.0));
         @robot@_cso_quintic_eval(&traj, R(0.0), &ref);
-        ok &= @robot@_cso_control_init(&st[c], &g[c], q, &ref, c == 0 ? @R@_CSO_START_DESIRED
+        ok &= @robot@_cso_init(&st[c], &g[c], q, &ref, c == 0 ? @R@_CSO_START_DESIRED
                                        : @R@_CSO_START_MEASURED) == @R@_CSO_OK;
         for (k = 0; k < STEPS; ++k) {
             good_q(q, R(1e-4) * (real)k);
             @robot@_cso_quintic_eval(&traj, @robot@_cso_time(&st[c], &g[c]), &ref);
-            ok &= @robot@_cso_control_step(&st[c], &g[c], q, &ref, &out) == @R@_CSO_OK;
+            ok &= @robot@_cso_step(&st[c], &g[c], q, &ref, &out) == @R@_CSO_OK;
             memcpy(alone[c][k], out.tau, sizeof out.tau);
         }
     }
     for (c = 0; c < 2; ++c) {           /* both, interleaved */
         good_q(q, R(0.0));
         @robot@_cso_quintic_eval(&traj, R(0.0), &ref);
-        ok &= @robot@_cso_control_init(&st[c], &g[c], q, &ref, c == 0 ? @R@_CSO_START_DESIRED
+        ok &= @robot@_cso_init(&st[c], &g[c], q, &ref, c == 0 ? @R@_CSO_START_DESIRED
                                        : @R@_CSO_START_MEASURED) == @R@_CSO_OK;
     }
     for (k = 0; k < STEPS; ++k) {
         for (c = 1; c >= 0; --c) {
             good_q(q, R(1e-4) * (real)k);
             @robot@_cso_quintic_eval(&traj, @robot@_cso_time(&st[c], &g[c]), &ref);
-            ok &= @robot@_cso_control_step(&st[c], &g[c], q, &ref, &out) == @R@_CSO_OK;
+            ok &= @robot@_cso_step(&st[c], &g[c], q, &ref, &out) == @R@_CSO_OK;
             memcpy(together[c][k], out.tau, sizeof out.tau);
         }
     }
@@ -675,7 +675,7 @@ def test_single_precision_rebuild_is_exact_apart_from_the_constants(a465_fns):
     """With constants left alone, the rewrites (!c, c ? x : 0) change no value."""
     from cso_codegen.build.firmware import single_precision
 
-    step = a465_fns["cso_step"]
+    step = a465_fns["cso_law_step"]
     same = single_precision(step, "same", constant=float)
     rng = np.random.default_rng(7)
     for eps in (0.0, 0.02):

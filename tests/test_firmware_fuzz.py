@@ -101,11 +101,11 @@ def start_api(api, case, min_conditioning):
 
 @FUZZ
 @given(data=st.data())
-def test_api_init_matches_cso_init(apis, a465_fns, data):
+def test_api_init_matches_cso_law_init(apis, a465_fns, data):
     api, case = apis["double"], draw_case(data)
     g, state, _, status = start_api(api, case, 0.0)
     assert status == OK
-    want = np.array(a465_fns["cso_init"](case["q"], case["x_d"], case["xd_dot"], case["gains"],
+    want = np.array(a465_fns["cso_law_init"](case["q"], case["x_d"], case["xd_dot"], case["gains"],
                                          START_CODES[case["start"]])).ravel()
     np.testing.assert_allclose(np.array(state.x), want, rtol=TOL, atol=TOL)
     assert state.samples == 0
@@ -113,7 +113,7 @@ def test_api_init_matches_cso_init(apis, a465_fns, data):
 
 @FUZZ
 @given(data=st.data(), min_conditioning=st.floats(0.0, 0.6))
-def test_api_step_matches_cso_step_and_reports_its_status(apis, a465_fns, data,
+def test_api_step_matches_cso_law_step_and_reports_its_status(apis, a465_fns, data,
                                                           min_conditioning):
     api, case = apis["double"], draw_case(data, away=0.002)
     g, state, ref, status = start_api(api, case, min_conditioning)
@@ -125,8 +125,8 @@ def test_api_step_matches_cso_step_and_reports_its_status(apis, a465_fns, data,
     out = api.Output()
     status = api.step(state, g, api.vec(case["q"]), ref, out)
     t = case["samples"] * case["T"]
-    want = dict(zip(a465_fns["cso_step"].name_out(), (np.array(r).ravel() for r in
-                a465_fns["cso_step"].call([case["q"], t, case["state"], case["x_d"],
+    want = dict(zip(a465_fns["cso_law_step"].name_out(), (np.array(r).ravel() for r in
+                a465_fns["cso_law_step"].call([case["q"], t, case["state"], case["x_d"],
                                            case["xd_dot"], case["xd_ddot"], case["gains"],
                                            case["T"]]))))
     event(f"status {status}")
@@ -147,7 +147,7 @@ def test_api_step_matches_cso_step_and_reports_its_status(apis, a465_fns, data,
 
 @FUZZ
 @given(data=st.data())
-def test_single_precision_step_matches_cso_step_to_float_accuracy(apis, a465_fns, data):
+def test_single_precision_step_matches_cso_law_step_to_float_accuracy(apis, a465_fns, data):
     """Away from singularities (|sin q2| >= 0.3) and with the float kernel's inputs (the
     draws rounded to float), every output but the sign()-driven sigma agrees to float
     accuracy relative to the outputs' size."""
@@ -161,7 +161,7 @@ def test_single_precision_step_matches_cso_step_to_float_accuracy(apis, a465_fns
     rounded = {k: np.asarray(v, dtype=np.float32).astype(float) for k, v in case.items()
                if k not in ("samples", "start")}
     t = float(np.float32(np.float32(state.samples - 1) * np.float32(case["T"])))
-    fn = a465_fns["cso_step"]
+    fn = a465_fns["cso_law_step"]
     want = dict(zip(fn.name_out(), (np.array(r).ravel() for r in fn.call(
         [rounded["q"], t, rounded["state"], rounded["x_d"], rounded["xd_dot"],
          rounded["xd_ddot"], rounded["gains"], rounded["T"]]))))

@@ -51,7 +51,7 @@ def test_runtime_never_imports_sympy_or_the_build_side():
                if m.split(".")[0] in ("sympy", "derive") or m.startswith("cso_codegen.build")}
         assert not bad, f"{path.name} imports {bad}"
     code = ("import sys, numpy as np; from cso_codegen import load_robot; "
-            "r = load_robot('a465_planar'); r.fk(np.zeros(3)); r.cso_step; "
+            "r = load_robot('a465_planar'); r.fk(np.zeros(3)); r.cso_law_step; "
             "assert 'sympy' not in sys.modules and 'cso_codegen.build' not in sys.modules; "
             "print('ok')")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)

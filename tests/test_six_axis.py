@@ -1,6 +1,6 @@
 """The six-axis A465: its generated model and the control-observer loop on a spatial path.
 
-The loop is the paper's scheme, unchanged, on all six axes: the generated ``cso_step``
+The loop is the paper's scheme, unchanged, on all six axes: the generated ``cso_law_step``
 (model-free: x = f(q) with ZYZ angles and J⁻¹(q) only) drives the simulated arm of
 ``runtime.plant`` (links, rotors, viscous and Coulomb friction, amplifiers, quantised
 encoders) along a reachable Cartesian trajectory that the pre-flight check accepted

@@ -3,8 +3,8 @@
 What a firmware build takes from ``generated/<robot>/`` (DESIGN.md, artifact contract):
 
 - ``<robot>_cso.h`` / ``<robot>_cso.c`` (templates ``firmware_cso.*.j2``): gains, state
-  and reference structs, status codes, ``<robot>_cso_control_init`` /
-  ``<robot>_cso_control_step`` around the CasADi ``cso_init`` / ``cso_step`` of law.py,
+  and reference structs, status codes, ``<robot>_cso_init`` /
+  ``<robot>_cso_step`` around the CasADi ``cso_law_init`` / ``cso_law_step`` of law.py,
   and a quintic reference generator. Work arrays are sized here, at generation time,
   from CasADi's work sizes; no heap, no mutable globals.
 - ``<robot>_controller_f32.c/.h``: the same two functions emitted for ``casadi_real =
@@ -204,7 +204,7 @@ GAIN_DOCS = {
                  "tu/s"),
 }
 
-# Where each port of cso_init / cso_step comes from or goes to, in the C wrapper.
+# Where each port of cso_law_init / cso_law_step comes from or goes to, in the C wrapper.
 STEP_INPUTS = {"q": "q", "t": "&t", "state": "st->x", "x_d": "ref->x_d",
                "xd_dot": "ref->xd_dot", "xd_ddot": "ref->xd_ddot", "gains": "packed",
                "T": "&g->sample_period"}
@@ -329,16 +329,16 @@ def firmware_context(model: RobotModel, functions: dict[str, ca.Function],
     desc = model.description
     name, n = desc.name, desc.dof
     specs = {s.name: s for s in law_specs(model)}
-    state_port = specs["cso_init"].outputs[0]
+    state_port = specs["cso_law_init"].outputs[0]
     layout = gain_layout(n)
     units = _task_units(desc.task)
-    kernels = {"double": {"init": _kernel(functions["cso_init"], f"{name}_controller.h"),
-                          "step": _kernel(functions["cso_step"], f"{name}_controller.h")}}
+    kernels = {"double": {"init": _kernel(functions["cso_law_init"], f"{name}_controller.h"),
+                          "step": _kernel(functions["cso_law_step"], f"{name}_controller.h")}}
     if single is not None:
         header = f"{name}_controller{FLOAT_SUFFIX}.h"
-        kernels["single"] = {"init": _kernel(single["cso_init"], header),
-                             "step": _kernel(single["cso_step"], header)}
-    outputs = [p for p in specs["cso_step"].outputs if p.name != "state_next"]
+        kernels["single"] = {"init": _kernel(single["cso_law_init"], header),
+                             "step": _kernel(single["cso_law_step"], header)}
+    outputs = [p for p in specs["cso_law_step"].outputs if p.name != "state_next"]
     gain_size = sum(e["size"] for e in layout)
     inputs_sum = balanced_sum(
         [f"q[{i}]" for i in range(n)]
@@ -348,7 +348,7 @@ def firmware_context(model: RobotModel, functions: dict[str, ca.Function],
     results_sum = balanced_sum([f"out->tau[{i}]" for i in range(n)]
                                + [f"next[{i}]" for i in range(state_port.size)])
     context = {
-        "api": {"init": f"{name}_cso_control_init", "step": f"{name}_cso_control_step"},
+        "api": {"init": f"{name}_cso_init", "step": f"{name}_cso_step"},
         "dof": n,
         "task_units": units,
         "state_size": state_port.size,
@@ -365,9 +365,9 @@ def firmware_context(model: RobotModel, functions: dict[str, ca.Function],
         "kernels": kernels,
         "single": single is not None,
         "wiring": {
-            "step": _wiring(specs["cso_step"], STEP_INPUTS, STEP_OUTPUTS),
-            "init": _wiring(specs["cso_init"], INIT_INPUTS, INIT_OUTPUTS),
-            "probe": _wiring(specs["cso_step"], PROBE_INPUTS, PROBE_OUTPUTS,
+            "step": _wiring(specs["cso_law_step"], STEP_INPUTS, STEP_OUTPUTS),
+            "init": _wiring(specs["cso_law_init"], INIT_INPUTS, INIT_OUTPUTS),
+            "probe": _wiring(specs["cso_law_step"], PROBE_INPUTS, PROBE_OUTPUTS,
                              every_output=False),
         },
         "files": {"header": f"{name}_cso.h", "source": f"{name}_cso.c",
@@ -416,10 +416,10 @@ def libm_calls(functions) -> list[str]:
 
 def single_precision_law(model: RobotModel, functions: dict[str, ca.Function]
                          ) -> tuple[dict[str, ca.Function] | None, str]:
-    """The float cso_init/cso_step, or (None, reason) when the law cannot be made float."""
+    """The float cso_law_init/cso_law_step, or (None, reason) when the law cannot be made float."""
     try:
         return {k: single_precision(functions[k], f"{functions[k].name()}{FLOAT_SUFFIX}")
-                for k in ("cso_init", "cso_step")}, ""
+                for k in ("cso_law_init", "cso_law_step")}, ""
     except FirmwareError as exc:
         return None, str(exc)
 

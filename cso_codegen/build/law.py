@@ -1,4 +1,4 @@
-"""The control-observer law (5)–(18) as two CasADi functions: `cso_init` and `cso_step`.
+"""The control-observer law (5)–(18) as two CasADi functions: `cso_law_init` and `cso_law_step`.
 
 Model-free by construction: the graph is built from x = f(q) and J⁻¹(q) only (plus
 references and gains). No H, C, g or D enters; the test suite regenerates with other
@@ -62,12 +62,12 @@ def law_specs(model: RobotModel) -> tuple[FunctionSpec, ...]:
             v("xd_ddot", "desired acceleration", f"{tu}/s^2"))
     return (
         FunctionSpec(
-            "cso_init", "initial controller state (paper, Sec. 3: xhat_dot(0) = 0)",
+            "cso_law_init", "initial controller state (paper, Sec. 3: xhat_dot(0) = 0)",
             (Port("q", n, 1, "rad", "first measured joint positions"), *refs[:2], gains,
              Port("observer_start", 1, 1, "1", "0: xhat(0) = x(0), 1: xhat(0) = x_d(0)")),
             (state,)),
         FunctionSpec(
-            "cso_step", "one sample of the control-observer law, eqs. (5)-(18)",
+            "cso_law_step", "one sample of the control-observer law, eqs. (5)-(18)",
             (Port("q", n, 1, "rad", "measured joint positions"),
              Port("t", 1, 1, "s", "time since start"), state, *refs, gains,
              Port("T", 1, 1, "s", "sample period")),
@@ -88,7 +88,7 @@ def _sign(s: ca.SX, eps: ca.SX) -> ca.SX:
 
 
 def build_law(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
-    """`<prefix>_cso_init` and `<prefix>_cso_step` from f(q) and J⁻¹(q) alone."""
+    """`<prefix>_cso_law_init` and `<prefix>_cso_law_step` from f(q) and J⁻¹(q) alone."""
     n = model.description.dof
     q = ca.SX.sym("q", n)
     bindings = {s.symbol: s.value for s in model.symbols.kinematic}
@@ -110,7 +110,7 @@ def build_law(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     xhat_dot_o0 = -(Lz * z0) - kd * z0
     s0 = -xd_dot + Lx * (xhat0 - x_d)
     init = ca.Function(
-        f"{prefix}_cso_init", [q, x_d, xd_dot, gains, start],
+        f"{prefix}_cso_law_init", [q, x_d, xd_dot, gains, start],
         [ca.vertcat(xhat0, xhat_dot_o0, ca.DM.zeros(n), s0)],
         ["q", "x_d", "xd_dot", "gains", "observer_start"], ["state"], {"cse": True})
 
@@ -133,8 +133,8 @@ def build_law(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     state_next = ca.vertcat(xhat + T * xhat_dot, xhat_dot_o + T * xhat_ddot_o,
                             sigma + T * sigma_dot, s_init)
     step = ca.Function(
-        f"{prefix}_cso_step", [q, t, state, x_d, xd_dot, xd_ddot, gains, T],
+        f"{prefix}_cso_law_step", [q, t, state, x_d, xd_dot, xd_ddot, gains, T],
         [tau, state_next, x, z, xhat_dot, s, s1, conditioning],
         ["q", "t", "state", "x_d", "xd_dot", "xd_ddot", "gains", "T"],
         ["tau", "state_next", "x", "z", "xhat_dot", "s", "s1", "conditioning"], {"cse": True})
-    return {"cso_init": init, "cso_step": step}
+    return {"cso_law_init": init, "cso_law_step": step}

@@ -4,11 +4,11 @@ One sample k of the loop of `run_experiment` (experiment.py),
 
     q_m,k = Q(q_k)                         encoder: nearest count, ties to even (np.rint)
     x_d, ẋ_d, ẍ_d = quintic(t_k)           trajectory.py's arithmetic, operation for operation
-    τ_k, c_{k+1}, x, z, … = cso_step(q_m,k, t_k, c_k, x_d, ẋ_d, ẍ_d, gains, T)
+    τ_k, c_{k+1}, x, z, … = cso_law_step(q_m,k, t_k, c_k, x_d, ẋ_d, ẍ_d, gains, T)
     [q; q̇]_{k+1}, torques = plant sample([q; q̇]_k, τ_k, p)       Plant.graph (plant.py)
 
 is one CasADi SX Function of (X = [q; q̇; c], t, P) (c: the controller state). It is made
-of the robot's serialized ``cso_step`` (generated/<robot>/functions.casadi: the
+of the robot's serialized ``cso_law_step`` (generated/<robot>/functions.casadi: the
 model-free law exactly as the C controller has it, fed with the measured q only) and the
 plant's own sample graph, both inlined. CasADi's CodeGenerator writes it as C. A
 20-line C loop (``<robot>_closed_loop_sample_run``) calls it once per sample. Both are
@@ -130,9 +130,9 @@ class ParameterLayout:
 def sample_function(robot, plant: Plant) -> ca.Function:
     """The SX Function of one sample: (X = [q; q̇; state], t, P) -> (X⁺, outputs)."""
     n = robot.dof
-    cso_step = serialized_function(robot, "cso_step")
-    layout = ParameterLayout(n, cso_step.numel_in(6))
-    n_state = cso_step.numel_in(2)
+    cso_law_step = serialized_function(robot, "cso_law_step")
+    layout = ParameterLayout(n, cso_law_step.numel_in(6))
+    n_state = cso_law_step.numel_in(2)
     X = ca.SX.sym("X", 2 * n + n_state)
     t = ca.SX.sym("t")
     P = ca.SX.sym("P", layout.size)
@@ -141,7 +141,7 @@ def sample_function(robot, plant: Plant) -> ca.Function:
     q_measured = encoder_reading(q, p["resolution"]) if plant.quantize else q
     x_d, xd_dot, xd_ddot = quintic_reference(t, p["start"], p["delta"], p["t_final"],
                                              p["t_final_sq"])
-    tau, state_next, x, z, xhat_dot, s, s1, conditioning = cso_step(
+    tau, state_next, x, z, xhat_dot, s, s1, conditioning = cso_law_step(
         q_measured, t, state, x_d, xd_dot, xd_ddot, p["gains"], p["T"])
     x_next, torques = plant.graph(ca.vertcat(q, qd), tau, p["plant"])
     outputs = ca.vertcat(q, qd, q_measured, tau, x, z, xhat_dot, s, s1, conditioning,
@@ -213,7 +213,7 @@ class ClosedLoop:
         self.backend = backend
         self.n = n = robot.dof
         self.sample = fn = sample_function(robot, plant)
-        self.layout = ParameterLayout(n, serialized_function(robot, "cso_step").numel_in(6))
+        self.layout = ParameterLayout(n, serialized_function(robot, "cso_law_step").numel_in(6))
         self.state_size = fn.numel_in(0)
         self.width = fn.numel_out(1)
         self._run = None

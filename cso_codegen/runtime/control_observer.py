@@ -1,7 +1,7 @@
 """The control-observer of the paper, sample by sample, and the baseline it improves on.
 
 `ControlObserver` is a thin stateful layer over the generated, model-free
-``cso_init``/``cso_step`` (eqs. (5)–(18), forward Euler at the sample period ``dt``; see
+``cso_law_init``/``cso_law_step`` (eqs. (5)–(18), forward Euler at the sample period ``dt``; see
 ``cso_codegen/build/law.py`` for the discretisation): it owns the controller state
 [x̂, x̂˙_o, σ, s(0)] and keeps the last diagnostics (x, z, x̂˙, s, s_1, conditioning).
 
@@ -43,7 +43,7 @@ def _check_dt(dt: float) -> float:
 
 
 class ControlObserver:
-    """Cartesian control-observer (5)–(18) on the generated ``cso_step``.
+    """Cartesian control-observer (5)–(18) on the generated ``cso_law_step``.
 
     ``observer_start`` is the reading of x̂(0) (EQUATIONS.md, "Readings the paper leaves
     open"): ``"desired"`` starts the observer at x_d(0) (s(0) = 0, s_d ≡ 0, the initial
@@ -70,8 +70,8 @@ class ControlObserver:
         layout = controller["state_layout"]
         n = self.n
         self._blocks = {name: slice(i * n, (i + 1) * n) for i, name in enumerate(layout)}
-        self._init = robot.cso_init
-        self._step = robot.cso_step
+        self._init = robot.cso_law_init
+        self._step = robot.cso_law_step
         # Compiled backend: buffers of our own, filled and read without per-call packing.
         bind = getattr(self._step, "bind", None)
         self._binding = bind() if bind is not None else None

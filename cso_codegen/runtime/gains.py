@@ -16,7 +16,7 @@ The theorem asks for diagonal positive definite Λ_x, Λ_z, K_β, K_γ, positive
 and positive k, k_d: every entry must be a finite number > 0 (``sign_eps`` ≥ 0). A bad
 file raises `GainsError` naming the file, the field and the rule broken.
 
-`Gains.vector` lays the gains out as the generated ``cso_step`` takes them
+`Gains.vector` lays the gains out as the generated ``cso_law_step`` takes them
 (``manifest["controller"]["gain_layout"]``): [K_p, Λ_x, Λ_z, K_β, K_γ (n each), k_d, k, ε].
 """
 
@@ -125,7 +125,7 @@ class Gains:
         return np.full(n, value)
 
     def vector(self, n: int, layout: list[dict] | None = None) -> np.ndarray:
-        """The flat gain vector (5n + 3) for ``cso_step``; ``layout`` from the manifest."""
+        """The flat gain vector (5n + 3) for ``cso_law_step``; ``layout`` from the manifest."""
         if layout is None:
             layout = []
             for i, name in enumerate(MATRIX_GAINS):

@@ -406,7 +406,7 @@ int a465_singularity_batch(long count, const casadi_real *in, casadi_real *out)
     return 0;
 }
 
-int a465_cso_init_eval(const casadi_real *in, casadi_real *out)
+int a465_cso_law_init_eval(const casadi_real *in, casadi_real *out)
 {
     const casadi_real *arg[5];
     casadi_real *res[1];
@@ -418,14 +418,14 @@ int a465_cso_init_eval(const casadi_real *in, casadi_real *out)
     arg[3] = in + 18;
     arg[4] = in + 51;
     res[0] = out + 0;
-    return a465_cso_init(arg, res, iw, w, 0);
+    return a465_cso_law_init(arg, res, iw, w, 0);
 }
 
-int a465_cso_init_batch(long count, const casadi_real *in, casadi_real *out)
+int a465_cso_law_init_batch(long count, const casadi_real *in, casadi_real *out)
 {
     long k;
     for (k = 0; k < count; ++k) {
-        int status = a465_cso_init_eval(in + k * 52, out + k * 24);
+        int status = a465_cso_law_init_eval(in + k * 52, out + k * 24);
         if (status != 0) {
             return status;
         }
@@ -433,7 +433,7 @@ int a465_cso_init_batch(long count, const casadi_real *in, casadi_real *out)
     return 0;
 }
 
-int a465_cso_step_eval(const casadi_real *in, casadi_real *out)
+int a465_cso_law_step_eval(const casadi_real *in, casadi_real *out)
 {
     const casadi_real *arg[8];
     casadi_real *res[8];
@@ -455,14 +455,14 @@ int a465_cso_step_eval(const casadi_real *in, casadi_real *out)
     res[5] = out + 48;
     res[6] = out + 54;
     res[7] = out + 60;
-    return a465_cso_step(arg, res, iw, w, 0);
+    return a465_cso_law_step(arg, res, iw, w, 0);
 }
 
-int a465_cso_step_batch(long count, const casadi_real *in, casadi_real *out)
+int a465_cso_law_step_batch(long count, const casadi_real *in, casadi_real *out)
 {
     long k;
     for (k = 0; k < count; ++k) {
-        int status = a465_cso_step_eval(in + k * 83, out + k * 61);
+        int status = a465_cso_law_step_eval(in + k * 83, out + k * 61);
         if (status != 0) {
             return status;
         }

@@ -187,7 +187,7 @@ int a465_task_gravity_batch(long count, const casadi_real *in, casadi_real *out)
 int a465_singularity_eval(const casadi_real *in, casadi_real *out);
 int a465_singularity_batch(long count, const casadi_real *in, casadi_real *out);
 
-/* cso_init: initial controller state (paper, Sec. 3: xhat_dot(0) = 0)
+/* cso_law_init: initial controller state (paper, Sec. 3: xhat_dot(0) = 0)
  * in  q[6x1] at offset 0: first measured joint positions [rad]
  * in  x_d[6x1] at offset 6: desired pose [[m, m, m, rad, rad, rad]]
  * in  xd_dot[6x1] at offset 12: desired velocity [[m, m, m, rad, rad, rad]/s]
@@ -195,12 +195,12 @@ int a465_singularity_batch(long count, const casadi_real *in, casadi_real *out);
  * in  observer_start[1x1] at offset 51: 0: xhat(0) = x(0), 1: xhat(0) = x_d(0) [1]
  * out state[24x1] at offset 0: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, m, rad, rad, rad], [m, m, m, rad, rad, rad]/s, (K_gamma sigma in [m, m, m, rad, rad, rad]/s), [m, m, m, rad, rad, rad]/s]
  */
-#define A465_CSO_INIT_IN_SIZE 52
-#define A465_CSO_INIT_OUT_SIZE 24
-int a465_cso_init_eval(const casadi_real *in, casadi_real *out);
-int a465_cso_init_batch(long count, const casadi_real *in, casadi_real *out);
+#define A465_CSO_LAW_INIT_IN_SIZE 52
+#define A465_CSO_LAW_INIT_OUT_SIZE 24
+int a465_cso_law_init_eval(const casadi_real *in, casadi_real *out);
+int a465_cso_law_init_batch(long count, const casadi_real *in, casadi_real *out);
 
-/* cso_step: one sample of the control-observer law, eqs. (5)-(18)
+/* cso_law_step: one sample of the control-observer law, eqs. (5)-(18)
  * in  q[6x1] at offset 0: measured joint positions [rad]
  * in  t[1x1] at offset 6: time since start [s]
  * in  state[24x1] at offset 7: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, m, rad, rad, rad], [m, m, m, rad, rad, rad]/s, (K_gamma sigma in [m, m, m, rad, rad, rad]/s), [m, m, m, rad, rad, rad]/s]
@@ -218,10 +218,10 @@ int a465_cso_init_batch(long count, const casadi_real *in, casadi_real *out);
  * out s1[6x1] at offset 54: s - s_d, eq. (12) [[m, m, m, rad, rad, rad]/s]
  * out conditioning[1x1] at offset 60: n / (|J|_F |J^-1|_F) [1]
  */
-#define A465_CSO_STEP_IN_SIZE 83
-#define A465_CSO_STEP_OUT_SIZE 61
-int a465_cso_step_eval(const casadi_real *in, casadi_real *out);
-int a465_cso_step_batch(long count, const casadi_real *in, casadi_real *out);
+#define A465_CSO_LAW_STEP_IN_SIZE 83
+#define A465_CSO_LAW_STEP_OUT_SIZE 61
+int a465_cso_law_step_eval(const casadi_real *in, casadi_real *out);
+int a465_cso_law_step_batch(long count, const casadi_real *in, casadi_real *out);
 
 #ifdef __cplusplus
 }

@@ -81,7 +81,7 @@ static const casadi_int casadi_s1[3] = {33, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {24, 1, 1};
 
-/* a465_cso_init_f32:(q[6],x_d[6],xd_dot[6],gains[33],observer_start)->(state[24]) */
+/* a465_cso_law_init_f32:(q[6],x_d[6],xd_dot[6],gains[33],observer_start)->(state[24]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -310,35 +310,35 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int a465_cso_init_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int a465_cso_law_init_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int a465_cso_init_f32_checkout(void) {
+CASADI_SYMBOL_EXPORT int a465_cso_law_init_f32_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void a465_cso_init_f32_release(int mem) {
+CASADI_SYMBOL_EXPORT void a465_cso_law_init_f32_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void a465_cso_init_f32_incref(void) {
+CASADI_SYMBOL_EXPORT void a465_cso_law_init_f32_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void a465_cso_init_f32_decref(void) {
+CASADI_SYMBOL_EXPORT void a465_cso_law_init_f32_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int a465_cso_init_f32_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int a465_cso_law_init_f32_n_in(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_int a465_cso_init_f32_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int a465_cso_law_init_f32_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real a465_cso_init_f32_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real a465_cso_law_init_f32_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* a465_cso_init_f32_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* a465_cso_law_init_f32_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
     case 1: return "x_d";
@@ -349,14 +349,14 @@ CASADI_SYMBOL_EXPORT const char* a465_cso_init_f32_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* a465_cso_init_f32_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* a465_cso_law_init_f32_name_out(casadi_int i) {
   switch (i) {
     case 0: return "state";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* a465_cso_init_f32_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* a465_cso_law_init_f32_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
@@ -367,14 +367,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* a465_cso_init_f32_sparsity_in(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* a465_cso_init_f32_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* a465_cso_law_init_f32_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int a465_cso_init_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int a465_cso_law_init_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -382,7 +382,7 @@ CASADI_SYMBOL_EXPORT int a465_cso_init_f32_work(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int a465_cso_init_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int a465_cso_law_init_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -390,7 +390,7 @@ CASADI_SYMBOL_EXPORT int a465_cso_init_f32_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* a465_cso_step_f32:(q[6],t,state[24],x_d[6],xd_dot[6],xd_ddot[6],gains[33],T)->(tau[6],state_next[24],x[6],z[6],xhat_dot[6],s[6],s1[6],conditioning) */
+/* a465_cso_law_step_f32:(q[6],t,state[24],x_d[6],xd_dot[6],xd_ddot[6],gains[33],T)->(tau[6],state_next[24],x[6],z[6],xhat_dot[6],s[6],s1[6],conditioning) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -1780,35 +1780,35 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int a465_cso_step_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int a465_cso_law_step_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int a465_cso_step_f32_checkout(void) {
+CASADI_SYMBOL_EXPORT int a465_cso_law_step_f32_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void a465_cso_step_f32_release(int mem) {
+CASADI_SYMBOL_EXPORT void a465_cso_law_step_f32_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void a465_cso_step_f32_incref(void) {
+CASADI_SYMBOL_EXPORT void a465_cso_law_step_f32_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void a465_cso_step_f32_decref(void) {
+CASADI_SYMBOL_EXPORT void a465_cso_law_step_f32_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int a465_cso_step_f32_n_in(void) { return 8;}
+CASADI_SYMBOL_EXPORT casadi_int a465_cso_law_step_f32_n_in(void) { return 8;}
 
-CASADI_SYMBOL_EXPORT casadi_int a465_cso_step_f32_n_out(void) { return 8;}
+CASADI_SYMBOL_EXPORT casadi_int a465_cso_law_step_f32_n_out(void) { return 8;}
 
-CASADI_SYMBOL_EXPORT casadi_real a465_cso_step_f32_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real a465_cso_law_step_f32_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* a465_cso_step_f32_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* a465_cso_law_step_f32_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
     case 1: return "t";
@@ -1822,7 +1822,7 @@ CASADI_SYMBOL_EXPORT const char* a465_cso_step_f32_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* a465_cso_step_f32_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* a465_cso_law_step_f32_name_out(casadi_int i) {
   switch (i) {
     case 0: return "tau";
     case 1: return "state_next";
@@ -1836,7 +1836,7 @@ CASADI_SYMBOL_EXPORT const char* a465_cso_step_f32_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* a465_cso_step_f32_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* a465_cso_law_step_f32_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s2;
@@ -1850,7 +1850,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* a465_cso_step_f32_sparsity_in(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* a465_cso_step_f32_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* a465_cso_law_step_f32_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s3;
@@ -1864,7 +1864,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* a465_cso_step_f32_sparsity_out(casadi_int
   }
 }
 
-CASADI_SYMBOL_EXPORT int a465_cso_step_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int a465_cso_law_step_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 8;
   if (sz_res) *sz_res = 8;
   if (sz_iw) *sz_iw = 0;
@@ -1872,7 +1872,7 @@ CASADI_SYMBOL_EXPORT int a465_cso_step_f32_work(casadi_int *sz_arg, casadi_int* 
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int a465_cso_step_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int a465_cso_law_step_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);

@@ -11,7 +11,7 @@
  * One control period of a firmware loop:
  *
  *     a465_cso_quintic_eval(&traj, a465_cso_time(&state, &gains), &ref);
- *     status = a465_cso_control_step(&state, &gains, q, &ref, &out);
+ *     status = a465_cso_step(&state, &gains, q, &ref, &out);
  *     if (status == A465_CSO_OK) apply(out.tau); else safe_stop(status);
  *
  * Precision: double by default; define A465_CSO_SINGLE (for every file that includes
@@ -20,7 +20,7 @@
  *
  * Memory: the caller owns every struct; no heap, no mutable globals, no static state:
  * two controllers in one program (or one per thread) do not interfere. Work arrays
- * live on the stack of a465_cso_control_step: the kernel's argument and result pointers and
+ * live on the stack of a465_cso_step: the kernel's argument and result pointers and
  * work arrays, sized at generation time by CasADi's <kernel>_SZ_* macros, and
  * 59 reals (next state, packed gains, time, a check sum).
  *
@@ -76,8 +76,8 @@ typedef enum a465_cso_start {
 } a465_cso_start;
 
 /* Gains and configuration (the const "model" of the controller). Diagonal gains hold
- * their diagonal, one entry per task coordinate. a465_cso_control_init checks every gain is
- * finite and > 0 (sign_eps >= 0, 0 <= min_conditioning < 1); a465_cso_control_step checks
+ * their diagonal, one entry per task coordinate. a465_cso_init checks every gain is
+ * finite and > 0 (sign_eps >= 0, 0 <= min_conditioning < 1); a465_cso_step checks
  * they are finite. */
 typedef struct a465_cso_gains {
     a465_real Kp[6]; /* K_p, eq. (18): tau = -K_p J^-1(q) s_o (diagonal) [input units per rad/s] */
@@ -135,13 +135,13 @@ a465_cso_status a465_cso_check_gains(const a465_cso_gains *gains);
  * xhat(0) by `start`, xhat_dot_o(0) = -(Lambda_z + k_d) z(0) (so xhat_dot(0) = 0),
  * sigma(0) = 0, s(0) = xhat_dot(0) - xd_dot(0) + Lambda_x (xhat(0) - x_d(0)). Fails
  * (state untouched) on bad gains, non-finite q0 or reference, or a singular q0. */
-a465_cso_status a465_cso_control_init(a465_cso_state *state,
+a465_cso_status a465_cso_init(a465_cso_state *state,
         const a465_cso_gains *gains, const a465_real q0[6],
         const a465_cso_reference *ref0, a465_cso_start start);
 
 /* One sample at t = samples * T: reads q [rad], writes out (tau first), advances the
  * state by forward Euler. Any error leaves the state exactly as it was. */
-a465_cso_status a465_cso_control_step(a465_cso_state *state,
+a465_cso_status a465_cso_step(a465_cso_state *state,
         const a465_cso_gains *gains, const a465_real q[6],
         const a465_cso_reference *ref, a465_cso_output *out);
 

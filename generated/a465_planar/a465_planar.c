@@ -382,7 +382,7 @@ int a465_planar_task_gravity_batch(long count, const casadi_real *in, casadi_rea
     return 0;
 }
 
-int a465_planar_cso_init_eval(const casadi_real *in, casadi_real *out)
+int a465_planar_cso_law_init_eval(const casadi_real *in, casadi_real *out)
 {
     const casadi_real *arg[5];
     casadi_real *res[1];
@@ -394,14 +394,14 @@ int a465_planar_cso_init_eval(const casadi_real *in, casadi_real *out)
     arg[3] = in + 9;
     arg[4] = in + 27;
     res[0] = out + 0;
-    return a465_planar_cso_init(arg, res, iw, w, 0);
+    return a465_planar_cso_law_init(arg, res, iw, w, 0);
 }
 
-int a465_planar_cso_init_batch(long count, const casadi_real *in, casadi_real *out)
+int a465_planar_cso_law_init_batch(long count, const casadi_real *in, casadi_real *out)
 {
     long k;
     for (k = 0; k < count; ++k) {
-        int status = a465_planar_cso_init_eval(in + k * 28, out + k * 12);
+        int status = a465_planar_cso_law_init_eval(in + k * 28, out + k * 12);
         if (status != 0) {
             return status;
         }
@@ -409,7 +409,7 @@ int a465_planar_cso_init_batch(long count, const casadi_real *in, casadi_real *o
     return 0;
 }
 
-int a465_planar_cso_step_eval(const casadi_real *in, casadi_real *out)
+int a465_planar_cso_law_step_eval(const casadi_real *in, casadi_real *out)
 {
     const casadi_real *arg[8];
     casadi_real *res[8];
@@ -431,14 +431,14 @@ int a465_planar_cso_step_eval(const casadi_real *in, casadi_real *out)
     res[5] = out + 24;
     res[6] = out + 27;
     res[7] = out + 30;
-    return a465_planar_cso_step(arg, res, iw, w, 0);
+    return a465_planar_cso_law_step(arg, res, iw, w, 0);
 }
 
-int a465_planar_cso_step_batch(long count, const casadi_real *in, casadi_real *out)
+int a465_planar_cso_law_step_batch(long count, const casadi_real *in, casadi_real *out)
 {
     long k;
     for (k = 0; k < count; ++k) {
-        int status = a465_planar_cso_step_eval(in + k * 44, out + k * 31);
+        int status = a465_planar_cso_law_step_eval(in + k * 44, out + k * 31);
         if (status != 0) {
             return status;
         }

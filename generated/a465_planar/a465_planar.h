@@ -177,7 +177,7 @@ int a465_planar_task_friction_batch(long count, const casadi_real *in, casadi_re
 int a465_planar_task_gravity_eval(const casadi_real *in, casadi_real *out);
 int a465_planar_task_gravity_batch(long count, const casadi_real *in, casadi_real *out);
 
-/* cso_init: initial controller state (paper, Sec. 3: xhat_dot(0) = 0)
+/* cso_law_init: initial controller state (paper, Sec. 3: xhat_dot(0) = 0)
  * in  q[3x1] at offset 0: first measured joint positions [rad]
  * in  x_d[3x1] at offset 3: desired pose [[m, m, rad]]
  * in  xd_dot[3x1] at offset 6: desired velocity [[m, m, rad]/s]
@@ -185,12 +185,12 @@ int a465_planar_task_gravity_batch(long count, const casadi_real *in, casadi_rea
  * in  observer_start[1x1] at offset 27: 0: xhat(0) = x(0), 1: xhat(0) = x_d(0) [1]
  * out state[12x1] at offset 0: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, rad], [m, m, rad]/s, (K_gamma sigma in [m, m, rad]/s), [m, m, rad]/s]
  */
-#define A465_PLANAR_CSO_INIT_IN_SIZE 28
-#define A465_PLANAR_CSO_INIT_OUT_SIZE 12
-int a465_planar_cso_init_eval(const casadi_real *in, casadi_real *out);
-int a465_planar_cso_init_batch(long count, const casadi_real *in, casadi_real *out);
+#define A465_PLANAR_CSO_LAW_INIT_IN_SIZE 28
+#define A465_PLANAR_CSO_LAW_INIT_OUT_SIZE 12
+int a465_planar_cso_law_init_eval(const casadi_real *in, casadi_real *out);
+int a465_planar_cso_law_init_batch(long count, const casadi_real *in, casadi_real *out);
 
-/* cso_step: one sample of the control-observer law, eqs. (5)-(18)
+/* cso_law_step: one sample of the control-observer law, eqs. (5)-(18)
  * in  q[3x1] at offset 0: measured joint positions [rad]
  * in  t[1x1] at offset 3: time since start [s]
  * in  state[12x1] at offset 4: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, rad], [m, m, rad]/s, (K_gamma sigma in [m, m, rad]/s), [m, m, rad]/s]
@@ -208,10 +208,10 @@ int a465_planar_cso_init_batch(long count, const casadi_real *in, casadi_real *o
  * out s1[3x1] at offset 27: s - s_d, eq. (12) [[m, m, rad]/s]
  * out conditioning[1x1] at offset 30: n / (|J|_F |J^-1|_F) [1]
  */
-#define A465_PLANAR_CSO_STEP_IN_SIZE 44
-#define A465_PLANAR_CSO_STEP_OUT_SIZE 31
-int a465_planar_cso_step_eval(const casadi_real *in, casadi_real *out);
-int a465_planar_cso_step_batch(long count, const casadi_real *in, casadi_real *out);
+#define A465_PLANAR_CSO_LAW_STEP_IN_SIZE 44
+#define A465_PLANAR_CSO_LAW_STEP_OUT_SIZE 31
+int a465_planar_cso_law_step_eval(const casadi_real *in, casadi_real *out);
+int a465_planar_cso_law_step_batch(long count, const casadi_real *in, casadi_real *out);
 
 #ifdef __cplusplus
 }

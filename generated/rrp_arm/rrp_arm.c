@@ -406,7 +406,7 @@ int rrp_arm_singularity_batch(long count, const casadi_real *in, casadi_real *ou
     return 0;
 }
 
-int rrp_arm_cso_init_eval(const casadi_real *in, casadi_real *out)
+int rrp_arm_cso_law_init_eval(const casadi_real *in, casadi_real *out)
 {
     const casadi_real *arg[5];
     casadi_real *res[1];
@@ -418,14 +418,14 @@ int rrp_arm_cso_init_eval(const casadi_real *in, casadi_real *out)
     arg[3] = in + 9;
     arg[4] = in + 27;
     res[0] = out + 0;
-    return rrp_arm_cso_init(arg, res, iw, w, 0);
+    return rrp_arm_cso_law_init(arg, res, iw, w, 0);
 }
 
-int rrp_arm_cso_init_batch(long count, const casadi_real *in, casadi_real *out)
+int rrp_arm_cso_law_init_batch(long count, const casadi_real *in, casadi_real *out)
 {
     long k;
     for (k = 0; k < count; ++k) {
-        int status = rrp_arm_cso_init_eval(in + k * 28, out + k * 12);
+        int status = rrp_arm_cso_law_init_eval(in + k * 28, out + k * 12);
         if (status != 0) {
             return status;
         }
@@ -433,7 +433,7 @@ int rrp_arm_cso_init_batch(long count, const casadi_real *in, casadi_real *out)
     return 0;
 }
 
-int rrp_arm_cso_step_eval(const casadi_real *in, casadi_real *out)
+int rrp_arm_cso_law_step_eval(const casadi_real *in, casadi_real *out)
 {
     const casadi_real *arg[8];
     casadi_real *res[8];
@@ -455,14 +455,14 @@ int rrp_arm_cso_step_eval(const casadi_real *in, casadi_real *out)
     res[5] = out + 24;
     res[6] = out + 27;
     res[7] = out + 30;
-    return rrp_arm_cso_step(arg, res, iw, w, 0);
+    return rrp_arm_cso_law_step(arg, res, iw, w, 0);
 }
 
-int rrp_arm_cso_step_batch(long count, const casadi_real *in, casadi_real *out)
+int rrp_arm_cso_law_step_batch(long count, const casadi_real *in, casadi_real *out)
 {
     long k;
     for (k = 0; k < count; ++k) {
-        int status = rrp_arm_cso_step_eval(in + k * 44, out + k * 31);
+        int status = rrp_arm_cso_law_step_eval(in + k * 44, out + k * 31);
         if (status != 0) {
             return status;
         }

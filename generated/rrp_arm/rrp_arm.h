@@ -187,7 +187,7 @@ int rrp_arm_task_gravity_batch(long count, const casadi_real *in, casadi_real *o
 int rrp_arm_singularity_eval(const casadi_real *in, casadi_real *out);
 int rrp_arm_singularity_batch(long count, const casadi_real *in, casadi_real *out);
 
-/* cso_init: initial controller state (paper, Sec. 3: xhat_dot(0) = 0)
+/* cso_law_init: initial controller state (paper, Sec. 3: xhat_dot(0) = 0)
  * in  q[3x1] at offset 0: first measured joint positions [rad]
  * in  x_d[3x1] at offset 3: desired pose [[m, m, m]]
  * in  xd_dot[3x1] at offset 6: desired velocity [[m, m, m]/s]
@@ -195,12 +195,12 @@ int rrp_arm_singularity_batch(long count, const casadi_real *in, casadi_real *ou
  * in  observer_start[1x1] at offset 27: 0: xhat(0) = x(0), 1: xhat(0) = x_d(0) [1]
  * out state[12x1] at offset 0: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, m], [m, m, m]/s, (K_gamma sigma in [m, m, m]/s), [m, m, m]/s]
  */
-#define RRP_ARM_CSO_INIT_IN_SIZE 28
-#define RRP_ARM_CSO_INIT_OUT_SIZE 12
-int rrp_arm_cso_init_eval(const casadi_real *in, casadi_real *out);
-int rrp_arm_cso_init_batch(long count, const casadi_real *in, casadi_real *out);
+#define RRP_ARM_CSO_LAW_INIT_IN_SIZE 28
+#define RRP_ARM_CSO_LAW_INIT_OUT_SIZE 12
+int rrp_arm_cso_law_init_eval(const casadi_real *in, casadi_real *out);
+int rrp_arm_cso_law_init_batch(long count, const casadi_real *in, casadi_real *out);
 
-/* cso_step: one sample of the control-observer law, eqs. (5)-(18)
+/* cso_law_step: one sample of the control-observer law, eqs. (5)-(18)
  * in  q[3x1] at offset 0: measured joint positions [rad]
  * in  t[1x1] at offset 3: time since start [s]
  * in  state[12x1] at offset 4: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, m], [m, m, m]/s, (K_gamma sigma in [m, m, m]/s), [m, m, m]/s]
@@ -218,10 +218,10 @@ int rrp_arm_cso_init_batch(long count, const casadi_real *in, casadi_real *out);
  * out s1[3x1] at offset 27: s - s_d, eq. (12) [[m, m, m]/s]
  * out conditioning[1x1] at offset 30: n / (|J|_F |J^-1|_F) [1]
  */
-#define RRP_ARM_CSO_STEP_IN_SIZE 44
-#define RRP_ARM_CSO_STEP_OUT_SIZE 31
-int rrp_arm_cso_step_eval(const casadi_real *in, casadi_real *out);
-int rrp_arm_cso_step_batch(long count, const casadi_real *in, casadi_real *out);
+#define RRP_ARM_CSO_LAW_STEP_IN_SIZE 44
+#define RRP_ARM_CSO_LAW_STEP_OUT_SIZE 31
+int rrp_arm_cso_law_step_eval(const casadi_real *in, casadi_real *out);
+int rrp_arm_cso_law_step_batch(long count, const casadi_real *in, casadi_real *out);
 
 #ifdef __cplusplus
 }

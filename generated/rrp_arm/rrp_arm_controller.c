@@ -81,7 +81,7 @@ static const casadi_int casadi_s1[3] = {18, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {12, 1, 1};
 
-/* rrp_arm_cso_init:(q[3],x_d[3],xd_dot[3],gains[18],observer_start)->(state[12]) */
+/* rrp_arm_cso_law_init:(q[3],x_d[3],xd_dot[3],gains[18],observer_start)->(state[12]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -183,35 +183,35 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_init(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_init(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_init_checkout(void) {
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_init_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void rrp_arm_cso_init_release(int mem) {
+CASADI_SYMBOL_EXPORT void rrp_arm_cso_law_init_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void rrp_arm_cso_init_incref(void) {
+CASADI_SYMBOL_EXPORT void rrp_arm_cso_law_init_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void rrp_arm_cso_init_decref(void) {
+CASADI_SYMBOL_EXPORT void rrp_arm_cso_law_init_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_init_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_law_init_n_in(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_init_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_law_init_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real rrp_arm_cso_init_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real rrp_arm_cso_law_init_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_init_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_law_init_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
     case 1: return "x_d";
@@ -222,14 +222,14 @@ CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_init_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_init_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_law_init_name_out(casadi_int i) {
   switch (i) {
     case 0: return "state";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_init_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_law_init_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
@@ -240,14 +240,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_init_sparsity_in(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_init_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_law_init_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_init_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_init_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -255,7 +255,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_cso_init_work(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_init_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_init_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -263,7 +263,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_cso_init_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* rrp_arm_cso_step:(q[3],t,state[12],x_d[3],xd_dot[3],xd_ddot[3],gains[18],T)->(tau[3],state_next[12],x[3],z[3],xhat_dot[3],s[3],s1[3],conditioning) */
+/* rrp_arm_cso_law_step:(q[3],t,state[12],x_d[3],xd_dot[3],xd_ddot[3],gains[18],T)->(tau[3],state_next[12],x[3],z[3],xhat_dot[3],s[3],s1[3],conditioning) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -607,35 +607,35 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_step_checkout(void) {
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void rrp_arm_cso_step_release(int mem) {
+CASADI_SYMBOL_EXPORT void rrp_arm_cso_law_step_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void rrp_arm_cso_step_incref(void) {
+CASADI_SYMBOL_EXPORT void rrp_arm_cso_law_step_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void rrp_arm_cso_step_decref(void) {
+CASADI_SYMBOL_EXPORT void rrp_arm_cso_law_step_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_step_n_in(void) { return 8;}
+CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_law_step_n_in(void) { return 8;}
 
-CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_step_n_out(void) { return 8;}
+CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_law_step_n_out(void) { return 8;}
 
-CASADI_SYMBOL_EXPORT casadi_real rrp_arm_cso_step_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real rrp_arm_cso_law_step_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_step_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_law_step_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
     case 1: return "t";
@@ -649,7 +649,7 @@ CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_step_name_in(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_step_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_law_step_name_out(casadi_int i) {
   switch (i) {
     case 0: return "tau";
     case 1: return "state_next";
@@ -663,7 +663,7 @@ CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_step_name_out(casadi_int i) {
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_step_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_law_step_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s2;
@@ -677,7 +677,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_step_sparsity_in(casadi_int i
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_step_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_law_step_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s3;
@@ -691,7 +691,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_step_sparsity_out(casadi_int 
   }
 }
 
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 8;
   if (sz_res) *sz_res = 8;
   if (sz_iw) *sz_iw = 0;
@@ -699,7 +699,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_cso_step_work(casadi_int *sz_arg, casadi_int* s
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);

@@ -11,7 +11,7 @@
  * One control period of a firmware loop:
  *
  *     rrp_arm_cso_quintic_eval(&traj, rrp_arm_cso_time(&state, &gains), &ref);
- *     status = rrp_arm_cso_control_step(&state, &gains, q, &ref, &out);
+ *     status = rrp_arm_cso_step(&state, &gains, q, &ref, &out);
  *     if (status == RRP_ARM_CSO_OK) apply(out.tau); else safe_stop(status);
  *
  * Precision: double by default; define RRP_ARM_CSO_SINGLE (for every file that includes
@@ -20,7 +20,7 @@
  *
  * Memory: the caller owns every struct; no heap, no mutable globals, no static state:
  * two controllers in one program (or one per thread) do not interfere. Work arrays
- * live on the stack of rrp_arm_cso_control_step: the kernel's argument and result pointers and
+ * live on the stack of rrp_arm_cso_step: the kernel's argument and result pointers and
  * work arrays, sized at generation time by CasADi's <kernel>_SZ_* macros, and
  * 32 reals (next state, packed gains, time, a check sum).
  *
@@ -76,8 +76,8 @@ typedef enum rrp_arm_cso_start {
 } rrp_arm_cso_start;
 
 /* Gains and configuration (the const "model" of the controller). Diagonal gains hold
- * their diagonal, one entry per task coordinate. rrp_arm_cso_control_init checks every gain is
- * finite and > 0 (sign_eps >= 0, 0 <= min_conditioning < 1); rrp_arm_cso_control_step checks
+ * their diagonal, one entry per task coordinate. rrp_arm_cso_init checks every gain is
+ * finite and > 0 (sign_eps >= 0, 0 <= min_conditioning < 1); rrp_arm_cso_step checks
  * they are finite. */
 typedef struct rrp_arm_cso_gains {
     rrp_arm_real Kp[3]; /* K_p, eq. (18): tau = -K_p J^-1(q) s_o (diagonal) [input units per rad/s] */
@@ -135,13 +135,13 @@ rrp_arm_cso_status rrp_arm_cso_check_gains(const rrp_arm_cso_gains *gains);
  * xhat(0) by `start`, xhat_dot_o(0) = -(Lambda_z + k_d) z(0) (so xhat_dot(0) = 0),
  * sigma(0) = 0, s(0) = xhat_dot(0) - xd_dot(0) + Lambda_x (xhat(0) - x_d(0)). Fails
  * (state untouched) on bad gains, non-finite q0 or reference, or a singular q0. */
-rrp_arm_cso_status rrp_arm_cso_control_init(rrp_arm_cso_state *state,
+rrp_arm_cso_status rrp_arm_cso_init(rrp_arm_cso_state *state,
         const rrp_arm_cso_gains *gains, const rrp_arm_real q0[3],
         const rrp_arm_cso_reference *ref0, rrp_arm_cso_start start);
 
 /* One sample at t = samples * T: reads q [rad], writes out (tau first), advances the
  * state by forward Euler. Any error leaves the state exactly as it was. */
-rrp_arm_cso_status rrp_arm_cso_control_step(rrp_arm_cso_state *state,
+rrp_arm_cso_status rrp_arm_cso_step(rrp_arm_cso_state *state,
         const rrp_arm_cso_gains *gains, const rrp_arm_real q[3],
         const rrp_arm_cso_reference *ref, rrp_arm_cso_output *out);
 

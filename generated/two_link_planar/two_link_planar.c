@@ -382,7 +382,7 @@ int two_link_planar_task_gravity_batch(long count, const casadi_real *in, casadi
     return 0;
 }
 
-int two_link_planar_cso_init_eval(const casadi_real *in, casadi_real *out)
+int two_link_planar_cso_law_init_eval(const casadi_real *in, casadi_real *out)
 {
     const casadi_real *arg[5];
     casadi_real *res[1];
@@ -394,14 +394,14 @@ int two_link_planar_cso_init_eval(const casadi_real *in, casadi_real *out)
     arg[3] = in + 6;
     arg[4] = in + 19;
     res[0] = out + 0;
-    return two_link_planar_cso_init(arg, res, iw, w, 0);
+    return two_link_planar_cso_law_init(arg, res, iw, w, 0);
 }
 
-int two_link_planar_cso_init_batch(long count, const casadi_real *in, casadi_real *out)
+int two_link_planar_cso_law_init_batch(long count, const casadi_real *in, casadi_real *out)
 {
     long k;
     for (k = 0; k < count; ++k) {
-        int status = two_link_planar_cso_init_eval(in + k * 20, out + k * 8);
+        int status = two_link_planar_cso_law_init_eval(in + k * 20, out + k * 8);
         if (status != 0) {
             return status;
         }
@@ -409,7 +409,7 @@ int two_link_planar_cso_init_batch(long count, const casadi_real *in, casadi_rea
     return 0;
 }
 
-int two_link_planar_cso_step_eval(const casadi_real *in, casadi_real *out)
+int two_link_planar_cso_law_step_eval(const casadi_real *in, casadi_real *out)
 {
     const casadi_real *arg[8];
     casadi_real *res[8];
@@ -431,14 +431,14 @@ int two_link_planar_cso_step_eval(const casadi_real *in, casadi_real *out)
     res[5] = out + 16;
     res[6] = out + 18;
     res[7] = out + 20;
-    return two_link_planar_cso_step(arg, res, iw, w, 0);
+    return two_link_planar_cso_law_step(arg, res, iw, w, 0);
 }
 
-int two_link_planar_cso_step_batch(long count, const casadi_real *in, casadi_real *out)
+int two_link_planar_cso_law_step_batch(long count, const casadi_real *in, casadi_real *out)
 {
     long k;
     for (k = 0; k < count; ++k) {
-        int status = two_link_planar_cso_step_eval(in + k * 31, out + k * 21);
+        int status = two_link_planar_cso_law_step_eval(in + k * 31, out + k * 21);
         if (status != 0) {
             return status;
         }

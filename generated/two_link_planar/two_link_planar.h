@@ -177,7 +177,7 @@ int two_link_planar_task_friction_batch(long count, const casadi_real *in, casad
 int two_link_planar_task_gravity_eval(const casadi_real *in, casadi_real *out);
 int two_link_planar_task_gravity_batch(long count, const casadi_real *in, casadi_real *out);
 
-/* cso_init: initial controller state (paper, Sec. 3: xhat_dot(0) = 0)
+/* cso_law_init: initial controller state (paper, Sec. 3: xhat_dot(0) = 0)
  * in  q[2x1] at offset 0: first measured joint positions [rad]
  * in  x_d[2x1] at offset 2: desired pose [[m, m]]
  * in  xd_dot[2x1] at offset 4: desired velocity [[m, m]/s]
@@ -185,12 +185,12 @@ int two_link_planar_task_gravity_batch(long count, const casadi_real *in, casadi
  * in  observer_start[1x1] at offset 19: 0: xhat(0) = x(0), 1: xhat(0) = x_d(0) [1]
  * out state[8x1] at offset 0: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m], [m, m]/s, (K_gamma sigma in [m, m]/s), [m, m]/s]
  */
-#define TWO_LINK_PLANAR_CSO_INIT_IN_SIZE 20
-#define TWO_LINK_PLANAR_CSO_INIT_OUT_SIZE 8
-int two_link_planar_cso_init_eval(const casadi_real *in, casadi_real *out);
-int two_link_planar_cso_init_batch(long count, const casadi_real *in, casadi_real *out);
+#define TWO_LINK_PLANAR_CSO_LAW_INIT_IN_SIZE 20
+#define TWO_LINK_PLANAR_CSO_LAW_INIT_OUT_SIZE 8
+int two_link_planar_cso_law_init_eval(const casadi_real *in, casadi_real *out);
+int two_link_planar_cso_law_init_batch(long count, const casadi_real *in, casadi_real *out);
 
-/* cso_step: one sample of the control-observer law, eqs. (5)-(18)
+/* cso_law_step: one sample of the control-observer law, eqs. (5)-(18)
  * in  q[2x1] at offset 0: measured joint positions [rad]
  * in  t[1x1] at offset 2: time since start [s]
  * in  state[8x1] at offset 3: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m], [m, m]/s, (K_gamma sigma in [m, m]/s), [m, m]/s]
@@ -208,10 +208,10 @@ int two_link_planar_cso_init_batch(long count, const casadi_real *in, casadi_rea
  * out s1[2x1] at offset 18: s - s_d, eq. (12) [[m, m]/s]
  * out conditioning[1x1] at offset 20: n / (|J|_F |J^-1|_F) [1]
  */
-#define TWO_LINK_PLANAR_CSO_STEP_IN_SIZE 31
-#define TWO_LINK_PLANAR_CSO_STEP_OUT_SIZE 21
-int two_link_planar_cso_step_eval(const casadi_real *in, casadi_real *out);
-int two_link_planar_cso_step_batch(long count, const casadi_real *in, casadi_real *out);
+#define TWO_LINK_PLANAR_CSO_LAW_STEP_IN_SIZE 31
+#define TWO_LINK_PLANAR_CSO_LAW_STEP_OUT_SIZE 21
+int two_link_planar_cso_law_step_eval(const casadi_real *in, casadi_real *out);
+int two_link_planar_cso_law_step_batch(long count, const casadi_real *in, casadi_real *out);
 
 #ifdef __cplusplus
 }

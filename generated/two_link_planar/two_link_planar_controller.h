@@ -17,42 +17,42 @@ extern "C" {
 #define casadi_int long long int
 #endif
 
-int two_link_planar_cso_init(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int two_link_planar_cso_init_checkout(void);
-void two_link_planar_cso_init_release(int mem);
-void two_link_planar_cso_init_incref(void);
-void two_link_planar_cso_init_decref(void);
-casadi_int two_link_planar_cso_init_n_in(void);
-casadi_int two_link_planar_cso_init_n_out(void);
-casadi_real two_link_planar_cso_init_default_in(casadi_int i);
-const char* two_link_planar_cso_init_name_in(casadi_int i);
-const char* two_link_planar_cso_init_name_out(casadi_int i);
-const casadi_int* two_link_planar_cso_init_sparsity_in(casadi_int i);
-const casadi_int* two_link_planar_cso_init_sparsity_out(casadi_int i);
-int two_link_planar_cso_init_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int two_link_planar_cso_init_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define two_link_planar_cso_init_SZ_ARG 5
-#define two_link_planar_cso_init_SZ_RES 1
-#define two_link_planar_cso_init_SZ_IW 0
-#define two_link_planar_cso_init_SZ_W 0
-int two_link_planar_cso_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int two_link_planar_cso_step_checkout(void);
-void two_link_planar_cso_step_release(int mem);
-void two_link_planar_cso_step_incref(void);
-void two_link_planar_cso_step_decref(void);
-casadi_int two_link_planar_cso_step_n_in(void);
-casadi_int two_link_planar_cso_step_n_out(void);
-casadi_real two_link_planar_cso_step_default_in(casadi_int i);
-const char* two_link_planar_cso_step_name_in(casadi_int i);
-const char* two_link_planar_cso_step_name_out(casadi_int i);
-const casadi_int* two_link_planar_cso_step_sparsity_in(casadi_int i);
-const casadi_int* two_link_planar_cso_step_sparsity_out(casadi_int i);
-int two_link_planar_cso_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int two_link_planar_cso_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define two_link_planar_cso_step_SZ_ARG 8
-#define two_link_planar_cso_step_SZ_RES 8
-#define two_link_planar_cso_step_SZ_IW 0
-#define two_link_planar_cso_step_SZ_W 0
+int two_link_planar_cso_law_init(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_link_planar_cso_law_init_checkout(void);
+void two_link_planar_cso_law_init_release(int mem);
+void two_link_planar_cso_law_init_incref(void);
+void two_link_planar_cso_law_init_decref(void);
+casadi_int two_link_planar_cso_law_init_n_in(void);
+casadi_int two_link_planar_cso_law_init_n_out(void);
+casadi_real two_link_planar_cso_law_init_default_in(casadi_int i);
+const char* two_link_planar_cso_law_init_name_in(casadi_int i);
+const char* two_link_planar_cso_law_init_name_out(casadi_int i);
+const casadi_int* two_link_planar_cso_law_init_sparsity_in(casadi_int i);
+const casadi_int* two_link_planar_cso_law_init_sparsity_out(casadi_int i);
+int two_link_planar_cso_law_init_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_link_planar_cso_law_init_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_link_planar_cso_law_init_SZ_ARG 5
+#define two_link_planar_cso_law_init_SZ_RES 1
+#define two_link_planar_cso_law_init_SZ_IW 0
+#define two_link_planar_cso_law_init_SZ_W 0
+int two_link_planar_cso_law_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_link_planar_cso_law_step_checkout(void);
+void two_link_planar_cso_law_step_release(int mem);
+void two_link_planar_cso_law_step_incref(void);
+void two_link_planar_cso_law_step_decref(void);
+casadi_int two_link_planar_cso_law_step_n_in(void);
+casadi_int two_link_planar_cso_law_step_n_out(void);
+casadi_real two_link_planar_cso_law_step_default_in(casadi_int i);
+const char* two_link_planar_cso_law_step_name_in(casadi_int i);
+const char* two_link_planar_cso_law_step_name_out(casadi_int i);
+const casadi_int* two_link_planar_cso_law_step_sparsity_in(casadi_int i);
+const casadi_int* two_link_planar_cso_law_step_sparsity_out(casadi_int i);
+int two_link_planar_cso_law_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_link_planar_cso_law_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_link_planar_cso_law_step_SZ_ARG 8
+#define two_link_planar_cso_law_step_SZ_RES 8
+#define two_link_planar_cso_law_step_SZ_IW 0
+#define two_link_planar_cso_law_step_SZ_W 0
 void two_link_planar_controller_casadi_version(int* major, int* minor, int* patch);
 int two_link_planar_controller_casadi_int_size(void);
 int two_link_planar_controller_casadi_real_size(void);

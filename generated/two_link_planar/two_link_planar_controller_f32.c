@@ -81,7 +81,7 @@ static const casadi_int casadi_s1[3] = {13, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {8, 1, 1};
 
-/* two_link_planar_cso_init_f32:(q[2],x_d[2],xd_dot[2],gains[13],observer_start)->(state[8]) */
+/* two_link_planar_cso_law_init_f32:(q[2],x_d[2],xd_dot[2],gains[13],observer_start)->(state[8]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
@@ -143,35 +143,35 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int two_link_planar_cso_init_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int two_link_planar_cso_law_init_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f0(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int two_link_planar_cso_init_f32_checkout(void) {
+CASADI_SYMBOL_EXPORT int two_link_planar_cso_law_init_f32_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void two_link_planar_cso_init_f32_release(int mem) {
+CASADI_SYMBOL_EXPORT void two_link_planar_cso_law_init_f32_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void two_link_planar_cso_init_f32_incref(void) {
+CASADI_SYMBOL_EXPORT void two_link_planar_cso_law_init_f32_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void two_link_planar_cso_init_f32_decref(void) {
+CASADI_SYMBOL_EXPORT void two_link_planar_cso_law_init_f32_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int two_link_planar_cso_init_f32_n_in(void) { return 5;}
+CASADI_SYMBOL_EXPORT casadi_int two_link_planar_cso_law_init_f32_n_in(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_int two_link_planar_cso_init_f32_n_out(void) { return 1;}
+CASADI_SYMBOL_EXPORT casadi_int two_link_planar_cso_law_init_f32_n_out(void) { return 1;}
 
-CASADI_SYMBOL_EXPORT casadi_real two_link_planar_cso_init_f32_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real two_link_planar_cso_law_init_f32_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* two_link_planar_cso_init_f32_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* two_link_planar_cso_law_init_f32_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
     case 1: return "x_d";
@@ -182,14 +182,14 @@ CASADI_SYMBOL_EXPORT const char* two_link_planar_cso_init_f32_name_in(casadi_int
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* two_link_planar_cso_init_f32_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* two_link_planar_cso_law_init_f32_name_out(casadi_int i) {
   switch (i) {
     case 0: return "state";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_cso_init_f32_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_cso_law_init_f32_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s0;
@@ -200,14 +200,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_cso_init_f32_sparsity_in(
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_cso_init_f32_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_cso_law_init_f32_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s3;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int two_link_planar_cso_init_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int two_link_planar_cso_law_init_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 1;
   if (sz_iw) *sz_iw = 0;
@@ -215,7 +215,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_cso_init_f32_work(casadi_int *sz_arg, c
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int two_link_planar_cso_init_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int two_link_planar_cso_law_init_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
@@ -223,7 +223,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_cso_init_f32_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* two_link_planar_cso_step_f32:(q[2],t,state[8],x_d[2],xd_dot[2],xd_ddot[2],gains[13],T)->(tau[2],state_next[8],x[2],z[2],xhat_dot[2],s[2],s1[2],conditioning) */
+/* two_link_planar_cso_law_step_f32:(q[2],t,state[8],x_d[2],xd_dot[2],xd_ddot[2],gains[13],T)->(tau[2],state_next[8],x[2],z[2],xhat_dot[2],s[2],s1[2],conditioning) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -420,35 +420,35 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int two_link_planar_cso_step_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int two_link_planar_cso_law_step_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int two_link_planar_cso_step_f32_checkout(void) {
+CASADI_SYMBOL_EXPORT int two_link_planar_cso_law_step_f32_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void two_link_planar_cso_step_f32_release(int mem) {
+CASADI_SYMBOL_EXPORT void two_link_planar_cso_law_step_f32_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void two_link_planar_cso_step_f32_incref(void) {
+CASADI_SYMBOL_EXPORT void two_link_planar_cso_law_step_f32_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void two_link_planar_cso_step_f32_decref(void) {
+CASADI_SYMBOL_EXPORT void two_link_planar_cso_law_step_f32_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int two_link_planar_cso_step_f32_n_in(void) { return 8;}
+CASADI_SYMBOL_EXPORT casadi_int two_link_planar_cso_law_step_f32_n_in(void) { return 8;}
 
-CASADI_SYMBOL_EXPORT casadi_int two_link_planar_cso_step_f32_n_out(void) { return 8;}
+CASADI_SYMBOL_EXPORT casadi_int two_link_planar_cso_law_step_f32_n_out(void) { return 8;}
 
-CASADI_SYMBOL_EXPORT casadi_real two_link_planar_cso_step_f32_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real two_link_planar_cso_law_step_f32_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* two_link_planar_cso_step_f32_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* two_link_planar_cso_law_step_f32_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
     case 1: return "t";
@@ -462,7 +462,7 @@ CASADI_SYMBOL_EXPORT const char* two_link_planar_cso_step_f32_name_in(casadi_int
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* two_link_planar_cso_step_f32_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* two_link_planar_cso_law_step_f32_name_out(casadi_int i) {
   switch (i) {
     case 0: return "tau";
     case 1: return "state_next";
@@ -476,7 +476,7 @@ CASADI_SYMBOL_EXPORT const char* two_link_planar_cso_step_f32_name_out(casadi_in
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_cso_step_f32_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_cso_law_step_f32_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s2;
@@ -490,7 +490,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_cso_step_f32_sparsity_in(
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_cso_step_f32_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_cso_law_step_f32_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
     case 1: return casadi_s3;
@@ -504,7 +504,7 @@ CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_cso_step_f32_sparsity_out
   }
 }
 
-CASADI_SYMBOL_EXPORT int two_link_planar_cso_step_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int two_link_planar_cso_law_step_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 8;
   if (sz_res) *sz_res = 8;
   if (sz_iw) *sz_iw = 0;
@@ -512,7 +512,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_cso_step_f32_work(casadi_int *sz_arg, c
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int two_link_planar_cso_step_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+CASADI_SYMBOL_EXPORT int two_link_planar_cso_law_step_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);

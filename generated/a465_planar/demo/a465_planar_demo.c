@@ -284,9 +284,9 @@ int main(int argc, char **argv)
         q_in[i] = (a465_planar_real)qm[i];
     }
     a465_planar_cso_quintic_eval(&traj, A465_PLANAR_CSO_REAL(0.0), &ref);
-    status = a465_planar_cso_control_init(&state, &gains, q_in, &ref, A465_PLANAR_CSO_START_DESIRED);
+    status = a465_planar_cso_init(&state, &gains, q_in, &ref, A465_PLANAR_CSO_START_DESIRED);
     if (status != A465_PLANAR_CSO_OK) {
-        fprintf(stderr, "a465_planar_cso_control_init: %s\n", a465_planar_cso_status_text(status));
+        fprintf(stderr, "a465_planar_cso_init: %s\n", a465_planar_cso_status_text(status));
         return 1;
     }
     printf("k,t");
@@ -308,9 +308,9 @@ int main(int argc, char **argv)
             q_in[i] = (a465_planar_real)qm[i];
         }
         a465_planar_cso_quintic_eval(&traj, a465_planar_cso_time(&state, &gains), &ref);
-        status = a465_planar_cso_control_step(&state, &gains, q_in, &ref, &out);
+        status = a465_planar_cso_step(&state, &gains, q_in, &ref, &out);
         if (status != A465_PLANAR_CSO_OK) {
-            fprintf(stderr, "a465_planar_cso_control_step at t = %g s: %s\n", t, a465_planar_cso_status_text(status));
+            fprintf(stderr, "a465_planar_cso_step at t = %g s: %s\n", t, a465_planar_cso_status_text(status));
             return 1;
         }
         if (k % every == 0) {
