@@ -41,6 +41,7 @@ from .experiment import (
 )
 from .gains import GainsError, load_gains
 
+EXIT_REFUSED = 1
 EXIT_BAD_INPUT = 2
 ENGINES = ("python", "compiled")
 
@@ -65,6 +66,11 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--observer-start", choices=OBSERVER_STARTS, default=None,
                         help="x̂(0) = x_d(0) ('desired') or x(0) ('measured'); default: "
                              "the experiment file's")
+    parser.add_argument("--preflight-threshold", type=float, default=0.02, metavar="C",
+                        help="refuse the run if x_d(t) comes closer than this conditioning "
+                             "to a singularity (Remark 1; default 0.02)")
+    parser.add_argument("--skip-preflight", action="store_true",
+                        help="run without the singularity pre-flight of x_d(t)")
     parser.add_argument("--engine", choices=ENGINES, default="python",
                         help="python (default): the loop in Python over "
                              "ControlObserver.step and Plant.step; compiled: the whole "
@@ -163,6 +169,15 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     say(f"robot {robot.name} ({robot.backend}), gains {gains.source}, "
         f"{experiment.samples} samples of {experiment.sample_period * 1e3:g} ms")
+    if not args.skip_preflight:
+        from .preflight import check_trajectory
+
+        t_check = np.linspace(0.0, experiment.duration, 321)
+        report = check_trajectory(robot, (t_check, experiment.trajectory.sample(t_check)[0]),
+                                  args.preflight_threshold, q_guess=experiment.joint_guess)
+        say(f"pre-flight (Remark 1): {report.message}")
+        if not report.ok:
+            return EXIT_REFUSED
 
     variants = (compare_variants(experiment.observer_start) if args.compare else
                 (Variant("observer", observer_start=experiment.observer_start),))
