@@ -56,13 +56,13 @@ def _clock(fn) -> float:
 def time_generated_batch(robot, states: tuple[np.ndarray, np.ndarray]) -> dict[str, float]:
     """Seconds the generated functions take for the batch (one ``.batch`` call each).
 
-    ``"C_qd"`` is the Coriolis matrix batch followed by the product with q̇ (numpy),
-    ``"C"`` the matrix alone.
+    ``"C_qd"`` is the generated ``coriolis_velocity`` (C q̇ without forming C), ``"C"``
+    the matrix alone.
     """
     q, qd = states
     return {
         "H": _clock(lambda: robot.inertia.batch(q)),
-        "C_qd": _clock(lambda: np.einsum("nij,nj->ni", robot.coriolis.batch(q, qd), qd)),
+        "C_qd": _clock(lambda: robot.coriolis_velocity.batch(q, qd)),
         "C": _clock(lambda: robot.coriolis.batch(q, qd)),
         "g": _clock(lambda: robot.gravity.batch(q)),
     }

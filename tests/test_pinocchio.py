@@ -100,6 +100,14 @@ def test_coriolis_and_gravity_match_rnea(case: Case) -> None:
     assert_agree(ours, theirs, "C qd + g vs rnea(q, qd, 0)")
 
 
+def test_coriolis_velocity_matches_rnea(case: Case) -> None:
+    """The generated C(q, q̇) q̇ (formed without C) against RNEA(q, q̇, 0) − g."""
+    ours = (case.robot.coriolis_velocity.batch(case.q, case.qd)
+            + case.robot.gravity.batch(case.q))
+    theirs = over_states(case.ref.coriolis_gravity, case.q, case.qd)
+    assert_agree(ours, theirs, "C qd (coriolis_velocity) + g vs rnea(q, qd, 0)")
+
+
 def test_gravity_matches_generalized_gravity(case: Case) -> None:
     assert_agree(case.robot.gravity.batch(case.q), over_states(case.ref.gravity, case.q),
                  "g vs computeGeneralizedGravity")

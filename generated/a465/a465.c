@@ -191,6 +191,30 @@ int a465_coriolis_batch(long count, const casadi_real *in, casadi_real *out)
     return 0;
 }
 
+int a465_coriolis_velocity_eval(const casadi_real *in, casadi_real *out)
+{
+    const casadi_real *arg[2];
+    casadi_real *res[1];
+    casadi_int iw[1];
+    casadi_real w[485];
+    arg[0] = in + 0;
+    arg[1] = in + 6;
+    res[0] = out + 0;
+    return a465_coriolis_velocity(arg, res, iw, w, 0);
+}
+
+int a465_coriolis_velocity_batch(long count, const casadi_real *in, casadi_real *out)
+{
+    long k;
+    for (k = 0; k < count; ++k) {
+        int status = a465_coriolis_velocity_eval(in + k * 12, out + k * 6);
+        if (status != 0) {
+            return status;
+        }
+    }
+    return 0;
+}
+
 int a465_gravity_eval(const casadi_real *in, casadi_real *out)
 {
     const casadi_real *arg[1];

@@ -98,6 +98,16 @@ int a465_inertia_batch(long count, const casadi_real *in, casadi_real *out);
 int a465_coriolis_eval(const casadi_real *in, casadi_real *out);
 int a465_coriolis_batch(long count, const casadi_real *in, casadi_real *out);
 
+/* coriolis_velocity: C(q, qd) qd, eq. (1), without forming C
+ * in  q[6x1] at offset 0: joint positions [rad]
+ * in  qd[6x1] at offset 6: joint velocities [rad/s]
+ * out Cqd[6x1] at offset 0: Coriolis and centrifugal torques C(q, qd) qd [N m]
+ */
+#define A465_CORIOLIS_VELOCITY_IN_SIZE 12
+#define A465_CORIOLIS_VELOCITY_OUT_SIZE 6
+int a465_coriolis_velocity_eval(const casadi_real *in, casadi_real *out);
+int a465_coriolis_velocity_batch(long count, const casadi_real *in, casadi_real *out);
+
 /* gravity: g(q), eq. (1)
  * in  q[6x1] at offset 0: joint positions [rad]
  * out g[6x1] at offset 0: gravity torques [N m]

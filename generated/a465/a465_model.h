@@ -161,6 +161,24 @@ int a465_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int 
 #define a465_coriolis_SZ_RES 1
 #define a465_coriolis_SZ_IW 0
 #define a465_coriolis_SZ_W 0
+int a465_coriolis_velocity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int a465_coriolis_velocity_checkout(void);
+void a465_coriolis_velocity_release(int mem);
+void a465_coriolis_velocity_incref(void);
+void a465_coriolis_velocity_decref(void);
+casadi_int a465_coriolis_velocity_n_in(void);
+casadi_int a465_coriolis_velocity_n_out(void);
+casadi_real a465_coriolis_velocity_default_in(casadi_int i);
+const char* a465_coriolis_velocity_name_in(casadi_int i);
+const char* a465_coriolis_velocity_name_out(casadi_int i);
+const casadi_int* a465_coriolis_velocity_sparsity_in(casadi_int i);
+const casadi_int* a465_coriolis_velocity_sparsity_out(casadi_int i);
+int a465_coriolis_velocity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int a465_coriolis_velocity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define a465_coriolis_velocity_SZ_ARG 2
+#define a465_coriolis_velocity_SZ_RES 1
+#define a465_coriolis_velocity_SZ_IW 0
+#define a465_coriolis_velocity_SZ_W 0
 int a465_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int a465_gravity_checkout(void);
 void a465_gravity_release(int mem);

@@ -98,6 +98,16 @@ int a465_planar_inertia_batch(long count, const casadi_real *in, casadi_real *ou
 int a465_planar_coriolis_eval(const casadi_real *in, casadi_real *out);
 int a465_planar_coriolis_batch(long count, const casadi_real *in, casadi_real *out);
 
+/* coriolis_velocity: C(q, qd) qd, eq. (1), without forming C
+ * in  q[3x1] at offset 0: joint positions [rad]
+ * in  qd[3x1] at offset 3: joint velocities [rad/s]
+ * out Cqd[3x1] at offset 0: Coriolis and centrifugal torques C(q, qd) qd [N m]
+ */
+#define A465_PLANAR_CORIOLIS_VELOCITY_IN_SIZE 6
+#define A465_PLANAR_CORIOLIS_VELOCITY_OUT_SIZE 3
+int a465_planar_coriolis_velocity_eval(const casadi_real *in, casadi_real *out);
+int a465_planar_coriolis_velocity_batch(long count, const casadi_real *in, casadi_real *out);
+
 /* gravity: g(q), eq. (1)
  * in  q[3x1] at offset 0: joint positions [rad]
  * out g[3x1] at offset 0: gravity torques [N m]

@@ -37,6 +37,7 @@ extern "C" {
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f15 CASADI_PREFIX(f15)
+#define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -1336,8 +1337,174 @@ CASADI_SYMBOL_EXPORT int a465_planar_coriolis_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* a465_planar_gravity:(q[3])->(g[3]) */
+/* a465_planar_coriolis_velocity:(q[3],qd[3])->(Cqd[3]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15;
+  a00=-1.4078830500000000e-01;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=sin(a03);
+  a02=(a02*a04);
+  a05=-1.8733100000000000e-03;
+  a06=(a05*a01);
+  a07=arg[0]? arg[0][2] : 0;
+  a03=(a03+a07);
+  a03=sin(a03);
+  a06=(a06*a03);
+  a08=(a02+a06);
+  a09=arg[1]? arg[1][2] : 0;
+  a10=(a05*a09);
+  a10=(a10*a03);
+  a08=(a08+a10);
+  a11=-2.0268600000000001e-03;
+  a12=(a11*a09);
+  a07=sin(a07);
+  a12=(a12*a07);
+  a08=(a08+a12);
+  a13=4.1769750000000001e-02;
+  a14=(a13*a01);
+  a14=(a14*a04);
+  a08=(a08-a14);
+  a15=arg[1]? arg[1][0] : 0;
+  a08=(a08*a15);
+  a00=(a00*a15);
+  a00=(a00*a04);
+  a00=(a00+a02);
+  a05=(a05*a15);
+  a05=(a05*a03);
+  a00=(a00+a05);
+  a00=(a00+a06);
+  a00=(a00+a10);
+  a00=(a00+a12);
+  a13=(a13*a15);
+  a13=(a13*a04);
+  a00=(a00-a13);
+  a00=(a00-a14);
+  a00=(a00*a01);
+  a08=(a08+a00);
+  a00=(a11*a15);
+  a00=(a00*a07);
+  a05=(a05+a00);
+  a05=(a05+a06);
+  a11=(a11*a01);
+  a11=(a11*a07);
+  a05=(a05+a11);
+  a05=(a05+a10);
+  a05=(a05+a12);
+  a05=(a05*a09);
+  a08=(a08+a05);
+  if (res[0]!=0) res[0][0]=a08;
+  a08=1.4078830500000000e-01;
+  a08=(a08*a15);
+  a08=(a08*a04);
+  a04=1.8733100000000000e-03;
+  a04=(a04*a15);
+  a04=(a04*a03);
+  a08=(a08+a04);
+  a08=(a08+a12);
+  a08=(a08+a13);
+  a08=(a08*a15);
+  a13=(a12*a01);
+  a08=(a08+a13);
+  a00=(a00+a11);
+  a00=(a00+a12);
+  a00=(a00*a09);
+  a08=(a08+a00);
+  if (res[0]!=0) res[0][1]=a08;
+  a08=2.0268600000000001e-03;
+  a00=(a08*a15);
+  a00=(a00*a07);
+  a04=(a04+a00);
+  a08=(a08*a01);
+  a08=(a08*a07);
+  a04=(a04+a08);
+  a04=(a04*a15);
+  a00=(a00+a08);
+  a00=(a00*a01);
+  a04=(a04+a00);
+  if (res[0]!=0) res[0][2]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int a465_planar_coriolis_velocity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int a465_planar_coriolis_velocity_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void a465_planar_coriolis_velocity_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void a465_planar_coriolis_velocity_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void a465_planar_coriolis_velocity_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int a465_planar_coriolis_velocity_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int a465_planar_coriolis_velocity_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real a465_planar_coriolis_velocity_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* a465_planar_coriolis_velocity_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* a465_planar_coriolis_velocity_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Cqd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* a465_planar_coriolis_velocity_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* a465_planar_coriolis_velocity_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int a465_planar_coriolis_velocity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int a465_planar_coriolis_velocity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* a465_planar_gravity:(q[3])->(g[3]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=4.4738122410000001e+00;
@@ -1374,7 +1541,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_gravity_checkout(void) {
@@ -1446,7 +1613,7 @@ CASADI_SYMBOL_EXPORT int a465_planar_gravity_work_bytes(casadi_int *sz_arg, casa
 }
 
 /* a465_planar_inverse_dynamics:(q[3],qd[3],qdd[3])->(tau[3]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -1633,7 +1800,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_inverse_dynamics_checkout(void) {
@@ -1709,7 +1876,7 @@ CASADI_SYMBOL_EXPORT int a465_planar_inverse_dynamics_work_bytes(casadi_int *sz_
 }
 
 /* a465_planar_forward_dynamics:(q[3],qd[3],tau[3])->(qdd[3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
@@ -1907,7 +2074,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_forward_dynamics_checkout(void) {
@@ -1983,7 +2150,7 @@ CASADI_SYMBOL_EXPORT int a465_planar_forward_dynamics_work_bytes(casadi_int *sz_
 }
 
 /* a465_planar_regressor:(q[3],qd[3],qdd[3])->(Y[3x14]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -2195,7 +2362,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_regressor_checkout(void) {
@@ -2271,7 +2438,7 @@ CASADI_SYMBOL_EXPORT int a465_planar_regressor_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* a465_planar_task_inertia:(q[3])->(H_r[3x3]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -2477,7 +2644,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_inertia(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_inertia_checkout(void) {
@@ -2549,7 +2716,7 @@ CASADI_SYMBOL_EXPORT int a465_planar_task_inertia_work_bytes(casadi_int *sz_arg,
 }
 
 /* a465_planar_task_coriolis:(q[3],qd[3])->(C_r[3x3]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -3005,7 +3172,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_coriolis_checkout(void) {
@@ -3079,7 +3246,7 @@ CASADI_SYMBOL_EXPORT int a465_planar_task_coriolis_work_bytes(casadi_int *sz_arg
 }
 
 /* a465_planar_task_friction:(q[3])->(D_r[3x3]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
@@ -3193,7 +3360,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_friction_checkout(void) {
@@ -3265,7 +3432,7 @@ CASADI_SYMBOL_EXPORT int a465_planar_task_friction_work_bytes(casadi_int *sz_arg
 }
 
 /* a465_planar_task_gravity:(q[3])->(g_r[3]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
@@ -3360,7 +3527,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_gravity_checkout(void) {

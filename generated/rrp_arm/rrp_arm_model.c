@@ -45,6 +45,7 @@ extern "C" {
 #define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f17 CASADI_PREFIX(f17)
 #define casadi_f18 CASADI_PREFIX(f18)
+#define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -2365,8 +2366,869 @@ CASADI_SYMBOL_EXPORT int rrp_arm_coriolis_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* rrp_arm_gravity:(q[3])->(g[3]) */
+/* rrp_arm_coriolis_velocity:(q[3],qd[3])->(Cqd[3]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
+  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
+  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
+  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
+  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
+  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
+  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
+  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
+  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
+  casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116;
+  a000=arg[1]? arg[1][0] : 0;
+  a001=1.2000000000000000e+00;
+  a002=2.0000000000000001e-01;
+  a003=arg[0]? arg[0][0] : 0;
+  a004=cos(a003);
+  a005=(a002*a004);
+  a006=arg[0]? arg[0][1] : 0;
+  a007=cos(a006);
+  a008=(a005*a007);
+  a009=arg[0]? arg[0][2] : 0;
+  a010=(a009*a004);
+  a011=(a010*a007);
+  a008=(a008+a011);
+  a011=(2.*a008);
+  a012=arg[1]? arg[1][2] : 0;
+  a013=(a004*a012);
+  a003=sin(a003);
+  a014=(a003*a000);
+  a015=(a009*a014);
+  a013=(a013-a015);
+  a013=(a007*a013);
+  a006=sin(a006);
+  a015=arg[1]? arg[1][1] : 0;
+  a016=(a006*a015);
+  a017=(a010*a016);
+  a013=(a013-a017);
+  a017=(a002*a014);
+  a017=(a007*a017);
+  a018=(a005*a016);
+  a017=(a017+a018);
+  a013=(a013-a017);
+  a017=(a011*a013);
+  a018=-2.0000000000000001e-01;
+  a019=(a018*a007);
+  a020=(a019*a003);
+  a021=(a009*a007);
+  a022=(a021*a003);
+  a020=(a020-a022);
+  a023=(2.*a020);
+  a024=(a004*a000);
+  a025=(a019*a024);
+  a026=(a018*a016);
+  a026=(a003*a026);
+  a025=(a025-a026);
+  a026=(a007*a012);
+  a027=(a009*a016);
+  a026=(a026-a027);
+  a026=(a003*a026);
+  a027=(a021*a024);
+  a026=(a026+a027);
+  a025=(a025-a026);
+  a027=(a023*a025);
+  a017=(a017+a027);
+  a017=(a001*a017);
+  a027=2.5975730419798056e-03;
+  a028=(a007*a015);
+  a029=(a027*a028);
+  a030=-3.8059283961605532e-03;
+  a031=(a030*a016);
+  a029=(a029-a031);
+  a029=(a006*a029);
+  a031=(a027*a006);
+  a032=(a030*a007);
+  a031=(a031+a032);
+  a032=(a031*a028);
+  a029=(a029+a032);
+  a017=(a017+a029);
+  a029=(a030*a028);
+  a032=4.1367426958020190e-02;
+  a033=(a032*a016);
+  a029=(a029-a033);
+  a029=(a007*a029);
+  a033=(a030*a006);
+  a034=(a032*a007);
+  a033=(a033+a034);
+  a034=(a033*a016);
+  a029=(a029-a034);
+  a017=(a017+a029);
+  a029=8.1921308235993490e-04;
+  a034=(a029*a028);
+  a035=-2.3942279607025755e-04;
+  a036=(a035*a016);
+  a034=(a034-a036);
+  a034=(a006*a034);
+  a036=(a029*a006);
+  a037=(a035*a007);
+  a036=(a036+a037);
+  a037=(a036*a028);
+  a034=(a034+a037);
+  a017=(a017+a034);
+  a034=(a035*a028);
+  a037=1.4307190704590793e-02;
+  a038=(a037*a016);
+  a034=(a034-a038);
+  a034=(a007*a034);
+  a038=(a035*a006);
+  a039=(a037*a007);
+  a038=(a038+a039);
+  a039=(a038*a016);
+  a034=(a034-a039);
+  a017=(a017+a034);
+  a034=-1.7731212399680371e-03;
+  a039=(a034*a004);
+  a040=(a039*a028);
+  a041=(a034*a014);
+  a041=(a006*a041);
+  a040=(a040-a041);
+  a041=-3.6267981065246369e-02;
+  a042=(a041*a014);
+  a042=(a007*a042);
+  a043=(a041*a004);
+  a044=(a043*a016);
+  a042=(a042+a044);
+  a040=(a040-a042);
+  a042=(2.*a040);
+  a042=(a008*a042);
+  a044=(a043*a007);
+  a045=(a039*a006);
+  a044=(a044+a045);
+  a045=(2.*a044);
+  a046=(a045*a013);
+  a042=(a042+a046);
+  a017=(a017+a042);
+  a042=1.7731212399680371e-03;
+  a046=(a042*a024);
+  a046=(a006*a046);
+  a047=(a042*a003);
+  a048=(a047*a028);
+  a046=(a046+a048);
+  a048=3.6267981065246369e-02;
+  a049=(a048*a007);
+  a050=(a049*a024);
+  a051=(a048*a016);
+  a051=(a003*a051);
+  a050=(a050-a051);
+  a046=(a046+a050);
+  a050=(2.*a046);
+  a050=(a020*a050);
+  a051=(a047*a006);
+  a052=(a049*a003);
+  a051=(a051+a052);
+  a052=(2.*a051);
+  a053=(a052*a025);
+  a050=(a050+a053);
+  a017=(a017+a050);
+  a017=(a000*a017);
+  a050=-1.9866933079506122e-05;
+  a053=(a050*a028);
+  a054=9.8006657784124163e-05;
+  a055=(a054*a016);
+  a056=(a053-a055);
+  a057=(a002*a028);
+  a058=(a006*a012);
+  a059=(a009*a028);
+  a058=(a058+a059);
+  a057=(a057+a058);
+  a058=(a008*a057);
+  a059=(a002*a006);
+  a060=(a009*a006);
+  a059=(a059+a060);
+  a060=(a059*a013);
+  a058=(a058+a060);
+  a058=(a003*a058);
+  a060=(a059*a008);
+  a061=(a060*a024);
+  a058=(a058+a061);
+  a061=(a020*a057);
+  a062=(a059*a025);
+  a061=(a061+a062);
+  a061=(a004*a061);
+  a062=(a059*a020);
+  a063=(a062*a014);
+  a061=(a061-a063);
+  a058=(a058+a061);
+  a058=(a001*a058);
+  a056=(a056-a058);
+  a061=(a048*a028);
+  a063=(a034*a016);
+  a061=(a061-a063);
+  a063=(a008*a061);
+  a064=(a048*a006);
+  a065=(a034*a007);
+  a064=(a064+a065);
+  a065=(a064*a013);
+  a063=(a063+a065);
+  a063=(a003*a063);
+  a065=(a064*a008);
+  a066=(a065*a024);
+  a063=(a063+a066);
+  a056=(a056+a063);
+  a066=(a041*a028);
+  a067=(a042*a016);
+  a066=(a066-a067);
+  a067=(a020*a066);
+  a068=(a041*a006);
+  a069=(a042*a007);
+  a068=(a068+a069);
+  a069=(a068*a025);
+  a067=(a067+a069);
+  a067=(a004*a067);
+  a069=(a068*a020);
+  a070=(a069*a014);
+  a067=(a067-a070);
+  a056=(a056-a067);
+  a070=(a044*a057);
+  a071=(a059*a040);
+  a070=(a070+a071);
+  a070=(a003*a070);
+  a071=(a059*a044);
+  a072=(a071*a024);
+  a070=(a070+a072);
+  a056=(a056-a070);
+  a072=(a051*a057);
+  a073=(a059*a046);
+  a072=(a072+a073);
+  a072=(a004*a072);
+  a073=(a059*a051);
+  a074=(a073*a014);
+  a072=(a072-a074);
+  a056=(a056-a072);
+  a056=(a015*a056);
+  a017=(a017+a056);
+  a056=(a007*a013);
+  a074=(a008*a016);
+  a056=(a056-a074);
+  a056=(a003*a056);
+  a074=(a008*a007);
+  a075=(a074*a024);
+  a056=(a056+a075);
+  a025=(a004*a025);
+  a075=(a020*a014);
+  a025=(a025-a075);
+  a025=(a007*a025);
+  a075=(a020*a004);
+  a076=(a075*a016);
+  a025=(a025-a076);
+  a056=(a056+a025);
+  a056=(a001*a056);
+  a040=(a007*a040);
+  a025=(a044*a016);
+  a040=(a040-a025);
+  a040=(a003*a040);
+  a025=(a044*a007);
+  a076=(a025*a024);
+  a040=(a040+a076);
+  a056=(a056+a040);
+  a046=(a004*a046);
+  a040=(a051*a014);
+  a046=(a046-a040);
+  a046=(a007*a046);
+  a040=(a051*a004);
+  a076=(a040*a016);
+  a046=(a046-a076);
+  a056=(a056+a046);
+  a046=(a012*a056);
+  a017=(a017+a046);
+  a046=5.0000000000000000e-01;
+  a076=(a041*a007);
+  a077=(a076*a003);
+  a078=(a034*a003);
+  a079=(a078*a006);
+  a077=(a077+a079);
+  a079=(a077*a006);
+  a080=(a064*a007);
+  a081=(a080*a003);
+  a079=(a079+a081);
+  a081=(a015*a012);
+  a082=(2.*a081);
+  a083=(a079*a082);
+  a084=(a003*a082);
+  a085=(a080*a084);
+  a083=(a083+a085);
+  a085=(a008*a004);
+  a086=(a002*a007);
+  a087=(a086*a003);
+  a087=(a087+a022);
+  a022=(a087*a003);
+  a085=(a085+a022);
+  a022=(a085*a077);
+  a088=(a059*a064);
+  a089=(a088*a003);
+  a022=(a022-a089);
+  a022=(2.*a022);
+  a089=casadi_sq(a015);
+  a090=(a022*a089);
+  a083=(a083+a090);
+  a090=(a003*a089);
+  a090=(2.*a090);
+  a091=(a088*a090);
+  a083=(a083-a091);
+  a091=(a006*a084);
+  a092=(a085*a090);
+  a091=(a091+a092);
+  a092=(a006*a091);
+  a092=(a034*a092);
+  a083=(a083+a092);
+  a092=(a076*a091);
+  a083=(a083+a092);
+  a092=(2.*a003);
+  a093=casadi_sq(a007);
+  a094=casadi_sq(a012);
+  a094=(a001*a094);
+  a095=(a093*a094);
+  a096=2.3999999999999999e+00;
+  a081=(a096*a081);
+  a097=(a007*a081);
+  a098=(a059*a097);
+  a095=(a095-a098);
+  a098=casadi_sq(a059);
+  a099=(a001*a089);
+  a100=(a098*a099);
+  a095=(a095+a100);
+  a100=(a092*a095);
+  a083=(a083+a100);
+  a100=(a006*a081);
+  a101=(a077*a090);
+  a100=(a100+a101);
+  a101=(a042*a004);
+  a102=(a101*a006);
+  a103=(a048*a004);
+  a104=(a103*a007);
+  a102=(a102+a104);
+  a104=-2.;
+  a105=(a004*a089);
+  a105=(a104*a105);
+  a106=(a102*a105);
+  a100=(a100+a106);
+  a106=(2.*a085);
+  a107=(a106*a099);
+  a100=(a100+a107);
+  a107=(a087*a100);
+  a083=(a083+a107);
+  a107=(a003*a100);
+  a108=(a021*a107);
+  a083=(a083+a108);
+  a108=(a086*a107);
+  a083=(a083+a108);
+  a108=(a000*a012);
+  a109=(2.*a108);
+  a025=(a025*a109);
+  a083=(a083+a025);
+  a108=(a096*a108);
+  a074=(a074*a108);
+  a083=(a083+a074);
+  a074=(a000*a015);
+  a025=(2.*a074);
+  a071=(a071*a025);
+  a083=(a083-a071);
+  a065=(a065*a025);
+  a083=(a083+a065);
+  a096=(a096*a074);
+  a060=(a060*a096);
+  a083=(a083-a060);
+  a060=(a007*a109);
+  a065=(a004*a060);
+  a071=(a004*a025);
+  a110=(a059*a071);
+  a065=(a065-a110);
+  a110=casadi_sq(a000);
+  a111=(a020*a110);
+  a111=(2.*a111);
+  a065=(a065+a111);
+  a049=(a049*a065);
+  a083=(a083+a049);
+  a049=(a006*a065);
+  a049=(a042*a049);
+  a083=(a083+a049);
+  a049=(a007*a108);
+  a111=(a004*a049);
+  a112=(a068*a071);
+  a111=(a111-a112);
+  a112=(a004*a096);
+  a113=(a059*a112);
+  a111=(a111-a113);
+  a052=(a052*a110);
+  a111=(a111+a052);
+  a052=(a001*a110);
+  a023=(a023*a052);
+  a111=(a111+a023);
+  a021=(a021*a111);
+  a083=(a083-a021);
+  a019=(a019*a111);
+  a083=(a083+a019);
+  a083=(a004*a083);
+  a019=(a085*a102);
+  a021=(a068*a059);
+  a023=(a021*a004);
+  a019=(a019-a023);
+  a019=(a104*a019);
+  a089=(a019*a089);
+  a023=(a102*a006);
+  a113=(a068*a004);
+  a114=(a113*a007);
+  a023=(a023+a114);
+  a114=(a023*a082);
+  a082=(a004*a082);
+  a115=(a007*a082);
+  a116=(a068*a115);
+  a114=(a114+a116);
+  a089=(a089-a114);
+  a114=(a021*a105);
+  a089=(a089-a114);
+  a114=(a085*a105);
+  a116=(a006*a082);
+  a114=(a114-a116);
+  a116=(a007*a114);
+  a116=(a048*a116);
+  a089=(a089+a116);
+  a116=(a006*a114);
+  a116=(a042*a116);
+  a089=(a089+a116);
+  a116=(2.*a004);
+  a095=(a116*a095);
+  a089=(a089+a095);
+  a095=(a008*a100);
+  a089=(a089+a095);
+  a060=(a051*a060);
+  a089=(a089+a060);
+  a049=(a020*a049);
+  a089=(a089+a049);
+  a073=(a073*a025);
+  a089=(a089-a073);
+  a069=(a069*a025);
+  a089=(a089-a069);
+  a062=(a062*a096);
+  a089=(a089-a062);
+  a062=(a003*a109);
+  a069=(a007*a062);
+  a025=(a003*a025);
+  a073=(a059*a025);
+  a069=(a069-a073);
+  a073=(a008*a110);
+  a073=(2.*a073);
+  a069=(a069+a073);
+  a073=(a006*a069);
+  a073=(a034*a073);
+  a089=(a089+a073);
+  a073=(a007*a069);
+  a073=(a041*a073);
+  a089=(a089+a073);
+  a100=(a004*a100);
+  a073=(a003*a108);
+  a049=(a007*a073);
+  a100=(a100+a049);
+  a049=(a064*a025);
+  a100=(a100+a049);
+  a096=(a003*a096);
+  a049=(a059*a096);
+  a100=(a100-a049);
+  a045=(a045*a110);
+  a100=(a100+a045);
+  a011=(a011*a052);
+  a100=(a100+a011);
+  a011=(a007*a100);
+  a052=(a009*a011);
+  a089=(a089+a052);
+  a052=(a002*a011);
+  a089=(a089+a052);
+  a089=(a003*a089);
+  a083=(a083-a089);
+  a083=(a046*a083);
+  a017=(a017-a083);
+  if (res[0]!=0) res[0][0]=a017;
+  a053=(a053-a058);
+  a053=(a053-a055);
+  a053=(a053+a063);
+  a053=(a053-a067);
+  a053=(a053-a070);
+  a053=(a053-a072);
+  a053=(a000*a053);
+  a013=(a004*a013);
+  a072=(a008*a014);
+  a013=(a013-a072);
+  a086=(a086*a024);
+  a072=(a002*a016);
+  a072=(a003*a072);
+  a086=(a086-a072);
+  a086=(a086+a026);
+  a086=(a003*a086);
+  a087=(a087*a024);
+  a086=(a086+a087);
+  a013=(a013+a086);
+  a106=(a106*a013);
+  a086=casadi_sq(a004);
+  a087=(2.*a059);
+  a026=(a087*a057);
+  a072=(a086*a026);
+  a116=(a116*a014);
+  a070=(a098*a116);
+  a072=(a072-a070);
+  a106=(a106+a072);
+  a072=casadi_sq(a003);
+  a026=(a072*a026);
+  a092=(a092*a024);
+  a098=(a098*a092);
+  a026=(a026+a098);
+  a106=(a106+a026);
+  a106=(a001*a106);
+  a026=(a102*a013);
+  a098=(a101*a028);
+  a070=(a042*a014);
+  a070=(a006*a070);
+  a098=(a098-a070);
+  a070=(a048*a014);
+  a070=(a007*a070);
+  a067=(a103*a016);
+  a070=(a070+a067);
+  a098=(a098-a070);
+  a070=(a085*a098);
+  a026=(a026+a070);
+  a070=(a059*a066);
+  a067=(a068*a057);
+  a070=(a070+a067);
+  a070=(a004*a070);
+  a021=(a021*a014);
+  a070=(a070-a021);
+  a026=(a026-a070);
+  a104=(a104*a026);
+  a104=(a004*a104);
+  a019=(a019*a014);
+  a104=(a104-a019);
+  a106=(a106+a104);
+  a104=(a077*a013);
+  a076=(a076*a024);
+  a019=(a041*a016);
+  a019=(a003*a019);
+  a076=(a076-a019);
+  a019=(a034*a024);
+  a019=(a006*a019);
+  a026=(a078*a028);
+  a019=(a019+a026);
+  a076=(a076+a019);
+  a019=(a085*a076);
+  a104=(a104+a019);
+  a019=(a064*a057);
+  a026=(a059*a061);
+  a019=(a019+a026);
+  a019=(a003*a019);
+  a088=(a088*a024);
+  a019=(a019+a088);
+  a104=(a104-a019);
+  a104=(2.*a104);
+  a104=(a003*a104);
+  a022=(a022*a024);
+  a104=(a104+a022);
+  a106=(a106+a104);
+  a106=(a015*a106);
+  a053=(a053+a106);
+  a013=(a006*a013);
+  a106=(a085*a028);
+  a013=(a013+a106);
+  a106=(a086*a057);
+  a104=(a059*a116);
+  a106=(a106-a104);
+  a106=(a007*a106);
+  a104=(a086*a059);
+  a022=(a104*a016);
+  a106=(a106-a022);
+  a013=(a013-a106);
+  a106=(a059*a092);
+  a057=(a072*a057);
+  a106=(a106+a057);
+  a106=(a007*a106);
+  a057=(a072*a059);
+  a022=(a057*a016);
+  a106=(a106-a022);
+  a013=(a013-a106);
+  a013=(a001*a013);
+  a076=(a006*a076);
+  a106=(a077*a028);
+  a076=(a076+a106);
+  a061=(a007*a061);
+  a106=(a064*a016);
+  a061=(a061-a106);
+  a061=(a003*a061);
+  a080=(a080*a024);
+  a061=(a061+a080);
+  a076=(a076+a061);
+  a076=(a003*a076);
+  a079=(a079*a024);
+  a076=(a076+a079);
+  a013=(a013+a076);
+  a098=(a006*a098);
+  a076=(a102*a028);
+  a098=(a098+a076);
+  a066=(a004*a066);
+  a076=(a068*a014);
+  a066=(a066-a076);
+  a066=(a007*a066);
+  a076=(a113*a016);
+  a066=(a066-a076);
+  a098=(a098+a066);
+  a098=(a004*a098);
+  a023=(a023*a014);
+  a098=(a098-a023);
+  a013=(a013-a098);
+  a098=(a012*a013);
+  a053=(a053+a098);
+  a098=(2.*a006);
+  a023=(a098*a094);
+  a102=(a102*a082);
+  a023=(a023-a102);
+  a077=(a077*a084);
+  a023=(a023+a077);
+  a085=(a085*a081);
+  a023=(a023+a085);
+  a078=(a078*a091);
+  a023=(a023+a078);
+  a101=(a101*a114);
+  a023=(a023+a101);
+  a101=(a050*a074);
+  a023=(a023+a101);
+  a115=(a004*a115);
+  a105=(a004*a105);
+  a101=(a059*a105);
+  a115=(a115+a101);
+  a101=(a020*a071);
+  a115=(a115+a101);
+  a101=(a041*a115);
+  a023=(a023-a101);
+  a084=(a003*a084);
+  a101=(a007*a084);
+  a090=(a003*a090);
+  a059=(a059*a090);
+  a101=(a101-a059);
+  a059=(a008*a025);
+  a101=(a101+a059);
+  a059=(a048*a101);
+  a023=(a023+a059);
+  a059=(a072*a099);
+  a099=(a086*a099);
+  a059=(a059+a099);
+  a087=(a087*a059);
+  a059=(a072*a097);
+  a097=(a086*a097);
+  a059=(a059+a097);
+  a090=(a064*a090);
+  a059=(a059+a090);
+  a068=(a068*a105);
+  a059=(a059+a068);
+  a087=(a087-a059);
+  a051=(a051*a071);
+  a087=(a087-a051);
+  a025=(a044*a025);
+  a087=(a087-a025);
+  a020=(a020*a112);
+  a087=(a087-a020);
+  a096=(a008*a096);
+  a087=(a087-a096);
+  a096=(a009*a087);
+  a023=(a023+a096);
+  a096=(a002*a087);
+  a023=(a023+a096);
+  a096=(a015*a000);
+  a050=(a050*a096);
+  a023=(a023+a050);
+  a047=(a047*a065);
+  a023=(a023+a047);
+  a039=(a039*a069);
+  a023=(a023+a039);
+  a039=(a007*a110);
+  a047=(a035*a039);
+  a023=(a023+a047);
+  a036=(a036*a110);
+  a023=(a023+a036);
+  a036=(a006*a110);
+  a029=(a029*a036);
+  a023=(a023+a029);
+  a029=(a030*a039);
+  a023=(a023+a029);
+  a031=(a031*a110);
+  a023=(a023+a031);
+  a027=(a027*a036);
+  a023=(a023+a027);
+  a023=(a007*a023);
+  a027=(2.*a007);
+  a031=(a072*a094);
+  a094=(a086*a094);
+  a031=(a031+a094);
+  a031=(a027*a031);
+  a113=(a113*a082);
+  a031=(a031-a113);
+  a064=(a064*a084);
+  a031=(a031+a064);
+  a057=(a057*a081);
+  a031=(a031-a057);
+  a104=(a104*a081);
+  a031=(a031-a104);
+  a091=(a003*a091);
+  a041=(a041*a091);
+  a031=(a031+a041);
+  a103=(a103*a114);
+  a031=(a031+a103);
+  a107=(a003*a107);
+  a103=(a009*a107);
+  a031=(a031+a103);
+  a002=(a002*a107);
+  a031=(a031+a002);
+  a074=(a054*a074);
+  a031=(a031+a074);
+  a040=(a040*a109);
+  a031=(a031+a040);
+  a044=(a044*a062);
+  a031=(a031+a044);
+  a075=(a075*a108);
+  a031=(a031+a075);
+  a008=(a008*a073);
+  a031=(a031+a008);
+  a042=(a042*a115);
+  a031=(a031-a042);
+  a034=(a034*a101);
+  a031=(a031+a034);
+  a054=(a054*a096);
+  a031=(a031+a054);
+  a065=(a003*a065);
+  a048=(a048*a065);
+  a031=(a031+a048);
+  a043=(a043*a069);
+  a031=(a031+a043);
+  a038=(a038*a110);
+  a031=(a031+a038);
+  a037=(a037*a039);
+  a031=(a031+a037);
+  a035=(a035*a036);
+  a031=(a031+a035);
+  a033=(a033*a110);
+  a031=(a031+a033);
+  a032=(a032*a039);
+  a031=(a031+a032);
+  a030=(a030*a036);
+  a031=(a031+a030);
+  a003=(a003*a111);
+  a009=(a009*a003);
+  a031=(a031-a009);
+  a018=(a018*a003);
+  a031=(a031+a018);
+  a010=(a010*a100);
+  a031=(a031+a010);
+  a005=(a005*a100);
+  a031=(a031+a005);
+  a031=(a006*a031);
+  a023=(a023-a031);
+  a023=(a046*a023);
+  a053=(a053-a023);
+  if (res[0]!=0) res[0][1]=a053;
+  a000=(a000*a056);
+  a015=(a015*a013);
+  a000=(a000+a015);
+  a098=(a098*a028);
+  a116=(a093*a116);
+  a027=(a027*a016);
+  a086=(a086*a027);
+  a116=(a116+a086);
+  a098=(a098-a116);
+  a093=(a093*a092);
+  a072=(a072*a027);
+  a093=(a093-a072);
+  a098=(a098+a093);
+  a001=(a001*a098);
+  a012=(a012*a001);
+  a000=(a000+a012);
+  a107=(a007*a107);
+  a006=(a006*a087);
+  a107=(a107+a006);
+  a007=(a007*a003);
+  a107=(a107-a007);
+  a004=(a004*a011);
+  a107=(a107+a004);
+  a046=(a046*a107);
+  a000=(a000-a046);
+  if (res[0]!=0) res[0][2]=a000;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rrp_arm_coriolis_velocity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rrp_arm_coriolis_velocity_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rrp_arm_coriolis_velocity_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void rrp_arm_coriolis_velocity_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rrp_arm_coriolis_velocity_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rrp_arm_coriolis_velocity_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int rrp_arm_coriolis_velocity_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real rrp_arm_coriolis_velocity_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rrp_arm_coriolis_velocity_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rrp_arm_coriolis_velocity_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Cqd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_coriolis_velocity_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_coriolis_velocity_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rrp_arm_coriolis_velocity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rrp_arm_coriolis_velocity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* rrp_arm_gravity:(q[3])->(g[3]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
@@ -2434,7 +3296,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_gravity_checkout(void) {
@@ -2506,7 +3368,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_gravity_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* rrp_arm_inverse_dynamics_theta:(q[3],qd[3],qdd[3],theta[22])->(tau[3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -3403,7 +4265,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 /* rrp_arm_inverse_dynamics:(q[3],qd[3],qdd[3])->(tau[3]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real **res1=res+1, *w0=w+129, *w1=w+132, *w2=w+135, *w4=w+138;
   const casadi_real **arg1=arg+3, *wr3;
@@ -3421,14 +4283,14 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   arg1[2]=w2;
   arg1[3]=wr3;
   res1[0]=w4;
-  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
   /* #5: output[0][0] = @4 */
   casadi_copy(w4, 3, res[0]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_inverse_dynamics_checkout(void) {
@@ -3504,7 +4366,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_inverse_dynamics_work_bytes(casadi_int *sz_arg,
 }
 
 /* rrp_arm_forward_dynamics:(q[3],qd[3],tau[3])->(qdd[3]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -4437,7 +5299,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_forward_dynamics_checkout(void) {
@@ -4513,7 +5375,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_forward_dynamics_work_bytes(casadi_int *sz_arg,
 }
 
 /* map22_rrp_arm_inverse_dynamics_theta:(q[3x22],qd[3x22],qdd[3x22],theta[22x22])->(tau[3x22]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
   casadi_real* *res1;
@@ -4523,7 +5385,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   res1 = res+1;
   for (i=0; i<1; ++i) res1[i]=res[i];
   for (i=0; i<22; ++i) {
-    if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
+    if (casadi_f11(arg1, res1, iw, w, 0)) return 1;
     if (arg1[0]) arg1[0]+=3;
     if (arg1[1]) arg1[1]+=3;
     if (arg1[2]) arg1[2]+=3;
@@ -4534,7 +5396,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 /* rrp_arm_regressor:(q[3],qd[3],qdd[3])->(Y[3x22]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i;
   casadi_real **res1=res+1, *w0=w+129, *w1=w+132, *w2=w+198, *w3=w+264, *w5=w+330;
@@ -4587,14 +5449,14 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   arg1[2]=w3;
   arg1[3]=wr4;
   res1[0]=w5;
-  if (casadi_f13(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f14(arg1, res1, iw, w, 0)) return 1;
   /* #8: output[0][0] = @5 */
   casadi_copy(w5, 66, res[0]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_regressor_checkout(void) {
@@ -4670,7 +5532,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_regressor_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* rrp_arm_task_inertia:(q[3])->(H_r[3x3]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, *w0=w+26, *w1=w+35, *w2=w+38, *w3=w+47, *w4=w+56, *w5=w+65;
@@ -4700,7 +5562,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_inertia(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_inertia_checkout(void) {
@@ -4772,7 +5634,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_task_inertia_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* rrp_arm_task_coriolis:(q[3],qd[3])->(C_r[3x3]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, *w0=w+64, *w1=w+73, *w2=w+76, *w3=w+85, *w4=w+94, *w5=w+97, *w6=w+106, *w7=w+115;
@@ -4819,7 +5681,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_coriolis_checkout(void) {
@@ -4893,7 +5755,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_task_coriolis_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* rrp_arm_task_friction:(q[3])->(D_r[3x3]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, *w0=w+15, *w1=w+24, *w2=w+27, *w3=w+36, *w5=w+45;
@@ -4924,7 +5786,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_friction_checkout(void) {
@@ -4996,7 +5858,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_task_friction_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* rrp_arm_task_gravity:(q[3])->(g_r[3]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, *w0=w+15, *w1=w+18, *w2=w+21, *w3=w+30, *w4=w+39;
@@ -5014,7 +5876,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   /* #4: @4 = rrp_arm_gravity(@1) */
   arg1[0]=w1;
   res1[0]=w4;
-  if (casadi_f8(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
   /* #5: @0 = mac(@3,@4,@0) */
   casadi_mtimes_dense(w3, 3, 3, w4, 1, w0, 0);
   /* #6: output[0][0] = @0 */
@@ -5023,7 +5885,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_gravity_checkout(void) {
@@ -5095,7 +5957,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_task_gravity_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* rrp_arm_singularity:(q[3])->(kinematic,representation) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
@@ -5221,7 +6083,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_singularity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_singularity_checkout(void) {

@@ -98,6 +98,16 @@ int two_link_planar_inertia_batch(long count, const casadi_real *in, casadi_real
 int two_link_planar_coriolis_eval(const casadi_real *in, casadi_real *out);
 int two_link_planar_coriolis_batch(long count, const casadi_real *in, casadi_real *out);
 
+/* coriolis_velocity: C(q, qd) qd, eq. (1), without forming C
+ * in  q[2x1] at offset 0: joint positions [rad]
+ * in  qd[2x1] at offset 2: joint velocities [rad/s]
+ * out Cqd[2x1] at offset 0: Coriolis and centrifugal torques C(q, qd) qd [N m]
+ */
+#define TWO_LINK_PLANAR_CORIOLIS_VELOCITY_IN_SIZE 4
+#define TWO_LINK_PLANAR_CORIOLIS_VELOCITY_OUT_SIZE 2
+int two_link_planar_coriolis_velocity_eval(const casadi_real *in, casadi_real *out);
+int two_link_planar_coriolis_velocity_batch(long count, const casadi_real *in, casadi_real *out);
+
 /* gravity: g(q), eq. (1)
  * in  q[2x1] at offset 0: joint positions [rad]
  * out g[2x1] at offset 0: gravity torques [N m]

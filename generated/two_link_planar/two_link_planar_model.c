@@ -37,6 +37,7 @@ extern "C" {
 #define casadi_f13 CASADI_PREFIX(f13)
 #define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f15 CASADI_PREFIX(f15)
+#define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -954,8 +955,108 @@ CASADI_SYMBOL_EXPORT int two_link_planar_coriolis_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* two_link_planar_gravity:(q[2])->(g[2]) */
+/* two_link_planar_coriolis_velocity:(q[2],qd[2])->(Cqd[2]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5;
+  a0=-3.2000000000000006e-01;
+  a1=arg[1]? arg[1][1] : 0;
+  a2=(a0*a1);
+  a3=arg[0]? arg[0][1] : 0;
+  a3=sin(a3);
+  a2=(a2*a3);
+  a4=arg[1]? arg[1][0] : 0;
+  a5=(a2*a4);
+  a0=(a0*a4);
+  a0=(a0*a3);
+  a0=(a0+a2);
+  a0=(a0*a1);
+  a5=(a5+a0);
+  if (res[0]!=0) res[0][0]=a5;
+  a5=3.2000000000000006e-01;
+  a5=(a5*a4);
+  a5=(a5*a3);
+  a5=(a5*a4);
+  if (res[0]!=0) res[0][1]=a5;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int two_link_planar_coriolis_velocity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int two_link_planar_coriolis_velocity_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void two_link_planar_coriolis_velocity_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void two_link_planar_coriolis_velocity_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void two_link_planar_coriolis_velocity_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int two_link_planar_coriolis_velocity_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int two_link_planar_coriolis_velocity_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real two_link_planar_coriolis_velocity_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* two_link_planar_coriolis_velocity_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* two_link_planar_coriolis_velocity_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "Cqd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_coriolis_velocity_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_coriolis_velocity_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int two_link_planar_coriolis_velocity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int two_link_planar_coriolis_velocity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* two_link_planar_gravity:(q[2])->(g[2]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
   a0=4.9050000000000002e+00;
@@ -977,7 +1078,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f8(arg, res, iw, w, mem);
+  return casadi_f9(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_gravity_checkout(void) {
@@ -1049,7 +1150,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_gravity_work_bytes(casadi_int *sz_arg, 
 }
 
 /* two_link_planar_inverse_dynamics:(q[2],qd[2],qdd[2])->(tau[2]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
@@ -1114,7 +1215,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_inverse_dynamics_checkout(void) {
@@ -1190,7 +1291,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_inverse_dynamics_work_bytes(casadi_int 
 }
 
 /* two_link_planar_forward_dynamics:(q[2],qd[2],tau[2])->(qdd[2]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=arg[2]? arg[2][0] : 0;
@@ -1260,7 +1361,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_forward_dynamics_checkout(void) {
@@ -1336,7 +1437,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_forward_dynamics_work_bytes(casadi_int 
 }
 
 /* two_link_planar_regressor:(q[2],qd[2],qdd[2])->(Y[2x7]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=9.8100000000000005e+00;
@@ -1392,7 +1493,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_regressor_checkout(void) {
@@ -1468,7 +1569,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_regressor_work_bytes(casadi_int *sz_arg
 }
 
 /* two_link_planar_task_inertia:(q[2])->(H_r[2x2]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
@@ -1537,7 +1638,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_inertia(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_inertia_checkout(void) {
@@ -1609,7 +1710,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_task_inertia_work_bytes(casadi_int *sz_
 }
 
 /* two_link_planar_task_coriolis:(q[2],qd[2])->(C_r[2x2]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
@@ -1743,7 +1844,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_coriolis_checkout(void) {
@@ -1817,7 +1918,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_task_coriolis_work_bytes(casadi_int *sz
 }
 
 /* two_link_planar_task_friction:(q[2])->(D_r[2x2]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=1.0000000000000001e-01;
@@ -1864,7 +1965,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_friction_checkout(void) {
@@ -1936,7 +2037,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_task_friction_work_bytes(casadi_int *sz
 }
 
 /* two_link_planar_task_gravity:(q[2])->(g_r[2]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=4.9050000000000002e+00;
@@ -1977,7 +2078,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_gravity_checkout(void) {

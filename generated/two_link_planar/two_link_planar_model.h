@@ -161,6 +161,24 @@ int two_link_planar_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define two_link_planar_coriolis_SZ_RES 1
 #define two_link_planar_coriolis_SZ_IW 0
 #define two_link_planar_coriolis_SZ_W 0
+int two_link_planar_coriolis_velocity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_link_planar_coriolis_velocity_checkout(void);
+void two_link_planar_coriolis_velocity_release(int mem);
+void two_link_planar_coriolis_velocity_incref(void);
+void two_link_planar_coriolis_velocity_decref(void);
+casadi_int two_link_planar_coriolis_velocity_n_in(void);
+casadi_int two_link_planar_coriolis_velocity_n_out(void);
+casadi_real two_link_planar_coriolis_velocity_default_in(casadi_int i);
+const char* two_link_planar_coriolis_velocity_name_in(casadi_int i);
+const char* two_link_planar_coriolis_velocity_name_out(casadi_int i);
+const casadi_int* two_link_planar_coriolis_velocity_sparsity_in(casadi_int i);
+const casadi_int* two_link_planar_coriolis_velocity_sparsity_out(casadi_int i);
+int two_link_planar_coriolis_velocity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_link_planar_coriolis_velocity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_link_planar_coriolis_velocity_SZ_ARG 2
+#define two_link_planar_coriolis_velocity_SZ_RES 1
+#define two_link_planar_coriolis_velocity_SZ_IW 0
+#define two_link_planar_coriolis_velocity_SZ_W 0
 int two_link_planar_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_link_planar_gravity_checkout(void);
 void two_link_planar_gravity_release(int mem);
