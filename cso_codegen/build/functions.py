@@ -314,14 +314,13 @@ def build_functions(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     g = conv.matrix(dyn.gravity)
     D = conv.matrix(dyn.friction)
     rhs = tau - ca.mtimes(C, qd) - ca.mtimes(D, qd) - g
-    frob = ca.sqrt(ca.sumsqr(J)) * ca.sqrt(ca.sumsqr(J_inv))
     values = {
         "fk": conv.matrix(kin.x),
         "jacobian": J,
         "jacobian_dot": conv.matrix(kin.jacobian_dot),
         "jacobian_inv": J_inv,
         "jacobian_inv_dot": conv.matrix(kin.jacobian_inv_dot),
-        "conditioning": n / frob,
+        "conditioning": conditioning_of(J, J_inv),
         "inertia": H,
         "coriolis": C,
         "coriolis_velocity": ca.mtimes(C, qd),
