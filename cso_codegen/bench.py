@@ -202,6 +202,14 @@ def _firmware_table(r: dict) -> list[str]:
                      f"{m.get('dominated_by', '')}")
         for name, count in m.get("breakdown", {}).items():
             lines.append(f"      {name:<36s} {count:8.0f}")
+    graph, kernel = r.get("kernel_graph"), r.get("double", {}).get("breakdown", {})
+    if graph:
+        ops = graph["arithmetic"] + graph["inputs"] + graph["outputs"] + graph["constants"]
+        measured = kernel.get(graph["symbol"])
+        per_op = f"; {measured / ops:.2f} x86 instructions per graph op" if measured else ""
+        lines.append(f"  kernel graph: {graph['arithmetic']} arithmetic ops, {graph['inputs']} "
+                     f"input reads, {graph['outputs']} output writes, {graph['constants']} "
+                     f"constants{per_op}")
     arm = r.get("cortex_m4f", {})
     if "total" in arm:
         total = arm["total"]

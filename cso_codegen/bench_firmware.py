@@ -8,8 +8,8 @@ robot has a float kernel), built with ``cc -std=c99 -O2`` on this machine:
 - ``instructions_per_step``: ``valgrind --tool=callgrind`` with collection toggled on
   inside the step only (the step and everything it calls), divided by the steps run;
 - ``breakdown``: the same instructions per step split by function (self cost), which is
-  what says where the time goes (CasADi's kernel arithmetic vs libm's sin/cos/exp/tanh
-  vs the wrapper's checks);
+  what says where the time goes (CasADi's kernel arithmetic, the joint sin/cos, the
+  wrapper's checks, libm);
 - ``cortex_m4f``: .text/.data/.bss of the controller objects for an
   ``arm-none-eabi-gcc -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os`` build.
 
@@ -115,20 +115,45 @@ def _callgrind(exe: Path, symbol: str, steps: int, tmp: Path) -> dict:
             "breakdown": dict(sorted(breakdown.items(), key=lambda kv: -kv[1]))}
 
 
+def _group(name: str) -> str:
+    """Which part of the step a function of the callgrind breakdown belongs to."""
+    if "kernel" in name or "casadi" in name:
+        return "CasADi kernel (cso_step_kernel arithmetic)"
+    if "trig" in name or "sin_cos" in name:
+        return "joint sin/cos (sin_cos, the wrapper's polynomial)"
+    if "cso_step" in name or name in ("all_finite", "classify_inputs", "fail"):
+        return "wrapper (checks, wiring, state copy)"
+    return "libm (sin/cos/exp/...)"
+
+
 def _dominant(breakdown: dict) -> str:
-    """One line: shares of libm, the CasADi kernel and the wrapper in the step."""
+    """One line: shares of the kernel, the joint trig, the wrapper and libm in the step."""
     total = sum(breakdown.values()) or 1.0
-    groups = {"CasADi kernel (cso_law_step arithmetic)": 0.0, "libm (sin/cos/exp/tanh/...)": 0.0,
-              "wrapper (checks, packing, copies)": 0.0}
+    groups: dict[str, float] = {}
     for name, count in breakdown.items():
-        if "cso_step" in name or "all_finite" in name or "pack_gains" in name:
-            groups["wrapper (checks, packing, copies)"] += count
-        elif "controller" in name or "cso_law_step" in name or "casadi" in name:
-            groups["CasADi kernel (cso_law_step arithmetic)"] += count
-        else:
-            groups["libm (sin/cos/exp/tanh/...)"] += count
+        groups[_group(name)] = groups.get(_group(name), 0.0) + count
     return ", ".join(f"{k}: {100 * v / total:.0f} %" for k, v in
                      sorted(groups.items(), key=lambda kv: -kv[1]))
+
+
+def kernel_graph(art: Artifacts) -> dict:
+    """Operations of the step kernel's SX graph (the work CasADi's C has to do), by kind.
+
+    ``arithmetic`` counts every operation that computes a value (+, ×, sqrt, a
+    comparison …); ``constants``, ``inputs`` and ``outputs`` the loads and stores.
+    Dividing the kernel's measured instructions by the total says how much the printed
+    C costs per operation of the graph.
+    """
+    import casadi as ca
+
+    symbol = art.manifest["firmware"]["kernels"]["double"]["step"]["symbol"]
+    functions = ca.FileDeserializer(str(art.path("functions.casadi"))).unpack()
+    fn = next(f for f in functions if f.name() == symbol)
+    ids = [fn.instruction_id(k) for k in range(fn.n_instructions())]
+    counts = {"inputs": ids.count(ca.OP_INPUT), "outputs": ids.count(ca.OP_OUTPUT),
+              "constants": ids.count(ca.OP_CONST)}
+    counts["arithmetic"] = len(ids) - sum(counts.values())
+    return {"symbol": symbol, **counts}
 
 
 def _arm_sizes(art: Artifacts, tmp: Path) -> dict:
@@ -193,4 +218,5 @@ def run(robot: str = "a465_planar", root=None, steps: int = 20000, repeats: int 
         for precision in ("double", "single"):
             results[precision] = _measure(art, precision, cc, harness, tmp, callgrind_steps)
         results["cortex_m4f"] = _arm_sizes(art, tmp)
+        results["kernel_graph"] = kernel_graph(art)
     return results

@@ -90,7 +90,7 @@ def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
         model = derive_model(desc, clock.stage)
         functions = clock.timed("CasADi functions (SymPy -> SX, CSE)",
                                 build_functions, model, desc.name)
-        functions.update(clock.timed("control-observer law (5)-(18): cso_law_init, cso_law_step",
+        functions.update(clock.timed("control-observer law (5)-(18): init, step, step kernel",
                                      build_law, model, desc.name))
         artifacts[desc.name] = clock.timed("emit C, header, CMake, manifest, MODEL.md",
                                            render_robot, model, functions)

@@ -34,8 +34,11 @@ def test_firmware_and_models_sections():
     firmware = {"step": "a465_planar_cso_step", "compiler": "cc",
                 "goal": {"instructions_per_step": 500, "ns_per_step": 40.0},
                 "double": {"ns_per_step": 66.7, "instructions_per_step": 1274.0,
-                           "dominated_by": "kernel 56 %", "breakdown": {"sincos": 159.0}},
+                           "dominated_by": "kernel 56 %",
+                           "breakdown": {"k_step_kernel": 600.0, "sincos": 159.0}},
                 "single": {"skipped": "no float kernel"},
+                "kernel_graph": {"symbol": "k_step_kernel", "arithmetic": 200, "inputs": 50,
+                                 "outputs": 30, "constants": 20},
                 "cortex_m4f": {"flags": "-Os", "total": {"text": 6121, "data": 0, "bss": 0},
                                "goal": {"text": 8192, "data_plus_bss": 1024}}}
     models = {"states": 10000, "robots": {"a465": {
@@ -45,4 +48,6 @@ def test_firmware_and_models_sections():
     assert "double         66.7        1274  kernel 56 %" in text
     assert "single     skipped (no float kernel)" in text
     assert ".text 6121 B, .data 0 B, .bss 0 B" in text
+    assert ("kernel graph: 200 arithmetic ops, 50 input reads, 30 output writes, 20 constants;"
+            " 2.00 x86 instructions per graph op") in text
     assert "a465           H           0.300      0.900      3.0x" in text

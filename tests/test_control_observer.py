@@ -45,7 +45,7 @@ def jacobian21(q, lengths):
 
 
 def _sign(v, eps):
-    return np.tanh(v / eps) if eps > 0 else np.sign(v)
+    return v / (np.abs(v) + eps) if eps > 0 else np.sign(v)
 
 
 def reference_tau(x, xhat, xhat_dot, z, sigma, s0, t, ref, J_inv, g):

@@ -788,8 +788,8 @@ def test_demo_matches_the_python_experiment(demo_runs, python_reference):
 FLOAT_U_TOL = 0.02           # V, open loop over the 16 s (measured: 0.011 V)
 FLOAT_Z_TOL = 5e-6           # m or rad, open loop observation error (measured: 1e-6)
 FLOAT_EARLY = 1.0            # s
-FLOAT_EARLY_TOL = 2e-5       # m or rad, closed loop for t < 1 s (measured: 3.3e-6)
-FLOAT_X_TOL = (3e-3, 3e-3, math.radians(0.5))   # closed loop, 16 s (measured 0.56/1.2 mm, 0.18 deg)
+FLOAT_EARLY_TOL = 2e-5       # m or rad, closed loop for t < 1 s (measured: 1.9e-6)
+FLOAT_X_TOL = (3e-3, 3e-3, math.radians(0.5))   # closed loop, 16 s (measured 0.57/1.2 mm, 0.19 deg)
 
 
 def test_float_controller_tracks_double_open_loop(folder, demo_runs, tmp_path):

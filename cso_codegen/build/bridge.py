@@ -47,17 +47,24 @@ class SxConverter:
 
     ``trig_basis``: the joint coordinates whose sin and cos every trigonometric function
     of a linear integer combination of them is built from (module docstring); they must
-    be bound to SX in ``bindings``.
+    be bound to SX in ``bindings``. ``trig_values``: optional (sin, cos) SX vectors that
+    stand for sin qᵢ and cos qᵢ (inputs of a function that takes them precomputed);
+    by default they are ``sin(qᵢ)`` and ``cos(qᵢ)`` of the bound SX.
     """
 
     def __init__(self, bindings: Mapping[sp.Symbol, object],
-                 trig_basis: Sequence[sp.Symbol] = ()):
+                 trig_basis: Sequence[sp.Symbol] = (),
+                 trig_values: tuple[ca.SX, ca.SX] | None = None):
         self._cache: dict[sp.Basic, ca.SX] = {}
         for symbol, value in bindings.items():
             self._cache[symbol] = value if isinstance(value, ca.SX) else ca.SX(float(value))
         self._basis = tuple(trig_basis)
         self._basis_index = {q: i for i, q in enumerate(self._basis)}
         self._sincos: dict[tuple[int, ...], tuple[ca.SX, ca.SX]] = {}
+        if trig_values is not None:
+            for i in range(len(self._basis)):
+                unit = tuple(int(j == i) for j in range(len(self._basis)))
+                self._sincos[unit] = (trig_values[0][i], trig_values[1][i])
 
     def matrix(self, mat: sp.MatrixBase) -> ca.SX:
         """A dense SX matrix of the same shape (structural zeros kept as entries)."""

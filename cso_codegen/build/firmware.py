@@ -4,7 +4,7 @@ What a firmware build takes from ``generated/<robot>/`` (DESIGN.md, artifact con
 
 - ``<robot>_cso.h`` / ``<robot>_cso.c`` (templates ``firmware_cso.*.j2``): gains, state
   and reference structs, status codes, ``<robot>_cso_init`` /
-  ``<robot>_cso_step`` around the CasADi ``cso_law_init`` / ``cso_law_step`` of law.py,
+  ``<robot>_cso_step`` around the CasADi ``cso_law_init`` / ``cso_step_kernel`` of law.py,
   and a quintic reference generator. Work arrays are sized here, at generation time,
   from CasADi's work sizes; no heap, no mutable globals.
 - ``<robot>_controller_f32.c/.h``: the same two functions emitted for ``casadi_real =
@@ -48,6 +48,7 @@ from derive.model import RobotModel
 from .casadi_c import casadi_sources
 from .functions import TASK_UNITS, FunctionSpec
 from .law import OBSERVER_START, gain_layout, law_specs
+from .trig import sincos_constants
 
 FLOAT_SUFFIX = "_f32"
 REAL_SINGLE = "float"
@@ -99,9 +100,8 @@ _BOUNDED_OPS = frozenset((ca.OP_SIN, ca.OP_COS, ca.OP_TANH, ca.OP_SIGN, ca.OP_CO
 def float32_constant(value: float) -> float:
     """The binary32 value nearest to ``value``; a nonzero constant never becomes 0.
 
-    A constant below the smallest normal float (e.g. law.py's 1e-300 guard in
-    tanh(s/max(ε, 1e-300))) becomes ±FLT_MIN, so a guard against division by zero
-    keeps guarding.
+    A constant below the smallest normal float (a 1e-300 guard against division by
+    zero, say) becomes ±FLT_MIN, so such a guard keeps guarding.
     """
     if not math.isfinite(value):
         raise FirmwareError(f"constant {value!r}: the float kernel takes finite constants "
@@ -200,24 +200,39 @@ GAIN_DOCS = {
                 "tu/s per unit of sigma"),
     "k_d": ("k_d, observer gain, eqs. (7), (8)", "1/s"),
     "k": ("k, decay rate of s_d = s(0) exp(-k t), eq. (13)", "1/s"),
-    "sign_eps": ("0: exact sign() with sign(0) = 0 (the paper); > 0: tanh(s_1/sign_eps)",
+    "sign_eps": ("0: exact sign() with sign(0) = 0 (the paper); > 0: s_1/(|s_1| + sign_eps)",
                  "tu/s"),
 }
 
-# Where each port of cso_law_init / cso_law_step comes from or goes to, in the C wrapper.
-STEP_INPUTS = {"q": "q", "t": "&t", "state": "st->x", "x_d": "ref->x_d",
-               "xd_dot": "ref->xd_dot", "xd_ddot": "ref->xd_ddot", "gains": "packed",
-               "T": "&g->sample_period"}
+# Where each port of cso_law_init / cso_step_kernel comes from or goes to, in the C
+# wrapper (a gain block is passed as its struct member: nothing is packed).
+def _step_inputs(n_gains: dict) -> dict:
+    ports = {"q": "q", "sin_q": "sin_q", "cos_q": "cos_q", "decay": "&decay", "state": "st->x",
+             "x_d": "ref->x_d", "xd_dot": "ref->xd_dot", "xd_ddot": "ref->xd_ddot",
+             "T": "&g->sample_period"}
+    ports.update({name: f"g->{name}" if size > 1 else f"&g->{name}"
+                  for name, size in n_gains.items()})
+    return ports
+
+
 STEP_OUTPUTS = {"tau": "out->tau", "state_next": "next", "x": "out->x", "z": "out->z",
                 "xhat_dot": "out->xhat_dot", "s": "out->s", "s1": "out->s1",
-                "conditioning": "&out->conditioning"}
+                "conditioning": "&out->conditioning", "finite_probe": "&probe"}
 INIT_INPUTS = {"q": "q0", "x_d": "ref0->x_d", "xd_dot": "ref0->xd_dot", "gains": "packed",
                "observer_start": "&start_code"}
 INIT_OUTPUTS = {"state": "fresh"}
-# At init the step runs once on the fresh state for its conditioning only.
-PROBE_INPUTS = dict(STEP_INPUTS, state="fresh", x_d="ref0->x_d", xd_dot="ref0->xd_dot",
-                    xd_ddot="ref0->xd_ddot", q="q0")
+# At init the step runs once on the fresh state for its conditioning only (t = 0).
+PROBE_REPLACED = {"state": "fresh", "x_d": "ref0->x_d", "xd_dot": "ref0->xd_dot",
+                  "xd_ddot": "ref0->xd_ddot", "q": "q0"}
 PROBE_OUTPUTS = {"conditioning": "&conditioning"}
+
+
+def trig_joints(kernel: ca.Function) -> list[int]:
+    """Joints whose sin and cos the step kernel reads (revolute ones, in practice)."""
+    outputs = list(kernel.name_out())
+    sin_used, cos_used = (kernel.which_depends(port, outputs, 1, False)
+                          for port in ("sin_q", "cos_q"))
+    return [i for i, used in enumerate(zip(sin_used, cos_used)) if any(used)]
 
 
 def _task_units(task: str) -> list[str]:
@@ -245,14 +260,6 @@ def _wiring(spec: FunctionSpec, inputs: dict, outputs: dict, every_output=True) 
                                 f"output {port.name!r}")
     return {"arg": [inputs[p.name] for p in spec.inputs],
             "res": [outputs.get(p.name, "0") for p in spec.outputs]}
-
-
-def balanced_sum(terms: list[str]) -> str:
-    """``terms`` added as a balanced tree: log2(n) dependent adds instead of n."""
-    if len(terms) == 1:
-        return terms[0]
-    half = len(terms) // 2
-    return f"({balanced_sum(terms[:half])} + {balanced_sum(terms[half:])})"
 
 
 def _kernel(fn: ca.Function, header: str) -> dict:
@@ -333,20 +340,17 @@ def firmware_context(model: RobotModel, functions: dict[str, ca.Function],
     layout = gain_layout(n)
     units = _task_units(desc.task)
     kernels = {"double": {"init": _kernel(functions["cso_law_init"], f"{name}_controller.h"),
-                          "step": _kernel(functions["cso_law_step"], f"{name}_controller.h")}}
+                          "step": _kernel(functions["cso_step_kernel"], f"{name}_controller.h")}}
     if single is not None:
         header = f"{name}_controller{FLOAT_SUFFIX}.h"
         kernels["single"] = {"init": _kernel(single["cso_law_init"], header),
-                             "step": _kernel(single["cso_law_step"], header)}
+                             "step": _kernel(single["cso_step_kernel"], header)}
     outputs = [p for p in specs["cso_law_step"].outputs if p.name != "state_next"]
     gain_size = sum(e["size"] for e in layout)
-    inputs_sum = balanced_sum(
-        [f"q[{i}]" for i in range(n)]
-        + [f"ref->{r}[{i}]" for r in ("x_d", "xd_dot", "xd_ddot") for i in range(n)]
-        + [f"packed[{i}]" for i in range(gain_size)]
-        + ["g->sample_period", "g->min_conditioning"])
-    results_sum = balanced_sum([f"out->tau[{i}]" for i in range(n)]
-                               + [f"next[{i}]" for i in range(state_port.size)])
+    step_inputs = _step_inputs({e["name"]: e["size"] for e in layout})
+    probe_inputs = dict(step_inputs, **PROBE_REPLACED)
+    kernel_spec = specs["cso_step_kernel"]
+    evolving = next(p for p in kernel_spec.outputs if p.name == "state_next").size
     context = {
         "api": {"init": f"{name}_cso_init", "step": f"{name}_cso_step"},
         "dof": n,
@@ -358,17 +362,17 @@ def firmware_context(model: RobotModel, functions: dict[str, ca.Function],
         "gains": [dict(e, doc=GAIN_DOCS.get(e["name"], (e["name"], ""))[0],
                        unit=GAIN_DOCS.get(e["name"], ("", ""))[1]) for e in layout],
         "gain_size": gain_size,
-        "inputs_sum": inputs_sum,
-        "results_sum": results_sum,
+        "evolving_size": evolving,
+        "trig_joints": trig_joints(functions["cso_step_kernel"]),
+        "trig": {p: sincos_constants(p) for p in ("double", "single")},
         "observer_start": {k: _c_number(v) for k, v in sorted(OBSERVER_START.items())},
         "outputs": outputs,
         "kernels": kernels,
         "single": single is not None,
         "wiring": {
-            "step": _wiring(specs["cso_law_step"], STEP_INPUTS, STEP_OUTPUTS),
+            "step": _wiring(kernel_spec, step_inputs, STEP_OUTPUTS),
             "init": _wiring(specs["cso_law_init"], INIT_INPUTS, INIT_OUTPUTS),
-            "probe": _wiring(specs["cso_law_step"], PROBE_INPUTS, PROBE_OUTPUTS,
-                             every_output=False),
+            "probe": _wiring(kernel_spec, probe_inputs, PROBE_OUTPUTS, every_output=False),
         },
         "files": {"header": f"{name}_cso.h", "source": f"{name}_cso.c",
                   "kernel_double": f"{name}_controller.c",
@@ -406,6 +410,11 @@ def demo_context(model: RobotModel, functions: dict[str, ca.Function],
     }
 
 
+# What <robot>_cso.c itself calls in a float build: exp(-k t) (only when s(0) != 0) and
+# the libm fallback of its sin/cos outside the polynomial's range.
+WRAPPER_LIBM_SINGLE = ("cosf", "expf", "fabsf", "sinf")
+
+
 def libm_calls(functions) -> list[str]:
     """The single-precision libm functions the float kernel calls (sinf, expf, …)."""
     names = {_OP_LIBM[op] for fn in functions.values()
@@ -416,10 +425,10 @@ def libm_calls(functions) -> list[str]:
 
 def single_precision_law(model: RobotModel, functions: dict[str, ca.Function]
                          ) -> tuple[dict[str, ca.Function] | None, str]:
-    """The float cso_law_init/cso_law_step, or (None, reason) when the law cannot be made float."""
+    """The float cso_law_init/cso_step_kernel, or (None, reason) if the law cannot be float."""
     try:
         return {k: single_precision(functions[k], f"{functions[k].name()}{FLOAT_SUFFIX}")
-                for k in ("cso_law_init", "cso_law_step")}, ""
+                for k in ("cso_law_init", "cso_step_kernel")}, ""
     except FirmwareError as exc:
         return None, str(exc)
 
@@ -431,7 +440,8 @@ def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env,
     single, reason = single_precision_law(model, functions)
     context = dict(base, **firmware_context(model, functions, single))
     context["single_reason"] = reason
-    context["libm_single"] = libm_calls(single) if single is not None else []
+    context["libm_single"] = (sorted(set(libm_calls(single)) | set(WRAPPER_LIBM_SINGLE))
+                              if single is not None else [])
     files: dict[str, bytes] = {}
     if single is not None:
         math_header = context["files"]["float_math"]

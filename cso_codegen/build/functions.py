@@ -167,10 +167,11 @@ def square_inverse(J: ca.SX) -> ca.SX:
 def conditioning_of(J: ca.SX, J_inv: ca.SX, guarded: bool = False) -> ca.SX:
     """n / (|J|_F |J⁻¹|_F) ∈ (0, 1]: 1 isotropic, → 0 at a singularity.
 
+    An overflow of |J⁻¹|² near a singularity gives 0, the safe side of a threshold.
     ``guarded``: exactly at a singularity the QR solve of a general chain gives NaN;
     fmax(NaN, 0) = 0 makes the measure 0 there, so that a threshold test sees it.
     """
-    value = J.shape[0] / (ca.sqrt(ca.sumsqr(J)) * ca.sqrt(ca.sumsqr(J_inv)))
+    value = J.shape[0] / ca.sqrt(ca.sumsqr(J) * ca.sumsqr(J_inv))  # one sqrt
     return ca.fmax(value, 0.0) if guarded else value
 
 

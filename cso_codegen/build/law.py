@@ -13,7 +13,16 @@ state, τ_k is output, and the three integrators advance by forward Euler at per
 
 State layout (4n): [x̂, x̂˙_o, σ, s(0)]. Gain layout (5n + 3):
 [K_p (n), Λ_x (n), Λ_z (n), K_β (n), K_γ (n), k_d, k, ε]; ε = 0 is the exact sign(·)
-with sign(0) = 0, ε > 0 replaces it by tanh(s_1/ε) (an option, never the default).
+with sign(0) = 0, ε > 0 replaces it by s_1/(|s_1| + ε) (an option, never the default).
+
+A third function, `cso_step_kernel`, is the same graph in the form the firmware step
+calls (firmware.py): sin q, cos q and exp(−k t) are inputs (the C wrapper computes them,
+one sin/cos pair per joint, and skips the exponential when s(0) = 0), the gains come as
+one input per block (the wrapper passes its struct members, nothing is packed), only the
+3n evolving state entries are output, and `finite_probe` is a balanced sum of every
+input and result, non-finite exactly when one of them is (or when the sum overflows,
+which the wrapper tells apart). cso_law_step is that graph with sin q, cos q and
+exp(−k t) substituted, so the two agree by construction.
 """
 
 from __future__ import annotations
@@ -28,6 +37,14 @@ from .functions import TASK_UNITS, FunctionSpec, Port, task_kinematics
 OBSERVER_START = {"measured": 0.0, "desired": 1.0}
 GAIN_BLOCKS = ("Kp", "Lambda_x", "Lambda_z", "K_beta", "K_gamma")
 GAIN_SCALARS = ("k_d", "k", "sign_eps")
+# Output order of cso_step_kernel: CasADi evaluates outputs in order, which sets how long
+# intermediate values stay live (register spills). Measured with `python -m cso_codegen
+# bench` (callgrind, a465_planar): tau first 734 instructions, the probe first 649.
+KERNEL_OUTPUTS = ("finite_probe", "x", "z", "xhat_dot", "s", "s1", "tau", "state_next",
+                  "conditioning")
+GAIN_UNITS = {"Kp": "input units per {tu}/s", "Lambda_x": "1/s", "Lambda_z": "1/s",
+              "K_beta": "1 per {tu}/s", "K_gamma": "{tu}/s", "k_d": "1/s", "k": "1/s",
+              "sign_eps": "{tu}/s"}
 
 
 def gain_layout(n: int) -> list[dict]:
@@ -60,6 +77,25 @@ def law_specs(model: RobotModel) -> tuple[FunctionSpec, ...]:
                  "[Kp, Lambda_x, Lambda_z, K_beta, K_gamma (n each), k_d, k, sign_eps]")
     refs = (v("x_d", "desired pose"), v("xd_dot", "desired velocity", f"{tu}/s"),
             v("xd_ddot", "desired acceleration", f"{tu}/s^2"))
+    step_outputs = (
+        Port("tau", n, 1, "input units", "control input tau = -Kp J^-1 s_o, eq. (18)"),
+        Port("state_next", 4 * n, 1, state.unit, "state at the next sample"),
+        v("x", "x = f(q)"), v("z", "observation error x - xhat, eq. (5)"),
+        v("xhat_dot", "observer velocity, eq. (7)", f"{tu}/s"),
+        v("s", "sliding surface, eq. (11)", f"{tu}/s"),
+        v("s1", "s - s_d, eq. (12)", f"{tu}/s"),
+        Port("conditioning", 1, 1, "1", "n / (|J|_F |J^-1|_F)"))
+    kernel_ports = {p.name: p for p in step_outputs}
+    kernel_ports["state_next"] = Port(
+        "state_next", 3 * n, 1, state.unit,
+        "[xhat, xhat_dot_o, sigma] at the next sample (s0 does not change)")
+    kernel_ports["finite_probe"] = Port(
+        "finite_probe", 1, 1, "mixed",
+        "sum of every input and result: finite iff all are, or overflow")
+    gain_ports = tuple(Port(e["name"], e["size"], 1, GAIN_UNITS[e["name"]].format(tu=tu),
+                            f"gain {e['name']} (diagonal)" if e["size"] > 1
+                            else f"gain {e['name']}")
+                       for e in gain_layout(n))
     return (
         FunctionSpec(
             "cso_law_init", "initial controller state (paper, Sec. 3: xhat_dot(0) = 0)",
@@ -71,70 +107,106 @@ def law_specs(model: RobotModel) -> tuple[FunctionSpec, ...]:
             (Port("q", n, 1, "rad", "measured joint positions"),
              Port("t", 1, 1, "s", "time since start"), state, *refs, gains,
              Port("T", 1, 1, "s", "sample period")),
-            (Port("tau", n, 1, "input units", "control input tau = -Kp J^-1 s_o, eq. (18)"),
-             Port("state_next", 4 * n, 1, state.unit, "state at the next sample"),
-             v("x", "x = f(q)"), v("z", "observation error x - xhat, eq. (5)"),
-             v("xhat_dot", "observer velocity, eq. (7)", f"{tu}/s"),
-             v("s", "sliding surface, eq. (11)", f"{tu}/s"),
-             v("s1", "s - s_d, eq. (12)", f"{tu}/s"),
-             Port("conditioning", 1, 1, "1", "n / (|J|_F |J^-1|_F)"))),
+            step_outputs),
+        FunctionSpec(
+            "cso_step_kernel", "cso_law_step in the form the firmware step calls (module doc)",
+            (Port("q", n, 1, "rad", "measured joint positions"),
+             Port("sin_q", n, 1, "1", "sin(q)"), Port("cos_q", n, 1, "1", "cos(q)"),
+             Port("decay", 1, 1, "1", "exp(-k t), eq. (13) (any finite value if s(0) = 0)"),
+             state, *refs, *gain_ports, Port("T", 1, 1, "s", "sample period")),
+            tuple(kernel_ports[name] for name in KERNEL_OUTPUTS)),
     )
 
 
 def _sign(s: ca.SX, eps: ca.SX) -> ca.SX:
-    """sign(s) with sign(0) = 0, or tanh(s/ε) when ε > 0."""
-    smooth = ca.tanh(s / ca.fmax(eps, 1e-300))
-    return ca.if_else(eps > 0, smooth, ca.sign(s))
+    """sign(s) (15) with sign(0) = 0 for ε = 0; the boundary layer s/(|s| + ε) for ε > 0.
+
+    One formula for both: s/|s| is exactly ±1 in IEEE arithmetic, and the denominator
+    |s| + ε is replaced by 1 where it is 0 (s = 0, ε = 0), so sign(0) = 0 with no branch,
+    no transcendental and no division by zero. For ε > 0 it is the smooth sign of sliding
+    mode practice (Slotine & Li, Applied Nonlinear Control, 1991, Sec. 7.3), slope 1/ε at 0.
+    """
+    den = ca.fabs(s) + eps
+    return s / (den + (den <= 0))
+
+
+def balanced_sum(terms: list[ca.SX]) -> ca.SX:
+    """Σ terms as a balanced tree: log2(n) dependent additions instead of n."""
+    if len(terms) == 1:
+        return terms[0]
+    half = len(terms) // 2
+    return balanced_sum(terms[:half]) + balanced_sum(terms[half:])
+
+
+def _elements(*vectors: ca.SX) -> list[ca.SX]:
+    return [v[i] for v in vectors for i in range(v.numel())]
 
 
 def build_law(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
-    """`<prefix>_cso_law_init` and `<prefix>_cso_law_step` from f(q) and J⁻¹(q) alone."""
+    """`<prefix>_cso_law_init`, `_cso_law_step` and `_cso_step_kernel` from f(q), J⁻¹(q)."""
     n = model.description.dof
     q = ca.SX.sym("q", n)
+    sin_q, cos_q, decay = ca.SX.sym("sin_q", n), ca.SX.sym("cos_q", n), ca.SX.sym("decay")
     bindings = {s.symbol: s.value for s in model.symbols.kinematic}
     bindings.update({model.symbols.q[i]: q[i] for i in range(n)})
-    conv = SxConverter(bindings, trig_basis=model.symbols.q)
-    x_of_q, J, J_inv, conditioning = task_kinematics(model.kinematics, conv,
-                                                     model.symbolic_derivatives)
+    conv = SxConverter(bindings, trig_basis=model.symbols.q, trig_values=(sin_q, cos_q))
+    x, J, J_inv, conditioning = task_kinematics(model.kinematics, conv,
+                                                model.symbolic_derivatives)
 
     gains = ca.SX.sym("gains", 5 * n + 3)
     G = _split_gains(gains, n)
+    gain_inputs = [ca.SX.sym(e["name"], e["size"]) for e in gain_layout(n)]
     Lx, Lz, Kb, Kg, Kp = G["Lambda_x"], G["Lambda_z"], G["K_beta"], G["K_gamma"], G["Kp"]
     kd, k, eps = G["k_d"], G["k"], G["sign_eps"]
     x_d, xd_dot, xd_ddot = (ca.SX.sym(s, n) for s in ("x_d", "xd_dot", "xd_ddot"))
+    trig = ca.vertcat(sin_q, cos_q)
+    trig_of_q = ca.vertcat(ca.sin(q), ca.cos(q))
 
     # Initialisation: x̂˙_o(0) = −Λ_z z(0) − k_d z(0) ⇒ x̂˙(0) = 0; σ(0) = 0.
     start = ca.SX.sym("observer_start")
-    xhat0 = (1 - start) * x_of_q + start * x_d
-    z0 = x_of_q - xhat0
+    xhat0 = (1 - start) * x + start * x_d
+    z0 = x - xhat0
     xhat_dot_o0 = -(Lz * z0) - kd * z0
     s0 = -xd_dot + Lx * (xhat0 - x_d)
+    init_state = ca.substitute(ca.vertcat(xhat0, xhat_dot_o0, ca.DM.zeros(n), s0), trig,
+                               trig_of_q)
     init = ca.Function(
-        f"{prefix}_cso_law_init", [q, x_d, xd_dot, gains, start],
-        [ca.vertcat(xhat0, xhat_dot_o0, ca.DM.zeros(n), s0)],
+        f"{prefix}_cso_law_init", [q, x_d, xd_dot, gains, start], [init_state],
         ["q", "x_d", "xd_dot", "gains", "observer_start"], ["state"], {"cse": True})
 
     t, T = ca.SX.sym("t"), ca.SX.sym("T")
     state = ca.SX.sym("state", 4 * n)
     xhat, xhat_dot_o, sigma, s_init = (state[i * n:(i + 1) * n] for i in range(4))
-    x = x_of_q
     z = x - xhat                                            # (5)
-    xhat_dot = xhat_dot_o + Lz * z + kd * z                 # (7)
+    Lz_z = Lz * z
+    xhat_dot = xhat_dot_o + Lz_z + kd * z                   # (7)
     x_bar = xhat - x_d
-    s = xhat_dot - xd_dot + Lx * x_bar                      # (11)
-    s_d = s_init * ca.exp(-k * t)                           # (13)
+    x_bar_dot = xhat_dot - xd_dot
+    s = x_bar_dot + Lx * x_bar                              # (11)
+    s_d = s_init * decay                                    # (13), decay = exp(−k t)
     s1 = s - s_d                                            # (12)
     sigma_dot = Kb * s1 + _sign(s1, eps)                    # (16)
-    xr_dot = xd_dot - Lx * x_bar + s_d - Kg * sigma         # (10)
-    xo_dot = xhat_dot - Lz * z                              # (6)
-    s_o = xo_dot - xr_dot                                   # (17)
-    tau = -Kp * ca.mtimes(J_inv, s_o)                       # (18)
-    xhat_ddot_o = xd_ddot - Lx * (xhat_dot - xd_dot) - k * s_d + kd * Lz * z  # (8)
-    state_next = ca.vertcat(xhat + T * xhat_dot, xhat_dot_o + T * xhat_ddot_o,
-                            sigma + T * sigma_dot, s_init)
+    s_o = s1 - Lz_z + Kg * sigma                            # (17) = ẋ_o (6) − ẋ_r (10)
+    tau = -(Kp * ca.mtimes(J_inv, s_o))                     # (18)
+    xhat_ddot_o = xd_ddot - Lx * x_bar_dot - k * s_d + kd * Lz_z  # (8)
+    evolving = ca.vertcat(xhat + T * xhat_dot, xhat_dot_o + T * xhat_ddot_o,
+                          sigma + T * sigma_dot)
+    outputs = [tau, ca.vertcat(evolving, s_init), x, z, xhat_dot, s, s1, conditioning]
+    names_out = ["tau", "state_next", "x", "z", "xhat_dot", "s", "s1", "conditioning"]
     step = ca.Function(
         f"{prefix}_cso_law_step", [q, t, state, x_d, xd_dot, xd_ddot, gains, T],
-        [tau, state_next, x, z, xhat_dot, s, s1, conditioning],
-        ["q", "t", "state", "x_d", "xd_dot", "xd_ddot", "gains", "T"],
-        ["tau", "state_next", "x", "z", "xhat_dot", "s", "s1", "conditioning"], {"cse": True})
-    return {"cso_law_init": init, "cso_law_step": step}
+        ca.substitute(outputs, [trig, decay], [trig_of_q, ca.exp(-k * t)]),
+        ["q", "t", "state", "x_d", "xd_dot", "xd_ddot", "gains", "T"], names_out,
+        {"cse": True})
+
+    probe = balanced_sum(_elements(q, x_d, xd_dot, xd_ddot, gains, T, tau, evolving))
+    named = dict(zip(names_out, outputs), state_next=evolving, finite_probe=probe)
+    kernel = ca.Function(
+        f"{prefix}_cso_step_kernel",
+        [q, sin_q, cos_q, decay, state, x_d, xd_dot, xd_ddot, *gain_inputs, T],
+        ca.substitute([named[name] for name in KERNEL_OUTPUTS], [gains],
+                      [ca.vertcat(*gain_inputs)]),
+        ["q", "sin_q", "cos_q", "decay", "state", "x_d", "xd_dot", "xd_ddot",
+         *(e["name"] for e in gain_layout(n)), "T"],
+        list(KERNEL_OUTPUTS), {"cse": True})
+    return {"cso_law_init": init, "cso_law_step": step, "cso_step_kernel": kernel}

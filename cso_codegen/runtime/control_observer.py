@@ -197,7 +197,8 @@ class BackwardDifferenceController:
         self._ready = True
 
     def _sign(self, s1: np.ndarray) -> np.ndarray:
-        return np.tanh(s1 / self._eps) if self._eps > 0 else np.sign(s1)
+        """sign(s_1) (15), or the boundary layer s_1/(|s_1| + ε) of cso_law_step for ε > 0."""
+        return s1 / (np.abs(s1) + self._eps) if self._eps > 0 else np.sign(s1)
 
     def step(self, t: float, q, reference) -> np.ndarray:
         if not self._ready:

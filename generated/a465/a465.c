@@ -462,7 +462,7 @@ int a465_cso_law_step_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[8];
     casadi_real *res[8];
     casadi_int iw[1];
-    casadi_real w[160];
+    casadi_real w[164];
     arg[0] = in + 0;
     arg[1] = in + 6;
     arg[2] = in + 7;
@@ -487,6 +487,53 @@ int a465_cso_law_step_batch(long count, const casadi_real *in, casadi_real *out)
     long k;
     for (k = 0; k < count; ++k) {
         int status = a465_cso_law_step_eval(in + k * 83, out + k * 61);
+        if (status != 0) {
+            return status;
+        }
+    }
+    return 0;
+}
+
+int a465_cso_step_kernel_eval(const casadi_real *in, casadi_real *out)
+{
+    const casadi_real *arg[17];
+    casadi_real *res[9];
+    casadi_int iw[1];
+    casadi_real w[187];
+    arg[0] = in + 0;
+    arg[1] = in + 6;
+    arg[2] = in + 12;
+    arg[3] = in + 18;
+    arg[4] = in + 19;
+    arg[5] = in + 43;
+    arg[6] = in + 49;
+    arg[7] = in + 55;
+    arg[8] = in + 61;
+    arg[9] = in + 67;
+    arg[10] = in + 73;
+    arg[11] = in + 79;
+    arg[12] = in + 85;
+    arg[13] = in + 91;
+    arg[14] = in + 92;
+    arg[15] = in + 93;
+    arg[16] = in + 94;
+    res[0] = out + 0;
+    res[1] = out + 1;
+    res[2] = out + 7;
+    res[3] = out + 13;
+    res[4] = out + 19;
+    res[5] = out + 25;
+    res[6] = out + 31;
+    res[7] = out + 37;
+    res[8] = out + 55;
+    return a465_cso_step_kernel(arg, res, iw, w, 0);
+}
+
+int a465_cso_step_kernel_batch(long count, const casadi_real *in, casadi_real *out)
+{
+    long k;
+    for (k = 0; k < count; ++k) {
+        int status = a465_cso_step_kernel_eval(in + k * 95, out + k * 56);
         if (status != 0) {
             return status;
         }

@@ -233,6 +233,39 @@ int a465_cso_law_init_batch(long count, const casadi_real *in, casadi_real *out)
 int a465_cso_law_step_eval(const casadi_real *in, casadi_real *out);
 int a465_cso_law_step_batch(long count, const casadi_real *in, casadi_real *out);
 
+/* cso_step_kernel: cso_law_step in the form the firmware step calls (module doc)
+ * in  q[6x1] at offset 0: measured joint positions [rad]
+ * in  sin_q[6x1] at offset 6: sin(q) [1]
+ * in  cos_q[6x1] at offset 12: cos(q) [1]
+ * in  decay[1x1] at offset 18: exp(-k t), eq. (13) (any finite value if s(0) = 0) [1]
+ * in  state[24x1] at offset 19: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, m, rad, rad, rad], [m, m, m, rad, rad, rad]/s, (K_gamma sigma in [m, m, m, rad, rad, rad]/s), [m, m, m, rad, rad, rad]/s]
+ * in  x_d[6x1] at offset 43: desired pose [[m, m, m, rad, rad, rad]]
+ * in  xd_dot[6x1] at offset 49: desired velocity [[m, m, m, rad, rad, rad]/s]
+ * in  xd_ddot[6x1] at offset 55: desired acceleration [[m, m, m, rad, rad, rad]/s^2]
+ * in  Kp[6x1] at offset 61: gain Kp (diagonal) [input units per [m, m, m, rad, rad, rad]/s]
+ * in  Lambda_x[6x1] at offset 67: gain Lambda_x (diagonal) [1/s]
+ * in  Lambda_z[6x1] at offset 73: gain Lambda_z (diagonal) [1/s]
+ * in  K_beta[6x1] at offset 79: gain K_beta (diagonal) [1 per [m, m, m, rad, rad, rad]/s]
+ * in  K_gamma[6x1] at offset 85: gain K_gamma (diagonal) [[m, m, m, rad, rad, rad]/s]
+ * in  k_d[1x1] at offset 91: gain k_d [1/s]
+ * in  k[1x1] at offset 92: gain k [1/s]
+ * in  sign_eps[1x1] at offset 93: gain sign_eps [[m, m, m, rad, rad, rad]/s]
+ * in  T[1x1] at offset 94: sample period [s]
+ * out finite_probe[1x1] at offset 0: sum of every input and result: finite iff all are, or overflow [mixed]
+ * out x[6x1] at offset 1: x = f(q) [[m, m, m, rad, rad, rad]]
+ * out z[6x1] at offset 7: observation error x - xhat, eq. (5) [[m, m, m, rad, rad, rad]]
+ * out xhat_dot[6x1] at offset 13: observer velocity, eq. (7) [[m, m, m, rad, rad, rad]/s]
+ * out s[6x1] at offset 19: sliding surface, eq. (11) [[m, m, m, rad, rad, rad]/s]
+ * out s1[6x1] at offset 25: s - s_d, eq. (12) [[m, m, m, rad, rad, rad]/s]
+ * out tau[6x1] at offset 31: control input tau = -Kp J^-1 s_o, eq. (18) [input units]
+ * out state_next[18x1] at offset 37: [xhat, xhat_dot_o, sigma] at the next sample (s0 does not change) [[m, m, m, rad, rad, rad], [m, m, m, rad, rad, rad]/s, (K_gamma sigma in [m, m, m, rad, rad, rad]/s), [m, m, m, rad, rad, rad]/s]
+ * out conditioning[1x1] at offset 55: n / (|J|_F |J^-1|_F) [1]
+ */
+#define A465_CSO_STEP_KERNEL_IN_SIZE 95
+#define A465_CSO_STEP_KERNEL_OUT_SIZE 56
+int a465_cso_step_kernel_eval(const casadi_real *in, casadi_real *out);
+int a465_cso_step_kernel_batch(long count, const casadi_real *in, casadi_real *out);
+
 #ifdef __cplusplus
 }
 #endif

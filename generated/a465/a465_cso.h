@@ -22,7 +22,7 @@
  * two controllers in one program (or one per thread) do not interfere. Work arrays
  * live on the stack of a465_cso_step: the kernel's argument and result pointers and
  * work arrays, sized at generation time by CasADi's <kernel>_SZ_* macros, and
- * 59 reals (next state, packed gains, time, a check sum).
+ * 32 reals (sin q, cos q, next state, exp(-k t), a check sum).
  *
  * Build without -ffast-math / -ffinite-math-only: the checks for NaN and inf rely on
  * IEEE 754 semantics (x - x is NaN for x = +-inf or NaN).
@@ -87,7 +87,7 @@ typedef struct a465_cso_gains {
     a465_real K_gamma[6]; /* K_gamma, eq. (10): xr_dot = ... - K_gamma sigma (diagonal) [tu/s per unit of sigma] */
     a465_real k_d; /* k_d, observer gain, eqs. (7), (8) [1/s] */
     a465_real k; /* k, decay rate of s_d = s(0) exp(-k t), eq. (13) [1/s] */
-    a465_real sign_eps; /* 0: exact sign() with sign(0) = 0 (the paper); > 0: tanh(s_1/sign_eps) [tu/s] */
+    a465_real sign_eps; /* 0: exact sign() with sign(0) = 0 (the paper); > 0: s_1/(|s_1| + sign_eps) [tu/s] */
     a465_real sample_period;    /* T, forward-Euler step of the integrators [s] */
     a465_real min_conditioning; /* refuse a step when n/(|J|_F |J^-1|_F) is below [1] */
 } a465_cso_gains;

@@ -4567,7 +4567,6 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a28+a02);
   a02=casadi_sq(a28);
   a31=(a31+a02);
-  a31=sqrt(a31);
   a20=sqrt(a20);
   a01=(a01/a20);
   a02=(a42/a20);
@@ -5218,8 +5217,8 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a01+a15);
   a28=casadi_sq(a28);
   a01=(a01+a28);
-  a01=sqrt(a01);
   a31=(a31*a01);
+  a31=sqrt(a31);
   a00=(a00/a31);
   a31=0.;
   a00=casadi_fmax(a00,a31);
@@ -26126,7 +26125,6 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a27=(a27+a25);
   a24=casadi_sq(a17);
   a27=(a27+a24);
-  a27=sqrt(a27);
   a09=sqrt(a09);
   a01=(a01/a09);
   a24=(a17/a09);
@@ -26772,8 +26770,8 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=(a01+a06);
   a17=casadi_sq(a17);
   a01=(a01+a17);
-  a01=sqrt(a01);
   a27=(a27*a01);
+  a27=sqrt(a27);
   a00=(a00/a27);
   a27=0.;
   a00=casadi_fmax(a00,a27);

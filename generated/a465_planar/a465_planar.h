@@ -223,6 +223,39 @@ int a465_planar_cso_law_init_batch(long count, const casadi_real *in, casadi_rea
 int a465_planar_cso_law_step_eval(const casadi_real *in, casadi_real *out);
 int a465_planar_cso_law_step_batch(long count, const casadi_real *in, casadi_real *out);
 
+/* cso_step_kernel: cso_law_step in the form the firmware step calls (module doc)
+ * in  q[3x1] at offset 0: measured joint positions [rad]
+ * in  sin_q[3x1] at offset 3: sin(q) [1]
+ * in  cos_q[3x1] at offset 6: cos(q) [1]
+ * in  decay[1x1] at offset 9: exp(-k t), eq. (13) (any finite value if s(0) = 0) [1]
+ * in  state[12x1] at offset 10: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m, rad], [m, m, rad]/s, (K_gamma sigma in [m, m, rad]/s), [m, m, rad]/s]
+ * in  x_d[3x1] at offset 22: desired pose [[m, m, rad]]
+ * in  xd_dot[3x1] at offset 25: desired velocity [[m, m, rad]/s]
+ * in  xd_ddot[3x1] at offset 28: desired acceleration [[m, m, rad]/s^2]
+ * in  Kp[3x1] at offset 31: gain Kp (diagonal) [input units per [m, m, rad]/s]
+ * in  Lambda_x[3x1] at offset 34: gain Lambda_x (diagonal) [1/s]
+ * in  Lambda_z[3x1] at offset 37: gain Lambda_z (diagonal) [1/s]
+ * in  K_beta[3x1] at offset 40: gain K_beta (diagonal) [1 per [m, m, rad]/s]
+ * in  K_gamma[3x1] at offset 43: gain K_gamma (diagonal) [[m, m, rad]/s]
+ * in  k_d[1x1] at offset 46: gain k_d [1/s]
+ * in  k[1x1] at offset 47: gain k [1/s]
+ * in  sign_eps[1x1] at offset 48: gain sign_eps [[m, m, rad]/s]
+ * in  T[1x1] at offset 49: sample period [s]
+ * out finite_probe[1x1] at offset 0: sum of every input and result: finite iff all are, or overflow [mixed]
+ * out x[3x1] at offset 1: x = f(q) [[m, m, rad]]
+ * out z[3x1] at offset 4: observation error x - xhat, eq. (5) [[m, m, rad]]
+ * out xhat_dot[3x1] at offset 7: observer velocity, eq. (7) [[m, m, rad]/s]
+ * out s[3x1] at offset 10: sliding surface, eq. (11) [[m, m, rad]/s]
+ * out s1[3x1] at offset 13: s - s_d, eq. (12) [[m, m, rad]/s]
+ * out tau[3x1] at offset 16: control input tau = -Kp J^-1 s_o, eq. (18) [input units]
+ * out state_next[9x1] at offset 19: [xhat, xhat_dot_o, sigma] at the next sample (s0 does not change) [[m, m, rad], [m, m, rad]/s, (K_gamma sigma in [m, m, rad]/s), [m, m, rad]/s]
+ * out conditioning[1x1] at offset 28: n / (|J|_F |J^-1|_F) [1]
+ */
+#define A465_PLANAR_CSO_STEP_KERNEL_IN_SIZE 50
+#define A465_PLANAR_CSO_STEP_KERNEL_OUT_SIZE 29
+int a465_planar_cso_step_kernel_eval(const casadi_real *in, casadi_real *out);
+int a465_planar_cso_step_kernel_batch(long count, const casadi_real *in, casadi_real *out);
+
 #ifdef __cplusplus
 }
 #endif

@@ -31,12 +31,12 @@ extern "C" {
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
-#define casadi_fmax CASADI_PREFIX(fmax)
+#define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
-#define casadi_sign CASADI_PREFIX(sign)
+#define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -54,16 +54,14 @@ extern "C" {
   #endif
 #endif
 
-casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+casadi_real casadi_fabs(casadi_real x) {
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
-  return x>y ? x : y;
+  return x>0 ? x : -x;
 #else
-  return fmax(x, y);
+  return fabs(x);
 #endif
 }
-
-casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
@@ -80,6 +78,7 @@ static const casadi_int casadi_s0[3] = {3, 1, 1};
 static const casadi_int casadi_s1[3] = {18, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {12, 1, 1};
+static const casadi_int casadi_s4[3] = {9, 1, 1};
 
 /* a465_planar_cso_law_init_f32:(q[3],x_d[3],xd_dot[3],gains[18],observer_start)->(state[12]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -273,7 +272,7 @@ CASADI_SYMBOL_EXPORT int a465_planar_cso_law_init_f32_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* a465_planar_cso_law_step_f32:(q[3],t,state[12],x_d[3],xd_dot[3],xd_ddot[3],gains[18],T)->(tau[3],state_next[12],x[3],z[3],xhat_dot[3],s[3],s1[3],conditioning) */
+/* a465_planar_cso_step_kernel_f32:(q[3],sin_q[3],cos_q[3],decay,state[12],x_d[3],xd_dot[3],xd_ddot[3],Kp[3],Lambda_x[3],Lambda_z[3],K_beta[3],K_gamma[3],k_d,k,sign_eps,T)->(finite_probe,x[3],z[3],xhat_dot[3],s[3],s1[3],tau[3],state_next[9],conditioning) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -281,439 +280,476 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
-  casadi_real a60;
-  a00=arg[6]? arg[6][0] : 0;
-  a01=3.2786884307861328e+00;
-  a02=arg[0]? arg[0][1] : 0;
-  a03=sin(a02);
-  a01=(a01/a03);
-  a04=arg[0]? arg[0][0] : 0;
-  a05=cos(a04);
-  a06=cos(a02);
-  a07=(a05*a06);
-  a08=sin(a04);
-  a09=(a08*a03);
-  a07=(a07-a09);
-  a09=(a01*a07);
-  a10=arg[2]? arg[2][3] : 0;
-  a11=arg[6]? arg[6][6] : 0;
-  a12=3.0500000715255737e-01;
-  a13=(a12*a05);
-  a14=3.3000001311302185e-01;
-  a15=(a14*a07);
-  a13=(a13+a15);
-  a16=7.5999997556209564e-02;
-  a17=arg[0]? arg[0][2] : 0;
-  a18=cos(a17);
-  a19=(a06*a18);
-  a20=sin(a17);
-  a21=(a03*a20);
-  a19=(a19-a21);
-  a21=(a05*a19);
-  a18=(a03*a18);
-  a22=(a06*a20);
-  a18=(a18+a22);
-  a22=(a08*a18);
-  a21=(a21-a22);
-  a21=(a16*a21);
-  a13=(a13+a21);
-  a22=arg[2]? arg[2][0] : 0;
-  a23=(a13-a22);
-  a24=(a11*a23);
-  a25=(a10+a24);
-  a26=arg[6]? arg[6][15] : 0;
-  a27=(a26*a23);
-  a25=(a25+a27);
-  a24=(a25-a24);
-  a27=arg[4]? arg[4][0] : 0;
-  a28=arg[6]? arg[6][3] : 0;
-  a29=arg[3]? arg[3][0] : 0;
-  a29=(a22-a29);
-  a29=(a28*a29);
-  a30=(a27-a29);
-  a31=arg[2]? arg[2][9] : 0;
-  a32=arg[6]? arg[6][16] : 0;
-  a33=arg[1]? arg[1][0] : 0;
-  a33=(a32*a33);
-  a33=(-a33);
-  a33=exp(a33);
-  a34=(a31*a33);
-  a30=(a30+a34);
-  a35=arg[6]? arg[6][12] : 0;
-  a36=arg[2]? arg[2][6] : 0;
-  a35=(a35*a36);
-  a30=(a30-a35);
-  a24=(a24-a30);
-  a30=(a09*a24);
-  a06=(a08*a06);
-  a35=(a05*a03);
-  a06=(a06+a35);
-  a01=(a01*a06);
-  a35=arg[2]? arg[2][4] : 0;
-  a37=arg[6]? arg[6][7] : 0;
-  a12=(a12*a08);
-  a14=(a14*a06);
-  a12=(a12+a14);
-  a19=(a08*a19);
-  a14=(a05*a18);
-  a19=(a19+a14);
-  a16=(a16*a19);
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  casadi_real a72, a73;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a00=(a00+a01);
+  a01=arg[0]? arg[0][2] : 0;
+  a02=arg[5]? arg[5][0] : 0;
+  a03=arg[5]? arg[5][1] : 0;
+  a04=(a02+a03);
+  a04=(a01+a04);
+  a04=(a00+a04);
+  a05=arg[5]? arg[5][2] : 0;
+  a06=arg[6]? arg[6][0] : 0;
+  a07=(a05+a06);
+  a08=arg[6]? arg[6][1] : 0;
+  a09=arg[6]? arg[6][2] : 0;
+  a10=arg[7]? arg[7][0] : 0;
+  a11=(a09+a10);
+  a11=(a08+a11);
+  a07=(a07+a11);
+  a04=(a04+a07);
+  a07=arg[7]? arg[7][1] : 0;
+  a11=arg[7]? arg[7][2] : 0;
+  a12=(a07+a11);
+  a13=arg[8]? arg[8][0] : 0;
+  a14=arg[8]? arg[8][1] : 0;
+  a15=arg[8]? arg[8][2] : 0;
+  a16=(a14+a15);
+  a16=(a13+a16);
   a12=(a12+a16);
-  a16=arg[2]? arg[2][1] : 0;
-  a14=(a12-a16);
-  a38=(a37*a14);
-  a39=(a35+a38);
-  a40=(a26*a14);
-  a39=(a39+a40);
-  a38=(a39-a38);
-  a40=arg[4]? arg[4][1] : 0;
-  a41=arg[6]? arg[6][4] : 0;
-  a42=arg[3]? arg[3][1] : 0;
-  a42=(a16-a42);
-  a42=(a41*a42);
-  a43=(a40-a42);
-  a44=arg[2]? arg[2][10] : 0;
-  a45=(a44*a33);
-  a43=(a43+a45);
-  a46=arg[6]? arg[6][13] : 0;
-  a47=arg[2]? arg[2][7] : 0;
-  a46=(a46*a47);
-  a43=(a43-a46);
-  a38=(a38-a43);
-  a43=(a01*a38);
-  a30=(a30+a43);
-  a43=2.4918033182621002e-01;
-  a43=(a43/a03);
-  a43=(a43*a20);
-  a46=arg[2]? arg[2][5] : 0;
-  a48=arg[6]? arg[6][8] : 0;
-  a04=(a04+a02);
-  a04=(a04+a17);
-  a17=arg[2]? arg[2][2] : 0;
-  a02=(a04-a17);
-  a49=(a48*a02);
-  a50=(a46+a49);
-  a51=(a26*a02);
-  a50=(a50+a51);
-  a49=(a50-a49);
-  a51=arg[4]? arg[4][2] : 0;
-  a52=arg[6]? arg[6][5] : 0;
-  a53=arg[3]? arg[3][2] : 0;
-  a53=(a17-a53);
-  a53=(a52*a53);
-  a54=(a51-a53);
-  a55=arg[2]? arg[2][11] : 0;
-  a33=(a55*a33);
-  a54=(a54+a33);
-  a56=arg[6]? arg[6][14] : 0;
-  a57=arg[2]? arg[2][8] : 0;
-  a56=(a56*a57);
-  a54=(a54-a56);
-  a49=(a49-a54);
-  a54=(a43*a49);
-  a30=(a30+a54);
-  a00=(a00*a30);
-  a00=(-a00);
-  if (res[0]!=0) res[0][0]=a00;
-  a00=arg[6]? arg[6][1] : 0;
-  a30=9.9354200363159180e+00;
-  a30=(a30/a03);
-  a54=-3.0500000715255737e-01;
-  a56=(a54*a05);
-  a58=-3.3000001311302185e-01;
-  a07=(a58*a07);
-  a56=(a56+a07);
-  a56=(a30*a56);
-  a07=(a56*a24);
-  a54=(a54*a08);
-  a58=(a58*a06);
-  a54=(a54+a58);
-  a06=(a30*a54);
-  a59=(a06*a38);
-  a07=(a07+a59);
-  a59=-2.3180000483989716e-02;
-  a59=(a59*a18);
-  a60=-2.5079999119043350e-02;
-  a60=(a60*a20);
+  a16=arg[9]? arg[9][0] : 0;
+  a17=arg[9]? arg[9][1] : 0;
+  a18=arg[9]? arg[9][2] : 0;
+  a19=(a17+a18);
+  a19=(a16+a19);
+  a20=arg[10]? arg[10][0] : 0;
+  a21=arg[10]? arg[10][1] : 0;
+  a22=arg[10]? arg[10][2] : 0;
+  a23=(a21+a22);
+  a23=(a20+a23);
+  a19=(a19+a23);
+  a12=(a12+a19);
+  a04=(a04+a12);
+  a12=arg[11]? arg[11][0] : 0;
+  a19=arg[11]? arg[11][1] : 0;
+  a23=(a12+a19);
+  a24=arg[11]? arg[11][2] : 0;
+  a25=arg[12]? arg[12][0] : 0;
+  a26=arg[12]? arg[12][1] : 0;
+  a27=(a25+a26);
+  a27=(a24+a27);
+  a23=(a23+a27);
+  a27=arg[12]? arg[12][2] : 0;
+  a28=arg[13]? arg[13][0] : 0;
+  a29=arg[14]? arg[14][0] : 0;
+  a30=(a28+a29);
+  a30=(a27+a30);
+  a31=arg[15]? arg[15][0] : 0;
+  a32=arg[16]? arg[16][0] : 0;
+  a33=3.2786884307861328e+00;
+  a34=arg[1]? arg[1][1] : 0;
+  a33=(a33/a34);
+  a35=arg[2]? arg[2][0] : 0;
+  a36=arg[2]? arg[2][1] : 0;
+  a37=(a35*a36);
+  a38=arg[1]? arg[1][0] : 0;
+  a39=(a38*a34);
+  a37=(a37-a39);
+  a39=(a33*a37);
+  a40=arg[4]? arg[4][3] : 0;
+  a41=3.0500000715255737e-01;
+  a42=(a41*a35);
+  a43=3.3000001311302185e-01;
+  a44=(a43*a37);
+  a42=(a42+a44);
+  a45=7.5999997556209564e-02;
+  a46=arg[2]? arg[2][2] : 0;
+  a47=(a36*a46);
+  a48=arg[1]? arg[1][2] : 0;
+  a49=(a34*a48);
+  a47=(a47-a49);
+  a49=(a35*a47);
+  a46=(a34*a46);
+  a50=(a36*a48);
+  a46=(a46+a50);
+  a50=(a38*a46);
+  a49=(a49-a50);
+  a49=(a45*a49);
+  a42=(a42+a49);
+  a50=arg[4]? arg[4][0] : 0;
+  a51=(a42-a50);
+  a20=(a20*a51);
+  a52=(a40+a20);
+  a53=(a28*a51);
+  a52=(a52+a53);
+  a06=(a52-a06);
+  a02=(a50-a02);
+  a02=(a16*a02);
+  a02=(a06+a02);
+  a53=arg[4]? arg[4][9] : 0;
+  a54=arg[3]? arg[3][0] : 0;
+  a53=(a53*a54);
+  a55=(a02-a53);
+  a56=(a55-a20);
+  a57=arg[4]? arg[4][6] : 0;
+  a25=(a25*a57);
+  a56=(a56+a25);
+  a25=(a39*a56);
+  a36=(a38*a36);
+  a58=(a35*a34);
+  a36=(a36+a58);
+  a33=(a33*a36);
+  a58=arg[4]? arg[4][4] : 0;
+  a41=(a41*a38);
+  a43=(a43*a36);
+  a41=(a41+a43);
+  a47=(a38*a47);
+  a43=(a35*a46);
+  a47=(a47+a43);
+  a45=(a45*a47);
+  a41=(a41+a45);
+  a45=arg[4]? arg[4][1] : 0;
+  a43=(a41-a45);
+  a21=(a21*a43);
+  a59=(a58+a21);
+  a60=(a28*a43);
   a59=(a59+a60);
-  a59=(a30*a59);
-  a60=(a59*a49);
-  a07=(a07+a60);
-  a00=(a00*a07);
-  a00=(-a00);
-  if (res[0]!=0) res[0][1]=a00;
-  a00=arg[6]? arg[6][2] : 0;
-  a07=3.0303030014038086e+00;
-  a07=(a07/a03);
-  a05=(a07*a05);
-  a24=(a05*a24);
-  a07=(a07*a08);
-  a38=(a07*a38);
-  a24=(a24+a38);
-  a38=1.0064999759197235e-01;
-  a38=(a38*a03);
-  a03=2.3180000483989716e-02;
-  a03=(a03*a18);
-  a38=(a38+a03);
-  a30=(a30*a38);
-  a49=(a30*a49);
-  a24=(a24+a49);
-  a00=(a00*a24);
-  a00=(-a00);
-  if (res[0]!=0) res[0][2]=a00;
-  a00=arg[7]? arg[7][0] : 0;
-  a24=(a00*a25);
-  a22=(a22+a24);
-  if (res[1]!=0) res[1][0]=a22;
-  a22=(a00*a39);
-  a16=(a16+a22);
-  if (res[1]!=0) res[1][1]=a16;
-  a16=(a00*a50);
-  a17=(a17+a16);
-  if (res[1]!=0) res[1][2]=a17;
-  a17=arg[5]? arg[5][0] : 0;
-  a27=(a25-a27);
-  a28=(a28*a27);
-  a17=(a17-a28);
-  a28=(a32*a34);
-  a17=(a17-a28);
-  a11=(a26*a11);
-  a11=(a11*a23);
-  a17=(a17+a11);
-  a17=(a00*a17);
-  a10=(a10+a17);
-  if (res[1]!=0) res[1][3]=a10;
-  a10=arg[5]? arg[5][1] : 0;
-  a40=(a39-a40);
-  a41=(a41*a40);
-  a10=(a10-a41);
-  a41=(a32*a45);
-  a10=(a10-a41);
-  a37=(a26*a37);
-  a37=(a37*a14);
-  a10=(a10+a37);
-  a10=(a00*a10);
-  a35=(a35+a10);
-  if (res[1]!=0) res[1][4]=a35;
-  a35=arg[5]? arg[5][2] : 0;
-  a51=(a50-a51);
-  a52=(a52*a51);
-  a35=(a35-a52);
-  a32=(a32*a33);
-  a35=(a35-a32);
+  a08=(a59-a08);
+  a03=(a45-a03);
+  a03=(a17*a03);
+  a03=(a08+a03);
+  a60=arg[4]? arg[4][10] : 0;
+  a60=(a60*a54);
+  a61=(a03-a60);
+  a62=(a61-a21);
+  a63=arg[4]? arg[4][7] : 0;
+  a26=(a26*a63);
+  a62=(a62+a26);
+  a26=(a33*a62);
+  a25=(a25+a26);
+  a26=2.4918033182621002e-01;
+  a26=(a26/a34);
   a26=(a26*a48);
-  a26=(a26*a02);
-  a35=(a35+a26);
-  a35=(a00*a35);
-  a46=(a46+a35);
-  if (res[1]!=0) res[1][5]=a46;
-  a46=arg[6]? arg[6][9] : 0;
-  a27=(a27+a29);
-  a34=(a27-a34);
-  a46=(a46*a34);
-  a29=0.;
-  a35=arg[6]? arg[6][17] : 0;
-  a26=(a29<a35);
-  a48=1.1754943508222875e-38;
-  a35=casadi_fmax(a35,a48);
-  a48=(a34/a35);
-  a48=tanh(a48);
-  a48=(a26*a48);
-  a29=(a26==a29);
-  a32=casadi_sign(a34);
-  a32=(a29*a32);
-  a48=(a48+a32);
-  a46=(a46+a48);
-  a46=(a00*a46);
-  a36=(a36+a46);
-  if (res[1]!=0) res[1][6]=a36;
-  a36=arg[6]? arg[6][10] : 0;
-  a40=(a40+a42);
-  a45=(a40-a45);
-  a36=(a36*a45);
-  a42=(a45/a35);
-  a42=tanh(a42);
-  a42=(a26*a42);
-  a46=casadi_sign(a45);
-  a46=(a29*a46);
-  a42=(a42+a46);
-  a36=(a36+a42);
-  a36=(a00*a36);
-  a47=(a47+a36);
-  if (res[1]!=0) res[1][7]=a47;
-  a47=arg[6]? arg[6][11] : 0;
-  a51=(a51+a53);
-  a33=(a51-a33);
-  a47=(a47*a33);
-  a35=(a33/a35);
-  a35=tanh(a35);
-  a26=(a26*a35);
-  a35=casadi_sign(a33);
-  a29=(a29*a35);
-  a26=(a26+a29);
-  a47=(a47+a26);
-  a00=(a00*a47);
-  a57=(a57+a00);
-  if (res[1]!=0) res[1][8]=a57;
-  if (res[1]!=0) res[1][9]=a31;
-  if (res[1]!=0) res[1][10]=a44;
-  if (res[1]!=0) res[1][11]=a55;
-  if (res[2]!=0) res[2][0]=a13;
-  if (res[2]!=0) res[2][1]=a12;
-  if (res[2]!=0) res[2][2]=a04;
-  if (res[3]!=0) res[3][0]=a23;
-  if (res[3]!=0) res[3][1]=a14;
-  if (res[3]!=0) res[3][2]=a02;
-  if (res[4]!=0) res[4][0]=a25;
-  if (res[4]!=0) res[4][1]=a39;
-  if (res[4]!=0) res[4][2]=a50;
-  if (res[5]!=0) res[5][0]=a27;
-  if (res[5]!=0) res[5][1]=a40;
-  if (res[5]!=0) res[5][2]=a51;
-  if (res[6]!=0) res[6][0]=a34;
-  if (res[6]!=0) res[6][1]=a45;
-  if (res[6]!=0) res[6][2]=a33;
-  a33=3.;
-  a45=-7.5999997556209564e-02;
-  a45=(a45*a19);
-  a54=(a54+a45);
-  a54=casadi_sq(a54);
-  a13=casadi_sq(a13);
-  a54=(a54+a13);
-  a13=1.;
-  a54=(a54+a13);
-  a58=(a58+a45);
-  a58=casadi_sq(a58);
-  a54=(a54+a58);
-  a15=(a15+a21);
-  a15=casadi_sq(a15);
-  a54=(a54+a15);
-  a54=(a54+a13);
-  a45=casadi_sq(a45);
-  a54=(a54+a45);
-  a21=casadi_sq(a21);
-  a54=(a54+a21);
-  a54=(a54+a13);
-  a54=sqrt(a54);
-  a09=casadi_sq(a09);
-  a56=casadi_sq(a56);
-  a09=(a09+a56);
-  a05=casadi_sq(a05);
-  a09=(a09+a05);
-  a01=casadi_sq(a01);
-  a09=(a09+a01);
-  a06=casadi_sq(a06);
-  a09=(a09+a06);
-  a07=casadi_sq(a07);
-  a09=(a09+a07);
-  a43=casadi_sq(a43);
-  a09=(a09+a43);
-  a59=casadi_sq(a59);
-  a09=(a09+a59);
-  a30=casadi_sq(a30);
-  a09=(a09+a30);
-  a09=sqrt(a09);
-  a54=(a54*a09);
-  a33=(a33/a54);
-  if (res[7]!=0) res[7][0]=a33;
+  a64=arg[4]? arg[4][5] : 0;
+  a00=(a00+a01);
+  a01=arg[4]? arg[4][2] : 0;
+  a65=(a00-a01);
+  a22=(a22*a65);
+  a66=(a64+a22);
+  a67=(a28*a65);
+  a66=(a66+a67);
+  a09=(a66-a09);
+  a05=(a01-a05);
+  a05=(a18*a05);
+  a05=(a09+a05);
+  a67=arg[4]? arg[4][11] : 0;
+  a67=(a67*a54);
+  a54=(a05-a67);
+  a68=(a54-a22);
+  a69=arg[4]? arg[4][8] : 0;
+  a27=(a27*a69);
+  a68=(a68+a27);
+  a27=(a26*a68);
+  a25=(a25+a27);
+  a13=(a13*a25);
+  a25=(a32-a13);
+  a25=(a31+a25);
+  a30=(a30+a25);
+  a23=(a23+a30);
+  a30=(a32*a52);
+  a50=(a50+a30);
+  a30=(a32*a59);
+  a45=(a45+a30);
+  a30=(a32*a66);
+  a01=(a01+a30);
+  a30=(a45+a01);
+  a30=(a50+a30);
+  a25=9.9354200363159180e+00;
+  a25=(a25/a34);
+  a27=-3.0500000715255737e-01;
+  a70=(a27*a35);
+  a71=-3.3000001311302185e-01;
+  a37=(a71*a37);
+  a70=(a70+a37);
+  a70=(a25*a70);
+  a37=(a70*a56);
+  a27=(a27*a38);
+  a71=(a71*a36);
+  a27=(a27+a71);
+  a36=(a25*a27);
+  a72=(a36*a62);
+  a37=(a37+a72);
+  a72=-2.3180000483989716e-02;
+  a72=(a72*a46);
+  a73=-2.5079999119043350e-02;
+  a73=(a73*a48);
+  a72=(a72+a73);
+  a72=(a25*a72);
+  a73=(a72*a68);
+  a37=(a37+a73);
+  a14=(a14*a37);
+  a37=3.0303030014038086e+00;
+  a37=(a37/a34);
+  a35=(a37*a35);
+  a56=(a35*a56);
+  a37=(a37*a38);
+  a62=(a37*a62);
+  a56=(a56+a62);
+  a62=1.0064999759197235e-01;
+  a62=(a62*a34);
+  a34=2.3180000483989716e-02;
+  a34=(a34*a46);
+  a62=(a62+a34);
+  a25=(a25*a62);
+  a68=(a25*a68);
+  a56=(a56+a68);
+  a15=(a15*a56);
+  a56=(a14+a15);
+  a30=(a30-a56);
+  a16=(a16*a06);
+  a10=(a10-a16);
+  a53=(a29*a53);
+  a10=(a10-a53);
+  a20=(a28*a20);
+  a10=(a10+a20);
+  a10=(a32*a10);
+  a40=(a40+a10);
+  a17=(a17*a08);
+  a07=(a07-a17);
+  a60=(a29*a60);
+  a07=(a07-a60);
+  a21=(a28*a21);
+  a07=(a07+a21);
+  a07=(a32*a07);
+  a58=(a58+a07);
+  a18=(a18*a09);
+  a11=(a11-a18);
+  a29=(a29*a67);
+  a11=(a11-a29);
+  a28=(a28*a22);
+  a11=(a11+a28);
+  a11=(a32*a11);
+  a64=(a64+a11);
+  a11=(a58+a64);
+  a11=(a40+a11);
+  a12=(a12*a55);
+  a28=casadi_fabs(a55);
+  a28=(a28+a31);
+  a22=0.;
+  a29=(a28<=a22);
+  a28=(a28+a29);
+  a28=(a55/a28);
+  a12=(a12+a28);
+  a12=(a32*a12);
+  a57=(a57+a12);
+  a19=(a19*a61);
+  a12=casadi_fabs(a61);
+  a12=(a12+a31);
+  a28=(a12<=a22);
+  a12=(a12+a28);
+  a12=(a61/a12);
+  a19=(a19+a12);
+  a19=(a32*a19);
+  a63=(a63+a19);
+  a24=(a24*a54);
+  a19=casadi_fabs(a54);
+  a19=(a19+a31);
+  a22=(a19<=a22);
+  a19=(a19+a22);
+  a19=(a54/a19);
+  a24=(a24+a19);
+  a32=(a32*a24);
+  a69=(a69+a32);
+  a32=(a63+a69);
+  a32=(a57+a32);
+  a11=(a11+a32);
+  a30=(a30+a11);
+  a23=(a23+a30);
+  a04=(a04+a23);
+  if (res[0]!=0) res[0][0]=a04;
+  if (res[1]!=0) res[1][0]=a42;
+  if (res[1]!=0) res[1][1]=a41;
+  if (res[1]!=0) res[1][2]=a00;
+  if (res[2]!=0) res[2][0]=a51;
+  if (res[2]!=0) res[2][1]=a43;
+  if (res[2]!=0) res[2][2]=a65;
+  if (res[3]!=0) res[3][0]=a52;
+  if (res[3]!=0) res[3][1]=a59;
+  if (res[3]!=0) res[3][2]=a66;
+  if (res[4]!=0) res[4][0]=a02;
+  if (res[4]!=0) res[4][1]=a03;
+  if (res[4]!=0) res[4][2]=a05;
+  if (res[5]!=0) res[5][0]=a55;
+  if (res[5]!=0) res[5][1]=a61;
+  if (res[5]!=0) res[5][2]=a54;
+  a13=(-a13);
+  if (res[6]!=0) res[6][0]=a13;
+  a14=(-a14);
+  if (res[6]!=0) res[6][1]=a14;
+  a15=(-a15);
+  if (res[6]!=0) res[6][2]=a15;
+  if (res[7]!=0) res[7][0]=a50;
+  if (res[7]!=0) res[7][1]=a45;
+  if (res[7]!=0) res[7][2]=a01;
+  if (res[7]!=0) res[7][3]=a40;
+  if (res[7]!=0) res[7][4]=a58;
+  if (res[7]!=0) res[7][5]=a64;
+  if (res[7]!=0) res[7][6]=a57;
+  if (res[7]!=0) res[7][7]=a63;
+  if (res[7]!=0) res[7][8]=a69;
+  a69=3.;
+  a63=-7.5999997556209564e-02;
+  a63=(a63*a47);
+  a27=(a27+a63);
+  a27=casadi_sq(a27);
+  a42=casadi_sq(a42);
+  a27=(a27+a42);
+  a42=1.;
+  a27=(a27+a42);
+  a71=(a71+a63);
+  a71=casadi_sq(a71);
+  a27=(a27+a71);
+  a44=(a44+a49);
+  a44=casadi_sq(a44);
+  a27=(a27+a44);
+  a27=(a27+a42);
+  a63=casadi_sq(a63);
+  a27=(a27+a63);
+  a49=casadi_sq(a49);
+  a27=(a27+a49);
+  a27=(a27+a42);
+  a39=casadi_sq(a39);
+  a70=casadi_sq(a70);
+  a39=(a39+a70);
+  a35=casadi_sq(a35);
+  a39=(a39+a35);
+  a33=casadi_sq(a33);
+  a39=(a39+a33);
+  a36=casadi_sq(a36);
+  a39=(a39+a36);
+  a37=casadi_sq(a37);
+  a39=(a39+a37);
+  a26=casadi_sq(a26);
+  a39=(a39+a26);
+  a72=casadi_sq(a72);
+  a39=(a39+a72);
+  a25=casadi_sq(a25);
+  a39=(a39+a25);
+  a27=(a27*a39);
+  a27=sqrt(a27);
+  a69=(a69/a27);
+  if (res[8]!=0) res[8][0]=a69;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int a465_planar_cso_law_step_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int a465_planar_cso_step_kernel_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int a465_planar_cso_law_step_f32_checkout(void) {
+CASADI_SYMBOL_EXPORT int a465_planar_cso_step_kernel_f32_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void a465_planar_cso_law_step_f32_release(int mem) {
+CASADI_SYMBOL_EXPORT void a465_planar_cso_step_kernel_f32_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void a465_planar_cso_law_step_f32_incref(void) {
+CASADI_SYMBOL_EXPORT void a465_planar_cso_step_kernel_f32_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void a465_planar_cso_law_step_f32_decref(void) {
+CASADI_SYMBOL_EXPORT void a465_planar_cso_step_kernel_f32_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int a465_planar_cso_law_step_f32_n_in(void) { return 8;}
+CASADI_SYMBOL_EXPORT casadi_int a465_planar_cso_step_kernel_f32_n_in(void) { return 17;}
 
-CASADI_SYMBOL_EXPORT casadi_int a465_planar_cso_law_step_f32_n_out(void) { return 8;}
+CASADI_SYMBOL_EXPORT casadi_int a465_planar_cso_step_kernel_f32_n_out(void) { return 9;}
 
-CASADI_SYMBOL_EXPORT casadi_real a465_planar_cso_law_step_f32_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real a465_planar_cso_step_kernel_f32_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* a465_planar_cso_law_step_f32_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* a465_planar_cso_step_kernel_f32_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "t";
-    case 2: return "state";
-    case 3: return "x_d";
-    case 4: return "xd_dot";
-    case 5: return "xd_ddot";
-    case 6: return "gains";
-    case 7: return "T";
+    case 1: return "sin_q";
+    case 2: return "cos_q";
+    case 3: return "decay";
+    case 4: return "state";
+    case 5: return "x_d";
+    case 6: return "xd_dot";
+    case 7: return "xd_ddot";
+    case 8: return "Kp";
+    case 9: return "Lambda_x";
+    case 10: return "Lambda_z";
+    case 11: return "K_beta";
+    case 12: return "K_gamma";
+    case 13: return "k_d";
+    case 14: return "k";
+    case 15: return "sign_eps";
+    case 16: return "T";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* a465_planar_cso_law_step_f32_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* a465_planar_cso_step_kernel_f32_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "tau";
-    case 1: return "state_next";
-    case 2: return "x";
-    case 3: return "z";
-    case 4: return "xhat_dot";
-    case 5: return "s";
-    case 6: return "s1";
-    case 7: return "conditioning";
+    case 0: return "finite_probe";
+    case 1: return "x";
+    case 2: return "z";
+    case 3: return "xhat_dot";
+    case 4: return "s";
+    case 5: return "s1";
+    case 6: return "tau";
+    case 7: return "state_next";
+    case 8: return "conditioning";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* a465_planar_cso_law_step_f32_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* a465_planar_cso_step_kernel_f32_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s2;
-    case 2: return casadi_s3;
-    case 3: return casadi_s0;
-    case 4: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s2;
+    case 4: return casadi_s3;
     case 5: return casadi_s0;
-    case 6: return casadi_s1;
-    case 7: return casadi_s2;
+    case 6: return casadi_s0;
+    case 7: return casadi_s0;
+    case 8: return casadi_s0;
+    case 9: return casadi_s0;
+    case 10: return casadi_s0;
+    case 11: return casadi_s0;
+    case 12: return casadi_s0;
+    case 13: return casadi_s2;
+    case 14: return casadi_s2;
+    case 15: return casadi_s2;
+    case 16: return casadi_s2;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* a465_planar_cso_law_step_f32_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* a465_planar_cso_step_kernel_f32_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s3;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
     case 4: return casadi_s0;
     case 5: return casadi_s0;
     case 6: return casadi_s0;
-    case 7: return casadi_s2;
+    case 7: return casadi_s4;
+    case 8: return casadi_s2;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int a465_planar_cso_law_step_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 8;
-  if (sz_res) *sz_res = 8;
+CASADI_SYMBOL_EXPORT int a465_planar_cso_step_kernel_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 17;
+  if (sz_res) *sz_res = 9;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int a465_planar_cso_law_step_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+CASADI_SYMBOL_EXPORT int a465_planar_cso_step_kernel_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 17*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 9*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

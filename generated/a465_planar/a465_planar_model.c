@@ -1004,7 +1004,6 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=casadi_sq(a17);
   a14=(a14+a17);
   a14=(a14+a15);
-  a14=sqrt(a14);
   a15=3.2786885245901640e+00;
   a15=(a15/a06);
   a17=(a15*a07);
@@ -1052,8 +1051,8 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10*a01);
   a10=casadi_sq(a10);
   a17=(a17+a10);
-  a17=sqrt(a17);
   a14=(a14*a17);
+  a14=sqrt(a14);
   a00=(a00/a14);
   if (res[0]!=0) res[0][0]=a00;
   return 0;

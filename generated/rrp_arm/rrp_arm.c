@@ -462,7 +462,7 @@ int rrp_arm_cso_law_step_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[8];
     casadi_real *res[8];
     casadi_int iw[1];
-    casadi_real w[59];
+    casadi_real w[62];
     arg[0] = in + 0;
     arg[1] = in + 3;
     arg[2] = in + 4;
@@ -487,6 +487,53 @@ int rrp_arm_cso_law_step_batch(long count, const casadi_real *in, casadi_real *o
     long k;
     for (k = 0; k < count; ++k) {
         int status = rrp_arm_cso_law_step_eval(in + k * 44, out + k * 31);
+        if (status != 0) {
+            return status;
+        }
+    }
+    return 0;
+}
+
+int rrp_arm_cso_step_kernel_eval(const casadi_real *in, casadi_real *out)
+{
+    const casadi_real *arg[17];
+    casadi_real *res[9];
+    casadi_int iw[1];
+    casadi_real w[72];
+    arg[0] = in + 0;
+    arg[1] = in + 3;
+    arg[2] = in + 6;
+    arg[3] = in + 9;
+    arg[4] = in + 10;
+    arg[5] = in + 22;
+    arg[6] = in + 25;
+    arg[7] = in + 28;
+    arg[8] = in + 31;
+    arg[9] = in + 34;
+    arg[10] = in + 37;
+    arg[11] = in + 40;
+    arg[12] = in + 43;
+    arg[13] = in + 46;
+    arg[14] = in + 47;
+    arg[15] = in + 48;
+    arg[16] = in + 49;
+    res[0] = out + 0;
+    res[1] = out + 1;
+    res[2] = out + 4;
+    res[3] = out + 7;
+    res[4] = out + 10;
+    res[5] = out + 13;
+    res[6] = out + 16;
+    res[7] = out + 19;
+    res[8] = out + 28;
+    return rrp_arm_cso_step_kernel(arg, res, iw, w, 0);
+}
+
+int rrp_arm_cso_step_kernel_batch(long count, const casadi_real *in, casadi_real *out)
+{
+    long k;
+    for (k = 0; k < count; ++k) {
+        int status = rrp_arm_cso_step_kernel_eval(in + k * 50, out + k * 29);
         if (status != 0) {
             return status;
         }

@@ -31,12 +31,13 @@ extern "C" {
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
+#define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
-#define casadi_sign CASADI_PREFIX(sign)
+#define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -54,6 +55,17 @@ extern "C" {
   #endif
 #endif
 
+casadi_real casadi_fabs(casadi_real x) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x>0 ? x : -x;
+#else
+  return fabs(x);
+#endif
+}
+
+casadi_real casadi_sq(casadi_real x) { return x*x;}
+
 casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
@@ -62,10 +74,6 @@ casadi_real casadi_fmax(casadi_real x, casadi_real y) {
   return fmax(x, y);
 #endif
 }
-
-casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
-
-casadi_real casadi_sq(casadi_real x) { return x*x;}
 
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void rrp_arm_controller_f32_casadi_version(int* major, int* minor, int* patch) {
@@ -80,6 +88,7 @@ static const casadi_int casadi_s0[3] = {3, 1, 1};
 static const casadi_int casadi_s1[3] = {18, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {12, 1, 1};
+static const casadi_int casadi_s4[3] = {9, 1, 1};
 
 /* rrp_arm_cso_law_init_f32:(q[3],x_d[3],xd_dot[3],gains[18],observer_start)->(state[12]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -263,445 +272,483 @@ CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_init_f32_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* rrp_arm_cso_law_step_f32:(q[3],t,state[12],x_d[3],xd_dot[3],xd_ddot[3],gains[18],T)->(tau[3],state_next[12],x[3],z[3],xhat_dot[3],s[3],s1[3],conditioning) */
+/* rrp_arm_cso_step_kernel_f32:(q[3],sin_q[3],cos_q[3],decay,state[12],x_d[3],xd_dot[3],xd_ddot[3],Kp[3],Lambda_x[3],Lambda_z[3],K_beta[3],K_gamma[3],k_d,k,sign_eps,T)->(finite_probe,x[3],z[3],xhat_dot[3],s[3],s1[3],tau[3],state_next[9],conditioning) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58;
-  a00=arg[6]? arg[6][0] : 0;
-  a01=2.0000000298023224e-01;
-  a02=arg[0]? arg[0][1] : 0;
-  a03=sin(a02);
-  a04=(a01*a03);
-  a05=1.0000000149011612e-01;
-  a06=(a05*a03);
-  a07=(a04+a06);
-  a08=arg[0]? arg[0][2] : 0;
-  a09=(a08*a03);
-  a07=(a07+a09);
-  a10=arg[0]? arg[0][0] : 0;
-  a11=cos(a10);
-  a12=(a07*a11);
-  a13=(a12*a03);
-  a02=cos(a02);
-  a14=(a11*a02);
-  a15=(a01*a11);
-  a15=(a15*a02);
-  a16=(a05*a11);
-  a16=(a16*a02);
-  a15=(a15+a16);
-  a16=(a08*a11);
-  a16=(a16*a02);
-  a15=(a15+a16);
-  a11=(a15*a11);
-  a01=(a01*a02);
-  a10=sin(a10);
-  a01=(a01*a10);
-  a05=(a05*a02);
-  a05=(a05*a10);
-  a01=(a01+a05);
-  a08=(a08*a02);
-  a08=(a08*a10);
-  a01=(a01+a08);
-  a05=(a01*a10);
-  a11=(a11+a05);
-  a05=(a14*a11);
-  a13=(a13+a05);
-  a05=(a15*a13);
-  a16=-2.0000000298023224e-01;
-  a16=(a16*a02);
-  a16=(a16*a10);
-  a17=-1.0000000149011612e-01;
-  a17=(a17*a02);
-  a17=(a17*a10);
-  a16=(a16+a17);
-  a16=(a16-a08);
-  a07=(a07*a10);
-  a08=(a07*a03);
-  a02=(a02*a10);
-  a10=(a02*a11);
-  a08=(a08+a10);
-  a10=(a16*a08);
-  a05=(a05-a10);
-  a13=(a13/a05);
-  a10=arg[2]? arg[2][4] : 0;
-  a17=arg[6]? arg[6][7] : 0;
-  a18=arg[2]? arg[2][1] : 0;
-  a19=(a01-a18);
-  a20=(a17*a19);
-  a21=(a10+a20);
-  a22=arg[6]? arg[6][15] : 0;
-  a23=(a22*a19);
-  a21=(a21+a23);
-  a20=(a21-a20);
-  a23=arg[4]? arg[4][1] : 0;
-  a24=arg[6]? arg[6][4] : 0;
-  a25=arg[3]? arg[3][1] : 0;
-  a25=(a18-a25);
-  a25=(a24*a25);
-  a26=(a23-a25);
-  a27=arg[2]? arg[2][10] : 0;
-  a28=arg[6]? arg[6][16] : 0;
-  a29=arg[1]? arg[1][0] : 0;
-  a29=(a28*a29);
-  a29=(-a29);
-  a29=exp(a29);
-  a30=(a27*a29);
-  a26=(a26+a30);
-  a31=arg[6]? arg[6][13] : 0;
-  a32=arg[2]? arg[2][7] : 0;
-  a31=(a31*a32);
-  a26=(a26-a31);
-  a20=(a20-a26);
-  a26=(a13*a20);
-  a08=(a08/a05);
-  a31=arg[2]? arg[2][3] : 0;
-  a33=arg[6]? arg[6][6] : 0;
-  a34=arg[2]? arg[2][0] : 0;
-  a35=(a15-a34);
-  a36=(a33*a35);
-  a37=(a31+a36);
-  a38=(a22*a35);
+  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
+  casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a00=(a00+a01);
+  a01=arg[0]? arg[0][2] : 0;
+  a02=arg[5]? arg[5][0] : 0;
+  a03=arg[5]? arg[5][1] : 0;
+  a04=(a02+a03);
+  a04=(a01+a04);
+  a00=(a00+a04);
+  a04=arg[5]? arg[5][2] : 0;
+  a05=arg[6]? arg[6][0] : 0;
+  a06=(a04+a05);
+  a07=arg[6]? arg[6][1] : 0;
+  a08=arg[6]? arg[6][2] : 0;
+  a09=arg[7]? arg[7][0] : 0;
+  a10=(a08+a09);
+  a10=(a07+a10);
+  a06=(a06+a10);
+  a00=(a00+a06);
+  a06=arg[7]? arg[7][1] : 0;
+  a10=arg[7]? arg[7][2] : 0;
+  a11=(a06+a10);
+  a12=arg[8]? arg[8][0] : 0;
+  a13=arg[8]? arg[8][1] : 0;
+  a14=arg[8]? arg[8][2] : 0;
+  a15=(a13+a14);
+  a15=(a12+a15);
+  a11=(a11+a15);
+  a15=arg[9]? arg[9][0] : 0;
+  a16=arg[9]? arg[9][1] : 0;
+  a17=arg[9]? arg[9][2] : 0;
+  a18=(a16+a17);
+  a18=(a15+a18);
+  a19=arg[10]? arg[10][0] : 0;
+  a20=arg[10]? arg[10][1] : 0;
+  a21=arg[10]? arg[10][2] : 0;
+  a22=(a20+a21);
+  a22=(a19+a22);
+  a18=(a18+a22);
+  a11=(a11+a18);
+  a00=(a00+a11);
+  a11=arg[11]? arg[11][0] : 0;
+  a18=arg[11]? arg[11][1] : 0;
+  a22=(a11+a18);
+  a23=arg[11]? arg[11][2] : 0;
+  a24=arg[12]? arg[12][0] : 0;
+  a25=arg[12]? arg[12][1] : 0;
+  a26=(a24+a25);
+  a26=(a23+a26);
+  a22=(a22+a26);
+  a26=arg[12]? arg[12][2] : 0;
+  a27=arg[13]? arg[13][0] : 0;
+  a28=arg[14]? arg[14][0] : 0;
+  a29=(a27+a28);
+  a29=(a26+a29);
+  a30=arg[15]? arg[15][0] : 0;
+  a31=arg[16]? arg[16][0] : 0;
+  a32=2.0000000298023224e-01;
+  a33=arg[1]? arg[1][1] : 0;
+  a34=(a32*a33);
+  a35=1.0000000149011612e-01;
+  a36=(a35*a33);
+  a37=(a34+a36);
+  a38=(a01*a33);
   a37=(a37+a38);
-  a36=(a37-a36);
-  a38=arg[4]? arg[4][0] : 0;
-  a39=arg[6]? arg[6][3] : 0;
-  a40=arg[3]? arg[3][0] : 0;
-  a40=(a34-a40);
-  a40=(a39*a40);
-  a41=(a38-a40);
-  a42=arg[2]? arg[2][9] : 0;
-  a43=(a42*a29);
-  a41=(a41+a43);
-  a44=arg[6]? arg[6][12] : 0;
-  a45=arg[2]? arg[2][6] : 0;
-  a44=(a44*a45);
-  a41=(a41-a44);
-  a36=(a36-a41);
-  a41=(a08*a36);
-  a26=(a26-a41);
-  a41=(a14*a07);
-  a44=(a12*a02);
-  a41=(a41-a44);
-  a41=(a41/a05);
-  a44=arg[2]? arg[2][5] : 0;
-  a46=arg[6]? arg[6][8] : 0;
-  a47=4.4999998807907104e-01;
-  a47=(a47+a04);
-  a47=(a47+a06);
-  a47=(a47+a09);
-  a09=arg[2]? arg[2][2] : 0;
-  a06=(a47-a09);
-  a04=(a46*a06);
-  a48=(a44+a04);
-  a49=(a22*a06);
-  a48=(a48+a49);
-  a04=(a48-a04);
-  a49=arg[4]? arg[4][2] : 0;
-  a50=arg[6]? arg[6][5] : 0;
-  a51=arg[3]? arg[3][2] : 0;
-  a51=(a09-a51);
-  a51=(a50*a51);
-  a52=(a49-a51);
-  a53=arg[2]? arg[2][11] : 0;
-  a29=(a53*a29);
-  a52=(a52+a29);
-  a54=arg[6]? arg[6][14] : 0;
-  a55=arg[2]? arg[2][8] : 0;
-  a54=(a54*a55);
-  a52=(a52-a54);
-  a04=(a04-a52);
-  a52=(a41*a04);
-  a26=(a26+a52);
-  a00=(a00*a26);
-  a00=(-a00);
-  if (res[0]!=0) res[0][0]=a00;
-  a00=arg[6]? arg[6][1] : 0;
-  a26=(a16*a03);
-  a26=(a26/a05);
-  a52=(a26*a20);
-  a54=(a15*a03);
-  a54=(a54/a05);
-  a56=(a54*a36);
-  a52=(a52-a56);
-  a56=(a16*a02);
-  a57=(a14*a15);
-  a56=(a56-a57);
-  a56=(a56/a05);
-  a57=(a56*a04);
-  a52=(a52-a57);
-  a00=(a00*a52);
-  a00=(-a00);
-  if (res[0]!=0) res[0][1]=a00;
-  a00=arg[6]? arg[6][2] : 0;
-  a52=(a15*a11);
-  a52=(a52/a05);
-  a36=(a52*a36);
-  a57=(a16*a11);
-  a57=(a57/a05);
-  a20=(a57*a20);
-  a36=(a36-a20);
-  a20=(a12*a15);
-  a58=(a16*a07);
-  a20=(a20-a58);
-  a20=(a20/a05);
-  a04=(a20*a04);
-  a36=(a36+a04);
-  a00=(a00*a36);
-  a00=(-a00);
-  if (res[0]!=0) res[0][2]=a00;
-  a00=arg[7]? arg[7][0] : 0;
-  a36=(a00*a37);
-  a34=(a34+a36);
-  if (res[1]!=0) res[1][0]=a34;
-  a34=(a00*a21);
-  a18=(a18+a34);
-  if (res[1]!=0) res[1][1]=a18;
-  a18=(a00*a48);
-  a09=(a09+a18);
-  if (res[1]!=0) res[1][2]=a09;
-  a09=arg[5]? arg[5][0] : 0;
-  a38=(a37-a38);
-  a39=(a39*a38);
-  a09=(a09-a39);
-  a39=(a28*a43);
-  a09=(a09-a39);
-  a33=(a22*a33);
-  a33=(a33*a35);
-  a09=(a09+a33);
-  a09=(a00*a09);
-  a31=(a31+a09);
-  if (res[1]!=0) res[1][3]=a31;
-  a31=arg[5]? arg[5][1] : 0;
-  a23=(a21-a23);
-  a24=(a24*a23);
-  a31=(a31-a24);
-  a24=(a28*a30);
-  a31=(a31-a24);
-  a17=(a22*a17);
-  a17=(a17*a19);
-  a31=(a31+a17);
-  a31=(a00*a31);
-  a10=(a10+a31);
-  if (res[1]!=0) res[1][4]=a10;
-  a10=arg[5]? arg[5][2] : 0;
-  a49=(a48-a49);
-  a50=(a50*a49);
-  a10=(a10-a50);
-  a28=(a28*a29);
-  a10=(a10-a28);
-  a22=(a22*a46);
-  a22=(a22*a06);
-  a10=(a10+a22);
-  a10=(a00*a10);
-  a44=(a44+a10);
-  if (res[1]!=0) res[1][5]=a44;
-  a44=arg[6]? arg[6][9] : 0;
-  a38=(a38+a40);
-  a43=(a38-a43);
-  a44=(a44*a43);
-  a40=0.;
-  a10=arg[6]? arg[6][17] : 0;
-  a22=(a40<a10);
-  a46=1.1754943508222875e-38;
-  a10=casadi_fmax(a10,a46);
-  a46=(a43/a10);
-  a46=tanh(a46);
-  a46=(a22*a46);
-  a28=(a22==a40);
-  a50=casadi_sign(a43);
+  a39=arg[2]? arg[2][0] : 0;
+  a40=(a37*a39);
+  a41=(a40*a33);
+  a42=arg[2]? arg[2][1] : 0;
+  a43=(a39*a42);
+  a44=(a32*a39);
+  a44=(a44*a42);
+  a45=(a35*a39);
+  a45=(a45*a42);
+  a44=(a44+a45);
+  a45=(a01*a39);
+  a45=(a45*a42);
+  a44=(a44+a45);
+  a39=(a44*a39);
+  a32=(a32*a42);
+  a45=arg[1]? arg[1][0] : 0;
+  a32=(a32*a45);
+  a35=(a35*a42);
+  a35=(a35*a45);
+  a32=(a32+a35);
+  a01=(a01*a42);
+  a01=(a01*a45);
+  a32=(a32+a01);
+  a35=(a32*a45);
+  a39=(a39+a35);
+  a35=(a43*a39);
+  a41=(a41+a35);
+  a35=(a44*a41);
+  a46=-2.0000000298023224e-01;
+  a46=(a46*a42);
+  a46=(a46*a45);
+  a47=-1.0000000149011612e-01;
+  a47=(a47*a42);
+  a47=(a47*a45);
+  a46=(a46+a47);
+  a46=(a46-a01);
+  a37=(a37*a45);
+  a01=(a37*a33);
+  a42=(a42*a45);
+  a45=(a42*a39);
+  a01=(a01+a45);
+  a45=(a46*a01);
+  a35=(a35-a45);
+  a41=(a41/a35);
+  a45=arg[4]? arg[4][4] : 0;
+  a47=arg[4]? arg[4][1] : 0;
+  a48=(a32-a47);
+  a20=(a20*a48);
+  a49=(a45+a20);
+  a50=(a27*a48);
+  a49=(a49+a50);
+  a07=(a49-a07);
+  a03=(a47-a03);
+  a03=(a16*a03);
+  a03=(a07+a03);
+  a50=arg[4]? arg[4][10] : 0;
+  a51=arg[3]? arg[3][0] : 0;
+  a50=(a50*a51);
+  a52=(a03-a50);
+  a53=(a52-a20);
+  a54=arg[4]? arg[4][7] : 0;
+  a25=(a25*a54);
+  a53=(a53+a25);
+  a25=(a41*a53);
+  a01=(a01/a35);
+  a55=arg[4]? arg[4][3] : 0;
+  a56=arg[4]? arg[4][0] : 0;
+  a57=(a44-a56);
+  a19=(a19*a57);
+  a58=(a55+a19);
+  a59=(a27*a57);
+  a58=(a58+a59);
+  a05=(a58-a05);
+  a02=(a56-a02);
+  a02=(a15*a02);
+  a02=(a05+a02);
+  a59=arg[4]? arg[4][9] : 0;
+  a59=(a59*a51);
+  a60=(a02-a59);
+  a61=(a60-a19);
+  a62=arg[4]? arg[4][6] : 0;
+  a24=(a24*a62);
+  a61=(a61+a24);
+  a24=(a01*a61);
+  a25=(a25-a24);
+  a24=(a43*a37);
+  a63=(a40*a42);
+  a24=(a24-a63);
+  a24=(a24/a35);
+  a63=arg[4]? arg[4][5] : 0;
+  a64=4.4999998807907104e-01;
+  a64=(a64+a34);
+  a64=(a64+a36);
+  a64=(a64+a38);
+  a38=arg[4]? arg[4][2] : 0;
+  a36=(a64-a38);
+  a21=(a21*a36);
+  a34=(a63+a21);
+  a65=(a27*a36);
+  a34=(a34+a65);
+  a08=(a34-a08);
+  a04=(a38-a04);
+  a04=(a17*a04);
+  a04=(a08+a04);
+  a65=arg[4]? arg[4][11] : 0;
+  a65=(a65*a51);
+  a51=(a04-a65);
+  a66=(a51-a21);
+  a67=arg[4]? arg[4][8] : 0;
+  a26=(a26*a67);
+  a66=(a66+a26);
+  a26=(a24*a66);
+  a25=(a25+a26);
+  a12=(a12*a25);
+  a25=(a31-a12);
+  a25=(a30+a25);
+  a29=(a29+a25);
+  a22=(a22+a29);
+  a29=(a31*a58);
+  a56=(a56+a29);
+  a29=(a31*a49);
+  a47=(a47+a29);
+  a29=(a31*a34);
+  a38=(a38+a29);
+  a29=(a47+a38);
+  a29=(a56+a29);
+  a25=(a46*a33);
+  a25=(a25/a35);
+  a26=(a25*a53);
+  a68=(a44*a33);
+  a68=(a68/a35);
+  a69=(a68*a61);
+  a26=(a26-a69);
+  a69=(a46*a42);
+  a70=(a43*a44);
+  a69=(a69-a70);
+  a69=(a69/a35);
+  a70=(a69*a66);
+  a26=(a26-a70);
+  a13=(a13*a26);
+  a26=(a44*a39);
+  a26=(a26/a35);
+  a61=(a26*a61);
+  a70=(a46*a39);
+  a70=(a70/a35);
+  a53=(a70*a53);
+  a61=(a61-a53);
+  a53=(a40*a44);
+  a71=(a46*a37);
+  a53=(a53-a71);
+  a53=(a53/a35);
+  a66=(a53*a66);
+  a61=(a61+a66);
+  a14=(a14*a61);
+  a61=(a13+a14);
+  a29=(a29-a61);
+  a15=(a15*a05);
+  a09=(a09-a15);
+  a59=(a28*a59);
+  a09=(a09-a59);
+  a19=(a27*a19);
+  a09=(a09+a19);
+  a09=(a31*a09);
+  a55=(a55+a09);
+  a16=(a16*a07);
+  a06=(a06-a16);
   a50=(a28*a50);
-  a46=(a46+a50);
-  a44=(a44+a46);
-  a44=(a00*a44);
-  a45=(a45+a44);
-  if (res[1]!=0) res[1][6]=a45;
-  a45=arg[6]? arg[6][10] : 0;
-  a23=(a23+a25);
-  a30=(a23-a30);
-  a45=(a45*a30);
-  a25=(a30/a10);
-  a25=tanh(a25);
-  a25=(a22*a25);
-  a44=casadi_sign(a30);
-  a44=(a28*a44);
-  a25=(a25+a44);
-  a45=(a45+a25);
-  a45=(a00*a45);
-  a32=(a32+a45);
-  if (res[1]!=0) res[1][7]=a32;
-  a32=arg[6]? arg[6][11] : 0;
-  a49=(a49+a51);
-  a29=(a49-a29);
-  a32=(a32*a29);
-  a10=(a29/a10);
-  a10=tanh(a10);
-  a22=(a22*a10);
-  a10=casadi_sign(a29);
-  a28=(a28*a10);
-  a22=(a22+a28);
-  a32=(a32+a22);
-  a00=(a00*a32);
-  a55=(a55+a00);
-  if (res[1]!=0) res[1][8]=a55;
-  if (res[1]!=0) res[1][9]=a42;
-  if (res[1]!=0) res[1][10]=a27;
-  if (res[1]!=0) res[1][11]=a53;
-  if (res[2]!=0) res[2][0]=a15;
-  if (res[2]!=0) res[2][1]=a01;
-  if (res[2]!=0) res[2][2]=a47;
-  if (res[3]!=0) res[3][0]=a35;
-  if (res[3]!=0) res[3][1]=a19;
-  if (res[3]!=0) res[3][2]=a06;
-  if (res[4]!=0) res[4][0]=a37;
-  if (res[4]!=0) res[4][1]=a21;
-  if (res[4]!=0) res[4][2]=a48;
-  if (res[5]!=0) res[5][0]=a38;
-  if (res[5]!=0) res[5][1]=a23;
-  if (res[5]!=0) res[5][2]=a49;
-  if (res[6]!=0) res[6][0]=a43;
-  if (res[6]!=0) res[6][1]=a30;
-  if (res[6]!=0) res[6][2]=a29;
-  a29=3.;
-  a16=casadi_sq(a16);
-  a15=casadi_sq(a15);
-  a16=(a16+a15);
-  a12=casadi_sq(a12);
-  a16=(a16+a12);
-  a07=casadi_sq(a07);
-  a16=(a16+a07);
-  a11=casadi_sq(a11);
-  a16=(a16+a11);
-  a14=casadi_sq(a14);
-  a16=(a16+a14);
-  a02=casadi_sq(a02);
-  a16=(a16+a02);
-  a03=casadi_sq(a03);
-  a16=(a16+a03);
-  a16=sqrt(a16);
-  a08=casadi_sq(a08);
-  a54=casadi_sq(a54);
-  a08=(a08+a54);
-  a52=casadi_sq(a52);
-  a08=(a08+a52);
-  a13=casadi_sq(a13);
-  a08=(a08+a13);
+  a06=(a06-a50);
+  a20=(a27*a20);
+  a06=(a06+a20);
+  a06=(a31*a06);
+  a45=(a45+a06);
+  a17=(a17*a08);
+  a10=(a10-a17);
+  a28=(a28*a65);
+  a10=(a10-a28);
+  a27=(a27*a21);
+  a10=(a10+a27);
+  a10=(a31*a10);
+  a63=(a63+a10);
+  a10=(a45+a63);
+  a10=(a55+a10);
+  a11=(a11*a60);
+  a27=casadi_fabs(a60);
+  a27=(a27+a30);
+  a21=0.;
+  a28=(a27<=a21);
+  a27=(a27+a28);
+  a27=(a60/a27);
+  a11=(a11+a27);
+  a11=(a31*a11);
+  a62=(a62+a11);
+  a18=(a18*a52);
+  a11=casadi_fabs(a52);
+  a11=(a11+a30);
+  a27=(a11<=a21);
+  a11=(a11+a27);
+  a11=(a52/a11);
+  a18=(a18+a11);
+  a18=(a31*a18);
+  a54=(a54+a18);
+  a23=(a23*a51);
+  a18=casadi_fabs(a51);
+  a18=(a18+a30);
+  a30=(a18<=a21);
+  a18=(a18+a30);
+  a18=(a51/a18);
+  a23=(a23+a18);
+  a31=(a31*a23);
+  a67=(a67+a31);
+  a31=(a54+a67);
+  a31=(a62+a31);
+  a10=(a10+a31);
+  a29=(a29+a10);
+  a22=(a22+a29);
+  a00=(a00+a22);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[1]!=0) res[1][0]=a44;
+  if (res[1]!=0) res[1][1]=a32;
+  if (res[1]!=0) res[1][2]=a64;
+  if (res[2]!=0) res[2][0]=a57;
+  if (res[2]!=0) res[2][1]=a48;
+  if (res[2]!=0) res[2][2]=a36;
+  if (res[3]!=0) res[3][0]=a58;
+  if (res[3]!=0) res[3][1]=a49;
+  if (res[3]!=0) res[3][2]=a34;
+  if (res[4]!=0) res[4][0]=a02;
+  if (res[4]!=0) res[4][1]=a03;
+  if (res[4]!=0) res[4][2]=a04;
+  if (res[5]!=0) res[5][0]=a60;
+  if (res[5]!=0) res[5][1]=a52;
+  if (res[5]!=0) res[5][2]=a51;
+  a12=(-a12);
+  if (res[6]!=0) res[6][0]=a12;
+  a13=(-a13);
+  if (res[6]!=0) res[6][1]=a13;
+  a14=(-a14);
+  if (res[6]!=0) res[6][2]=a14;
+  if (res[7]!=0) res[7][0]=a56;
+  if (res[7]!=0) res[7][1]=a47;
+  if (res[7]!=0) res[7][2]=a38;
+  if (res[7]!=0) res[7][3]=a55;
+  if (res[7]!=0) res[7][4]=a45;
+  if (res[7]!=0) res[7][5]=a63;
+  if (res[7]!=0) res[7][6]=a62;
+  if (res[7]!=0) res[7][7]=a54;
+  if (res[7]!=0) res[7][8]=a67;
+  a67=3.;
+  a46=casadi_sq(a46);
+  a44=casadi_sq(a44);
+  a46=(a46+a44);
+  a40=casadi_sq(a40);
+  a46=(a46+a40);
+  a37=casadi_sq(a37);
+  a46=(a46+a37);
+  a39=casadi_sq(a39);
+  a46=(a46+a39);
+  a43=casadi_sq(a43);
+  a46=(a46+a43);
+  a42=casadi_sq(a42);
+  a46=(a46+a42);
+  a33=casadi_sq(a33);
+  a46=(a46+a33);
+  a01=casadi_sq(a01);
+  a68=casadi_sq(a68);
+  a01=(a01+a68);
   a26=casadi_sq(a26);
-  a08=(a08+a26);
-  a57=casadi_sq(a57);
-  a08=(a08+a57);
+  a01=(a01+a26);
   a41=casadi_sq(a41);
-  a08=(a08+a41);
-  a56=casadi_sq(a56);
-  a08=(a08+a56);
-  a20=casadi_sq(a20);
-  a08=(a08+a20);
-  a08=sqrt(a08);
-  a16=(a16*a08);
-  a29=(a29/a16);
-  a29=casadi_fmax(a29,a40);
-  if (res[7]!=0) res[7][0]=a29;
+  a01=(a01+a41);
+  a25=casadi_sq(a25);
+  a01=(a01+a25);
+  a70=casadi_sq(a70);
+  a01=(a01+a70);
+  a24=casadi_sq(a24);
+  a01=(a01+a24);
+  a69=casadi_sq(a69);
+  a01=(a01+a69);
+  a53=casadi_sq(a53);
+  a01=(a01+a53);
+  a46=(a46*a01);
+  a46=sqrt(a46);
+  a67=(a67/a46);
+  a67=casadi_fmax(a67,a21);
+  if (res[8]!=0) res[8][0]=a67;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_step_kernel_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
   return casadi_f1(arg, res, iw, w, mem);
 }
 
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step_f32_checkout(void) {
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_step_kernel_f32_checkout(void) {
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT void rrp_arm_cso_law_step_f32_release(int mem) {
+CASADI_SYMBOL_EXPORT void rrp_arm_cso_step_kernel_f32_release(int mem) {
   (void)mem;
 }
 
-CASADI_SYMBOL_EXPORT void rrp_arm_cso_law_step_f32_incref(void) {
+CASADI_SYMBOL_EXPORT void rrp_arm_cso_step_kernel_f32_incref(void) {
 }
 
-CASADI_SYMBOL_EXPORT void rrp_arm_cso_law_step_f32_decref(void) {
+CASADI_SYMBOL_EXPORT void rrp_arm_cso_step_kernel_f32_decref(void) {
 }
 
-CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_law_step_f32_n_in(void) { return 8;}
+CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_step_kernel_f32_n_in(void) { return 17;}
 
-CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_law_step_f32_n_out(void) { return 8;}
+CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_step_kernel_f32_n_out(void) { return 9;}
 
-CASADI_SYMBOL_EXPORT casadi_real rrp_arm_cso_law_step_f32_default_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT casadi_real rrp_arm_cso_step_kernel_f32_default_in(casadi_int i) {
   switch (i) {
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_law_step_f32_name_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_step_kernel_f32_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "t";
-    case 2: return "state";
-    case 3: return "x_d";
-    case 4: return "xd_dot";
-    case 5: return "xd_ddot";
-    case 6: return "gains";
-    case 7: return "T";
+    case 1: return "sin_q";
+    case 2: return "cos_q";
+    case 3: return "decay";
+    case 4: return "state";
+    case 5: return "x_d";
+    case 6: return "xd_dot";
+    case 7: return "xd_ddot";
+    case 8: return "Kp";
+    case 9: return "Lambda_x";
+    case 10: return "Lambda_z";
+    case 11: return "K_beta";
+    case 12: return "K_gamma";
+    case 13: return "k_d";
+    case 14: return "k";
+    case 15: return "sign_eps";
+    case 16: return "T";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_law_step_f32_name_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_step_kernel_f32_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "tau";
-    case 1: return "state_next";
-    case 2: return "x";
-    case 3: return "z";
-    case 4: return "xhat_dot";
-    case 5: return "s";
-    case 6: return "s1";
-    case 7: return "conditioning";
+    case 0: return "finite_probe";
+    case 1: return "x";
+    case 2: return "z";
+    case 3: return "xhat_dot";
+    case 4: return "s";
+    case 5: return "s1";
+    case 6: return "tau";
+    case 7: return "state_next";
+    case 8: return "conditioning";
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_law_step_f32_sparsity_in(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_step_kernel_f32_sparsity_in(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s2;
-    case 2: return casadi_s3;
-    case 3: return casadi_s0;
-    case 4: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s2;
+    case 4: return casadi_s3;
     case 5: return casadi_s0;
-    case 6: return casadi_s1;
-    case 7: return casadi_s2;
+    case 6: return casadi_s0;
+    case 7: return casadi_s0;
+    case 8: return casadi_s0;
+    case 9: return casadi_s0;
+    case 10: return casadi_s0;
+    case 11: return casadi_s0;
+    case 12: return casadi_s0;
+    case 13: return casadi_s2;
+    case 14: return casadi_s2;
+    case 15: return casadi_s2;
+    case 16: return casadi_s2;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_law_step_f32_sparsity_out(casadi_int i) {
+CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_step_kernel_f32_sparsity_out(casadi_int i) {
   switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s3;
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
     case 2: return casadi_s0;
     case 3: return casadi_s0;
     case 4: return casadi_s0;
     case 5: return casadi_s0;
     case 6: return casadi_s0;
-    case 7: return casadi_s2;
+    case 7: return casadi_s4;
+    case 8: return casadi_s2;
     default: return 0;
   }
 }
 
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 8;
-  if (sz_res) *sz_res = 8;
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_step_kernel_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 17;
+  if (sz_res) *sz_res = 9;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
 }
 
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_step_kernel_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 17*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 9*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

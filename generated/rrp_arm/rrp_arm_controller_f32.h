@@ -35,24 +35,24 @@ int rrp_arm_cso_law_init_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, 
 #define rrp_arm_cso_law_init_f32_SZ_RES 1
 #define rrp_arm_cso_law_init_f32_SZ_IW 0
 #define rrp_arm_cso_law_init_f32_SZ_W 0
-int rrp_arm_cso_law_step_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
-int rrp_arm_cso_law_step_f32_checkout(void);
-void rrp_arm_cso_law_step_f32_release(int mem);
-void rrp_arm_cso_law_step_f32_incref(void);
-void rrp_arm_cso_law_step_f32_decref(void);
-casadi_int rrp_arm_cso_law_step_f32_n_in(void);
-casadi_int rrp_arm_cso_law_step_f32_n_out(void);
-casadi_real rrp_arm_cso_law_step_f32_default_in(casadi_int i);
-const char* rrp_arm_cso_law_step_f32_name_in(casadi_int i);
-const char* rrp_arm_cso_law_step_f32_name_out(casadi_int i);
-const casadi_int* rrp_arm_cso_law_step_f32_sparsity_in(casadi_int i);
-const casadi_int* rrp_arm_cso_law_step_f32_sparsity_out(casadi_int i);
-int rrp_arm_cso_law_step_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-int rrp_arm_cso_law_step_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rrp_arm_cso_law_step_f32_SZ_ARG 8
-#define rrp_arm_cso_law_step_f32_SZ_RES 8
-#define rrp_arm_cso_law_step_f32_SZ_IW 0
-#define rrp_arm_cso_law_step_f32_SZ_W 0
+int rrp_arm_cso_step_kernel_f32(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rrp_arm_cso_step_kernel_f32_checkout(void);
+void rrp_arm_cso_step_kernel_f32_release(int mem);
+void rrp_arm_cso_step_kernel_f32_incref(void);
+void rrp_arm_cso_step_kernel_f32_decref(void);
+casadi_int rrp_arm_cso_step_kernel_f32_n_in(void);
+casadi_int rrp_arm_cso_step_kernel_f32_n_out(void);
+casadi_real rrp_arm_cso_step_kernel_f32_default_in(casadi_int i);
+const char* rrp_arm_cso_step_kernel_f32_name_in(casadi_int i);
+const char* rrp_arm_cso_step_kernel_f32_name_out(casadi_int i);
+const casadi_int* rrp_arm_cso_step_kernel_f32_sparsity_in(casadi_int i);
+const casadi_int* rrp_arm_cso_step_kernel_f32_sparsity_out(casadi_int i);
+int rrp_arm_cso_step_kernel_f32_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rrp_arm_cso_step_kernel_f32_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rrp_arm_cso_step_kernel_f32_SZ_ARG 17
+#define rrp_arm_cso_step_kernel_f32_SZ_RES 9
+#define rrp_arm_cso_step_kernel_f32_SZ_IW 0
+#define rrp_arm_cso_step_kernel_f32_SZ_W 0
 void rrp_arm_controller_f32_casadi_version(int* major, int* minor, int* patch);
 int rrp_arm_controller_f32_casadi_int_size(void);
 int rrp_arm_controller_f32_casadi_real_size(void);

@@ -1238,7 +1238,6 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08+a05);
   a05=casadi_sq(a02);
   a08=(a08+a05);
-  a08=sqrt(a08);
   a05=(a12*a02);
   a09=(a03*a13);
   a05=(a05+a09);
@@ -1287,8 +1286,8 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06/a07);
   a06=casadi_sq(a06);
   a05=(a05+a06);
-  a05=sqrt(a05);
   a08=(a08*a05);
+  a08=sqrt(a08);
   a00=(a00/a08);
   a08=0.;
   a00=casadi_fmax(a00,a08);
@@ -6016,7 +6015,6 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a08=(a08+a05);
   a05=casadi_sq(a02);
   a08=(a08+a05);
-  a08=sqrt(a08);
   a05=(a12*a02);
   a09=(a03*a13);
   a05=(a05+a09);
@@ -6065,8 +6063,8 @@ static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a06=(a06/a07);
   a06=casadi_sq(a06);
   a05=(a05+a06);
-  a05=sqrt(a05);
   a08=(a08*a05);
+  a08=sqrt(a08);
   a00=(a00/a08);
   a08=0.;
   a00=casadi_fmax(a00,a08);

@@ -438,7 +438,7 @@ int two_link_planar_cso_law_step_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[8];
     casadi_real *res[8];
     casadi_int iw[1];
-    casadi_real w[40];
+    casadi_real w[41];
     arg[0] = in + 0;
     arg[1] = in + 2;
     arg[2] = in + 3;
@@ -463,6 +463,53 @@ int two_link_planar_cso_law_step_batch(long count, const casadi_real *in, casadi
     long k;
     for (k = 0; k < count; ++k) {
         int status = two_link_planar_cso_law_step_eval(in + k * 31, out + k * 21);
+        if (status != 0) {
+            return status;
+        }
+    }
+    return 0;
+}
+
+int two_link_planar_cso_step_kernel_eval(const casadi_real *in, casadi_real *out)
+{
+    const casadi_real *arg[17];
+    casadi_real *res[9];
+    casadi_int iw[1];
+    casadi_real w[49];
+    arg[0] = in + 0;
+    arg[1] = in + 2;
+    arg[2] = in + 4;
+    arg[3] = in + 6;
+    arg[4] = in + 7;
+    arg[5] = in + 15;
+    arg[6] = in + 17;
+    arg[7] = in + 19;
+    arg[8] = in + 21;
+    arg[9] = in + 23;
+    arg[10] = in + 25;
+    arg[11] = in + 27;
+    arg[12] = in + 29;
+    arg[13] = in + 31;
+    arg[14] = in + 32;
+    arg[15] = in + 33;
+    arg[16] = in + 34;
+    res[0] = out + 0;
+    res[1] = out + 1;
+    res[2] = out + 3;
+    res[3] = out + 5;
+    res[4] = out + 7;
+    res[5] = out + 9;
+    res[6] = out + 11;
+    res[7] = out + 13;
+    res[8] = out + 19;
+    return two_link_planar_cso_step_kernel(arg, res, iw, w, 0);
+}
+
+int two_link_planar_cso_step_kernel_batch(long count, const casadi_real *in, casadi_real *out)
+{
+    long k;
+    for (k = 0; k < count; ++k) {
+        int status = two_link_planar_cso_step_kernel_eval(in + k * 35, out + k * 20);
         if (status != 0) {
             return status;
         }

@@ -223,6 +223,39 @@ int two_link_planar_cso_law_init_batch(long count, const casadi_real *in, casadi
 int two_link_planar_cso_law_step_eval(const casadi_real *in, casadi_real *out);
 int two_link_planar_cso_law_step_batch(long count, const casadi_real *in, casadi_real *out);
 
+/* cso_step_kernel: cso_law_step in the form the firmware step calls (module doc)
+ * in  q[2x1] at offset 0: measured joint positions [rad]
+ * in  sin_q[2x1] at offset 2: sin(q) [1]
+ * in  cos_q[2x1] at offset 4: cos(q) [1]
+ * in  decay[1x1] at offset 6: exp(-k t), eq. (13) (any finite value if s(0) = 0) [1]
+ * in  state[8x1] at offset 7: controller state [xhat, xhat_dot_o, sigma, s0] [[m, m], [m, m]/s, (K_gamma sigma in [m, m]/s), [m, m]/s]
+ * in  x_d[2x1] at offset 15: desired pose [[m, m]]
+ * in  xd_dot[2x1] at offset 17: desired velocity [[m, m]/s]
+ * in  xd_ddot[2x1] at offset 19: desired acceleration [[m, m]/s^2]
+ * in  Kp[2x1] at offset 21: gain Kp (diagonal) [input units per [m, m]/s]
+ * in  Lambda_x[2x1] at offset 23: gain Lambda_x (diagonal) [1/s]
+ * in  Lambda_z[2x1] at offset 25: gain Lambda_z (diagonal) [1/s]
+ * in  K_beta[2x1] at offset 27: gain K_beta (diagonal) [1 per [m, m]/s]
+ * in  K_gamma[2x1] at offset 29: gain K_gamma (diagonal) [[m, m]/s]
+ * in  k_d[1x1] at offset 31: gain k_d [1/s]
+ * in  k[1x1] at offset 32: gain k [1/s]
+ * in  sign_eps[1x1] at offset 33: gain sign_eps [[m, m]/s]
+ * in  T[1x1] at offset 34: sample period [s]
+ * out finite_probe[1x1] at offset 0: sum of every input and result: finite iff all are, or overflow [mixed]
+ * out x[2x1] at offset 1: x = f(q) [[m, m]]
+ * out z[2x1] at offset 3: observation error x - xhat, eq. (5) [[m, m]]
+ * out xhat_dot[2x1] at offset 5: observer velocity, eq. (7) [[m, m]/s]
+ * out s[2x1] at offset 7: sliding surface, eq. (11) [[m, m]/s]
+ * out s1[2x1] at offset 9: s - s_d, eq. (12) [[m, m]/s]
+ * out tau[2x1] at offset 11: control input tau = -Kp J^-1 s_o, eq. (18) [input units]
+ * out state_next[6x1] at offset 13: [xhat, xhat_dot_o, sigma] at the next sample (s0 does not change) [[m, m], [m, m]/s, (K_gamma sigma in [m, m]/s), [m, m]/s]
+ * out conditioning[1x1] at offset 19: n / (|J|_F |J^-1|_F) [1]
+ */
+#define TWO_LINK_PLANAR_CSO_STEP_KERNEL_IN_SIZE 35
+#define TWO_LINK_PLANAR_CSO_STEP_KERNEL_OUT_SIZE 20
+int two_link_planar_cso_step_kernel_eval(const casadi_real *in, casadi_real *out);
+int two_link_planar_cso_step_kernel_batch(long count, const casadi_real *in, casadi_real *out);
+
 #ifdef __cplusplus
 }
 #endif

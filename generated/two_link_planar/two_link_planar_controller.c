@@ -31,12 +31,13 @@ extern "C" {
 /* Add prefix to internal symbols */
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
-#define casadi_fmax CASADI_PREFIX(fmax)
+#define casadi_f2 CASADI_PREFIX(f2)
+#define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
-#define casadi_sign CASADI_PREFIX(sign)
+#define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -54,16 +55,14 @@ extern "C" {
   #endif
 #endif
 
-casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+casadi_real casadi_fabs(casadi_real x) {
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
-  return x>y ? x : y;
+  return x>0 ? x : -x;
 #else
-  return fmax(x, y);
+  return fabs(x);
 #endif
 }
-
-casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
@@ -80,6 +79,7 @@ static const casadi_int casadi_s0[3] = {2, 1, 1};
 static const casadi_int casadi_s1[3] = {13, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {8, 1, 1};
+static const casadi_int casadi_s4[3] = {6, 1, 1};
 
 /* two_link_planar_cso_law_init:(q[2],x_d[2],xd_dot[2],gains[13],observer_start)->(state[8]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -234,7 +234,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39;
+  casadi_real a36, a37, a38, a39, a40;
   a00=arg[6]? arg[6][0] : 0;
   a01=arg[0]? arg[0][0] : 0;
   a02=cos(a01);
@@ -253,160 +253,146 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a02+a10);
   a12=arg[2]? arg[2][0] : 0;
   a13=(a11-a12);
-  a14=(a08*a13);
-  a15=(a07+a14);
-  a16=arg[6]? arg[6][10] : 0;
-  a17=(a16*a13);
-  a15=(a15+a17);
-  a14=(a15-a14);
-  a17=arg[4]? arg[4][0] : 0;
-  a18=arg[6]? arg[6][2] : 0;
-  a19=arg[3]? arg[3][0] : 0;
-  a19=(a12-a19);
-  a19=(a18*a19);
-  a20=(a17-a19);
-  a21=arg[2]? arg[2][6] : 0;
-  a22=arg[6]? arg[6][11] : 0;
-  a23=arg[1]? arg[1][0] : 0;
-  a23=(a22*a23);
-  a23=(-a23);
-  a23=exp(a23);
-  a24=(a21*a23);
-  a20=(a20+a24);
+  a08=(a08*a13);
+  a14=(a07+a08);
+  a15=arg[6]? arg[6][10] : 0;
+  a16=(a15*a13);
+  a14=(a14+a16);
+  a16=arg[4]? arg[4][0] : 0;
+  a16=(a14-a16);
+  a17=arg[6]? arg[6][2] : 0;
+  a18=arg[3]? arg[3][0] : 0;
+  a18=(a12-a18);
+  a18=(a17*a18);
+  a18=(a16+a18);
+  a19=arg[2]? arg[2][6] : 0;
+  a20=arg[6]? arg[6][11] : 0;
+  a21=arg[1]? arg[1][0] : 0;
+  a21=(a20*a21);
+  a21=(-a21);
+  a21=exp(a21);
+  a22=(a19*a21);
+  a23=(a18-a22);
+  a24=(a23-a08);
   a25=arg[6]? arg[6][8] : 0;
   a26=arg[2]? arg[2][4] : 0;
   a25=(a25*a26);
-  a20=(a20-a25);
-  a14=(a14-a20);
-  a20=(a06*a14);
+  a24=(a24+a25);
+  a25=(a06*a24);
   a04=(a01*a04);
-  a25=(a02*a03);
-  a04=(a04+a25);
-  a25=(a04/a03);
-  a27=arg[2]? arg[2][3] : 0;
-  a28=arg[6]? arg[6][5] : 0;
+  a27=(a02*a03);
+  a04=(a04+a27);
+  a27=(a04/a03);
+  a28=arg[2]? arg[2][3] : 0;
+  a29=arg[6]? arg[6][5] : 0;
   a09=(a09*a04);
   a09=(a01+a09);
-  a29=arg[2]? arg[2][1] : 0;
-  a30=(a09-a29);
-  a31=(a28*a30);
-  a32=(a27+a31);
-  a33=(a16*a30);
+  a30=arg[2]? arg[2][1] : 0;
+  a31=(a09-a30);
+  a29=(a29*a31);
+  a32=(a28+a29);
+  a33=(a15*a31);
   a32=(a32+a33);
-  a31=(a32-a31);
   a33=arg[4]? arg[4][1] : 0;
+  a33=(a32-a33);
   a34=arg[6]? arg[6][3] : 0;
   a35=arg[3]? arg[3][1] : 0;
-  a35=(a29-a35);
+  a35=(a30-a35);
   a35=(a34*a35);
-  a36=(a33-a35);
-  a37=arg[2]? arg[2][7] : 0;
-  a23=(a37*a23);
-  a36=(a36+a23);
-  a38=arg[6]? arg[6][9] : 0;
-  a39=arg[2]? arg[2][5] : 0;
-  a38=(a38*a39);
-  a36=(a36-a38);
-  a31=(a31-a36);
-  a36=(a25*a31);
-  a20=(a20+a36);
-  a00=(a00*a20);
+  a35=(a33+a35);
+  a36=arg[2]? arg[2][7] : 0;
+  a21=(a36*a21);
+  a37=(a35-a21);
+  a38=(a37-a29);
+  a39=arg[6]? arg[6][9] : 0;
+  a40=arg[2]? arg[2][5] : 0;
+  a39=(a39*a40);
+  a38=(a38+a39);
+  a39=(a27*a38);
+  a25=(a25+a39);
+  a00=(a00*a25);
   a00=(-a00);
   if (res[0]!=0) res[0][0]=a00;
   a00=arg[6]? arg[6][1] : 0;
-  a20=1.2500000000000000e+00;
-  a20=(a20/a03);
+  a25=1.2500000000000000e+00;
+  a25=(a25/a03);
   a03=-8.0000000000000004e-01;
   a05=(a03*a05);
   a05=(a05-a02);
-  a05=(a20*a05);
-  a14=(a05*a14);
+  a05=(a25*a05);
+  a24=(a05*a24);
   a03=(a03*a04);
   a01=(a03-a01);
-  a20=(a20*a01);
-  a31=(a20*a31);
-  a14=(a14+a31);
-  a00=(a00*a14);
+  a25=(a25*a01);
+  a38=(a25*a38);
+  a24=(a24+a38);
+  a00=(a00*a24);
   a00=(-a00);
   if (res[0]!=0) res[0][1]=a00;
   a00=arg[7]? arg[7][0] : 0;
-  a14=(a00*a15);
-  a12=(a12+a14);
+  a24=(a00*a14);
+  a12=(a12+a24);
   if (res[1]!=0) res[1][0]=a12;
   a12=(a00*a32);
-  a29=(a29+a12);
-  if (res[1]!=0) res[1][1]=a29;
-  a29=arg[5]? arg[5][0] : 0;
-  a17=(a15-a17);
-  a18=(a18*a17);
-  a29=(a29-a18);
-  a18=(a22*a24);
-  a29=(a29-a18);
-  a08=(a16*a08);
-  a08=(a08*a13);
-  a29=(a29+a08);
-  a29=(a00*a29);
-  a07=(a07+a29);
+  a30=(a30+a12);
+  if (res[1]!=0) res[1][1]=a30;
+  a30=arg[5]? arg[5][0] : 0;
+  a17=(a17*a16);
+  a30=(a30-a17);
+  a22=(a20*a22);
+  a30=(a30-a22);
+  a08=(a15*a08);
+  a30=(a30+a08);
+  a30=(a00*a30);
+  a07=(a07+a30);
   if (res[1]!=0) res[1][2]=a07;
   a07=arg[5]? arg[5][1] : 0;
-  a33=(a32-a33);
   a34=(a34*a33);
   a07=(a07-a34);
-  a22=(a22*a23);
-  a07=(a07-a22);
-  a16=(a16*a28);
-  a16=(a16*a30);
-  a07=(a07+a16);
+  a20=(a20*a21);
+  a07=(a07-a20);
+  a15=(a15*a29);
+  a07=(a07+a15);
   a07=(a00*a07);
-  a27=(a27+a07);
-  if (res[1]!=0) res[1][3]=a27;
-  a27=arg[6]? arg[6][6] : 0;
-  a17=(a17+a19);
-  a24=(a17-a24);
-  a27=(a27*a24);
-  a19=0.;
-  a07=arg[6]? arg[6][12] : 0;
-  a19=(a19<a07);
-  a16=1.0000000000000000e-300;
-  a07=casadi_fmax(a07,a16);
-  a16=(a24/a07);
-  a16=tanh(a16);
-  a16=(a19?a16:0);
-  a28=(!a19);
-  a22=casadi_sign(a24);
-  a22=(a28?a22:0);
-  a16=(a16+a22);
-  a27=(a27+a16);
-  a27=(a00*a27);
-  a26=(a26+a27);
+  a28=(a28+a07);
+  if (res[1]!=0) res[1][3]=a28;
+  a28=arg[6]? arg[6][6] : 0;
+  a28=(a28*a23);
+  a07=casadi_fabs(a23);
+  a15=arg[6]? arg[6][12] : 0;
+  a07=(a07+a15);
+  a29=0.;
+  a20=(a07<=a29);
+  a07=(a07+a20);
+  a07=(a23/a07);
+  a28=(a28+a07);
+  a28=(a00*a28);
+  a26=(a26+a28);
   if (res[1]!=0) res[1][4]=a26;
   a26=arg[6]? arg[6][7] : 0;
-  a33=(a33+a35);
-  a23=(a33-a23);
-  a26=(a26*a23);
-  a07=(a23/a07);
-  a07=tanh(a07);
-  a19=(a19?a07:0);
-  a07=casadi_sign(a23);
-  a28=(a28?a07:0);
-  a19=(a19+a28);
-  a26=(a26+a19);
+  a26=(a26*a37);
+  a28=casadi_fabs(a37);
+  a28=(a28+a15);
+  a29=(a28<=a29);
+  a28=(a28+a29);
+  a28=(a37/a28);
+  a26=(a26+a28);
   a00=(a00*a26);
-  a39=(a39+a00);
-  if (res[1]!=0) res[1][5]=a39;
-  if (res[1]!=0) res[1][6]=a21;
-  if (res[1]!=0) res[1][7]=a37;
+  a40=(a40+a00);
+  if (res[1]!=0) res[1][5]=a40;
+  if (res[1]!=0) res[1][6]=a19;
+  if (res[1]!=0) res[1][7]=a36;
   if (res[2]!=0) res[2][0]=a11;
   if (res[2]!=0) res[2][1]=a09;
   if (res[3]!=0) res[3][0]=a13;
-  if (res[3]!=0) res[3][1]=a30;
-  if (res[4]!=0) res[4][0]=a15;
+  if (res[3]!=0) res[3][1]=a31;
+  if (res[4]!=0) res[4][0]=a14;
   if (res[4]!=0) res[4][1]=a32;
-  if (res[5]!=0) res[5][0]=a17;
-  if (res[5]!=0) res[5][1]=a33;
-  if (res[6]!=0) res[6][0]=a24;
-  if (res[6]!=0) res[6][1]=a23;
-  a23=2.;
+  if (res[5]!=0) res[5][0]=a18;
+  if (res[5]!=0) res[5][1]=a35;
+  if (res[6]!=0) res[6][0]=a23;
+  if (res[6]!=0) res[6][1]=a37;
+  a37=2.;
   a01=casadi_sq(a01);
   a11=casadi_sq(a11);
   a01=(a01+a11);
@@ -414,18 +400,17 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a01+a03);
   a10=casadi_sq(a10);
   a01=(a01+a10);
-  a01=sqrt(a01);
   a06=casadi_sq(a06);
   a05=casadi_sq(a05);
   a06=(a06+a05);
+  a27=casadi_sq(a27);
+  a06=(a06+a27);
   a25=casadi_sq(a25);
   a06=(a06+a25);
-  a20=casadi_sq(a20);
-  a06=(a06+a20);
-  a06=sqrt(a06);
   a01=(a01*a06);
-  a23=(a23/a01);
-  if (res[7]!=0) res[7][0]=a23;
+  a01=sqrt(a01);
+  a37=(a37/a01);
+  if (res[7]!=0) res[7][0]=a37;
   return 0;
 }
 
@@ -524,6 +509,338 @@ CASADI_SYMBOL_EXPORT int two_link_planar_cso_law_step_work(casadi_int *sz_arg, c
 CASADI_SYMBOL_EXPORT int two_link_planar_cso_law_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* two_link_planar_cso_step_kernel:(q[2],sin_q[2],cos_q[2],decay,state[8],x_d[2],xd_dot[2],xd_ddot[2],Kp[2],Lambda_x[2],Lambda_z[2],K_beta[2],K_gamma[2],k_d,k,sign_eps,T)->(finite_probe,x[2],z[2],xhat_dot[2],s[2],s1[2],tau[2],state_next[6],conditioning) */
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
+  casadi_real a48;
+  a00=arg[0]? arg[0][0] : 0;
+  a01=arg[0]? arg[0][1] : 0;
+  a02=arg[5]? arg[5][0] : 0;
+  a01=(a01+a02);
+  a00=(a00+a01);
+  a01=arg[5]? arg[5][1] : 0;
+  a03=arg[6]? arg[6][0] : 0;
+  a04=(a01+a03);
+  a05=arg[6]? arg[6][1] : 0;
+  a06=arg[7]? arg[7][0] : 0;
+  a07=(a05+a06);
+  a04=(a04+a07);
+  a00=(a00+a04);
+  a04=arg[7]? arg[7][1] : 0;
+  a07=arg[8]? arg[8][0] : 0;
+  a08=(a04+a07);
+  a09=arg[8]? arg[8][1] : 0;
+  a10=arg[9]? arg[9][0] : 0;
+  a11=(a09+a10);
+  a08=(a08+a11);
+  a11=arg[9]? arg[9][1] : 0;
+  a12=arg[10]? arg[10][0] : 0;
+  a13=(a11+a12);
+  a14=arg[10]? arg[10][1] : 0;
+  a15=arg[11]? arg[11][0] : 0;
+  a16=(a14+a15);
+  a13=(a13+a16);
+  a08=(a08+a13);
+  a00=(a00+a08);
+  a08=arg[11]? arg[11][1] : 0;
+  a13=arg[12]? arg[12][0] : 0;
+  a16=arg[12]? arg[12][1] : 0;
+  a17=(a13+a16);
+  a17=(a08+a17);
+  a18=arg[13]? arg[13][0] : 0;
+  a19=arg[14]? arg[14][0] : 0;
+  a20=(a18+a19);
+  a21=arg[15]? arg[15][0] : 0;
+  a22=arg[16]? arg[16][0] : 0;
+  a23=(a21+a22);
+  a20=(a20+a23);
+  a17=(a17+a20);
+  a20=arg[4]? arg[4][0] : 0;
+  a23=arg[4]? arg[4][2] : 0;
+  a24=arg[2]? arg[2][0] : 0;
+  a25=8.0000000000000004e-01;
+  a26=arg[2]? arg[2][1] : 0;
+  a27=(a24*a26);
+  a28=arg[1]? arg[1][0] : 0;
+  a29=arg[1]? arg[1][1] : 0;
+  a30=(a28*a29);
+  a27=(a27-a30);
+  a30=(a25*a27);
+  a31=(a24+a30);
+  a32=(a31-a20);
+  a12=(a12*a32);
+  a33=(a23+a12);
+  a34=(a18*a32);
+  a33=(a33+a34);
+  a34=(a22*a33);
+  a34=(a20+a34);
+  a35=arg[4]? arg[4][1] : 0;
+  a36=arg[4]? arg[4][3] : 0;
+  a26=(a28*a26);
+  a37=(a24*a29);
+  a26=(a26+a37);
+  a25=(a25*a26);
+  a25=(a28+a25);
+  a37=(a25-a35);
+  a14=(a14*a37);
+  a38=(a36+a14);
+  a39=(a18*a37);
+  a38=(a38+a39);
+  a39=(a22*a38);
+  a39=(a35+a39);
+  a40=(a34+a39);
+  a41=(a27/a29);
+  a03=(a33-a03);
+  a20=(a20-a02);
+  a20=(a10*a20);
+  a20=(a03+a20);
+  a02=arg[4]? arg[4][6] : 0;
+  a42=arg[3]? arg[3][0] : 0;
+  a02=(a02*a42);
+  a43=(a20-a02);
+  a44=(a43-a12);
+  a45=arg[4]? arg[4][4] : 0;
+  a13=(a13*a45);
+  a44=(a44+a13);
+  a13=(a41*a44);
+  a46=(a26/a29);
+  a05=(a38-a05);
+  a35=(a35-a01);
+  a35=(a11*a35);
+  a35=(a05+a35);
+  a01=arg[4]? arg[4][7] : 0;
+  a01=(a01*a42);
+  a42=(a35-a01);
+  a47=(a42-a14);
+  a48=arg[4]? arg[4][5] : 0;
+  a16=(a16*a48);
+  a47=(a47+a16);
+  a16=(a46*a47);
+  a13=(a13+a16);
+  a07=(a07*a13);
+  a13=1.2500000000000000e+00;
+  a13=(a13/a29);
+  a29=-8.0000000000000004e-01;
+  a27=(a29*a27);
+  a27=(a27-a24);
+  a27=(a13*a27);
+  a44=(a27*a44);
+  a29=(a29*a26);
+  a28=(a29-a28);
+  a13=(a13*a28);
+  a47=(a13*a47);
+  a44=(a44+a47);
+  a09=(a09*a44);
+  a44=(a07+a09);
+  a40=(a40-a44);
+  a10=(a10*a03);
+  a06=(a06-a10);
+  a02=(a19*a02);
+  a06=(a06-a02);
+  a12=(a18*a12);
+  a06=(a06+a12);
+  a06=(a22*a06);
+  a23=(a23+a06);
+  a11=(a11*a05);
+  a04=(a04-a11);
+  a19=(a19*a01);
+  a04=(a04-a19);
+  a18=(a18*a14);
+  a04=(a04+a18);
+  a04=(a22*a04);
+  a36=(a36+a04);
+  a04=(a23+a36);
+  a15=(a15*a43);
+  a18=casadi_fabs(a43);
+  a18=(a18+a21);
+  a14=0.;
+  a19=(a18<=a14);
+  a18=(a18+a19);
+  a18=(a43/a18);
+  a15=(a15+a18);
+  a15=(a22*a15);
+  a45=(a45+a15);
+  a08=(a08*a42);
+  a15=casadi_fabs(a42);
+  a15=(a15+a21);
+  a14=(a15<=a14);
+  a15=(a15+a14);
+  a15=(a42/a15);
+  a08=(a08+a15);
+  a22=(a22*a08);
+  a48=(a48+a22);
+  a22=(a45+a48);
+  a04=(a04+a22);
+  a40=(a40+a04);
+  a17=(a17+a40);
+  a00=(a00+a17);
+  if (res[0]!=0) res[0][0]=a00;
+  if (res[1]!=0) res[1][0]=a31;
+  if (res[1]!=0) res[1][1]=a25;
+  if (res[2]!=0) res[2][0]=a32;
+  if (res[2]!=0) res[2][1]=a37;
+  if (res[3]!=0) res[3][0]=a33;
+  if (res[3]!=0) res[3][1]=a38;
+  if (res[4]!=0) res[4][0]=a20;
+  if (res[4]!=0) res[4][1]=a35;
+  if (res[5]!=0) res[5][0]=a43;
+  if (res[5]!=0) res[5][1]=a42;
+  a07=(-a07);
+  if (res[6]!=0) res[6][0]=a07;
+  a09=(-a09);
+  if (res[6]!=0) res[6][1]=a09;
+  if (res[7]!=0) res[7][0]=a34;
+  if (res[7]!=0) res[7][1]=a39;
+  if (res[7]!=0) res[7][2]=a23;
+  if (res[7]!=0) res[7][3]=a36;
+  if (res[7]!=0) res[7][4]=a45;
+  if (res[7]!=0) res[7][5]=a48;
+  a48=2.;
+  a28=casadi_sq(a28);
+  a31=casadi_sq(a31);
+  a28=(a28+a31);
+  a29=casadi_sq(a29);
+  a28=(a28+a29);
+  a30=casadi_sq(a30);
+  a28=(a28+a30);
+  a41=casadi_sq(a41);
+  a27=casadi_sq(a27);
+  a41=(a41+a27);
+  a46=casadi_sq(a46);
+  a41=(a41+a46);
+  a13=casadi_sq(a13);
+  a41=(a41+a13);
+  a28=(a28*a41);
+  a28=sqrt(a28);
+  a48=(a48/a28);
+  if (res[8]!=0) res[8][0]=a48;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int two_link_planar_cso_step_kernel(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int two_link_planar_cso_step_kernel_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void two_link_planar_cso_step_kernel_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void two_link_planar_cso_step_kernel_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void two_link_planar_cso_step_kernel_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int two_link_planar_cso_step_kernel_n_in(void) { return 17;}
+
+CASADI_SYMBOL_EXPORT casadi_int two_link_planar_cso_step_kernel_n_out(void) { return 9;}
+
+CASADI_SYMBOL_EXPORT casadi_real two_link_planar_cso_step_kernel_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* two_link_planar_cso_step_kernel_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "sin_q";
+    case 2: return "cos_q";
+    case 3: return "decay";
+    case 4: return "state";
+    case 5: return "x_d";
+    case 6: return "xd_dot";
+    case 7: return "xd_ddot";
+    case 8: return "Kp";
+    case 9: return "Lambda_x";
+    case 10: return "Lambda_z";
+    case 11: return "K_beta";
+    case 12: return "K_gamma";
+    case 13: return "k_d";
+    case 14: return "k";
+    case 15: return "sign_eps";
+    case 16: return "T";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* two_link_planar_cso_step_kernel_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "finite_probe";
+    case 1: return "x";
+    case 2: return "z";
+    case 3: return "xhat_dot";
+    case 4: return "s";
+    case 5: return "s1";
+    case 6: return "tau";
+    case 7: return "state_next";
+    case 8: return "conditioning";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_cso_step_kernel_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s2;
+    case 4: return casadi_s3;
+    case 5: return casadi_s0;
+    case 6: return casadi_s0;
+    case 7: return casadi_s0;
+    case 8: return casadi_s0;
+    case 9: return casadi_s0;
+    case 10: return casadi_s0;
+    case 11: return casadi_s0;
+    case 12: return casadi_s0;
+    case 13: return casadi_s2;
+    case 14: return casadi_s2;
+    case 15: return casadi_s2;
+    case 16: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_cso_step_kernel_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s2;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    case 6: return casadi_s0;
+    case 7: return casadi_s4;
+    case 8: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int two_link_planar_cso_step_kernel_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 17;
+  if (sz_res) *sz_res = 9;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int two_link_planar_cso_step_kernel_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 17*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 9*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

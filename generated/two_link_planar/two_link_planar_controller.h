@@ -53,6 +53,24 @@ int two_link_planar_cso_law_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 #define two_link_planar_cso_law_step_SZ_RES 8
 #define two_link_planar_cso_law_step_SZ_IW 0
 #define two_link_planar_cso_law_step_SZ_W 0
+int two_link_planar_cso_step_kernel(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_link_planar_cso_step_kernel_checkout(void);
+void two_link_planar_cso_step_kernel_release(int mem);
+void two_link_planar_cso_step_kernel_incref(void);
+void two_link_planar_cso_step_kernel_decref(void);
+casadi_int two_link_planar_cso_step_kernel_n_in(void);
+casadi_int two_link_planar_cso_step_kernel_n_out(void);
+casadi_real two_link_planar_cso_step_kernel_default_in(casadi_int i);
+const char* two_link_planar_cso_step_kernel_name_in(casadi_int i);
+const char* two_link_planar_cso_step_kernel_name_out(casadi_int i);
+const casadi_int* two_link_planar_cso_step_kernel_sparsity_in(casadi_int i);
+const casadi_int* two_link_planar_cso_step_kernel_sparsity_out(casadi_int i);
+int two_link_planar_cso_step_kernel_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_link_planar_cso_step_kernel_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_link_planar_cso_step_kernel_SZ_ARG 17
+#define two_link_planar_cso_step_kernel_SZ_RES 9
+#define two_link_planar_cso_step_kernel_SZ_IW 0
+#define two_link_planar_cso_step_kernel_SZ_W 0
 void two_link_planar_controller_casadi_version(int* major, int* minor, int* patch);
 int two_link_planar_controller_casadi_int_size(void);
 int two_link_planar_controller_casadi_real_size(void);

@@ -695,7 +695,6 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09+a07);
   a10=casadi_sq(a10);
   a09=(a09+a10);
-  a09=sqrt(a09);
   a10=(a05/a04);
   a10=casadi_sq(a10);
   a07=1.2500000000000000e+00;
@@ -711,8 +710,8 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a07*a08);
   a07=casadi_sq(a07);
   a10=(a10+a07);
-  a10=sqrt(a10);
   a09=(a09*a10);
+  a09=sqrt(a09);
   a00=(a00/a09);
   if (res[0]!=0) res[0][0]=a00;
   return 0;

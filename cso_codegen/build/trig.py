@@ -1,0 +1,167 @@
+"""Constants of the emitted sin+cos routine (``templates/_sincos.c.j2``), computed here.
+
+The routine reduces x to r + y = x − k·π/2 (k the nearest integer to x·2/π, |r| ≤ π/4,
+y the rounding error of r) and evaluates
+
+    sin r ≈ r + r³·S(r²),    cos r ≈ 1 − r²/2 + r⁴·C(r²)
+
+with first-order corrections for y, then takes ±sin/±cos by k mod 4.
+
+Polynomials: minimax in relative error, by a Remez exchange on 400 Chebyshev points in
+mpmath at 160 bits, over |r| ≤ π/4 + 2^(1−p)·B (x·2/π rounds, so k can miss by one near
+a half-integer). The coefficients are rounded to the target format (p = 53 or 24 bits) one
+at a time, lowest first, refitting the rest after each. The degrees are the smallest whose
+error stays below 2^−(p+3), an eighth of an ulp: 6 + 6 coefficients for double, 3 + 3 for
+single.
+
+Reduction (Cody–Waite): π/2 ≈ P1 + P2 + P3, where P1 and P2 are truncated to p − K
+significant bits, so k·P1 and k·P2 are exact for |k| < 2^K, and P3 is the remainder rounded
+to p bits (the last product is rounded once either way; a full P3 keeps K more bits of π/2).
+All three are positive, which the C relies on for sin(−0) = −0. The hard inputs are the
+floating-point numbers nearest a multiple of π/2, where r cancels down to 2^−60.5 (double,
+k = 29) or 2^−27.8 (single, k = 161). Over all of them with |k| < 2^K the reduction error
+stays below 0.03 ulp of r for K = 18 (double) and K = 7 (single); K = 19 reaches 7 ulp,
+K = 8 (single) 1.1 ulp. B is a tidy value below (2^K − 1/2)·π/2: 4e5 for double, 200 for
+single; beyond it the routine calls libm.
+
+Measured (tests/test_trig.py, ~205,000 points each): at most 0.77 ulp for double and for
+single; glibc 2.36's sin and cos reach 0.56 ulp on the same points. Cost of the double
+function on x86-64 (gcc 12 -O2, callgrind, 1,000 calls on [−3, 3]): 92.5 instructions per
+call, against 122 for glibc's sincos (140 with the call through the PLT). The quadrant is
+picked by two ifs; a switch took 93.3, selects 94.5, integer sign masks 109.
+"""
+
+from __future__ import annotations
+
+import functools
+import struct
+from dataclasses import dataclass
+
+import mpmath
+
+_WORK_BITS = 160
+_GRID_POINTS = 400
+
+
+@dataclass(frozen=True)
+class Format:
+    """One precision of the routine: its parameters and its measured accuracy."""
+
+    bits: int  # significand bits p
+    k_bits: int  # K: the fast path has |k| < 2^K
+    bound: float  # B
+    counts: tuple[int, int]  # coefficients of S and C
+    max_ulp: float  # measured over the fast range by tests/test_trig.py, which asserts it
+    suffix: str  # of the libm names: fabs, sin, cos or fabsf, sinf, cosf
+    uint: str  # the unsigned integer type as wide as the format
+
+
+FORMATS = {
+    "double": Format(53, 18, 4e5, (6, 6), 0.77, "", "uint64_t"),
+    "single": Format(24, 7, 200.0, (3, 3), 0.77, "f", "uint32_t"),
+}
+
+
+def _round(value: mpmath.mpf, bits: int) -> mpmath.mpf:
+    with mpmath.workprec(bits):
+        return +value
+
+
+def _truncate(value: mpmath.mpf, bits: int) -> mpmath.mpf:
+    mantissa, exponent = mpmath.frexp(value)
+    return mpmath.ldexp(mpmath.floor(mpmath.ldexp(mantissa, bits)), exponent - bits)
+
+
+def _literal(value: float, fmt: Format) -> str:
+    """A C literal of ``value``, which must be representable in ``fmt``."""
+    if fmt.bits == 24:
+        assert struct.unpack("f", struct.pack("f", value))[0] == value
+        return f"{value:.8e}f"
+    digits = next(d for d in range(1, 18) if float(f"{value:.{d - 1}e}") == value)
+    return f"{value:.{max(digits - 1, 1)}e}"
+
+
+def _remez(z: list, target: list, weight: list, powers: list[int]) -> tuple[list, mpmath.mpf]:
+    """Minimize max |weight·(target − Σ c_j z^j)| over the grid z; coefficients, error."""
+    m, n = len(powers), len(z)
+    table = [[zi**j for j in powers] for zi in z]
+    ref = [round(i * (n - 1) / m) for i in range(m + 1)]
+    for _ in range(50):
+        a = mpmath.matrix([table[i] + [(-1) ** row / weight[i]] for row, i in enumerate(ref)])
+        solution = mpmath.lu_solve(a, mpmath.matrix([target[i] for i in ref]))
+        coefficients, level = [solution[i] for i in range(m)], abs(solution[m])
+        error = [w * (t - mpmath.fdot(coefficients, row))
+                 for w, t, row in zip(weight, target, table)]
+        worst = max(abs(e) for e in error)
+        extrema: list[int] = []  # the largest |error| of each run of one sign
+        for i, e in enumerate(error):
+            if extrema and (e > 0) == (error[extrema[-1]] > 0):
+                if abs(e) > abs(error[extrema[-1]]):
+                    extrema[-1] = i
+            else:
+                extrema.append(i)
+        while len(extrema) > m + 1:
+            extrema.pop(0 if abs(error[extrema[0]]) < abs(error[extrema[-1]]) else -1)
+        if len(extrema) < m + 1 or worst <= level * (1 + mpmath.mpf(2) ** -10):
+            return coefficients, worst
+        ref = extrema
+    raise RuntimeError("the Remez exchange did not converge")
+
+
+@functools.cache
+def fit_polynomial(function: str, precision: str, count: int) -> tuple[tuple[float, ...], float]:
+    """S (``function`` "sin") or C ("cos") with ``count`` coefficients rounded to
+    ``precision``, lowest degree first, and its maximum relative error on the grid."""
+    fmt = FORMATS[precision]
+    with mpmath.workprec(_WORK_BITS):
+        radius = mpmath.pi / 4 + fmt.bound * mpmath.mpf(2) ** (1 - fmt.bits)
+        z = [radius**2 * (1 - mpmath.cos(mpmath.pi * (i + 0.5) / _GRID_POINTS)) / 2
+             for i in range(_GRID_POINTS)]
+        r = [mpmath.sqrt(zi) for zi in z]
+        if function == "sin":
+            exact = [(mpmath.sin(ri) - ri) / (ri * zi) for ri, zi in zip(r, z)]
+            weight = [ri * zi / mpmath.sin(ri) for ri, zi in zip(r, z)]
+        else:
+            exact = [(mpmath.cos(ri) - 1 + zi / 2) / zi**2 for ri, zi in zip(r, z)]
+            weight = [zi**2 / mpmath.cos(ri) for ri, zi in zip(r, z)]
+        fixed: list[mpmath.mpf] = []
+        for j in range(count):
+            target = [f - mpmath.polyval(fixed[::-1], zi) for f, zi in zip(exact, z)]
+            coefficients, _ = _remez(z, target, weight, list(range(j, count)))
+            fixed.append(_round(coefficients[0], fmt.bits))
+        error = max(abs(w * (f - mpmath.polyval(fixed[::-1], zi)))
+                    for f, w, zi in zip(exact, weight, z))
+        return tuple(float(c) for c in fixed), float(error)
+
+
+def _pio2_parts(fmt: Format) -> tuple[float, float, float]:
+    with mpmath.workprec(4 * fmt.bits):
+        p1 = _truncate(mpmath.pi / 2, fmt.bits - fmt.k_bits)
+        p2 = _truncate(mpmath.pi / 2 - p1, fmt.bits - fmt.k_bits)
+        p3 = _round(mpmath.pi / 2 - p1 - p2, fmt.bits)
+        return float(p1), float(p2), float(p3)
+
+
+def sincos_constants(precision: str) -> dict:
+    """What ``sincos`` in ``_sincos.c.j2`` needs for ``precision`` ("double" or "single"):
+    C literals of that precision (``sin``, ``cos``: S and C lowest degree first; ``pio2``:
+    P1, P2, P3; ``two_over_pi``, ``magic`` = 1.5·2^(p−1), ``bound`` = B, ``one``, ``half``),
+    the libm ``suffix``, the ``uint`` type for the bits, ``k_bits`` = K and ``max_ulp``."""
+    fmt = FORMATS[precision]
+    with mpmath.workprec(_WORK_BITS):
+        two_over_pi = float(_round(2 / mpmath.pi, fmt.bits))
+    sin, cos = (fit_polynomial(f, precision, n)[0] for f, n in zip(("sin", "cos"), fmt.counts))
+    return {
+        "sin": [_literal(v, fmt) for v in sin],
+        "cos": [_literal(v, fmt) for v in cos],
+        "pio2": [_literal(v, fmt) for v in _pio2_parts(fmt)],
+        "two_over_pi": _literal(two_over_pi, fmt),
+        "magic": _literal(1.5 * 2.0 ** (fmt.bits - 1), fmt),
+        "bound": _literal(fmt.bound, fmt),
+        "one": _literal(1.0, fmt),
+        "half": _literal(0.5, fmt),
+        "suffix": fmt.suffix,
+        "uint": fmt.uint,
+        "k_bits": str(fmt.k_bits),
+        "max_ulp": f"{fmt.max_ulp:.2f}",
+    }
