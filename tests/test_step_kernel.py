@@ -2,7 +2,8 @@
 
 The kernel takes sin q, cos q and exp(−k t) as inputs and the gains block by block; with
 those filled in from q, t and the gain vector it must give cso_law_step's outputs. Its
-finite probe must be non-finite exactly when an input or a result is.
+finite probe, a sum of the results, must be non-finite whenever an input is (NaN and inf
+propagate through the law's arithmetic), for every input of every robot.
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ def test_kernel_is_cso_law_step_with_trig_and_decay_filled_in(casadi_functions, 
                                            err_msg=f"{robot} {name}")
 
 
-@pytest.mark.parametrize("robot", ("a465_planar", "a465"))
+@pytest.mark.parametrize("robot", ROBOTS)
 def test_finite_probe_is_finite_exactly_when_inputs_and_results_are(casadi_functions, robot,
                                                                     rng):
     fns = casadi_functions[robot]
@@ -74,6 +75,9 @@ def test_finite_probe_is_finite_exactly_when_inputs_and_results_are(casadi_funct
         for bad in (np.nan, np.inf, -np.inf):
             broken = [np.array(a, dtype=float, copy=True) for a in args]
             broken[i].flat[-1] = bad
+            if kernel.name_in(i) == "q":   # the wrapper takes sin q and cos q from q
+                with np.errstate(invalid="ignore"):
+                    broken[1], broken[2] = np.sin(broken[0]), np.cos(broken[0])
             probe = float(kernel.call(broken)[probe_at])
             assert not np.isfinite(probe), (kernel.name_in(i), bad)
 

@@ -19,10 +19,10 @@ A third function, `cso_step_kernel`, is the same graph in the form the firmware 
 calls (firmware.py): sin q, cos q and exp(−k t) are inputs (the C wrapper computes them,
 one sin/cos pair per joint, and skips the exponential when s(0) = 0), the gains come as
 one input per block (the wrapper passes its struct members, nothing is packed), only the
-3n evolving state entries are output, and `finite_probe` is a balanced sum of every
-input and result, non-finite exactly when one of them is (or when the sum overflows,
-which the wrapper tells apart). cso_law_step is that graph with sin q, cos q and
-exp(−k t) substituted, so the two agree by construction.
+3n evolving state entries are output, and `finite_probe` is a balanced sum of the
+results τ and the next state (and ε): non-finite exactly when one of them or an input is
+(or when the sum overflows, which the wrapper tells apart). cso_law_step is that graph
+with sin q, cos q and exp(−k t) substituted, so the two agree by construction.
 """
 
 from __future__ import annotations
@@ -91,7 +91,7 @@ def law_specs(model: RobotModel) -> tuple[FunctionSpec, ...]:
         "[xhat, xhat_dot_o, sigma] at the next sample (s0 does not change)")
     kernel_ports["finite_probe"] = Port(
         "finite_probe", 1, 1, "mixed",
-        "sum of every input and result: finite iff all are, or overflow")
+        "sum of tau, next state and sign_eps: finite iff every input and result is")
     gain_ports = tuple(Port(e["name"], e["size"], 1, GAIN_UNITS[e["name"]].format(tu=tu),
                             f"gain {e['name']} (diagonal)" if e["size"] > 1
                             else f"gain {e['name']}")
@@ -199,7 +199,10 @@ def build_law(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
         ["q", "t", "state", "x_d", "xd_dot", "xd_ddot", "gains", "T"], names_out,
         {"cse": True})
 
-    probe = balanced_sum(_elements(q, x_d, xd_dot, xd_ddot, gains, T, tau, evolving))
+    # Every input but ε reaches τ or the next state through +, −, ×, ÷ or sin/cos, which
+    # turn a NaN or ±inf into a non-finite result (∞·0 included); ε only divides, so it
+    # is added itself (tests/test_step_kernel.py drives each input non-finite).
+    probe = balanced_sum(_elements(tau, evolving, eps))
     named = dict(zip(names_out, outputs), state_next=evolving, finite_probe=probe)
     kernel = ca.Function(
         f"{prefix}_cso_step_kernel",

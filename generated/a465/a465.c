@@ -499,7 +499,7 @@ int a465_cso_step_kernel_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[17];
     casadi_real *res[9];
     casadi_int iw[1];
-    casadi_real w[187];
+    casadi_real w[160];
     arg[0] = in + 0;
     arg[1] = in + 6;
     arg[2] = in + 12;

@@ -251,7 +251,7 @@ int a465_cso_law_step_batch(long count, const casadi_real *in, casadi_real *out)
  * in  k[1x1] at offset 92: gain k [1/s]
  * in  sign_eps[1x1] at offset 93: gain sign_eps [[m, m, m, rad, rad, rad]/s]
  * in  T[1x1] at offset 94: sample period [s]
- * out finite_probe[1x1] at offset 0: sum of every input and result: finite iff all are, or overflow [mixed]
+ * out finite_probe[1x1] at offset 0: sum of tau, next state and sign_eps: finite iff every input and result is [mixed]
  * out x[6x1] at offset 1: x = f(q) [[m, m, m, rad, rad, rad]]
  * out z[6x1] at offset 7: observation error x - xhat, eq. (5) [[m, m, m, rad, rad, rad]]
  * out xhat_dot[6x1] at offset 13: observer velocity, eq. (7) [[m, m, m, rad, rad, rad]/s]

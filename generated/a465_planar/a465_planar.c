@@ -475,7 +475,7 @@ int a465_planar_cso_step_kernel_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[17];
     casadi_real *res[9];
     casadi_int iw[1];
-    casadi_real w[74];
+    casadi_real w[63];
     arg[0] = in + 0;
     arg[1] = in + 3;
     arg[2] = in + 6;

@@ -241,7 +241,7 @@ int a465_planar_cso_law_step_batch(long count, const casadi_real *in, casadi_rea
  * in  k[1x1] at offset 47: gain k [1/s]
  * in  sign_eps[1x1] at offset 48: gain sign_eps [[m, m, rad]/s]
  * in  T[1x1] at offset 49: sample period [s]
- * out finite_probe[1x1] at offset 0: sum of every input and result: finite iff all are, or overflow [mixed]
+ * out finite_probe[1x1] at offset 0: sum of tau, next state and sign_eps: finite iff every input and result is [mixed]
  * out x[3x1] at offset 1: x = f(q) [[m, m, rad]]
  * out z[3x1] at offset 4: observation error x - xhat, eq. (5) [[m, m, rad]]
  * out xhat_dot[3x1] at offset 7: observer velocity, eq. (7) [[m, m, rad]/s]

@@ -6,8 +6,9 @@
  * a465_planar_controller.c (double) or a465_planar_controller_f32.c (float, with A465_PLANAR_CSO_SINGLE).
  * A step computes sin/cos of the joints here (one pair per revolute joint, sin_cos below)
  * and exp(-k t) only when s(0) != 0, then calls the kernel, which writes the outputs and
- * the next state into a local array plus a sum of every input and result: one test of
- * that sum says all are finite. The caller's state is written last, after every check.
+ * the next state into a local array plus a sum of tau and that state: one test of the
+ * sum says every input and result is finite. The caller's state is written last, after
+ * every check.
  */
 #include <limits.h>
 #include <math.h>
@@ -422,7 +423,10 @@ a465_planar_cso_status a465_planar_cso_step(a465_planar_cso_state *st,
     if (A465_PLANAR_CSO_KERNEL_STEP(arg, res, iw, w, 0) != 0) {
         return fail(out, A465_PLANAR_CSO_ERR_KERNEL);
     }
-    /* One test for every input and result: a non-finite term makes the sum non-finite. */
+    /* One test for every input and result: a non-finite input makes tau or the next
+     * state non-finite (NaN and inf propagate through the kernel's arithmetic), and the
+     * kernel's probe sums those (law.py); min_conditioning is only compared, so it is
+     * added here. */
     probe += g->min_conditioning;
     if (!(probe - probe == A465_PLANAR_CSO_REAL(0.0))) {
         const a465_planar_cso_status status = classify_inputs(q, ref, g);

@@ -6,8 +6,9 @@
  * rrp_arm_controller.c (double) or rrp_arm_controller_f32.c (float, with RRP_ARM_CSO_SINGLE).
  * A step computes sin/cos of the joints here (one pair per revolute joint, sin_cos below)
  * and exp(-k t) only when s(0) != 0, then calls the kernel, which writes the outputs and
- * the next state into a local array plus a sum of every input and result: one test of
- * that sum says all are finite. The caller's state is written last, after every check.
+ * the next state into a local array plus a sum of tau and that state: one test of the
+ * sum says every input and result is finite. The caller's state is written last, after
+ * every check.
  */
 #include <limits.h>
 #include <math.h>
@@ -423,7 +424,10 @@ rrp_arm_cso_status rrp_arm_cso_step(rrp_arm_cso_state *st,
     if (RRP_ARM_CSO_KERNEL_STEP(arg, res, iw, w, 0) != 0) {
         return fail(out, RRP_ARM_CSO_ERR_KERNEL);
     }
-    /* One test for every input and result: a non-finite term makes the sum non-finite. */
+    /* One test for every input and result: a non-finite input makes tau or the next
+     * state non-finite (NaN and inf propagate through the kernel's arithmetic), and the
+     * kernel's probe sums those (law.py); min_conditioning is only compared, so it is
+     * added here. */
     probe += g->min_conditioning;
     if (!(probe - probe == RRP_ARM_CSO_REAL(0.0))) {
         const rrp_arm_cso_status status = classify_inputs(q, ref, g);

@@ -25,7 +25,9 @@
  * 17 reals (sin q, cos q, next state, exp(-k t), a check sum).
  *
  * Build without -ffast-math / -ffinite-math-only: the checks for NaN and inf rely on
- * IEEE 754 semantics (x - x is NaN for x = +-inf or NaN).
+ * IEEE 754 semantics (x - x is NaN for x = +-inf or NaN, and both propagate through
+ * arithmetic). The step evaluates its kernel before it tests the result, so run with
+ * floating-point exception traps off (the default on every common target).
  *
  * Units: SI. Task coordinates x = [m, m, m] (tu below); joint
  * positions q in rad; time in s; the control output tau is in the plant's input units

@@ -475,7 +475,7 @@ int two_link_planar_cso_step_kernel_eval(const casadi_real *in, casadi_real *out
     const casadi_real *arg[17];
     casadi_real *res[9];
     casadi_int iw[1];
-    casadi_real w[49];
+    casadi_real w[40];
     arg[0] = in + 0;
     arg[1] = in + 2;
     arg[2] = in + 4;

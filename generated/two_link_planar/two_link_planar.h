@@ -241,7 +241,7 @@ int two_link_planar_cso_law_step_batch(long count, const casadi_real *in, casadi
  * in  k[1x1] at offset 32: gain k [1/s]
  * in  sign_eps[1x1] at offset 33: gain sign_eps [[m, m]/s]
  * in  T[1x1] at offset 34: sample period [s]
- * out finite_probe[1x1] at offset 0: sum of every input and result: finite iff all are, or overflow [mixed]
+ * out finite_probe[1x1] at offset 0: sum of tau, next state and sign_eps: finite iff every input and result is [mixed]
  * out x[2x1] at offset 1: x = f(q) [[m, m]]
  * out z[2x1] at offset 3: observation error x - xhat, eq. (5) [[m, m]]
  * out xhat_dot[2x1] at offset 5: observer velocity, eq. (7) [[m, m]/s]
