@@ -131,7 +131,8 @@ def _dominant(breakdown: dict) -> str:
     total = sum(breakdown.values()) or 1.0
     groups: dict[str, float] = {}
     for name, count in breakdown.items():
-        groups[_group(name)] = groups.get(_group(name), 0.0) + count
+        group = _group(name)
+        groups[group] = groups.get(group, 0.0) + count
     return ", ".join(f"{k}: {100 * v / total:.0f} %" for k, v in
                      sorted(groups.items(), key=lambda kv: -kv[1]))
 

@@ -47,7 +47,7 @@ from derive.model import RobotModel
 
 from .casadi_c import casadi_sources
 from .functions import TASK_UNITS, FunctionSpec
-from .law import OBSERVER_START, gain_layout, law_specs
+from .law import GAIN_DOCS, OBSERVER_START, gain_layout, law_specs
 from .trig import sincos_constants
 
 FLOAT_SUFFIX = "_f32"
@@ -188,30 +188,14 @@ def single_precision(fn: ca.Function, name: str, constant=float32_constant) -> c
 
 # --- context for the templates -------------------------------------------------------------
 
-# Meaning and unit of each gain of law.gain_layout, for the header comments. Units: task
-# units tu per coordinate (m or rad), input units of the plant (V on the A465).
-GAIN_DOCS = {
-    "Kp": ("K_p, eq. (18): tau = -K_p J^-1(q) s_o (diagonal)", "input units per rad/s"),
-    "Lambda_x": ("Lambda_x, eqs. (8), (10), (11) (diagonal)", "1/s"),
-    "Lambda_z": ("Lambda_z, eqs. (6)-(8) (diagonal)", "1/s"),
-    "K_beta": ("K_beta, eqs. (14), (16): sigma_dot = K_beta s_1 + sign(s_1) (diagonal)",
-               "sigma_dot per tu/s; the paper gives sigma no unit"),
-    "K_gamma": ("K_gamma, eq. (10): xr_dot = ... - K_gamma sigma (diagonal)",
-                "tu/s per unit of sigma"),
-    "k_d": ("k_d, observer gain, eqs. (7), (8)", "1/s"),
-    "k": ("k, decay rate of s_d = s(0) exp(-k t), eq. (13)", "1/s"),
-    "sign_eps": ("0: exact sign() with sign(0) = 0 (the paper); > 0: s_1/(|s_1| + sign_eps)",
-                 "tu/s"),
-}
-
 # Where each port of cso_law_init / cso_step_kernel comes from or goes to, in the C
 # wrapper (a gain block is passed as its struct member: nothing is packed).
-def _step_inputs(n_gains: dict) -> dict:
+def _step_inputs(gain_sizes: dict) -> dict:
     ports = {"q": "q", "sin_q": "sin_q", "cos_q": "cos_q", "decay": "&decay", "state": "st->x",
              "x_d": "ref->x_d", "xd_dot": "ref->xd_dot", "xd_ddot": "ref->xd_ddot",
              "T": "&g->sample_period"}
     ports.update({name: f"g->{name}" if size > 1 else f"&g->{name}"
-                  for name, size in n_gains.items()})
+                  for name, size in gain_sizes.items()})
     return ports
 
 
@@ -359,8 +343,8 @@ def firmware_context(model: RobotModel, functions: dict[str, ca.Function],
         "state_blocks": [{"name": b, "offset": i * n, "size": n}
                          for i, b in enumerate(("xhat", "xhat_dot_o", "sigma", "s0"))],
         "state_unit": state_port.unit,
-        "gains": [dict(e, doc=GAIN_DOCS.get(e["name"], (e["name"], ""))[0],
-                       unit=GAIN_DOCS.get(e["name"], ("", ""))[1]) for e in layout],
+        "gains": [dict(e, doc=GAIN_DOCS[e["name"]][0],
+                       unit=GAIN_DOCS[e["name"]][1].format(tu="tu")) for e in layout],
         "gain_size": gain_size,
         "evolving_size": evolving,
         "trig_joints": trig_joints(functions["cso_step_kernel"]),

@@ -39,12 +39,25 @@ GAIN_BLOCKS = ("Kp", "Lambda_x", "Lambda_z", "K_beta", "K_gamma")
 GAIN_SCALARS = ("k_d", "k", "sign_eps")
 # Output order of cso_step_kernel: CasADi evaluates outputs in order, which sets how long
 # intermediate values stay live (register spills). Measured with `python -m cso_codegen
-# bench` (callgrind, a465_planar): tau first 734 instructions, the probe first 649.
+# bench` (callgrind, a465_planar, when the probe still summed the inputs too): tau first
+# 734 kernel instructions, the probe first 649.
 KERNEL_OUTPUTS = ("finite_probe", "x", "z", "xhat_dot", "s", "s1", "tau", "state_next",
                   "conditioning")
-GAIN_UNITS = {"Kp": "input units per {tu}/s", "Lambda_x": "1/s", "Lambda_z": "1/s",
-              "K_beta": "1 per {tu}/s", "K_gamma": "{tu}/s", "k_d": "1/s", "k": "1/s",
-              "sign_eps": "{tu}/s"}
+# Meaning and unit of each gain ({tu}: the task units, m or rad per coordinate; input
+# units: the plant's, V on the A465), for the kernel's ports and the firmware header.
+GAIN_DOCS = {
+    "Kp": ("K_p, eq. (18): tau = -K_p J^-1(q) s_o (diagonal)", "input units per rad/s"),
+    "Lambda_x": ("Lambda_x, eqs. (8), (10), (11) (diagonal)", "1/s"),
+    "Lambda_z": ("Lambda_z, eqs. (6)-(8) (diagonal)", "1/s"),
+    "K_beta": ("K_beta, eqs. (14), (16): sigma_dot = K_beta s_1 + sign(s_1) (diagonal)",
+               "sigma_dot per {tu}/s; the paper gives sigma no unit"),
+    "K_gamma": ("K_gamma, eq. (10): xr_dot = ... - K_gamma sigma (diagonal)",
+                "{tu}/s per unit of sigma"),
+    "k_d": ("k_d, observer gain, eqs. (7), (8)", "1/s"),
+    "k": ("k, decay rate of s_d = s(0) exp(-k t), eq. (13)", "1/s"),
+    "sign_eps": ("0: exact sign() with sign(0) = 0 (the paper); > 0: s_1/(|s_1| + sign_eps)",
+                 "{tu}/s"),
+}
 
 
 def gain_layout(n: int) -> list[dict]:
@@ -92,10 +105,8 @@ def law_specs(model: RobotModel) -> tuple[FunctionSpec, ...]:
     kernel_ports["finite_probe"] = Port(
         "finite_probe", 1, 1, "mixed",
         "sum of tau, next state and sign_eps: finite iff every input and result is")
-    gain_ports = tuple(Port(e["name"], e["size"], 1, GAIN_UNITS[e["name"]].format(tu=tu),
-                            f"gain {e['name']} (diagonal)" if e["size"] > 1
-                            else f"gain {e['name']}")
-                       for e in gain_layout(n))
+    gain_ports = tuple(Port(e["name"], e["size"], 1, GAIN_DOCS[e["name"]][1].format(tu=tu),
+                            GAIN_DOCS[e["name"]][0]) for e in gain_layout(n))
     return (
         FunctionSpec(
             "cso_law_init", "initial controller state (paper, Sec. 3: xhat_dot(0) = 0)",

@@ -392,7 +392,7 @@ a465_cso_status a465_cso_step(a465_cso_state *st,
     casadi_int iw[A465_CSO_SZ_IW];
     casadi_real w[A465_CSO_SZ_W];
     a465_real sin_q[6], cos_q[6], next[18], decay, probe;
-    int i;
+    int i, probe_finite;
     if (out == 0) {
         return A465_CSO_ERR_ARGUMENT;
     }
@@ -412,7 +412,7 @@ a465_cso_status a465_cso_step(a465_cso_state *st,
             || st->x[A465_CSO_S0 + 3] != A465_CSO_REAL(0.0)
             || st->x[A465_CSO_S0 + 4] != A465_CSO_REAL(0.0)
             || st->x[A465_CSO_S0 + 5] != A465_CSO_REAL(0.0)) {
-        decay = A465_CSO_EXP(-g->k * ((a465_real)st->samples * g->sample_period));
+        decay = A465_CSO_EXP(-g->k * a465_cso_time(st, g));
     }
     arg[0] = q;
     arg[1] = sin_q;
@@ -449,7 +449,8 @@ a465_cso_status a465_cso_step(a465_cso_state *st,
      * kernel's probe sums those (law.py); min_conditioning is only compared, so it is
      * added here. */
     probe += g->min_conditioning;
-    if (!(probe - probe == A465_CSO_REAL(0.0))) {
+    probe_finite = probe - probe == A465_CSO_REAL(0.0);
+    if (!probe_finite) {
         const a465_cso_status status = classify_inputs(q, ref, g);
         if (status != A465_CSO_OK) {
             return fail(out, status);
@@ -458,7 +459,7 @@ a465_cso_status a465_cso_step(a465_cso_state *st,
     if (!(out->conditioning >= g->min_conditioning)) {
         return fail(out, A465_CSO_ERR_SINGULAR);
     }
-    if (!(probe - probe == A465_CSO_REAL(0.0))
+    if (!probe_finite
             && (!all_finite(out->tau, 6) || !all_finite(next, 18))) {
         return fail(out, A465_CSO_ERR_RESULT);
     }

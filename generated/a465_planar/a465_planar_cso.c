@@ -374,7 +374,7 @@ a465_planar_cso_status a465_planar_cso_step(a465_planar_cso_state *st,
     casadi_int iw[A465_PLANAR_CSO_SZ_IW];
     casadi_real w[A465_PLANAR_CSO_SZ_W];
     a465_planar_real sin_q[3], cos_q[3], next[9], decay, probe;
-    int i;
+    int i, probe_finite;
     if (out == 0) {
         return A465_PLANAR_CSO_ERR_ARGUMENT;
     }
@@ -391,7 +391,7 @@ a465_planar_cso_status a465_planar_cso_step(a465_planar_cso_state *st,
     if (st->x[A465_PLANAR_CSO_S0 + 0] != A465_PLANAR_CSO_REAL(0.0)
             || st->x[A465_PLANAR_CSO_S0 + 1] != A465_PLANAR_CSO_REAL(0.0)
             || st->x[A465_PLANAR_CSO_S0 + 2] != A465_PLANAR_CSO_REAL(0.0)) {
-        decay = A465_PLANAR_CSO_EXP(-g->k * ((a465_planar_real)st->samples * g->sample_period));
+        decay = A465_PLANAR_CSO_EXP(-g->k * a465_planar_cso_time(st, g));
     }
     arg[0] = q;
     arg[1] = sin_q;
@@ -428,7 +428,8 @@ a465_planar_cso_status a465_planar_cso_step(a465_planar_cso_state *st,
      * kernel's probe sums those (law.py); min_conditioning is only compared, so it is
      * added here. */
     probe += g->min_conditioning;
-    if (!(probe - probe == A465_PLANAR_CSO_REAL(0.0))) {
+    probe_finite = probe - probe == A465_PLANAR_CSO_REAL(0.0);
+    if (!probe_finite) {
         const a465_planar_cso_status status = classify_inputs(q, ref, g);
         if (status != A465_PLANAR_CSO_OK) {
             return fail(out, status);
@@ -437,7 +438,7 @@ a465_planar_cso_status a465_planar_cso_step(a465_planar_cso_state *st,
     if (!(out->conditioning >= g->min_conditioning)) {
         return fail(out, A465_PLANAR_CSO_ERR_SINGULAR);
     }
-    if (!(probe - probe == A465_PLANAR_CSO_REAL(0.0))
+    if (!probe_finite
             && (!all_finite(out->tau, 3) || !all_finite(next, 9))) {
         return fail(out, A465_PLANAR_CSO_ERR_RESULT);
     }

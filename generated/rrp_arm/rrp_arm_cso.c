@@ -375,7 +375,7 @@ rrp_arm_cso_status rrp_arm_cso_step(rrp_arm_cso_state *st,
     casadi_int iw[RRP_ARM_CSO_SZ_IW];
     casadi_real w[RRP_ARM_CSO_SZ_W];
     rrp_arm_real sin_q[3], cos_q[3], next[9], decay, probe;
-    int i;
+    int i, probe_finite;
     if (out == 0) {
         return RRP_ARM_CSO_ERR_ARGUMENT;
     }
@@ -392,7 +392,7 @@ rrp_arm_cso_status rrp_arm_cso_step(rrp_arm_cso_state *st,
     if (st->x[RRP_ARM_CSO_S0 + 0] != RRP_ARM_CSO_REAL(0.0)
             || st->x[RRP_ARM_CSO_S0 + 1] != RRP_ARM_CSO_REAL(0.0)
             || st->x[RRP_ARM_CSO_S0 + 2] != RRP_ARM_CSO_REAL(0.0)) {
-        decay = RRP_ARM_CSO_EXP(-g->k * ((rrp_arm_real)st->samples * g->sample_period));
+        decay = RRP_ARM_CSO_EXP(-g->k * rrp_arm_cso_time(st, g));
     }
     arg[0] = q;
     arg[1] = sin_q;
@@ -429,7 +429,8 @@ rrp_arm_cso_status rrp_arm_cso_step(rrp_arm_cso_state *st,
      * kernel's probe sums those (law.py); min_conditioning is only compared, so it is
      * added here. */
     probe += g->min_conditioning;
-    if (!(probe - probe == RRP_ARM_CSO_REAL(0.0))) {
+    probe_finite = probe - probe == RRP_ARM_CSO_REAL(0.0);
+    if (!probe_finite) {
         const rrp_arm_cso_status status = classify_inputs(q, ref, g);
         if (status != RRP_ARM_CSO_OK) {
             return fail(out, status);
@@ -438,7 +439,7 @@ rrp_arm_cso_status rrp_arm_cso_step(rrp_arm_cso_state *st,
     if (!(out->conditioning >= g->min_conditioning)) {
         return fail(out, RRP_ARM_CSO_ERR_SINGULAR);
     }
-    if (!(probe - probe == RRP_ARM_CSO_REAL(0.0))
+    if (!probe_finite
             && (!all_finite(out->tau, 3) || !all_finite(next, 9))) {
         return fail(out, RRP_ARM_CSO_ERR_RESULT);
     }

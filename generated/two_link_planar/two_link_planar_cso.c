@@ -368,7 +368,7 @@ two_link_planar_cso_status two_link_planar_cso_step(two_link_planar_cso_state *s
     casadi_int iw[TWO_LINK_PLANAR_CSO_SZ_IW];
     casadi_real w[TWO_LINK_PLANAR_CSO_SZ_W];
     two_link_planar_real sin_q[2], cos_q[2], next[6], decay, probe;
-    int i;
+    int i, probe_finite;
     if (out == 0) {
         return TWO_LINK_PLANAR_CSO_ERR_ARGUMENT;
     }
@@ -384,7 +384,7 @@ two_link_planar_cso_status two_link_planar_cso_step(two_link_planar_cso_state *s
     decay = TWO_LINK_PLANAR_CSO_REAL(1.0);
     if (st->x[TWO_LINK_PLANAR_CSO_S0 + 0] != TWO_LINK_PLANAR_CSO_REAL(0.0)
             || st->x[TWO_LINK_PLANAR_CSO_S0 + 1] != TWO_LINK_PLANAR_CSO_REAL(0.0)) {
-        decay = TWO_LINK_PLANAR_CSO_EXP(-g->k * ((two_link_planar_real)st->samples * g->sample_period));
+        decay = TWO_LINK_PLANAR_CSO_EXP(-g->k * two_link_planar_cso_time(st, g));
     }
     arg[0] = q;
     arg[1] = sin_q;
@@ -421,7 +421,8 @@ two_link_planar_cso_status two_link_planar_cso_step(two_link_planar_cso_state *s
      * kernel's probe sums those (law.py); min_conditioning is only compared, so it is
      * added here. */
     probe += g->min_conditioning;
-    if (!(probe - probe == TWO_LINK_PLANAR_CSO_REAL(0.0))) {
+    probe_finite = probe - probe == TWO_LINK_PLANAR_CSO_REAL(0.0);
+    if (!probe_finite) {
         const two_link_planar_cso_status status = classify_inputs(q, ref, g);
         if (status != TWO_LINK_PLANAR_CSO_OK) {
             return fail(out, status);
@@ -430,7 +431,7 @@ two_link_planar_cso_status two_link_planar_cso_step(two_link_planar_cso_state *s
     if (!(out->conditioning >= g->min_conditioning)) {
         return fail(out, TWO_LINK_PLANAR_CSO_ERR_SINGULAR);
     }
-    if (!(probe - probe == TWO_LINK_PLANAR_CSO_REAL(0.0))
+    if (!probe_finite
             && (!all_finite(out->tau, 2) || !all_finite(next, 6))) {
         return fail(out, TWO_LINK_PLANAR_CSO_ERR_RESULT);
     }
