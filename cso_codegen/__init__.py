@@ -1,6 +1,6 @@
 """CasADi side of the toolkit.
 
-- ``cso_codegen.build``: SymPy → CasADi bridge, the function set, emission (build time);
+- ``cso_codegen.codegen``: SymPy → CasADi bridge, the function set, emission (build time);
 - ``cso_codegen.runtime``: loads ``generated/`` and runs it (run time; never imports
   SymPy or the build side).
 """

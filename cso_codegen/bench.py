@@ -61,7 +61,7 @@ def c_harness(robot: str, calls: int = 20000, repeats: int = 9) -> dict:
         return {"skipped": "no C compiler"}
     import jinja2
 
-    from .build.emit import templates_dir
+    from .codegen.emit import templates_dir
 
     art = find_artifacts(robot)
     functions = [{"name": e["name"], "symbol": e["symbol"],

@@ -75,7 +75,7 @@ def _gains_and_pose(art: Artifacts) -> tuple[dict, list[float]]:
 def _harness(art: Artifacts, steps: int, repeats: int) -> str:
     import jinja2
 
-    from .build.emit import templates_dir
+    from .codegen.emit import templates_dir
 
     fw = art.manifest["firmware"]
     gain_values, q = _gains_and_pose(art)

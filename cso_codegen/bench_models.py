@@ -103,9 +103,9 @@ def derivation(robot: str = "a465", cc: str | None = None) -> dict[str, float]:
     description, SymPy stages, CasADi functions, control law, emission, writing, and a
     ``cc -std=c99 -O2 -fPIC -shared`` build of all generated C (the runtime's flags)."""
     import derive
-    from cso_codegen.build.emit import render_robot, write_tree
-    from cso_codegen.build.functions import build_functions
-    from cso_codegen.build.law import build_law
+    from cso_codegen.codegen.emit import render_robot, write_tree
+    from cso_codegen.codegen.functions import build_functions
+    from cso_codegen.codegen.law import build_law
     from cso_codegen.runtime.compiled import CFLAGS, compiler
 
     stages: dict[str, float] = {}

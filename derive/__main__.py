@@ -75,9 +75,9 @@ def _descriptions(args, parser) -> list[Path]:
 
 def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
     """Load, derive and render every description; raises DescriptionError on bad input."""
-    from cso_codegen.build.emit import render_robot
-    from cso_codegen.build.functions import build_functions
-    from cso_codegen.build.law import build_law
+    from cso_codegen.codegen.emit import render_robot
+    from cso_codegen.codegen.functions import build_functions
+    from cso_codegen.codegen.law import build_law
 
     descriptions = [clock.timed(f"load + validate {p.name}", load_description, p)
                     for p in paths]
@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     except DescriptionError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    from cso_codegen.build.emit import diff_tree, write_tree
+    from cso_codegen.codegen.emit import diff_tree, write_tree
 
     if args.check:
         problems = diff_tree(args.out, artifacts)

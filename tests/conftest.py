@@ -33,8 +33,8 @@ def models(descriptions):
 
 @pytest.fixture(scope="session")
 def casadi_functions(models):
-    from cso_codegen.build.functions import build_functions
-    from cso_codegen.build.law import build_law
+    from cso_codegen.codegen.functions import build_functions
+    from cso_codegen.codegen.law import build_law
 
     out = {}
     for name, model in models.items():

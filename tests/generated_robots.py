@@ -27,7 +27,7 @@ def artifacts_root(desc: RobotDescription) -> Path:
         if recorded == desc.sha256:
             return ROOT / "generated"
     if desc.name not in _SESSION:
-        from cso_codegen.build.emit import write_tree
+        from cso_codegen.codegen.emit import write_tree
         from derive.__main__ import _Clock, generate
 
         out = Path(tempfile.mkdtemp(prefix=f"cso-{desc.name}-"))

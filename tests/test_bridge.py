@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from cso_codegen.build.bridge import SxConverter
+from cso_codegen.codegen.bridge import SxConverter
 
 q1, q2, q3, a = sp.symbols("q1 q2 q3 a")
 ARGUMENTS = [q1, q1 + q2, q1 + q2 + q3, q2 + q3, -q2, q2 - q3, 2 * q2 + q3, -3 * q1 + q3,

@@ -182,7 +182,7 @@ def test_the_compiled_loop_stays_on_the_run_side():
             "from cso_codegen.runtime.experiment import paper_experiment; "
             "r = run_closed_loop(replace(paper_experiment(), duration=0.01)); "
             "assert 'sympy' not in sys.modules, 'sympy'; "
-            "assert not [m for m in sys.modules if m.startswith('cso_codegen.build')]; "
+            "assert not [m for m in sys.modules if m.startswith('cso_codegen.codegen')]; "
             "print(len(r.series['t']))")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert out.stdout.strip() == "11", out.stderr

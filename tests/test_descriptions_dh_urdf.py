@@ -20,7 +20,7 @@ import pytest
 import sympy as sp
 
 import derive
-from cso_codegen.build.functions import build_functions
+from cso_codegen.codegen.functions import build_functions
 from derive import DescriptionError, derive_model, load_description
 from derive.description import parse_description
 from derive.kinematics import exact_angle

@@ -177,7 +177,7 @@ def shared_api(folder: Path, precision: str, build: Path) -> Api:
 # --- generation ----------------------------------------------------------------------------
 
 def test_generation_adds_the_firmware_files_and_manifest_entry(gen):
-    from cso_codegen.build.firmware import LIBM_NAMES
+    from cso_codegen.codegen.firmware import LIBM_NAMES
 
     for robot in shipped():
         folder = gen / robot
@@ -655,7 +655,7 @@ def test_cppcheck_finds_nothing(folder):
 # --- single precision ----------------------------------------------------------------------
 
 def test_float_kernel_prints_only_exact_float_literals(folder):
-    from cso_codegen.build.firmware import float32_constant
+    from cso_codegen.codegen.firmware import float32_constant
 
     text = (folder / f"{ROBOT}_controller_f32.c").read_text()
     assert "#include <math.h>" not in text and f'#include "{ROBOT}_float_math.h"' in text
@@ -673,7 +673,7 @@ def test_float_kernel_prints_only_exact_float_literals(folder):
 
 def test_single_precision_rebuild_is_exact_apart_from_the_constants(a465_fns):
     """With constants left alone, the rewrites (!c, c ? x : 0) change no value."""
-    from cso_codegen.build.firmware import single_precision
+    from cso_codegen.codegen.firmware import single_precision
 
     step = a465_fns["cso_law_step"]
     same = single_precision(step, "same", constant=float)

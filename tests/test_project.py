@@ -48,11 +48,11 @@ def test_derive_never_imports_the_codegen_side():
 def test_runtime_never_imports_sympy_or_the_build_side():
     for path in (ROOT / "cso_codegen" / "runtime").glob("*.py"):
         bad = {m for m in _imports(path)
-               if m.split(".")[0] in ("sympy", "derive") or m.startswith("cso_codegen.build")}
+               if m.split(".")[0] in ("sympy", "derive") or m.startswith("cso_codegen.codegen")}
         assert not bad, f"{path.name} imports {bad}"
     code = ("import sys, numpy as np; from cso_codegen import load_robot; "
             "r = load_robot('a465_planar'); r.fk(np.zeros(3)); r.cso_law_step; "
-            "assert 'sympy' not in sys.modules and 'cso_codegen.build' not in sys.modules; "
+            "assert 'sympy' not in sys.modules and 'cso_codegen.codegen' not in sys.modules; "
             "print('ok')")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert out.stdout.strip() == "ok", out.stderr
@@ -60,7 +60,7 @@ def test_runtime_never_imports_sympy_or_the_build_side():
 
 def test_the_law_is_built_from_kinematics_only():
     """law.py must not touch the dynamic model (H, C, g, D live in model.dynamics)."""
-    tree = ast.parse((ROOT / "cso_codegen" / "build" / "law.py").read_text())
+    tree = ast.parse((ROOT / "cso_codegen" / "codegen" / "law.py").read_text())
     used = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)}
     used |= {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
     forbidden = {"dynamics", "task_space", "inertia", "coriolis", "gravity", "friction", "theta"}

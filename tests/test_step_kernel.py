@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cso_codegen.build.firmware import trig_joints
-from cso_codegen.build.law import KERNEL_OUTPUTS, gain_layout
+from cso_codegen.codegen.firmware import trig_joints
+from cso_codegen.codegen.law import KERNEL_OUTPUTS, gain_layout
 
 ROBOTS = ("a465_planar", "two_link_planar", "a465", "rrp_arm")
 
@@ -86,7 +86,7 @@ def test_the_sign_is_exact_at_eps_zero_and_a_boundary_layer_above():
     """(15) with sign(0) = 0 for ε = 0, bit for bit; s/(|s| + ε) for ε > 0."""
     import casadi as ca
 
-    from cso_codegen.build.law import _sign
+    from cso_codegen.codegen.law import _sign
 
     s, eps = ca.SX.sym("s"), ca.SX.sym("eps")
     f = ca.Function("sign", [s, eps], [_sign(s, eps)])

@@ -1,4 +1,4 @@
-"""The emitted sin+cos (templates/_sincos.c.j2, constants from cso_codegen/build/trig.py).
+"""The emitted sin+cos (templates/_sincos.c.j2, constants from cso_codegen/codegen/trig.py).
 
 Compiled with the host C compiler: the fast path against a wider reference (x86-64 long
 double for double, float64 for single) on ~200,000 points, libm's own results beyond the
@@ -27,7 +27,7 @@ import mpmath
 import numpy as np
 import pytest
 
-from cso_codegen.build.trig import FORMATS, fit_polynomial, sincos_constants
+from cso_codegen.codegen.trig import FORMATS, fit_polynomial, sincos_constants
 
 TEMPLATES = Path(__file__).resolve().parents[1] / "templates"
 CC = shutil.which("cc") or shutil.which("gcc")

@@ -2,7 +2,7 @@
 
 `ControlObserver` is a thin stateful layer over the generated, model-free
 ``cso_law_init``/``cso_law_step`` (eqs. (5)–(18), forward Euler at the sample period ``dt``; see
-``cso_codegen/build/law.py`` for the discretisation): it owns the controller state
+``cso_codegen/codegen/law.py`` for the discretisation): it owns the controller state
 [x̂, x̂˙_o, σ, s(0)] and keeps the last diagnostics (x, z, x̂˙, s, s_1, conditioning).
 
 `BackwardDifferenceController` is the paper's motivation: the same law (10)–(18) fed by a

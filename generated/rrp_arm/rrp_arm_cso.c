@@ -129,7 +129,7 @@ static rrp_arm_cso_status classify_inputs(const rrp_arm_real q[3],
  * tests/test_trig.py). k = x*2/pi rounded to an integer (by adding and subtracting
  * 1.25829120e+07f); r + y = x - k*pi/2 with pi/2 in three parts (Cody-Waite, k*P1 and k*P2
  * exact for |k| < 2^7) and y the rounding error of r; minimax polynomials in r*r on
- * |r| <= pi/4 (cso_codegen/build/trig.py); then +-sin r, +-cos r by k mod 4, from the low
+ * |r| <= pi/4 (cso_codegen/codegen/trig.py); then +-sin r, +-cos r by k mod 4, from the low
  * bits of x*2/pi + 1.25829120e+07f. Larger |x|, inf and NaN: libm sinf and cosf. */
 static void sin_cos(rrp_arm_real x, rrp_arm_real *s, rrp_arm_real *c)
 {
@@ -181,7 +181,7 @@ static void sin_cos(rrp_arm_real x, rrp_arm_real *s, rrp_arm_real *c)
  * tests/test_trig.py). k = x*2/pi rounded to an integer (by adding and subtracting
  * 6.755399441055744e+15); r + y = x - k*pi/2 with pi/2 in three parts (Cody-Waite, k*P1 and k*P2
  * exact for |k| < 2^18) and y the rounding error of r; minimax polynomials in r*r on
- * |r| <= pi/4 (cso_codegen/build/trig.py); then +-sin r, +-cos r by k mod 4, from the low
+ * |r| <= pi/4 (cso_codegen/codegen/trig.py); then +-sin r, +-cos r by k mod 4, from the low
  * bits of x*2/pi + 6.755399441055744e+15. Larger |x|, inf and NaN: libm sin and cos. */
 static void sin_cos(rrp_arm_real x, rrp_arm_real *s, rrp_arm_real *c)
 {
