@@ -118,8 +118,8 @@ class Api:
                         + [("sample_period", R), ("min_conditioning", R)])
 
         class State(ctypes.Structure):
-            _fields_ = [("x", R * state_size), ("samples", ctypes.c_long),
-                        ("ready", ctypes.c_uint)]
+            _fields_ = [("x", R * state_size), ("decay", R), ("decay_factor", R), ("kT", R),
+                        ("samples", ctypes.c_uint64), ("ready", ctypes.c_uint)]
 
         class Reference(ctypes.Structure):
             _fields_ = [("x_d", R * n), ("xd_dot", R * n), ("xd_ddot", R * n)]
@@ -127,7 +127,11 @@ class Api:
         class Output(ctypes.Structure):
             _fields_ = [field(p["name"], p["shape"][0]) for p in outputs]
 
+        class Quintic(ctypes.Structure):
+            _fields_ = [("start", R * n), ("delta", R * n), ("t_final", R)]
+
         self.Gains, self.State, self.Reference, self.Output = Gains, State, Reference, Output
+        self.Quintic = Quintic
         self.layout, self.state_size = layout, state_size
         self.output_names = [p["name"] for p in outputs]
         self.lib = lib = ctypes.CDLL(str(lib_path))
@@ -140,6 +144,16 @@ class Api:
                               ctypes.POINTER(R * n), ctypes.POINTER(Reference),
                               ctypes.POINTER(Output))
         self.init.restype = self.step.restype = ctypes.c_int
+        self.time = getattr(lib, f"{self.robot}_cso_time")
+        self.time.argtypes = (ctypes.POINTER(State), ctypes.POINTER(Gains), ctypes.c_uint64,
+                              ctypes.POINTER(R))
+        self.quintic_init = getattr(lib, f"{self.robot}_cso_quintic_init")
+        self.quintic_init.argtypes = (ctypes.POINTER(Quintic), ctypes.POINTER(R * n),
+                                      ctypes.POINTER(R * n), R)
+        self.quintic_eval = getattr(lib, f"{self.robot}_cso_quintic_eval")
+        self.quintic_eval.argtypes = (ctypes.POINTER(Quintic), R, ctypes.POINTER(Reference))
+        for fn in (self.time, self.quintic_init, self.quintic_eval):
+            fn.restype = ctypes.c_int
 
     def gains(self, vector, T: float, min_conditioning: float = 0.0):
         g = self.Gains()
@@ -218,381 +232,11 @@ def test_firmware_library_is_strict_c99(gen, robot, cc, precision, tmp_path):
 
 # --- status codes and re-entrancy, driven from C -------------------------------------------
 
-STATUS_TEST_C = r"""
-/* Drives every status code of the firmware API and two interleaved controllers. */
-#include <float.h>
-#include <math.h>
-#include <stdio.h>
-#include <string.h>
-
-#include "@robot@_cso.h"
-
-#define N @R@_CSO_DOF
-#define R(v) @R@_CSO_REAL(v)
-typedef @robot@_real real;
-#ifdef @R@_CSO_SINGLE
-#define BIG (FLT_MAX / R(2.0))
-#else
-#define BIG (DBL_MAX / 2.0)
-#endif
-
-static int failures;
-#define CHECK(name, cond) do { if (cond) { printf("PASS %s\n", name); } \
-    else { printf("FAIL %s\n", name); ++failures; } } while (0)
-
-static void good_gains(@robot@_cso_gains *g, real scale)
-{
-    int i;
-    for (i = 0; i < N; ++i) {
-        g->Kp[i] = R(8.0) * scale;
-        g->Lambda_x[i] = R(19.0) + (real)(5 * i);
-        g->Lambda_z[i] = R(19.0) + (real)(5 * i);
-        g->K_beta[i] = R(8.0) + (real)(3 * i);
-        g->K_gamma[i] = R(0.08) * scale;
-    }
-    g->k_d = R(30.0);
-    g->k = R(0.01);
-    g->sign_eps = R(0.0);
-    g->sample_period = R(0.001);
-    g->min_conditioning = R(0.05);
-}
-
-static void good_q(real q[N], real wiggle)
-{
-    int i;
-    for (i = 0; i < N; ++i) {
-        q[i] = i == 0 ? R(1.5707963) : i == 1 ? R(-1.5707963) : R(0.1);
-    }
-    q[0] += wiggle;
-}
-
-static void good_ref(@robot@_cso_reference *ref)
-{
-    int i;
-    for (i = 0; i < N; ++i) {
-        ref->x_d[i] = R(0.1) * (real)(i + 1);
-        ref->xd_dot[i] = R(0.01);
-        ref->xd_ddot[i] = R(0.0);
-    }
-}
-
-static int tau_zero(const @robot@_cso_output *out)
-{
-    int i;
-    for (i = 0; i < N; ++i) {
-        if (out->tau[i] != R(0.0)) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
-/* A failing init must not touch the state: prefilled bytes stay. */
-static void init_fails(const char *name, const @robot@_cso_gains *g, const real q0[N],
-                       const @robot@_cso_reference *ref, int start, @robot@_cso_status want)
-{
-    @robot@_cso_state st, pattern;
-    @robot@_cso_status got;
-    memset(&st, 0xA5, sizeof st);
-    memcpy(&pattern, &st, sizeof st);
-    got = @robot@_cso_init(&st, g, q0, ref, (@robot@_cso_start)start);
-    CHECK(name, got == want && memcmp(&st, &pattern, sizeof st) == 0);
-}
-
-/* A failing step must not touch the state and must zero tau. */
-static void step_fails(const char *name, @robot@_cso_state *st, const @robot@_cso_gains *g,
-                       const real q[N], const @robot@_cso_reference *ref,
-                       @robot@_cso_status want)
-{
-    @robot@_cso_state before;
-    @robot@_cso_output out;
-    @robot@_cso_status got;
-    int i;
-    memcpy(&before, st, sizeof before);
-    for (i = 0; i < N; ++i) {
-        out.tau[i] = R(7.0);
-    }
-    got = @robot@_cso_step(st, g, q, ref, &out);
-    CHECK(name, got == want && memcmp(&before, st, sizeof before) == 0 && tau_zero(&out));
-    if (got != want) {
-        printf("  got %d (%s), want %d\n", (int)got, @robot@_cso_status_text(got), (int)want);
-    }
-}
-
-static void bad_gains(void)
-{
-    @robot@_cso_gains g;
-    @robot@_cso_reference ref;
-    real q[N];
-    good_q(q, R(0.0));
-    good_ref(&ref);
-#define BAD(label, field, value) do { good_gains(&g, R(1.0)); g.field = value; \
-        init_fails("init rejects " label, &g, q, &ref, @R@_CSO_START_DESIRED, @R@_CSO_ERR_GAINS); \
-        CHECK("check_gains rejects " label, @robot@_cso_check_gains(&g) == @R@_CSO_ERR_GAINS); \
-    } while (0)
-    BAD("Kp = 0", Kp[0], R(0.0));
-    BAD("Kp < 0", Kp[N - 1], R(-1.0));
-    BAD("Lambda_x = NaN", Lambda_x[0], NAN);
-    BAD("Lambda_z = inf", Lambda_z[N - 1], INFINITY);
-    BAD("K_beta = 0", K_beta[1], R(0.0));
-    BAD("K_gamma = -inf", K_gamma[0], -INFINITY);
-    BAD("k_d = 0", k_d, R(0.0));
-    BAD("k = NaN", k, NAN);
-    BAD("k < 0", k, R(-0.01));
-    BAD("sign_eps < 0", sign_eps, R(-1.0));
-    BAD("sign_eps = inf", sign_eps, INFINITY);
-    BAD("sample_period = 0", sample_period, R(0.0));
-    BAD("sample_period = NaN", sample_period, NAN);
-    BAD("min_conditioning = 1", min_conditioning, R(1.0));
-    BAD("min_conditioning < 0", min_conditioning, R(-0.1));
-    BAD("min_conditioning = NaN", min_conditioning, NAN);
-#undef BAD
-    good_gains(&g, R(1.0));
-    CHECK("check_gains accepts the good gains", @robot@_cso_check_gains(&g) == @R@_CSO_OK);
-    g.sign_eps = R(0.01);
-    CHECK("check_gains accepts sign_eps > 0", @robot@_cso_check_gains(&g) == @R@_CSO_OK);
-    CHECK("check_gains rejects NULL", @robot@_cso_check_gains(0) == @R@_CSO_ERR_ARGUMENT);
-}
-
-static void bad_init(void)
-{
-    @robot@_cso_gains g;
-    @robot@_cso_reference ref;
-    @robot@_cso_state st;
-    real q[N], zero[N];
-    int i;
-    good_gains(&g, R(1.0));
-    good_ref(&ref);
-    for (i = 0; i < N; ++i) {
-        zero[i] = R(0.0);
-    }
-    good_q(q, R(0.0));
-    q[1] = NAN;
-    init_fails("init rejects NaN q0", &g, q, &ref, @R@_CSO_START_DESIRED, @R@_CSO_ERR_MEASUREMENT);
-    good_q(q, R(0.0));
-    ref.xd_dot[0] = INFINITY;
-    init_fails("init rejects inf xd_dot(0)", &g, q, &ref, @R@_CSO_START_MEASURED,
-               @R@_CSO_ERR_REFERENCE);
-    good_ref(&ref);
-    init_fails("init rejects a singular q0", &g, zero, &ref, @R@_CSO_START_DESIRED,
-               @R@_CSO_ERR_SINGULAR);
-    init_fails("init rejects an unknown start", &g, q, &ref, 7, @R@_CSO_ERR_ARGUMENT);
-    init_fails("init rejects NULL gains", 0, q, &ref, @R@_CSO_START_DESIRED, @R@_CSO_ERR_ARGUMENT);
-    CHECK("init rejects NULL state", @robot@_cso_init(0, &g, q, &ref, @R@_CSO_START_DESIRED)
-          == @R@_CSO_ERR_ARGUMENT);
-    CHECK("init succeeds (desired)",
-          @robot@_cso_init(&st, &g, q, &ref, @R@_CSO_START_DESIRED) == @R@_CSO_OK
-          && st.samples == 0);
-    CHECK("init succeeds (measured)",
-          @robot@_cso_init(&st, &g, q, &ref, @R@_CSO_START_MEASURED) == @R@_CSO_OK);
-}
-
-static void bad_steps(void)
-{
-    @robot@_cso_gains g, g_bad;
-    @robot@_cso_reference ref, ref_bad;
-    @robot@_cso_state st, control, fresh;
-    @robot@_cso_output out, out_control;
-    real q[N], q_bad[N];
-    int k, i;
-    long samples;
-    good_gains(&g, R(1.0));
-    good_ref(&ref);
-    good_q(q, R(0.0));
-    memset(&fresh, 0, sizeof fresh);
-    step_fails("step before init", &fresh, &g, q, &ref, @R@_CSO_ERR_NOT_INITIALIZED);
-    CHECK("init", @robot@_cso_init(&st, &g, q, &ref, @R@_CSO_START_DESIRED) == @R@_CSO_OK);
-    for (k = 0; k < 10; ++k) {
-        good_q(q, R(1e-4) * (real)k);
-        CHECK("good step", @robot@_cso_step(&st, &g, q, &ref, &out) == @R@_CSO_OK);
-    }
-    CHECK("samples count the good steps", st.samples == 10);
-    memcpy(&control, &st, sizeof st);
-    samples = st.samples;
-
-    memcpy(q_bad, q, sizeof q);
-    q_bad[1] = NAN;
-    step_fails("step rejects NaN q", &st, &g, q_bad, &ref, @R@_CSO_ERR_MEASUREMENT);
-    memcpy(q_bad, q, sizeof q);
-    q_bad[0] = INFINITY;
-    step_fails("step rejects inf q", &st, &g, q_bad, &ref, @R@_CSO_ERR_MEASUREMENT);
-    ref_bad = ref;
-    ref_bad.x_d[0] = NAN;
-    step_fails("step rejects NaN x_d", &st, &g, q, &ref_bad, @R@_CSO_ERR_REFERENCE);
-    ref_bad = ref;
-    ref_bad.xd_dot[N - 1] = INFINITY;
-    step_fails("step rejects inf xd_dot", &st, &g, q, &ref_bad, @R@_CSO_ERR_REFERENCE);
-    ref_bad = ref;
-    ref_bad.xd_ddot[0] = -INFINITY;
-    step_fails("step rejects -inf xd_ddot", &st, &g, q, &ref_bad, @R@_CSO_ERR_REFERENCE);
-    g_bad = g;
-    g_bad.Kp[1] = NAN;
-    step_fails("step rejects NaN Kp", &st, &g_bad, q, &ref, @R@_CSO_ERR_GAINS);
-    g_bad = g;
-    g_bad.k = INFINITY;
-    step_fails("step rejects inf k", &st, &g_bad, q, &ref, @R@_CSO_ERR_GAINS);
-    g_bad = g;
-    g_bad.sample_period = INFINITY;
-    step_fails("step rejects inf sample_period", &st, &g_bad, q, &ref, @R@_CSO_ERR_GAINS);
-    g_bad = g;
-    g_bad.min_conditioning = NAN;
-    step_fails("step rejects NaN min_conditioning", &st, &g_bad, q, &ref, @R@_CSO_ERR_GAINS);
-    g_bad = g;
-    g_bad.sign_eps = NAN;
-    step_fails("step rejects NaN sign_eps", &st, &g_bad, q, &ref, @R@_CSO_ERR_GAINS);
-    for (i = 0; i < N; ++i) {
-        q_bad[i] = R(0.0);
-    }
-    step_fails("step rejects a singular q", &st, &g, q_bad, &ref, @R@_CSO_ERR_SINGULAR);
-    memcpy(q_bad, q, sizeof q);
-    q_bad[1] = R(2e-3);
-    step_fails("step rejects q near a singularity", &st, &g, q_bad, &ref, @R@_CSO_ERR_SINGULAR);
-    g_bad = g;
-    g_bad.min_conditioning = R(0.999);
-    step_fails("the singularity threshold is the gains' min_conditioning", &st, &g_bad, q, &ref,
-               @R@_CSO_ERR_SINGULAR);
-    ref_bad = ref;
-    ref_bad.x_d[0] = BIG;
-    step_fails("step rejects a result that overflows", &st, &g, q, &ref_bad, @R@_CSO_ERR_RESULT);
-    step_fails("step rejects NULL q", &st, &g, 0, &ref, @R@_CSO_ERR_ARGUMENT);
-    CHECK("step rejects NULL out",
-          @robot@_cso_step(&st, &g, q, &ref, 0) == @R@_CSO_ERR_ARGUMENT);
-    CHECK("failed steps do not count", st.samples == samples);
-
-    /* Nothing lost: the next good step is the one that would have come without them. */
-    CHECK("step after failures", @robot@_cso_step(&st, &g, q, &ref, &out) == @R@_CSO_OK);
-    CHECK("control step",
-          @robot@_cso_step(&control, &g, q, &ref, &out_control) == @R@_CSO_OK);
-    CHECK("failures leave no trace", memcmp(&st, &control, sizeof st) == 0
-          && memcmp(out.tau, out_control.tau, sizeof out.tau) == 0);
-
-    /* Far from the threshold but below a configurable one of 0: accepted. */
-    g_bad = g;
-    g_bad.min_conditioning = R(0.0);
-    memcpy(q_bad, q, sizeof q);
-    q_bad[1] = R(2e-3);
-    CHECK("min_conditioning = 0 accepts q near a singularity",
-          @robot@_cso_step(&control, &g_bad, q_bad, &ref, &out) == @R@_CSO_OK);
-}
-
-#define STEPS 300
-static void two_controllers(void)
-{
-    static real alone[2][STEPS][N], together[2][STEPS][N];
-    @robot@_cso_gains g[2];
-    @robot@_cso_state st[2];
-    @robot@_cso_reference ref;
-    @robot@_cso_quintic traj;
-    @robot@_cso_output out;
-    real q[N], start[N], goal[N];
-    int c, k, ok = 1;
-    for (k = 0; k < N; ++k) {
-        start[k] = R(0.1) * (real)(k + 1);
-        goal[k] = start[k] + R(0.05);
-    }
-    ok &= @robot@_cso_quintic_init(&traj, start, goal, R(0.2)) == @R@_CSO_OK;
-    good_gains(&g[0], R(1.0));
-    good_gains(&g[1], R(1.5));
-    g[1].sign_eps = R(0.02);
-    for (c = 0; c < 2; ++c) {           /* each alone */
-        good_q(q, R(0.0));
-        @robot@_cso_quintic_eval(&traj, R(0.0), &ref);
-        ok &= @robot@_cso_init(&st[c], &g[c], q, &ref, c == 0 ? @R@_CSO_START_DESIRED
-                                       : @R@_CSO_START_MEASURED) == @R@_CSO_OK;
-        for (k = 0; k < STEPS; ++k) {
-            good_q(q, R(1e-4) * (real)k);
-            @robot@_cso_quintic_eval(&traj, @robot@_cso_time(&st[c], &g[c]), &ref);
-            ok &= @robot@_cso_step(&st[c], &g[c], q, &ref, &out) == @R@_CSO_OK;
-            memcpy(alone[c][k], out.tau, sizeof out.tau);
-        }
-    }
-    for (c = 0; c < 2; ++c) {           /* both, interleaved */
-        good_q(q, R(0.0));
-        @robot@_cso_quintic_eval(&traj, R(0.0), &ref);
-        ok &= @robot@_cso_init(&st[c], &g[c], q, &ref, c == 0 ? @R@_CSO_START_DESIRED
-                                       : @R@_CSO_START_MEASURED) == @R@_CSO_OK;
-    }
-    for (k = 0; k < STEPS; ++k) {
-        for (c = 1; c >= 0; --c) {
-            good_q(q, R(1e-4) * (real)k);
-            @robot@_cso_quintic_eval(&traj, @robot@_cso_time(&st[c], &g[c]), &ref);
-            ok &= @robot@_cso_step(&st[c], &g[c], q, &ref, &out) == @R@_CSO_OK;
-            memcpy(together[c][k], out.tau, sizeof out.tau);
-        }
-    }
-    CHECK("two controllers run", ok);
-    CHECK("two controllers differ", memcmp(alone[0], alone[1], sizeof alone[0]) != 0);
-    CHECK("two interleaved controllers do not interfere",
-          memcmp(alone, together, sizeof alone) == 0);
-}
-
-static void quintic(void)
-{
-    @robot@_cso_quintic traj;
-    @robot@_cso_reference a, b;
-    real start[N], goal[N], bad[N];
-    int i, ok;
-    for (i = 0; i < N; ++i) {
-        start[i] = R(0.25) * (real)(i + 1);
-        goal[i] = start[i] + R(0.5);
-        bad[i] = start[i];
-    }
-    CHECK("quintic rejects t_final = 0", @robot@_cso_quintic_init(&traj, start, goal, R(0.0))
-          == @R@_CSO_ERR_REFERENCE);
-    CHECK("quintic rejects t_final = NaN", @robot@_cso_quintic_init(&traj, start, goal, NAN)
-          == @R@_CSO_ERR_REFERENCE);
-    bad[0] = INFINITY;
-    CHECK("quintic rejects an infinite goal", @robot@_cso_quintic_init(&traj, start, bad, R(2.0))
-          == @R@_CSO_ERR_REFERENCE);
-    CHECK("quintic init", @robot@_cso_quintic_init(&traj, start, goal, R(2.0)) == @R@_CSO_OK);
-    ok = 1;
-    @robot@_cso_quintic_eval(&traj, R(-1.0), &a);
-    @robot@_cso_quintic_eval(&traj, R(0.0), &b);
-    for (i = 0; i < N; ++i) {
-        ok &= a.x_d[i] == start[i] && b.x_d[i] == start[i];
-        ok &= a.xd_dot[i] == R(0.0) && a.xd_ddot[i] == R(0.0);
-        ok &= b.xd_dot[i] == R(0.0) && b.xd_ddot[i] == R(0.0);
-    }
-    CHECK("quintic rests at start before and at t = 0", ok);
-    @robot@_cso_quintic_eval(&traj, R(1.0), &a);
-    ok = 1;
-    for (i = 0; i < N; ++i) {
-        ok &= a.x_d[i] == start[i] + R(0.25);                      /* half of delta = 0.5 */
-        ok &= a.xd_dot[i] == R(0.5) * R(1.875) / R(2.0);            /* peak velocity */
-        ok &= a.xd_ddot[i] == R(0.0);                               /* inflection */
-    }
-    CHECK("quintic midpoint", ok);
-    @robot@_cso_quintic_eval(&traj, R(2.0), &a);
-    @robot@_cso_quintic_eval(&traj, R(50.0), &b);
-    ok = memcmp(&a, &b, sizeof a) == 0;
-    for (i = 0; i < N; ++i) {
-        ok &= a.x_d[i] == goal[i] && a.xd_dot[i] == R(0.0) && a.xd_ddot[i] == R(0.0);
-    }
-    CHECK("quintic holds the goal at and after t_final", ok);
-}
-
-int main(void)
-{
-    int code;
-    bad_gains();
-    bad_init();
-    bad_steps();
-    two_controllers();
-    quintic();
-    for (code = 0; code <= 8; ++code) {
-        CHECK("status text", strcmp(@robot@_cso_status_text((@robot@_cso_status)code),
-                                    "unknown status") != 0);
-    }
-    CHECK("unknown status text", strcmp(@robot@_cso_status_text((@robot@_cso_status)99),
-                                        "unknown status") == 0);
-    printf("%d failure(s)\n", failures);
-    return failures != 0;
-}
-"""
+STATUS_TEST_C = Path(__file__).parent / "fixtures" / "firmware_status_test.c"
 
 
 def status_test_source(robot: str) -> str:
-    return STATUS_TEST_C.replace("@robot@", robot).replace("@R@", robot.upper())
+    return STATUS_TEST_C.read_text().replace("@robot@", robot).replace("@R@", robot.upper())
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
@@ -617,9 +261,99 @@ def test_status_codes_and_reentrancy_from_c(gen, robot, cc, precision, tmp_path)
                  "step rejects a singular q", "step rejects a result that overflows",
                  "the singularity threshold is the gains' min_conditioning",
                  "failures leave no trace", "two interleaved controllers do not interfere",
-                 "quintic holds the goal at and after t_final"):
+                 "quintic holds the goal at and after t_final", "step rejects Kp = -8",
+                 "step rejects k_d = 0", "step rejects sample_period < 0",
+                 "step rejects k changed since init", "time rejects NULL t",
+                 "quintic_eval rejects NULL reference",
+                 "time is exact however far the count has gone"):
         assert case in passed, case
     assert result.stderr == ""
+
+
+# --- the clock ------------------------------------------------------------------------------
+
+DAY = 86400 * 1000   # samples at 1 kHz
+CLOCK_STARTS = (2**32 - 40, 30 * DAY, 2**40)   # across 2^32, 30 days in, 35 years in
+
+
+def clock_run(api: Api, start: int, steps: int = 200) -> bytes:
+    """tau of ``steps`` samples of a move from the observer's measured start (s(0) != 0, so
+    s_d decays), with the sample count set to ``start`` after init and the move timed from
+    there; the bytes of every tau."""
+    vector = np.array([6.0, 8.0, 11.0, 19.0, 24.0, 30.0, 21.0, 26.0, 31.0, 8.0, 9.0, 10.0,
+                       0.08, 0.09, 0.1, 30.0, 0.5, 0.0])
+    g = api.gains(vector, 1e-3, 0.05)
+    q0 = np.array([1.5707963, -1.5707963, 0.1])
+    traj = api.Quintic()
+    assert api.quintic_init(traj, api.vec([0.40, 0.30, 0.1]), api.vec([0.45, 0.25, 0.3]),
+                            0.15) == 0
+    st, ref, out, t = api.State(), api.Reference(), api.Output(), api.real()
+    assert api.quintic_eval(traj, 0.0, ref) == 0
+    assert api.init(st, g, api.vec(q0), ref, 0) == 0
+    st.samples = start
+    taus = []
+    for k in range(steps):
+        q = q0 + 1e-3 * np.array([np.sin(0.03 * k), 0.5 * k / steps, -0.2 * k / steps])
+        assert api.time(st, g, start, ctypes.byref(t)) == 0
+        assert api.quintic_eval(traj, t, ref) == 0
+        assert api.step(st, g, api.vec(q), ref, out) == 0
+        taus.append(bytes(out)[:api.n * ctypes.sizeof(api.real)])
+    assert st.samples == (start + steps) % 2**64
+    return b"".join(taus)
+
+
+@pytest.mark.parametrize("precision", PRECISIONS)
+def test_a_controller_started_late_matches_one_started_at_zero(folder, precision, tmp_path):
+    """The step needs no absolute time and the reference is timed from the move's start:
+    a count started near 2^32, 30 days or 35 years in gives the tau of a count from 0, bit
+    for bit (with the old (float)samples * T, 30 days in t moves in steps of 0.25 s)."""
+    api = shared_api(folder, precision, tmp_path)
+    first = clock_run(api, 0)
+    assert len(set(first)) > 1
+    for start in CLOCK_STARTS:
+        assert clock_run(api, start) == first, start
+
+
+FAKE_KERNEL_C = Path(__file__).parent / "fixtures" / "fake_step_kernel.c"
+
+
+def test_conditioning_that_is_not_a_number_at_most_one_is_refused(folder, tmp_path):
+    """n/(|J|_F |J^-1|_F) <= 1: inf (a structurally singular J), NaN and 1.5 stop the arm;
+    1 and 1 + 2^-11 (rounding) run. The kernel is a stand-in (fake_step_kernel.c) whose
+    conditioning is q[0]/q[1]; min_conditioning is 0.05."""
+    cc = need("cc")
+    data = manifest(folder)
+    step = next(f for f in data["functions"] if f["name"] == "cso_step_kernel")
+    names = [p["name"] for p in step["outputs"]]
+    kernels = data["firmware"]["kernels"]["double"]
+    evolving = next(p for p in step["outputs"] if p["name"] == "state_next")["shape"][0]
+    lib = tmp_path / "libfake.so"
+    compile_c(cc, lib, [folder / f"{ROBOT}_cso.c", FAKE_KERNEL_C],
+              ["-std=c99", "-O2", "-fPIC", "-shared", "-I", str(folder),
+               f"-DFAKE_HEADER=\"{ROBOT}_controller.h\"",
+               f"-DFAKE_INIT={kernels['init']['symbol']}",
+               f"-DFAKE_STEP={kernels['step']['symbol']}", f"-DFAKE_N={data['dof']}",
+               f"-DFAKE_STATE={4 * data['dof']}", f"-DFAKE_EVOLVING={evolving}",
+               f"-DFAKE_CONDITIONING={names.index('conditioning')}",
+               f"-DFAKE_OUTPUTS={len(names)}"])
+    api = Api(lib, folder, "double")
+    g = api.gains(np.linspace(1.0, 2.0, data["controller"]["gain_layout"][-1]["offset"] + 1),
+                  1e-3, 0.05)
+    ref = api.reference([0.1] * 3, [0.0] * 3, [0.0] * 3)
+    ERR_SINGULAR = 5
+    for q01, want in (((1.0, 0.0), ERR_SINGULAR), ((0.0, 0.0), ERR_SINGULAR),
+                      ((1.5, 1.0), ERR_SINGULAR), ((-1.0, 0.0), ERR_SINGULAR),
+                      ((0.01, 1.0), ERR_SINGULAR), ((1.0, 1.0), 0),
+                      ((1.0 + 2.0**-11, 1.0), 0), ((0.5, 1.0), 0)):
+        q = api.vec([*q01, 0.3])
+        st = api.State()
+        assert api.init(st, g, q, ref, 1) == want, q01
+        good = api.State()
+        assert api.init(good, g, api.vec([0.5, 1.0, 0.3]), ref, 1) == 0
+        before, out = bytes(good), api.Output()
+        assert api.step(good, g, q, ref, out) == want, q01
+        if want != 0:
+            assert bytes(good) == before
 
 
 def test_exported_symbols_carry_the_robot_prefix(folder, tmp_path):
@@ -830,12 +564,13 @@ def test_float_demo_tracks_double_closed_loop(demo_runs, python_reference, gen):
     early = d["t"] < FLOAT_EARLY
     assert dx[early].max() <= FLOAT_EARLY_TOL
     assert (dx.max(axis=0) <= np.array(FLOAT_X_TOL)).all(), dx.max(axis=0)
-    # Both runs meet the same error bands after the first 2 s (paper: below 1 mm, 0.5 deg).
+    # Both runs meet the paper's error bands after the first 2 s: below 1 mm and 0.5 deg
+    # (measured, double and float alike: 0.40 / 0.78 mm, 0.19 deg).
     x_d = python_reference.series["x_d"]
     settled = d["t"] >= 2.0
     for x in (x_double, x_single):
         error = np.abs(x - x_d)[settled].max(axis=0)
-        assert (error <= np.array([2e-3, 2e-3, math.radians(0.5)])).all(), error
+        assert (error <= np.array([1e-3, 1e-3, math.radians(0.5)])).all(), error
 
 
 def test_demo_is_clean_under_asan_and_ubsan(folder, tmp_path):

@@ -9,6 +9,8 @@ accuracy on the same draws.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, event, given, settings
@@ -117,14 +119,14 @@ def test_api_step_matches_cso_law_step_and_reports_its_status(apis, a465_fns, da
                                                           min_conditioning):
     api, case = apis["double"], draw_case(data, away=0.002)
     g, state, ref, status = start_api(api, case, min_conditioning)
-    if status != OK:                                # init tests conditioning at threshold 0
-        return
+    assert status == OK                             # init tests conditioning at threshold 0
+    t = case["samples"] * case["T"]
     state.x = (api.real * api.state_size)(*case["state"])
     state.samples = case["samples"]
+    state.decay = math.exp(-case["gains"][16] * t)   # the s_d decay after `samples` steps
     before = bytes(state)
     out = api.Output()
     status = api.step(state, g, api.vec(case["q"]), ref, out)
-    t = case["samples"] * case["T"]
     want = dict(zip(a465_fns["cso_law_step"].name_out(), (np.array(r).ravel() for r in
                 a465_fns["cso_law_step"].call([case["q"], t, case["state"], case["x_d"],
                                            case["xd_dot"], case["xd_ddot"], case["gains"],
@@ -141,6 +143,8 @@ def test_api_step_matches_cso_law_step_and_reports_its_status(apis, a465_fns, da
         return
     np.testing.assert_allclose(np.array(state.x), want["state_next"], rtol=TOL, atol=TOL)
     assert state.samples == case["samples"] + 1
+    decay = math.exp(-case["gains"][16] * t) * math.exp(-case["gains"][16] * case["T"])
+    assert state.decay == pytest.approx(decay, rel=1e-15, abs=np.finfo(float).tiny)
     for name, value in api.outputs(out).items():
         np.testing.assert_allclose(value, want[name], rtol=TOL, atol=TOL, err_msg=name)
 
@@ -155,12 +159,12 @@ def test_single_precision_step_matches_cso_law_step_to_float_accuracy(apis, a465
     g, state, ref, status = start_api(api, case, 0.0)
     assert status == OK
     state.x = (api.real * api.state_size)(*case["state"])
-    state.samples = case["samples"] % 20000   # t <= 200 s: float time keeps 1e-5 s
+    t = case["samples"] * case["T"]
+    state.decay = math.exp(-case["gains"][16] * t)   # rounded to float by ctypes
     out = api.Output()
     assert api.step(state, g, api.vec(case["q"]), ref, out) == OK
     rounded = {k: np.asarray(v, dtype=np.float32).astype(float) for k, v in case.items()
                if k not in ("samples", "start")}
-    t = float(np.float32(np.float32(state.samples - 1) * np.float32(case["T"])))
     fn = a465_fns["cso_law_step"]
     want = dict(zip(fn.name_out(), (np.array(r).ravel() for r in fn.call(
         [rounded["q"], t, rounded["state"], rounded["x_d"], rounded["xd_dot"],

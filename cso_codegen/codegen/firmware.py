@@ -36,6 +36,7 @@ puts it into the artifact.
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -191,9 +192,9 @@ def single_precision(fn: ca.Function, name: str, constant=float32_constant) -> c
 # Where each port of cso_law_init / cso_step_kernel comes from or goes to, in the C
 # wrapper (a gain block is passed as its struct member: nothing is packed).
 def _step_inputs(gain_sizes: dict) -> dict:
-    ports = {"q": "q", "sin_q": "sin_q", "cos_q": "cos_q", "decay": "&decay", "state": "st->x",
-             "x_d": "ref->x_d", "xd_dot": "ref->xd_dot", "xd_ddot": "ref->xd_ddot",
-             "T": "&g->sample_period"}
+    ports = {"q": "q", "sin_q": "sin_q", "cos_q": "cos_q", "decay": "&st->decay",
+             "state": "st->x", "x_d": "ref->x_d", "xd_dot": "ref->xd_dot",
+             "xd_ddot": "ref->xd_ddot", "T": "&g->sample_period"}
     ports.update({name: f"g->{name}" if size > 1 else f"&g->{name}"
                   for name, size in gain_sizes.items()})
     return ports
@@ -206,9 +207,12 @@ INIT_INPUTS = {"q": "q0", "x_d": "ref0->x_d", "xd_dot": "ref0->xd_dot", "gains":
                "observer_start": "&start_code"}
 INIT_OUTPUTS = {"state": "fresh"}
 # At init the step runs once on the fresh state for its conditioning only (t = 0).
-PROBE_REPLACED = {"state": "fresh", "x_d": "ref0->x_d", "xd_dot": "ref0->xd_dot",
-                  "xd_ddot": "ref0->xd_ddot", "q": "q0"}
-PROBE_OUTPUTS = {"conditioning": "&conditioning"}
+PROBE_REPLACED = {"state": "fresh", "decay": "&decay", "x_d": "ref0->x_d",
+                  "xd_dot": "ref0->xd_dot", "xd_ddot": "ref0->xd_ddot", "q": "q0"}
+# Every output gets a place (the float kernel has no NULL tests, see without_null_tests).
+PROBE_OUTPUTS = dict({k: v.replace("out->", "probe_out.") for k, v in STEP_OUTPUTS.items()},
+                     state_next="probe_next", conditioning="&conditioning",
+                     finite_probe="&probe_sum")
 
 
 def trig_joints(kernel: ca.Function) -> list[int]:
@@ -356,7 +360,7 @@ def firmware_context(model: RobotModel, functions: dict[str, ca.Function],
         "wiring": {
             "step": _wiring(kernel_spec, step_inputs, STEP_OUTPUTS),
             "init": _wiring(specs["cso_law_init"], INIT_INPUTS, INIT_OUTPUTS),
-            "probe": _wiring(kernel_spec, probe_inputs, PROBE_OUTPUTS, every_output=False),
+            "probe": _wiring(kernel_spec, probe_inputs, PROBE_OUTPUTS),
         },
         "files": {"header": f"{name}_cso.h", "source": f"{name}_cso.c",
                   "kernel_double": f"{name}_controller.c",
@@ -392,6 +396,33 @@ def demo_context(model: RobotModel, functions: dict[str, ca.Function],
                   for k in ("forward_dynamics", "inertia", "fk", "jacobian_inv")},
         "file": f"demo/{desc.name}_demo.c",
     }
+
+
+# CasADi prints every read of an input as ``arg[i]? arg[i][j] : 0`` and every write of an
+# output as ``if (res[i]!=0) res[i][j]=...``: a NULL pointer means "zeros" / "not wanted".
+# <robot>_cso.c passes every pointer, so in the float kernel (called by nothing else)
+# these tests are dead weight: one load and one branch per element, 92 of the 877
+# Thumb-2 instructions of the a465_planar step.
+_ARG_READ = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
+_RES_WRITE = re.compile(r"if \(res\[(\d+)\]!=0\) (res\[\1\]\[\d+\]=)")
+_NULL_NOTE = ("/* cso_codegen (firmware.py): the NULL tests of arg[i] and res[i] are removed from\n"
+              " * the kernels below; every pointer passed to them must be valid (the wrapper\n"
+              " * <robot>_cso.c passes all of them). */\n")
+
+
+def without_null_tests(c_source: str) -> str:
+    """``c_source`` with CasADi's NULL tests of ``arg[i]``/``res[i]`` removed, and a note.
+
+    Exact for non-NULL pointers (the same loads and stores, in the same order); refuses a
+    source where any other use of a NULL ``arg``/``res`` is left (a printing change of
+    CasADi's would show here, not as a crash).
+    """
+    text = _RES_WRITE.sub(r"\2", _ARG_READ.sub(r"arg[\1][\2]", c_source))
+    left = re.findall(r"(?:arg|res)\[\d+\]\s*(?:\?|!=\s*0)", text)
+    if left:
+        raise FirmwareError(f"float kernel: NULL tests of another form are left: {left[:3]}")
+    head_end = text.index("*/") + 3
+    return text[:head_end] + _NULL_NOTE + text[head_end:]
 
 
 # What <robot>_cso.c itself calls in a float build: exp(-k t) (only when s(0) != 0) and
@@ -431,9 +462,11 @@ def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env,
         math_header = context["files"]["float_math"]
         files[math_header] = env.get_template("firmware_float_math.h.j2").render(
             **context, libm=[(f, _LIBM_ARITY.get(f, 1)) for f in LIBM_NAMES]).encode()
-        files.update(casadi_sources(f"{name}_controller{FLOAT_SUFFIX}", single,
-                                    real=REAL_SINGLE, include_math=False,
-                                    includes=(math_header,)))
+        unit = f"{name}_controller{FLOAT_SUFFIX}"
+        kernel = casadi_sources(unit, single, real=REAL_SINGLE, include_math=False,
+                                includes=(math_header,))
+        kernel[f"{unit}.c"] = without_null_tests(kernel[f"{unit}.c"].decode()).encode()
+        files.update(kernel)
     for template, target in (("firmware_cso.h.j2", context["files"]["header"]),
                              ("firmware_cso.c.j2", context["files"]["source"])):
         files[target] = env.get_template(template).render(**context).encode()

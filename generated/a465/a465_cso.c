@@ -5,12 +5,12 @@
  * The firmware API of a465_cso.h around the CasADi kernels cso_law_init / cso_step_kernel:
  * a465_controller.c (double) or a465_controller_f32.c (float, with A465_CSO_SINGLE).
  * A step computes sin/cos of the joints here (one pair per revolute joint, sin_cos below)
- * and exp(-k t) only when s(0) != 0, then calls the kernel, which writes the outputs and
+ * and takes exp(-k t) from the state (one product per step), then calls the kernel, which writes the outputs and
  * the next state into a local array plus a sum of tau and that state: one test of the
  * sum says every input and result is finite. The caller's state is written last, after
  * every check.
  */
-#include <limits.h>
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -24,6 +24,8 @@
 #define A465_CSO_INIT_SZ(what) a465_cso_law_init_f32_SZ_##what
 #define A465_CSO_STEP_SZ(what) a465_cso_step_kernel_f32_SZ_##what
 #define A465_CSO_EXP expf
+#define A465_CSO_REAL_MIN FLT_MIN
+typedef int32_t a465_cso_bits;
 #else
 #include "a465_controller.h"
 #define A465_CSO_KERNEL_INIT a465_cso_law_init
@@ -31,12 +33,17 @@
 #define A465_CSO_INIT_SZ(what) a465_cso_law_init_SZ_##what
 #define A465_CSO_STEP_SZ(what) a465_cso_step_kernel_SZ_##what
 #define A465_CSO_EXP exp
+#define A465_CSO_REAL_MIN DBL_MIN
+typedef int64_t a465_cso_bits;
 #endif
 
 /* The kernel's casadi_real must be the API's a465_real (this fails to compile if not). */
 typedef char a465_cso_real_matches[sizeof(casadi_real) == sizeof(a465_real) ? 1 : -1];
 
 #define A465_CSO_READY 0x43534f31u
+/* n/(|J|_F |J^-1|_F) <= 1 (n = trace(J J^-1) <= |J|_F |J^-1|_F); above this, by more than
+ * rounding, the kernel's J^-1 is not an inverse (a structurally singular J gives inf). */
+#define A465_CSO_CONDITIONING_MAX (A465_CSO_REAL(1.0) + A465_CSO_REAL(1.0) / A465_CSO_REAL(1024.0))
 /* Work arrays of the kernel calls, from the sizes CasADi generated into the kernel's
  * header (+1 for iw and w: C has no zero-length arrays). */
 #define A465_CSO_MAX(a, b) ((a) > (b) ? (a) : (b))
@@ -121,6 +128,63 @@ static int gains_finite(const a465_cso_gains *g)
         && all_finite(&g->k, 1)
         && all_finite(&g->sign_eps, 1)
         && all_finite(&g->sample_period, 1) && all_finite(&g->min_conditioning, 1);
+}
+
+/* The IEEE 754 bits of v as a signed integer: for v not NaN, v > 0 exactly when they
+ * are > 0 (+0 is 0, every negative number and -0 have the sign bit set). */
+static a465_cso_bits bits_of(a465_real v)
+{
+    a465_cso_bits bits;
+    memcpy(&bits, &v, sizeof bits);
+    return bits;
+}
+
+/* The ranges of check_gains, cheaply, for every step (NaN is left to the step's one-sum
+ * test, except in the three compared gains). */
+static int gains_in_range(const a465_cso_gains *g)
+{
+    return bits_of(g->Kp[0]) > 0
+        && bits_of(g->Kp[1]) > 0
+        && bits_of(g->Kp[2]) > 0
+        && bits_of(g->Kp[3]) > 0
+        && bits_of(g->Kp[4]) > 0
+        && bits_of(g->Kp[5]) > 0
+        && bits_of(g->Lambda_x[0]) > 0
+        && bits_of(g->Lambda_x[1]) > 0
+        && bits_of(g->Lambda_x[2]) > 0
+        && bits_of(g->Lambda_x[3]) > 0
+        && bits_of(g->Lambda_x[4]) > 0
+        && bits_of(g->Lambda_x[5]) > 0
+        && bits_of(g->Lambda_z[0]) > 0
+        && bits_of(g->Lambda_z[1]) > 0
+        && bits_of(g->Lambda_z[2]) > 0
+        && bits_of(g->Lambda_z[3]) > 0
+        && bits_of(g->Lambda_z[4]) > 0
+        && bits_of(g->Lambda_z[5]) > 0
+        && bits_of(g->K_beta[0]) > 0
+        && bits_of(g->K_beta[1]) > 0
+        && bits_of(g->K_beta[2]) > 0
+        && bits_of(g->K_beta[3]) > 0
+        && bits_of(g->K_beta[4]) > 0
+        && bits_of(g->K_beta[5]) > 0
+        && bits_of(g->K_gamma[0]) > 0
+        && bits_of(g->K_gamma[1]) > 0
+        && bits_of(g->K_gamma[2]) > 0
+        && bits_of(g->K_gamma[3]) > 0
+        && bits_of(g->K_gamma[4]) > 0
+        && bits_of(g->K_gamma[5]) > 0
+        && bits_of(g->k_d) > 0
+        && bits_of(g->k) > 0
+        && bits_of(g->sample_period) > 0
+        && g->sign_eps >= A465_CSO_REAL(0.0) && g->min_conditioning >= A465_CSO_REAL(0.0)
+        && g->min_conditioning < A465_CSO_REAL(1.0);
+}
+
+/* Conditioning a step may run at: at least min_conditioning, at most 1 (+ rounding);
+ * NaN and inf are refused. */
+static int conditioned(const a465_real conditioning, const a465_cso_gains *g)
+{
+    return conditioning >= g->min_conditioning && conditioning <= A465_CSO_CONDITIONING_MAX;
 }
 
 /* Which input is not finite (the slow path of the step's one-sum test). */
@@ -300,6 +364,8 @@ a465_cso_status a465_cso_init(a465_cso_state *st,
     casadi_real w[A465_CSO_SZ_W];
     a465_real packed[33], fresh[24], sin_q[6], cos_q[6];
     a465_real start_code, conditioning = A465_CSO_REAL(0.0), decay = A465_CSO_REAL(1.0);
+    a465_real decay_factor, probe_next[18], probe_sum;
+    a465_cso_output probe_out;
     a465_cso_status status;
     int i;
     if (st == 0 || g == 0 || q0 == 0 || ref0 == 0) {
@@ -356,28 +422,32 @@ a465_cso_status a465_cso_init(a465_cso_state *st,
     arg[14] = &g->k;
     arg[15] = &g->sign_eps;
     arg[16] = &g->sample_period;
-    res[0] = 0;
-    res[1] = 0;
-    res[2] = 0;
-    res[3] = 0;
-    res[4] = 0;
-    res[5] = 0;
-    res[6] = 0;
-    res[7] = 0;
+    res[0] = &probe_sum;
+    res[1] = probe_out.x;
+    res[2] = probe_out.z;
+    res[3] = probe_out.xhat_dot;
+    res[4] = probe_out.s;
+    res[5] = probe_out.s1;
+    res[6] = probe_out.tau;
+    res[7] = probe_next;
     res[8] = &conditioning;
 
     if (A465_CSO_KERNEL_STEP(arg, res, iw, w, 0) != 0) {
         return A465_CSO_ERR_KERNEL;
     }
-    if (!(conditioning >= g->min_conditioning)) {
+    if (!conditioned(conditioning, g)) {
         return A465_CSO_ERR_SINGULAR;
     }
-    if (!all_finite(fresh, 24)) {
+    decay_factor = A465_CSO_EXP(-g->k * g->sample_period);
+    if (!all_finite(fresh, 24) || !all_finite(&decay_factor, 1)) {
         return A465_CSO_ERR_RESULT;
     }
     for (i = 0; i < 24; ++i) {
         st->x[i] = fresh[i];
     }
+    st->decay = A465_CSO_REAL(1.0);
+    st->decay_factor = decay_factor;
+    st->kT = g->k * g->sample_period;
     st->samples = 0;
     st->ready = A465_CSO_READY;
     return A465_CSO_OK;
@@ -391,7 +461,7 @@ a465_cso_status a465_cso_step(a465_cso_state *st,
     casadi_real *res[A465_CSO_SZ_RES];
     casadi_int iw[A465_CSO_SZ_IW];
     casadi_real w[A465_CSO_SZ_W];
-    a465_real sin_q[6], cos_q[6], next[18], decay, probe;
+    a465_real sin_q[6], cos_q[6], next[18], probe, decay;
     int i, probe_finite;
     if (out == 0) {
         return A465_CSO_ERR_ARGUMENT;
@@ -402,22 +472,14 @@ a465_cso_status a465_cso_step(a465_cso_state *st,
     if (st->ready != A465_CSO_READY) {
         return fail(out, A465_CSO_ERR_NOT_INITIALIZED);
     }
-    joint_trig(q, sin_q, cos_q);
-    /* s_d = s(0) exp(-k t), eq. (13): with s(0) = 0 (observer started at x_d) any
-     * finite factor gives s_d = 0, and the exponential is skipped. */
-    decay = A465_CSO_REAL(1.0);
-    if (st->x[A465_CSO_S0 + 0] != A465_CSO_REAL(0.0)
-            || st->x[A465_CSO_S0 + 1] != A465_CSO_REAL(0.0)
-            || st->x[A465_CSO_S0 + 2] != A465_CSO_REAL(0.0)
-            || st->x[A465_CSO_S0 + 3] != A465_CSO_REAL(0.0)
-            || st->x[A465_CSO_S0 + 4] != A465_CSO_REAL(0.0)
-            || st->x[A465_CSO_S0 + 5] != A465_CSO_REAL(0.0)) {
-        decay = A465_CSO_EXP(-g->k * a465_cso_time(st, g));
+    if (!gains_in_range(g) || g->k * g->sample_period != st->kT) {
+        return fail(out, A465_CSO_ERR_GAINS);
     }
+    joint_trig(q, sin_q, cos_q);
     arg[0] = q;
     arg[1] = sin_q;
     arg[2] = cos_q;
-    arg[3] = &decay;
+    arg[3] = &st->decay;
     arg[4] = st->x;
     arg[5] = ref->x_d;
     arg[6] = ref->xd_dot;
@@ -456,7 +518,7 @@ a465_cso_status a465_cso_step(a465_cso_state *st,
             return fail(out, status);
         }
     }
-    if (!(out->conditioning >= g->min_conditioning)) {
+    if (!conditioned(out->conditioning, g)) {
         return fail(out, A465_CSO_ERR_SINGULAR);
     }
     if (!probe_finite
@@ -466,15 +528,26 @@ a465_cso_status a465_cso_step(a465_cso_state *st,
     for (i = 0; i < 18; ++i) {
         st->x[i] = next[i];
     }
-    if (st->samples != LONG_MAX) {
-        ++st->samples;
-    }
+    /* s_d of the next sample: exp(-k (t + T)) = exp(-k t) exp(-k T), eq. (13). */
+    decay = st->decay * st->decay_factor;
+    st->decay = decay < A465_CSO_REAL_MIN ? A465_CSO_REAL(0.0) : decay;
+    ++st->samples;
     return A465_CSO_OK;
 }
 
-a465_real a465_cso_time(const a465_cso_state *st, const a465_cso_gains *g)
+a465_cso_status a465_cso_time(const a465_cso_state *st,
+        const a465_cso_gains *g, uint64_t since, a465_real *t)
 {
-    return (a465_real)st->samples * g->sample_period;
+    uint64_t count;
+    if (st == 0 || g == 0 || t == 0 || since > st->samples) {
+        return A465_CSO_ERR_ARGUMENT;
+    }
+    count = st->samples - since;
+    /* Two exact 32-bit conversions (no 64-bit helper call on a 32-bit core); exact for a
+     * count below 2^24 in float, 2^53 in double. */
+    *t = ((a465_real)(uint32_t)(count >> 32) * A465_CSO_REAL(4294967296.0)
+          + (a465_real)(uint32_t)count) * g->sample_period;
+    return A465_CSO_OK;
 }
 
 a465_cso_status a465_cso_quintic_init(a465_cso_quintic *traj,
@@ -506,11 +579,18 @@ a465_cso_status a465_cso_quintic_init(a465_cso_quintic *traj,
  *   xd_dot = delta (30 s^2 - 60 s^3 + 30 s^4) / t_final,
  *   xd_ddot = delta (60 s - 180 s^2 + 120 s^3) / t_final^2
  * (Horner form, the operation order of runtime/trajectory.py). */
-void a465_cso_quintic_eval(const a465_cso_quintic *traj, a465_real t,
-        a465_cso_reference *ref)
+a465_cso_status a465_cso_quintic_eval(const a465_cso_quintic *traj,
+        a465_real t, a465_cso_reference *ref)
 {
-    a465_real s = t / traj->t_final, s2, shape, shape_dot, shape_ddot, tf2;
+    a465_real s, s2, shape, shape_dot, shape_ddot, tf2;
     int i;
+    if (traj == 0 || ref == 0) {
+        return A465_CSO_ERR_ARGUMENT;
+    }
+    if (!all_finite(&t, 1)) {
+        return A465_CSO_ERR_REFERENCE;
+    }
+    s = t / traj->t_final;
     if (!(s > A465_CSO_REAL(0.0))) {
         s = A465_CSO_REAL(0.0);
     }
@@ -527,6 +607,7 @@ void a465_cso_quintic_eval(const a465_cso_quintic *traj, a465_real t,
         ref->xd_dot[i] = traj->delta[i] * shape_dot / traj->t_final;
         ref->xd_ddot[i] = traj->delta[i] * shape_ddot / tf2;
     }
+    return A465_CSO_OK;
 }
 
 const char *a465_cso_status_text(a465_cso_status status)
@@ -537,13 +618,13 @@ const char *a465_cso_status_text(a465_cso_status status)
     case A465_CSO_ERR_ARGUMENT:
         return "invalid argument (NULL pointer or unknown observer start)";
     case A465_CSO_ERR_GAINS:
-        return "invalid gains (each must be finite and > 0)";
+        return "invalid gains (a rule of check_gains broken, or k * sample_period changed since init)";
     case A465_CSO_ERR_MEASUREMENT:
         return "joint measurement q is not finite";
     case A465_CSO_ERR_REFERENCE:
         return "reference is not finite (or invalid trajectory)";
     case A465_CSO_ERR_SINGULAR:
-        return "Jacobian too close to singular (conditioning below min_conditioning)";
+        return "Jacobian too close to singular (conditioning below min_conditioning, or not a number <= 1)";
     case A465_CSO_ERR_RESULT:
         return "control output or next state would not be finite";
     case A465_CSO_ERR_NOT_INITIALIZED:

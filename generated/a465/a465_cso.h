@@ -10,9 +10,15 @@
  *
  * One control period of a firmware loop:
  *
- *     a465_cso_quintic_eval(&traj, a465_cso_time(&state, &gains), &ref);
- *     status = a465_cso_step(&state, &gains, q, &ref, &out);
+ *     status = a465_cso_time(&state, &gains, move_start, &t);
+ *     if (status == A465_CSO_OK) status = a465_cso_quintic_eval(&traj, t, &ref);
+ *     if (status == A465_CSO_OK) status = a465_cso_step(&state, &gains, q, &ref, &out);
  *     if (status == A465_CSO_OK) apply(out.tau); else safe_stop(status);
+ *
+ * (move_start: the value of state.samples when the move began.) Time: the step needs
+ * no absolute time (the decay of s_d, eq. (13), is a state multiplied by exp(-k T) each
+ * sample), and the reference's time is the 64-bit sample count since the move's start
+ * times T, converted once: it is as exact after months of running as at power-up.
  *
  * Precision: double by default; define A465_CSO_SINGLE (for every file that includes
  * this header, and when compiling a465_cso.c) for single precision, and link
@@ -22,7 +28,7 @@
  * two controllers in one program (or one per thread) do not interfere. Work arrays
  * live on the stack of a465_cso_step: the kernel's argument and result pointers and
  * work arrays, sized at generation time by CasADi's <kernel>_SZ_* macros, and
- * 32 reals (sin q, cos q, next state, exp(-k t), a check sum).
+ * 31 reals (sin q, cos q, next state, a check sum).
  *
  * Build without -ffast-math / -ffinite-math-only: the checks for NaN and inf rely on
  * IEEE 754 semantics (x - x is NaN for x = +-inf or NaN, and both propagate through
@@ -35,6 +41,8 @@
  */
 #ifndef A465_CSO_H
 #define A465_CSO_H
+
+#include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -62,7 +70,7 @@ typedef double a465_real;
 typedef enum a465_cso_status {
     A465_CSO_OK = 0,
     A465_CSO_ERR_ARGUMENT = 1,        /* a NULL pointer, an unknown observer start */
-    A465_CSO_ERR_GAINS = 2,           /* init: a gain <= 0 or not finite; step: not finite */
+    A465_CSO_ERR_GAINS = 2,           /* a gain out of range (see check_gains); step: or k T changed */
     A465_CSO_ERR_MEASUREMENT = 3,     /* q not finite */
     A465_CSO_ERR_REFERENCE = 4,       /* x_d, xd_dot or xd_ddot not finite; bad trajectory */
     A465_CSO_ERR_SINGULAR = 5,        /* conditioning(q) < gains.min_conditioning */
@@ -78,9 +86,11 @@ typedef enum a465_cso_start {
 } a465_cso_start;
 
 /* Gains and configuration (the const "model" of the controller). Diagonal gains hold
- * their diagonal, one entry per task coordinate. a465_cso_init checks every gain is
- * finite and > 0 (sign_eps >= 0, 0 <= min_conditioning < 1); a465_cso_step checks
- * they are finite. */
+ * their diagonal, one entry per task coordinate. Treat them as fixed after init: init
+ * checks every rule of a465_cso_check_gains and derives the decay factor exp(-k T)
+ * from k and sample_period; every step checks the same rules again (sign tests on the
+ * bits, finiteness through the step's one-sum test) and that k * sample_period is
+ * still the product init saw, and returns _ERR_GAINS otherwise. */
 typedef struct a465_cso_gains {
     a465_real Kp[6]; /* K_p, eq. (18): tau = -K_p J^-1(q) s_o (diagonal) [input units per rad/s] */
     a465_real Lambda_x[6]; /* Lambda_x, eqs. (8), (10), (11) (diagonal) [1/s] */
@@ -95,11 +105,16 @@ typedef struct a465_cso_gains {
 } a465_cso_gains;
 
 /* Controller state (the caller's "data"): x = [xhat, xhat_dot_o, sigma, s0], units
- * [[m, m, m, rad, rad, rad], [m, m, m, rad, rad, rad]/s, (K_gamma sigma in [m, m, m, rad, rad, rad]/s), [m, m, m, rad, rad, rad]/s], and the sample count; t = samples * T. */
+ * [[m, m, m, rad, rad, rad], [m, m, m, rad, rad, rad]/s, (K_gamma sigma in [m, m, m, rad, rad, rad]/s), [m, m, m, rad, rad, rad]/s], the decay of s_d and the sample count. */
 typedef struct a465_cso_state {
     a465_real x[24];
-    long samples;          /* samples taken since init (saturates at LONG_MAX, never wraps) */
-    unsigned int ready;    /* set by a successful init */
+    a465_real decay;        /* exp(-k t) at the sample the next step processes, eq. (13):
+                                    1 after init, times decay_factor per step (0 below the
+                                    smallest normal number) [1] */
+    a465_real decay_factor; /* exp(-k T), from the gains at init [1] */
+    a465_real kT;           /* k * sample_period of the gains at init [1] */
+    uint64_t samples;              /* steps taken since init (2^64 samples: 5.8e8 years at 1 kHz) */
+    unsigned int ready;            /* set by a successful init */
 } a465_cso_state;
 
 /* Desired trajectory at one sample. */
@@ -141,24 +156,31 @@ a465_cso_status a465_cso_init(a465_cso_state *state,
         const a465_cso_gains *gains, const a465_real q0[6],
         const a465_cso_reference *ref0, a465_cso_start start);
 
-/* One sample at t = samples * T: reads q [rad], writes out (tau first), advances the
- * state by forward Euler. Any error leaves the state exactly as it was. */
+/* One sample: reads q [rad], writes out (tau first), advances the state by forward
+ * Euler. Refuses (_ERR_SINGULAR) a q whose conditioning is below min_conditioning or is
+ * not a number <= 1 (n/(|J|_F |J^-1|_F) <= 1 always; 1 + 2^-10 allows for rounding).
+ * Any error leaves the state exactly as it was. */
 a465_cso_status a465_cso_step(a465_cso_state *state,
         const a465_cso_gains *gains, const a465_real q[6],
         const a465_cso_reference *ref, a465_cso_output *out);
 
-/* Time of the sample the next step processes [s]. */
-a465_real a465_cso_time(const a465_cso_state *state,
-        const a465_cso_gains *gains);
+/* *t = (state->samples - since) * sample_period [s]: the time of the sample the next step
+ * processes, counted from the sample `since` (state->samples when a move started). The
+ * difference is taken in 64-bit integers and converted once, so t does not lose
+ * precision as the count grows. _ERR_ARGUMENT (t untouched) for a NULL pointer or
+ * since > state->samples. */
+a465_cso_status a465_cso_time(const a465_cso_state *state,
+        const a465_cso_gains *gains, uint64_t since, a465_real *t);
 
 /* _ERR_REFERENCE unless start and goal [tu] are finite and t_final [s] is finite and > 0. */
 a465_cso_status a465_cso_quintic_init(a465_cso_quintic *traj,
         const a465_real start[6], const a465_real goal[6],
         a465_real t_final);
 
-/* x_d, xd_dot, xd_ddot at time t [s]. */
-void a465_cso_quintic_eval(const a465_cso_quintic *traj, a465_real t,
-        a465_cso_reference *ref);
+/* x_d, xd_dot, xd_ddot at time t [s] after the trajectory's start. _ERR_ARGUMENT for a
+ * NULL pointer, _ERR_REFERENCE for a t that is not finite (ref untouched on both). */
+a465_cso_status a465_cso_quintic_eval(const a465_cso_quintic *traj,
+        a465_real t, a465_cso_reference *ref);
 
 /* A short English text for a status code (static storage). */
 const char *a465_cso_status_text(a465_cso_status status);

@@ -5,12 +5,12 @@
  * The firmware API of rrp_arm_cso.h around the CasADi kernels cso_law_init / cso_step_kernel:
  * rrp_arm_controller.c (double) or rrp_arm_controller_f32.c (float, with RRP_ARM_CSO_SINGLE).
  * A step computes sin/cos of the joints here (one pair per revolute joint, sin_cos below)
- * and exp(-k t) only when s(0) != 0, then calls the kernel, which writes the outputs and
+ * and takes exp(-k t) from the state (one product per step), then calls the kernel, which writes the outputs and
  * the next state into a local array plus a sum of tau and that state: one test of the
  * sum says every input and result is finite. The caller's state is written last, after
  * every check.
  */
-#include <limits.h>
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -24,6 +24,8 @@
 #define RRP_ARM_CSO_INIT_SZ(what) rrp_arm_cso_law_init_f32_SZ_##what
 #define RRP_ARM_CSO_STEP_SZ(what) rrp_arm_cso_step_kernel_f32_SZ_##what
 #define RRP_ARM_CSO_EXP expf
+#define RRP_ARM_CSO_REAL_MIN FLT_MIN
+typedef int32_t rrp_arm_cso_bits;
 #else
 #include "rrp_arm_controller.h"
 #define RRP_ARM_CSO_KERNEL_INIT rrp_arm_cso_law_init
@@ -31,12 +33,17 @@
 #define RRP_ARM_CSO_INIT_SZ(what) rrp_arm_cso_law_init_SZ_##what
 #define RRP_ARM_CSO_STEP_SZ(what) rrp_arm_cso_step_kernel_SZ_##what
 #define RRP_ARM_CSO_EXP exp
+#define RRP_ARM_CSO_REAL_MIN DBL_MIN
+typedef int64_t rrp_arm_cso_bits;
 #endif
 
 /* The kernel's casadi_real must be the API's rrp_arm_real (this fails to compile if not). */
 typedef char rrp_arm_cso_real_matches[sizeof(casadi_real) == sizeof(rrp_arm_real) ? 1 : -1];
 
 #define RRP_ARM_CSO_READY 0x43534f31u
+/* n/(|J|_F |J^-1|_F) <= 1 (n = trace(J J^-1) <= |J|_F |J^-1|_F); above this, by more than
+ * rounding, the kernel's J^-1 is not an inverse (a structurally singular J gives inf). */
+#define RRP_ARM_CSO_CONDITIONING_MAX (RRP_ARM_CSO_REAL(1.0) + RRP_ARM_CSO_REAL(1.0) / RRP_ARM_CSO_REAL(1024.0))
 /* Work arrays of the kernel calls, from the sizes CasADi generated into the kernel's
  * header (+1 for iw and w: C has no zero-length arrays). */
 #define RRP_ARM_CSO_MAX(a, b) ((a) > (b) ? (a) : (b))
@@ -106,6 +113,48 @@ static int gains_finite(const rrp_arm_cso_gains *g)
         && all_finite(&g->k, 1)
         && all_finite(&g->sign_eps, 1)
         && all_finite(&g->sample_period, 1) && all_finite(&g->min_conditioning, 1);
+}
+
+/* The IEEE 754 bits of v as a signed integer: for v not NaN, v > 0 exactly when they
+ * are > 0 (+0 is 0, every negative number and -0 have the sign bit set). */
+static rrp_arm_cso_bits bits_of(rrp_arm_real v)
+{
+    rrp_arm_cso_bits bits;
+    memcpy(&bits, &v, sizeof bits);
+    return bits;
+}
+
+/* The ranges of check_gains, cheaply, for every step (NaN is left to the step's one-sum
+ * test, except in the three compared gains). */
+static int gains_in_range(const rrp_arm_cso_gains *g)
+{
+    return bits_of(g->Kp[0]) > 0
+        && bits_of(g->Kp[1]) > 0
+        && bits_of(g->Kp[2]) > 0
+        && bits_of(g->Lambda_x[0]) > 0
+        && bits_of(g->Lambda_x[1]) > 0
+        && bits_of(g->Lambda_x[2]) > 0
+        && bits_of(g->Lambda_z[0]) > 0
+        && bits_of(g->Lambda_z[1]) > 0
+        && bits_of(g->Lambda_z[2]) > 0
+        && bits_of(g->K_beta[0]) > 0
+        && bits_of(g->K_beta[1]) > 0
+        && bits_of(g->K_beta[2]) > 0
+        && bits_of(g->K_gamma[0]) > 0
+        && bits_of(g->K_gamma[1]) > 0
+        && bits_of(g->K_gamma[2]) > 0
+        && bits_of(g->k_d) > 0
+        && bits_of(g->k) > 0
+        && bits_of(g->sample_period) > 0
+        && g->sign_eps >= RRP_ARM_CSO_REAL(0.0) && g->min_conditioning >= RRP_ARM_CSO_REAL(0.0)
+        && g->min_conditioning < RRP_ARM_CSO_REAL(1.0);
+}
+
+/* Conditioning a step may run at: at least min_conditioning, at most 1 (+ rounding);
+ * NaN and inf are refused. */
+static int conditioned(const rrp_arm_real conditioning, const rrp_arm_cso_gains *g)
+{
+    return conditioning >= g->min_conditioning && conditioning <= RRP_ARM_CSO_CONDITIONING_MAX;
 }
 
 /* Which input is not finite (the slow path of the step's one-sum test). */
@@ -283,6 +332,8 @@ rrp_arm_cso_status rrp_arm_cso_init(rrp_arm_cso_state *st,
     casadi_real w[RRP_ARM_CSO_SZ_W];
     rrp_arm_real packed[18], fresh[12], sin_q[3], cos_q[3];
     rrp_arm_real start_code, conditioning = RRP_ARM_CSO_REAL(0.0), decay = RRP_ARM_CSO_REAL(1.0);
+    rrp_arm_real decay_factor, probe_next[9], probe_sum;
+    rrp_arm_cso_output probe_out;
     rrp_arm_cso_status status;
     int i;
     if (st == 0 || g == 0 || q0 == 0 || ref0 == 0) {
@@ -339,28 +390,32 @@ rrp_arm_cso_status rrp_arm_cso_init(rrp_arm_cso_state *st,
     arg[14] = &g->k;
     arg[15] = &g->sign_eps;
     arg[16] = &g->sample_period;
-    res[0] = 0;
-    res[1] = 0;
-    res[2] = 0;
-    res[3] = 0;
-    res[4] = 0;
-    res[5] = 0;
-    res[6] = 0;
-    res[7] = 0;
+    res[0] = &probe_sum;
+    res[1] = probe_out.x;
+    res[2] = probe_out.z;
+    res[3] = probe_out.xhat_dot;
+    res[4] = probe_out.s;
+    res[5] = probe_out.s1;
+    res[6] = probe_out.tau;
+    res[7] = probe_next;
     res[8] = &conditioning;
 
     if (RRP_ARM_CSO_KERNEL_STEP(arg, res, iw, w, 0) != 0) {
         return RRP_ARM_CSO_ERR_KERNEL;
     }
-    if (!(conditioning >= g->min_conditioning)) {
+    if (!conditioned(conditioning, g)) {
         return RRP_ARM_CSO_ERR_SINGULAR;
     }
-    if (!all_finite(fresh, 12)) {
+    decay_factor = RRP_ARM_CSO_EXP(-g->k * g->sample_period);
+    if (!all_finite(fresh, 12) || !all_finite(&decay_factor, 1)) {
         return RRP_ARM_CSO_ERR_RESULT;
     }
     for (i = 0; i < 12; ++i) {
         st->x[i] = fresh[i];
     }
+    st->decay = RRP_ARM_CSO_REAL(1.0);
+    st->decay_factor = decay_factor;
+    st->kT = g->k * g->sample_period;
     st->samples = 0;
     st->ready = RRP_ARM_CSO_READY;
     return RRP_ARM_CSO_OK;
@@ -374,7 +429,7 @@ rrp_arm_cso_status rrp_arm_cso_step(rrp_arm_cso_state *st,
     casadi_real *res[RRP_ARM_CSO_SZ_RES];
     casadi_int iw[RRP_ARM_CSO_SZ_IW];
     casadi_real w[RRP_ARM_CSO_SZ_W];
-    rrp_arm_real sin_q[3], cos_q[3], next[9], decay, probe;
+    rrp_arm_real sin_q[3], cos_q[3], next[9], probe, decay;
     int i, probe_finite;
     if (out == 0) {
         return RRP_ARM_CSO_ERR_ARGUMENT;
@@ -385,19 +440,14 @@ rrp_arm_cso_status rrp_arm_cso_step(rrp_arm_cso_state *st,
     if (st->ready != RRP_ARM_CSO_READY) {
         return fail(out, RRP_ARM_CSO_ERR_NOT_INITIALIZED);
     }
-    joint_trig(q, sin_q, cos_q);
-    /* s_d = s(0) exp(-k t), eq. (13): with s(0) = 0 (observer started at x_d) any
-     * finite factor gives s_d = 0, and the exponential is skipped. */
-    decay = RRP_ARM_CSO_REAL(1.0);
-    if (st->x[RRP_ARM_CSO_S0 + 0] != RRP_ARM_CSO_REAL(0.0)
-            || st->x[RRP_ARM_CSO_S0 + 1] != RRP_ARM_CSO_REAL(0.0)
-            || st->x[RRP_ARM_CSO_S0 + 2] != RRP_ARM_CSO_REAL(0.0)) {
-        decay = RRP_ARM_CSO_EXP(-g->k * rrp_arm_cso_time(st, g));
+    if (!gains_in_range(g) || g->k * g->sample_period != st->kT) {
+        return fail(out, RRP_ARM_CSO_ERR_GAINS);
     }
+    joint_trig(q, sin_q, cos_q);
     arg[0] = q;
     arg[1] = sin_q;
     arg[2] = cos_q;
-    arg[3] = &decay;
+    arg[3] = &st->decay;
     arg[4] = st->x;
     arg[5] = ref->x_d;
     arg[6] = ref->xd_dot;
@@ -436,7 +486,7 @@ rrp_arm_cso_status rrp_arm_cso_step(rrp_arm_cso_state *st,
             return fail(out, status);
         }
     }
-    if (!(out->conditioning >= g->min_conditioning)) {
+    if (!conditioned(out->conditioning, g)) {
         return fail(out, RRP_ARM_CSO_ERR_SINGULAR);
     }
     if (!probe_finite
@@ -446,15 +496,26 @@ rrp_arm_cso_status rrp_arm_cso_step(rrp_arm_cso_state *st,
     for (i = 0; i < 9; ++i) {
         st->x[i] = next[i];
     }
-    if (st->samples != LONG_MAX) {
-        ++st->samples;
-    }
+    /* s_d of the next sample: exp(-k (t + T)) = exp(-k t) exp(-k T), eq. (13). */
+    decay = st->decay * st->decay_factor;
+    st->decay = decay < RRP_ARM_CSO_REAL_MIN ? RRP_ARM_CSO_REAL(0.0) : decay;
+    ++st->samples;
     return RRP_ARM_CSO_OK;
 }
 
-rrp_arm_real rrp_arm_cso_time(const rrp_arm_cso_state *st, const rrp_arm_cso_gains *g)
+rrp_arm_cso_status rrp_arm_cso_time(const rrp_arm_cso_state *st,
+        const rrp_arm_cso_gains *g, uint64_t since, rrp_arm_real *t)
 {
-    return (rrp_arm_real)st->samples * g->sample_period;
+    uint64_t count;
+    if (st == 0 || g == 0 || t == 0 || since > st->samples) {
+        return RRP_ARM_CSO_ERR_ARGUMENT;
+    }
+    count = st->samples - since;
+    /* Two exact 32-bit conversions (no 64-bit helper call on a 32-bit core); exact for a
+     * count below 2^24 in float, 2^53 in double. */
+    *t = ((rrp_arm_real)(uint32_t)(count >> 32) * RRP_ARM_CSO_REAL(4294967296.0)
+          + (rrp_arm_real)(uint32_t)count) * g->sample_period;
+    return RRP_ARM_CSO_OK;
 }
 
 rrp_arm_cso_status rrp_arm_cso_quintic_init(rrp_arm_cso_quintic *traj,
@@ -486,11 +547,18 @@ rrp_arm_cso_status rrp_arm_cso_quintic_init(rrp_arm_cso_quintic *traj,
  *   xd_dot = delta (30 s^2 - 60 s^3 + 30 s^4) / t_final,
  *   xd_ddot = delta (60 s - 180 s^2 + 120 s^3) / t_final^2
  * (Horner form, the operation order of runtime/trajectory.py). */
-void rrp_arm_cso_quintic_eval(const rrp_arm_cso_quintic *traj, rrp_arm_real t,
-        rrp_arm_cso_reference *ref)
+rrp_arm_cso_status rrp_arm_cso_quintic_eval(const rrp_arm_cso_quintic *traj,
+        rrp_arm_real t, rrp_arm_cso_reference *ref)
 {
-    rrp_arm_real s = t / traj->t_final, s2, shape, shape_dot, shape_ddot, tf2;
+    rrp_arm_real s, s2, shape, shape_dot, shape_ddot, tf2;
     int i;
+    if (traj == 0 || ref == 0) {
+        return RRP_ARM_CSO_ERR_ARGUMENT;
+    }
+    if (!all_finite(&t, 1)) {
+        return RRP_ARM_CSO_ERR_REFERENCE;
+    }
+    s = t / traj->t_final;
     if (!(s > RRP_ARM_CSO_REAL(0.0))) {
         s = RRP_ARM_CSO_REAL(0.0);
     }
@@ -507,6 +575,7 @@ void rrp_arm_cso_quintic_eval(const rrp_arm_cso_quintic *traj, rrp_arm_real t,
         ref->xd_dot[i] = traj->delta[i] * shape_dot / traj->t_final;
         ref->xd_ddot[i] = traj->delta[i] * shape_ddot / tf2;
     }
+    return RRP_ARM_CSO_OK;
 }
 
 const char *rrp_arm_cso_status_text(rrp_arm_cso_status status)
@@ -517,13 +586,13 @@ const char *rrp_arm_cso_status_text(rrp_arm_cso_status status)
     case RRP_ARM_CSO_ERR_ARGUMENT:
         return "invalid argument (NULL pointer or unknown observer start)";
     case RRP_ARM_CSO_ERR_GAINS:
-        return "invalid gains (each must be finite and > 0)";
+        return "invalid gains (a rule of check_gains broken, or k * sample_period changed since init)";
     case RRP_ARM_CSO_ERR_MEASUREMENT:
         return "joint measurement q is not finite";
     case RRP_ARM_CSO_ERR_REFERENCE:
         return "reference is not finite (or invalid trajectory)";
     case RRP_ARM_CSO_ERR_SINGULAR:
-        return "Jacobian too close to singular (conditioning below min_conditioning)";
+        return "Jacobian too close to singular (conditioning below min_conditioning, or not a number <= 1)";
     case RRP_ARM_CSO_ERR_RESULT:
         return "control output or next state would not be finite";
     case RRP_ARM_CSO_ERR_NOT_INITIALIZED:

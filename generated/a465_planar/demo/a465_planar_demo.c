@@ -315,7 +315,7 @@ int main(int argc, char **argv)
     for (i = 0; i < DEMO_N; ++i) {
         q_in[i] = (a465_planar_real)qm[i];
     }
-    a465_planar_cso_quintic_eval(&traj, A465_PLANAR_CSO_REAL(0.0), &ref);
+    (void)a465_planar_cso_quintic_eval(&traj, A465_PLANAR_CSO_REAL(0.0), &ref);
     status = a465_planar_cso_init(&state, &gains, q_in, &ref, A465_PLANAR_CSO_START_DESIRED);
     if (status != A465_PLANAR_CSO_OK) {
         fprintf(stderr, "a465_planar_cso_init: %s\n", a465_planar_cso_status_text(status));
@@ -334,15 +334,22 @@ int main(int argc, char **argv)
     printf(",conditioning");
     printf("\n");
     for (k = 0; k < count; ++k) {
-        const double t = (double)a465_planar_cso_time(&state, &gains);
+        a465_planar_real t_move = A465_PLANAR_CSO_REAL(0.0); /* the move starts at sample 0 */
+        double t;
         measure(q, qm);
         for (i = 0; i < DEMO_N; ++i) {
             q_in[i] = (a465_planar_real)qm[i];
         }
-        a465_planar_cso_quintic_eval(&traj, a465_planar_cso_time(&state, &gains), &ref);
-        status = a465_planar_cso_step(&state, &gains, q_in, &ref, &out);
+        status = a465_planar_cso_time(&state, &gains, 0u, &t_move);
+        t = (double)t_move;
+        if (status == A465_PLANAR_CSO_OK) {
+            status = a465_planar_cso_quintic_eval(&traj, t_move, &ref);
+        }
+        if (status == A465_PLANAR_CSO_OK) {
+            status = a465_planar_cso_step(&state, &gains, q_in, &ref, &out);
+        }
         if (status != A465_PLANAR_CSO_OK) {
-            fprintf(stderr, "a465_planar_cso_step at t = %g s: %s\n", t, a465_planar_cso_status_text(status));
+            fprintf(stderr, "sample %ld at t = %g s: %s\n", k, t, a465_planar_cso_status_text(status));
             return 1;
         }
         if (k % every == 0) {
