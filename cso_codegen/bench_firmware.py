@@ -11,7 +11,14 @@ robot has a float kernel), built with ``cc -std=c99 -O2`` on this machine:
   what says where the time goes (CasADi's kernel arithmetic, the joint sin/cos, the
   wrapper's checks, libm);
 - ``cortex_m4f``: .text/.data/.bss of the controller objects for an
-  ``arm-none-eabi-gcc -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os`` build.
+  ``arm-none-eabi-gcc -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -Os`` build;
+- ``target``: the float step on an emulated Cortex-M4F (QEMU ``mps2-an386``), for
+  a465_planar and the six-axis a465, at -Os and -O2: Thumb-2 instructions per step
+  (exact, from QEMU's instruction trace; and calibrated, from SysTick under
+  ``-icount shift=0``, which includes the call's argument setup), the instruction mix and
+  a cycle estimate from it (model in :func:`cso_codegen.target_m4f.cycle_estimate`),
+  .text/.data/.bss, and the stack of one step (painted in emulation, and gcc's
+  ``-fstack-usage`` of the step function), each against its guard (``TARGET_GUARDS``).
 
 Prints nothing; returns a dict. A tool that is missing yields a ``skipped`` entry.
 """
@@ -25,10 +32,18 @@ import sys
 import tempfile
 from pathlib import Path
 
+from . import target_m4f
 from .runtime.artifacts import ArtifactError, Artifacts, find_artifacts
 from .runtime.compiled import compiler
 
-GOALS = {"instructions_per_step": 500, "ns_per_step": 40.0}
+# Regression guards, not goals: the x86-64 double step as measured when the x86 goal of
+# 500 instructions was retired (below the floor of the CasADi-printed graph), and the
+# Cortex-M4F figures of the float step (-Os and -O2 alike).
+X86_GUARD = {"instructions_per_step": 1040}
+TARGET_ROBOTS = ("a465_planar", "a465")
+TARGET_GUARDS = {"a465_planar": {"instructions": 900, "stack": 1024, "text": 8192},
+                 "a465": {"instructions": 3500, "stack": 2048, "text": 16384}}
+TARGET_OPTS = ("-Os", "-O2")
 ARM_FLAGS = ("-std=c99", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard",
              "-Os")
 _ANNOTATE_LINE = re.compile(r"^\s*([\d,]+)\s+\(\s*[\d.]+%\)\s+(.+?)\s*$")
@@ -50,24 +65,25 @@ def _artifacts(robot: str, root, workdir: Path) -> Artifacts:
 
 
 def _gains_and_pose(art: Artifacts) -> tuple[dict, list[float]]:
-    """The paper's gains and joint guess for its robot; unit gains and mid-range joints else."""
+    """The paper's gains and joint guess for its robot; unit gains and joints off mid-range
+    else."""
     n = int(art.manifest["dof"])
     layout = art.manifest["controller"]["gain_layout"]
     joints = art.manifest["plant"]["joints"]
-    q = [0.5 * (j["lower"] + j["upper"]) for j in joints]
+    # Mid-range is singular for many arms (a wrist at 0): 15 % of the range off it,
+    # alternating in sign (conditioning 0.18 on the a465).
+    q = [0.5 * (j["lower"] + j["upper"]) + 0.15 * (j["upper"] - j["lower"]) * (-1) ** i
+         for i, j in enumerate(joints)]
     values = {e["name"]: [1.0] * e["size"] for e in layout}
     values.update(k=[0.01], sign_eps=[0.0])
-    try:
-        from .runtime.experiment import paper_experiment
+    from .runtime.experiment import paper_experiment
 
-        experiment = paper_experiment()
-        if experiment.robot == art.robot:
-            vector = experiment.gains().vector(n, layout)
-            values = {e["name"]: [float(v) for v in vector[e["offset"]:e["offset"] + e["size"]]]
-                      for e in layout}
-            q = list(experiment.joint_guess)
-    except Exception:  # noqa: BLE001 - any other robot or a missing file: the defaults
-        pass
+    experiment = paper_experiment()
+    if experiment.robot == art.robot:
+        vector = experiment.gains().vector(n, layout)
+        values = {e["name"]: [float(v) for v in vector[e["offset"]:e["offset"] + e["size"]]]
+                  for e in layout}
+        q = list(experiment.joint_guess)
     return ({k: [repr(float(v)) for v in vals] for k, vals in values.items()},
             [repr(float(v)) for v in q])
 
@@ -178,7 +194,96 @@ def _arm_sizes(art: Artifacts, tmp: Path) -> dict:
            for line in text}
     total = {k: sum(v[k] for v in per.values()) for k in ("text", "data", "bss")}
     return {"flags": " ".join(ARM_FLAGS), "objects": per, "total": total,
-            "goal": {"text": 8192, "data_plus_bss": 1024}}
+            "guard": {"text": TARGET_GUARDS.get(art.robot, {}).get("text"),
+                      "data_plus_bss": 0}}
+
+
+def _object_sizes(art: Artifacts, opt: str, tmp: Path) -> tuple[dict, dict]:
+    """(.text/.data/.bss summed over the float firmware objects, -fstack-usage by function)."""
+    gcc, size = shutil.which("arm-none-eabi-gcc"), shutil.which("arm-none-eabi-size")
+    objects, usage = [], {}
+    for src in art.manifest["firmware"]["sources"]["single"]:
+        obj = tmp / f"{Path(src).stem}{opt}.o"
+        subprocess.run([gcc, *target_m4f.ARM_CFLAGS, opt, "-fstack-usage",
+                        f"-D{art.robot.upper()}_CSO_SINGLE", "-I", str(art.folder), "-c",
+                        str(art.path(src)), "-o", str(obj)], check=True, capture_output=True)
+        objects.append(obj)
+        for line in obj.with_suffix(".su").read_text().splitlines():
+            where, nbytes, _kind = line.split("\t")
+            usage[where.rsplit(":", 1)[-1]] = int(nbytes)
+    rows = subprocess.run([size, *map(str, objects)], check=True, capture_output=True,
+                          text=True).stdout.splitlines()[1:]
+    total = {k: sum(int(r.split()[i]) for r in rows) for i, k in enumerate(("text", "data",
+                                                                              "bss"))}
+    return total, usage
+
+
+def bench_replay(art: Artifacts, steps: int) -> target_m4f.Replay:
+    """The x86 harness's gains and joint guess (the paper's, or defaults), q[0] moving by
+    1e-7 rad a sample, the reference at rest at f(q(0)), observer started at x_d."""
+    from . import load_robot
+
+    gain_values, q = _gains_and_pose(art)
+    layout = art.manifest["controller"]["gain_layout"]
+    gains = [float(v) for e in layout for v in gain_values[e["name"]]]
+    q0 = [float(v) for v in q]
+    fk = load_robot(art.robot, backend="compiled", root=art.folder.parent).fk
+    x_d = [float(v) for v in fk(q0)]
+    return target_m4f.Replay(
+        q=[[q0[0] + 1e-7 * (k + 1), *q0[1:]] for k in range(steps)], gains=gains,
+        sample_period=1e-3, min_conditioning=0.0, start=x_d, goal=x_d, t_final=1.0)
+
+
+def target_figures(art: Artifacts, steps: int = 500, traced: int = 20) -> dict:
+    """The float step of ``art`` on the emulated Cortex-M4F, at -Os and -O2 (see above)."""
+    symbol = art.manifest["firmware"]["api"]["step"]
+    out = {"guard": TARGET_GUARDS.get(art.robot)}
+    with target_m4f.temp_folder() as name:
+        tmp = Path(name)
+        target_m4f.write_support(tmp, art.manifest)
+        harness = target_m4f.write_replay(tmp, art.manifest, bench_replay(art, steps))
+        short = tmp / "short"
+        short.mkdir()
+        target_m4f.write_support(short, art.manifest)
+        traced_harness = target_m4f.write_replay(short, art.manifest,
+                                                 bench_replay(art, traced))
+        for opt in TARGET_OPTS:
+            elf = target_m4f.build_image(tmp, art.folder, art.manifest, harness, opt,
+                                         f"bench{opt}")
+            run = target_m4f.parse_replay(target_m4f.run_image(elf, "-icount", "shift=0"),
+                                          steps)
+            elf_short = target_m4f.build_image(short, art.folder, art.manifest,
+                                               traced_harness, opt, f"trace{opt}")
+            exact = target_m4f.cycle_estimate(
+                target_m4f.exact_steps(elf_short, symbol, short), elf_short)
+            sizes, usage = _object_sizes(art, opt, tmp)
+            out[opt] = {"instructions_exact": exact["instructions"],
+                        "instructions_calibrated": run.instructions,
+                        "instructions_per_tick": run.calibration,
+                        "steps": {"calibrated": steps, "exact": traced},
+                        "mix": exact["mix"], "cycles": exact["cycles"],
+                        "cycle_model": exact["model"], "sizes": sizes,
+                        "stack_painted": run.stack,
+                        "stack_usage_step_frame": usage.get(symbol),
+                        "stack_usage": usage}
+    return out
+
+
+def target_section(root) -> dict:
+    """:func:`target_figures` of every robot of ``TARGET_ROBOTS``, or why not."""
+    missing = target_m4f.missing_tools()
+    if missing:
+        return {"skipped": missing}
+    robots = {}
+    with tempfile.TemporaryDirectory() as tmp_name:
+        for robot in TARGET_ROBOTS:
+            robots[robot] = target_figures(_artifacts(robot, root, Path(tmp_name)))
+    return {"machine": "QEMU mps2-an386 (Cortex-M4F), float build",
+            "flags": " ".join(target_m4f.ARM_CFLAGS), "robots": robots,
+            "method": "exact: QEMU -singlestep -d exec trace, from the step's first "
+                      "instruction until control is back in main; calibrated: SysTick "
+                      "under -icount shift=0 (40 instructions a tick, checked against a "
+                      "loop of known length), mean over the steps, includes the call"}
 
 
 def _measure(art: Artifacts, precision: str, cc: str, harness: Path, tmp: Path,
@@ -204,7 +309,7 @@ def _measure(art: Artifacts, precision: str, cc: str, harness: Path, tmp: Path,
 
 
 def run(robot: str = "a465_planar", root=None, steps: int = 20000, repeats: int = 9,
-        callgrind_steps: int = 2000) -> dict:
+        callgrind_steps: int = 2000, target: bool = True) -> dict:
     """Timings, instruction counts and Cortex-M4F sizes of the firmware step (see above)."""
     cc = compiler()
     if cc is None:
@@ -215,9 +320,11 @@ def run(robot: str = "a465_planar", root=None, steps: int = 20000, repeats: int 
         harness = tmp / "bench_firmware.c"
         harness.write_text(_harness(art, steps, repeats))
         results = {"robot": art.robot, "compiler": cc, "step": art.manifest["firmware"]["api"]
-                   ["step"], "goal": GOALS}
+                   ["step"], "x86_guard": X86_GUARD}
         for precision in ("double", "single"):
             results[precision] = _measure(art, precision, cc, harness, tmp, callgrind_steps)
         results["cortex_m4f"] = _arm_sizes(art, tmp)
         results["kernel_graph"] = kernel_graph(art)
+    if target:
+        results["target"] = target_section(root)
     return results
