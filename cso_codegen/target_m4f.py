@@ -130,7 +130,7 @@ def firmware_sources(art_folder: Path, manifest: dict) -> list[Path]:
 
 
 def build_image(folder: Path, art_folder: Path, manifest: dict, harness: Path, opt: str,
-                name: str, extra=()) -> Path:
+                name: str, extra=(), sources=()) -> Path:
     """A bare-metal ELF of ``harness`` + the float firmware, at optimisation ``opt``."""
     elf = folder / f"{name}.elf"
     cmd = ["arm-none-eabi-gcc", *ARM_CFLAGS, opt, *extra,
@@ -138,18 +138,18 @@ def build_image(folder: Path, art_folder: Path, manifest: dict, harness: Path, o
            str(folder), "-nostartfiles", "-T", str(folder / "target.ld"),
            "-Wl,--gc-sections", "-ffunction-sections", "-o", str(elf),
            str(folder / "startup.c"), str(folder / "semihosting.c"), str(harness),
-           *map(str, firmware_sources(art_folder, manifest)), "-lm"]
+           *map(str, firmware_sources(art_folder, manifest)), *map(str, sources), "-lm"]
     _run(cmd, "arm-none-eabi-gcc")
     return elf
 
 
 def build_host(folder: Path, art_folder: Path, manifest: dict, harness: Path, cc: str,
-               opt: str, name: str) -> Path:
+               opt: str, name: str, sources=()) -> Path:
     """The same harness for the host, float build."""
     exe = folder / name
     _run([cc, "-std=c99", opt, f"-D{manifest['robot'].upper()}_CSO_SINGLE", "-I",
           str(art_folder), "-o", str(exe), str(harness),
-          *map(str, firmware_sources(art_folder, manifest)), "-lm"], cc)
+          *map(str, firmware_sources(art_folder, manifest)), *map(str, sources), "-lm"], cc)
     return exe
 
 
