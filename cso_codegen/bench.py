@@ -188,9 +188,9 @@ def _closed_loop_table(r: dict) -> list[str]:
 
 
 def _firmware_table(r: dict) -> list[str]:
-    goal = r["goal"]
-    lines = [f"firmware step {r['step']} ({r['compiler']} -O2, x86-64); goal "
-             f"<= {goal['instructions_per_step']} instructions, <= {goal['ns_per_step']:g} ns",
+    guard = r["x86_guard"]["instructions_per_step"]
+    lines = [f"firmware step {r['step']} ({r['compiler']} -O2, x86-64); regression guard "
+             f"<= {guard} instructions (double)",
              f"  {'precision':<10s} {'ns/step':>8s} {'instr/step':>11s}  dominated by"]
     for precision in ("double", "single"):
         m = r.get(precision, {})
@@ -214,10 +214,32 @@ def _firmware_table(r: dict) -> list[str]:
     if "total" in arm:
         total = arm["total"]
         lines.append(f"  Cortex-M4F ({arm['flags']}): .text {total['text']} B, .data "
-                     f"{total['data']} B, .bss {total['bss']} B (goal .text <= "
-                     f"{arm['goal']['text']}, .data + .bss <= {arm['goal']['data_plus_bss']})")
+                     f"{total['data']} B, .bss {total['bss']} B (guard .text <= "
+                     f"{arm['guard']['text']}, .data + .bss = {arm['guard']['data_plus_bss']})")
     elif arm:
         lines.append(f"  Cortex-M4F: skipped ({arm.get('skipped')})")
+    return lines + _target_table(r.get("target"))
+
+
+def _target_table(t: dict | None) -> list[str]:
+    """The float step on the emulated Cortex-M4F, one row per robot and -O level."""
+    if not t:
+        return []
+    if "skipped" in t:
+        return [f"  on target: skipped ({t['skipped']})"]
+    lines = [f"  on target: {t['machine']}; instructions exact (trace) / calibrated (SysTick, "
+             "with the call); cycles estimated from the mix (TRM, P = 1..3)",
+             f"    {'robot':<12s} {'opt':<4s} {'instr':>6s} {'calib':>7s} {'guard':>6s} "
+             f"{'cycles':>11s} {'.text':>6s} {'guard':>6s} {'stack':>6s} {'guard':>6s}"]
+    for robot, per in t["robots"].items():
+        g = per["guard"]
+        for opt in ("-Os", "-O2"):
+            f = per[opt]
+            lines.append(
+                f"    {robot:<12s} {opt:<4s} {f['instructions_exact']:6.0f} "
+                f"{f['instructions_calibrated']:7.1f} {g['instructions']:6d} "
+                f"{f['cycles'][0]:5.0f}-{f['cycles'][1]:<5.0f} {f['sizes']['text']:6d} "
+                f"{g['text']:6d} {f['stack_painted']:6d} {g['stack']:6d}")
     return lines
 
 

@@ -32,7 +32,7 @@ def test_closed_loop_rows_and_targets():
 
 def test_firmware_and_models_sections():
     firmware = {"step": "a465_planar_cso_step", "compiler": "cc",
-                "goal": {"instructions_per_step": 500, "ns_per_step": 40.0},
+                "x86_guard": {"instructions_per_step": 1040},
                 "double": {"ns_per_step": 66.7, "instructions_per_step": 1274.0,
                            "dominated_by": "kernel 56 %",
                            "breakdown": {"k_step_kernel": 600.0, "sincos": 159.0}},
@@ -40,7 +40,12 @@ def test_firmware_and_models_sections():
                 "kernel_graph": {"symbol": "k_step_kernel", "arithmetic": 200, "inputs": 50,
                                  "outputs": 30, "constants": 20},
                 "cortex_m4f": {"flags": "-Os", "total": {"text": 6121, "data": 0, "bss": 0},
-                               "goal": {"text": 8192, "data_plus_bss": 1024}}}
+                               "guard": {"text": 8192, "data_plus_bss": 0}},
+                "target": {"machine": "QEMU mps2-an386", "robots": {"a465_planar": {
+                    "guard": {"instructions": 900, "stack": 1024, "text": 8192},
+                    **{opt: {"instructions_exact": 846.0, "instructions_calibrated": 853.0,
+                             "cycles": [1567.0, 1633.0], "sizes": {"text": 5941},
+                             "stack_painted": 464} for opt in ("-Os", "-O2")}}}}}
     models = {"states": 10000, "robots": {"a465": {
         "generated_us_per_state": {"H": 0.3}, "pinocchio_us_per_state": {"H": 0.9},
         "speedup": {"H": 3.0}}}}
@@ -48,6 +53,9 @@ def test_firmware_and_models_sections():
     assert "double         66.7        1274  kernel 56 %" in text
     assert "single     skipped (no float kernel)" in text
     assert ".text 6121 B, .data 0 B, .bss 0 B" in text
+    assert "regression guard <= 1040 instructions" in text and "goal" not in text
+    assert ("a465_planar  -Os     846   853.0    900  1567-1633    5941   8192    464   1024"
+            in text)
     assert ("kernel graph: 200 arithmetic ops, 50 input reads, 30 output writes, 20 constants;"
             " 2.00 x86 instructions per graph op") in text
     assert "a465           H           0.300      0.900      3.0x" in text

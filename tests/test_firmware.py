@@ -635,15 +635,29 @@ def test_cmake_builds_the_static_libraries_for_add_subdirectory(folder, precisio
 
 # --- the benchmark module ------------------------------------------------------------------
 
-def test_bench_firmware_reports_time_instructions_and_sizes(gen):
+@pytest.fixture(scope="module")
+def bench_results(gen):
     need("cc")
     from cso_codegen.bench_firmware import run
 
-    results = run(ROBOT, root=gen, steps=500, repeats=3, callgrind_steps=200)
+    return run(ROBOT, root=gen, steps=500, repeats=3, callgrind_steps=200, target=False)
+
+
+def test_bench_firmware_reports_time(bench_results):
     for precision in PRECISIONS:
-        assert results[precision]["ns_per_step"] > 0
-        if shutil.which("valgrind"):
-            assert results[precision]["instructions_per_step"] > 100
-            assert results[precision]["breakdown"]
-    if shutil.which("arm-none-eabi-gcc"):
-        assert results["cortex_m4f"]["total"]["text"] <= 8192
+        assert bench_results[precision]["ns_per_step"] > 0
+
+
+def test_bench_firmware_counts_instructions_under_callgrind(bench_results):
+    need("valgrind")
+    for precision in PRECISIONS:
+        assert 500 < bench_results[precision]["instructions_per_step"] <= 2000
+        assert bench_results[precision]["breakdown"]
+
+
+def test_bench_firmware_reports_cortex_m4f_sizes(bench_results):
+    need("arm-none-eabi-gcc")
+    need("arm-none-eabi-size")
+    sizes = bench_results["cortex_m4f"]
+    assert 0 < sizes["total"]["text"] <= sizes["guard"]["text"] == 8192
+    assert sizes["total"]["data"] == sizes["total"]["bss"] == 0
