@@ -206,3 +206,49 @@ def test_target_figures_are_within_their_guards(gen, robot):
         assert sum(f["mix"].values()) == pytest.approx(f["instructions_exact"])
         low, high = f["cycles"]
         assert f["instructions_exact"] < low <= high < 4 * f["instructions_exact"]
+
+
+def build_baremetal(folder: Path, build: Path, *definitions: str) -> Path:
+    cmake = need("cmake")
+    target = folder / "target"
+    for cmd in ([cmake, "-S", str(target), "-B", str(build),
+                 f"-DCMAKE_TOOLCHAIN_FILE={target / 'arm-none-eabi.cmake'}",
+                 "-DCMAKE_BUILD_TYPE=Release", "-DCMAKE_C_FLAGS_RELEASE=-Os -Werror",
+                 *definitions],
+                [cmake, "--build", str(build), "-j", "2"]):
+        target_m4f._run(cmd, "cmake")
+    return build / f"{ROBOT}_baremetal.elf"
+
+
+def run_baremetal(elf: Path) -> tuple[int, str]:
+    import subprocess
+
+    result = subprocess.run(["qemu-system-arm", *target_m4f.QEMU_MACHINE, "-icount",
+                             "shift=0,sleep=off", "-kernel", str(elf)], capture_output=True,
+                            text=True, timeout=300)
+    return result.returncode, result.stdout
+
+
+def test_baremetal_example_tracks_under_its_timer_interrupt(gen, tmp_path):
+    """SysTick at T runs the step on the fake encoders; after 2 s the pose error (the
+    controller's own x, encoder-resolution) is within the paper's 1 mm / 0.5 deg."""
+    code, text = run_baremetal(build_baremetal(gen / ROBOT, tmp_path / "ok",
+                                               "-DBAREMETAL_SECONDS=2.2"))
+    assert code == 0, text
+    lines = dict(line.rsplit(" ", 1) for line in text.splitlines() if " " in line
+                 and not line.startswith("max"))
+    assert lines["samples"] == "2200" and text.rstrip().endswith("ok"), text
+    assert "amplifiers driven" in text
+    assert int(lines["control (interrupt to amplifiers) at most [1e-3 T]"]) <= 10
+    error = [int(v) for v in next(line for line in text.splitlines()
+                                  if line.startswith("max")).split("]")[1].split()]
+    assert 0 < error[0] <= 1000 and 0 < error[1] <= 1000, error          # µm
+    assert 0 < error[2] <= math.radians(0.5) * 1e6, error                  # µrad
+
+
+def test_baremetal_example_goes_to_a_safe_state_on_a_bad_status(gen, tmp_path):
+    code, text = run_baremetal(build_baremetal(gen / ROBOT, tmp_path / "fault",
+                                               "-DBAREMETAL_SECONDS=1", "-DBAREMETAL_FAULT_AT=500"))
+    assert code == 4, text
+    assert "safe state at sample 500: joint measurement q is not finite" in text, text
+    assert "amplifiers at 0 V" in text and "samples 500" in text

@@ -12,7 +12,11 @@ What a firmware build takes from ``generated/<robot>/`` (DESIGN.md, artifact con
   and ``<robot>_float_math.h``, the libm names CasADi prints mapped to their ``f``
   variants for that one translation unit.
 - ``demo/<robot>_demo.c`` (only for the robot of the paper's experiment): the experiment
-  of Section 4 in pure C, controller plus a plant that mirrors ``runtime/plant.py``.
+  of Section 4 in pure C, controller plus a plant that mirrors ``runtime/plant.py``;
+- ``target/`` (same robot): a bare-metal example for the emulated Cortex-M4F board (MPS2
+  AN386): SysTick at the sample period runs the step on fake encoders read from that
+  plant, a status other than OK goes to a safe state; startup code, linker script,
+  semihosting, a CMake project and toolchain file.
 
 Why a separate float kernel rather than ``-Dcasadi_real=float`` on the double one: CasADi
 prints every constant as a double literal (``a=3.0499999999999999e-01;``) and calls
@@ -448,6 +452,17 @@ def single_precision_law(model: RobotModel, functions: dict[str, ca.Function]
         return None, str(exc)
 
 
+# The bare-metal example for the emulated Cortex-M4F board (MPS2 AN386), next to the demo:
+# startup code, linker script, semihosting, a CMake toolchain file and project, the main.
+TARGET_FILES = {"target_startup.c.j2": "target/startup.c",
+                "target_semihosting.c.j2": "target/semihosting.c",
+                "target_semihosting.h.j2": "target/semihosting.h",
+                "target.ld.j2": "target/target.ld",
+                "target_toolchain.cmake.j2": "target/arm-none-eabi.cmake",
+                "target_CMakeLists.txt.j2": "target/CMakeLists.txt",
+                "target_baremetal.c.j2": "target/{robot}_baremetal.c"}
+
+
 def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env,
                     base: dict) -> tuple[dict[str, bytes], dict]:
     """The firmware files of one robot as bytes, and the context emit.py renders with."""
@@ -477,6 +492,10 @@ def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env,
         context["demo"] = demo
         files[demo["file"]] = env.get_template("firmware_demo.c.j2").render(
             **context, **demo).encode()
+        if single is not None:
+            for template, target in TARGET_FILES.items():
+                files[target.format(robot=name)] = env.get_template(template).render(
+                    **context, **demo).encode()
     return files, context
 
 
@@ -494,4 +513,6 @@ def manifest_section(context: dict) -> dict:
                                 for k, v in kernel.items()}
                     for precision, kernel in context["kernels"].items()},
         "demo": context["demo"]["file"] if context["demo"] else None,
+        "baremetal": (f"target/{context['robot']}_baremetal.c"
+                      if context["demo"] and context["single"] else None),
     }
