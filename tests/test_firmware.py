@@ -265,7 +265,7 @@ def test_status_codes_and_reentrancy_from_c(gen, robot, cc, precision, tmp_path)
                  "step rejects k_d = 0", "step rejects sample_period < 0",
                  "step rejects k changed since init", "time rejects NULL t",
                  "quintic_eval rejects NULL reference",
-                 "time is exact however far the count has gone"):
+                 "time is exact however far the count has gone", "time past 2^32 samples"):
         assert case in passed, case
     assert result.stderr == ""
 
@@ -403,6 +403,21 @@ def test_float_kernel_prints_only_exact_float_literals(folder):
         if re.search(r"\d\.\d*(e[+-]\d+)?", line) and "return" not in line:
             assert re.fullmatch(r"\s*a\d+=-?\d+\.\d*(e[+-]\d+)?;", line), line
     assert not re.search(r"\(\s*!|\?\w+:0\)", body), "a float used as a truth value"
+
+
+def test_float_kernel_has_no_null_tests_and_the_rewrite_is_exact(folder):
+    from cso_codegen.codegen.firmware import FirmwareError, without_null_tests
+
+    text = (folder / f"{ROBOT}_controller_f32.c").read_text()
+    assert "NULL tests of arg[i] and res[i] are removed" in text
+    assert not re.search(r"(?:arg|res)\[\d+\]\s*(?:\?|!=\s*0)", text)
+    assert "arg[4][0]" in text and "res[0][0]=" in text
+    casadi = ("/* CasADi */\n  a0=arg[4]? arg[4][3] : 0;\n  if (res[1]!=0) res[1][2]=a0;\n"
+              "  if (res[12]!=0) res[12][0]=a17;\n")
+    assert without_null_tests(casadi).split("*/\n", 2)[-1] == (
+        "  a0=arg[4][3];\n  res[1][2]=a0;\n  res[12][0]=a17;\n")
+    with pytest.raises(FirmwareError, match="NULL tests of another form"):
+        without_null_tests("/* x */\n  if (arg[0]!=0) casadi_copy(arg[0], 3, w);\n")
 
 
 def test_single_precision_rebuild_is_exact_apart_from_the_constants(a465_fns):
