@@ -197,8 +197,10 @@ def _firmware_table(r: dict) -> list[str]:
         if "skipped" in m or not m:
             lines.append(f"  {precision:<10s} skipped ({m.get('skipped', 'not run')})")
             continue
+        over = (" (over the guard)" if precision == "double"
+                and m.get("instructions_per_step", 0) > guard else "")
         lines.append(f"  {precision:<10s} {m['ns_per_step']:8.1f} "
-                     f"{m.get('instructions_per_step', float('nan')):11.0f}  "
+                     f"{m.get('instructions_per_step', float('nan')):11.0f}{over}  "
                      f"{m.get('dominated_by', '')}")
         for name, count in m.get("breakdown", {}).items():
             lines.append(f"      {name:<36s} {count:8.0f}")

@@ -50,7 +50,7 @@ def test_firmware_and_models_sections():
         "generated_us_per_state": {"H": 0.3}, "pinocchio_us_per_state": {"H": 0.9},
         "speedup": {"H": 3.0}}}}
     text = _table(_results(firmware=firmware, models_vs_pinocchio=models))
-    assert "double         66.7        1274  kernel 56 %" in text
+    assert "double         66.7        1274 (over the guard)  kernel 56 %" in text
     assert "single     skipped (no float kernel)" in text
     assert ".text 6121 B, .data 0 B, .bss 0 B" in text
     assert "regression guard <= 1040 instructions" in text and "goal" not in text
