@@ -127,7 +127,10 @@ def test_stiction_holds_exactly_below_the_coulomb_level(robot):
     for _ in range(1000):
         plant.step(u)
     np.testing.assert_array_equal(plant.qd, np.zeros(3))
-    np.testing.assert_allclose(plant.q, START, rtol=0, atol=1e-12)
+    # Bit for bit: a joint at rest at both ends of a sub-step keeps its q (no creep). RK4
+    # alone would move q3 = 0 by ~1e-18 rad per 200 samples (the holding torque cancels
+    # the push only to rounding), which a tolerance would let through.
+    np.testing.assert_array_equal(plant.q, START)
     # The friction torque is the holding torque H (v⁺ − v_free)/h, inside its cone: at
     # rest, v_free = h H⁻¹ (τ_u − g), so it cancels the push to rounding.
     np.testing.assert_allclose(plant.tau_friction, -push, rtol=1e-12)
@@ -152,6 +155,34 @@ def test_a_sliding_sample_is_rk4_under_the_coulomb_torque(robot, substeps):
         np.testing.assert_allclose(plant.q, q, rtol=0, atol=1e-12)
         np.testing.assert_allclose(plant.qd, qd, rtol=0, atol=1e-11)
         np.testing.assert_allclose(plant.tau_friction, -fc * sign, rtol=1e-12)
+
+
+@pytest.mark.parametrize("joint", [0, 2])
+def test_breakaway_from_rest_feels_friction_in_its_first_sample(robot, joint):
+    """From rest (q̇ = 0), pushed by 1.5 f_c: the joint slides in the first sample already,
+    against τ_f = −f_c sign(v⁺), the sign of the END velocity (at the start it is 0)."""
+    tpv, fc = _column(robot, "torque_per_volt"), _column(robot, "coulomb_friction")
+    plant = Plant(robot)
+    plant.reset(START)
+    push = np.zeros(3)
+    push[joint] = -1.5 * fc[joint]
+    plant.step((robot.gravity(START) + push) / tpv)
+    assert plant.qd[joint] < 0
+    assert plant.tau_friction[joint] == pytest.approx(fc[joint], rel=1e-12)
+    others = [i for i in range(3) if i != joint]
+    np.testing.assert_array_equal(plant.qd[others], 0.0)  # held by friction
+
+
+def test_a_velocity_reversal_inside_a_sample_takes_the_new_sign(robot):
+    """Joint 3 slides at +1e-3 rad/s and is pushed hard the other way: within the sample it
+    reverses, and the Coulomb torque opposes the new (negative) velocity, +f_c."""
+    tpv, fc = _column(robot, "torque_per_volt"), _column(robot, "coulomb_friction")
+    plant = Plant(robot)
+    plant.reset(START, np.array([0.0, 0.0, 1e-3]))
+    push = np.array([0.0, 0.0, -5.0 * fc[2]])
+    plant.step((robot.gravity(START) + push) / tpv)
+    assert plant.qd[2] < 0
+    assert plant.tau_friction[2] == pytest.approx(fc[2], rel=1e-12)
 
 
 def test_breakaway_above_the_coulomb_level(robot):
