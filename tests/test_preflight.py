@@ -155,3 +155,47 @@ def test_command_line(a465, capsys):
     assert out.startswith("refused: at t = ") and "not reachable" in out
     assert main([*common, "--start", "0.1", "--goal", *map(str, far)]) == 2
     assert "error:" in capsys.readouterr().err
+
+
+# The paper's trajectory keeps a conditioning of 0.23 or more: it cannot tell a default
+# threshold of 0 from 0.02. This one comes to 0.0166 (0.01658) at its goal (elbow nearly straight;
+# measured), so the default refuses it and a threshold of 0.01 accepts it.
+NEAR_SINGULAR = ["--start", "0.406", "0.305", "0", "--goal", "0.6052", "0.35", "0",
+                 "--t-final", "2", "--guess", "1.5707963", "-1.5707963", "0"]
+
+
+def test_the_default_threshold_refuses_what_a_lower_one_accepts(planar, capsys):
+    desc, robot = planar
+    common = ["--robot", "a465_planar", "--generated", str(artifacts_root(desc)),
+              *NEAR_SINGULAR]
+    assert main(common) == 1
+    out = capsys.readouterr().out
+    assert "kinematic singularity" in out and "threshold 0.02" in out
+    assert main([*common, "--threshold", "0.01"]) == 0
+    assert "smallest conditioning 0.0165" in capsys.readouterr().out
+
+
+def test_simulate_refuses_it_at_its_default_threshold(tmp_path, capsys):
+    from cso_codegen.runtime.gains import PAPER_GAINS
+    from cso_codegen.runtime.simulate import main as simulate
+
+    experiment = tmp_path / "near_singular.toml"
+    experiment.write_text(f"""[experiment]
+robot = "a465_planar"
+gains = "{PAPER_GAINS}"
+duration = 2.0
+sample_period = 0.001
+observer_start = "desired"
+angle_unit = "deg"
+[initial]
+pose = [0.4076, 0.301, -0.5]
+joint_guess = [90.0, -90.0, 0.0]
+[trajectory]
+start = [0.406, 0.305, 0.0]
+goal = [0.6052, 0.35, 0.0]
+t_final = 2.0
+""")
+    out = tmp_path / "sim"
+    assert simulate(["--experiment", str(experiment), "--out", str(out)]) == 1
+    assert "pre-flight (Remark 1): refused" in capsys.readouterr().out
+    assert not out.exists()
