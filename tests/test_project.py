@@ -11,15 +11,43 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _imports(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text())
+def _module_name(path: Path) -> str:
+    """Dotted name of a module of the repository (``cso_codegen/runtime/plant.py`` →
+    ``cso_codegen.runtime.plant``; a package's ``__init__.py`` is the package)."""
+    parts = list(path.resolve().relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imports(path: Path, source: str | None = None) -> set[str]:
+    """Absolute names of every module ``path`` imports, relative imports resolved:
+    ``from ..codegen import law`` in cso_codegen/runtime/x.py gives cso_codegen.codegen
+    and cso_codegen.codegen.law (the name may be a module or an attribute)."""
+    tree = ast.parse(path.read_text() if source is None else source)
+    package = _module_name(path).split(".")
+    if path.name != "__init__.py":
+        package = package[:-1]
     names = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             names.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names.add(node.module)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[:len(package) - (node.level - 1)]
+                module = ".".join(base + ([node.module] if node.module else []))
+            else:
+                module = node.module
+            names.add(module)
+            names.update(f"{module}.{a.name}" for a in node.names)
     return names
+
+
+def test_imports_resolve_relative_names():
+    runtime = ROOT / "cso_codegen" / "runtime"
+    names = _imports(runtime / "preflight.py")
+    assert "cso_codegen.runtime.loader" in names  # `from .loader import load_robot`
+    names = _imports(runtime / "preflight.py", "from ..codegen import law\nfrom . import plant\n")
+    assert {"cso_codegen.codegen", "cso_codegen.codegen.law",
+            "cso_codegen.runtime.plant"} <= names
 
 
 def _setup_commands() -> list[str]:
