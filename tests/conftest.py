@@ -11,6 +11,22 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("CSO_GENERATED_DIR", str(ROOT / "generated"))
 
+from toolchain import BACKEND, NO_COMPILER  # noqa: E402  (after the environment is set)
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "compiler: needs a C compiler; skipped without one")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Without a C compiler the tests marked ``compiler`` are skipped, with the reason;
+    the others run on the serialized backend (the fixtures below take `BACKEND`)."""
+    if NO_COMPILER:
+        skip = pytest.mark.skip(reason=NO_COMPILER)
+        for item in items:
+            if "compiler" in item.keywords:
+                item.add_marker(skip)
+
 
 @pytest.fixture(scope="session")
 def root() -> Path:
@@ -58,7 +74,7 @@ def a465_fns(casadi_functions):
 def robot():
     from cso_codegen import load_robot
 
-    return load_robot("a465_planar", backend="compiled")
+    return load_robot("a465_planar", backend=BACKEND)
 
 
 @pytest.fixture

@@ -36,9 +36,12 @@ def artifacts_root(desc: RobotDescription) -> Path:
     return _SESSION[desc.name]
 
 
-def load_shipped(name: str, backend: str = "compiled"):
-    """The shipped robot ``name``: (description, loaded generated functions)."""
+def load_shipped(name: str, backend: str | None = None):
+    """The shipped robot ``name``: (description, loaded generated functions); by default
+    on the compiled backend when a compiler is there, else the serialized one."""
+    from toolchain import BACKEND
+
     from cso_codegen import load_robot
 
     desc = derive.load_description(derive.shipped_descriptions()[name])
-    return desc, load_robot(name, backend=backend, root=artifacts_root(desc))
+    return desc, load_robot(name, backend=backend or BACKEND, root=artifacts_root(desc))

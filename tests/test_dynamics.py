@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import random_configurations
+from toolchain import BACKEND, needs_compiler
 
 
 def _skew_defect(M):
@@ -76,7 +77,7 @@ def test_gravity_is_the_gradient_of_the_potential(robot, rng):
 
 
 def test_gravity_loads_at_the_start_pose_match_the_parameter_sheet(robot):
-    """A465-PARAMETERS.md: about 5.9, 5.9, 0.06 N m at the start pose."""
+    """docs/PARAMETERS.md: about 5.9, 5.9, 0.06 N m at the start pose."""
     g = robot.gravity(np.radians([90.0, -90.0, 0.0]))
     np.testing.assert_allclose(g, [5.9, 5.9, 0.06], rtol=0.02, atol=0.005)
 
@@ -112,7 +113,7 @@ def test_two_link_arm_matches_the_textbook_closed_form(rng):
     independently of the derivation)."""
     from cso_codegen import load_robot
 
-    two = load_robot("two_link_planar", backend="compiled")
+    two = load_robot("two_link_planar", backend=BACKEND)
     m1, m2, l1, lc1, lc2, I1, I2, d, g0 = 1.0, 0.8, 1.0, 0.5, 0.4, 0.0833, 0.0427, 0.1, 9.81
     for _ in range(100):
         q = rng.uniform(-np.pi, np.pi, 2)
@@ -137,6 +138,7 @@ def test_two_link_arm_matches_the_textbook_closed_form(rng):
                                    H @ qdd + C @ qd + d * qd + g, atol=1e-12)
 
 
+@needs_compiler
 @pytest.mark.parametrize("backend", ["compiled", "serialized"])
 def test_backends_agree(backend, rng):
     from cso_codegen import load_robot

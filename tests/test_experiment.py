@@ -27,6 +27,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from toolchain import BACKEND
 
 from cso_codegen.runtime.experiment import (
     ExperimentError,
@@ -53,7 +54,7 @@ def experiment():
 def runs(experiment):
     from cso_codegen import load_robot
 
-    robot = load_robot(experiment.robot, backend="compiled")
+    robot = load_robot(experiment.robot, backend=BACKEND)
     return {v.name: run_experiment(experiment, v, robot=robot) for v in compare_variants()}
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 import pytest
+from toolchain import needs_compiler
 
 from cso_codegen.runtime.plant import Plant, coulomb_velocity
 
@@ -61,6 +62,7 @@ def test_rk4_converges_with_fourth_order(robot):
     assert 10 < err5 / err10 < 25  # 2⁴ = 16
 
 
+@needs_compiler
 def test_compiled_and_virtual_machine_plants_agree(robot):
     a, b = Plant(robot, backend="compiled"), Plant(robot, backend="vm")
     for plant in (a, b):

@@ -16,8 +16,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from generated_robots import load_shipped
-
-from cso_codegen.runtime.compiled import compiler
+from toolchain import needs_compiler
 
 T = 1e-3
 STEPS = 30
@@ -106,13 +105,12 @@ class HandWrittenLaw:
         return tau, nxt, dict(x=x, z=z, xhat_dot=xhat_dot, s=s, s1=s1)
 
 
-@pytest.fixture(scope="module", params=[(name, backend) for name in ROBOTS
-                                        for backend in BACKENDS],
-                ids=lambda p: f"{p[0]}-{p[1]}")
+@pytest.fixture(scope="module", params=[
+    pytest.param((name, backend), id=f"{name}-{backend}",
+                 marks=[needs_compiler] if backend == "compiled" else [])
+    for name in ROBOTS for backend in BACKENDS])
 def loaded(request):
     name, backend = request.param
-    if backend == "compiled" and compiler() is None:
-        pytest.skip("no C compiler: the compiled backend cannot be built")
     return name, load_shipped(name, backend=backend)[1]
 
 
