@@ -1,6 +1,6 @@
 """`python -m derive`: descriptions → SymPy model → CasADi functions → generated/<robot>/.
 
-The orchestrator at the top of the pipeline (DESIGN.md): it is the one module of
+The orchestrator at the top of the pipeline (docs/DESIGN.md): it is the one module of
 `derive` that hands models on to `cso_codegen` for emission.
 """
 

@@ -1,6 +1,6 @@
 """Robot descriptions: a TOML (or URDF) file in, a validated, frozen description out.
 
-The description is the only input of the pipeline (DESIGN.md). It holds the chain, the
+The description is the only input of the pipeline (docs/DESIGN.md). It holds the chain, the
 rigid-body parameters the plant and the tests need, the actuator and sensor data of the
 simulated arm, and the provenance of every number. Loading validates all of it and
 raises :class:`DescriptionError` naming the file, the field and the rule broken.

@@ -89,7 +89,7 @@ def product_to_sum(expr: sp.Matrix) -> sp.Matrix:
 
     Expanding, rewriting products as sums (Fu's TR8) and expanding again turns
     l1 m2 (cos q1 cos(q1+q2) + sin q1 sin(q1+q2)) into l1 m2 cos q2 in milliseconds,
-    where `trigsimp` needs seconds (DESIGN.md, pitfalls).
+    where `trigsimp` needs seconds (docs/DESIGN.md, pitfalls).
     """
     return expr.applyfunc(lambda e: sp.expand(TR8(sp.expand(e))))
 
@@ -116,7 +116,7 @@ class SpatialDynamics:
     """H(q), g(q), D of a general chain; C, Y by CasADi AD of these at emission.
 
     At six axes the Christoffel symbols written out by SymPy cost seconds and a tree of
-    millions of nodes (DESIGN.md); CasADi differentiates the converted H on its graph:
+    millions of nodes (docs/DESIGN.md); CasADi differentiates the converted H on its graph:
     C = ½ (Ḣ + ∂(H q̇)/∂q − ∂(H q̇)/∂qᵀ), which is the Christoffel form of Property 2.
     """
 

@@ -100,12 +100,12 @@ def derive_kinematics(desc: RobotDescription, sym: ModelSymbols) -> Kinematics:
 #
 # Joint frame i = joint frame i-1 · origin_i · motion_i(q_i) (see derive.description).
 # No trigonometric normal form here: trees stay as built, shared in memory, and the
-# derivatives of the model are taken by CasADi AD at emission (DESIGN.md, six-axis
+# derivatives of the model are taken by CasADi AD at emission (docs/DESIGN.md, six-axis
 # pitfalls). Twists are exact multiples of π/2 wherever the description's floats are.
 
 
 def exact_angle(angle: float) -> sp.Expr:
-    """k·π/2 exactly when ``angle`` is that to 1e-12 (DESIGN.md pitfall), else a Float."""
+    """k·π/2 exactly when ``angle`` is that to 1e-12 (docs/DESIGN.md pitfall), else a Float."""
     k = quarter_turns(angle)
     if k is not None:
         return sp.pi * sp.Rational(k, 2)

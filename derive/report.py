@@ -8,7 +8,7 @@ from .model import RobotModel
 
 #: General chains: an expression whose tree (written out, shared parts counted each time
 #: they occur) is larger than this is summarised instead of printed. Printing walks the
-#: full tree (DESIGN.md: the six-axis C has ~2 million nodes written out).
+#: full tree (docs/DESIGN.md: the six-axis C has ~2 million nodes written out).
 PRINT_LIMIT = 400
 
 

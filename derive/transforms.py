@@ -1,7 +1,7 @@
 """Rigid transforms in floating point that keep right angles exact.
 
 Descriptions hold plain floats (they stay SymPy-free and hashable). A twist written as
-``1.5707963267948966`` must still give cos = 0 exactly, not 6e-17: DESIGN.md measured
+``1.5707963267948966`` must still give cos = 0 exactly, not 6e-17: docs/DESIGN.md measured
 trees five times larger when such crumbs survive into the derivation. So every angle
 within :data:`SNAP_TOLERANCE` of a multiple of π/2 is treated as that multiple here
 (cos and sin are then exactly 0 or ±1), and :func:`derive.kinematics.exact_angle` makes

@@ -1,6 +1,6 @@
 """The gains (validation, layout) and the controllers against a hand-written (5)–(18).
 
-The reference below is written from EQUATIONS.md alone: closed-form kinematics (21) with
+The reference below is written from docs/EQUATIONS.md alone: closed-form kinematics (21) with
 the lengths of the manifest, numpy's inverse of the Jacobian, and the law sample by
 sample with forward Euler for x̂, x̂˙_o and σ. It shares no code with the generated law.
 """

@@ -1,7 +1,7 @@
 """SymPy → CasADi SX, one cached walk over the expression graph.
 
 SymPy shares equal subexpressions in memory; a walk without a cache pays for the tree
-written out in full (DESIGN.md: 1.36 M SX nodes at six axes against ~9,000 with one).
+written out in full (docs/DESIGN.md: 1.36 M SX nodes at six axes against ~9,000 with one).
 :class:`SxConverter` memoizes every visited node, so each distinct subexpression
 becomes one SX node, and maps parameter symbols to numeric constants (substitution at
 emission) or to SX symbols.

@@ -1,6 +1,6 @@
 """The firmware controller library: `<robot>_cso.h/.c`, a single-precision kernel, a C demo.
 
-What a firmware build takes from ``generated/<robot>/`` (DESIGN.md, artifact contract):
+What a firmware build takes from ``generated/<robot>/`` (docs/DESIGN.md, artifact contract):
 
 - ``<robot>_cso.h`` / ``<robot>_cso.c`` (templates ``firmware_cso.*.j2``): gains, state
   and reference structs, status codes, ``<robot>_cso_init`` /

@@ -1,4 +1,4 @@
-"""The CasADi function set of one robot (the artifact contract of DESIGN.md).
+"""The CasADi function set of one robot (the artifact contract of docs/DESIGN.md).
 
 Every function takes dense column vectors and returns dense matrices (column-major, as
 CasADi stores them); the spec table below is the single source of the names, shapes,

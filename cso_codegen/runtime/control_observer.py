@@ -45,7 +45,7 @@ def _check_dt(dt: float) -> float:
 class ControlObserver:
     """Cartesian control-observer (5)–(18) on the generated ``cso_law_step``.
 
-    ``observer_start`` is the reading of x̂(0) (EQUATIONS.md, "Readings the paper leaves
+    ``observer_start`` is the reading of x̂(0) (docs/EQUATIONS.md, "Readings the paper leaves
     open"): ``"desired"`` starts the observer at x_d(0) (s(0) = 0, s_d ≡ 0, the initial
     error shows up as observation error), ``"measured"`` at x(0) (z(0) = 0,
     s(0) = Λ_x (x(0) − x_d(0))). Both start with x̂˙(0) = 0 and σ(0) = 0.
