@@ -94,3 +94,42 @@ def test_the_law_is_built_from_kinematics_only():
     forbidden = {"dynamics", "task_space", "inertia", "coriolis", "gravity", "friction", "theta"}
     assert used & forbidden == set()
     assert "kinematics" in used
+
+
+def _tracked_text_files() -> list[Path]:
+    listed = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True,
+                            text=True, check=True).stdout.split("\0")
+    files = []
+    for name in filter(None, listed):
+        path = ROOT / name
+        if path.is_file() and b"\0" not in path.read_bytes()[:4096]:
+            files.append(path)
+    return files
+
+
+def _cited_documents(text: str) -> set[str]:
+    """The Markdown file names in ``text`` (scanning back from each ``.md``: linear)."""
+    allowed = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_./-")
+    cited = set()
+    for match in re.finditer(r"\.md\b", text):
+        start = match.start()
+        while start > 0 and text[start - 1] in allowed:
+            start -= 1
+        if start < match.start():
+            cited.add(text[start:match.end()])
+    return cited
+
+
+def test_no_file_cites_a_document_the_repository_does_not_contain():
+    """Every Markdown document a tracked file names exists: at the root, next to the
+    file, or (the per-robot MODEL.md and README.md) in each robot's generated folder."""
+    robots = [p for p in (ROOT / "generated").iterdir() if p.is_dir()]
+    missing = []
+    for path in _tracked_text_files():
+        text = path.read_text(errors="replace")
+        for cited in _cited_documents(text):
+            places = [ROOT / cited, path.parent / cited, ROOT / "generated" / cited]
+            places += [robot / cited for robot in robots]
+            if not any(p.is_file() for p in places):
+                missing.append(f"{path.relative_to(ROOT)}: {cited}")
+    assert not missing, "cited but not in the repository:\n" + "\n".join(sorted(missing))

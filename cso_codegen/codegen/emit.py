@@ -1,6 +1,6 @@
 """Emission: CasADi's C, template-rendered API/build files, manifest, serialized functions.
 
-Compute, print and write are separate steps (STYLE.md, PyDy): :func:`render_robot`
+Compute, print and write are separate steps (docs/DESIGN.md): :func:`render_robot`
 returns the artifact as ``{file name: bytes}`` without touching the disk, and
 :func:`write_tree` puts a finished set of artifacts in place atomically, so a failed run
 never leaves a half-written ``generated/``.

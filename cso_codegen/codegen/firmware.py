@@ -29,7 +29,7 @@ promotes to double at every call and constant. Two generation-time measures remo
    without the standard header those names are not reserved as macros in that
    translation unit (C99 7.1.3), and unlike ``<tgmath.h>`` this works with newlib.
 
-Compute, print, write stay separate (STYLE.md): everything here returns text; emit.py
+Compute, print, write stay separate (docs/DESIGN.md): everything here returns text; emit.py
 puts it into the artifact.
 """
 
