@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -133,3 +135,20 @@ def test_no_file_cites_a_document_the_repository_does_not_contain():
             if not any(p.is_file() for p in places):
                 missing.append(f"{path.relative_to(ROOT)}: {cited}")
     assert not missing, "cited but not in the repository:\n" + "\n".join(sorted(missing))
+
+
+@pytest.mark.parametrize("module", ["derive.__main__", "cso_codegen.runtime.simulate",
+                                    "cso_codegen.runtime.preflight", "cso_codegen.bench",
+                                    "cso_codegen.plant_convergence"])
+def test_the_readme_documents_every_option_of_every_command(module, capsys):
+    """Each ``--option`` of a command's --help appears in the README's Commands section."""
+    import importlib
+
+    with pytest.raises(SystemExit):
+        importlib.import_module(module).main(["--help"])
+    options = set(re.findall(r"(?<![\w-])--[a-z][a-z-]*", capsys.readouterr().out)) - {"--help"}
+    assert options
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Commands"):text.index("\n## ", text.index("## Commands") + 1)]
+    undocumented = {o for o in options if not re.search(rf"(?<![\w-]){o}(?![\w-])", section)}
+    assert not undocumented, f"{module}: README's Commands section lacks {undocumented}"
