@@ -21,6 +21,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+from toolchain import needs_compiler
 
 from cso_codegen.runtime.closed_loop import (
     encoder_reading,
@@ -78,6 +79,7 @@ def _assert_same_metrics(expected, got, where="metrics"):
 
 @pytest.mark.parametrize("variant", [v for v in compare_variants() if v.controller == "observer"],
                          ids=lambda v: v.name)
+@needs_compiler
 def test_the_compiled_loop_reproduces_the_python_loop(robot, experiment, variant):
     python = run_experiment(experiment, variant, robot=robot)
     compiled = run_closed_loop(experiment, variant, robot=robot, backend="compiled")
@@ -90,6 +92,7 @@ def test_the_compiled_loop_reproduces_the_python_loop(robot, experiment, variant
     dict(coulomb=False, quantize=False, substeps=3),
     dict(coulomb=True, quantize=True, substeps=1),
 ], ids=["smooth_exact", "one_substep"])
+@needs_compiler
 def test_plant_settings_reach_the_compiled_loop(robot, experiment, settings):
     short = replace(experiment, duration=1.5, **settings)
     python = run_experiment(short, robot=robot)
@@ -101,6 +104,7 @@ def test_plant_settings_reach_the_compiled_loop(robot, experiment, settings):
         np.testing.assert_array_equal(compiled.series["tau_friction"], 0.0)
 
 
+@needs_compiler
 def test_a_given_plant_and_gains_are_used(robot, experiment):
     """What-if friction levels and other gains go in through P, not into the C."""
     short = replace(experiment, duration=1.0)
@@ -119,6 +123,7 @@ def test_a_given_plant_and_gains_are_used(robot, experiment):
     assert np.abs(default.series["u"] - compiled.series["u"]).max() > 1e-3
 
 
+@needs_compiler
 def test_the_virtual_machine_runs_the_same_loop(robot, experiment):
     short = replace(experiment, duration=0.25)
     compiled = run_closed_loop(short, robot=robot, backend="compiled")
@@ -126,6 +131,7 @@ def test_the_virtual_machine_runs_the_same_loop(robot, experiment):
     _assert_same_run(compiled, vm)
 
 
+@needs_compiler
 def test_one_build_serves_any_duration(robot, experiment):
     run = prepare_closed_loop(experiment, robot=robot, backend="compiled")
     whole = run.loop(run.X0, run.t, run.P)

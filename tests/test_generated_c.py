@@ -8,6 +8,7 @@ import shutil
 import numpy as np
 import pytest
 from conftest import random_configurations
+from toolchain import needs_compiler
 
 from cso_codegen.runtime.artifacts import find_artifacts
 from cso_codegen.runtime.compiled import shared_library
@@ -62,6 +63,7 @@ def test_generated_c_is_strict_c99_and_matches_casadi(cc, robot_name, casadi_fun
                                            err_msg=f"{robot_name}.{entry['name']} ({cc})")
 
 
+@needs_compiler
 def test_exported_symbols_carry_the_robot_prefix(tmp_path, monkeypatch):
     nm = shutil.which("nm")
     if nm is None:
