@@ -56,7 +56,7 @@ from .experiment import (
 )
 from .gains import Gains
 from .plant import Plant, encoder_reading, serialized_function
-from .trajectory import QuinticTrajectory
+from .trajectory import QuinticTrajectory, quintic
 
 BACKENDS = ("auto", "compiled", "vm")
 # The outputs of a sample, in order: n numbers each, except the scalar conditioning.
@@ -67,14 +67,9 @@ _LOOPS: dict[tuple, ClosedLoop] = {}
 
 
 def quintic_reference(t, start, delta, t_final, t_final_sq):
-    """(x_d, ẋ_d, ẍ_d) at t: `QuinticTrajectory.sample` written in CasADi, same operations."""
-    tau = ca.fmin(ca.fmax(t / t_final, 0.0), 1.0)
-    tau2 = tau * tau
-    shape = tau2 * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
-    shape_dot = tau2 * (30.0 + tau * (-60.0 + 30.0 * tau))
-    shape_ddot = tau * (60.0 + tau * (-180.0 + 120.0 * tau))
-    return (start + delta * shape, delta * shape_dot / t_final,
-            delta * shape_ddot / t_final_sq)
+    """(x_d, ẋ_d, ẍ_d) at t: `QuinticTrajectory.sample` in CasADi, the same `quintic`."""
+    return quintic(ca.fmin(ca.fmax(t / t_final, 0.0), 1.0), start, delta, t_final,
+                   t_final_sq)
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,11 @@ seconds, with zero velocity and acceleration at both ends, held at ``goal`` afte
     ẋ_d  = Δ / t_f   (30 τ² − 60 τ³ + 30 τ⁴),
     ẍ_d  = Δ / t_f²  (60 τ − 180 τ² + 120 τ³),       Δ = goal − start,
 
-exact (no differencing), for a scalar time or an array of times.
+exact (no differencing), for a scalar time or an array of times. `quintic` is the one
+written form of these polynomials: `QuinticTrajectory.sample` evaluates it on numpy
+arrays, the compiled closed loop (closed_loop.py) on CasADi symbols, with the same
+operations in the same order; the firmware's C copy is tested against it bit for bit
+(tests/test_quintic.py).
 """
 
 from __future__ import annotations
@@ -16,6 +20,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+
+def quintic(tau, start, delta, t_final, t_final_sq):
+    """(x_d, ẋ_d, ẍ_d) at τ = t / t_f already clipped to [0, 1] (Horner form).
+
+    Works on anything with +, * and / (floats, numpy arrays, CasADi SX); ``t_final_sq``
+    is t_f² (passed in, so that every caller squares t_f the same way).
+    """
+    tau2 = tau * tau
+    shape = tau2 * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
+    shape_dot = tau2 * (30.0 + tau * (-60.0 + 30.0 * tau))
+    shape_ddot = tau * (60.0 + tau * (-180.0 + 120.0 * tau))
+    return (start + delta * shape, delta * shape_dot / t_final,
+            delta * shape_ddot / t_final_sq)
 
 
 @dataclass(frozen=True)
@@ -41,10 +59,6 @@ class QuinticTrajectory:
         object.__setattr__(self, "goal", goal)
         object.__setattr__(self, "t_final", float(self.t_final))
 
-    @property
-    def dim(self) -> int:
-        return len(self.start)
-
     def sample(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(x_d, ẋ_d, ẍ_d) at time(s) ``t``: shape (n,) for a scalar t, (N, n) for N times.
 
@@ -55,14 +69,8 @@ class QuinticTrajectory:
         # Clipping τ to [0, 1] holds the ends: both derivative polynomials vanish there.
         tau = np.clip(np.atleast_1d(t_arr) / self.t_final, 0.0, 1.0)[:, None]
         x0 = np.asarray(self.start)
-        delta = np.asarray(self.goal) - x0
-        tau2 = tau * tau
-        shape = tau2 * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
-        shape_dot = tau2 * (30.0 + tau * (-60.0 + 30.0 * tau))
-        shape_ddot = tau * (60.0 + tau * (-180.0 + 120.0 * tau))
-        x_d = x0 + delta * shape
-        xd_dot = delta * shape_dot / self.t_final
-        xd_ddot = delta * shape_ddot / self.t_final**2
+        x_d, xd_dot, xd_ddot = quintic(tau, x0, np.asarray(self.goal) - x0, self.t_final,
+                                       self.t_final**2)
         if scalar:
             return x_d[0], xd_dot[0], xd_ddot[0]
         return x_d, xd_dot, xd_ddot
