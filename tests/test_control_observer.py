@@ -218,7 +218,6 @@ def test_paper_gains_in_the_manifest_layout(robot):
     expected = np.array([8, 8, 8, 19, 30, 24, 19, 30, 24, 8, 14, 10, 0.08, 0.08, 0.08,
                          30, 0.01, 0.0])
     np.testing.assert_array_equal(vec, expected)
-    np.testing.assert_array_equal(gains.vector(3), expected)
     assert gains == paper_gains()
 
 
@@ -269,14 +268,14 @@ def test_bad_gain_files_are_rejected_with_file_field_and_rule(tmp_path, key, val
     assert str(path) in message and field in message and rule in message, message
 
 
-def test_wrong_length_for_the_robot_names_the_field(tmp_path):
+def test_wrong_length_for_the_robot_names_the_field(tmp_path, robot):
     path = tmp_path / "two.toml"
     text = GOOD.replace("[19.0, 30.0, 24.0]", "[19.0, 30.0]").replace(
         "[8.0, 14.0, 10.0]", "[8.0, 14.0]")
     path.write_text(text)
     gains = load_gains(path)  # consistent by itself: a two-coordinate gain set
     with pytest.raises(GainsError) as err:
-        gains.vector(3)
+        gains.vector(3, robot.manifest["controller"]["gain_layout"])
     message = str(err.value)
     assert str(path) in message and "gains.Lambda_x" in message and "3 task" in message
 

@@ -152,3 +152,17 @@ def test_the_readme_documents_every_option_of_every_command(module, capsys):
     section = text[text.index("## Commands"):text.index("\n## ", text.index("## Commands") + 1)]
     undocumented = {o for o in options if not re.search(rf"(?<![\w-]){o}(?![\w-])", section)}
     assert not undocumented, f"{module}: README's Commands section lacks {undocumented}"
+
+
+def test_the_gain_names_of_the_runtime_are_the_layout_of_every_manifest():
+    """The layout has one definition (codegen/law.py, written into each manifest); the
+    runtime's gain names, which validate gain files, must be exactly its blocks."""
+    import json
+
+    from cso_codegen.codegen.law import GAIN_BLOCKS, GAIN_SCALARS, gain_layout
+    from cso_codegen.runtime.gains import MATRIX_GAINS, SCALAR_GAINS
+
+    assert (MATRIX_GAINS, SCALAR_GAINS) == (GAIN_BLOCKS, GAIN_SCALARS)
+    for manifest in sorted((ROOT / "generated").glob("*/manifest.json")):
+        doc = json.loads(manifest.read_text())
+        assert doc["controller"]["gain_layout"] == gain_layout(int(doc["dof"])), manifest

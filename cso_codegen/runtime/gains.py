@@ -16,8 +16,10 @@ The theorem asks for diagonal positive definite Λ_x, Λ_z, K_β, K_γ, positive
 and positive k, k_d: every entry must be a finite number > 0 (``sign_eps`` ≥ 0). A bad
 file raises `GainsError` naming the file, the field and the rule broken.
 
-`Gains.vector` lays the gains out as the generated ``cso_law_step`` takes them
-(``manifest["controller"]["gain_layout"]``): [K_p, Λ_x, Λ_z, K_β, K_γ (n each), k_d, k, ε].
+`Gains.vector` lays the gains out as the generated ``cso_law_step`` takes them, by the
+layout the manifest records (``manifest["controller"]["gain_layout"]``, written by
+cso_codegen/codegen/law.py: the one definition of the layout). The names below are the
+same blocks (tests/test_project.py checks that they match the manifests).
 """
 
 from __future__ import annotations
@@ -124,14 +126,9 @@ class Gains:
             return np.array(value)
         return np.full(n, value)
 
-    def vector(self, n: int, layout: list[dict] | None = None) -> np.ndarray:
-        """The flat gain vector (5n + 3) for ``cso_law_step``; ``layout`` from the manifest."""
-        if layout is None:
-            layout = []
-            for i, name in enumerate(MATRIX_GAINS):
-                layout.append({"name": name, "offset": i * n, "size": n})
-            for i, name in enumerate(SCALAR_GAINS):
-                layout.append({"name": name, "offset": 5 * n + i, "size": 1})
+    def vector(self, n: int, layout: list[dict]) -> np.ndarray:
+        """The flat gain vector for ``cso_law_step`` (n task coordinates) by the manifest's
+        ``layout``."""
         size = max(e["offset"] + e["size"] for e in layout)
         out = np.full(size, np.nan)
         names = {f.name for f in fields(self)} - {"source"}
@@ -141,7 +138,10 @@ class Gains:
                 raise GainsError(f"{self.source}: the gain layout asks for {name!r}, which "
                                  f"this gain set does not have")
             if name in MATRIX_GAINS:
-                out[lo:lo + size_e] = self.diagonal(name, size_e)
+                if size_e != n:
+                    raise GainsError(f"the gain layout gives {name} {size_e} entries, the "
+                                     f"robot has {n} task coordinates")
+                out[lo:lo + size_e] = self.diagonal(name, n)
             else:
                 out[lo] = getattr(self, name)
         if np.isnan(out).any():
