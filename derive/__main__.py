@@ -7,9 +7,12 @@ The orchestrator at the top of the pipeline (DESIGN.md): it is the one module of
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 from .description import DescriptionError, load_description, shipped_descriptions
 from .model import derive_model
@@ -73,6 +76,32 @@ def _descriptions(args, parser) -> list[Path]:
     return paths or list(shipped.values())
 
 
+SINGULAR_SAMPLES = 32
+SINGULAR_RATIO = 1e-9  # σ_min/σ_max of J(q) below this counts as singular
+
+
+def check_not_singular_everywhere(desc, jacobian) -> None:
+    """Refuse a robot whose task Jacobian J(q) (eq. (3)) is singular at every one of
+    SINGULAR_SAMPLES configurations drawn inside the joint limits (e.g. three joints
+    about one axis): Assumption 1 needs an invertible J along the trajectory."""
+    lower = np.array([j.lower if math.isfinite(j.lower) else -math.pi for j in desc.joints])
+    upper = np.array([j.upper if math.isfinite(j.upper) else math.pi for j in desc.joints])
+    rng = np.random.default_rng(20061)
+    best = 0.0
+    for q in rng.uniform(lower, upper, size=(SINGULAR_SAMPLES, desc.dof)):
+        J = np.array(jacobian(q), dtype=float)
+        if np.all(np.isfinite(J)):
+            sigma = np.linalg.svd(J, compute_uv=False)
+            best = max(best, float(sigma[-1] / sigma[0]) if sigma[0] > 0 else 0.0)
+    if best < SINGULAR_RATIO:
+        raise DescriptionError(desc.path, "joints",
+                               f"the task Jacobian J(q) is singular at all {SINGULAR_SAMPLES} "
+                               f"configurations sampled inside the joint limits (largest "
+                               f"sigma_min/sigma_max {best:.3g} < {SINGULAR_RATIO:g}): the "
+                               f"joints cannot move the tool along every task coordinate "
+                               f"(e.g. joints about one axis), and the law needs J^-1")
+
+
 def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
     """Load, derive and render every description; raises DescriptionError on bad input."""
     from cso_codegen.codegen.emit import render_robot
@@ -90,6 +119,8 @@ def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
         model = derive_model(desc, clock.stage)
         functions = clock.timed("CasADi functions (SymPy -> SX, CSE)",
                                 build_functions, model, desc.name)
+        clock.timed("J(q) not singular everywhere (32 samples)",
+                    check_not_singular_everywhere, desc, functions["jacobian"])
         functions.update(clock.timed("control-observer law (5)-(18): init, step, step kernel",
                                      build_law, model, desc.name))
         artifacts[desc.name] = clock.timed("emit C, header, CMake, manifest, MODEL.md",
@@ -102,12 +133,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     clock = _Clock(args.quiet)
     paths = _descriptions(args, parser)
+    if args.out.exists() and not args.out.is_dir():
+        print(f"error: --out: {args.out}: is a file, not a folder", file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         artifacts = generate(paths, clock)
     except DescriptionError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    from cso_codegen.codegen.emit import diff_tree, write_tree
+    from cso_codegen.codegen.tree import OutputError, diff_tree, write_tree
 
     if args.check:
         problems = diff_tree(args.out, artifacts)
@@ -120,7 +154,14 @@ def main(argv: list[str] | None = None) -> int:
         clock.say(f"check: {args.out} is up to date "
                   f"({sum(len(f) for f in artifacts.values())} files)")
     else:
-        clock.timed(f"write {args.out}/ (atomic)", write_tree, args.out, artifacts)
+        try:
+            said = clock.timed(f"write {args.out}/ (all or nothing)", write_tree, args.out,
+                               artifacts)
+        except OutputError as exc:
+            print(f"error: --out: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        for line in said:
+            clock.say(line)
         for robot, files in artifacts.items():
             clock.say(f"wrote {args.out / robot}/ ({len(files)} files)")
     clock.say(f"total {time.perf_counter() - clock.start:.2f} s")

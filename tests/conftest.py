@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("CSO_GENERATED_DIR", str(ROOT / "generated"))
+# One compile cache for every test and session, never the user's ~/.cache: entries are
+# content-addressed (sources, compiler and flags in the key), so tests share them safely.
+TEST_CACHE = Path(tempfile.gettempdir()) / f"cso_codegen-test-cache-{os.getuid()}"
+os.environ.setdefault("CSO_CACHE_DIR", str(TEST_CACHE))
 
 
 @pytest.fixture(scope="session")

@@ -38,11 +38,10 @@ def _inputs(entry, rng, dof):
 @pytest.mark.parametrize("cc", COMPILERS)
 @pytest.mark.parametrize("robot_name", ["a465_planar", "two_link_planar"])
 def test_generated_c_is_strict_c99_and_matches_casadi(cc, robot_name, casadi_functions,
-                                                      descriptions, tmp_path, monkeypatch, rng):
+                                                      descriptions, monkeypatch, rng):
     if shutil.which(cc) is None:
         pytest.skip(f"{cc} is not installed (.ci/run installs it with apt-get)")
     monkeypatch.setenv("CC", cc)
-    monkeypatch.setenv("CSO_CACHE_DIR", str(tmp_path))
     art = find_artifacts(robot_name)
     lib = ctypes.CDLL(str(shared_library(art, STRICT)))
     dof = descriptions[robot_name].dof
@@ -62,13 +61,12 @@ def test_generated_c_is_strict_c99_and_matches_casadi(cc, robot_name, casadi_fun
                                            err_msg=f"{robot_name}.{entry['name']} ({cc})")
 
 
-def test_exported_symbols_carry_the_robot_prefix(tmp_path, monkeypatch):
+def test_exported_symbols_carry_the_robot_prefix():
     nm = shutil.which("nm")
     if nm is None:
         pytest.skip("nm (binutils) is not installed")
     import subprocess
 
-    monkeypatch.setenv("CSO_CACHE_DIR", str(tmp_path))
     art = find_artifacts("a465_planar")
     out = subprocess.run([nm, "-D", "--defined-only", str(shared_library(art))],
                          capture_output=True, text=True, check=True).stdout

@@ -81,8 +81,7 @@ def test_task_space_model(a465):
 
 @pytest.mark.parametrize("name", ["a465", "rrp_arm"])
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
-def test_generated_c_is_strict_c99_and_matches_the_serialization(name, cc, tmp_path,
-                                                                   monkeypatch):
+def test_generated_c_is_strict_c99_and_matches_the_serialization(name, cc, monkeypatch):
     """The C of the general chains (MX wrappers calling shared SX kernels) under -Werror,
     equal to CasADi's own evaluation of the serialized functions."""
     if shutil.which(cc) is None:
@@ -92,7 +91,6 @@ def test_generated_c_is_strict_c99_and_matches_the_serialization(name, cc, tmp_p
     from cso_codegen.runtime.loader import CompiledFunction, _Ports
 
     monkeypatch.setenv("CC", cc)
-    monkeypatch.setenv("CSO_CACHE_DIR", str(tmp_path))
     desc, robot = load_shipped(name)
     lib = ctypes.CDLL(str(shared_library(robot.artifacts,
                                          ("-Wall", "-Wextra", "-Wpedantic", "-Werror"))))

@@ -2,8 +2,8 @@
 
 Compute, print and write are separate steps (STYLE.md, PyDy): :func:`render_robot`
 returns the artifact as ``{file name: bytes}`` without touching the disk, and
-:func:`write_tree` puts a finished set of artifacts in place atomically, so a failed run
-never leaves a half-written ``generated/``.
+:func:`write_tree` (``tree.py``) puts a finished set of artifacts in place all or nothing,
+so a failed or killed run never leaves a half-written ``generated/``.
 """
 
 from __future__ import annotations
@@ -12,7 +12,6 @@ import functools
 import hashlib
 import json
 import os
-import shutil
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -28,6 +27,7 @@ from .casadi_c import casadi_sources
 from .firmware import manifest_section, render_firmware
 from .functions import FunctionSpec, function_specs
 from .law import OBSERVER_START, gain_layout, law_specs
+from .tree import diff_tree, write_files, write_tree  # noqa: F401  (re-exported)
 
 TOOLKIT_VERSION = "0.1.0"
 SERIALIZED_NAME = "functions.casadi"
@@ -171,51 +171,3 @@ def render_robot(model: RobotModel, functions: Mapping[str, ca.Function]) -> dic
     data = manifest(model, functions, files, manifest_section(firmware))
     files["manifest.json"] = (json.dumps(data, indent=2, sort_keys=True) + "\n").encode()
     return files
-
-
-def write_files(folder: Path, files: Mapping[str, bytes]) -> None:
-    """Write ``files`` (paths relative to ``folder``, '/'-separated) under ``folder``."""
-    folder.mkdir(parents=True, exist_ok=True)
-    for rel, data in sorted(files.items()):
-        path = folder / rel
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(data)
-
-
-def write_tree(root: Path, artifacts: Mapping[str, Mapping[str, bytes]]) -> None:
-    """Replace ``root/<robot>/`` for every robot of ``artifacts``, all or nothing.
-
-    Everything is first written to a staging folder next to ``root``; only when all
-    robots are on disk are the folders swapped in by renames.
-    """
-    root.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=root))
-    try:
-        for robot, files in artifacts.items():
-            write_files(staging / robot, files)
-        for robot in artifacts:
-            target = root / robot
-            retired = staging / f".old-{robot}"
-            if target.exists():
-                target.rename(retired)
-            (staging / robot).rename(target)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-
-
-def diff_tree(root: Path, artifacts: Mapping[str, Mapping[str, bytes]]) -> list[str]:
-    """Paths (relative to ``root``) that differ from, are missing in or extra to it."""
-    problems = []
-    for robot, files in sorted(artifacts.items()):
-        folder = root / robot
-        on_disk = ({p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file()}
-                   if folder.is_dir() else set())
-        for rel in sorted(set(files) | on_disk):
-            path = folder / rel
-            if rel not in files:
-                problems.append(f"{robot}/{rel} (not generated any more)")
-            elif rel not in on_disk:
-                problems.append(f"{robot}/{rel} (missing)")
-            elif path.read_bytes() != files[rel]:
-                problems.append(f"{robot}/{rel} (differs)")
-    return problems

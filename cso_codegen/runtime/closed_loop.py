@@ -245,8 +245,7 @@ class ClosedLoop:
 
 def closed_loop(robot, plant: Plant, backend: str = "auto") -> ClosedLoop:
     """`ClosedLoop`, built (and compiled) once per process for a structure."""
-    key = (str(robot.artifacts.folder), robot.manifest["description"]["sha256"],
-           plant.graph.serialize(), plant.quantize, backend)
+    key = (robot.artifacts.content, plant.graph.serialize(), plant.quantize, backend)
     if key not in _LOOPS:
         _LOOPS[key] = ClosedLoop(robot, plant, backend)
     return _LOOPS[key]

@@ -1,33 +1,87 @@
 """Compile a robot's generated C into a shared library, once, cached by content.
 
-The cache key is a hash of every C source and header of the robot folder plus the
-compiler command, so an edited or regenerated source rebuilds and an unchanged one is
-reused. Builds go to a temporary name and are renamed into place (safe if two
-processes build at once).
+The cache key is a hash of every C source and header of the robot plus the compiler
+command and flags, so an edited or regenerated source rebuilds and an unchanged one is
+reused (also across test sessions: the key holds everything the build depends on).
+
+A cache entry ``lib<robot>-<key>.so`` is trusted only with its record
+``lib<robot>-<key>.json`` (size and sha256 written at build time): a truncated or
+altered library is rebuilt, never mapped. Builds run under a lock file per entry, so a
+second process waiting for the same entry waits and does not compile again; the units
+are compiled in parallel, in a private ``.build-<key>-<pid>`` folder that the next build
+removes if its process died. Anything that makes compiling impossible (no compiler, a
+compiler that fails, a cache folder that cannot be written, a library that cannot be
+loaded) raises `CompilerUnavailable`, so that ``backend="auto"`` can fall back to the
+serialized functions and say why.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import fcntl
 import hashlib
+import json
 import os
+import shlex
 import shutil
 import subprocess
+import sys
 import tempfile
+import threading
+import time
 from pathlib import Path
 
 from .artifacts import ArtifactError, Artifacts
 
 ENV_CACHE = "CSO_CACHE_DIR"
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared")
+PROGRESS_AFTER_S = 1.0  # a build or a wait longer than this prints a progress line
+_STALE_LEGACY_S = 600.0  # tmp*.so of older versions: removed once this old
+
+
+class CompilerUnavailable(ArtifactError):
+    """No compiled library can be had here; the serialized backend still works."""
+
+
+_SAID: set[str] = set()
+
+
+def notice(text: str) -> None:
+    """Print ``text`` to stderr once per process."""
+    if text not in _SAID:
+        _SAID.add(text)
+        print(f"cso_codegen: {text}", file=sys.stderr, flush=True)
+
+
+def compiler_command() -> list[str] | None:
+    """The C compiler as a command: $CC split into words ("gcc -m32" keeps -m32), else
+    cc/gcc/clang on PATH; None when there is none. A $CC that names no program is
+    honoured as "no compiler", not replaced by another one."""
+    cc = os.environ.get("CC", "").strip()
+    if cc:
+        try:
+            words = shlex.split(cc)
+        except ValueError:
+            return None
+        return words if words and shutil.which(words[0]) else None
+    for candidate in ("cc", "gcc", "clang"):
+        if shutil.which(candidate):
+            return [candidate]
+    return None
 
 
 def compiler() -> str | None:
-    """The C compiler to use: $CC, else cc/gcc/clang on PATH, else None."""
-    for candidate in (os.environ.get("CC"), "cc", "gcc", "clang"):
-        if candidate and shutil.which(candidate):
-            return candidate
-    return None
+    """The compiler program (first word of `compiler_command`), or None."""
+    cmd = compiler_command()
+    return cmd[0] if cmd else None
+
+
+def _no_compiler_reason() -> str:
+    cc = os.environ.get("CC", "").strip()
+    if cc:
+        return f"$CC={cc!r} names no program on PATH"
+    return "no C compiler found (cc, gcc, clang; or set $CC)"
 
 
 def cache_dir() -> Path:
@@ -36,38 +90,234 @@ def cache_dir() -> Path:
     return Path(base)
 
 
-def _key(art: Artifacts, cc: str, extra: tuple[str, ...]) -> str:
+def _usable_cache() -> Path:
+    folder = cache_dir()
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CompilerUnavailable(f"compile cache {folder} cannot be created "
+                                  f"({exc.strerror}; set ${ENV_CACHE})") from None
+    if not folder.is_dir():
+        raise CompilerUnavailable(f"compile cache {folder} is not a folder (set ${ENV_CACHE})")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise CompilerUnavailable(f"compile cache {folder} is not writable (set ${ENV_CACHE})")
+    return folder
+
+
+def _key(art: Artifacts, cmd: list[str], extra: tuple[str, ...]) -> str:
     digest = hashlib.sha256()
-    digest.update(" ".join((cc,) + CFLAGS + extra).encode())
-    for path in sorted(art.folder.glob("*.[ch]")):
+    digest.update(" ".join(cmd + list(CFLAGS) + list(extra)).encode())
+    for path in art.build_files():
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:20]
 
 
+def _record(target: Path) -> Path:
+    return target.with_suffix(".json")
+
+
+def _sha256(path: Path) -> str:
+    with open(path, "rb") as f:
+        return hashlib.file_digest(f, "sha256").hexdigest()
+
+
+def verified(target: Path) -> bool:
+    """True if the cache entry is there with the size and sha256 recorded at build time."""
+    try:
+        record = json.loads(_record(target).read_text())
+        return (target.stat().st_size == record["size"] and record["size"] > 0
+                and _sha256(target) == record["sha256"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _sweep(folder: Path) -> None:
+    """Remove what killed builds left: private build folders of dead processes, and the
+    ``tmp*.so`` files of older versions of this module."""
+    now = time.time()
+    for path in folder.glob(".build-*"):
+        try:
+            pid = int(path.name.rsplit("-", 1)[1])
+        except (IndexError, ValueError):
+            continue
+        if pid != os.getpid() and not _pid_alive(pid):
+            shutil.rmtree(path, ignore_errors=True)
+    for path in folder.glob("tmp*.so"):
+        with contextlib.suppress(OSError):
+            if path.stat().st_size == 0 or now - path.stat().st_mtime > _STALE_LEGACY_S:
+                path.unlink()
+
+
+class _Progress:
+    """Prints ``text`` once the work has taken longer than PROGRESS_AFTER_S, and the
+    elapsed time at the end if it did."""
+
+    def __init__(self, text: str):
+        self.text, self.shown = text, False
+        self.start = time.perf_counter()
+        self.timer = threading.Timer(PROGRESS_AFTER_S, self._show)
+        self.timer.daemon = True
+
+    def _show(self) -> None:
+        self.shown = True
+        print(f"cso_codegen: {self.text} ...", file=sys.stderr, flush=True)
+
+    def __enter__(self):
+        self.timer.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.timer.cancel()
+        if self.shown and exc[0] is None:
+            print(f"cso_codegen: {self.text}: done in {time.perf_counter() - self.start:.1f} s",
+                  file=sys.stderr, flush=True)
+
+
+@contextlib.contextmanager
+def _locked(lock_path: Path, robot: str):
+    """An exclusive lock on the cache entry (blocks while another process builds it)."""
+    try:
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise CompilerUnavailable(f"cannot lock {lock_path} ({exc.strerror})") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            with _Progress(f"waiting for another process compiling {robot} ({lock_path.name})"):
+                fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+def _fsync_write(path: Path, data: bytes) -> None:
+    with open(path, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _compile(art: Artifacts, cmd: list[str], extra: tuple[str, ...], work: Path) -> Path:
+    """Every unit to an object file in parallel (largest first), then one link."""
+    compile_flags = [f for f in CFLAGS if f != "-shared"]
+    sources = sorted(art.c_sources(), key=lambda p: -p.stat().st_size)
+    jobs = max(1, min(len(sources), os.cpu_count() or 1))
+    objects, running, failures = [], [], []
+
+    def reap(proc_entry) -> None:
+        proc, command, log = proc_entry
+        proc.wait()
+        if proc.returncode != 0:
+            log.seek(0)
+            failures.append((command, proc.returncode, log.read().decode(errors="replace")))
+        log.close()
+
+    for i, source in enumerate(sources):
+        obj = work / f"{i:02d}-{source.stem}.o"
+        objects.append(obj)
+        command = [*cmd, *compile_flags, *extra, "-I", str(art.folder), "-c", str(source),
+                   "-o", str(obj)]
+        if len(running) >= jobs:
+            reap(running.pop(0))
+        log = tempfile.TemporaryFile(dir=work)
+        try:
+            proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
+        except OSError as exc:
+            log.close()
+            failures.append((command, None, exc.strerror or str(exc)))
+            break
+        running.append((proc, command, log))
+    for entry in running:
+        reap(entry)
+    library = work / "lib.so"
+    if not failures:
+        command = [*cmd, *CFLAGS, *extra, "-o", str(library), *map(str, objects), "-lm"]
+        result = subprocess.run(command, capture_output=True, text=True)
+        if result.returncode != 0:
+            failures.append((command, result.returncode, result.stdout + result.stderr))
+    if failures:
+        command, status, output = failures[0]
+        tail = "\n".join(output.strip().splitlines()[-12:])
+        raise CompilerUnavailable(f"compiling {art.folder} with {shlex.join(cmd)} failed "
+                                  f"(exit {status}):\n{shlex.join(command)}\n{tail}")
+    return library
+
+
+def _build(art: Artifacts, cmd: list[str], extra: tuple[str, ...], target: Path) -> None:
+    work = target.parent / f".build-{target.stem}-{os.getpid()}"
+    shutil.rmtree(work, ignore_errors=True)
+    try:
+        work.mkdir()
+        units = art.c_sources()
+        size_kb = sum(p.stat().st_size for p in units) / 1e3
+        with _Progress(f"compiling {art.robot} ({len(units)} C units, {size_kb:.0f} kB) "
+                       f"once into {target.parent}"):
+            library = _compile(art, cmd, extra, work)
+        data = library.read_bytes()
+        record = {"size": len(data), "sha256": hashlib.sha256(data).hexdigest(),
+                  "command": cmd + list(CFLAGS) + list(extra)}
+        _fsync_write(work / "record.json", (json.dumps(record) + "\n").encode())
+        with open(library, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(library, target)
+        os.replace(work / "record.json", _record(target))
+        with contextlib.suppress(OSError):
+            dir_fd = os.open(target.parent, os.O_RDONLY)
+            try:
+                os.fsync(dir_fd)
+            finally:
+                os.close(dir_fd)
+    except OSError as exc:
+        raise CompilerUnavailable(f"cannot write the compile cache {target.parent} "
+                                  f"({exc.strerror})") from None
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
 def shared_library(art: Artifacts, extra_flags: tuple[str, ...] = ()) -> Path:
-    """Path of the compiled library of ``art``, building it if the cache has none."""
-    cc = compiler()
-    if cc is None:
-        raise ArtifactError("no C compiler found (set $CC); use backend='serialized'")
-    target = cache_dir() / f"lib{art.robot}-{_key(art, cc, extra_flags)}.so"
-    if target.is_file():
+    """Path of the compiled library of ``art``, building it if the cache has no sound one.
+
+    The robot's sources are first checked against the sha256 its manifest records."""
+    art.check_files(".c", ".h")
+    cmd = compiler_command()
+    if cmd is None:
+        raise CompilerUnavailable(_no_compiler_reason())
+    folder = _usable_cache()
+    target = folder / f"lib{art.robot}-{_key(art, cmd, extra_flags)}.so"
+    if verified(target):
         return target
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=target.parent)
-    os.close(fd)
-    cmd = [cc, *CFLAGS, *extra_flags, "-I", str(art.folder), "-o", tmp,
-           *[str(p) for p in art.c_sources()], "-lm"]
-    result = subprocess.run(cmd, capture_output=True, text=True)
-    if result.returncode != 0:
-        os.unlink(tmp)
-        raise ArtifactError(f"compiling {art.folder} failed:\n{' '.join(cmd)}\n{result.stderr}")
-    os.replace(tmp, target)
+    with _locked(target.with_suffix(".lock"), art.robot):
+        if verified(target):  # built by the process we waited for
+            return target
+        if target.exists():
+            notice(f"cache entry {target} failed its size/sha256 check; rebuilding it")
+        _sweep(folder)
+        _build(art, cmd, extra_flags, target)
     return target
 
 
+def open_library(path: Path) -> ctypes.CDLL:
+    try:
+        return ctypes.CDLL(str(path))
+    except OSError as exc:
+        cc = shlex.join(compiler_command() or [])
+        raise CompilerUnavailable(f"cannot load {path} built with {cc} ({exc})") from None
+
+
 def load_library(art: Artifacts) -> ctypes.CDLL:
-    return ctypes.CDLL(str(shared_library(art)))
+    return open_library(shared_library(art))
 
 
 class CompiledCasadi:
@@ -91,7 +341,7 @@ class CompiledCasadi:
                 (Path(folder) / file_name).write_text(text)
             path = shared_library(Artifacts(Path(folder), {"robot": library}))
         self.name = name
-        self.library = ctypes.CDLL(str(path))
+        self.library = open_library(path)
         sizes = [ctypes.c_longlong() for _ in range(4)]
         getattr(self.library, f"{name}_work")(*(ctypes.byref(v) for v in sizes))
         self.n_arg, self.n_res, self.n_iw, self.n_w = (max(int(v.value), 1) for v in sizes)

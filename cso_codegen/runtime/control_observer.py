@@ -11,15 +11,38 @@ z = 0), computed here in numpy from x = f(q) and J⁻¹(q) only.
 
 Both take only measured joint positions q and the reference (x_d, ẋ_d, ẍ_d); neither sees
 the dynamic model. Both can run "without s_d" (s(0) forced to 0, so s_d ≡ 0, eq. (13)).
+
+`ControlObserver` guards like the C API: a non-finite q, reference, t or gain, a result
+that is not finite, or a conditioning of J(q) below ``min_conditioning`` raises
+`ControlObserverError` naming it, and leaves the state as it was.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from .gains import Gains, GainsError
 
 OBSERVER_STARTS = ("desired", "measured")
+MIN_CONDITIONING = 1e-6  # default: refuse J(q) singular to working precision
+
+
+class ControlObserverError(ValueError):
+    """A step or init refused: names the input or result that broke the rule."""
+
+
+def _first_bad(where: str, named) -> None:
+    """Raise naming the first non-finite entry of ``named`` ((name, array) pairs)."""
+    for name, value in named:
+        a = np.asarray(value, dtype=float).ravel()
+        bad = np.flatnonzero(~np.isfinite(a))
+        if bad.size:
+            i = int(bad[0])
+            label = name if a.size == 1 else f"{name}[{i}]"
+            raise ControlObserverError(f"{where}: {label} is {float(a[i])!r}; it must be "
+                                       f"finite")
 
 
 def _gain_vector(robot, gains: Gains | np.ndarray) -> np.ndarray:
@@ -53,7 +76,8 @@ class ControlObserver:
     """
 
     def __init__(self, robot, gains: Gains | np.ndarray, dt: float = 1e-3,
-                 observer_start: str = "desired", with_sd: bool = True):
+                 observer_start: str = "desired", with_sd: bool = True,
+                 min_conditioning: float = MIN_CONDITIONING):
         controller = robot.manifest["controller"]
         if observer_start not in controller["observer_start"]:
             raise ValueError(f"observer_start must be one of "
@@ -63,7 +87,11 @@ class ControlObserver:
         self.n = robot.dof
         self.gains = gains
         self.gain_vector = _gain_vector(robot, gains)
+        _first_bad("ControlObserver", [("gains", self.gain_vector)])
         self.dt = _check_dt(dt)
+        if not (math.isfinite(min_conditioning) and 0.0 <= min_conditioning < 1.0):
+            raise ValueError(f"min_conditioning must be in [0, 1), got {min_conditioning!r}")
+        self.min_conditioning = float(min_conditioning)
         self.observer_start = observer_start
         self.with_sd = bool(with_sd)
         self._start_code = float(controller["observer_start"][observer_start])
@@ -111,8 +139,13 @@ class ControlObserver:
         The gains and the sample period in force are the ones at the last reset.
         """
         x_d0, xd_dot0 = reference_at_0[0], reference_at_0[1]
-        self.state = np.asarray(self._init(q0, x_d0, xd_dot0, self.gain_vector,
-                                           self._start_code), dtype=float).ravel()
+        where = "ControlObserver.reset"
+        _first_bad(where, [("q0", q0), ("x_d(0)", x_d0), ("xd_dot(0)", xd_dot0),
+                           ("gains", self.gain_vector)])
+        state = np.asarray(self._init(q0, x_d0, xd_dot0, self.gain_vector,
+                                      self._start_code), dtype=float).ravel()
+        _first_bad(f"{where} (result)", [("state", state)])
+        self.state = state
         if not self.with_sd:
             self.state[self._blocks["s0"]] = 0.0
         if self._binding is not None:
@@ -129,8 +162,13 @@ class ControlObserver:
         x_d, xd_dot, xd_ddot = reference
         binding = self._binding
         if binding is None:
+            inputs = [np.asarray(a, dtype=float) for a in (q, x_d, xd_dot, xd_ddot)]
+            if not math.isfinite(sum(float(a.sum()) for a in inputs) + t):
+                self._refuse_inputs(t, q, x_d, xd_dot, xd_ddot)
             out = self._step(q, t, self.state, x_d, xd_dot, xd_ddot, self._gains_at_reset,
                              self.dt)
+            flat = np.concatenate([np.ravel(o) for o in out])
+            self._check_result(t, q, flat, [np.ravel(o) for o in out], float(out[7][0]))
             tau, self.state = out[0], out[1]
             self._diagnostics.update(zip(self._DIAGNOSTICS, out[2:7]))
             self._diagnostics["conditioning"] = float(out[7][0])
@@ -142,11 +180,31 @@ class ControlObserver:
         xd_in[...] = x_d
         xdd_in[...] = xd_dot
         xddd_in[...] = xd_ddot
+        if not math.isfinite(binding.input.sum()):
+            self._refuse_inputs(t, q, x_d, xd_dot, xd_ddot)
         binding.call()
-        self._out = out = binding.output.copy()  # one fresh array; results are views
+        out = binding.output.copy()  # one fresh array; results are views
         slices = binding.output_slices
+        self._check_result(t, q, out, [out[sl] for sl in slices], float(out[slices[7]][0]))
+        self._out = out
         self.state = out[slices[1]]
         return out[slices[0]]
+
+    def _refuse_inputs(self, t, q, x_d, xd_dot, xd_ddot) -> None:
+        """Raise naming the non-finite input (a sum can overflow: then none is)."""
+        _first_bad(f"ControlObserver.step at t = {t!r} s",
+                   [("t", t), ("q", q), ("x_d", x_d), ("xd_dot", xd_dot),
+                    ("xd_ddot", xd_ddot)])
+
+    def _check_result(self, t, q, flat, parts, conditioning: float) -> None:
+        if not (conditioning >= self.min_conditioning and conditioning > 0.0):
+            raise ControlObserverError(
+                f"ControlObserver.step at t = {t:.6g} s: J(q) is singular or too close to "
+                f"it (conditioning {conditioning:.4g}, below {self.min_conditioning:g}) at "
+                f"q = {np.round(np.asarray(q, dtype=float), 6).tolist()} (Assumption 1)")
+        if not math.isfinite(flat.sum()):
+            _first_bad(f"ControlObserver.step at t = {t:.6g} s (result, from finite inputs: "
+                       f"a gain or the state out of range)", zip(self._OUTPUTS, parts))
 
     def block(self, name: str) -> np.ndarray:
         """One block of the state to be used at the next sample: xhat, xhat_dot_o, sigma, s0."""

@@ -25,13 +25,15 @@ import numpy as np
 
 from .artifacts import ArtifactError, find_artifacts
 from .control_observer import OBSERVER_STARTS, BackwardDifferenceController, ControlObserver
-from .gains import DATA, Gains, load_gains
+from .gains import DATA, Gains, load_gains, read_toml_text
 from .plant import Plant
 from .trajectory import QuinticTrajectory
 
 PAPER_EXPERIMENT = DATA / "paper_experiment.toml"
 ANGLE_UNITS = {"deg": math.pi / 180.0, "rad": 1.0}
 CONTROLLERS = ("observer", "backward_difference")
+MAX_SAMPLES = 2_000_000  # duration / sample_period
+MAX_SUBSTEPS = 1000      # plant sub-steps per sample
 # The per-sample series the loop records (rows: samples, columns: joints/axes), in order.
 RECORDED_SERIES = ("q", "qd", "q_measured", "x_measured", "z", "xhat_dot", "s", "s1", "u",
                    "tau_joint", "tau_friction")
@@ -188,10 +190,7 @@ def load_experiment(path: str | Path, robot: str | None = None) -> Experiment:
     path = Path(path)
     source = str(path)
     try:
-        doc = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise ExperimentError(f"{source}: cannot read the experiment file "
-                              f"({exc.strerror})") from None
+        doc = tomllib.loads(read_toml_text(path, "experiment file", ExperimentError))
     except tomllib.TOMLDecodeError as exc:
         raise ExperimentError(f"{source}: not valid TOML ({exc})") from None
     tables = ("experiment", "initial", "trajectory", "plant", "metrics")
@@ -223,6 +222,10 @@ def load_experiment(path: str | Path, robot: str | None = None) -> Experiment:
     sample_period = main.number("sample_period")
     if sample_period > duration:
         main.fail("sample_period", f"must not exceed duration ({duration} s)")
+    if duration / sample_period > MAX_SAMPLES:
+        main.fail("duration", f"duration / sample_period = {duration / sample_period:.3g} "
+                              f"samples; at most {MAX_SAMPLES:,} (every series is held in "
+                              f"memory)")
 
     initial = _Reader(doc, "initial", source)
     initial.check_keys(("pose", "joint_guess"))
@@ -238,8 +241,10 @@ def load_experiment(path: str | Path, robot: str | None = None) -> Experiment:
     plant = _Reader(doc, "plant", source, required=False)
     plant.check_keys(("coulomb", "substeps", "quantize"))
     substeps = plant.raw("substeps", 1)
-    if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
-        plant.fail("substeps", f"must be a positive integer, got {substeps!r}")
+    if (isinstance(substeps, bool) or not isinstance(substeps, int)
+            or not 1 <= substeps <= MAX_SUBSTEPS):
+        plant.fail("substeps", f"must be an integer from 1 to {MAX_SUBSTEPS} (the plant "
+                               f"graph unrolls every sub-step), got {substeps!r}")
 
     metrics = _Reader(doc, "metrics", source, required=False)
     metrics.check_keys(("settle_time", "position_band", "orientation_band"))

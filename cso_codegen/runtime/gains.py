@@ -149,13 +149,30 @@ class Gains:
         return out
 
 
+MAX_TOML_BYTES = 1 << 20
+
+
+def read_toml_text(path: Path, what: str, error: type[Exception]) -> str:
+    """The UTF-8 text of a TOML input file of at most MAX_TOML_BYTES (so that /dev/zero
+    or a FIFO cannot make a read endless); ``error`` names the file and the rule."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read(MAX_TOML_BYTES + 1)
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} ({exc.strerror})") from None
+    if len(data) > MAX_TOML_BYTES:
+        raise error(f"{path}: larger than {MAX_TOML_BYTES >> 20} MiB; not a {what}")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: not UTF-8 text (byte {data[exc.start]:#04x} at offset "
+                    f"{exc.start}; TOML files are UTF-8)") from None
+
+
 def load_gains(path: str | Path) -> Gains:
     """Read and validate a gain file (see the module docstring for the format)."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise GainsError(f"{path}: cannot read the gain file ({exc.strerror})") from None
+    text = read_toml_text(path, "gain file", GainsError)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

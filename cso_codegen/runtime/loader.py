@@ -6,7 +6,11 @@ Two backends behind one interface:
   ctypes with preallocated buffers — the hot path (sub-microsecond per call);
 - ``"serialized"``: the CasADi serialization, no compiler needed (~70 µs per call).
 
-``"auto"`` takes the compiled one when a C compiler is there.
+``"auto"`` takes the compiled one when it can be had, and otherwise says once why it
+uses the serialized one (no compiler, a failing one, an unwritable cache). Either way the
+files used are checked against the sha256 of the manifest, and the compiled library's
+port shapes (CasADi's ``_n_in``/``_n_out``/``_sparsity_*``) against the manifest's, so
+a manifest that disagrees with the C is refused before any buffer is sized from it.
 """
 
 from __future__ import annotations
@@ -16,19 +20,65 @@ import ctypes
 import numpy as np
 
 from .artifacts import ArtifactError, Artifacts, find_artifacts
-from .compiled import compiler, load_library
+from .compiled import CompilerUnavailable, load_library, notice
 
 BACKENDS = ("auto", "compiled", "serialized")
+
+
+def _shape(value) -> tuple[int, int]:
+    rows, cols = (int(v) for v in value)
+    if rows < 0 or cols < 0:
+        raise ValueError(f"negative shape {value!r}")
+    return rows, cols
+
+
+def _sparsity(lib: ctypes.CDLL, symbol: str, side: str, i: int) -> tuple[int, int]:
+    """(rows, cols) of port ``i`` from CasADi's compact sparsity; dense ports only."""
+    fn = getattr(lib, f"{symbol}_sparsity_{side}")
+    fn.argtypes, fn.restype = (ctypes.c_longlong,), ctypes.POINTER(ctypes.c_longlong)
+    sp = fn(i)
+    if not sp:
+        raise ArtifactError(f"{symbol}: no sparsity for {side}put {i}")
+    rows, cols = int(sp[0]), int(sp[1])
+    if int(sp[2]) != 1 and rows * cols:  # compact dense form: [rows, cols, 1]
+        raise ArtifactError(f"{symbol}: {side}put {i} is sparse; only dense ports are "
+                            f"supported")
+    return rows, cols
+
+
+def check_ports(lib: ctypes.CDLL, ports: _Ports, folder) -> None:
+    """The manifest's ports of one function against the compiled library's own."""
+    where = f"{folder}/manifest.json: function {ports.name}"
+    for side, layout in (("in", ports.inputs), ("out", ports.outputs)):
+        try:
+            count = getattr(lib, f"{ports.symbol}_n_{side}")
+        except AttributeError:
+            raise ArtifactError(f"{where}: symbol {ports.symbol} is not in the compiled "
+                                f"library") from None
+        count.argtypes, count.restype = (), ctypes.c_longlong
+        if int(count()) != len(layout):
+            raise ArtifactError(f"{where}: lists {len(layout)} {side}puts, the compiled C "
+                                f"has {int(count())}; regenerate with `python -m derive`")
+        for i, (name, shape) in enumerate(layout):
+            real = _sparsity(lib, ports.symbol, side, i)
+            if real != shape:
+                raise ArtifactError(f"{where}: {side}put {name} has shape {list(shape)}, "
+                                    f"the compiled C {list(real)}; regenerate with "
+                                    f"`python -m derive`")
 
 
 class _Ports:
     """Input/output layout of one function, from the manifest."""
 
     def __init__(self, entry: dict):
-        self.name = entry["name"]
-        self.symbol = entry["symbol"]
-        self.inputs = [(p["name"], tuple(p["shape"])) for p in entry["inputs"]]
-        self.outputs = [(p["name"], tuple(p["shape"])) for p in entry["outputs"]]
+        try:
+            self.name = str(entry["name"])
+            self.symbol = str(entry["symbol"])
+            self.inputs = [(str(p["name"]), _shape(p["shape"])) for p in entry["inputs"]]
+            self.outputs = [(str(p["name"]), _shape(p["shape"])) for p in entry["outputs"]]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ArtifactError(f"manifest.json: functions: entry {entry!r:.80}: malformed "
+                                f"({type(exc).__name__}: {exc})") from None
         self.in_sizes = [r * c for _, (r, c) in self.inputs]
         self.out_sizes = [r * c for _, (r, c) in self.outputs]
         self.in_offsets = np.concatenate(([0], np.cumsum(self.in_sizes))).astype(int)
@@ -198,17 +248,28 @@ class Robot:
             lib = load_library(artifacts)
             self.library = lib
             for entry in entries:
-                self.functions[entry["name"]] = CompiledFunction(lib, _Ports(entry))
+                ports = _Ports(entry)
+                check_ports(lib, ports, artifacts.folder)
+                self.functions[ports.name] = CompiledFunction(lib, ports)
         else:
             import casadi as ca
 
+            artifacts.check_files(".casadi")
             reader = ca.FileDeserializer(str(artifacts.path("functions.casadi")))
             by_symbol = {fn.name(): fn for fn in reader.unpack()}
             for entry in entries:
-                if entry["symbol"] not in by_symbol:
-                    raise ArtifactError(f"{self.name}: {entry['symbol']} not serialized")
-                self.functions[entry["name"]] = SerializedFunction(by_symbol[entry["symbol"]],
-                                                                   _Ports(entry))
+                ports = _Ports(entry)
+                fn = by_symbol.get(ports.symbol)
+                if fn is None:
+                    raise ArtifactError(f"{self.name}: {ports.symbol} not serialized")
+                real = ([tuple(fn.size_in(i)) for i in range(fn.n_in())],
+                        [tuple(fn.size_out(i)) for i in range(fn.n_out())])
+                if real != ([s for _, s in ports.inputs], [s for _, s in ports.outputs]):
+                    raise ArtifactError(f"{artifacts.folder}/manifest.json: function "
+                                        f"{ports.name}: ports {ports.inputs} -> "
+                                        f"{ports.outputs} disagree with functions.casadi "
+                                        f"{real}; regenerate with `python -m derive`")
+                self.functions[ports.name] = SerializedFunction(fn, ports)
 
     def __getattr__(self, name: str):
         functions = self.__dict__.get("functions", {})
@@ -228,6 +289,11 @@ def load_robot(name: str, backend: str = "auto", root=None) -> Robot:
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     artifacts = find_artifacts(name, root)
-    if backend == "auto":
-        backend = "compiled" if compiler() is not None else "serialized"
-    return Robot(artifacts, backend)
+    if backend != "auto":
+        return Robot(artifacts, backend)
+    try:
+        return Robot(artifacts, "compiled")
+    except CompilerUnavailable as exc:
+        notice(f"{exc}\n  -> using the serialized backend (CasADi's virtual machine, "
+               f"no compiler needed; slower per call)")
+        return Robot(artifacts, "serialized")

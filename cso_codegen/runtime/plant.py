@@ -148,8 +148,7 @@ def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
 
     Inputs and outputs are packed so that a sample costs one call with three arguments.
     """
-    key = (str(robot.artifacts.folder), robot.manifest["description"]["sha256"], dt,
-           substeps, sweeps)
+    key = (robot.artifacts.content, dt, substeps, sweeps)  # the artifacts' content
     if key in _GRAPHS:
         return _GRAPHS[key]
     n = robot.dof

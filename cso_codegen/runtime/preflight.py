@@ -235,6 +235,29 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _checked_guess(guess, robot, angle_unit: str):
+    """--guess as radians: one finite value per joint (None stays None)."""
+    if guess is None:
+        return None
+    if len(guess) != robot.dof:
+        raise PreflightError(f"--guess: {robot.name} has {robot.dof} joints, got "
+                             f"{len(guess)} values")
+    if not all(math.isfinite(g) for g in guess):
+        raise PreflightError(f"--guess: must be finite numbers, got {guess}")
+    return [g * math.pi / 180 for g in guess] if angle_unit == "deg" else list(guess)
+
+
+def _check_start_reachable(experiment, robot) -> None:
+    """The experiment's x(0) must have a joint solution (the run starts there)."""
+    from .experiment import ExperimentError, initial_joints
+
+    try:
+        initial_joints(robot, experiment.initial_pose, experiment.joint_guess)
+    except ExperimentError as exc:
+        raise PreflightError(f"{experiment.source}: initial.pose: x(0) cannot be reached: "
+                             f"{exc}") from None
+
+
 def main(argv: list[str] | None = None) -> int:
     from .loader import load_robot
     from .trajectory import QuinticTrajectory
@@ -249,11 +272,20 @@ def main(argv: list[str] | None = None) -> int:
             experiment = load_experiment(args.experiment)
             robot = load_robot(experiment.robot, root=args.generated)
             trajectory = experiment.trajectory
+            guess = _checked_guess(guess, robot, args.angle_unit)
+            _check_start_reachable(experiment, robot)
             guess = guess if guess is not None else experiment.joint_guess
         else:
-            if not (args.robot and args.start and args.goal and args.t_final):
+            if not (args.robot and args.start and args.goal and args.t_final is not None):
                 parser.error("give --experiment, or --robot, --start, --goal and --t-final")
+            if not (math.isfinite(args.t_final) and args.t_final > 0):
+                raise PreflightError(f"--t-final: must be a finite duration > 0 s, got "
+                                     f"{args.t_final!r}")
             robot = load_robot(args.robot, root=args.generated)
+            for name in ("start", "goal"):
+                values = getattr(args, name)
+                if not all(math.isfinite(v) for v in values):
+                    raise PreflightError(f"--{name}: must be finite numbers, got {values}")
             for name in ("start", "goal"):
                 if len(getattr(args, name)) != robot.dof:
                     raise PreflightError(f"--{name}: {robot.name} has {robot.dof} task "
@@ -263,8 +295,7 @@ def main(argv: list[str] | None = None) -> int:
                 scale[list(ANGLES[robot.manifest["task"]])] = math.pi / 180
             trajectory = QuinticTrajectory(tuple(np.array(args.start) * scale),
                                            tuple(np.array(args.goal) * scale), args.t_final)
-            if guess is not None and args.angle_unit == "deg":
-                guess = [g * math.pi / 180 for g in guess]
+            guess = _checked_guess(guess, robot, args.angle_unit)
         if args.samples < 2:
             raise PreflightError(f"--samples must be at least 2, got {args.samples}")
         t = np.linspace(0.0, trajectory.t_final, args.samples)

@@ -12,13 +12,17 @@ writes into ``--out``:
 
 All files are produced in a temporary folder first and moved into place at the end, so
 a failed run leaves ``--out`` as it was. Bad input (experiment or gain file) is reported
-as ``file: field: rule`` with exit status 2.
+as ``file: field: rule`` with exit status 2; a refused pre-flight exits 1; a run that
+diverges (the controller refuses a step, or a series goes non-finite) exits 3, saying
+when and what, and writes nothing. ``metrics.json`` is strict JSON (no NaN).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import shutil
 import sys
 import tempfile
@@ -29,12 +33,13 @@ from pathlib import Path
 import numpy as np
 
 from .artifacts import ArtifactError
-from .control_observer import OBSERVER_STARTS
+from .control_observer import OBSERVER_STARTS, ControlObserverError
 from .experiment import (
     PAPER_EXPERIMENT,
     ExperimentError,
     Variant,
     compare_variants,
+    initial_joints,
     load_experiment,
     run_experiment,
     task_angle_mask,
@@ -43,6 +48,7 @@ from .gains import GainsError, load_gains
 
 EXIT_REFUSED = 1
 EXIT_BAD_INPUT = 2
+EXIT_DIVERGED = 3
 ENGINES = ("python", "compiled")
 
 
@@ -128,7 +134,8 @@ def _write_outputs(results, folder: Path, voltage_limit, compare: bool,
                              "with_sd": r.variant.with_sd, "metrics": r.metrics}
             for r in results},
     }
-    (folder / "metrics.json").write_text(json.dumps(doc, indent=2, sort_keys=True) + "\n")
+    text = json.dumps(_strict(doc), indent=2, sort_keys=True, allow_nan=False)
+    (folder / "metrics.json").write_text(text + "\n")
     arrays = {f"{r.variant.name}/{key}": value for r in results
               for key, value in r.series.items()}
     np.savez(folder / "timeseries.npz", **arrays)
@@ -136,6 +143,52 @@ def _write_outputs(results, folder: Path, voltage_limit, compare: bool,
     if compare:
         for r in results[1:]:
             paper_figures(r, folder / r.variant.name, voltage_limit)
+
+
+def _strict(value):
+    """``value`` with every non-finite float as None (JSON has no NaN or infinity)."""
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_strict(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _strict(value.tolist())
+    if isinstance(value, (float, np.floating)):
+        return float(value) if np.isfinite(value) else None
+    return value
+
+
+def divergence(result) -> str | None:
+    """When and where a run's series first went non-finite, or None."""
+    first = None
+    for name, series in result.series.items():
+        a = np.asarray(series)
+        if a.dtype.kind != "f" or a.ndim == 0:
+            continue
+        bad = ~np.isfinite(a.reshape(a.shape[0], -1))
+        if bad.any():
+            k = int(np.flatnonzero(bad.any(axis=1))[0])
+            if first is None or k < first[0]:
+                first = (k, name, int(np.flatnonzero(bad[k])[0]))
+    if first is None:
+        return None
+    k, name, i = first
+    value = np.asarray(result.series[name]).reshape(len(result.series[name]), -1)[k, i]
+    t = result.series["t"][k] if "t" in result.series else float("nan")
+    return (f"{result.variant.name}: diverged at t = {t:.6g} s (sample {k}): "
+            f"{name}[{i}] is {float(value)!r}")
+
+
+def _check_out(out: Path) -> str | None:
+    """Why ``--out`` cannot take the results (None: it can)."""
+    existing = out
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        return f"--out: {existing}: is a file, not a folder"
+    if not os.access(existing, os.W_OK | os.X_OK):
+        return f"--out: {existing}: is not writable"
+    return None
 
 
 def _move_into(source: Path, target: Path) -> None:
@@ -157,6 +210,15 @@ def main(argv: list[str] | None = None) -> int:
     from .loader import load_robot
     from .plant import Plant
 
+    threshold = args.preflight_threshold
+    if not (math.isfinite(threshold) and 0.0 <= threshold < 1.0):
+        sys.stderr.write(f"error: --preflight-threshold: must be a number in [0, 1), got "
+                         f"{threshold!r}\n")
+        return EXIT_BAD_INPUT
+    problem = _check_out(args.out)
+    if problem:
+        sys.stderr.write(f"error: {problem}\n")
+        return EXIT_BAD_INPUT
     try:
         experiment = load_experiment(args.experiment, robot=args.robot)
         if args.observer_start:
@@ -164,6 +226,11 @@ def main(argv: list[str] | None = None) -> int:
         gains = load_gains(args.gains) if args.gains else experiment.gains()
         robot = load_robot(experiment.robot)
         gains.vector(robot.dof, robot.manifest["controller"]["gain_layout"])
+        try:
+            initial_joints(robot, experiment.initial_pose, experiment.joint_guess)
+        except ExperimentError as exc:
+            raise ExperimentError(f"{experiment.source}: initial.pose: x(0) cannot be "
+                                  f"reached: {exc}") from None
     except (ExperimentError, GainsError, ArtifactError) as exc:
         sys.stderr.write(f"error: {exc}\n")
         return EXIT_BAD_INPUT
@@ -174,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
 
         t_check = np.linspace(0.0, experiment.duration, 321)
         report = check_trajectory(robot, (t_check, experiment.trajectory.sample(t_check)[0]),
-                                  args.preflight_threshold, q_guess=experiment.joint_guess)
+                                  threshold, q_guess=experiment.joint_guess)
         say(f"pre-flight (Remark 1): {report.message}")
         if not report.ok:
             return EXIT_REFUSED
@@ -190,19 +257,32 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     for variant, in_python in zip(variants, python_loop):
         t0 = time.perf_counter()
-        if in_python:
-            results.append(run_experiment(experiment, variant, robot=robot, gains=gains,
-                                          plant=plant))
-        else:
-            from .closed_loop import run_closed_loop
+        try:
+            if in_python:
+                result = run_experiment(experiment, variant, robot=robot, gains=gains,
+                                        plant=plant)
+            else:
+                from .closed_loop import run_closed_loop
 
-            results.append(run_closed_loop(experiment, variant, robot=robot, gains=gains,
-                                           plant=plant))
+                result = run_closed_loop(experiment, variant, robot=robot, gains=gains,
+                                         plant=plant)
+        except ControlObserverError as exc:
+            sys.stderr.write(f"error: {variant.name}: diverged: {exc}; nothing written\n")
+            return EXIT_DIVERGED
+        diverged = divergence(result)
+        if diverged:
+            sys.stderr.write(f"error: {diverged}; nothing written\n")
+            return EXIT_DIVERGED
+        results.append(result)
         engine = "" if in_python else " [compiled loop]"
         say(f"{variant.name:<28s} {variant.label}{engine}: {time.perf_counter() - t0:5.2f} s")
 
     say("writing metrics, time series and figures")
-    args.out.mkdir(parents=True, exist_ok=True)
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        sys.stderr.write(f"error: --out: {args.out}: cannot create it ({exc.strerror})\n")
+        return EXIT_BAD_INPUT
     with tempfile.TemporaryDirectory(dir=args.out, prefix=".simulate-") as tmp:
         _write_outputs(results, Path(tmp), plant.voltage_limit, args.compare, args.engine)
         _move_into(Path(tmp), args.out)
