@@ -198,6 +198,8 @@ def write_tree(root: Path, artifacts: Mapping[str, Mapping[str, bytes]]) -> list
                 raise OutputError("refusing to replace what this tool did not write:\n  "
                                   + "\n  ".join(refused)
                                   + "\nmove it away, or choose another --out")
+            if not artifacts:
+                return said
             txn = root / JOURNAL_DIR
             txn.mkdir()
             committed = False
