@@ -45,6 +45,7 @@ class CompilerUnavailable(ArtifactError):
 
 
 _SAID: set[str] = set()
+_FAILED: dict[Path, CompilerUnavailable] = {}  # builds that failed in this process
 
 
 def notice(text: str) -> None:
@@ -92,6 +93,8 @@ def cache_dir() -> Path:
 
 def _usable_cache() -> Path:
     folder = cache_dir()
+    if folder.exists() and not folder.is_dir():
+        raise CompilerUnavailable(f"compile cache {folder} is not a folder (set ${ENV_CACHE})")
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -298,13 +301,19 @@ def shared_library(art: Artifacts, extra_flags: tuple[str, ...] = ()) -> Path:
     target = folder / f"lib{art.robot}-{_key(art, cmd, extra_flags)}.so"
     if verified(target):
         return target
+    if target in _FAILED:  # do not run a failing compiler again for every load
+        raise _FAILED[target]
     with _locked(target.with_suffix(".lock"), art.robot):
         if verified(target):  # built by the process we waited for
             return target
         if target.exists():
             notice(f"cache entry {target} failed its size/sha256 check; rebuilding it")
         _sweep(folder)
-        _build(art, cmd, extra_flags, target)
+        try:
+            _build(art, cmd, extra_flags, target)
+        except CompilerUnavailable as exc:
+            _FAILED[target] = exc
+            raise
     return target
 
 
