@@ -186,8 +186,10 @@ def _check_out(out: Path) -> str | None:
         existing = existing.parent
     if not existing.is_dir():
         return f"--out: {existing}: is a file, not a folder"
-    if not os.access(existing, os.W_OK | os.X_OK):
-        return f"--out: {existing}: is not writable"
+    try:  # a real probe: access() says yes to root on read-only mounts
+        os.rmdir(tempfile.mkdtemp(dir=existing, prefix=".simulate-probe-"))
+    except OSError as exc:
+        return f"--out: {existing}: cannot create folders in it ({exc.strerror})"
     return None
 
 

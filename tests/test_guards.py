@@ -1,0 +1,162 @@
+"""The Python runtime guards like the C API (issue "Own arm" 5; "Trust" 8, 9):
+ControlObserver refuses non-finite inputs, gains and results and a singular J(q) with
+an error naming it, and keeps its state; simulate exits non-zero on a diverged run and
+writes strict JSON; derive refuses a robot whose J is singular everywhere."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cso_codegen import load_robot
+from cso_codegen.runtime.compiled import compiler
+from cso_codegen.runtime.control_observer import ControlObserver, ControlObserverError
+from cso_codegen.runtime.gains import paper_gains
+from cso_codegen.runtime.trajectory import QuinticTrajectory
+
+ROOT = Path(__file__).resolve().parents[1]
+T = 1e-3
+BACKENDS = ["serialized"] + (["compiled"] if compiler() else [])
+Q0 = np.radians([90.0, -90.0, 0.0]) + np.array([0.003, -0.006, -0.009])
+TRAJ = QuinticTrajectory((0.406, 0.305, 0.0), (0.45, 0.35, np.radians(45.0)), 0.2)
+
+
+def reference(t):
+    x_d, xd, xdd = TRAJ.sample(np.array([t]))
+    return x_d[0], xd[0], xdd[0]
+
+
+@pytest.fixture(scope="module", params=BACKENDS)
+def robot(request):
+    return load_robot("a465_planar", backend=request.param)
+
+
+def started(robot, **gains):
+    g = replace(paper_gains(), Kp=(6.0, 8.0, 11.0), **gains)
+    ctrl = ControlObserver(robot, g, T, observer_start="measured")
+    ctrl.reset(Q0, reference(0.0))
+    ctrl.step(0.0, Q0, reference(0.0))  # in motion: s, σ and the state are not zero
+    return ctrl
+
+
+@pytest.mark.parametrize("name, index", [("q", 1), ("x_d", 2), ("xd_dot", 0),
+                                         ("xd_ddot", 1), ("t", 0)])
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_a_non_finite_input_is_named_and_changes_nothing(robot, name, index, bad):
+    ctrl = started(robot)
+    state = ctrl.state.copy()
+    x_before = np.array(ctrl.x, copy=True)
+    t = T
+    q = Q0 + 1e-4
+    x_d, xd, xdd = (np.array(a) for a in reference(t))
+    values = {"q": q, "x_d": x_d, "xd_dot": xd, "xd_ddot": xdd}
+    if name == "t":
+        t = bad
+    else:
+        values[name][index] = bad
+    label = "t" if name == "t" else f"{name}[{index}]"
+    with pytest.raises(ControlObserverError, match=re.escape(f"{label} is {bad!r}; it must "
+                                                             f"be finite")):
+        ctrl.step(t, values["q"], (values["x_d"], values["xd_dot"], values["xd_ddot"]))
+    np.testing.assert_array_equal(ctrl.state, state)
+    np.testing.assert_array_equal(ctrl.x, x_before)
+    tau = ctrl.step(T, Q0 + 1e-4, reference(T))  # and it still works afterwards
+    assert np.all(np.isfinite(tau))
+
+
+def test_init_refuses_non_finite_q0_and_reference(robot):
+    ctrl = ControlObserver(robot, paper_gains(), T)
+    with pytest.raises(ControlObserverError, match=r"q0\[2\] is nan"):
+        ctrl.reset(np.array([1.5, -1.5, np.nan]), reference(0.0))
+    assert ctrl.state is None
+    x_d, xd, xdd = (np.array(a) for a in reference(0.0))
+    xd[0] = np.inf
+    with pytest.raises(ControlObserverError, match=r"xd_dot\(0\)\[0\] is inf"):
+        ctrl.reset(Q0, (x_d, xd, xdd))
+    assert ctrl.state is None
+
+
+def test_non_finite_gains_are_refused(robot):
+    vector = paper_gains().vector(3, robot.manifest["controller"]["gain_layout"])
+    vector[4] = np.nan
+    with pytest.raises(ControlObserverError, match=r"gains\[4\] is nan"):
+        ControlObserver(robot, vector, T)
+
+
+def test_a_non_finite_result_is_refused_and_changes_nothing(robot):
+    """Λ_x = 1e200: the state overflows within two samples (issue "Trust" 9)."""
+    ctrl = ControlObserver(robot, replace(paper_gains(), Lambda_x=(1e200, 30.0, 24.0)), T)
+    ctrl.reset(Q0, reference(0.0))
+    with pytest.raises(ControlObserverError, match=r"\(result, from finite inputs.*\): "
+                                                   r"\w+\[\d\] is -?inf"):
+        for k in range(5):
+            state = ctrl.state.copy()
+            ctrl.step(k * T, Q0, reference(k * T))
+    np.testing.assert_array_equal(ctrl.state, state)
+
+
+def test_a_singular_jacobian_is_refused(robot):
+    """The elbow stretched out (q2 = 0): J is singular, the conditioning 0."""
+    ctrl = started(robot)
+    state = ctrl.state.copy()
+    with pytest.raises(ControlObserverError, match=r"J\(q\) is singular or too close to it "
+                                                   r"\(conditioning .*, below 1e-06\)"):
+        ctrl.step(T, np.array([0.3, 0.0, 0.2]), reference(T))
+    np.testing.assert_array_equal(ctrl.state, state)
+    near = ControlObserver(robot, paper_gains(), T, min_conditioning=0.5)
+    near.reset(Q0, reference(0.0))
+    with pytest.raises(ControlObserverError, match=r"below 0.5\)"):
+        near.step(0.0, np.array([0.3, 0.05, 0.2]), reference(0.0))
+
+
+@pytest.mark.parametrize("engine", ["python", "compiled"])
+def test_simulate_exits_non_zero_on_a_diverged_run(tmp_path, engine):
+    """Λ_x = 1e200 exited 0 and wrote NaN into metrics.json. Now: exit 3, when and
+    what went non-finite, nothing written (the compiled loop has no per-step guard: its
+    series are checked)."""
+    if engine == "compiled" and not compiler():
+        pytest.skip("no C compiler")
+    gains = ROOT / "tests" / "corpus" / "gains" / "lambda_x_1e200.toml"
+    out = tmp_path / "out"
+    result = subprocess.run([sys.executable, "-m", "cso_codegen", "simulate", "--gains",
+                             str(gains), "--engine", engine, "--skip-preflight", "--out",
+                             str(out)], cwd=ROOT, capture_output=True, text=True,
+                            timeout=300, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert result.returncode == 3, result.stdout + result.stderr
+    pattern = (r"error: observer: diverged(: ControlObserver.step)? at t = 0.00\d+ s.*"
+               r"(xhat_dot|state)\[\d\] is -?inf.*; nothing written")
+    assert re.search(pattern, result.stderr), result.stderr
+    assert not out.exists() or not list(out.iterdir())
+
+
+def test_derive_refuses_a_robot_singular_everywhere(tmp_path):
+    """Three joints about one vertical axis: the tool never moves vertically, J has rank
+    2 at every q (derive exited 0, J^-1 was all zeros)."""
+    robots = ROOT / "derive" / "robots"
+    urdf = (robots / "rrp_arm.urdf").read_text()
+    urdf = urdf.replace('<origin xyz="0 0 0.15" rpy="1.5707963267948966 0 0"/>',
+                        '<origin xyz="0.15 0 0" rpy="0 0 0"/>')
+    urdf = urdf.replace('<joint name="extend" type="prismatic">',
+                        '<joint name="extend" type="revolute">')
+    urdf = urdf.replace('<axis xyz="1 0 0"/>\n    <limit lower="0.0" upper="0.3"',
+                        '<axis xyz="0 0 1"/>\n    <limit lower="-1.3" upper="1.3"')
+    assert urdf.count('<axis xyz="0 0 1"/>') == 3
+    (tmp_path / "rrp_arm.urdf").write_text(urdf)
+    spec = tmp_path / "flat_arm.toml"
+    spec.write_text((robots / "rrp_arm.toml").read_text().replace('name = "rrp_arm"',
+                                                                  'name = "flat_arm"'))
+    out = tmp_path / "out"
+    result = subprocess.run([sys.executable, "-m", "derive", "--quiet", "--spec", str(spec),
+                             "--out", str(out)], cwd=ROOT, capture_output=True, text=True,
+                            timeout=300, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert (f"error: {spec}: joints: the task Jacobian J(q) is singular at all 32 "
+            f"configurations sampled inside the joint limits") in result.stderr
+    assert "Traceback" not in result.stderr and not out.exists()
