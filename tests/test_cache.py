@@ -19,6 +19,7 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -61,18 +62,32 @@ def copy_cache(built: Path, tmp_path: Path) -> tuple[Path, Path]:
     return cache, entry
 
 
+CACHE_CORPUS = ROOT / "tests" / "corpus" / "cache"
+
+
+def damage_cases():
+    for i, case in enumerate(tomllib.loads((CACHE_CORPUS / "cases.toml").read_text())["case"]):
+        yield pytest.param(case, id=f"{i}-{case.get('library') or case.get('record')}")
+
+
 @needs_cc
-@pytest.mark.parametrize("damage", ["truncate", "zero", "garbage"])
-def test_a_damaged_entry_is_rebuilt_not_mapped(built, tmp_path, damage):
-    """A truncated library killed Python with SIGBUS on every later load."""
+@pytest.mark.parametrize("case", list(damage_cases()))
+def test_a_damaged_entry_is_rebuilt_not_mapped(built, tmp_path, case):
+    """tests/corpus/cache: a truncated library killed Python with SIGBUS on every later
+    load; none of these entries may be mapped."""
     cache, entry = copy_cache(built, tmp_path)
     data = entry.read_bytes()
-    entry.write_bytes({"truncate": data[:len(data) // 2], "zero": b"",
-                       "garbage": b"\x7fELF" + bytes(len(data) - 4)}[damage])
+    record = entry.with_suffix(".json")
+    if "library" in case:
+        entry.write_bytes(data[:len(data) // 2] if case["library"] == "half"
+                          else (CACHE_CORPUS / case["library"]).read_bytes())
+    elif case["record"] == "missing":
+        record.unlink(missing_ok=True)
+    else:
+        record.write_bytes((CACHE_CORPUS / case["record"]).read_bytes())
     result = run_load(cache)
     assert result.returncode == 0, (result.returncode, result.stderr)
-    assert "failed its size/sha256 check; rebuilding it" in result.stderr
-    assert entry.read_bytes() == data or compiled.verified(entry)
+    assert case["message"] in result.stderr
     assert compiled.verified(entry)
 
 
