@@ -158,13 +158,20 @@ def _table(results: dict) -> str:
             label = f"{name} ({'per call' if kind == 'single' else 'per state, batch 10k'})"
             lines.append(f"  {label:<38s}{row}{extra}")
     for key, render in (("closed_loop", _closed_loop_table), ("firmware", _firmware_table),
-                        ("models_vs_pinocchio", _models_table)):
+                        ("models_vs_pinocchio", _models_table),
+                        ("first_load", _first_load_table)):
         section = results.get(key)
         if section:
             lines.append("")
             lines.extend([f"{key}: skipped ({section['skipped']})"] if "skipped" in section
                          else render(section))
     return "\n".join(lines)
+
+
+def _first_load_table(r: dict) -> list[str]:
+    from .bench_load import table
+
+    return table(r)
 
 
 def _closed_loop_table(r: dict) -> list[str]:
@@ -252,6 +259,7 @@ def main(argv: list[str] | None = None) -> int:
         "closed_loop": _optional("bench_loop"),
         "firmware": _optional("bench_firmware"),
         "models_vs_pinocchio": _optional("bench_models"),
+        "first_load": _optional("bench_load"),
     }
     print(_table(results))
     args.json.parent.mkdir(parents=True, exist_ok=True)
