@@ -26,11 +26,15 @@ from __future__ import annotations
 import hashlib
 import math
 import tomllib
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from .description_types import DescriptionError, Joint, Matrix3, RobotDescription, Vector3
+from .dh import DhRow, dh_chain
+from .fields import FieldReader as _Reader
+from .fields import check_inertia, is_name
 from .transforms import Transform, apply
+from .urdf import robot_name, urdf_chain
 
 CHAIN_KINDS = ("planar", "dh", "mdh", "urdf")
 TASK_KINDS = ("planar", "planar_position", "spatial_position", "spatial_zyz", "spatial_rpy")
@@ -39,98 +43,8 @@ TASK_DOF = {"planar": 3, "planar_position": 2, "spatial_position": 3, "spatial_z
 JOINT_TYPES = ("revolute", "continuous", "prismatic")
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 
-Vector3 = tuple[float, float, float]
-Matrix3 = tuple[Vector3, Vector3, Vector3]
-
-
-class DescriptionError(ValueError):
-    """A robot description broke a rule; the message names file, field and rule."""
-
-    def __init__(self, source: str, field: str, rule: str):
-        self.source = source
-        self.field = field
-        self.rule = rule
-        super().__init__(f"{source}: {field}: {rule}")
-
-
-@dataclass(frozen=True)
-class Joint:
-    """One joint and the link it moves.
-
-    Frames: joint frame i is its parent's frame (joint frame i − 1, or the base frame for
-    i = 1) moved by the fixed ``origin`` (translation ``origin_xyz``, then rotation
-    R = Rz(y) Ry(p) Rx(r) of ``origin_rpy``), then by the joint motion: a rotation by q_i
-    about ``axis`` (revolute, continuous) or a translation by q_i along it (prismatic).
-    The link's ``com`` and ``inertia`` (3x3, about the COM) are in joint frame i.
-
-    For a planar chain, joint frame i sits on joint axis i with x along the link towards
-    joint i + 1: ``origin_xyz = (l_{i-1}, 0, 0)``, ``axis = (0, 0, 1)``.
-    """
-
-    name: str
-    type: str
-    origin_xyz: Vector3
-    origin_rpy: Vector3
-    axis: Vector3
-    mass: float
-    com: Vector3
-    inertia: Matrix3
-    rotor_inertia: float
-    viscous_friction: float
-    coulomb_friction: float
-    lower: float
-    upper: float
-    velocity_limit: float
-    torque_per_volt: float
-    voltage_limit: float
-    encoder_counts: int
-    sources: tuple[tuple[str, str], ...]
-
-    @property
-    def origin(self) -> Transform:
-        return Transform.from_xyz_rpy(self.origin_xyz, self.origin_rpy)
-
-    @property
-    def revolute(self) -> bool:
-        return self.type != "prismatic"
-
-
-@dataclass(frozen=True)
-class RobotDescription:
-    """A validated robot description (immutable, SI units).
-
-    ``tool_xyz``/``tool_rpy``: the tool frame (whose origin and orientation x(q)
-    describes) in the last joint frame.
-    """
-
-    name: str
-    title: str
-    chain: str
-    task: str
-    gravity: float
-    gravity_direction: tuple[int, int, int]
-    joints: tuple[Joint, ...]
-    tool_xyz: Vector3
-    tool_rpy: Vector3
-    sources: tuple[tuple[str, str], ...]
-    path: str
-    sha256: str
-    urdf_path: str = ""  # URDF imports: the file and the link whose frame is the tool
-    tool_link: str = ""
-
-    @property
-    def dof(self) -> int:
-        return len(self.joints)
-
-    @property
-    def tool(self) -> Transform:
-        return Transform.from_xyz_rpy(self.tool_xyz, self.tool_rpy)
-
-    @property
-    def link_lengths(self) -> tuple[float, ...]:
-        """Planar chains: l_i, the distance from joint i to joint i + 1 (or the tool)."""
-        ends = [j.origin_xyz[0] for j in self.joints[1:]] + [self.tool_xyz[0]]
-        return tuple(ends)
+__all__ = ["DescriptionError", "Joint", "Matrix3", "RobotDescription", "Vector3",
+           "check_inertia", "load_description", "parse_description", "shipped_descriptions"]
 
 
 _ROBOT_KEYS = {
@@ -186,101 +100,6 @@ _URDF_JOINT_KEYS = {
     "encoder_counts": "optional",
     "sources": "optional",
 }
-_NAME_RULE = "must be a lower-case identifier (letters, digits, '_'; starting with a letter)"
-
-
-class _Reader:
-    """Reads typed fields out of parsed TOML, raising DescriptionError by field path."""
-
-    def __init__(self, source: str):
-        self.source = source
-
-    def fail(self, field: str, rule: str) -> DescriptionError:
-        return DescriptionError(self.source, field, rule)
-
-    def keys(self, table: Any, spec: dict[str, str], where: str) -> None:
-        if not isinstance(table, dict):
-            raise self.fail(where, "must be a table")
-        for key in sorted(table):
-            if key not in spec:
-                allowed = ", ".join(sorted(spec))
-                raise self.fail(f"{where}.{key}", f"unknown key (allowed: {allowed})")
-        for key, need in spec.items():
-            if need == "required" and key not in table:
-                raise self.fail(f"{where}.{key}", "missing required key")
-
-    def number(self, value: Any, field: str, *, positive: bool = False,
-               nonnegative: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(field, f"must be a number, got {type(value).__name__}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise self.fail(field, "must be finite (no nan or inf)")
-        if positive and not value > 0.0:
-            raise self.fail(field, f"must be > 0, got {value!r}")
-        if nonnegative and value < 0.0:
-            raise self.fail(field, f"must be >= 0, got {value!r}")
-        return value
-
-    def vector(self, value: Any, field: str, length: int) -> tuple[float, ...]:
-        if not isinstance(value, list):
-            raise self.fail(field, f"must be a list of {length} numbers")
-        if len(value) != length:
-            raise self.fail(field, f"must have {length} entries, got {len(value)}")
-        return tuple(self.number(v, f"{field}[{i}]") for i, v in enumerate(value))
-
-    def text(self, value: Any, field: str) -> str:
-        if not isinstance(value, str) or not value.strip():
-            raise self.fail(field, "must be a non-empty string")
-        return value
-
-    def name(self, value: Any, field: str) -> str:
-        value = self.text(value, field)
-        ok = value.isascii() and value[0].isalpha() and value.replace("_", "").isalnum()
-        if not ok or value != value.lower():
-            raise self.fail(field, _NAME_RULE + f", got {value!r}")
-        return value
-
-    def choice(self, value: Any, field: str, options: tuple[str, ...]) -> str:
-        if value not in options:
-            raise self.fail(field, f"must be one of {', '.join(options)}; got {value!r}")
-        return value
-
-    def counts(self, value: Any, field: str) -> int:
-        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-            raise self.fail(field, "must be a positive integer (counts/rev)")
-        return value
-
-    def sources(self, value: Any, field: str, allowed: dict[str, str]) -> tuple:
-        if not isinstance(value, dict):
-            raise self.fail(field, "must be a table of field = provenance text")
-        out = []
-        for key in sorted(value):
-            if key not in allowed or key == "sources":
-                raise self.fail(f"{field}.{key}", "names no field of this table")
-            out.append((key, self.text(value[key], f"{field}.{key}")))
-        return tuple(out)
-
-
-def check_inertia(inertia: Matrix3, fail, field: str) -> None:
-    """An inertia tensor about the COM: symmetric and positive definite."""
-    for r in range(3):
-        for k in range(3):
-            if not math.isfinite(inertia[r][k]):
-                raise fail(field, "must be finite (no nan or inf)")
-            if abs(inertia[r][k] - inertia[k][r]) > 1e-12 * (1.0 + abs(inertia[r][k])):
-                raise fail(field, "must be symmetric")
-    # Sylvester's criterion: the leading principal minors are positive.
-    a = inertia
-    m1 = a[0][0]
-    m2 = a[0][0] * a[1][1] - a[0][1] * a[1][0]
-    m3 = (a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
-          - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-          + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]))
-    if not (m1 > 0.0 and m2 > 0.0 and m3 > 0.0):
-        raise fail(field, f"inertia tensor about the COM must be positive definite, got {a}")
-
-
 def _angle_factor(reader: _Reader, robot: dict) -> float:
     """The single place where configured angle units become radians."""
     unit = robot.get("angle_unit", "rad")
@@ -347,8 +166,6 @@ def _planar_chain(reader: _Reader, joints_raw: list, angle: float) -> tuple[tupl
 
 def _dh_chain(reader: _Reader, robot: dict, joints_raw: list, angle: float,
               modified: bool) -> tuple[tuple, tuple]:
-    from .dh import DhRow, dh_chain
-
     rows = []
     for i, raw in enumerate(joints_raw):
         where = f"joints[{i}]"
@@ -413,8 +230,13 @@ def _check_names(reader: _Reader, joints: tuple) -> None:
             raise reader.fail(f"joints[{i}].name", f"duplicate joint name {name!r}")
 
 
-def parse_description(data: dict, source: str, sha256: str = "") -> RobotDescription:
-    """Validate parsed TOML ``data``; ``source`` names the file in error messages."""
+def parse_description(data: dict, source: str, sha256: str = "", *,
+                      urdf_raw: bytes | None = None, bare: bool = False) -> RobotDescription:
+    """Validate parsed TOML ``data``; ``source`` names the file in error messages.
+
+    ``urdf_raw``: the bytes of the URDF that ``robot.urdf`` names, when already read;
+    ``bare``: the data stand for a bare URDF file (no ``task``: chosen by joint count).
+    """
     reader = _Reader(source)
     reader.keys(data, {"robot": "required", "joints": "optional"}, "<top level>")
     robot = data["robot"]
@@ -425,7 +247,7 @@ def parse_description(data: dict, source: str, sha256: str = "") -> RobotDescrip
     chain = reader.choice(robot["chain"], "robot.chain", CHAIN_KINDS)
     spec = {"planar": _ROBOT_KEYS, "dh": _DH_ROBOT_KEYS, "mdh": _DH_ROBOT_KEYS,
             "urdf": _URDF_ROBOT_KEYS}[chain]
-    reader.keys(robot, spec, "robot")
+    reader.keys(robot, dict(spec, task="optional") if bare else spec, "robot")
     angle = _angle_factor(reader, robot)
     direction = _gravity_direction(reader, robot["gravity_direction"])
     if chain == "planar" and direction[2] != 0:
@@ -440,8 +262,6 @@ def parse_description(data: dict, source: str, sha256: str = "") -> RobotDescrip
     elif chain in ("dh", "mdh"):
         joints, tool = _dh_chain(reader, robot, joints_raw, angle, chain == "mdh")
     else:
-        from .urdf import urdf_chain
-
         path = Path(source).parent / reader.text(robot["urdf"], "robot.urdf")
         urdf_path = str(path)
         if not isinstance(joints_raw, list):
@@ -450,9 +270,19 @@ def parse_description(data: dict, source: str, sha256: str = "") -> RobotDescrip
         for i, raw in enumerate(joints_raw):
             reader.keys(raw, _URDF_JOINT_KEYS, f"joints[{i}]")
             overrides[reader.text(raw["name"], f"joints[{i}].name")] = (i, raw)
-        joints, tool, tool_link = urdf_chain(path, robot.get("tool_link"), overrides, reader)
+        if urdf_raw is None:
+            urdf_raw = read_bounded(path)
+        joints, tool, tool_link = urdf_chain(path, robot.get("tool_link"), overrides, reader,
+                                             urdf_raw)
     _check_names(reader, joints)
-    task = reader.choice(robot["task"], "robot.task", TASK_KINDS)
+    if bare:
+        if len(joints) not in BARE_TASKS:
+            raise DescriptionError(source, "<robot>", f"{len(joints)} moving joints: a bare "
+                                   "URDF needs 3 (task spatial_position) or 6 (spatial_rpy); "
+                                   "wrap it in a TOML description to choose the task")
+        task = BARE_TASKS[len(joints)]
+    else:
+        task = reader.choice(robot["task"], "robot.task", TASK_KINDS)
     _check_task(reader, task, joints, chain)
     return RobotDescription(
         name=reader.name(robot["name"], "robot.name"),
@@ -472,27 +302,52 @@ def parse_description(data: dict, source: str, sha256: str = "") -> RobotDescrip
     )
 
 
-def _read(path: Path) -> bytes:
+#: task of a bare URDF (no TOML wrapper), by its number of moving joints
+BARE_TASKS = {3: "spatial_position", 6: "spatial_rpy"}
+#: no description or URDF file is longer (bounds reads of /dev/zero and the like)
+MAX_FILE_BYTES = 16 * 1024 * 1024
+
+
+def read_bounded(path: Path) -> bytes:
+    """The bytes of ``path``; a file that cannot be read or is longer than
+    MAX_FILE_BYTES is a DescriptionError."""
     try:
-        return path.read_bytes()
+        with open(path, "rb") as stream:
+            raw = stream.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise DescriptionError(str(path), "<file>", f"cannot be read ({exc.strerror})") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise DescriptionError(str(path), "<file>", f"is longer than {MAX_FILE_BYTES} bytes "
+                               "(the limit for a description or URDF file)")
+    return raw
+
+
+def _bare_urdf(path: Path, raw: bytes) -> RobotDescription:
+    """A bare URDF: task by joint count, gravity 9.81 m/s² along −z, no actuator data."""
+    name = robot_name(path, raw)
+    if not is_name(name):
+        raise DescriptionError(str(path), "<robot name>", "must be a lower-case identifier "
+                               f"to name the generated code, got {name!r} (or wrap the URDF "
+                               "in a TOML description with chain = \"urdf\")")
+    robot = {"name": name, "title": f"{name} (imported from {path.name})", "chain": "urdf",
+             "urdf": path.name, "gravity": 9.81, "gravity_direction": [0, 0, -1],
+             "sources": {"task": "default for a bare URDF"}}
+    return parse_description({"robot": robot}, str(path), hashlib.sha256(raw).hexdigest(),
+                             urdf_raw=raw, bare=True)
 
 
 def load_description(path: str | Path) -> RobotDescription:
     """Read and validate a TOML robot description file, or a bare URDF file.
 
-    A bare ``.urdf`` gets the defaults of :func:`derive.urdf.bare_urdf_description`
-    (task from the number of joints, gravity 9.81 m/s² along −z); a TOML wrapper with
-    ``chain = "urdf"`` sets them explicitly and adds actuator data and provenance.
+    A bare ``.urdf`` gets defaults (task from the number of joints, gravity 9.81 m/s²
+    along −z); a TOML wrapper with ``chain = "urdf"`` sets them explicitly and adds
+    actuator data and provenance.
     """
     path = Path(path)
     source = str(path)
-    raw = _read(path)
+    raw = read_bounded(path)
     if path.suffix.lower() == ".urdf":
-        from .urdf import bare_urdf_description
-
-        return bare_urdf_description(path, raw)
+        return _bare_urdf(path, raw)
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:
@@ -501,13 +356,15 @@ def load_description(path: str | Path) -> RobotDescription:
         raise DescriptionError(source, "<file>", f"is not valid TOML ({exc})") from None
     digest = hashlib.sha256(raw)
     robot = data.get("robot")
+    urdf_raw = None
     if isinstance(robot, dict) and robot.get("chain") == "urdf" and isinstance(
             robot.get("urdf"), str):
         # The hash covers both files: editing the URDF changes the description.
         urdf = path.parent / robot["urdf"]
         if urdf.is_file():
-            digest.update(b"\0" + _read(urdf))
-    return parse_description(data, source, digest.hexdigest())
+            urdf_raw = read_bounded(urdf)
+            digest.update(b"\0" + urdf_raw)
+    return parse_description(data, source, digest.hexdigest(), urdf_raw=urdf_raw)
 
 
 def shipped_descriptions() -> dict[str, Path]:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .description_types import Joint
 from .transforms import Matrix3, Transform, Vector3, rot_x, rot_z, rotation, trans
 
 
@@ -63,8 +64,6 @@ def dh_chain(rows: list[DhRow], tool: Transform, modified: bool):
 
     ``tool`` is given in the last DH frame (standard) or the last MDH frame (modified).
     """
-    from .description import Joint
-
     joints = []
     previous = Transform()  # standard DH: F_{i-1}, the origin of joint frame i
     for row in rows:

@@ -24,11 +24,12 @@ rotor inertia, torque per volt, amplifier voltage limit and encoder counts.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from .description_types import DescriptionError, Joint
+from .fields import check_inertia
 from .transforms import Transform, combine_bodies
 
 DEFAULT_VOLTAGE_LIMIT = 10.0
@@ -45,13 +46,10 @@ class _Urdf:
     """Element lookups that fail with a DescriptionError naming the element."""
 
     def __init__(self, path: Path):
-        from .description import DescriptionError
-
         self.source = str(path)
-        self.error = DescriptionError
 
-    def fail(self, element: str, rule: str):
-        return self.error(self.source, element, rule)
+    def fail(self, element: str, rule: str) -> DescriptionError:
+        return DescriptionError(self.source, element, rule)
 
     def numbers(self, text: str | None, count: int, element: str, default=None) -> tuple:
         if text is None:
@@ -77,8 +75,6 @@ class _Urdf:
 
 def _body(urdf: _Urdf, link: ET.Element, name: str, required: bool):
     """(mass, COM, inertia about the COM) of a link in its own frame, or None."""
-    from .description import check_inertia
-
     where = f"link {name!r}"
     inertial = link.find("inertial")
     if inertial is None:
@@ -214,8 +210,6 @@ def urdf_chain(path: Path, tool_link: str | None, overrides: dict, reader=None,
 
     ``overrides``: joint name → (index, table) of the TOML wrapper's ``[[joints]]``.
     """
-    from .description import Joint
-
     urdf, _, links, joints = _parse(path, raw)
     root, _, children = _tree(urdf, links, joints)
     chain = []  # (joint, fixed transform from the previous moving link to its origin)
@@ -354,32 +348,7 @@ def _limits(urdf: _Urdf, joint: dict, override, reader) -> dict:
                 encoder_counts=extra["encoder_counts"], sources=tuple(sorted(sources)))
 
 
-BARE_TASKS = {3: "spatial_position", 6: "spatial_rpy"}
-
-
-def bare_urdf_description(path: Path, raw: bytes):
-    """A description straight from a URDF file: task by joint count, gravity −z."""
-    from .description import RobotDescription, _check_names, _check_task, _Reader
-
-    urdf, root, _, _ = _parse(path, raw)
-    joints, tool, tool_link = urdf_chain(path, None, {}, None, raw)
-    name = root.get("name") or ""
-    ok = name.isascii() and name[:1].isalpha() and name.replace("_", "").isalnum()
-    if not ok or name != name.lower():
-        raise urdf.fail("<robot name>", "must be a lower-case identifier to name the "
-                        f"generated code, got {name!r} (or wrap the URDF in a TOML "
-                        "description with chain = \"urdf\")")
-    if len(joints) not in BARE_TASKS:
-        raise urdf.fail("<robot>", f"{len(joints)} moving joints: a bare URDF needs 3 "
-                        "(task spatial_position) or 6 (spatial_rpy); wrap it in a TOML "
-                        "description to choose the task")
-    task = BARE_TASKS[len(joints)]
-    reader = _Reader(str(path))
-    _check_names(reader, joints)
-    _check_task(reader, task, joints, "urdf")
-    return RobotDescription(
-        name=name, title=f"{name} (imported from {path.name})", chain="urdf", task=task,
-        gravity=9.81, gravity_direction=(0, 0, -1), joints=joints, tool_xyz=tool[0],
-        tool_rpy=tool[1], sources=(("task", "default for a bare URDF"),),
-        path=str(path), sha256=hashlib.sha256(raw).hexdigest(), urdf_path=str(path),
-        tool_link=tool_link)
+def robot_name(path: Path, raw: bytes) -> str:
+    """The ``<robot name>`` attribute of the URDF (empty when missing)."""
+    _, root, _, _ = _parse(path, raw)
+    return root.get("name") or ""

@@ -1,0 +1,112 @@
+"""Typed fields out of parsed TOML, and the rigid-body checks every reader shares.
+
+:class:`FieldReader` raises :class:`~derive.description_types.DescriptionError` naming
+the file and the field path (``joints[2].limits``); the TOML reader and the URDF
+import's ``[[joints]]`` overrides both use it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from .description_types import DescriptionError, Matrix3
+
+NAME_RULE = "must be a lower-case identifier (letters, digits, '_'; starting with a letter)"
+
+
+def is_name(value: str) -> bool:
+    """A lower-case ASCII identifier: the robot's name prefixes every emitted symbol."""
+    return (value.isascii() and value[:1].isalpha() and value.replace("_", "").isalnum()
+            and value == value.lower())
+
+
+class FieldReader:
+    """Reads typed fields out of parsed TOML, raising DescriptionError by field path."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, field: str, rule: str) -> DescriptionError:
+        return DescriptionError(self.source, field, rule)
+
+    def keys(self, table: Any, spec: dict[str, str], where: str) -> None:
+        if not isinstance(table, dict):
+            raise self.fail(where, "must be a table")
+        for key in sorted(table):
+            if key not in spec:
+                allowed = ", ".join(sorted(spec))
+                raise self.fail(f"{where}.{key}", f"unknown key (allowed: {allowed})")
+        for key, need in spec.items():
+            if need == "required" and key not in table:
+                raise self.fail(f"{where}.{key}", "missing required key")
+
+    def number(self, value: Any, field: str, *, positive: bool = False,
+               nonnegative: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(field, f"must be a number, got {type(value).__name__}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.fail(field, "must be finite (no nan or inf)")
+        if positive and not value > 0.0:
+            raise self.fail(field, f"must be > 0, got {value!r}")
+        if nonnegative and value < 0.0:
+            raise self.fail(field, f"must be >= 0, got {value!r}")
+        return value
+
+    def vector(self, value: Any, field: str, length: int) -> tuple[float, ...]:
+        if not isinstance(value, list):
+            raise self.fail(field, f"must be a list of {length} numbers")
+        if len(value) != length:
+            raise self.fail(field, f"must have {length} entries, got {len(value)}")
+        return tuple(self.number(v, f"{field}[{i}]") for i, v in enumerate(value))
+
+    def text(self, value: Any, field: str) -> str:
+        if not isinstance(value, str) or not value.strip():
+            raise self.fail(field, "must be a non-empty string")
+        return value
+
+    def name(self, value: Any, field: str) -> str:
+        value = self.text(value, field)
+        if not is_name(value):
+            raise self.fail(field, NAME_RULE + f", got {value!r}")
+        return value
+
+    def choice(self, value: Any, field: str, options: tuple[str, ...]) -> str:
+        if value not in options:
+            raise self.fail(field, f"must be one of {', '.join(options)}; got {value!r}")
+        return value
+
+    def counts(self, value: Any, field: str) -> int:
+        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+            raise self.fail(field, "must be a positive integer (counts/rev)")
+        return value
+
+    def sources(self, value: Any, field: str, allowed: dict[str, str]) -> tuple:
+        if not isinstance(value, dict):
+            raise self.fail(field, "must be a table of field = provenance text")
+        out = []
+        for key in sorted(value):
+            if key not in allowed or key == "sources":
+                raise self.fail(f"{field}.{key}", "names no field of this table")
+            out.append((key, self.text(value[key], f"{field}.{key}")))
+        return tuple(out)
+
+
+def check_inertia(inertia: Matrix3, fail, field: str) -> None:
+    """An inertia tensor about the COM: symmetric and positive definite."""
+    for r in range(3):
+        for k in range(3):
+            if not math.isfinite(inertia[r][k]):
+                raise fail(field, "must be finite (no nan or inf)")
+            if abs(inertia[r][k] - inertia[k][r]) > 1e-12 * (1.0 + abs(inertia[r][k])):
+                raise fail(field, "must be symmetric")
+    # Sylvester's criterion: the leading principal minors are positive.
+    a = inertia
+    m1 = a[0][0]
+    m2 = a[0][0] * a[1][1] - a[0][1] * a[1][0]
+    m3 = (a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+          - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+          + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]))
+    if not (m1 > 0.0 and m2 > 0.0 and m3 > 0.0):
+        raise fail(field, f"inertia tensor about the COM must be positive definite, got {a}")
