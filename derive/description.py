@@ -31,8 +31,9 @@ from typing import Any
 
 from .description_types import DescriptionError, Joint, Matrix3, RobotDescription, Vector3
 from .dh import DhRow, dh_chain
+from .fields import RESERVED_NAMES, TEXT_CHARACTERS, check_inertia, identifier, is_name
 from .fields import FieldReader as _Reader
-from .fields import check_inertia, is_name
+from .rigid_bodies import mass_matrix_problem
 from .transforms import Transform, apply
 from .urdf import robot_name, urdf_chain
 
@@ -58,7 +59,8 @@ _ROBOT_KEYS = {
     "sources": "optional",
 }
 _DH_ROBOT_KEYS = {**_ROBOT_KEYS, "tool": "optional"}
-_URDF_ROBOT_KEYS = {**_ROBOT_KEYS, "urdf": "required", "tool_link": "optional"}
+_URDF_ROBOT_KEYS = {**_ROBOT_KEYS, "name": "optional", "urdf": "required",
+                    "tool_link": "optional", "lock": "optional"}
 _TOOL_KEYS = {"xyz": "optional", "rpy": "optional"}
 _ACTUATOR_KEYS = {
     "rotor_inertia": "required",
@@ -98,6 +100,10 @@ _URDF_JOINT_KEYS = {
     "torque_per_volt": "optional",
     "voltage_limit": "optional",
     "encoder_counts": "optional",
+    "limits": "optional",
+    "velocity_limit": "optional",
+    "viscous_friction": "optional",
+    "coulomb_friction": "optional",
     "sources": "optional",
 }
 def _angle_factor(reader: _Reader, robot: dict) -> float:
@@ -256,7 +262,8 @@ def parse_description(data: dict, source: str, sha256: str = "", *,
     joints_raw = data.get("joints", [])
     if chain != "urdf" and (not isinstance(joints_raw, list) or not joints_raw):
         raise reader.fail("joints", "must be a non-empty array of tables ([[joints]])")
-    urdf_path, tool_link = "", ""
+    urdf_path, tool_link, locked, notices = "", "", (), []
+    name = robot.get("name")
     if chain == "planar":
         joints, tool = _planar_chain(reader, joints_raw, angle)
     elif chain in ("dh", "mdh"):
@@ -272,9 +279,21 @@ def parse_description(data: dict, source: str, sha256: str = "", *,
             overrides[reader.text(raw["name"], f"joints[{i}].name")] = (i, raw)
         if urdf_raw is None:
             urdf_raw = read_bounded(path)
-        joints, tool, tool_link = urdf_chain(path, robot.get("tool_link"), overrides, reader,
-                                             urdf_raw)
+        lock = robot.get("lock", {})
+        if not isinstance(lock, dict):
+            raise reader.fail("robot.lock", "must be a table of joint = value")
+        lock = {key: (f"robot.lock.{key}", reader.number(value, f"robot.lock.{key}"))
+                for key, value in lock.items()}
+        tool_link = robot.get("tool_link")
+        if tool_link is not None:
+            tool_link = reader.text(tool_link, "robot.tool_link")
+        arm = urdf_chain(path, tool_link, overrides, reader, urdf_raw, lock, angle)
+        joints, tool = arm.joints, (arm.tool_xyz, arm.tool_rpy)
+        tool_link, locked, notices = arm.tool_link, arm.locked, list(arm.notices)
+        if name is None:
+            name = _urdf_robot_name(reader, robot_name(path, urdf_raw), notices)
     _check_names(reader, joints)
+    _check_mass_matrix(reader, joints)
     if bare:
         if len(joints) not in BARE_TASKS:
             raise DescriptionError(source, "<robot>", f"{len(joints)} moving joints: a bare "
@@ -285,8 +304,8 @@ def parse_description(data: dict, source: str, sha256: str = "", *,
         task = reader.choice(robot["task"], "robot.task", TASK_KINDS)
     _check_task(reader, task, joints, chain)
     return RobotDescription(
-        name=reader.name(robot["name"], "robot.name"),
-        title=reader.text(robot["title"], "robot.title"),
+        name=reader.robot_name(name, "robot.name"),
+        title=reader.safe_text(robot["title"], "robot.title"),
         chain=chain,
         task=task,
         gravity=reader.number(robot["gravity"], "robot.gravity", nonnegative=True),
@@ -299,7 +318,31 @@ def parse_description(data: dict, source: str, sha256: str = "", *,
         sha256=sha256,
         urdf_path=urdf_path,
         tool_link=tool_link,
+        locked=locked,
+        notices=tuple(notices),
     )
+
+
+def _urdf_robot_name(reader: _Reader, name: str, notices: list) -> str:
+    """The URDF's ``<robot name>``, made an identifier (with a notice) when it is none."""
+    if is_name(name) and name not in RESERVED_NAMES:
+        return name
+    made = identifier(name)
+    notices.append(f"robot name: the URDF's <robot name> {name!r} is not a lower-case, "
+                   f"unreserved identifier; using {made!r} (set robot.name to choose)")
+    return made
+
+
+def _check_mass_matrix(reader: _Reader, joints: tuple) -> None:
+    """H(q) > 0 (Property 1) at a few configurations, naming the joint that breaks it."""
+    problem = mass_matrix_problem(joints)
+    if problem is not None:
+        k, q = problem
+        at = ", ".join(f"{v:.4g}" for v in q)
+        raise reader.fail(f"joints[{k}]", f"H(q) is not positive definite at q = [{at}]: "
+                          f"joint {joints[k].name!r} moves no mass or inertia that the "
+                          "joints before it do not already move (give the links it carries "
+                          "mass or rotor inertia, or lock it)")
 
 
 #: task of a bare URDF (no TOML wrapper), by its number of moving joints
@@ -324,12 +367,10 @@ def read_bounded(path: Path) -> bytes:
 
 def _bare_urdf(path: Path, raw: bytes) -> RobotDescription:
     """A bare URDF: task by joint count, gravity 9.81 m/s² along −z, no actuator data."""
-    name = robot_name(path, raw)
-    if not is_name(name):
-        raise DescriptionError(str(path), "<robot name>", "must be a lower-case identifier "
-                               f"to name the generated code, got {name!r} (or wrap the URDF "
-                               "in a TOML description with chain = \"urdf\")")
-    robot = {"name": name, "title": f"{name} (imported from {path.name})", "chain": "urdf",
+    title = f"imported from {path.name}"
+    if not set(title) <= TEXT_CHARACTERS:
+        title = "imported from a bare URDF file"
+    robot = {"title": title, "chain": "urdf",
              "urdf": path.name, "gravity": 9.81, "gravity_direction": [0, 0, -1],
              "sources": {"task": "default for a bare URDF"}}
     return parse_description({"robot": robot}, str(path), hashlib.sha256(raw).hexdigest(),

@@ -13,6 +13,38 @@ from typing import Any
 from .description_types import DescriptionError, Matrix3
 
 NAME_RULE = "must be a lower-case identifier (letters, digits, '_'; starting with a letter)"
+#: robot names that would make a generated ``<name>.h`` shadow a C or POSIX header under
+#: ``-I.``, or a generated folder shadow a folder of this project
+RESERVED_NAMES = frozenset({
+    "assert", "complex", "ctype", "errno", "fenv", "float", "inttypes", "iso646", "limits",
+    "locale", "math", "setjmp", "signal", "stdalign", "stdarg", "stdatomic", "stdbool",
+    "stddef", "stdint", "stdio", "stdlib", "stdnoreturn", "string", "tgmath", "threads",
+    "time", "uchar", "wchar", "wctype", "unistd", "fcntl", "pthread", "strings", "alloca",
+    "malloc", "memory", "casadi", "derive", "cso_codegen", "generated", "tests", "templates",
+    "build", "docs"})
+#: characters a title may hold: it is pasted into C comments, Markdown and JSON
+TEXT_CHARACTERS = frozenset(
+    "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789 .,:;()+-_/'&%=@!")
+TEXT_RULE = ("may hold only ASCII letters, digits, spaces and . , : ; ( ) + - _ / ' & % = @ ! "
+             "(it is pasted into C comments, Markdown and JSON)")
+
+
+def identifier(text: str) -> str:
+    """``text`` made a robot name: lower case, runs of other characters as one '_', a
+    leading letter, never a reserved name."""
+    out, gap = [], False
+    for c in text.lower():
+        if c.isascii() and c.isalnum():
+            if gap and out:
+                out.append("_")
+            out.append(c)
+            gap = False
+        else:
+            gap = True
+    name = "".join(out) or "robot"
+    if not name[0].isalpha():
+        name = "robot_" + name
+    return name + "_robot" if name in RESERVED_NAMES else name
 
 
 def is_name(value: str) -> bool:
@@ -70,6 +102,23 @@ class FieldReader:
         value = self.text(value, field)
         if not is_name(value):
             raise self.fail(field, NAME_RULE + f", got {value!r}")
+        return value
+
+    def robot_name(self, value: Any, field: str) -> str:
+        """A joint-free identifier that is no reserved name (:data:`RESERVED_NAMES`)."""
+        value = self.name(value, field)
+        if value in RESERVED_NAMES:
+            raise self.fail(field, f"{value!r} is reserved: a generated {value}.h would shadow "
+                            "a C header, or its folder a folder of this project")
+        return value
+
+    def safe_text(self, value: Any, field: str) -> str:
+        """Text for generated files: :data:`TEXT_CHARACTERS` only, at most 200 of them."""
+        value = self.text(value, field)
+        bad = sorted({c for c in value if c not in TEXT_CHARACTERS})
+        if bad or len(value) > 200:
+            got = f"got {''.join(bad)!r}" if bad else f"got {len(value)} characters (max 200)"
+            raise self.fail(field, f"{TEXT_RULE}; {got}")
         return value
 
     def choice(self, value: Any, field: str, options: tuple[str, ...]) -> str:

@@ -93,6 +93,17 @@ def matrix_rpy(rot: Matrix3) -> Vector3:
     return tuple(_clean(snap_angle(a)) for a in (roll, pitch, yaw))
 
 
+def axis_rotation(axis: Vector3, angle: float) -> Matrix3:
+    """Rotation by ``angle`` about the unit ``axis`` (Rodrigues), exact at k·π/2 about
+    a coordinate axis: R = cI + s[a]ₓ + (1 − c) a aᵀ."""
+    c, s = cos_sin(angle)
+    x, y, z = axis
+    t = 1.0 - c
+    return ((_clean(c + t * x * x), _clean(t * x * y - s * z), _clean(t * x * z + s * y)),
+            (_clean(t * x * y + s * z), _clean(c + t * y * y), _clean(t * y * z - s * x)),
+            (_clean(t * x * z - s * y), _clean(t * y * z + s * x), _clean(c + t * z * z)))
+
+
 @dataclass(frozen=True)
 class Transform:
     """A rigid transform p ↦ R p + t (of a child frame in its parent frame)."""
@@ -131,9 +142,13 @@ def rotation(rot: Matrix3) -> Transform:
 
 def combine_bodies(bodies: list[tuple[float, Vector3, Matrix3]]) -> tuple[float, Vector3,
                                                                           Matrix3]:
-    """One rigid body from several (mass, COM, inertia about COM), all in one frame."""
+    """One rigid body from several (mass, COM, inertia about COM), all in one frame
+    (none, or all massless: mass 0 at the origin)."""
     mass = sum(m for m, _, _ in bodies)
-    com = tuple(_clean(sum(m * c[a] for m, c, _ in bodies) / mass) for a in range(3))
+    if mass == 0.0:  # massless: no COM; the inertias (if any) add up as they are
+        com = (0.0, 0.0, 0.0)
+    else:
+        com = tuple(_clean(sum(m * c[a] for m, c, _ in bodies) / mass) for a in range(3))
     inertia = [[0.0] * 3 for _ in range(3)]
     for m, c, ic in bodies:
         d = [c[a] - com[a] for a in range(3)]

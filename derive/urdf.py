@@ -1,45 +1,105 @@
-"""URDF import: a serial chain out of a URDF file (``xml.etree``, standard library only).
+"""URDF import: the arm of a published URDF file (``xml.etree``, standard library only).
 
-What is read: ``revolute``, ``continuous`` and ``prismatic`` joints with their
-``<origin xyz rpy>``, ``<axis>``, ``<limit lower upper effort velocity>`` and
-``<dynamics damping friction>`` (viscous and Coulomb friction), and every link's
-``<inertial>`` (origin, mass, inertia). ``fixed`` joints are folded: the links they
-attach become part of their parent's rigid body (masses, COMs and inertias combined) and
-their origins are composed into the next joint's origin or into the tool frame.
+The arm is the path of joints from the root link (the base frame, as
+`pinocchio.buildModelFromUrdf` takes it) to the tool link; its ``revolute``,
+``continuous`` and ``prismatic`` joints are the joints of the description. Everything
+else is folded into the arm's rigid bodies:
 
-The base frame is the root link's frame (as `pinocchio.buildModelFromUrdf` takes it);
-the tool frame is ``tool_link`` if given, else the end of the chain: the last moving
-link, followed along fixed joints while there is exactly one (e.g. a ``tool0`` link).
+- ``fixed`` joints, and joints locked by the TOML's ``lock = {joint = value}``, compose
+  their (locked) transform into the next arm joint's origin or into the tool frame;
+- moving joints off the path (fingers, jaws, sensors) are locked: at ``value`` of the
+  joint they mimic (``q = multiplier·value + offset``), else at 0, or at the middle of
+  their limits when 0 is outside them; each lock is reported in ``notices``;
+- the mass of every link a rigid group holds is lumped into the arm link that carries it
+  (masses, COMs and inertias combined, :func:`derive.transforms.combine_bodies`).
 
-Rejected, with a :class:`~derive.description.DescriptionError` naming the element: an
-unknown or unsupported joint type (``floating``, ``planar``, mimic joints), a link with
-two parents or a cycle (a loop), a branching chain, a moving link without ``<inertial>``
-or with a non-positive mass, an inertia tensor that is not positive definite, and
-missing or malformed limits. Links attached by fixed joints may have no ``<inertial>``
-(common for ``tool0``-style frames): they add nothing.
+The tool link is ``tool_link`` when given. Otherwise the chain is followed from the root
+while exactly one child subtree holds free joints; the arm ends at the last free joint
+before the chain ends or branches into subtrees of at most one joint each (a gripper's
+fingers: a mimic joint does not count; any other branch is refused). The tool is, among
+the links fixed to that joint's link by fixed joints: the link named ``tool0`` (the
+ROS-Industrial flange), else the only leaf, else the joint's link itself. The choice and
+the candidates not chosen are reported. A chain whose last joint is named like a gripper
+(``gripper``, ``finger``, ``jaw``) is refused without ``tool_link`` when the first
+joint's name does not hold that word too: a jaw is not an arm axis.
+
+Read per arm joint: ``<origin xyz rpy>``, ``<axis>``, ``<limit lower upper effort
+velocity>``, ``<dynamics damping friction>``; per link: ``<inertial>`` (origin, mass,
+inertia). A link without ``<inertial>`` is massless; a zero or semi-definite inertia is
+accepted (the validator checks that H(q) stays positive definite), an inertia that
+violates the triangle inequality is reported. Numbers follow a strict grammar
+(:data:`NUMBER`): ASCII decimal digits only, no ``_``, no ``nan`` or ``inf``.
+
+Refused, with a :class:`~derive.description_types.DescriptionError` naming the element:
+an unknown or unsupported joint type (``floating``, ``planar``), a ``<mimic>`` joint
+inside the arm (its coordinate is not independent), a joint off the arm whose mimic
+follows an arm joint (the body it moves is not rigid with any arm link), a link with two
+parents or a cycle, a negative mass, an inertia with a negative eigenvalue, blank or
+non-ASCII joint names, arm joint names outside ``[A-Za-z0-9_.-]``, and missing or
+malformed limits that the TOML does not override.
 
 Not in URDF, from the TOML wrapper's ``[[joints]]`` (or the defaults below): reflected
-rotor inertia, torque per volt, amplifier voltage limit and encoder counts.
+rotor inertia, torque per volt, amplifier voltage limit and encoder counts. The TOML may
+also override limits, velocity limit and friction; overrides apply before validation, so
+``<limit effort="0">`` is fine when ``torque_per_volt`` is given.
 """
 
 from __future__ import annotations
 
 import math
+import re
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass
 from pathlib import Path
 
-from .description_types import DescriptionError, Joint
-from .fields import check_inertia
-from .transforms import Transform, combine_bodies
+from .description_types import DescriptionError, Joint, Vector3
+from .rigid_bodies import is_semidefinite, violates_triangle_inequality
+from .transforms import Transform, axis_rotation, combine_bodies
 
 DEFAULT_VOLTAGE_LIMIT = 10.0
 DEFAULT_ENCODER_COUNTS = 4096
 MOVING = ("revolute", "continuous", "prismatic")
+SUPPORTED = MOVING + ("fixed",)
+#: a URDF number: ASCII digits, optional sign, point and exponent (what URDF parsers take)
+NUMBER = re.compile(r"[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?")
+_SPACE = re.compile(r"[ \t\r\n]+")
+#: arm joint names reach C comments, Markdown tables and JSON: a safe character set
+JOINT_NAME = re.compile(r"[A-Za-z0-9_.-]+")
+GRIPPER_WORDS = ("gripper", "finger", "jaw")
 #: fields a TOML wrapper may give provenance for, per joint
 SOURCE_FIELDS = {k: "optional" for k in (
     "name", "rotor_inertia", "torque_per_volt", "voltage_limit", "encoder_counts", "mass",
     "com", "inertia", "viscous_friction", "coulomb_friction", "limits", "velocity_limit")}
-SUPPORTED = MOVING + ("fixed",)
+
+
+@dataclass(frozen=True)
+class UrdfJoint:
+    """A ``<joint>`` element as read (any type)."""
+
+    name: str
+    type: str
+    parent: str
+    child: str
+    xyz: Vector3
+    rpy: Vector3
+    node: ET.Element
+    mimic: tuple[str, float, float] | None  # (joint, multiplier, offset)
+
+    @property
+    def origin(self) -> Transform:
+        return Transform.from_xyz_rpy(self.xyz, self.rpy)
+
+
+@dataclass(frozen=True)
+class UrdfChain:
+    """The arm read from a URDF: joints, tool frame, locked joints and what was decided."""
+
+    joints: tuple[Joint, ...]
+    tool_xyz: Vector3
+    tool_rpy: Vector3
+    tool_link: str
+    locked: tuple[tuple[str, float], ...]
+    notices: tuple[str, ...]
 
 
 class _Urdf:
@@ -56,11 +116,12 @@ class _Urdf:
             if default is None:
                 raise self.fail(element, "missing")
             return default
-        try:
-            values = tuple(float(v) for v in text.split())
-        except ValueError:
-            raise self.fail(element, f"must be {count} numbers, got {text!r}") from None
-        if len(values) != count or not all(math.isfinite(v) for v in values):
+        words = [w for w in _SPACE.split(text) if w]
+        if len(words) != count or not all(NUMBER.fullmatch(w) for w in words):
+            raise self.fail(element, f"must be {count} finite numbers (ASCII digits, "
+                            f"optional sign, point and exponent), got {text!r}")
+        values = tuple(float(w) for w in words)
+        if not all(math.isfinite(v) for v in values):
             raise self.fail(element, f"must be {count} finite numbers, got {text!r}")
         return values
 
@@ -73,51 +134,54 @@ class _Urdf:
         return xyz, rpy
 
 
-def _body(urdf: _Urdf, link: ET.Element, name: str, required: bool):
-    """(mass, COM, inertia about the COM) of a link in its own frame, or None."""
+def _body(urdf: _Urdf, link: ET.Element, name: str, notices: list):
+    """(mass, COM, inertia about the COM) of a link in its own frame; None if massless."""
     where = f"link {name!r}"
     inertial = link.find("inertial")
     if inertial is None:
-        if required:
-            raise urdf.fail(f"{where} <inertial>", "missing: a link moved by a joint needs "
-                            "mass and inertia")
         return None
     mass_node = inertial.find("mass")
     if mass_node is None:
         raise urdf.fail(f"{where} <inertial><mass>", "missing")
     (mass,) = urdf.numbers(mass_node.get("value"), 1, f"{where} <mass value>")
-    if mass < 0.0 or (required and not mass > 0.0):
-        raise urdf.fail(f"{where} <mass value>", f"must be > 0, got {mass!r}")
+    if mass < 0.0:
+        raise urdf.fail(f"{where} <mass value>", f"must be >= 0, got {mass!r}")
     node = inertial.find("inertia")
     if node is None:
         raise urdf.fail(f"{where} <inertial><inertia>", "missing")
-    keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
     values = {}
-    for key in keys:
+    for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
         (values[key],) = urdf.numbers(node.get(key), 1, f"{where} <inertia {key}>")
     tensor = ((values["ixx"], values["ixy"], values["ixz"]),
               (values["ixy"], values["iyy"], values["iyz"]),
               (values["ixz"], values["iyz"], values["izz"]))
-    if mass == 0.0:
-        return None
-    check_inertia(tensor, urdf.fail, f"{where} <inertia>")
+    if not is_semidefinite(tensor):
+        raise urdf.fail(f"{where} <inertia>", "inertia tensor about the COM must be positive "
+                        f"semi-definite (no negative principal moment), got {tensor}")
+    if violates_triangle_inequality(tensor):
+        notices.append(f"warning: {where} <inertia>: principal moments violate the triangle "
+                       "inequality (I1 + I2 >= I3): no rigid body has this inertia")
     xyz, rpy = urdf.origin(inertial, f"{where} <inertial>")
     frame = Transform.from_xyz_rpy(xyz, rpy)
     return mass, tuple(xyz), frame.rotate_inertia(tensor)
 
 
-def _joint_element(urdf: _Urdf, node: ET.Element, links: dict) -> dict:
+def _name(urdf: _Urdf, node: ET.Element, tag: str) -> str:
     name = node.get("name")
-    if not name:
-        raise urdf.fail("<joint>", "has no name attribute")
+    if name is None or not name.strip():
+        raise urdf.fail(f"<{tag}>", f"has no name (blank or missing name attribute: {name!r})")
+    if not name.isascii() or not name.isprintable():
+        raise urdf.fail(f"<{tag} name>", f"must be printable ASCII, got {name!r}")
+    return name
+
+
+def _joint_element(urdf: _Urdf, node: ET.Element, links: dict) -> UrdfJoint:
+    name = _name(urdf, node, "joint")
     where = f"joint {name!r}"
     kind = node.get("type")
     if kind not in SUPPORTED:
         raise urdf.fail(where, f"unknown or unsupported joint type {kind!r} "
                         f"(supported: {', '.join(SUPPORTED)})")
-    if node.find("mimic") is not None:
-        raise urdf.fail(f"{where} <mimic>", "mimic joints are not supported (a serial chain "
-                        "has one coordinate per joint)")
     ends = {}
     for tag in ("parent", "child"):
         element = node.find(tag)
@@ -127,27 +191,32 @@ def _joint_element(urdf: _Urdf, node: ET.Element, links: dict) -> dict:
         if link not in links:
             raise urdf.fail(f"{where} <{tag} link>", f"names no link of the file: {link!r}")
         ends[tag] = link
+    mimic = None
+    element = node.find("mimic")
+    if element is not None and kind != "fixed":
+        master = element.get("joint")
+        if not master:
+            raise urdf.fail(f"{where} <mimic>", "needs a joint attribute")
+        (multiplier,) = urdf.numbers(element.get("multiplier"), 1,
+                                     f"{where} <mimic multiplier>", (1.0,))
+        (offset,) = urdf.numbers(element.get("offset"), 1, f"{where} <mimic offset>", (0.0,))
+        mimic = (master, multiplier, offset)
     xyz, rpy = urdf.origin(node, where)
-    return {"name": name, "type": kind, "parent": ends["parent"], "child": ends["child"],
-            "origin": Transform.from_xyz_rpy(xyz, rpy), "xyz": xyz, "rpy": rpy,
-            "node": node}
+    return UrdfJoint(name, kind, ends["parent"], ends["child"], tuple(xyz), tuple(rpy), node,
+                     mimic)
 
 
-def _parse(path: Path, raw: bytes | None = None):
+def _parse(path: Path, raw: bytes):
     urdf = _Urdf(path)
     try:
-        root = ET.fromstring(raw if raw is not None else path.read_bytes())
+        root = ET.fromstring(raw)
     except ET.ParseError as exc:
         raise urdf.fail("<file>", f"is not valid XML ({exc})") from None
-    except OSError as exc:
-        raise urdf.fail("<file>", f"cannot be read ({exc.strerror})") from None
     if root.tag != "robot":
         raise urdf.fail("<file>", f"the root element must be <robot>, got <{root.tag}>")
     links = {}
     for node in root.findall("link"):
-        name = node.get("name")
-        if not name:
-            raise urdf.fail("<link>", "has no name attribute")
+        name = _name(urdf, node, "link")
         if name in links:
             raise urdf.fail(f"link {name!r}", "defined twice")
         links[name] = node
@@ -159,196 +228,367 @@ def _parse(path: Path, raw: bytes | None = None):
 
 def _tree(urdf: _Urdf, links: dict, joints: list) -> tuple[str, dict, dict]:
     """Root link, parent joint of each link, child joints of each link (loops rejected)."""
-    parent_of: dict[str, dict] = {}
-    children: dict[str, list] = {name: [] for name in links}
+    parent_of: dict[str, UrdfJoint] = {}
+    children: dict[str, list[UrdfJoint]] = {name: [] for name in links}
     names = set()
     for joint in joints:
-        if joint["name"] in names:
-            raise urdf.fail(f"joint {joint['name']!r}", "defined twice")
-        names.add(joint["name"])
-        child = joint["child"]
-        if child in parent_of:
-            raise urdf.fail(f"joint {joint['name']!r}",
-                            f"link {child!r} already has parent joint "
-                            f"{parent_of[child]['name']!r}: a kinematic loop (URDF is a tree)")
-        parent_of[child] = joint
-        children[joint["parent"]].append(joint)
+        if joint.name in names:
+            raise urdf.fail(f"joint {joint.name!r}", "defined twice")
+        names.add(joint.name)
+        if joint.child in parent_of:
+            raise urdf.fail(f"joint {joint.name!r}",
+                            f"link {joint.child!r} already has parent joint "
+                            f"{parent_of[joint.child].name!r}: a kinematic loop (URDF is a "
+                            "tree)")
+        parent_of[joint.child] = joint
+        children[joint.parent].append(joint)
     for joint in joints:  # a cycle: walking up from a joint's parent comes back to it
-        seen, link = set(), joint["parent"]
+        seen, link = set(), joint.parent
         while link in parent_of:
-            if link in seen or link == joint["child"]:
-                raise urdf.fail(f"joint {joint['name']!r}", "closes a loop in the link graph")
+            if link in seen or link == joint.child:
+                raise urdf.fail(f"joint {joint.name!r}", "closes a loop in the link graph")
             seen.add(link)
-            link = parent_of[link]["parent"]
+            link = parent_of[link].parent
     roots = [name for name in links if name not in parent_of]
     if len(roots) != 1:
         raise urdf.fail("<robot>", f"must have exactly one root link, got {sorted(roots)}")
     return roots[0], parent_of, children
 
 
-def _moving_below(link: str, children: dict) -> bool:
-    return any(j["type"] in MOVING or _moving_below(j["child"], children)
-               for j in children[link])
-
-
-def _rigid_group(urdf: _Urdf, link: str, children: dict, links: dict, frame: Transform,
-                 required: bool, out: list) -> None:
-    """Bodies of ``link`` and every link fixed to it, in the frame of the group's head."""
-    body = _body(urdf, links[link], link, required)
-    if body is not None:
-        mass, com, inertia = body
-        out.append((mass, frame.point(com), frame.rotate_inertia(inertia)))
-    for joint in children[link]:
-        if joint["type"] == "fixed":
-            _rigid_group(urdf, joint["child"], children, links, frame @ joint["origin"],
-                         False, out)
-
-
-def urdf_chain(path: Path, tool_link: str | None, overrides: dict, reader=None,
-               raw: bytes | None = None):
-    """Joints, (tool_xyz, tool_rpy) and the tool link's name from the URDF at ``path``.
-
-    ``overrides``: joint name → (index, table) of the TOML wrapper's ``[[joints]]``.
-    """
-    urdf, _, links, joints = _parse(path, raw)
-    root, _, children = _tree(urdf, links, joints)
-    chain = []  # (joint, fixed transform from the previous moving link to its origin)
-    link, offset = root, Transform()
-    while True:
-        branches = [j for j in children[link]
-                    if j["type"] in MOVING or _moving_below(j["child"], children)]
-        if len(branches) > 1:
-            raise urdf.fail(f"link {link!r}", "branches into "
-                            f"{sorted(j['name'] for j in branches)}: not a serial chain")
-        if not branches:
-            break
-        joint = branches[0]
-        if joint["type"] == "fixed":
-            offset = offset @ joint["origin"]
-        else:
-            chain.append((joint, offset))
-            offset = Transform()
-        link = joint["child"]
-    if not chain:
-        raise urdf.fail("<robot>", "has no revolute, continuous or prismatic joint")
-    # the tool frame: follow a single fixed path from the last moving link, or tool_link
-    tool, tool_frame = link, offset
-    if tool_link is None:
-        while len(children[tool]) == 1 and children[tool][0]["type"] == "fixed":
-            tool_frame = tool_frame @ children[tool][0]["origin"]
-            tool = children[tool][0]["child"]
-    else:
-        tool, tool_frame = _find_tool(urdf, reader, tool_link, link, offset, children)
-
-    movable = {j["name"] for j, _ in chain}
-    for name, (index, _) in overrides.items():
-        if name not in movable:
-            raise reader.fail(f"joints[{index}].name", f"names no moving joint of "
-                              f"{path.name}: {name!r} (moving: {', '.join(sorted(movable))})")
-    out = []
-    for joint, fixed in chain:
-        bodies: list = []
-        _rigid_group(urdf, joint["child"], children, links, Transform(), True, bodies)
-        mass, com, inertia = combine_bodies(bodies)
-        if fixed == Transform():
-            xyz, rpy = tuple(joint["xyz"]), tuple(joint["rpy"])
-        else:
-            xyz, rpy = (fixed @ joint["origin"]).xyz_rpy()
-        out.append(Joint(name=joint["name"], type=joint["type"], origin_xyz=xyz,
-                         origin_rpy=rpy, axis=_axis(urdf, joint), mass=mass, com=com,
-                         inertia=inertia,
-                         **_limits(urdf, joint, overrides.get(joint["name"]), reader)))
-    return tuple(out), tool_frame.xyz_rpy(), tool
-
-
-def _find_tool(urdf, reader, tool_link, last, offset, children):
-    """The frame of ``tool_link``, which must be fixed to the last moving link."""
-    stack = [(last, offset)]
-    while stack:
-        link, frame = stack.pop()
-        if link == tool_link:
-            return link, frame
-        stack.extend((j["child"], frame @ j["origin"]) for j in children[link]
-                     if j["type"] == "fixed")
-    rule = f"names no link fixed to the last moving link {last!r}: {tool_link!r}"
-    raise (reader.fail("robot.tool_link", rule) if reader is not None
-           else urdf.fail("tool_link", rule))
-
-
-def _axis(urdf: _Urdf, joint: dict) -> tuple[float, float, float]:
-    where = f"joint {joint['name']!r} <axis xyz>"
-    node = joint["node"].find("axis")
-    axis = urdf.numbers(node.get("xyz") if node is not None else None, 3, where,
-                        (1.0, 0.0, 0.0))
-    norm = math.sqrt(sum(v * v for v in axis))
-    if not norm > 0.0:
-        raise urdf.fail(where, "must not be the zero vector")
-    if abs(norm - 1.0) <= 1e-12:
-        return tuple(float(v) for v in axis)
-    return tuple(v / norm for v in axis)
-
-
-def _limits(urdf: _Urdf, joint: dict, override, reader) -> dict:
-    where = f"joint {joint['name']!r}"
-    node = joint["node"].find("limit")
-    if node is None:
-        raise urdf.fail(f"{where} <limit>", "missing (effort and velocity are needed)")
-
-    def value(key: str, positive: bool = False) -> float:
-        (v,) = urdf.numbers(node.get(key), 1, f"{where} <limit {key}>")
-        if positive and not v > 0.0:
-            raise urdf.fail(f"{where} <limit {key}>", f"must be > 0, got {v!r}")
-        return v
-
-    effort, velocity = value("effort", True), value("velocity", True)
-    if joint["type"] == "continuous":
-        lower, upper = -math.inf, math.inf
-    else:
-        lower, upper = value("lower"), value("upper")
-        if not lower < upper:
-            raise urdf.fail(f"{where} <limit>", f"lower must be below upper, got "
-                            f"{lower!r}, {upper!r}")
-    damping, friction = 0.0, 0.0
-    dyn = joint["node"].find("dynamics")
-    if dyn is not None:
-        for key in ("damping", "friction"):
-            if dyn.get(key) is not None:
-                (v,) = urdf.numbers(dyn.get(key), 1, f"{where} <dynamics {key}>")
-                if v < 0.0:
-                    raise urdf.fail(f"{where} <dynamics {key}>", f"must be >= 0, got {v!r}")
-                damping, friction = (v, friction) if key == "damping" else (damping, v)
-    extra = {"rotor_inertia": 0.0, "voltage_limit": DEFAULT_VOLTAGE_LIMIT,
-             "encoder_counts": DEFAULT_ENCODER_COUNTS}
-    sources = [("rotor_inertia", "default 0 (URDF has no rotor inertia)"),
-               ("torque_per_volt", f"default: URDF effort over +-{DEFAULT_VOLTAGE_LIMIT:g} V")]
-    torque_per_volt = None
-    if override is not None:
-        index, table = override
-        at = f"joints[{index}]"
-        if "rotor_inertia" in table:
-            extra["rotor_inertia"] = reader.number(table["rotor_inertia"],
-                                                   f"{at}.rotor_inertia", nonnegative=True)
-        if "voltage_limit" in table:
-            extra["voltage_limit"] = reader.number(table["voltage_limit"],
-                                                   f"{at}.voltage_limit", positive=True)
-        if "encoder_counts" in table:
-            extra["encoder_counts"] = reader.counts(table["encoder_counts"],
-                                                    f"{at}.encoder_counts")
-        if "torque_per_volt" in table:
-            torque_per_volt = reader.number(table["torque_per_volt"], f"{at}.torque_per_volt",
-                                            positive=True)
-        given = reader.sources(table.get("sources", {}), f"{at}.sources", SOURCE_FIELDS)
-        sources = [s for s in sources if s[0] not in dict(given) and s[0] not in table]
-        sources += list(given)
-    if torque_per_volt is None:
-        torque_per_volt = effort / extra["voltage_limit"]
-    return dict(rotor_inertia=extra["rotor_inertia"], viscous_friction=damping,
-                coulomb_friction=friction, lower=lower, upper=upper, velocity_limit=velocity,
-                torque_per_volt=torque_per_volt, voltage_limit=extra["voltage_limit"],
-                encoder_counts=extra["encoder_counts"], sources=tuple(sorted(sources)))
-
-
 def robot_name(path: Path, raw: bytes) -> str:
     """The ``<robot name>`` attribute of the URDF (empty when missing)."""
     _, root, _, _ = _parse(path, raw)
     return root.get("name") or ""
+
+
+def joint_names(path: Path, raw: bytes) -> dict[str, str]:
+    """Every joint of the URDF: name → type."""
+    _, _, _, joints = _parse(path, raw)
+    return {j.name: j.type for j in joints}
+
+
+class _Import:
+    """One URDF read into an arm; see the module docstring for the rules."""
+
+    def __init__(self, path: Path, raw: bytes, reader, lock: dict, angle: float):
+        self.urdf, _, self.links, joints = _parse(path, raw)
+        self.by_name = {j.name: j for j in joints}
+        self.root, self.parent_of, self.children = _tree(self.urdf, self.links, joints)
+        self.notices: list[str] = []
+        self.lock: dict[str, float] = {}  # explicit locks, SI units, within the limits
+        for name, (field, value) in lock.items():
+            joint = self.by_name.get(name)
+            if joint is None or joint.type not in MOVING:
+                moving = ", ".join(sorted(j.name for j in joints if j.type in MOVING))
+                raise reader.fail(field, f"names no moving joint of {path.name}: {name!r} "
+                                  f"(moving: {moving})")
+            if joint.type != "prismatic":
+                value *= angle
+            lower, upper = self.bounds(joint)
+            if not lower <= value <= upper:
+                raise reader.fail(field, f"lock value {value!r} is outside the limits "
+                                  f"[{lower!r}, {upper!r}] of joint {name!r}")
+            self.lock[name] = value
+
+    # -- paths and the tool -------------------------------------------------------------
+
+    def path_to(self, link: str) -> list[UrdfJoint]:
+        out = []
+        while link in self.parent_of:
+            out.append(self.parent_of[link])
+            link = out[-1].parent
+        return out[::-1]
+
+    def free(self, joint: UrdfJoint, seen: tuple = ()) -> bool:
+        """Moving and not locked; a mimic joint is free while the joint it follows is."""
+        if joint.type not in MOVING or joint.name in self.lock:
+            return False
+        if joint.mimic is None:
+            return True
+        master = self.by_name.get(joint.mimic[0])
+        return master is not None and master.name not in seen and self.free(
+            master, seen + (joint.name,))
+
+    def free_below(self, link: str) -> bool:
+        return any(self.free(j) or self.free_below(j.child) for j in self.children[link])
+
+    def free_count(self, joint: UrdfJoint) -> int:
+        """Free joints in ``joint`` and the subtree below it."""
+        below = sum(self.free_count(j) for j in self.children[joint.child])
+        return below + (self.free(joint) and joint.mimic is None)
+
+    def fixed_links(self, link: str) -> list[str]:
+        """``link`` and every link attached to it by fixed joints only."""
+        out = [link]
+        for joint in self.children[link]:
+            if joint.type == "fixed":
+                out += self.fixed_links(joint.child)
+        return out
+
+    def choose_tool(self) -> str:
+        link, walked = self.root, []
+        while True:
+            branches = [j for j in self.children[link]
+                        if self.free(j) or self.free_below(j.child)]
+            if len(branches) != 1:
+                break
+            walked.append(branches[0])
+            link = branches[0].child
+        arm = [j for j in walked if self.free(j)]
+        if len(branches) > 1 and any(self.free_count(j) > 1 for j in branches):
+            raise self.urdf.fail(f"link {link!r}", "branches into "
+                                 f"{sorted(j.name for j in branches)}: not a serial chain "
+                                 "(and not a gripper: a branch holds more than one joint); "
+                                 "name the tool link (robot.tool_link in a TOML)")
+        if not arm:
+            where = f"link {link!r}"
+            if len(branches) > 1:
+                raise self.urdf.fail(where, "branches into "
+                                     f"{sorted(j.name for j in branches)} before any moving "
+                                     "joint: name the tool link (robot.tool_link in a TOML)")
+            raise self.urdf.fail("<robot>", "has no revolute, continuous or prismatic joint")
+        last = arm[-1]
+        def jaw(joint: UrdfJoint) -> set:
+            return {w for w in GRIPPER_WORDS for text in (joint.name, joint.child)
+                    if w in text.lower()}
+
+        if jaw(last) - jaw(arm[0]):  # a word the first joint does not share (finger_edu)
+            raise self.urdf.fail(f"joint {last.name!r}", "the last joint of the chain looks "
+                                 f"like a gripper jaw (its name), not an arm axis: name the "
+                                 f"tool link (robot.tool_link = {last.parent!r} locks it) or "
+                                 f"lock it (robot.lock = {{ {last.name} = 0.0 }}) in a TOML")
+        candidates = self.fixed_links(last.child)
+        leaves = [c for c in candidates if not self.children[c]]
+        if "tool0" in candidates:
+            tool, rule = "tool0", "the link named tool0"
+        elif len(leaves) == 1:
+            tool, rule = leaves[0], f"the only leaf link fixed to joint {last.name!r}"
+        else:
+            tool, rule = last.child, f"the link of the last arm joint {last.name!r}"
+        ending = (f"the chain branches at link {link!r} into "
+                  f"{', '.join(sorted(j.name for j in branches))}" if branches
+                  else "the chain ends")
+        others = [c for c in candidates if c != tool]
+        self.notices.append(f"tool frame: link {tool!r} ({rule}; {ending}; no tool_link "
+                            "given); not chosen: " + (", ".join(others) or "none"))
+        return tool
+
+    # -- locks ----------------------------------------------------------------------------
+
+    def bounds(self, joint: UrdfJoint) -> tuple[float, float]:
+        node = joint.node.find("limit")
+        if joint.type == "continuous" or node is None:
+            return -math.inf, math.inf
+        where = f"joint {joint.name!r} <limit"
+        (lower,) = self.urdf.numbers(node.get("lower"), 1, f"{where} lower>", (0.0,))
+        (upper,) = self.urdf.numbers(node.get("upper"), 1, f"{where} upper>", (0.0,))
+        return lower, upper
+
+    def lock_value(self, joint: UrdfJoint, arm: set, seen: tuple = ()) -> tuple[float, str]:
+        """The value an off-arm or locked joint is held at, and why."""
+        if joint.name in self.lock:
+            return self.lock[joint.name], "lock"
+        if joint.mimic is not None:
+            master, multiplier, offset = joint.mimic
+            where = f"joint {joint.name!r} <mimic joint>"
+            if master not in self.by_name or self.by_name[master].type not in MOVING:
+                raise self.urdf.fail(where, f"names no moving joint: {master!r}")
+            if master in arm:
+                raise self.urdf.fail(where, f"follows arm joint {master!r}: the body it "
+                                     "moves is rigid with no arm link (a mimic joint needs "
+                                     "an own coordinate); lock it or name another tool_link")
+            if master in seen:
+                raise self.urdf.fail(where, f"mimic joints follow each other in a cycle: "
+                                     f"{' -> '.join(seen + (master,))}")
+            value, _ = self.lock_value(self.by_name[master], arm, seen + (joint.name,))
+            return multiplier * value + offset, (f"mimics {master!r}: {multiplier:g}·q + "
+                                                 f"{offset:g}")
+        lower, upper = self.bounds(joint)
+        if lower <= 0.0 <= upper:
+            return 0.0, "off the arm path, at 0"
+        return 0.5 * (lower + upper), "off the arm path, at the middle of its limits"
+
+    def transform(self, joint: UrdfJoint, arm: set, locked: dict) -> Transform:
+        """The joint's origin composed with its motion at its locked value."""
+        if joint.type == "fixed":
+            return joint.origin
+        value, why = self.lock_value(joint, arm)
+        locked[joint.name] = (value, why)
+        axis = self.axis(joint)
+        if joint.type == "prismatic":
+            return joint.origin @ Transform(translation=tuple(value * a for a in axis))
+        return joint.origin @ Transform(rotation=axis_rotation(axis, value))
+
+    def rigid_group(self, link: str, frame: Transform, arm: set, locked: dict,
+                    out: list) -> None:
+        """Bodies of ``link`` and of every link held rigid to it, in the group's frame."""
+        body = _body(self.urdf, self.links[link], link, self.notices)
+        if body is not None:
+            mass, com, inertia = body
+            out.append((mass, frame.point(com), frame.rotate_inertia(inertia)))
+        for joint in self.children[link]:
+            if joint.name not in arm:
+                self.rigid_group(joint.child, frame @ self.transform(joint, arm, locked),
+                                 arm, locked, out)
+
+    def axis(self, joint: UrdfJoint) -> Vector3:
+        where = f"joint {joint.name!r} <axis xyz>"
+        node = joint.node.find("axis")
+        axis = self.urdf.numbers(node.get("xyz") if node is not None else None, 3, where,
+                                 (1.0, 0.0, 0.0))
+        norm = math.sqrt(sum(v * v for v in axis))
+        if not norm > 0.0:
+            raise self.urdf.fail(where, "must not be the zero vector")
+        if abs(norm - 1.0) <= 1e-12:
+            return tuple(float(v) for v in axis)
+        return tuple(v / norm for v in axis)
+
+
+def urdf_chain(path: Path, tool_link: str | None, overrides: dict, reader, raw: bytes,
+               lock: dict | None = None, angle: float = 1.0) -> UrdfChain:
+    """The arm of the URDF ``raw`` (read from ``path``).
+
+    ``overrides``: joint name → (index, table) of the TOML wrapper's ``[[joints]]``;
+    ``lock``: joint name → (field, value) of ``robot.lock``; ``angle``: the TOML's angle
+    unit in radians (for lock values and overridden limits of revolute joints).
+    """
+    imp = _Import(path, raw, reader, lock or {}, angle)
+    if tool_link is None:
+        tool_link = imp.choose_tool()
+    elif tool_link not in imp.links:
+        raise reader.fail("robot.tool_link", f"names no link of {path.name}: {tool_link!r}")
+    path_joints = imp.path_to(tool_link)
+    arm = [j for j in path_joints if imp.free(j)]
+    if not arm:
+        raise reader.fail("robot.tool_link", f"no moving joint between the root link "
+                          f"{imp.root!r} and {tool_link!r}")
+    arm_names = {j.name for j in arm}
+    for joint in arm:
+        if not JOINT_NAME.fullmatch(joint.name):
+            raise imp.urdf.fail(f"joint {joint.name!r}", "an arm joint's name must be ASCII "
+                                "letters, digits, '_', '-' or '.' (it names the joint in the "
+                                "generated code)")
+        if joint.mimic is not None:
+            raise imp.urdf.fail(f"joint {joint.name!r} <mimic>", f"follows "
+                                f"{joint.mimic[0]!r} inside the arm chain: a mimic joint has "
+                                "no coordinate of its own; lock it (robot.lock) or name a "
+                                "tool link before it")
+    for name, (index, _) in overrides.items():
+        if name not in arm_names:
+            raise reader.fail(f"joints[{index}].name", f"names no moving joint of the arm "
+                              f"in {path.name}: {name!r} (arm: "
+                              f"{', '.join(j.name for j in arm)})")
+
+    locked: dict[str, tuple[float, str]] = {}
+    offsets, offset = {}, Transform()
+    for joint in path_joints:
+        if joint.name in arm_names:
+            offsets[joint.name] = offset
+            offset = Transform()
+        else:
+            offset = offset @ imp.transform(joint, arm_names, locked)
+    tool_frame = offset
+    out = []
+    for joint in arm:
+        bodies: list = []
+        imp.rigid_group(joint.child, Transform(), arm_names, locked, bodies)
+        mass, com, inertia = combine_bodies(bodies)
+        fixed = offsets[joint.name]  # the URDF's numbers as written, unless composed
+        xyz, rpy = ((joint.xyz, joint.rpy) if fixed == Transform()
+                    else (fixed @ joint.origin).xyz_rpy())
+        out.append(Joint(name=joint.name, type=joint.type, origin_xyz=tuple(xyz),
+                         origin_rpy=tuple(rpy), axis=imp.axis(joint), mass=mass, com=com,
+                         inertia=inertia,
+                         **_limits(imp, joint, overrides.get(joint.name), reader, angle)))
+    for joint in imp.by_name.values():  # moving joints the base carries
+        if joint.type in MOVING and joint.name not in arm_names and joint.name not in locked:
+            value, why = imp.lock_value(joint, arm_names)
+            locked[joint.name] = (value, f"{why}; carried by the base, not the arm")
+    for name in sorted(locked):
+        value, why = locked[name]
+        if why != "lock":
+            imp.notices.append(f"locked joint {name!r} at {value:g} ({why})")
+    for name in sorted(imp.lock):
+        if name not in locked:  # a lock below the tool link: nothing of it is carried
+            locked[name] = (imp.lock[name], "lock")
+        imp.notices.append(f"locked joint {name!r} at {imp.lock[name]:g} (robot.lock)")
+    xyz, rpy = tool_frame.xyz_rpy()
+    return UrdfChain(tuple(out), xyz, rpy, tool_link,
+                     tuple((name, locked[name][0]) for name in sorted(locked)),
+                     tuple(imp.notices))
+
+
+def _limits(imp: _Import, joint: UrdfJoint, override, reader, angle: float) -> dict:
+    """Limits, friction and actuator data of an arm joint: TOML overrides first, then the
+    URDF, each value validated once it is chosen."""
+    urdf, where = imp.urdf, f"joint {joint.name!r}"
+    node = joint.node.find("limit")
+    index, table = override if override is not None else (None, {})
+    at = f"joints[{index}]"
+    scale = angle if joint.type != "prismatic" else 1.0
+
+    def urdf_value(key: str, why: str) -> float:
+        if node is None:
+            raise urdf.fail(f"{where} <limit>", f"missing ({why}; or give it in the TOML "
+                            "[[joints]])")
+        (v,) = urdf.numbers(node.get(key), 1, f"{where} <limit {key}>")
+        return v
+
+    if "limits" in table:
+        lower, upper = (v * scale for v in reader.vector(table["limits"], f"{at}.limits", 2))
+        if not lower < upper:
+            raise reader.fail(f"{at}.limits", f"lower limit must be below upper, got "
+                              f"{table['limits']}")
+    elif joint.type == "continuous":
+        lower, upper = -math.inf, math.inf
+    else:
+        lower = urdf_value("lower", "lower and upper limits are needed")
+        upper = urdf_value("upper", "lower and upper limits are needed")
+        if not lower < upper:
+            raise urdf.fail(f"{where} <limit>", f"lower must be below upper, got "
+                            f"{lower!r}, {upper!r}")
+    if "velocity_limit" in table:
+        velocity = reader.number(table["velocity_limit"], f"{at}.velocity_limit",
+                                 positive=True) * scale
+    else:
+        velocity = urdf_value("velocity", "the velocity limit is needed")
+        if not velocity > 0.0:
+            raise urdf.fail(f"{where} <limit velocity>", f"must be > 0, got {velocity!r} "
+                            "(or give velocity_limit in the TOML [[joints]])")
+    friction = {"damping": 0.0, "friction": 0.0}
+    dyn = joint.node.find("dynamics")
+    for key in friction:
+        if dyn is not None and dyn.get(key) is not None:
+            (v,) = urdf.numbers(dyn.get(key), 1, f"{where} <dynamics {key}>")
+            if v < 0.0:
+                raise urdf.fail(f"{where} <dynamics {key}>", f"must be >= 0, got {v!r}")
+            friction[key] = v
+    extra = {"rotor_inertia": 0.0, "voltage_limit": DEFAULT_VOLTAGE_LIMIT,
+             "encoder_counts": DEFAULT_ENCODER_COUNTS,
+             "viscous_friction": friction["damping"], "coulomb_friction": friction["friction"]}
+    for key in ("rotor_inertia", "voltage_limit", "viscous_friction", "coulomb_friction"):
+        if key in table:
+            extra[key] = reader.number(table[key], f"{at}.{key}",
+                                       positive=key == "voltage_limit",
+                                       nonnegative=key != "voltage_limit")
+    if "encoder_counts" in table:
+        extra["encoder_counts"] = reader.counts(table["encoder_counts"], f"{at}.encoder_counts")
+    if "torque_per_volt" in table:
+        torque_per_volt = reader.number(table["torque_per_volt"], f"{at}.torque_per_volt",
+                                        positive=True)
+    else:
+        effort = urdf_value("effort", "the effort gives the default torque per volt")
+        if not effort > 0.0:
+            raise urdf.fail(f"{where} <limit effort>", f"must be > 0 for the default torque "
+                            f"per volt (effort / voltage_limit), got {effort!r}; or give "
+                            "torque_per_volt in the TOML [[joints]]")
+        torque_per_volt = effort / extra["voltage_limit"]
+    sources = [("rotor_inertia", "default 0 (URDF has no rotor inertia)"),
+               ("torque_per_volt", "default: URDF effort over +-"
+                                   f"{extra['voltage_limit']:g} V")]
+    if override is not None:
+        given = reader.sources(table.get("sources", {}), f"{at}.sources", SOURCE_FIELDS)
+        sources = [s for s in sources if s[0] not in dict(given) and s[0] not in table]
+        sources += list(given)
+    return dict(lower=lower, upper=upper, velocity_limit=velocity,
+                torque_per_volt=torque_per_volt, **extra, sources=tuple(sorted(sources)))

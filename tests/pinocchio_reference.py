@@ -58,12 +58,27 @@ def build_model(desc: RobotDescription, from_urdf: bool = True) -> pin.Model:
 
 
 def _from_urdf(desc: RobotDescription) -> pin.Model:
-    """`buildModelFromUrdf` of the description's URDF; tool = the frame of its tool link
-    (Pinocchio keeps every URDF link as a frame on its joint)."""
+    """`buildModelFromUrdf` of the description's URDF, its locked joints (fingers, mimic
+    joints, ``lock = {...}``) removed at their values by `buildReducedModel`; tool = the
+    frame of its tool link (Pinocchio keeps every URDF link as a frame on its joint)."""
     model = pin.buildModelFromUrdf(desc.urdf_path)
+    if desc.locked:
+        links = {f.name for f in model.frames if f.type == pin.FrameType.BODY}
+        ids = {name: model.getJointId(name) for name, _ in desc.locked}
+        q_locked = pin.neutral(model)
+        for name, value in desc.locked:
+            joint = model.joints[ids[name]]
+            assert joint.nq == 1, f"{name}: a locked joint with {joint.nq} coordinates"
+            q_locked[joint.idx_q] = value
+        for i, frame in enumerate(model.frames):  # a joint named like a link (SO-ARM100's
+            if frame.type == pin.FrameType.JOINT and frame.name in links:  # "gripper"):
+                model.names[model.getJointId(frame.name)] = frame.name + "#joint"
+                frame.name += "#joint"  # buildReducedModel looks frames up by name alone
+                model.frames[i] = frame
+        model = pin.buildReducedModel(model, list(ids.values()), q_locked)
     assert [model.names[i] for i in range(1, model.njoints)] == [j.name for j in desc.joints]
     frame = model.frames[model.getFrameId(desc.tool_link)]
-    return _finish(model, desc, model.njoints - 1, pin.SE3(frame.placement))
+    return _finish(model, desc, frame.parentJoint, pin.SE3(frame.placement))
 
 
 def _finish(model: pin.Model, desc: RobotDescription, joint_id: int,

@@ -183,10 +183,12 @@ def _bad(tmp_path, *edits) -> Path:
 
 
 BAD_URDF = [
-    ("missing inertial", [('<link name="boom">\n    <inertial>', '<link name="boom">\n    <x>'),
-                          ('</inertial>\n  </link>\n  <link name="slider">',
-                           '</x>\n  </link>\n  <link name="slider">')],
-     "link 'boom' <inertial>", "missing"),
+    ("boom and tool massless", [('<mass value="0.9"/>', '<mass value="0"/>'),
+                                ('ixx="0.0006" ixy="0" ixz="0" iyy="0.004" iyz="0" izz="0.004"',
+                                 'ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"'),
+                                ('<mass value="0.3"/>', '<mass value="0.0"/>')],
+     "joints[2]", "H(q) is not positive definite at q = [0, 0, 0]: joint 'extend' moves no "
+     "mass"),
     ("unknown joint type", ('name="extend" type="prismatic"', 'name="extend" type="screw"'),
      "joint 'extend'", "unsupported joint type 'screw'"),
     ("floating joint", ('name="waist" type="revolute"', 'name="waist" type="floating"'),
@@ -194,9 +196,9 @@ BAD_URDF = [
     ("loop", ('<child link="tool0"/>', '<child link="boom"/>'), "joint 'tool_mount'",
      "a kinematic loop"),
     ("non-positive-definite inertia", ('ixx="0.002" ixy="0"', 'ixx="0.002" ixy="0.5"'),
-     "link 'boom' <inertia>", "positive definite"),
+     "link 'boom' <inertia>", "must be positive semi-definite"),
     ("negative mass", ('<mass value="1.8"/>', '<mass value="-1.8"/>'),
-     "link 'boom' <mass value>", "> 0"),
+     "link 'boom' <mass value>", "must be >= 0, got -1.8"),
     ("missing limit", ('<limit lower="0.0" upper="0.3" effort="100" velocity="0.5"/>', ''),
      "joint 'extend' <limit>", "missing"),
     ("limits out of order", ('lower="-1.3" upper="1.3"', 'lower="1.3" upper="-1.3"'),
