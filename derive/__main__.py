@@ -7,6 +7,7 @@ The orchestrator at the top of the pipeline (DESIGN.md): it is the one module of
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -87,6 +88,8 @@ def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
             raise DescriptionError(desc.path, "robot.name",
                                    f"robot {desc.name!r} is given twice in this run")
         clock.say(f"{desc.name}:")
+        for notice in desc.notices:
+            clock.say(f"  {notice}")
         model = derive_model(desc, clock.stage)
         functions = clock.timed("CasADi functions (SymPy -> SX, CSE)",
                                 build_functions, model, desc.name)
@@ -95,6 +98,23 @@ def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
         artifacts[desc.name] = clock.timed("emit C, header, CMake, manifest, MODEL.md",
                                            render_robot, model, functions)
     return artifacts
+
+
+def _same_descriptions(out: Path, artifacts: dict[str, dict[str, bytes]]) -> None:
+    """Refuse to replace ``out/<robot>/`` generated from a description file of another
+    name: two descriptions never write into one folder."""
+    for robot, files in artifacts.items():
+        manifest = out / robot / "manifest.json"
+        new = json.loads(files["manifest.json"])["description"]["file"]
+        try:
+            old = json.loads(manifest.read_text())["description"]["file"]
+        except (OSError, ValueError, KeyError, TypeError):
+            continue  # no manifest of ours: not a folder written from a description
+        if old != new:
+            raise DescriptionError(str(out / robot), "<folder>", f"was generated from "
+                                   f"{old!r}; {new!r} is another description named "
+                                   f"{robot!r}: refusing to write over it (give one of them "
+                                   "another robot.name, or remove the folder)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -120,6 +140,11 @@ def main(argv: list[str] | None = None) -> int:
         clock.say(f"check: {args.out} is up to date "
                   f"({sum(len(f) for f in artifacts.values())} files)")
     else:
+        try:
+            _same_descriptions(args.out, artifacts)
+        except DescriptionError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
         clock.timed(f"write {args.out}/ (atomic)", write_tree, args.out, artifacts)
         for robot, files in artifacts.items():
             clock.say(f"wrote {args.out / robot}/ ({len(files)} files)")

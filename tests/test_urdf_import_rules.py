@@ -1,0 +1,110 @@
+"""The URDF import's own decisions, accepted side: what it reports, lumps and overrides.
+
+Refusals are in the corpus (test_description_corpus.py); here the import must accept a
+file and say what it did: the tool-frame rule with the candidates it did not choose,
+robot names made identifiers, inertias that break the triangle inequality, mimic
+values, TOML overrides applied before validation, and `python -m derive` printing the
+notices and refusing to write two descriptions into one folder.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from derive import load_description
+from derive.__main__ import main
+
+DATA = Path(__file__).parent / "data" / "urdf"
+
+
+def edited(tmp_path: Path, source: str, *edits: tuple[str, str], name: str = "") -> Path:
+    text = (DATA / source).read_text()
+    for old, new in edits:
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    path = tmp_path / (name or source)
+    path.write_text(text)
+    return path
+
+
+def test_ur5_tool_frame_rule_is_reported_with_the_candidates():
+    desc = load_description(DATA / "ur5_robot.urdf")
+    assert desc.tool_link == "tool0"
+    assert desc.notices == ("tool frame: link 'tool0' (the link named tool0; the chain ends; "
+                            "no tool_link given); not chosen: wrist_3_link, ee_link",)
+
+
+@pytest.mark.parametrize("urdf_name, made", [("UF_ROBOT", "uf_robot"), ("math", "math_robot"),
+                                             ("7-axis arm", "robot_7_axis_arm")])
+def test_robot_name_is_made_an_identifier_with_a_notice(tmp_path, urdf_name, made):
+    path = edited(tmp_path, "ur5_robot.urdf", ('<robot name="ur5"', f'<robot name="{urdf_name}"'))
+    desc = load_description(path)
+    assert desc.name == made
+    assert (f"robot name: the URDF's <robot name> {urdf_name!r} is not a lower-case, "
+            f"unreserved identifier; using {made!r} (set robot.name to choose)") in desc.notices
+
+
+def test_effort_zero_is_fine_when_the_toml_gives_torque_per_volt(tmp_path):
+    """Overrides apply before validation: effort 0 only matters for the default."""
+    edited(tmp_path, "TwoDofs.urdf", ('<limit effort="30" velocity="1.0" lower="-3.14"',
+                                      '<limit effort="0" velocity="1.0" lower="-3.14"'))
+    toml = (DATA / "twodofs.toml").read_text() + (
+        '\n[[joints]]\nname = "J1"\ntorque_per_volt = 2.5\nlimits = [-1.0, 1.5]\n'
+        'velocity_limit = 0.5\n')
+    (tmp_path / "twodofs.toml").write_text(toml)
+    desc = load_description(tmp_path / "twodofs.toml")
+    j1, j2 = desc.joints
+    assert (j1.torque_per_volt, j1.lower, j1.upper, j1.velocity_limit) == (2.5, -1.0, 1.5, 0.5)
+    assert (j2.torque_per_volt, j2.lower, j2.upper) == (3.0, -3.14, 3.14)  # 30 N m / 10 V
+
+
+def test_triangle_inequality_violation_is_a_warning(tmp_path):
+    path = edited(tmp_path, "TwoDofs.urdf", (
+        '<inertia ixx="0.001" iyy="0.001" izz="0.001"',
+        '<inertia ixx="0.001" iyy="0.001" izz="0.003"'))
+    (tmp_path / "twodofs.toml").write_text((DATA / "twodofs.toml").read_text())
+    desc = load_description(tmp_path / "twodofs.toml")
+    assert path.exists() and ("warning: link 'Link1' <inertia>: principal moments violate the "
+                              "triangle inequality (I1 + I2 >= I3): no rigid body has this "
+                              "inertia") in desc.notices
+    assert not any("warning" in n for n in load_description(DATA / "twodofs.toml").notices)
+
+
+def test_semidefinite_inertia_and_marker_links_are_accepted(tmp_path):
+    """A thin rod (no inertia about its own axis) and the published massless Tip."""
+    edited(tmp_path, "TwoDofs.urdf", ('<inertia ixx="0.001" iyy="0.001" izz="0.001"',
+                                      '<inertia ixx="0.001" iyy="0" izz="0.001"'))
+    (tmp_path / "twodofs.toml").write_text((DATA / "twodofs.toml").read_text())
+    desc = load_description(tmp_path / "twodofs.toml")
+    assert desc.joints[0].inertia[1][1] == 0.0 and desc.tool_link == "Tip"
+
+
+def test_mimic_value_is_multiplier_times_value_plus_offset(tmp_path):
+    edited(tmp_path, "panda.urdf", ('<mimic joint="panda_finger_joint1"/>',
+                                    '<mimic joint="panda_finger_joint1" multiplier="-0.5" '
+                                    'offset="0.035"/>'))
+    shutil.copy(DATA / "panda_locked.toml", tmp_path)
+    locked = dict(load_description(tmp_path / "panda_locked.toml").locked)
+    assert locked["panda_finger_joint1"] == 0.02
+    assert locked["panda_finger_joint2"] == pytest.approx(-0.5 * 0.02 + 0.035, abs=1e-15)
+
+
+def test_derive_prints_notices_and_keeps_two_descriptions_apart(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["--spec", str(DATA / "twodofs.toml"), "--out", str(out)]) == 0
+    assert ("  tool frame: link 'Tip' (the only leaf link fixed to joint 'J2'; the chain ends; "
+            "no tool_link given); not chosen: Link2\n") in capsys.readouterr().out
+    other = tmp_path / "other.toml"
+    other.write_text((DATA / "twodofs.toml").read_text().replace(
+        'urdf = "TwoDofs.urdf"', f'urdf = "{DATA / "TwoDofs.urdf"}"'))
+    before = (out / "twodofs" / "manifest.json").read_bytes()
+    assert main(["--spec", str(other), "--out", str(out), "--quiet"]) == 2
+    assert capsys.readouterr().err == (
+        f"error: {out / 'twodofs'}: <folder>: was generated from 'twodofs.toml'; 'other.toml' "
+        "is another description named 'twodofs': refusing to write over it (give one of them "
+        "another robot.name, or remove the folder)\n")
+    assert (out / "twodofs" / "manifest.json").read_bytes() == before
+    assert main(["--spec", str(DATA / "twodofs.toml"), "--out", str(out), "--quiet"]) == 0
