@@ -31,7 +31,14 @@ from typing import Any
 
 from .description_types import DescriptionError, Joint, Matrix3, RobotDescription, Vector3
 from .dh import DhRow, dh_chain
-from .fields import RESERVED_NAMES, TEXT_CHARACTERS, check_inertia, identifier, is_name
+from .fields import (
+    RESERVED_NAMES,
+    TEXT_CHARACTERS,
+    TEXT_RULE,
+    check_inertia,
+    identifier,
+    is_name,
+)
 from .fields import FieldReader as _Reader
 from .rigid_bodies import mass_matrix_problem
 from .transforms import Transform, apply
@@ -387,6 +394,9 @@ def load_description(path: str | Path) -> RobotDescription:
     path = Path(path)
     source = str(path)
     raw = read_bounded(path)
+    bad = sorted(set(path.name) - TEXT_CHARACTERS)
+    if bad:  # the file name is quoted in MODEL.md and manifest.json
+        raise DescriptionError(source, "<file name>", f"{TEXT_RULE}; got {''.join(bad)!r}")
     if path.suffix.lower() == ".urdf":
         return _bare_urdf(path, raw)
     try:

@@ -22,7 +22,8 @@ RESERVED_NAMES = frozenset({
     "time", "uchar", "wchar", "wctype", "unistd", "fcntl", "pthread", "strings", "alloca",
     "malloc", "memory", "casadi", "derive", "cso_codegen", "generated", "tests", "templates",
     "build", "docs"})
-#: characters a title may hold: it is pasted into C comments, Markdown and JSON
+#: characters a title (or a description's file name) may hold: it is pasted into C
+#: comments, Markdown and JSON, where none of them starts or ends anything
 TEXT_CHARACTERS = frozenset(
     "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789 .,:;()+-_/'&%=@!")
 TEXT_RULE = ("may hold only ASCII letters, digits, spaces and . , : ; ( ) + - _ / ' & % = @ ! "

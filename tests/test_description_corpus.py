@@ -39,7 +39,39 @@ def test_bad_description_is_refused_with_its_message(name, tmp_path, capsys):
 
 
 def test_corpus_has_every_case_once():
-    inputs = {p.stem for p in CORPUS.iterdir() if p.suffix in (".toml", ".urdf")}
-    listed = {name for name in CASES
-              if "spec" not in json.loads((CORPUS / f"{name}.json").read_text())}
-    assert inputs == listed, "an input without expectation, or an expectation without input"
+    inputs = {p for p in CORPUS.iterdir() if p.suffix in (".toml", ".urdf")}
+    used = [spec_of(name, json.loads((CORPUS / f"{name}.json").read_text()))
+            for name in CASES]
+    assert inputs == {p for p in used if p.parent == CORPUS} and len(used) == len(set(used)), \
+        "an input without expectation, or an expectation without input"
+
+
+def test_every_allowed_title_character_is_inert_in_every_sink(tmp_path):
+    """The title's whole character set, through C comments (both headers compile under
+    -Werror, the comment holds it verbatim), Markdown (its own line, verbatim) and JSON."""
+    import shutil
+    import subprocess
+
+    from derive.__main__ import _Clock, generate
+    from derive.fields import TEXT_CHARACTERS
+
+    specials = "".join(sorted(c for c in TEXT_CHARACTERS if not c.isalnum()))
+    title = f"Sink test {specials} end"
+    data = Path(__file__).parent / "data" / "urdf"
+    shutil.copy(data / "TwoDofs.urdf", tmp_path)
+    text = (data / "twodofs.toml").read_text()
+    (tmp_path / "twodofs.toml").write_text(
+        "\n".join(f"title = {json.dumps(title)}" if line.startswith("title") else line
+                  for line in text.splitlines()))
+    files = generate([tmp_path / "twodofs.toml"], _Clock(quiet=True))["twodofs"]
+    assert json.loads(files["manifest.json"])["title"] == title
+    for name in ("README.md", "MODEL.md"):
+        assert any(line.startswith(title + ".") for line in files[name].decode().splitlines())
+    for header in ("twodofs.h", "twodofs_cso.h"):
+        assert f" * {title}\n" in files[header].decode()
+    for name, content in files.items():
+        (tmp_path / name).write_bytes(content)
+    for header in ("twodofs.h", "twodofs_cso.h"):
+        subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
+                        "-fsyntax-only", "-I", str(tmp_path), "-x", "c", str(tmp_path / header)],
+                       check=True)
