@@ -157,8 +157,10 @@ def _table(results: dict) -> str:
             extra = f"{ratio[kind + '_' + name]:11.1f}" if ratio else ""
             label = f"{name} ({'per call' if kind == 'single' else 'per state, batch 10k'})"
             lines.append(f"  {label:<38s}{row}{extra}")
+    from .bench_own_arm import table as _own_arms_table
+
     for key, render in (("closed_loop", _closed_loop_table), ("firmware", _firmware_table),
-                        ("models_vs_pinocchio", _models_table)):
+                        ("models_vs_pinocchio", _models_table), ("own_arms", _own_arms_table)):
         section = results.get(key)
         if section:
             lines.append("")
@@ -252,6 +254,7 @@ def main(argv: list[str] | None = None) -> int:
         "closed_loop": _optional("bench_loop"),
         "firmware": _optional("bench_firmware"),
         "models_vs_pinocchio": _optional("bench_models"),
+        "own_arms": _optional("bench_own_arm"),
     }
     print(_table(results))
     args.json.parent.mkdir(parents=True, exist_ok=True)

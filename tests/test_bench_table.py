@@ -51,3 +51,13 @@ def test_firmware_and_models_sections():
     assert ("kernel graph: 200 arithmetic ops, 50 input reads, 30 output writes, 20 constants;"
             " 2.00 x86 instructions per graph op") in text
     assert "a465           H           0.300      0.900      3.0x" in text
+
+
+def test_own_arms_section():
+    arm = {"file": "panda_locked.toml", "dof": 6, "task": "spatial_rpy", "tool_link": "tcp",
+           "locked": ["f1", "j3"], "derive_s": 2.5, "generated_c_bytes": 1407999,
+           "first_load_compile_s": 12.25, "max_error_vs_pinocchio": {"H": 3e-14},
+           "max_error": 3e-14}
+    text = _table(_results(own_arms={"states": 200, "repeats": 3,
+                                     "robots": {"panda_locked": arm}}))
+    assert "  panda_locked       6      2.50    1375      12.25    3.0e-14  f1, j3" in text
