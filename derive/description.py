@@ -10,7 +10,16 @@ Four ways to write the chain (``[robot] chain``), one description out:
 - ``planar``: revolute joints about parallel z axes, links along x (Arteaga's arm);
 - ``dh`` / ``mdh``: a standard (distal) or modified (Craig, proximal) Denavit–Hartenberg
   table, :mod:`derive.dh`;
-- ``urdf``: a URDF file named by the TOML (or given directly), :mod:`derive.urdf`.
+- ``urdf``: a URDF file named by the TOML (or given directly), :mod:`derive.urdf`: the
+  arm from the root link to ``tool_link``, joints off that path and those of
+  ``lock = {joint = value}`` held fixed, what the import decided in ``notices``.
+
+The readers build the types of :mod:`derive.description_types` with the field reader of
+:mod:`derive.fields`; this module validates what they give (task and joint count, names,
+H(q) > 0 at a few configurations, :mod:`derive.rigid_bodies`), so data flow one way.
+Text that reaches generated files (the title, the description's file name) is limited
+to :data:`derive.fields.TEXT_CHARACTERS`; robot names that would shadow C headers are
+reserved; no file is read past :data:`MAX_FILE_BYTES`.
 
 Whatever the input, every :class:`Joint` carries the exact origin of its frame in its
 parent joint's frame (xyz + rpy, URDF convention, at q = 0), its axis and type, and the

@@ -108,3 +108,26 @@ def test_derive_prints_notices_and_keeps_two_descriptions_apart(tmp_path, capsys
         "another robot.name, or remove the folder)\n")
     assert (out / "twodofs" / "manifest.json").read_bytes() == before
     assert main(["--spec", str(DATA / "twodofs.toml"), "--out", str(out), "--quiet"]) == 0
+
+
+def test_symmetric_eigenvalues_match_numpy():
+    import numpy as np
+
+    from derive.rigid_bodies import symmetric_eigenvalues
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        a = rng.normal(size=(3, 3))
+        a = a + a.T if rng.random() < 0.8 else np.diag(rng.normal(size=3))
+        ours = symmetric_eigenvalues(tuple(tuple(float(v) for v in row) for row in a))
+        np.testing.assert_allclose(ours, np.linalg.eigvalsh(a), rtol=0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("text, name", [("UF_ROBOT", "uf_robot"), ("ur5", "ur5"),
+                                        ("--Panda  Arm--", "panda_arm"), ("7dof", "robot_7dof"),
+                                        ("", "robot"), ("stdio", "stdio_robot"),
+                                        ("Stäubli TX2", "st_ubli_tx2")])
+def test_identifier(text, name):
+    from derive.fields import identifier, is_name
+
+    assert identifier(text) == name and is_name(name)
