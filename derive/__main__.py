@@ -83,10 +83,15 @@ def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
     descriptions = [clock.timed(f"load + validate {p.name}", load_description, p)
                     for p in paths]
     artifacts: dict[str, dict[str, bytes]] = {}
-    for desc in descriptions:
-        if desc.name in artifacts:
+    seen: dict[str, str] = {}
+    for desc in descriptions:  # before any derivation
+        if desc.name in seen:
             raise DescriptionError(desc.path, "robot.name",
-                                   f"robot {desc.name!r} is given twice in this run")
+                                   f"robot {desc.name!r} is given twice in this run (also by "
+                                   f"{seen[desc.name]}): two descriptions never write into "
+                                   "one folder")
+        seen[desc.name] = desc.path
+    for desc in descriptions:
         clock.say(f"{desc.name}:")
         for notice in desc.notices:
             clock.say(f"  {notice}")

@@ -131,3 +131,16 @@ def test_identifier(text, name):
     from derive.fields import identifier, is_name
 
     assert identifier(text) == name and is_name(name)
+
+
+def test_two_descriptions_of_one_name_in_one_run_are_refused(tmp_path, capsys):
+    other = tmp_path / "other.toml"
+    other.write_text((DATA / "twodofs.toml").read_text().replace(
+        'urdf = "TwoDofs.urdf"', f'urdf = "{DATA / "TwoDofs.urdf"}"'))
+    out = tmp_path / "out"
+    first = DATA / "twodofs.toml"
+    assert main(["--spec", str(first), "--spec", str(other), "--out", str(out), "--quiet"]) == 2
+    assert capsys.readouterr().err == (
+        f"error: {other}: robot.name: robot 'twodofs' is given twice in this run (also by "
+        f"{first}): two descriptions never write into one folder\n")
+    assert not out.exists()
