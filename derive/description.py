@@ -34,6 +34,8 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
+import stat
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -368,9 +370,13 @@ MAX_FILE_BYTES = 16 * 1024 * 1024
 
 
 def read_bounded(path: Path) -> bytes:
-    """The bytes of ``path``; a file that cannot be read or is longer than
-    MAX_FILE_BYTES is a DescriptionError."""
+    """The bytes of ``path``; a file that cannot be read, is no regular file (a device,
+    a FIFO: reading it may never end) or is longer than MAX_FILE_BYTES is a
+    DescriptionError."""
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            raise DescriptionError(str(path), "<file>", "is not a regular file (a device, FIFO "
+                                   "or folder: reading it may never end)")
         with open(path, "rb") as stream:
             raw = stream.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
@@ -421,7 +427,7 @@ def load_description(path: str | Path) -> RobotDescription:
             robot.get("urdf"), str):
         # The hash covers both files: editing the URDF changes the description.
         urdf = path.parent / robot["urdf"]
-        if urdf.is_file():
+        if urdf.exists():
             urdf_raw = read_bounded(urdf)
             digest.update(b"\0" + urdf_raw)
     return parse_description(data, source, digest.hexdigest(), urdf_raw=urdf_raw)

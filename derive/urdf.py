@@ -66,6 +66,9 @@ _SPACE = re.compile(r"[ \t\r\n]+")
 #: arm joint names reach C comments, Markdown tables and JSON: a safe character set
 JOINT_NAME = re.compile(r"[A-Za-z0-9_.-]+")
 GRIPPER_WORDS = ("gripper", "finger", "jaw")
+#: bounds on the link tree (the walks below recurse along it)
+MAX_LINKS = 10_000
+MAX_DEPTH = 256
 #: fields a TOML wrapper may give provenance for, per joint
 SOURCE_FIELDS = {k: "optional" for k in (
     "name", "rotor_inertia", "torque_per_volt", "voltage_limit", "encoder_counts", "mass",
@@ -222,6 +225,9 @@ def _parse(path: Path, raw: bytes):
         links[name] = node
     if not links:
         raise urdf.fail("<robot>", "has no <link>")
+    if len(links) > MAX_LINKS:
+        raise urdf.fail("<robot>", f"has {len(links)} links, more than {MAX_LINKS} (the limit "
+                        "for a URDF here)")
     joints = [_joint_element(urdf, node, links) for node in root.findall("joint")]
     return urdf, root, links, joints
 
@@ -242,13 +248,24 @@ def _tree(urdf: _Urdf, links: dict, joints: list) -> tuple[str, dict, dict]:
                             "tree)")
         parent_of[joint.child] = joint
         children[joint.parent].append(joint)
-    for joint in joints:  # a cycle: walking up from a joint's parent comes back to it
-        seen, link = set(), joint.parent
-        while link in parent_of:
-            if link in seen or link == joint.child:
-                raise urdf.fail(f"joint {joint.name!r}", "closes a loop in the link graph")
-            seen.add(link)
+    depth: dict[str, int] = {}
+    for start in links:  # depth of every link; a walk up that comes back is a loop
+        path, link = [], start
+        while link not in depth:
+            if link in path:
+                raise urdf.fail(f"joint {parent_of[link].name!r}", "closes a loop in the link "
+                                "graph")
+            path.append(link)
+            if link not in parent_of:
+                depth[link] = 0
+                path.pop()
+                break
             link = parent_of[link].parent
+        for known in reversed(path):
+            depth[known] = depth[parent_of[known].parent] + 1
+            if depth[known] > MAX_DEPTH:
+                raise urdf.fail(f"link {known!r}", f"is more than {MAX_DEPTH} joints from the "
+                                "root (the limit for a URDF here)")
     roots = [name for name in links if name not in parent_of]
     if len(roots) != 1:
         raise urdf.fail("<robot>", f"must have exactly one root link, got {sorted(roots)}")
@@ -397,7 +414,7 @@ class _Import:
                 raise self.urdf.fail(where, f"follows arm joint {master!r}: the body it "
                                      "moves is rigid with no arm link (a mimic joint needs "
                                      "an own coordinate); lock it or name another tool_link")
-            if master in seen:
+            if master in seen or len(seen) > MAX_DEPTH:
                 raise self.urdf.fail(where, f"mimic joints follow each other in a cycle: "
                                      f"{' -> '.join(seen + (master,))}")
             value, _ = self.lock_value(self.by_name[master], arm, seen + (joint.name,))

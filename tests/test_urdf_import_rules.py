@@ -144,3 +144,46 @@ def test_two_descriptions_of_one_name_in_one_run_are_refused(tmp_path, capsys):
         f"error: {other}: robot.name: robot 'twodofs' is given twice in this run (also by "
         f"{first}): two descriptions never write into one folder\n")
     assert not out.exists()
+
+
+def test_reads_are_bounded(tmp_path):
+    """A FIFO is refused before it is opened (open would wait for a writer); a regular
+    file longer than MAX_FILE_BYTES is refused after reading one byte past the bound."""
+    import os
+
+    from derive import DescriptionError
+    from derive.description import MAX_FILE_BYTES
+
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    with pytest.raises(DescriptionError) as info:
+        load_description(fifo)
+    assert str(info.value) == (f"{fifo}: <file>: is not a regular file (a device, FIFO or "
+                               "folder: reading it may never end)")
+    big = tmp_path / "big.urdf"
+    with open(big, "wb") as stream:
+        stream.truncate(MAX_FILE_BYTES + 1)  # sparse: nothing is written
+    with pytest.raises(DescriptionError) as info:
+        load_description(big)
+    assert str(info.value) == (f"{big}: <file>: is longer than {MAX_FILE_BYTES} bytes (the "
+                               "limit for a description or URDF file)")
+
+
+def test_deep_and_wide_urdfs_are_refused_not_recursed(tmp_path):
+    from derive import DescriptionError
+
+    def chain(n: int) -> str:
+        links = "".join(f'<link name="l{i}"/>' for i in range(n))
+        joints = "".join(f'<joint name="j{i}" type="fixed"><parent link="l{i}"/>'
+                         f'<child link="l{i + 1}"/></joint>' for i in range(n - 1))
+        return f'<robot name="deep">{links}{joints}</robot>'
+
+    path = tmp_path / "deep.urdf"
+    for n, rule in ((3000, "link 'l257': is more than 256 joints from the root (the limit for "
+                     "a URDF here)"),
+                    (10_001, "<robot>: has 10001 links, more than 10000 (the limit for a URDF "
+                     "here)")):
+        path.write_text(chain(n))
+        with pytest.raises(DescriptionError) as info:
+            load_description(path)
+        assert str(info.value) == f"{path}: {rule}"
