@@ -310,6 +310,8 @@ def parse_description(data: dict, source: str, sha256: str = "", *,
         tool_link, locked, notices = arm.tool_link, arm.locked, list(arm.notices)
         if name is None:
             name = _urdf_robot_name(reader, robot_name(path, urdf_raw), notices)
+    if len(joints) > MAX_JOINTS:
+        raise reader.fail("joints", f"at most {MAX_JOINTS} joints, got {len(joints)}")
     _check_names(reader, joints)
     _check_mass_matrix(reader, joints)
     if bare:
@@ -365,6 +367,8 @@ def _check_mass_matrix(reader: _Reader, joints: tuple) -> None:
 
 #: task of a bare URDF (no TOML wrapper), by its number of moving joints
 BARE_TASKS = {3: "spatial_position", 6: "spatial_rpy"}
+#: no arm has more joints (the validator factors H(q), n x n, at a few configurations)
+MAX_JOINTS = 32
 #: no description or URDF file is longer (bounds reads of /dev/zero and the like)
 MAX_FILE_BYTES = 16 * 1024 * 1024
 
@@ -420,6 +424,9 @@ def load_description(path: str | Path) -> RobotDescription:
         raise DescriptionError(source, "<file>", "must be UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise DescriptionError(source, "<file>", f"is not valid TOML ({exc})") from None
+    except RecursionError:  # tomllib recurses into nested arrays and inline tables
+        raise DescriptionError(source, "<file>", "nests arrays or tables too deeply to be "
+                               "a description") from None
     digest = hashlib.sha256(raw)
     robot = data.get("robot")
     urdf_raw = None
