@@ -278,12 +278,6 @@ def robot_name(path: Path, raw: bytes) -> str:
     return root.get("name") or ""
 
 
-def joint_names(path: Path, raw: bytes) -> dict[str, str]:
-    """Every joint of the URDF: name → type."""
-    _, _, _, joints = _parse(path, raw)
-    return {j.name: j.type for j in joints}
-
-
 class _Import:
     """One URDF read into an arm; see the module docstring for the rules."""
 
@@ -323,8 +317,8 @@ class _Import:
         if joint.mimic is None:
             return True
         master = self.by_name.get(joint.mimic[0])
-        return master is not None and master.name not in seen and self.free(
-            master, seen + (joint.name,))
+        return (master is not None and master.name not in seen and len(seen) <= MAX_DEPTH
+                and self.free(master, seen + (joint.name,)))
 
     def free_below(self, link: str) -> bool:
         return any(self.free(j) or self.free_below(j.child) for j in self.children[link])
@@ -365,6 +359,7 @@ class _Import:
                                      "joint: name the tool link (robot.tool_link in a TOML)")
             raise self.urdf.fail("<robot>", "has no revolute, continuous or prismatic joint")
         last = arm[-1]
+
         def jaw(joint: UrdfJoint) -> set:
             return {w for w in GRIPPER_WORDS for text in (joint.name, joint.child)
                     if w in text.lower()}
@@ -415,8 +410,9 @@ class _Import:
                                      "moves is rigid with no arm link (a mimic joint needs "
                                      "an own coordinate); lock it or name another tool_link")
             if master in seen or len(seen) > MAX_DEPTH:
-                raise self.urdf.fail(where, f"mimic joints follow each other in a cycle: "
-                                     f"{' -> '.join(seen + (master,))}")
+                raise self.urdf.fail(where, "mimic joints follow each other in a cycle (or "
+                                     f"a chain of over {MAX_DEPTH}): "
+                                     f"{' -> '.join(seen + (joint.name, master))}")
             value, _ = self.lock_value(self.by_name[master], arm, seen + (joint.name,))
             return multiplier * value + offset, (f"mimics {master!r}: {multiplier:g}·q + "
                                                  f"{offset:g}")
