@@ -318,7 +318,8 @@ def parse_description(data: dict, source: str, sha256: str = "", *,
         if len(joints) not in BARE_TASKS:
             raise DescriptionError(source, "<robot>", f"{len(joints)} moving joints: a bare "
                                    "URDF needs 3 (task spatial_position) or 6 (spatial_rpy); "
-                                   "wrap it in a TOML description to choose the task")
+                                   "wrap it in a TOML description to choose the task, or "
+                                   "to lock joints (robot.lock)")
         task = BARE_TASKS[len(joints)]
     else:
         task = reader.choice(robot["task"], "robot.task", TASK_KINDS)
