@@ -187,3 +187,28 @@ def test_deep_and_wide_urdfs_are_refused_not_recursed(tmp_path):
         with pytest.raises(DescriptionError) as info:
             load_description(path)
         assert str(info.value) == f"{path}: {rule}"
+
+
+def test_massless_arm_link_is_accepted_and_agrees_with_pinocchio(tmp_path):
+    """rrp_arm's boom without <inertial>: the shoulder still moves the slider, so H(q) > 0;
+    the validator's H(q) matches Pinocchio's crba on the same edited file."""
+    import numpy as np
+
+    pytest.importorskip("pinocchio")
+    from pinocchio_reference import Reference
+
+    import derive
+    from derive.rigid_bodies import joint_space_inertia
+
+    robots = Path(derive.__file__).parent / "robots"
+    text = (robots / "rrp_arm.urdf").read_text()
+    start = text.index('<link name="boom">')
+    end = text.index("</link>", start)
+    (tmp_path / "rrp_arm.urdf").write_text(text[:start] + '<link name="boom">' + text[end:])
+    (tmp_path / "rrp_arm.toml").write_text((robots / "rrp_arm.toml").read_text())
+    desc = load_description(tmp_path / "rrp_arm.toml")
+    assert desc.joints[1].mass == 0.0
+    ref = Reference.from_description(desc)
+    for q in np.random.default_rng(2).uniform([-2, -1, 0], [2, 1, 0.3], (10, 3)):
+        np.testing.assert_allclose(joint_space_inertia(desc.joints, q), ref.inertia(q),
+                                   rtol=0.0, atol=1e-12)
