@@ -212,3 +212,21 @@ def test_massless_arm_link_is_accepted_and_agrees_with_pinocchio(tmp_path):
     for q in np.random.default_rng(2).uniform([-2, -1, 0], [2, 1, 0.3], (10, 3)):
         np.testing.assert_allclose(joint_space_inertia(desc.joints, q), ref.inertia(q),
                                    rtol=0.0, atol=1e-12)
+
+
+def test_lock_and_overrides_follow_the_angle_unit(tmp_path):
+    import math
+
+    shutil.copy(DATA / "panda.urdf", tmp_path)
+    text = (DATA / "panda_locked.toml").read_text()
+    deg = 0.5 * 180.0 / math.pi
+    (tmp_path / "panda_locked.toml").write_text(text.replace(
+        "lock = { panda_joint3 = 0.5,", f'angle_unit = "deg"\nlock = {{ panda_joint3 = {deg!r},')
+        + '\n[[joints]]\nname = "panda_joint1"\nlimits = [-90.0, 90.0]\nvelocity_limit = 90.0\n')
+    degrees, radians = load_description(tmp_path / "panda_locked.toml"), load_description(
+        DATA / "panda_locked.toml")
+    assert dict(degrees.locked)["panda_joint3"] == pytest.approx(0.5, abs=1e-15)
+    assert degrees.joints[1:] == radians.joints[1:]
+    j1 = degrees.joints[0]
+    assert (j1.lower, j1.upper, j1.velocity_limit) == pytest.approx(
+        (-math.pi / 2, math.pi / 2, math.pi / 2), abs=1e-15)
