@@ -157,9 +157,11 @@ def _table(results: dict) -> str:
             extra = f"{ratio[kind + '_' + name]:11.1f}" if ratio else ""
             label = f"{name} ({'per call' if kind == 'single' else 'per state, batch 10k'})"
             lines.append(f"  {label:<38s}{row}{extra}")
+    from .bench_own_arm import table as _own_arms_table
+
     for key, render in (("closed_loop", _closed_loop_table), ("firmware", _firmware_table),
                         ("models_vs_pinocchio", _models_table),
-                        ("first_load", _first_load_table)):
+                        ("first_load", _first_load_table), ("own_arms", _own_arms_table)):
         section = results.get(key)
         if section:
             lines.append("")
@@ -282,6 +284,7 @@ def main(argv: list[str] | None = None) -> int:
         "firmware": _optional("bench_firmware"),
         "models_vs_pinocchio": _optional("bench_models"),
         "first_load": _optional("bench_load"),
+        "own_arms": _optional("bench_own_arm"),
     }
     print(_table(results))
     args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -7,6 +7,7 @@ The orchestrator at the top of the pipeline (docs/DESIGN.md): it is the one modu
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import time
@@ -111,11 +112,18 @@ def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
     descriptions = [clock.timed(f"load + validate {p.name}", load_description, p)
                     for p in paths]
     artifacts: dict[str, dict[str, bytes]] = {}
-    for desc in descriptions:
-        if desc.name in artifacts:
+    seen: dict[str, str] = {}
+    for desc in descriptions:  # before any derivation
+        if desc.name in seen:
             raise DescriptionError(desc.path, "robot.name",
-                                   f"robot {desc.name!r} is given twice in this run")
+                                   f"robot {desc.name!r} is given twice in this run (also by "
+                                   f"{seen[desc.name]}): two descriptions never write into "
+                                   "one folder")
+        seen[desc.name] = desc.path
+    for desc in descriptions:
         clock.say(f"{desc.name}:")
+        for notice in desc.notices:
+            clock.say(f"  {notice}")
         model = derive_model(desc, clock.stage)
         functions = clock.timed("CasADi functions (SymPy -> SX, CSE)",
                                 build_functions, model, desc.name)
@@ -126,6 +134,23 @@ def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
         artifacts[desc.name] = clock.timed("emit C, header, CMake, manifest, MODEL.md",
                                            render_robot, model, functions)
     return artifacts
+
+
+def _same_descriptions(out: Path, artifacts: dict[str, dict[str, bytes]]) -> None:
+    """Refuse to replace ``out/<robot>/`` generated from a description file of another
+    name: two descriptions never write into one folder."""
+    for robot, files in artifacts.items():
+        manifest = out / robot / "manifest.json"
+        new = json.loads(files["manifest.json"])["description"]["file"]
+        try:
+            old = json.loads(manifest.read_text())["description"]["file"]
+        except (OSError, ValueError, KeyError, TypeError):
+            continue  # no manifest of ours: not a folder written from a description
+        if old != new:
+            raise DescriptionError(str(out / robot), "<folder>", f"was generated from "
+                                   f"{old!r}; {new!r} is another description named "
+                                   f"{robot!r}: refusing to write over it (give one of them "
+                                   "another robot.name, or remove the folder)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -154,6 +179,11 @@ def main(argv: list[str] | None = None) -> int:
         clock.say(f"check: {args.out} is up to date "
                   f"({sum(len(f) for f in artifacts.values())} files)")
     else:
+        try:
+            _same_descriptions(args.out, artifacts)
+        except DescriptionError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
         try:
             said = clock.timed(f"write {args.out}/ (all or nothing)", write_tree, args.out,
                                artifacts)
