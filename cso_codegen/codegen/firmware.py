@@ -1,6 +1,6 @@
 """The firmware controller library: `<robot>_cso.h/.c`, a single-precision kernel, a C demo.
 
-What a firmware build takes from ``generated/<robot>/`` (DESIGN.md, artifact contract):
+What a firmware build takes from ``generated/<robot>/`` (docs/DESIGN.md, artifact contract):
 
 - ``<robot>_cso.h`` / ``<robot>_cso.c`` (templates ``firmware_cso.*.j2``): gains, state
   and reference structs, status codes, ``<robot>_cso_init`` /
@@ -33,7 +33,7 @@ promotes to double at every call and constant. Two generation-time measures remo
    without the standard header those names are not reserved as macros in that
    translation unit (C99 7.1.3), and unlike ``<tgmath.h>`` this works with newlib.
 
-Compute, print, write stay separate (STYLE.md): everything here returns text; emit.py
+Compute, print, write stay separate (docs/DESIGN.md): everything here returns text; emit.py
 puts it into the artifact.
 """
 
