@@ -416,6 +416,13 @@ def test_float_kernel_has_no_null_tests_and_the_rewrite_is_exact(folder):
               "  if (res[12]!=0) res[12][0]=a17;\n")
     assert without_null_tests(casadi).split("*/\n", 2)[-1] == (
         "  a0=arg[4][3];\n  res[1][2]=a0;\n  res[12][0]=a17;\n")
+    # The double unit: only the step kernel's function (the firmware's) lost its tests;
+    # cso_law_init/cso_law_step, which the runtime calls, keep CasADi's conventions.
+    double = (folder / f"{ROBOT}_controller.c").read_text()
+    note = double.index("NULL tests of arg[i] and res[i] are removed")
+    kernel = double[note:double.index("\n}\n", note)]
+    assert f"({ROBOT}_cso_step_kernel)" in kernel and "? arg" not in kernel
+    assert "!=0)" not in kernel and double.count("? arg[") > 20
     with pytest.raises(FirmwareError, match="NULL tests of another form"):
         without_null_tests("/* x */\n  if (arg[0]!=0) casadi_copy(arg[0], 3, w);\n")
 
@@ -668,6 +675,11 @@ def test_bench_firmware_counts_instructions_under_callgrind(bench_results):
     for precision in PRECISIONS:
         assert 500 < bench_results[precision]["instructions_per_step"] <= 2000
         assert bench_results[precision]["breakdown"]
+    from cso_codegen.bench_firmware import X86_GUARD
+
+    # the regression guard of the x86-64 double step (measured 979 with gcc 12 -O2)
+    assert bench_results["double"]["instructions_per_step"] <= X86_GUARD[
+        "instructions_per_step"]
 
 
 def test_bench_firmware_reports_cortex_m4f_sizes(bench_results):

@@ -24,7 +24,7 @@ from derive.model import RobotModel
 from derive.report import model_report
 
 from .casadi_c import casadi_sources
-from .firmware import manifest_section, render_firmware
+from .firmware import manifest_section, render_firmware, step_kernel_without_null_tests
 from .functions import FunctionSpec, function_specs
 from .law import OBSERVER_START, gain_layout, law_specs
 from .tree import diff_tree, write_files, write_tree  # noqa: F401  (re-exported)
@@ -160,6 +160,9 @@ def render_robot(model: RobotModel, functions: Mapping[str, ca.Function]) -> dic
     files: dict[str, bytes] = {}
     for unit, specs in units:
         files.update(casadi_sources(unit, {s.name: functions[s.name] for s in specs}))
+    controller = f"{name}_controller.c"   # the firmware's double kernel: no NULL tests
+    files[controller] = step_kernel_without_null_tests(files[controller],
+                                                       functions["cso_step_kernel"].name())
     firmware_files, firmware = render_firmware(model, dict(functions), env, context)
     files.update(firmware_files)
     context["firmware"] = firmware

@@ -429,6 +429,22 @@ def without_null_tests(c_source: str) -> str:
     return text[:head_end] + _NULL_NOTE + text[head_end:]
 
 
+def step_kernel_without_null_tests(c_source: bytes, symbol: str) -> bytes:
+    """The double controller unit with :func:`without_null_tests` applied to the body of
+    the one function behind ``symbol`` (cso_step_kernel: only <robot>_cso.c calls it; the
+    runtime's cso_law_init/cso_law_step keep CasADi's NULL conventions)."""
+    text = c_source.decode()
+    called = re.search(rf"CASADI_SYMBOL_EXPORT int {re.escape(symbol)}\(.*?\{{\s*return "
+                       r"(casadi_f\d+)\(", text, re.S)
+    if called is None:
+        raise FirmwareError(f"{symbol}: no CasADi function found behind it")
+    start = text.index(f"static int {called.group(1)}(")
+    end = text.index("\n}\n", start) + 3
+    body = without_null_tests("/* */" + text[start:end]).replace(_NULL_NOTE, "")[len("/* */"):]
+    note = _NULL_NOTE.replace("the kernels below;", f"the kernel below\n * ({symbol});")
+    return (text[:start] + note + body + text[end:]).encode()
+
+
 # What <robot>_cso.c itself calls in a float build: exp(-k t) (only when s(0) != 0) and
 # the libm fallback of its sin/cos outside the polynomial's range.
 WRAPPER_LIBM_SINGLE = ("cosf", "expf", "fabsf", "sinf")
