@@ -587,7 +587,7 @@ def test_float_demo_tracks_double_closed_loop(demo_runs, python_reference, gen):
     assert dx[early].max() <= FLOAT_EARLY_TOL
     assert (dx.max(axis=0) <= np.array(FLOAT_X_TOL)).all(), dx.max(axis=0)
     # Both runs meet the paper's error bands after the first 2 s: below 1 mm and 0.5 deg
-    # (measured, double and float alike: 0.40 / 0.78 mm, 0.19 deg).
+    # (measured: double 0.40 / 0.79 mm, 0.19 deg; float 0.40 / 0.78 mm, 0.21 deg).
     x_d = python_reference.series["x_d"]
     settled = d["t"] >= 2.0
     for x in (x_double, x_single):
