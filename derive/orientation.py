@@ -27,6 +27,15 @@ at both kinds, and the generated ``singularity`` function reports the two apart.
 The angles come from atan2 of entries of R, so they jump by 2π where the
 representation's branch cut is crossed (|φ_i| = π, for zyz φ and ψ, for rpy roll and
 yaw): a trajectory must stay clear of it as well (the pre-flight check tests both).
+
+On the singularity itself only φ + ψ (ZYZ, ϑ = 0), φ − ψ (ϑ = π) or yaw ∓ roll (RPY)
+is defined, and atan2(0, 0) of the generic formulas would give any pair. Convention:
+close to it (measure below 1e-8, where the generic formulas lose their digits to
+rounding), ψ = 0 (ZYZ) or roll = 0 (RPY), and the other angle is the rotation about
+the base z axis read from the second column of R, atan2(−R₀₁, R₁₁). The
+angles then always rebuild R (to about the threshold). The switch is written with
+``sign`` and ``Abs`` (the step function sign(|d| + d) ∈ {0, 1}), so that it passes the
+SymPy → CasADi bridge as plain arithmetic.
 """
 
 from __future__ import annotations
@@ -45,6 +54,10 @@ ANGLE_NAMES = {"planar": ("phi",), "zyz": ("phi", "theta", "psi"),
                "rpy": ("roll", "pitch", "yaw")}
 
 
+#: the stated convention holds where the measure squared is below this (measure 1e-8)
+SINGULAR_MEASURE_SQUARED = sp.Rational(1, 10**16)
+
+
 @dataclass(frozen=True)
 class Orientation:
     """φ(R), T(φ)⁻¹ in terms of R, and the distance to the representation singularity."""
@@ -55,11 +68,24 @@ class Orientation:
     singularity_measure: sp.Expr  # in [0, 1], 0 at the representation singularity
 
 
+def _regular(measure_squared: sp.Expr) -> sp.Expr:
+    """1 where the measure exceeds 1e-8, else 0: sign(|d| + d) with d = m² − 1e-16."""
+    d = measure_squared - SINGULAR_MEASURE_SQUARED
+    return sp.sign(sp.Abs(d) + d)
+
+
+def _about_z(rot: sp.Matrix) -> sp.Expr:
+    """The angle about the base z axis on the singularity: atan2(−R₀₁, R₁₁)."""
+    return sp.atan2(-rot[0, 1], rot[1, 1])
+
+
 def zyz(rot: sp.Matrix) -> Orientation:
     a, b, c = rot[0, 2], rot[1, 2], rot[2, 2]
     s2 = a**2 + b**2
     s = sp.sqrt(s2)
-    angles = sp.Matrix([sp.atan2(b, a), sp.atan2(s, c), sp.atan2(rot[2, 1], -rot[2, 0])])
+    w = _regular(s2)
+    phi = w * sp.atan2(b, a) + (1 - w) * _about_z(rot)
+    angles = sp.Matrix([phi, sp.atan2(s, c), w * sp.atan2(rot[2, 1], -rot[2, 0])])
     t_inv = sp.Matrix([[-a * c / s2, -b * c / s2, 1], [-b / s, a / s, 0], [a / s2, b / s2, 0]])
     return Orientation("zyz", angles, t_inv, s)
 
@@ -68,7 +94,9 @@ def rpy(rot: sp.Matrix) -> Orientation:
     a, b, c = rot[0, 0], rot[1, 0], rot[2, 0]
     k = a**2 + b**2
     cp = sp.sqrt(k)
-    angles = sp.Matrix([sp.atan2(rot[2, 1], rot[2, 2]), sp.atan2(-c, cp), sp.atan2(b, a)])
+    w = _regular(k)
+    yaw = w * sp.atan2(b, a) + (1 - w) * _about_z(rot)
+    angles = sp.Matrix([w * sp.atan2(rot[2, 1], rot[2, 2]), sp.atan2(-c, cp), yaw])
     t_inv = sp.Matrix([[a / k, b / k, 0], [-b / cp, a / cp, 0], [-c * a / k, -c * b / k, 1]])
     return Orientation("rpy", angles, t_inv, cp)
 

@@ -9,7 +9,7 @@ int a465_fk_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[20];
+    casadi_real w[24];
     arg[0] = in + 0;
     res[0] = out + 0;
     return a465_fk(arg, res, iw, w, 0);
@@ -435,7 +435,7 @@ int a465_cso_law_init_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[5];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[25];
+    casadi_real w[34];
     arg[0] = in + 0;
     arg[1] = in + 6;
     arg[2] = in + 12;
@@ -462,7 +462,7 @@ int a465_cso_law_step_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[8];
     casadi_real *res[8];
     casadi_int iw[1];
-    casadi_real w[164];
+    casadi_real w[167];
     arg[0] = in + 0;
     arg[1] = in + 6;
     arg[2] = in + 7;

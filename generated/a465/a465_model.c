@@ -54,12 +54,14 @@ extern "C" {
 #define casadi_f7 CASADI_PREFIX(f7)
 #define casadi_f8 CASADI_PREFIX(f8)
 #define casadi_f9 CASADI_PREFIX(f9)
+#define casadi_fabs CASADI_PREFIX(fabs)
 #define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_mtimes_dense CASADI_PREFIX(mtimes_dense)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
 #define casadi_s3 CASADI_PREFIX(s3)
+#define casadi_sign CASADI_PREFIX(sign)
 #define casadi_sq CASADI_PREFIX(sq)
 
 /* Symbol visibility in DLLs */
@@ -78,6 +80,17 @@ extern "C" {
 #endif
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
+
+casadi_real casadi_fabs(casadi_real x) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x>0 ? x : -x;
+#else
+  return fabs(x);
+#endif
+}
+
+casadi_real casadi_sign(casadi_real x) { return x<0 ? -1 : x>0 ? 1 : x;}
 
 casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 /* Pre-c99 compatibility */
@@ -322,7 +335,7 @@ static const casadi_real casadi_c2[36] =
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   a00=3.3019999999999999e-01;
   a01=arg[0]? arg[0][0] : 0;
   a02=cos(a01);
@@ -348,88 +361,119 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a15*a03);
   a05=(a05+a15);
   a12=cos(a12);
-  a05=(a05*a12);
-  a14=(a14-a05);
-  a05=arg[0]? arg[0][4] : 0;
-  a15=sin(a05);
-  a14=(a14*a15);
+  a15=(a05*a12);
+  a14=(a14-a15);
+  a15=arg[0]? arg[0][4] : 0;
+  a16=sin(a15);
+  a17=(a14*a16);
   a09=(a09-a08);
-  a05=cos(a05);
-  a09=(a09*a05);
-  a14=(a14-a09);
-  a09=(a11*a14);
-  a10=(a10+a09);
-  a09=-3.0480000000000002e-01;
-  a08=(a09*a02);
-  a08=(a08*a03);
+  a15=cos(a15);
+  a08=(a09*a15);
+  a17=(a17-a08);
+  a08=(a11*a17);
   a10=(a10+a08);
+  a08=-3.0480000000000002e-01;
+  a18=(a08*a02);
+  a18=(a18*a03);
+  a10=(a10+a18);
   if (res[0]!=0) res[0][0]=a10;
   a10=(a04*a07);
-  a08=(a10*a01);
-  a16=(a01*a03);
-  a16=(a16*a06);
-  a17=(a08-a16);
-  a17=(a00*a17);
-  a18=(a04*a01);
-  a18=(a18*a06);
-  a19=(a07*a01);
-  a19=(a19*a03);
-  a18=(a18+a19);
-  a18=(a18*a12);
-  a02=(a02*a13);
-  a18=(a18+a02);
-  a18=(a18*a15);
-  a16=(a16-a08);
-  a16=(a16*a05);
-  a18=(a18+a16);
-  a16=(a11*a18);
-  a17=(a17-a16);
-  a09=(a09*a01);
-  a09=(a09*a03);
-  a17=(a17+a09);
-  if (res[0]!=0) res[0][1]=a17;
-  a17=3.0480000000000002e-01;
-  a17=(a17*a04);
-  a17=(a00+a17);
+  a18=(a10*a01);
+  a19=(a01*a03);
+  a19=(a19*a06);
+  a20=(a18-a19);
+  a20=(a00*a20);
+  a21=(a04*a01);
+  a21=(a21*a06);
+  a22=(a07*a01);
+  a22=(a22*a03);
+  a21=(a21+a22);
+  a22=(a21*a12);
+  a23=(a02*a13);
+  a22=(a22+a23);
+  a23=(a22*a16);
+  a19=(a19-a18);
+  a18=(a19*a15);
+  a23=(a23+a18);
+  a18=(a11*a23);
+  a20=(a20-a18);
+  a08=(a08*a01);
+  a08=(a08*a03);
+  a20=(a20+a08);
+  if (res[0]!=0) res[0][1]=a20;
+  a20=3.0480000000000002e-01;
+  a20=(a20*a04);
+  a20=(a00+a20);
   a04=(a04*a06);
   a07=(a07*a03);
   a04=(a04+a07);
   a00=(a00*a04);
-  a17=(a17+a00);
-  a00=(a04*a05);
+  a20=(a20+a00);
+  a00=(a04*a15);
   a03=(a03*a06);
   a10=(a10-a03);
-  a12=(a10*a12);
-  a03=(a12*a15);
-  a00=(a00+a03);
+  a03=(a10*a12);
+  a06=(a03*a16);
+  a00=(a00+a06);
   a11=(a11*a00);
-  a17=(a17+a11);
-  if (res[0]!=0) res[0][2]=a17;
-  a17=(-a18);
-  a17=atan2(a17,a14);
-  if (res[0]!=0) res[0][3]=a17;
-  a14=casadi_sq(a14);
-  a18=casadi_sq(a18);
-  a14=(a14+a18);
-  a14=sqrt(a14);
-  a14=atan2(a14,a00);
-  if (res[0]!=0) res[0][4]=a14;
-  a12=(a12*a05);
-  a04=(a04*a15);
-  a12=(a12-a04);
-  a04=arg[0]? arg[0][5] : 0;
-  a15=sin(a04);
-  a05=(a12*a15);
-  a04=cos(a04);
-  a14=(a10*a04);
-  a14=(a14*a13);
-  a05=(a05+a14);
-  a12=(a12*a04);
+  a20=(a20+a11);
+  if (res[0]!=0) res[0][2]=a20;
+  a20=1.;
+  a11=-9.9999999999999998e-17;
+  a06=casadi_sq(a17);
+  a11=(a11+a06);
+  a07=casadi_sq(a23);
+  a11=(a11+a07);
+  a08=casadi_fabs(a11);
+  a11=(a11+a08);
+  a11=casadi_sign(a11);
+  a20=(a20-a11);
+  a01=(a12*a01);
+  a05=(a05*a13);
+  a01=(a01+a05);
+  a05=arg[0]? arg[0][5] : 0;
+  a08=cos(a05);
+  a01=(a01*a08);
+  a14=(a14*a15);
+  a09=(a09*a16);
+  a14=(a14+a09);
+  a05=sin(a05);
+  a14=(a14*a05);
+  a01=(a01-a14);
+  a19=(a19*a16);
+  a22=(a22*a15);
+  a19=(a19-a22);
+  a19=(a19*a05);
+  a21=(a21*a13);
+  a02=(a02*a12);
+  a21=(a21-a02);
+  a21=(a21*a08);
+  a19=(a19-a21);
+  a01=atan2(a01,a19);
+  a20=(a20*a01);
+  a23=(-a23);
+  a23=atan2(a23,a17);
+  a23=(a23*a11);
+  a20=(a20+a23);
+  if (res[0]!=0) res[0][3]=a20;
+  a06=(a06+a07);
+  a06=sqrt(a06);
+  a06=atan2(a06,a00);
+  if (res[0]!=0) res[0][4]=a06;
+  a03=(a03*a15);
+  a04=(a04*a16);
+  a03=(a03-a04);
+  a04=(a03*a05);
+  a16=(a10*a08);
+  a16=(a16*a13);
+  a04=(a04+a16);
+  a03=(a03*a08);
   a10=(a10*a13);
-  a10=(a10*a15);
-  a12=(a12-a10);
-  a05=atan2(a05,a12);
-  if (res[0]!=0) res[0][5]=a05;
+  a10=(a10*a05);
+  a03=(a03-a10);
+  a04=atan2(a04,a03);
+  a04=(a04*a11);
+  if (res[0]!=0) res[0][5]=a04;
   return 0;
 }
 
