@@ -30,12 +30,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .transforms import Transform, apply
+from .task import TASK_DOF, TASK_KINDS, parse_task  # noqa: F401  (task kinds: derive.task)
+from .transforms import Transform
 
 CHAIN_KINDS = ("planar", "dh", "mdh", "urdf")
-TASK_KINDS = ("planar", "planar_position", "spatial_position", "spatial_zyz", "spatial_rpy")
-TASK_DOF = {"planar": 3, "planar_position": 2, "spatial_position": 3, "spatial_zyz": 6,
-            "spatial_rpy": 6}
 JOINT_TYPES = ("revolute", "continuous", "prismatic")
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 
@@ -391,19 +389,9 @@ def _gravity_direction(reader: _Reader, direction: Any) -> tuple[int, int, int]:
     return tuple(int(v) for v in direction)
 
 
-def _check_task(reader: _Reader, task: str, joints: tuple, chain: str) -> None:
-    if len(joints) != TASK_DOF[task]:
-        raise reader.fail("joints", f"task {task!r} has {TASK_DOF[task]} coordinates: the "
-                          f"square analytical Jacobian needs {TASK_DOF[task]} joints, "
-                          f"got {len(joints)}")
-    if task.startswith("planar") and chain != "planar":
-        frame = Transform()
-        for i, joint in enumerate(joints):
-            frame = frame @ joint.origin
-            axis = tuple(round(v, 12) for v in apply(frame.rotation, joint.axis))
-            if not joint.revolute or axis not in ((0.0, 0.0, 1.0), (0.0, 0.0, -1.0)):
-                raise reader.fail(f"joints[{i}]", f"task {task!r} needs revolute joints "
-                                  "about the base z axis (a planar arm in the x-y plane)")
+def _check_task(reader: _Reader, task, joints: tuple, chain: str) -> str:
+    """``[robot] task`` checked against the chain (derive.task); its canonical text."""
+    return parse_task(task, joints, chain, reader.fail)
 
 
 def _check_names(reader: _Reader, joints: tuple) -> None:
@@ -452,8 +440,7 @@ def parse_description(data: dict, source: str, sha256: str = "") -> RobotDescrip
             overrides[reader.text(raw["name"], f"joints[{i}].name")] = (i, raw)
         joints, tool, tool_link = urdf_chain(path, robot.get("tool_link"), overrides, reader)
     _check_names(reader, joints)
-    task = reader.choice(robot["task"], "robot.task", TASK_KINDS)
-    _check_task(reader, task, joints, chain)
+    task = _check_task(reader, robot["task"], joints, chain)
     return RobotDescription(
         name=reader.name(robot["name"], "robot.name"),
         title=reader.text(robot["title"], "robot.title"),

@@ -20,8 +20,9 @@ import sympy as sp
 from sympy.simplify.fu import TR8
 
 from .description import RobotDescription
-from .orientation import TASK_REPRESENTATION, Orientation, planar, rpy, zyz
+from .orientation import Orientation, planar, rpy, zyz
 from .symbols import ModelSymbols
+from .task import ANGLES, JOINT_PREFIX, POSITION, task_of
 from .transforms import Transform, apply, matrix_rpy, quarter_turns
 
 
@@ -58,12 +59,18 @@ def link_frames(desc: RobotDescription, sym: ModelSymbols) -> tuple[tuple, sp.Ma
     return tuple(frames), tool
 
 
+def _joint_coordinate(desc: RobotDescription, sym: ModelSymbols, name: str) -> int:
+    """Index of the joint of a task coordinate ``q:<joint name>`` (derive.task)."""
+    return [j.name for j in desc.joints].index(name[len(JOINT_PREFIX):])
+
+
 def task_coordinates(desc: RobotDescription, sym: ModelSymbols) -> sp.Matrix:
-    """x = f(q): eq. (21) — [px, py, φ] (task 'planar') or [px, py] ('planar_position')."""
+    """x = f(q): eq. (21) — [px, py, φ] (task 'planar'), or the named subset of px, py,
+    φ and joint coordinates (derive.task)."""
     _, tool = link_frames(desc, sym)
-    if desc.task == "planar":
-        return sp.Matrix([tool[0], tool[1], sum(sym.q, sp.S.Zero)])
-    return sp.Matrix([tool[0], tool[1]])
+    pose = {"px": tool[0], "py": tool[1], "phi": sum(sym.q, sp.S.Zero)}
+    return sp.Matrix([pose[c] if c in pose else sym.q[_joint_coordinate(desc, sym, c)]
+                      for c in task_of(desc.task).coordinates])
 
 
 def time_derivative(expr: sp.Matrix, q: sp.Matrix, qd: sp.Matrix) -> sp.Matrix:
@@ -214,36 +221,75 @@ def _planar_angle(desc: RobotDescription, sym: ModelSymbols) -> sp.Expr:
 class SpatialKinematics:
     """x(q) and the analytical Jacobian of a general chain; J̇, J⁻¹ are CasADi's."""
 
-    x: sp.Matrix  # f(q) = [p; φ]
-    jacobian: sp.Matrix  # J_A = blockdiag(I, T⁻¹) J_geometric, eq. (3)
+    x: sp.Matrix  # f(q): the task coordinates (derive.task), e.g. [p; φ]
+    jacobian: sp.Matrix  # J_A: rows of blockdiag(I, T⁻¹) J_geometric and e_kᵀ, eq. (3)
     geometric_jacobian: sp.Matrix  # 6 x n, [v; ω] of the tool point, base axes
     tool_origin: sp.Matrix
     tool_rotation: sp.Matrix
-    orientation: Orientation | None  # None for position-only tasks
+    orientation: Orientation | None  # None for tasks without orientation coordinates
     frames: tuple
+    task_geometric: sp.Matrix  # n x n: the task's rows of J_geometric (see below)
     jacobian_dot = None
     jacobian_det = None
     jacobian_inv = None
     jacobian_inv_dot = None
 
 
+def _orientation(desc: RobotDescription, sym: ModelSymbols, rep: str | None,
+                 R: sp.Matrix) -> Orientation | None:
+    if rep is None:
+        return None
+    if rep == "planar":
+        return planar(_planar_angle(desc, sym))
+    return zyz(R) if rep == "zyz" else rpy(R)
+
+
+def _unit_rows(rows: sp.Matrix) -> sp.Matrix:
+    return sp.Matrix.vstack(*[rows[i, :] / sp.sqrt(sum(v**2 for v in rows[i, :]))
+                              for i in range(rows.rows)])
+
+
 def derive_spatial_kinematics(desc: RobotDescription, sym: ModelSymbols) -> SpatialKinematics:
-    """x = [p; φ] and J_A for the task of ``desc`` (derive.orientation)."""
+    """x and J_A for the named task coordinates of ``desc`` (derive.task).
+
+    Position rows: p and J_v; angle rows: φ(R) and T⁻¹ J_ω (derive.orientation); joint
+    rows (augmented task): q_k and e_kᵀ. ``task_geometric`` is the square matrix whose
+    conditioning tells a kinematic singularity from a representation one: the same rows
+    with ω in place of T⁻¹ ω, for a task with all three angles of its representation (or
+    the planar φ), and the unit-normalised rows of T⁻¹ times J_ω for a subset of them.
+    """
     frames, p, R = chain_frames(desc, sym)
     n = desc.dof
     jv = point_jacobian(frames, p, n - 1, n)
     jw = frames[-1].angular_jacobian
     geometric = jv.col_join(jw)
-    task = desc.task
-    if task in ("spatial_position", "planar_position"):
-        rows = 3 if task == "spatial_position" else 2
-        return SpatialKinematics(p[:rows, :], jv[:rows, :], geometric, p, R, None, frames)
-    rep = TASK_REPRESENTATION[task]
+    task = task_of(desc.task)
+    rep = task.representation
+    orient = _orientation(desc, sym, rep, R)
+    names = ANGLES[rep] if rep else ()
+    chosen = [c for c in task.coordinates if c in names]
     if rep == "planar":
-        orient = planar(_planar_angle(desc, sym))
-        return SpatialKinematics(p[:2, :].col_join(orient.angles),
-                                 jv[:2, :].col_join(jw[2:3, :]), geometric, p, R, orient,
-                                 frames)
-    orient = zyz(R) if rep == "zyz" else rpy(R)
-    jac = jv.col_join(orient.rate_map_inverse * jw)
-    return SpatialKinematics(p.col_join(orient.angles), jac, geometric, p, R, orient, frames)
+        angle_rows, omega_rows = jw[2:3, :], jw[2:3, :]
+    elif rep is not None:
+        angle_rows = orient.rate_map_inverse * jw
+        omega_rows = jw if len(chosen) == 3 else _unit_rows(orient.rate_map_inverse) * jw
+    x, jac, kin_rows = [], [], []
+    for c in task.coordinates:
+        if c in POSITION:
+            k = POSITION.index(c)
+            x.append(p[k])
+            jac.append(jv[k, :])
+            kin_rows.append(jv[k, :])
+        elif c in names:
+            k = names.index(c)
+            x.append(orient.angles[k])
+            jac.append(angle_rows[k, :])
+            kin_rows.append(omega_rows[k, :])
+        else:
+            unit = sp.zeros(1, n)
+            unit[_joint_coordinate(desc, sym, c)] = 1
+            x.append(sym.q[_joint_coordinate(desc, sym, c)])
+            jac.append(unit)
+            kin_rows.append(unit)
+    return SpatialKinematics(sp.Matrix(x), sp.Matrix.vstack(*jac), geometric, p, R, orient,
+                             frames, sp.Matrix.vstack(*kin_rows))

@@ -44,16 +44,6 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-REPRESENTATIONS = ("planar", "zyz", "rpy")
-TASK_REPRESENTATION = {"planar": "planar", "spatial_zyz": "zyz", "spatial_rpy": "rpy"}
-
-#: for each representation, the indices of the angles that wrap at ±π
-BRANCH_CUT_ANGLES = {"planar": (), "zyz": (0, 2), "rpy": (0, 2)}
-
-ANGLE_NAMES = {"planar": ("phi",), "zyz": ("phi", "theta", "psi"),
-               "rpy": ("roll", "pitch", "yaw")}
-
-
 #: the stated convention holds where the measure squared is below this (measure 1e-8)
 SINGULAR_MEASURE_SQUARED = sp.Rational(1, 10**16)
 

@@ -155,3 +155,33 @@ def test_command_line(a465, capsys):
     assert out.startswith("refused: at t = ") and "not reachable" in out
     assert main([*common, "--start", "0.1", "--goal", *map(str, far)]) == 2
     assert "error:" in capsys.readouterr().err
+
+
+def _inequalities(text: str):
+    import re
+
+    number = r"(-?[0-9.]+(?:e[-+]?[0-9]+)?)"
+    for a, op, b in re.findall(number + r" (<|>=) " + number, text):
+        yield float(a), op, float(b)
+
+
+def test_refusals_name_the_failing_part_with_true_inequalities(a465):
+    """Near the ZYZ singularity J_A's conditioning drops below the threshold before the
+    representation measure does (T⁻¹ grows as 1/sin²ϑ): such a sample is not called a
+    kinematic singularity, and every printed inequality holds."""
+    _, robot = a465
+    x = robot.fk(WORK_POSE)
+    goal = x.copy()
+    goal[4] = math.radians(2.0)
+    report = check_trajectory(robot, samples(QuinticTrajectory(tuple(x), tuple(goal), 2.0)),
+                              0.02, q_guess=WORK_POSE)
+    first = next(p for p in report.problems if "conditioning" in p or "singularity" in p)
+    k = int(np.argmax(report.conditioning < 0.02))
+    assert report.kinematic[k] >= 0.02 and report.representation[k] >= 0.02
+    assert "kinematic singularity" not in first and "representation" in first, first
+    checked = 0
+    for problem in report.problems:
+        for a, op, b in _inequalities(problem):
+            assert (a < b) if op == "<" else (a >= b), problem
+            checked += 1
+    assert checked >= 3  # the first singular sample states three

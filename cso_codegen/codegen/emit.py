@@ -23,6 +23,7 @@ import sympy as sp
 
 from derive.model import RobotModel
 from derive.report import model_report
+from derive.task import task_of
 
 from .casadi_c import casadi_sources
 from .firmware import manifest_section, render_firmware
@@ -93,6 +94,7 @@ def manifest(model: RobotModel, functions: Mapping[str, ca.Function],
         "title": desc.title,
         "dof": desc.dof,
         "task": desc.task,
+        "task_coordinates": task_of(desc.task).describe(desc.joints),
         "description": {"file": Path(desc.path).name, "sha256": desc.sha256},
         "generator": {"toolkit": TOOLKIT_VERSION, "sympy": sp.__version__,
                       "casadi": ca.__version__},

@@ -46,7 +46,7 @@ import numpy as np
 from derive.model import RobotModel
 
 from .casadi_c import casadi_sources
-from .functions import TASK_UNITS, FunctionSpec
+from .functions import FunctionSpec, task_units
 from .law import GAIN_DOCS, OBSERVER_START, gain_layout, law_specs
 from .trig import sincos_constants
 
@@ -219,8 +219,8 @@ def trig_joints(kernel: ca.Function) -> list[int]:
     return [i for i, used in enumerate(zip(sin_used, cos_used)) if any(used)]
 
 
-def _task_units(task: str) -> list[str]:
-    return [u.strip() for u in TASK_UNITS[task].strip("[]").split(",")]
+def _task_units(desc) -> list[str]:
+    return [u.strip() for u in task_units(desc).strip("[]").split(",")]
 
 
 def _work(fn: ca.Function) -> dict[str, int]:
@@ -287,7 +287,7 @@ def paper_experiment(model: RobotModel, path: Path = PAPER_EXPERIMENT) -> DemoEx
         return None
     n = model.description.dof
     unit = {"deg": math.pi / 180.0, "rad": 1.0}[main.get("angle_unit", "rad")]
-    scale = [unit if u == "rad" else 1.0 for u in _task_units(model.description.task)]
+    scale = [unit if u == "rad" else 1.0 for u in _task_units(model.description)]
     gains_doc = tomllib.loads((path.parent / main["gains"]).read_text())["gains"]
     gains = {e["name"]: _diagonal(gains_doc.get(e["name"], 0.0), n)[:e["size"]]
              for e in gain_layout(n)}
@@ -322,7 +322,7 @@ def firmware_context(model: RobotModel, functions: dict[str, ca.Function],
     specs = {s.name: s for s in law_specs(model)}
     state_port = specs["cso_law_init"].outputs[0]
     layout = gain_layout(n)
-    units = _task_units(desc.task)
+    units = _task_units(desc)
     kernels = {"double": {"init": _kernel(functions["cso_law_init"], f"{name}_controller.h"),
                           "step": _kernel(functions["cso_step_kernel"], f"{name}_controller.h")}}
     if single is not None:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from derive.model import RobotModel
+from derive.task import task_of
 
 from .bridge import SxConverter
 
@@ -39,13 +40,12 @@ class FunctionSpec:
     outputs: tuple[Port, ...]
 
 
-TASK_UNITS = {"planar": "[m, m, rad]", "planar_position": "[m, m]",
-              "spatial_position": "[m, m, m]", "spatial_zyz": "[m, m, m, rad, rad, rad]",
-              "spatial_rpy": "[m, m, m, rad, rad, rad]"}
+def task_units(desc) -> str:
+    """The unit of each task coordinate (derive.task), as "[m, m, rad]"."""
+    return "[" + ", ".join(task_of(desc.task).units(desc.joints)) + "]"
 
 
-def _ports(n: int, task: str) -> dict[str, Port]:
-    tu = TASK_UNITS[task]
+def _ports(n: int, tu: str) -> dict[str, Port]:
     return {
         "q": Port("q", n, 1, "rad", "joint positions"),
         "qd": Port("qd", n, 1, "rad/s", "joint velocities"),
@@ -80,7 +80,7 @@ def _ports(n: int, task: str) -> dict[str, Port]:
 def function_specs(model: RobotModel) -> tuple[FunctionSpec, ...]:
     """The model functions, in emission order, with their documented ports."""
     n = model.description.dof
-    p = _ports(n, model.description.task)
+    p = _ports(n, task_units(model.description))
     y = Port("Y", n, len(model.theta), "mixed (per column of theta)",
              "regressor: Y theta = H qdd + C qd + D qd + g (Property 3)")
 
@@ -212,14 +212,6 @@ def coriolis_times_velocity(H: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
     return ca.jtimes(Hqd, q, qd) - 0.5 * ca.gradient(ca.dot(qd, Hqd), q)
 
 
-def _task_rows(model: RobotModel, geometric: ca.SX) -> ca.SX:
-    """The rows of the 6 x n geometric Jacobian [v; ω] that the task coordinates use."""
-    task = model.description.task
-    if task == "planar":
-        return ca.vertcat(geometric[0:2, :], geometric[5, :])
-    return geometric[:{"planar_position": 2, "spatial_position": 3}.get(task, 6), :]
-
-
 def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     """The function set of a general chain: SymPy's x, J_A, H, g; the rest by CasADi.
 
@@ -256,7 +248,7 @@ def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     D = conv.matrix(dyn.friction)
     C = christoffel_coriolis(H, q, qd)
     bias = coriolis_times_velocity(H, q, qd) + ca.mtimes(D, qd) + g
-    geometric = _task_rows(model, conv.matrix(kin.geometric_jacobian))
+    geometric = conv.matrix(kin.task_geometric)
     representation = (conv.scalar(kin.orientation.singularity_measure)
                       if kin.orientation is not None else ca.SX(1.0))
     sx_values = {

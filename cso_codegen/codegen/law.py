@@ -32,7 +32,7 @@ import casadi as ca
 from derive.model import RobotModel
 
 from .bridge import SxConverter
-from .functions import TASK_UNITS, FunctionSpec, Port, task_kinematics
+from .functions import FunctionSpec, Port, task_kinematics, task_units
 
 OBSERVER_START = {"measured": 0.0, "desired": 1.0}
 GAIN_BLOCKS = ("Kp", "Lambda_x", "Lambda_z", "K_beta", "K_gamma")
@@ -78,7 +78,7 @@ def _split_gains(gains: ca.SX, n: int) -> dict[str, ca.SX]:
 
 def law_specs(model: RobotModel) -> tuple[FunctionSpec, ...]:
     n = model.description.dof
-    tu = TASK_UNITS[model.description.task]
+    tu = task_units(model.description)
     n_gains = 5 * n + 3
 
     def v(name, meaning, unit="", rows=n):

@@ -27,6 +27,7 @@ from .artifacts import ArtifactError, find_artifacts
 from .control_observer import OBSERVER_STARTS, BackwardDifferenceController, ControlObserver
 from .gains import DATA, Gains, load_gains
 from .plant import Plant
+from .task import task_angle_mask
 from .trajectory import QuinticTrajectory
 
 PAPER_EXPERIMENT = DATA / "paper_experiment.toml"
@@ -39,15 +40,6 @@ RECORDED_SERIES = ("q", "qd", "q_measured", "x_measured", "z", "xhat_dot", "s", 
 
 class ExperimentError(ValueError):
     """An experiment file breaks a rule; the message names the file, the field and the rule."""
-
-
-def task_angle_mask(manifest: dict) -> np.ndarray:
-    """Which task coordinates are angles, from the unit of ``fk``'s output ("[m, m, rad]")."""
-    for entry in manifest["functions"]:
-        if entry["name"] == "fk":
-            units = entry["outputs"][0]["unit"].strip("[]").split(",")
-            return np.array([u.strip() == "rad" for u in units])
-    raise ArtifactError(f"{manifest.get('robot')}: the manifest has no fk function")
 
 
 @dataclass(frozen=True)

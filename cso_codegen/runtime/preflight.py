@@ -32,14 +32,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-EXIT_OK, EXIT_REFUSED, EXIT_BAD_INPUT = 0, 1, 2
+from .task import task_angle_mask, wrapping_angles
 
-#: task kind → indices of the task coordinates that are angles wrapping at ±π
-WRAPPING_ANGLES = {"planar": (), "planar_position": (), "spatial_position": (),
-                   "spatial_zyz": (3, 5), "spatial_rpy": (3, 5)}
-#: task kind → indices of all angle coordinates (their errors are wrapped in the IK)
-ANGLES = {"planar": (2,), "planar_position": (), "spatial_position": (),
-          "spatial_zyz": (3, 4, 5), "spatial_rpy": (3, 4, 5)}
+EXIT_OK, EXIT_REFUSED, EXIT_BAD_INPUT = 0, 1, 2
 
 
 class PreflightError(ValueError):
@@ -95,10 +90,11 @@ def wrap(angle):
     return (np.asarray(angle) + math.pi) % (2 * math.pi) - math.pi
 
 
-def task_error(task: str, x_d: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """x_d − x with angle coordinates wrapped (the IK must not chase 2π jumps)."""
+def task_error(wrapping: Sequence[int], x_d: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """x_d − x with the wrapping angles' errors wrapped (the IK must not chase 2π jumps
+    of atan2); φ of a planar arm and joint coordinates are continuous, never wrapped."""
     e = np.asarray(x_d, dtype=float) - np.asarray(x, dtype=float)
-    idx = list(ANGLES[task])
+    idx = list(wrapping)
     if idx:
         e[idx] = wrap(e[idx])
     return e
@@ -107,10 +103,10 @@ def task_error(task: str, x_d: np.ndarray, x: np.ndarray) -> np.ndarray:
 def solve_ik(robot, x_d: np.ndarray, q0: np.ndarray, *, tol: float = 1e-10,
              iterations: int = 100, damping: float = 1e-3) -> tuple[np.ndarray, float]:
     """q with f(q) ≈ x_d by damped least squares from q0; returns (q, residual)."""
-    task = robot.manifest["task"]
+    wrapping = wrapping_angles(robot.manifest)
     q = np.array(q0, dtype=float)
     for _ in range(iterations):
-        e = task_error(task, x_d, robot.fk(q))
+        e = task_error(wrapping, x_d, robot.fk(q))
         residual = float(np.max(np.abs(e)))
         if residual < tol:
             return q, residual
@@ -121,7 +117,7 @@ def solve_ik(robot, x_d: np.ndarray, q0: np.ndarray, *, tol: float = 1e-10,
             continue
         step = J.T @ np.linalg.solve(J @ J.T + damping**2 * np.eye(len(e)), e)
         q = q + step
-    e = task_error(task, x_d, robot.fk(q))
+    e = task_error(wrapping, x_d, robot.fk(q))
     return q, float(np.max(np.abs(e)))
 
 
@@ -143,6 +139,61 @@ def _as_samples(trajectory_samples, n: int) -> tuple[np.ndarray, np.ndarray]:
     return t, x_d
 
 
+def joint_limits(robot) -> tuple[np.ndarray, np.ndarray]:
+    """(lower, upper) of every joint, from the manifest's plant data."""
+    joints = robot.manifest["plant"]["joints"]
+    return (np.array([float(j["lower"]) for j in joints]),
+            np.array([float(j["upper"]) for j in joints]))
+
+
+def _measures(robot, q_all: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Conditioning of J_A, of the geometric task rows, and the representation measure."""
+    conditioning = robot.conditioning.batch(q_all)[:, 0]
+    if "singularity" in robot.functions:
+        kinematic, representation = (a[:, 0] for a in robot.singularity.batch(q_all))
+        return conditioning, kinematic, representation
+    return conditioning, conditioning.copy(), np.ones(len(q_all))
+
+
+def _singularity(report: PreflightReport, k: int) -> str | None:
+    """The failing part of the conditioning at sample k, as true inequalities."""
+    thr = report.threshold
+    kin, rep, cond = report.kinematic[k], report.representation[k], report.conditioning[k]
+    parts = []
+    if not kin >= thr:
+        parts.append(f"kinematic singularity (conditioning of the geometric Jacobian's "
+                     f"task rows {kin:.4g} < {thr:g})")
+    if not rep >= thr:
+        parts.append(f"representation singularity (measure {rep:.4g} < {thr:g}; for ZYZ "
+                     f"the tool z axis, for RPY the tool x axis is near vertical)")
+    if not parts and not cond >= thr:
+        cause = ("the orientation representation: T(phi)^-1 in J_A grows as 1/measure^2 "
+                 "near its singularity" if rep < 1.0 else "the task Jacobian")
+        parts.append(f"ill-conditioned analytical Jacobian (conditioning {cond:.4g} < "
+                     f"{thr:g}, while the geometric part's {kin:.4g} >= {thr:g} and the "
+                     f"representation measure {rep:.4g} >= {thr:g}: {cause})")
+    return " and ".join(parts) if parts else None
+
+
+def _problem(report: PreflightReport, k: int, lower: np.ndarray, upper: np.ndarray,
+             ik_tolerance: float, branch_margin: float) -> str | None:
+    """What is wrong at sample k, first cause only; None if nothing is."""
+    where = f"at t = {report.t[k]:.3f} s, pose x_d = {_pose(report.x_d[k])}"
+    q = report.q[k]
+    if report.residual[k] > ik_tolerance:
+        return f"{where}: not reachable (inverse kinematics residual {report.residual[k]:.3g})"
+    singular = _singularity(report, k)
+    if singular is not None:
+        return f"{where}: {singular} at q = {_pose(q)} rad"
+    if report.branch_distance[k] < branch_margin:
+        return (f"{where}: an orientation angle is {report.branch_distance[k]:.3g} rad "
+                f"from its branch cut at +-pi (x jumps by 2 pi there)")
+    bad = [i + 1 for i in range(len(q)) if not lower[i] - 1e-9 <= q[i] <= upper[i] + 1e-9]
+    if bad:
+        return f"{where}: joint(s) {bad} past their limits at q = {_pose(q)}"
+    return None
+
+
 def check_trajectory(robot, trajectory_samples, threshold: float, *,
                      q_guess: Sequence[float] | None = None, branch_margin: float = 0.1,
                      ik_tolerance: float = 1e-8) -> PreflightReport:
@@ -157,53 +208,24 @@ def check_trajectory(robot, trajectory_samples, threshold: float, *,
     if not (math.isfinite(threshold) and 0.0 <= threshold < 1.0):
         raise PreflightError(f"threshold must be in [0, 1), got {threshold!r}")
     n = robot.dof
-    task = robot.manifest["task"]
     t, x_d = _as_samples(trajectory_samples, n)
-    joints = robot.manifest["plant"]["joints"]
-    lower = np.array([float(j["lower"]) for j in joints])
-    upper = np.array([float(j["upper"]) for j in joints])
+    lower, upper = joint_limits(robot)
     if q_guess is None:
-        mid = np.where(np.isfinite(lower) & np.isfinite(upper), (lower + upper) / 2, 0.0)
-        q_guess = mid
+        q_guess = np.where(np.isfinite(lower) & np.isfinite(upper), (lower + upper) / 2, 0.0)
     q_now = np.asarray(q_guess, dtype=float).reshape(n)
-    has_split = "singularity" in robot.functions
-    count = t.size
-    q_all = np.empty((count, n))
-    residual = np.empty(count)
-    for k in range(count):
+    q_all, residual = np.empty((t.size, n)), np.empty(t.size)
+    for k in range(t.size):
         q_now, residual[k] = solve_ik(robot, x_d[k], q_now)
         q_all[k] = q_now
-    conditioning = robot.conditioning.batch(q_all)[:, 0]
-    if has_split:
-        kinematic, representation = (a[:, 0] for a in robot.singularity.batch(q_all))
-    else:
-        kinematic, representation = conditioning.copy(), np.ones(count)
-    wrapping = list(WRAPPING_ANGLES[task])
+    wrapping = wrapping_angles(robot.manifest)
     branch = (math.pi - np.abs(wrap(x_d[:, wrapping]))).min(axis=1) if wrapping else (
-        np.full(count, math.inf))
+        np.full(t.size, math.inf))
     report = PreflightReport(robot.name, float(threshold), t, x_d, q_all, residual,
-                             conditioning, kinematic, representation, branch)
-    for k in range(count):
-        where = f"at t = {t[k]:.3f} s, pose x_d = {_pose(x_d[k])}"
-        if residual[k] > ik_tolerance:
-            report.problems.append(f"{where}: not reachable (inverse kinematics residual "
-                                   f"{residual[k]:.3g})")
-        elif representation[k] < threshold:
-            report.problems.append(f"{where}: representation singularity (measure "
-                                   f"{representation[k]:.4g} < {threshold:g}; for ZYZ the "
-                                   f"tool z axis, for RPY the tool x axis is near vertical)")
-        elif kinematic[k] < threshold or not conditioning[k] >= threshold:
-            report.problems.append(f"{where}: kinematic singularity (conditioning "
-                                   f"{conditioning[k]:.4g}, geometric {kinematic[k]:.4g} < "
-                                   f"{threshold:g}) at q = {_pose(q_all[k])} rad")
-        elif branch[k] < branch_margin:
-            report.problems.append(f"{where}: an orientation angle is {branch[k]:.3g} rad "
-                                   f"from its branch cut at +-pi (x jumps by 2 pi there)")
-        elif np.any(q_all[k] < lower - 1e-9) or np.any(q_all[k] > upper + 1e-9):
-            bad = [i + 1 for i in range(n) if not lower[i] - 1e-9 <= q_all[k, i]
-                   <= upper[i] + 1e-9]
-            report.problems.append(f"{where}: joint(s) {bad} past their limits at q = "
-                                   f"{_pose(q_all[k])}")
+                             *_measures(robot, q_all), branch)
+    for k in range(t.size):
+        problem = _problem(report, k, lower, upper, ik_tolerance, branch_margin)
+        if problem is not None:
+            report.problems.append(problem)
     return report
 
 
@@ -260,7 +282,7 @@ def main(argv: list[str] | None = None) -> int:
                                          f"coordinates, got {len(getattr(args, name))}")
             scale = np.ones(robot.dof)
             if args.angle_unit == "deg":
-                scale[list(ANGLES[robot.manifest["task"]])] = math.pi / 180
+                scale[task_angle_mask(robot.manifest)] = math.pi / 180
             trajectory = QuinticTrajectory(tuple(np.array(args.start) * scale),
                                            tuple(np.array(args.goal) * scale), args.t_final)
             if guess is not None and args.angle_unit == "deg":
@@ -268,9 +290,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.samples < 2:
             raise PreflightError(f"--samples must be at least 2, got {args.samples}")
         t = np.linspace(0.0, trajectory.t_final, args.samples)
-        x_d = np.atleast_2d(trajectory.sample(t)[0])
-        if x_d.shape[0] != t.size:
-            x_d = x_d.T
+        x_d = trajectory.sample(t)[0]
         report = check_trajectory(robot, (t, x_d), args.threshold, q_guess=guess)
     except (PreflightError, ValueError, RuntimeError) as exc:
         print(f"error: {exc}", file=sys.stderr)
