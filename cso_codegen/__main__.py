@@ -1,4 +1,4 @@
-"""`python -m cso_codegen COMMAND`: bench, simulate, check-trajectory."""
+"""`python -m cso_codegen COMMAND`: bench, simulate, check-trajectory, experiment."""
 
 from __future__ import annotations
 
@@ -10,6 +10,8 @@ COMMANDS = {
     "simulate": ("cso_codegen.runtime.simulate", "run the paper's experiment in simulation"),
     "check-trajectory": ("cso_codegen.runtime.preflight",
                          "singularity pre-flight of a desired trajectory (Remark 1)"),
+    "experiment": ("cso_codegen.runtime.default_experiment",
+                   "init: write a default experiment for a robot as editable TOML"),
 }
 
 

@@ -146,7 +146,7 @@ def joint_limits(robot) -> tuple[np.ndarray, np.ndarray]:
             np.array([float(j["upper"]) for j in joints]))
 
 
-def _measures(robot, q_all: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def singularity_measures(robot, q_all: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Conditioning of J_A, of the geometric task rows, and the representation measure."""
     conditioning = robot.conditioning.batch(q_all)[:, 0]
     if "singularity" in robot.functions:
@@ -221,7 +221,7 @@ def check_trajectory(robot, trajectory_samples, threshold: float, *,
     branch = (math.pi - np.abs(wrap(x_d[:, wrapping]))).min(axis=1) if wrapping else (
         np.full(t.size, math.inf))
     report = PreflightReport(robot.name, float(threshold), t, x_d, q_all, residual,
-                             *_measures(robot, q_all), branch)
+                             *singularity_measures(robot, q_all), branch)
     for k in range(t.size):
         problem = _problem(report, k, lower, upper, ik_tolerance, branch_margin)
         if problem is not None:

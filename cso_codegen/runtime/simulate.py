@@ -30,6 +30,7 @@ import numpy as np
 
 from .artifacts import ArtifactError
 from .control_observer import OBSERVER_STARTS
+from .default_experiment import DefaultExperimentError, write_default_experiment
 from .experiment import (
     PAPER_EXPERIMENT,
     ExperimentError,
@@ -52,8 +53,10 @@ def _parser() -> argparse.ArgumentParser:
         description="Close the control-observer loop on the simulated robot (the paper's "
                     "Section 4 by default) and write metrics.json, timeseries.npz and "
                     "the paper's Figs. 3-5 as PNG.")
-    parser.add_argument("--experiment", type=Path, default=PAPER_EXPERIMENT, metavar="FILE",
-                        help="experiment TOML (default: the shipped paper_experiment.toml)")
+    parser.add_argument("--experiment", type=Path, default=None, metavar="FILE",
+                        help="experiment TOML (default: the shipped paper_experiment.toml; "
+                             "with --robot of another robot, that robot's default "
+                             "experiment, written to OUT/experiment/)")
     parser.add_argument("--robot", metavar="NAME",
                         help="generated robot to use instead of the experiment's")
     parser.add_argument("--gains", type=Path, metavar="FILE",
@@ -147,6 +150,21 @@ def _move_into(source: Path, target: Path) -> None:
             shutil.move(str(path), str(dest))
 
 
+def _default_experiment_file(robot: str | None, out: Path, say) -> Path:
+    """The paper's experiment, or for another robot its default one (written to out)."""
+    from .loader import load_robot
+
+    if robot is None or robot == load_experiment(PAPER_EXPERIMENT).robot:
+        return PAPER_EXPERIMENT
+    path, _ = write_default_experiment(load_robot(robot), out / "experiment")
+    say(f"no --experiment: the default experiment of {robot} (start pose away from "
+        f"singularities, starting gains), written to {path}; plant from the description:")
+    for line in path.read_text().splitlines():
+        if line.startswith("#   "):
+            print(line[1:], flush=True)
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     start = time.perf_counter()
@@ -158,13 +176,15 @@ def main(argv: list[str] | None = None) -> int:
     from .plant import Plant
 
     try:
+        if args.experiment is None:
+            args.experiment = _default_experiment_file(args.robot, args.out, say)
         experiment = load_experiment(args.experiment, robot=args.robot)
         if args.observer_start:
             experiment = replace(experiment, observer_start=args.observer_start)
         gains = load_gains(args.gains) if args.gains else experiment.gains()
         robot = load_robot(experiment.robot)
         gains.vector(robot.dof, robot.manifest["controller"]["gain_layout"])
-    except (ExperimentError, GainsError, ArtifactError) as exc:
+    except (ExperimentError, GainsError, ArtifactError, DefaultExperimentError) as exc:
         sys.stderr.write(f"error: {exc}\n")
         return EXIT_BAD_INPUT
     say(f"robot {robot.name} ({robot.backend}), gains {gains.source}, "

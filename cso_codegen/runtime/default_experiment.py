@@ -1,0 +1,230 @@
+"""A default experiment for any generated robot, built from the robot itself.
+
+`python -m cso_codegen experiment init --robot NAME` writes it as two editable TOML
+files (experiment and gains, the format of ``data/paper_experiment.toml``);
+`python -m cso_codegen simulate --robot NAME` without ``--experiment`` runs it.
+
+- **Start pose q₀**: inside the joint limits and well away from singularities. Joint
+  configurations are drawn (fixed seed) in the middle 60 % of each joint's range (±π for
+  unlimited ones) and scored with the pre-flight's measures: the smallest of the
+  conditioning of J, of the geometric task rows and of the representation measure, and
+  the distance of the wrapping angles to ±π. The best one whose move passes the
+  pre-flight (threshold ``PREFLIGHT_THRESHOLD``) is taken.
+- **Move**: q₁ = q₀ + 10 % of each joint's range, with alternating signs; x_d is the
+  rest-to-rest quintic from f(q₀) to f(q₁) in ``T_FINAL`` s, held for one more second.
+  The arm starts at rest on the reference: x(0) = x_d(0).
+- **Plant**: the description's, as the manifest states it (torque per volt, voltage
+  limit, encoder counts, rotor inertia, friction per joint); written into the
+  experiment file as comments, since a URDF cannot give all of them.
+- **Gains** (a starting rule until a tuner is run): the task-space gains are the paper's
+  averages, Λ_x = Λ_z = 24 I, K_β = 10 I, K_γ = 0.08 I, k_d = 30, k = 0.01, exact sign;
+  the joint gain K_p,i = κ H_ii(q₀) / (torque per volt)_i with κ = 100 1/s, the rate at
+  which the paper's K_p = 8 acts on its A465's shoulder and elbow (80 and 136 1/s). The
+  inertia H(q₀) only seeds this first guess; it never enters the controller.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .preflight import check_trajectory, joint_limits, singularity_measures, wrap
+from .task import task_names, wrapping_angles
+from .trajectory import QuinticTrajectory
+
+PREFLIGHT_THRESHOLD = 0.05
+T_FINAL = 3.0
+HOLD = 1.0
+SAMPLE_PERIOD = 0.001
+MOVE_SHARE = 0.10
+CANDIDATES = 400
+KAPPA = 100.0
+TASK_GAINS = {"Lambda_x": 24.0, "Lambda_z": 24.0, "K_beta": 10.0, "K_gamma": 0.08}
+SCALAR_GAINS = {"k_d": 30.0, "k": 0.01, "sign_eps": 0.0}
+
+
+class DefaultExperimentError(ValueError):
+    """No start pose and move of the robot passes the pre-flight."""
+
+
+@dataclass(frozen=True)
+class DefaultExperiment:
+    """The pieces of a default experiment (SI units)."""
+
+    robot: str
+    q_start: np.ndarray
+    q_goal: np.ndarray
+    trajectory: QuinticTrajectory
+    duration: float
+    gains: dict
+    score: float  # the smallest singularity measure along the move
+
+
+def _ranges(robot) -> tuple[np.ndarray, np.ndarray]:
+    lower, upper = joint_limits(robot)
+    finite = np.isfinite(lower) & np.isfinite(upper)
+    return np.where(finite, lower, -math.pi), np.where(finite, upper, math.pi)
+
+
+def _scores(robot, q: np.ndarray) -> np.ndarray:
+    """min(conditioning, kinematic, representation, branch distance / π) per row."""
+    conditioning, kinematic, representation = singularity_measures(robot, q)
+    score = np.minimum(np.minimum(conditioning, kinematic), representation)
+    wrapping = wrapping_angles(robot.manifest)
+    if wrapping:
+        x = robot.fk.batch(q)
+        branch = (math.pi - np.abs(wrap(x[:, wrapping]))).min(axis=1) / math.pi
+        score = np.minimum(score, branch)
+    return np.where(np.isfinite(score), score, 0.0)
+
+
+def starting_gains(robot, q0: np.ndarray) -> dict:
+    """The documented starting rule (module docstring) as a ``[gains]`` table."""
+    tpv = np.array([float(j["torque_per_volt"]) for j in robot.manifest["plant"]["joints"]])
+    kp = KAPPA * np.diag(robot.inertia(q0)) / tpv
+    return {"Kp": [float(f"{v:.4g}") for v in kp], **TASK_GAINS, **SCALAR_GAINS}
+
+
+def build_default_experiment(robot) -> DefaultExperiment:
+    """Start pose, move and gains for ``robot`` (a loaded generated robot)."""
+    lower, upper = _ranges(robot)
+    mid, span = (lower + upper) / 2, upper - lower
+    rng = np.random.default_rng(0)
+    q = mid + (rng.random((CANDIDATES, robot.dof)) - 0.5) * 0.6 * span
+    q = np.vstack([mid, q])
+    signs = np.where(np.arange(robot.dof) % 2 == 0, 1.0, -1.0)
+    t = np.linspace(0.0, T_FINAL, 61)
+    scores = _scores(robot, q)
+    for k in np.argsort(-scores)[:20]:
+        q0 = q[k]
+        q1 = np.clip(q0 + MOVE_SHARE * span * signs, lower + 0.1 * span, upper - 0.1 * span)
+        trajectory = QuinticTrajectory(tuple(robot.fk(q0)), tuple(robot.fk(q1)), T_FINAL)
+        report = check_trajectory(robot, (t, trajectory.sample(t)[0]), PREFLIGHT_THRESHOLD,
+                                  q_guess=q0)
+        if report.ok:
+            score = float(np.min(np.minimum(report.conditioning, report.representation)))
+            return DefaultExperiment(robot.name, q0, q1, trajectory, T_FINAL + HOLD,
+                                     starting_gains(robot, q0), score)
+    raise DefaultExperimentError(
+        f"{robot.name}: no start pose inside the joint limits whose default move passes the "
+        f"pre-flight at threshold {PREFLIGHT_THRESHOLD} (tried the 20 best of "
+        f"{CANDIDATES + 1}); write an experiment file by hand")
+
+
+def _numbers(values) -> str:
+    values = np.asarray(values, dtype=float)
+    return "[" + ", ".join(f"{v:.10g}" for v in values) + "]"
+
+
+def _gain_value(value) -> str:
+    return _numbers(value) if isinstance(value, list) else f"{value:g}"
+
+
+def experiment_files(robot, default: DefaultExperiment, gains_name: str) -> tuple[str, str]:
+    """(experiment TOML, gains TOML) texts; SI units (rad: prismatic joints' guesses
+    are in m, which an ``angle_unit = "deg"`` file would scale)."""
+    names = ", ".join(task_names(robot.manifest))
+    traj = default.trajectory
+    plant_lines = [f"#   {j['name']}: torque_per_volt {j['torque_per_volt']:g} N m/V, "
+                   f"voltage_limit {j['voltage_limit']:g} V, encoder_counts "
+                   f"{j['encoder_counts']}, rotor_inertia {j['rotor_inertia']:g} kg m^2, "
+                   f"viscous {j['viscous_friction']:g} N m s/rad, coulomb "
+                   f"{j['coulomb_friction']:g} N m"
+                   for j in robot.manifest["plant"]["joints"]]
+    experiment = "\n".join([
+        f"# Default experiment for {robot.name}, built from the robot itself",
+        "# (python -m cso_codegen experiment init; rules: cso_codegen/runtime/"
+        "default_experiment.py).",
+        f"# Task x = [{names}]; SI units (m, rad).",
+        f"# Start q0 inside the joint limits, best singularity measure; move: q1 = q0 + "
+        f"{MOVE_SHARE:.0%} of each joint's range (alternating signs),",
+        f"# x_d from f(q0) to f(q1) in {T_FINAL:g} s (smallest measure along it "
+        f"{default.score:.3g}).",
+        "# Plant: from the description (defaults a URDF cannot give are the reader's, "
+        "see the description's sources):",
+        *plant_lines,
+        "",
+        "[experiment]",
+        f'robot = "{robot.name}"',
+        f'gains = "{gains_name}"',
+        f"duration = {default.duration:g}",
+        f"sample_period = {SAMPLE_PERIOD:g}",
+        'observer_start = "desired"',
+        'angle_unit = "rad"',
+        "",
+        "[initial]",
+        f"pose = {_numbers(traj.start)}",
+        f"joint_guess = {_numbers(default.q_start)}",
+        "",
+        "[trajectory]",
+        f"start = {_numbers(traj.start)}",
+        f"goal = {_numbers(traj.goal)}",
+        f"t_final = {traj.t_final:g}",
+        "",
+        "[plant]",
+        "coulomb = true",
+        "substeps = 1",
+        "quantize = true",
+        "",
+        "[metrics]",
+        "settle_time = 1.0",
+        "position_band = 0.001",
+        f"orientation_band = {math.radians(0.5):.6g}",
+        ""])
+    gains = "\n".join([
+        f"# Starting gains for {robot.name} (no tuner run yet): task-space gains are the "
+        "paper's averages;",
+        f"# Kp_i = {KAPPA:g} 1/s * H_ii(q0) / torque_per_volt_i (default_experiment.py).",
+        "",
+        "[gains]",
+        *[f"{k} = {_gain_value(v)}" for k, v in default.gains.items()],
+        ""])
+    return experiment, gains
+
+
+def write_default_experiment(robot, folder: Path) -> tuple[Path, Path]:
+    """Write ``<robot>_experiment.toml`` and ``<robot>_gains.toml`` into ``folder``."""
+    default = build_default_experiment(robot)
+    gains_name = f"{robot.name}_gains.toml"
+    experiment, gains = experiment_files(robot, default, gains_name)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = folder / f"{robot.name}_experiment.toml", folder / gains_name
+    paths[0].write_text(experiment)
+    paths[1].write_text(gains)
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m cso_codegen experiment init --robot NAME [--out DIR]`."""
+    from .artifacts import ArtifactError
+    from .loader import load_robot
+
+    parser = argparse.ArgumentParser(
+        prog="python -m cso_codegen experiment",
+        description="init: write a default experiment (start pose away from singularities, "
+                    "a stated move, the plant of the description, starting gains) for a "
+                    "generated robot as editable TOML files.")
+    parser.add_argument("action", choices=("init",))
+    parser.add_argument("--robot", required=True, metavar="NAME", help="generated robot")
+    parser.add_argument("--out", type=Path, default=Path("."), metavar="DIR",
+                        help="folder for <robot>_experiment.toml and <robot>_gains.toml "
+                             "(default: .)")
+    args = parser.parse_args(argv)
+    try:
+        robot = load_robot(args.robot)
+        paths = write_default_experiment(robot, args.out)
+    except (ArtifactError, DefaultExperimentError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {paths[0]} and {paths[1]}")
+    print(paths[0].read_text().split("\n\n")[0])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
