@@ -244,11 +244,6 @@ def _orientation(desc: RobotDescription, sym: ModelSymbols, rep: str | None,
     return zyz(R) if rep == "zyz" else rpy(R)
 
 
-def _unit_rows(rows: sp.Matrix) -> sp.Matrix:
-    return sp.Matrix.vstack(*[rows[i, :] / sp.sqrt(sum(v**2 for v in rows[i, :]))
-                              for i in range(rows.rows)])
-
-
 def derive_spatial_kinematics(desc: RobotDescription, sym: ModelSymbols) -> SpatialKinematics:
     """x and J_A for the named task coordinates of ``desc`` (derive.task).
 
@@ -256,7 +251,9 @@ def derive_spatial_kinematics(desc: RobotDescription, sym: ModelSymbols) -> Spat
     rows (augmented task): q_k and e_kᵀ. ``task_geometric`` is the square matrix whose
     conditioning tells a kinematic singularity from a representation one: the same rows
     with ω in place of T⁻¹ ω, for a task with all three angles of its representation (or
-    the planar φ), and the unit-normalised rows of T⁻¹ times J_ω for a subset of them.
+    the planar φ). A subset of a representation's angles has no such split (its rows of
+    T⁻¹ J_ω mix the two): there it is J_A itself, and the representation measure alone
+    tells the representation's singularity.
     """
     frames, p, R = chain_frames(desc, sym)
     n = desc.dof
@@ -272,7 +269,7 @@ def derive_spatial_kinematics(desc: RobotDescription, sym: ModelSymbols) -> Spat
         angle_rows, omega_rows = jw[2:3, :], jw[2:3, :]
     elif rep is not None:
         angle_rows = orient.rate_map_inverse * jw
-        omega_rows = jw if len(chosen) == 3 else _unit_rows(orient.rate_map_inverse) * jw
+        omega_rows = jw if len(chosen) == 3 else angle_rows
     x, jac, kin_rows = [], [], []
     for c in task.coordinates:
         if c in POSITION:

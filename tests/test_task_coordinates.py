@@ -1,0 +1,208 @@
+"""Task coordinates by name (derive.task): any task size, augmented tasks, own arms.
+
+Two arms written as DH tables for these tests (tests/data): a five-axis arm tracking
+[px, py, pz, roll, pitch], and the seven-axis Franka Panda (published modified-DH
+geometry) with the augmented task [pose in RPY; q3] (extended Jacobian, 7 x 7). Each is
+derived and checked against Pinocchio built from the same description: H, g, the tool
+position, the analytical Jacobian's position rows against the geometric ones, its angle
+rows against finite differences of Pinocchio's own roll-pitch-yaw of the frame rotation
+(``pin.rpy.matrixToRpy``), and the unit row of the joint coordinate. The augmented
+Jacobian's own singularity (where the pose rows lose rank on the joints other than q3,
+although the arm's 6 x 7 Jacobian has full rank) must show in the conditioning and the
+pre-flight's kinematic measure. Finally each arm's default experiment (built from the
+robot alone) runs in closed loop and converges.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cso_codegen.codegen.functions import build_functions
+from derive import DescriptionError, derive_model, load_description
+from derive.description import parse_description
+
+pin = pytest.importorskip("pinocchio", reason="the referee needs Pinocchio (pip package 'pin')")
+from pinocchio_reference import Reference  # noqa: E402
+
+DATA = Path(__file__).parent / "data"
+ARMS = {"arm5": DATA / "arm5_dh.toml", "panda_dh": DATA / "panda_dh.toml"}
+
+
+@pytest.fixture(scope="module", params=sorted(ARMS))
+def arm(request):
+    desc = load_description(ARMS[request.param])
+    return desc, build_functions(derive_model(desc), desc.name), Reference.from_description(desc)
+
+
+def _poses(desc, count, seed):
+    rng = np.random.default_rng(seed)
+    lower = np.array([j.lower for j in desc.joints])
+    upper = np.array([j.upper for j in desc.joints])
+    mid, span = (lower + upper) / 2, upper - lower
+    return mid + (rng.random((count, desc.dof)) - 0.5) * 0.8 * span
+
+
+def _value(fn, *args):
+    return np.array(fn(*args), dtype=float)
+
+
+def _pin_rpy(ref, q):
+    return pin.rpy.matrixToRpy(ref.tool_placement(q).rotation)
+
+
+def test_fk_and_jacobian_against_pinocchio(arm):
+    desc, fns, ref = arm
+    coords = desc.task.split(",")
+    angles = [i for i, c in enumerate(coords) if c in ("roll", "pitch", "yaw")]
+    checked = 0
+    for q in _poses(desc, 40, 1):
+        if float(fns["singularity"](q)[1]) < 0.2:
+            continue  # T(φ)⁻¹ large: finite differences of the angles are inaccurate
+        x, J = _value(fns["fk"], q).ravel(), _value(fns["jacobian"], q)
+        rpy = _pin_rpy(ref, q)
+        if np.abs(np.abs(rpy[[0, 2]]) - math.pi).min() < 0.2:
+            continue  # near the branch cut of roll and yaw
+        np.testing.assert_allclose(x[:3], ref.tool_placement(q).translation, atol=1e-9)
+        np.testing.assert_allclose(J[:3], ref.tool_jacobian(q)[:3], atol=1e-9)
+        names = ("roll", "pitch", "yaw")
+        np.testing.assert_allclose(x[angles], [rpy[names.index(coords[i])] for i in angles],
+                                   atol=1e-9)
+        h = 1e-6
+        fd = np.column_stack([(_pin_rpy(ref, q + h * e) - _pin_rpy(ref, q - h * e)) / (2 * h)
+                              for e in np.eye(desc.dof)])
+        np.testing.assert_allclose(J[angles], fd[[names.index(coords[i]) for i in angles]],
+                                   atol=1e-6)
+        for i, c in enumerate(coords):
+            if c.startswith("q:"):
+                k = [j.name for j in desc.joints].index(c[2:])
+                assert x[i] == q[k] and np.array_equal(J[i], np.eye(desc.dof)[k])
+        np.testing.assert_allclose(_value(fns["inertia"], q), ref.inertia(q), atol=1e-9)
+        np.testing.assert_allclose(_value(fns["gravity"], q).ravel(), ref.gravity(q),
+                                   atol=1e-9)
+        checked += 1
+    assert checked >= 15
+
+
+def test_augmented_jacobian_singularity_is_seen():
+    """Panda: along a line in joint space det [J_g; e3ᵀ] (Pinocchio's J_g) changes sign;
+    at the root the conditioning and the kinematic measure vanish, while the arm's own
+    6 x 7 Jacobian keeps full rank (a singularity of the augmentation only)."""
+    desc = load_description(ARMS["panda_dh"])
+    fns = build_functions(derive_model(desc), desc.name)
+    ref = Reference.from_description(desc)
+    e3 = np.eye(7)[2]
+
+    def det(q):
+        return np.linalg.det(np.vstack([ref.tool_jacobian(q), e3]))
+
+    found = 0
+    for qa, qb in zip(_poses(desc, 30, 2), _poses(desc, 30, 3)):
+        if det(qa) * det(qb) > 0:
+            continue
+        lo, hi = 0.0, 1.0
+        for _ in range(60):
+            mid = (lo + hi) / 2
+            if det(qa + mid * (qb - qa)) * det(qa) > 0:
+                lo = mid
+            else:
+                hi = mid
+        q = qa + lo * (qb - qa)
+        arm_rank = np.linalg.svd(ref.tool_jacobian(q), compute_uv=False)[-1]
+        if arm_rank < 0.05 or float(fns["singularity"](q)[1]) < 0.2:
+            continue  # a singularity of the arm or of the RPY angles, not the augmentation's
+        assert float(fns["conditioning"](q)) < 1e-6
+        assert float(fns["singularity"](q)[0]) < 1e-6
+        found += 1
+    assert found >= 2
+
+
+def _robot_toml(task) -> dict:
+    import tomllib
+
+    data = tomllib.loads(ARMS["arm5"].read_text())
+    data["robot"]["task"] = task
+    return data
+
+
+@pytest.mark.parametrize("task, message", [
+    (["px", "py", "pz", "roll", "tilt"], r"robot\.task\[4\]: unknown task coordinate 'tilt'"),
+    (["px", "py", "pz", "roll", "roll"], r"robot\.task\[4\]: duplicate task coordinate"),
+    (["px", "py", "pz", "roll", "zyz_theta"],
+     r"robot\.task: one orientation representation per task, got rpy and zyz angles"),
+    (["px", "py", "pz", "roll"], r"joints: task 'px,py,pz,roll' has 4 coordinates: the square "
+     r"analytical Jacobian needs 4 joints, got 5 \(choose 5 coordinates by name"),
+    (["px", "py", "pz", "roll", "q:knee"], r"robot\.task: q:knee: no joint named 'knee'"),
+    (["px", "py", "pz", "phi", "q:base"],
+     r"robot\.task: a planar arm moves in the base x-y plane: its task coordinates are px, "
+     r"py, phi and joint coordinates, got 'pz'"),
+    ("spatial", r"robot\.task: must be one of planar, planar_position, spatial_position, "
+     r"spatial_zyz, spatial_rpy or a list of coordinate names; got 'spatial'"),
+    ([], r"robot\.task: must be a task kind or a non-empty list"),
+])
+def test_bad_tasks_are_refused_naming_the_field(task, message):
+    with pytest.raises(DescriptionError, match=message):
+        parse_description(_robot_toml(task), "arm5.toml")
+
+
+def test_task_text_and_manifest_table():
+    from derive.task import task_of
+
+    desc = load_description(ARMS["panda_dh"])
+    assert desc.task == "px,py,pz,roll,pitch,yaw,q:panda_joint3"
+    task = task_of(desc.task)
+    assert task.joints == ("panda_joint3",) and task.representation == "rpy"
+    assert [c["unit"] for c in task.describe(desc.joints)] == ["m"] * 3 + ["rad"] * 4
+    assert task.wrapping == (3, 5)  # roll and yaw; pitch and q3 never wrap
+    assert task_of("planar").wrapping == ()
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory):
+    from cso_codegen.codegen.emit import write_tree
+    from derive.__main__ import _Clock, generate
+
+    out = tmp_path_factory.mktemp("arms")
+    write_tree(out, generate(list(ARMS.values()), _Clock(quiet=True)))
+    return out
+
+
+@pytest.mark.parametrize("name", sorted(ARMS))
+def test_default_experiment_tracks_in_closed_loop(generated, name, monkeypatch, tmp_path):
+    from cso_codegen import load_robot
+    from cso_codegen.runtime.default_experiment import write_default_experiment
+    from cso_codegen.runtime.experiment import load_experiment, run_experiment
+    from cso_codegen.runtime.plant import Plant
+
+    monkeypatch.setenv("CSO_GENERATED_DIR", str(generated))
+    robot = load_robot(name, backend="serialized", root=generated)
+    path, _ = write_default_experiment(robot, tmp_path)
+    experiment = load_experiment(path)
+    plant = Plant(robot, coulomb=True, dt=experiment.sample_period, backend="vm")
+    result = run_experiment(experiment, robot=robot, plant=plant)
+    m = result.metrics
+    final = np.abs(m["tracking_error"]["final"])
+    band = np.array(m["band"])
+    assert np.all(final < band), (final, band)
+    moved = np.abs(np.array(experiment.trajectory.goal) - experiment.trajectory.start)
+    assert moved[:3].max() > 0.02  # the move is not trivial
+    assert m["joints"]["inside_limits"] and m["joints"]["min_conditioning"] > 0.02
+    late = np.abs(m["tracking_error"]["max_abs_after_settle"])
+    assert np.all(late < 2 * band), (late, band)  # within 2 mm and 1 degree after 1 s
+
+
+def test_partial_orientation_singularity_measures():
+    """arm5 with the approach axis vertical (pitch = −90°, q2 + q3 + q4 = 0): the RPY
+    measure vanishes with the distance to it; for a subset of the RPY angles the
+    kinematic measure is J_A's own conditioning, which stays clear here."""
+    desc = load_description(ARMS["arm5"])
+    fns = build_functions(derive_model(desc), desc.name)
+    for eps in (1e-3, 1e-6):
+        q = np.array([0.3, 0.5, 0.6, -1.1 + eps, 0.2])
+        kinematic, representation = (float(v) for v in fns["singularity"](q))
+        assert 0.5 * eps < representation < 2 * eps
+        assert kinematic == pytest.approx(float(fns["conditioning"](q)), rel=1e-12)
+        assert kinematic > 0.05
