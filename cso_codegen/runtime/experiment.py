@@ -172,12 +172,8 @@ class _Reader:
         return value
 
 
-def load_experiment(path: str | Path, robot: str | None = None) -> Experiment:
-    """Read and validate an experiment file (format: ``data/paper_experiment.toml``).
-
-    ``robot`` replaces the file's robot before the file is checked against it.
-    """
-    path = Path(path)
+def _read_document(path: Path) -> dict:
+    """The parsed TOML of an experiment file, with its tables checked by name."""
     source = str(path)
     try:
         doc = tomllib.loads(path.read_text())
@@ -191,7 +187,11 @@ def load_experiment(path: str | Path, robot: str | None = None) -> Experiment:
         if key not in tables:
             raise ExperimentError(f"{source}: [{key}]: unknown table (known: "
                                   f"{', '.join(tables)})")
-    main = _Reader(doc, "experiment", source)
+    return doc
+
+
+def _main_table(main: _Reader, path: Path, robot: str | None) -> dict:
+    """[experiment]: robot (and its manifest), gain file, angle unit, times."""
     main.check_keys(("robot", "gains", "duration", "sample_period", "observer_start",
                      "angle_unit"))
     robot = robot or main.raw("robot")
@@ -201,53 +201,68 @@ def load_experiment(path: str | Path, robot: str | None = None) -> Experiment:
         manifest = find_artifacts(robot).manifest
     except ArtifactError as exc:
         main.fail("robot", str(exc))
-    angles = task_angle_mask(manifest)
-    n = int(manifest["dof"])
     gains_name = main.raw("gains")
     if not isinstance(gains_name, str):
         main.fail("gains", f"must be a file name, got {gains_name!r}")
     gains_file = (path.parent / gains_name).resolve()
     if not gains_file.is_file():
         main.fail("gains", f"no such file {gains_file}")
-    unit = ANGLE_UNITS[main.choice("angle_unit", tuple(ANGLE_UNITS), "rad")]
-    task_scale = np.where(angles, unit, 1.0)
     duration = main.number("duration")
     sample_period = main.number("sample_period")
     if sample_period > duration:
         main.fail("sample_period", f"must not exceed duration ({duration} s)")
+    return dict(robot=robot, manifest=manifest, gains_file=gains_file, duration=duration,
+                sample_period=sample_period,
+                unit=ANGLE_UNITS[main.choice("angle_unit", tuple(ANGLE_UNITS), "rad")],
+                observer_start=main.choice("observer_start", OBSERVER_STARTS, "desired"))
 
+
+def _motion_tables(doc: dict, source: str, manifest: dict, unit: float) -> dict:
+    """[initial] and [trajectory]: x(0), the joint guess and x_d(t), in SI units."""
+    n = int(manifest["dof"])
+    task_scale = np.where(task_angle_mask(manifest), unit, 1.0)
     initial = _Reader(doc, "initial", source)
     initial.check_keys(("pose", "joint_guess"))
-    pose = initial.vector("pose", n) * task_scale
-    guess = initial.vector("joint_guess", n) * unit
-
     traj = _Reader(doc, "trajectory", source)
     traj.check_keys(("start", "goal", "t_final"))
     trajectory = QuinticTrajectory(tuple(traj.vector("start", n) * task_scale),
                                    tuple(traj.vector("goal", n) * task_scale),
                                    traj.number("t_final"))
+    return dict(initial_pose=tuple(initial.vector("pose", n) * task_scale),
+                joint_guess=tuple(initial.vector("joint_guess", n) * unit),
+                trajectory=trajectory)
 
+
+def _plant_and_metrics(doc: dict, source: str, unit: float) -> dict:
+    """[plant] switches and [metrics] bands (both tables optional)."""
     plant = _Reader(doc, "plant", source, required=False)
     plant.check_keys(("coulomb", "substeps", "quantize"))
     substeps = plant.raw("substeps", 1)
     if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
         plant.fail("substeps", f"must be a positive integer, got {substeps!r}")
-
     metrics = _Reader(doc, "metrics", source, required=False)
     metrics.check_keys(("settle_time", "position_band", "orientation_band"))
     settle_time = metrics.number("settle_time", 2.0, positive=False)
     if settle_time < 0:
         metrics.fail("settle_time", f"must be >= 0, got {settle_time!r}")
-    return Experiment(
-        robot=robot, gains_file=gains_file, duration=duration, sample_period=sample_period,
-        observer_start=main.choice("observer_start", OBSERVER_STARTS, "desired"),
-        initial_pose=tuple(pose), joint_guess=tuple(guess), trajectory=trajectory,
-        coulomb=plant.flag("coulomb", True), substeps=substeps,
-        quantize=plant.flag("quantize", True),
-        settle_time=settle_time,
-        position_band=metrics.number("position_band", 1e-3),
-        orientation_band=metrics.number("orientation_band", 0.5) * unit,
-        source=source)
+    return dict(coulomb=plant.flag("coulomb", True), substeps=substeps,
+                quantize=plant.flag("quantize", True), settle_time=settle_time,
+                position_band=metrics.number("position_band", 1e-3),
+                orientation_band=metrics.number("orientation_band", 0.5) * unit)
+
+
+def load_experiment(path: str | Path, robot: str | None = None) -> Experiment:
+    """Read and validate an experiment file (format: ``data/paper_experiment.toml``).
+
+    ``robot`` replaces the file's robot before the file is checked against it.
+    """
+    path = Path(path)
+    source = str(path)
+    doc = _read_document(path)
+    main = _main_table(_Reader(doc, "experiment", source), path, robot)
+    manifest, unit = main.pop("manifest"), main.pop("unit")
+    return Experiment(**main, **_motion_tables(doc, source, manifest, unit),
+                      **_plant_and_metrics(doc, source, unit), source=source)
 
 
 def paper_experiment() -> Experiment:

@@ -41,10 +41,6 @@ class QuinticTrajectory:
         object.__setattr__(self, "goal", goal)
         object.__setattr__(self, "t_final", float(self.t_final))
 
-    @property
-    def dim(self) -> int:
-        return len(self.start)
-
     def sample(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(x_d, ẋ_d, ẍ_d) at time(s) ``t``: shape (n,) for a scalar t, (N, n) for N times.
 

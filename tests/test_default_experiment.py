@@ -1,0 +1,97 @@
+"""A default experiment for any robot: `experiment init` and `simulate --robot` alone.
+
+The start pose must lie inside the joint limits and clear of every singularity the
+pre-flight measures, the move must pass the pre-flight, the file must load as an
+experiment, the plant data must be stated, and the starting gains must follow the
+documented rule K_p,i = κ H_ii(q₀) / (torque per volt)_i (H from Pinocchio here).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from generated_robots import artifacts_root, load_shipped
+
+from cso_codegen.runtime.default_experiment import (
+    KAPPA,
+    PREFLIGHT_THRESHOLD,
+    build_default_experiment,
+    write_default_experiment,
+)
+from cso_codegen.runtime.experiment import load_experiment
+from cso_codegen.runtime.preflight import joint_limits, singularity_measures
+
+
+@pytest.fixture(scope="module", params=["a465", "rrp_arm"])
+def shipped(request):
+    return load_shipped(request.param, backend="serialized")
+
+
+def test_start_pose_inside_limits_and_clear_of_singularities(shipped):
+    desc, robot = shipped
+    default = build_default_experiment(robot)
+    lower, upper = joint_limits(robot)
+    span = upper - lower
+    assert np.all(default.q_start > lower + 0.1 * span)
+    assert np.all(default.q_start < upper - 0.1 * span)
+    measures = np.array(singularity_measures(robot, default.q_start[None, :]))[:, 0]
+    assert measures.min() > PREFLIGHT_THRESHOLD, measures
+    assert default.score > PREFLIGHT_THRESHOLD
+    np.testing.assert_allclose(default.trajectory.start, robot.fk(default.q_start), atol=0)
+    np.testing.assert_allclose(default.trajectory.goal, robot.fk(default.q_goal), atol=0)
+
+
+def test_starting_gains_follow_the_rule(shipped):
+    pin_ref = pytest.importorskip("pinocchio_reference")
+    desc, robot = shipped
+    default = build_default_experiment(robot)
+    H = pin_ref.Reference.from_description(desc).inertia(default.q_start)
+    tpv = np.array([j.torque_per_volt for j in desc.joints])
+    np.testing.assert_allclose(default.gains["Kp"], KAPPA * np.diag(H) / tpv, rtol=1e-3)
+
+
+def test_init_writes_an_experiment_that_loads(shipped, tmp_path, monkeypatch):
+    desc, robot = shipped
+    monkeypatch.setenv("CSO_GENERATED_DIR", str(artifacts_root(desc)))
+    path, gains_path = write_default_experiment(robot, tmp_path)
+    experiment = load_experiment(path)
+    default = build_default_experiment(robot)
+    np.testing.assert_allclose(experiment.joint_guess, default.q_start, rtol=1e-9)
+    np.testing.assert_allclose(experiment.trajectory.goal, default.trajectory.goal, rtol=1e-9)
+    text = path.read_text()
+    for joint in desc.joints:  # the plant the URDF may not give is stated
+        assert (f"{joint.name}: torque_per_volt {joint.torque_per_volt:g} N m/V" in text
+                and f"encoder_counts {joint.encoder_counts}" in text)
+    assert experiment.gains().diagonal("Kp", robot.dof).tolist() == default.gains["Kp"]
+
+
+def test_command_line_init_and_simulate(tmp_path):
+    """`experiment init --robot rrp_arm` and `simulate --robot rrp_arm` with no file."""
+    desc, _ = load_shipped("rrp_arm", backend="serialized")
+    env = {"CSO_GENERATED_DIR": str(artifacts_root(desc))}
+    import os
+
+    env = {**os.environ, **env}
+    run = [sys.executable, "-m", "cso_codegen"]
+    init = subprocess.run(run + ["experiment", "init", "--robot", "rrp_arm", "--out",
+                                 str(tmp_path / "init")], capture_output=True, text=True,
+                          env=env)
+    assert init.returncode == 0, init.stderr
+    assert (tmp_path / "init" / "rrp_arm_experiment.toml").is_file()
+    out = tmp_path / "sim"
+    sim = subprocess.run(run + ["simulate", "--robot", "rrp_arm", "--out", str(out)],
+                         capture_output=True, text=True, env=env)
+    assert sim.returncode == 0, sim.stderr
+    assert "no --experiment: the default experiment of rrp_arm" in sim.stdout
+    assert "torque_per_volt" in sim.stdout
+    metrics = json.loads((out / "metrics.json").read_text())
+    final = np.abs(metrics["variants"]["observer"]["metrics"]["tracking_error"]["final"])
+    assert np.all(final < 1e-3)
+    bad = subprocess.run(run + ["experiment", "init", "--robot", "no_such_robot"],
+                         capture_output=True, text=True, env=env)
+    assert bad.returncode == 2 and "no generated artifacts for robot 'no_such_robot'" in (
+        bad.stderr)
