@@ -87,20 +87,16 @@ def test_fk_and_jacobian_against_pinocchio(arm):
     assert checked >= 15
 
 
-def test_augmented_jacobian_singularity_is_seen():
-    """Panda: along a line in joint space det [J_g; e3ᵀ] (Pinocchio's J_g) changes sign;
-    at the root the conditioning and the kinematic measure vanish, while the arm's own
-    6 x 7 Jacobian keeps full rank (a singularity of the augmentation only)."""
-    desc = load_description(ARMS["panda_dh"])
-    fns = build_functions(derive_model(desc), desc.name)
-    ref = Reference.from_description(desc)
+def augmentation_singularities(desc, fns, ref, count=30):
+    """Panda poses where det [J_g; e3ᵀ] (Pinocchio's J_g) vanishes on a line between
+    two random poses, the arm's own 6 x 7 Jacobian has full rank and the RPY angles are
+    regular: singularities of the augmentation only. Yields (q, direction)."""
     e3 = np.eye(7)[2]
 
     def det(q):
         return np.linalg.det(np.vstack([ref.tool_jacobian(q), e3]))
 
-    found = 0
-    for qa, qb in zip(_poses(desc, 30, 2), _poses(desc, 30, 3)):
+    for qa, qb in zip(_poses(desc, count, 2), _poses(desc, count, 3)):
         if det(qa) * det(qb) > 0:
             continue
         lo, hi = 0.0, 1.0
@@ -112,8 +108,17 @@ def test_augmented_jacobian_singularity_is_seen():
                 hi = mid
         q = qa + lo * (qb - qa)
         arm_rank = np.linalg.svd(ref.tool_jacobian(q), compute_uv=False)[-1]
-        if arm_rank < 0.05 or float(fns["singularity"](q)[1]) < 0.2:
-            continue  # a singularity of the arm or of the RPY angles, not the augmentation's
+        if arm_rank > 0.05 and float(fns["singularity"](q)[1]) > 0.2:
+            yield q, (qb - qa) / np.linalg.norm(qb - qa)
+
+
+def test_augmented_jacobian_singularity_is_seen():
+    """At a singularity of the augmentation only, the conditioning and the kinematic
+    measure vanish."""
+    desc = load_description(ARMS["panda_dh"])
+    fns = build_functions(derive_model(desc), desc.name)
+    found = 0
+    for q, _ in augmentation_singularities(desc, fns, Reference.from_description(desc)):
         assert float(fns["conditioning"](q)) < 1e-6
         assert float(fns["singularity"](q)[0]) < 1e-6
         found += 1
@@ -206,3 +211,23 @@ def test_partial_orientation_singularity_measures():
         assert 0.5 * eps < representation < 2 * eps
         assert kinematic == pytest.approx(float(fns["conditioning"](q)), rel=1e-12)
         assert kinematic > 0.05
+
+
+def test_preflight_refuses_a_move_through_the_augmented_singularity(generated):
+    """x_d from f(q* − 0.2 d) to f(q* + 0.2 d) across a singularity q* of the augmented
+    Jacobian: the pre-flight refuses it as a kinematic singularity, near q*."""
+    from cso_codegen import load_robot
+    from cso_codegen.runtime.preflight import check_trajectory
+    from cso_codegen.runtime.trajectory import QuinticTrajectory
+
+    desc = load_description(ARMS["panda_dh"])
+    fns = build_functions(derive_model(desc), desc.name)
+    q_star, d = next(augmentation_singularities(desc, fns, Reference.from_description(desc)))
+    robot = load_robot("panda_dh", backend="serialized", root=generated)
+    qa = q_star - 0.2 * d
+    trajectory = QuinticTrajectory(tuple(robot.fk(qa)), tuple(robot.fk(q_star + 0.2 * d)), 2.0)
+    t = np.linspace(0.0, 2.0, 81)
+    report = check_trajectory(robot, (t, trajectory.sample(t)[0]), 0.02, q_guess=qa,
+                              branch_margin=0.0)
+    assert any("kinematic singularity" in p for p in report.problems), report.problems[:3]
+    assert report.kinematic.min() < 0.02

@@ -44,9 +44,10 @@ import casadi as ca
 import numpy as np
 
 from derive.model import RobotModel
+from derive.task import task_of
 
 from .casadi_c import casadi_sources
-from .functions import FunctionSpec, task_units
+from .functions import FunctionSpec
 from .law import GAIN_DOCS, OBSERVER_START, gain_layout, law_specs
 from .trig import sincos_constants
 
@@ -220,7 +221,7 @@ def trig_joints(kernel: ca.Function) -> list[int]:
 
 
 def _task_units(desc) -> list[str]:
-    return [u.strip() for u in task_units(desc).strip("[]").split(",")]
+    return list(task_of(desc.task).units(desc.joints))
 
 
 def _work(fn: ca.Function) -> dict[str, int]:
