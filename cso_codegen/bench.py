@@ -135,6 +135,12 @@ def _optional(module: str) -> dict | None:
     return mod.run()
 
 
+def _optional_goals() -> dict | None:
+    from .bench_models import model_goals
+
+    return model_goals()
+
+
 def _table(results: dict) -> str:
     lines = []
     d = results["derive"]
@@ -157,8 +163,11 @@ def _table(results: dict) -> str:
             extra = f"{ratio[kind + '_' + name]:11.1f}" if ratio else ""
             label = f"{name} ({'per call' if kind == 'single' else 'per state, batch 10k'})"
             lines.append(f"  {label:<38s}{row}{extra}")
+    from .bench_models import model_goals_table
+
     for key, render in (("closed_loop", _closed_loop_table), ("firmware", _firmware_table),
-                        ("models_vs_pinocchio", _models_table)):
+                        ("models_vs_pinocchio", _models_table),
+                        ("model_goals", model_goals_table)):
         section = results.get(key)
         if section:
             lines.append("")
@@ -240,7 +249,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, default=Path("bench/results.json"),
                         help="where to write the results (default bench/results.json)")
     parser.add_argument("--quick", action="store_true", help="fewer repeats")
+    parser.add_argument("--models", action="store_true",
+                        help="only the model-code goals (UR5, Kinova, a465 against Pinocchio)")
+    parser.add_argument("--baseline", action="store_true",
+                        help="with --models: record the figures as the 'before' baseline")
     args = parser.parse_args(argv)
+    if args.models:
+        from .bench_models import BASELINE, model_goals, model_goals_table
+
+        goals = model_goals()
+        print("\n".join(model_goals_table(goals)))
+        target = BASELINE if args.baseline else args.json
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if args.baseline:
+            goals.pop("before", None)
+        target.write_text(json.dumps(goals, indent=2, sort_keys=True) + "\n")
+        print(f"\nwrote {target}")
+        return 0
     repeats = 1 if args.quick else 3
     results = {
         "robot": args.robot,
@@ -252,6 +277,7 @@ def main(argv: list[str] | None = None) -> int:
         "closed_loop": _optional("bench_loop"),
         "firmware": _optional("bench_firmware"),
         "models_vs_pinocchio": _optional("bench_models"),
+        "model_goals": _optional_goals(),
     }
     print(_table(results))
     args.json.parent.mkdir(parents=True, exist_ok=True)

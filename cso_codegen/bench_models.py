@@ -13,6 +13,7 @@ Nothing is printed and nothing is asserted: the callers build the tables.
 from __future__ import annotations
 
 import importlib.util
+import json
 import math
 import os
 import subprocess
@@ -138,3 +139,248 @@ def derivation(robot: str = "a465", cc: str | None = None) -> dict[str, float]:
             stages[f"{Path(cc).name} -O2 build of the generated C"] = time.perf_counter() - t0
     stages["total"] = time.perf_counter() - start
     return stages
+
+
+# --- issue 11: per-robot model code size, build time, speed and agreement ---------------
+
+#: The robots of the model-code goals: published six-axis URDFs (example-robot-data) and
+#: the shipped six-axis arm. ``(name, how)``: a shipped robot name or a URDF path under
+#: example-robot-data's ``robots/`` folder.
+GOAL_ROBOTS = (("ur5", "ur_description/urdf/ur5_robot.urdf"),
+               ("kinova", "kinova_description/robots/kinova.urdf"),
+               ("a465", None))
+GOALS = {"model_c_kB": 200.0, "gcc_s": 2.0, "batch_speedup": 3.0, "single_ratio": 1.0,
+         "agreement": 1e-9}
+#: The figures measured on the code before issue 11 (recursive dynamics, factorised J⁻¹),
+#: written by ``python -m cso_codegen bench --baseline``.
+BASELINE = Path(__file__).resolve().parent / "bench_data" / "models_before.json"
+SINGLE_CALLS = 20_000
+
+
+def example_robot_data() -> Path | None:
+    """example-robot-data's ``robots/`` folder (cmeel prefix of the `example-robot-data`
+    package), or None when it is not installed."""
+    import sysconfig
+
+    folder = (Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share"
+              / "example-robot-data" / "robots")
+    return folder if folder.is_dir() else None
+
+
+def _median_per_call(fn, repeats: int = 7, number: int = SINGLE_CALLS) -> float:
+    samples = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        samples.append((time.perf_counter() - t0) / number)
+    return float(np.median(samples))
+
+
+def _generate(spec: Path, out: Path) -> None:
+    subprocess.run([sys.executable, "-m", "derive", "--quiet", "--spec", str(spec), "--out",
+                    str(out)], check=True, capture_output=True, text=True)
+
+
+def _build_seconds(folder: Path, cc: str, repeats: int = 3) -> float:
+    """Median wall time of one ``cc -O2`` shared-library build of every generated .c."""
+    from cso_codegen.runtime.compiled import CFLAGS
+
+    sources = sorted(str(p) for p in folder.glob("*.c"))
+    times = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            subprocess.run([cc, *CFLAGS, "-I", str(folder), "-o", os.path.join(tmp, "l.so"),
+                            *sources, "-lm"], check=True, capture_output=True)
+            times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def _nonlinear_effects(robot):
+    """C q̇ + g as users call it: one function when generated, else the two calls."""
+    if "nonlinear_effects" in robot.functions:
+        return robot.nonlinear_effects, robot.nonlinear_effects.batch
+    cqd, grav = robot.coriolis_velocity, robot.gravity
+    return (lambda q, qd: cqd(q, qd) + grav(q),
+            lambda Q, QD: cqd.batch(Q, QD) + grav.batch(Q))
+
+
+def measure_robot(desc, folder: Path, states: int = STATES) -> dict:
+    """Size, build time, batch and single-call speed and Pinocchio agreement of one
+    generated robot folder (``folder`` holds ``manifest.json``)."""
+    import pinocchio as pin
+
+    from cso_codegen import load_robot
+    from cso_codegen.runtime.compiled import compiler
+
+    reference = _pinocchio_reference()
+    cc = compiler()
+    out = {"dof": desc.dof,
+           "model_c_kB": (folder / f"{desc.name}_model.c").stat().st_size / 1e3,
+           "gcc_s": _build_seconds(folder, cc, repeats=1) if cc else None}
+    robot = load_robot(desc.name, backend="compiled", root=folder.parent)
+    # From the description (revolute joints, nq = nv): Pinocchio's URDF parser makes a
+    # URDF ``continuous`` joint a (cos, sin) pair; the dynamics are the same.
+    ref = reference.Reference.from_description(desc, from_urdf=False)
+    model, data = ref.model, ref.data
+    q_all, qd_all = _states(desc, states, SEED)
+    tau_all = np.random.default_rng(SEED + 1).normal(size=q_all.shape)
+    D = np.diag([j.viscous_friction for j in desc.joints])
+    nle, nle_batch = _nonlinear_effects(robot)
+    ours = {
+        "H": lambda: robot.inertia.batch(q_all),
+        "RNEA": lambda: robot.inverse_dynamics.batch(q_all, qd_all, tau_all),
+        "NLE": lambda: nle_batch(q_all, qd_all),
+        "FD": lambda: robot.forward_dynamics.batch(q_all, qd_all, tau_all),
+    }
+    rows = list(zip(q_all, qd_all, tau_all, strict=True))
+
+    def loop(step):
+        def run_all():
+            for q, qd, a in rows:
+                step(q, qd, a)
+        return run_all
+
+    theirs = {
+        "H": loop(lambda q, qd, a: pin.crba(model, data, q)),
+        "RNEA": loop(lambda q, qd, a: pin.rnea(model, data, q, qd, a)),
+        "NLE": loop(lambda q, qd, a: pin.nonLinearEffects(model, data, q, qd)),
+        "FD": loop(lambda q, qd, a: pin.aba(model, data, q, qd, a)),
+    }
+    ours["H"]()  # warm up
+    batch = {k: {"generated_us": 1e6 * _best_seconds(ours[k]) / states,
+                 "pinocchio_us": 1e6 * _best_seconds(theirs[k], 1) / states} for k in ours}
+    for v in batch.values():
+        v["speedup"] = v["pinocchio_us"] / v["generated_us"]
+    q, qd = q_all[0].copy(), qd_all[0].copy()
+    single = {
+        "H": {"generated_us": 1e6 * _median_per_call(lambda: robot.inertia(q)),
+              "pinocchio_us": 1e6 * _median_per_call(lambda: pin.crba(model, data, q))},
+        "NLE": {"generated_us": 1e6 * _median_per_call(lambda: nle(q, qd)),
+                "pinocchio_us": 1e6 * _median_per_call(
+                    lambda: pin.nonLinearEffects(model, data, q, qd))},
+    }
+    for v in single.values():
+        v["ratio"] = v["generated_us"] / v["pinocchio_us"]
+    count = 200
+    Q, QD, TAU = q_all[:count], qd_all[:count], tau_all[:count]
+    H = robot.inertia.batch(Q)
+    agreement = {
+        "H": max(np.abs(H[k] - ref.inertia(Q[k])).max() for k in range(count)),
+        "RNEA": max(np.abs(robot.inverse_dynamics(Q[k], QD[k], TAU[k]) - D @ QD[k]
+                           - pin.rnea(model, data, Q[k], QD[k], TAU[k])).max()
+                    for k in range(count)),
+        "NLE": max(np.abs(nle(Q[k], QD[k]) - pin.nonLinearEffects(model, data, Q[k], QD[k])
+                          ).max() for k in range(count)),
+        "FD": max(np.abs(robot.forward_dynamics(Q[k], QD[k], TAU[k] + D @ QD[k])
+                         - pin.aba(model, data, Q[k], QD[k], TAU[k])).max()
+                  for k in range(count)),
+        "C": max(np.abs(robot.coriolis(Q[k], QD[k]) - ref.coriolis(Q[k], QD[k])).max()
+                 for k in range(count)),
+    }
+    out.update(batch=batch, single=single, agreement={k: float(v) for k, v in agreement.items()},
+               ops=_op_counts(folder / "functions.casadi", desc.name))
+    return out
+
+
+def _best_seconds(fn, repeats: int = 3) -> float:
+    return min(_clock(fn) for _ in range(repeats))
+
+
+def _op_counts(serialized: Path, robot: str) -> dict[str, int]:
+    """Arithmetic operations (SX instructions that are neither inputs, outputs nor
+    constants) of each model function, from the serialized CasADi functions; MX wrappers
+    count the SX functions they call."""
+    import casadi as ca
+
+    counts = {}
+    for fn in ca.FileDeserializer(str(serialized)).unpack():
+        name = fn.name().removeprefix(f"{robot}_")
+        if not fn.is_a("SXFunction"):
+            continue
+        ops = 0
+        for k in range(fn.n_instructions()):
+            if fn.instruction_id(k) not in (ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST,
+                                            ca.OP_PARAMETER):
+                ops += 1
+        counts[name] = ops
+    return counts
+
+
+def goal_robots() -> list[tuple[object, Path]]:
+    """(description, spec file) of every goal robot found on this machine."""
+    import derive
+
+    shipped = derive.shipped_descriptions()
+    erd = example_robot_data()
+    out = []
+    for name, urdf in GOAL_ROBOTS:
+        if urdf is None:
+            out.append((derive.load_description(shipped[name]), Path(shipped[name])))
+        elif erd is not None and (erd / urdf).is_file():
+            out.append((derive.load_description(erd / urdf), erd / urdf))
+    return out
+
+
+def model_goals(states: int = STATES) -> dict:
+    """``measure_robot`` for every goal robot, generated afresh by this checkout's
+    `python -m derive`, beside the baseline figures (``BASELINE``) when recorded."""
+    if _pinocchio_reference() is None:
+        return {"skipped": "Pinocchio or the tests folder is not there"}
+    results = {"states": states, "goals": GOALS, "robots": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        for desc, spec in goal_robots():
+            _generate(spec, Path(tmp))
+            results["robots"][desc.name] = measure_robot(desc, Path(tmp) / desc.name, states)
+    if BASELINE.is_file():
+        results["before"] = json.loads(BASELINE.read_text())["robots"]
+    return results
+
+
+def _fmt(value, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def model_goals_table(r: dict) -> list[str]:
+    """The goal table, per robot: before (baseline JSON), now, goal."""
+    g = r["goals"]
+    lines = [f"model code goals (issue 11), batch of {r['states']} states; before = "
+             f"{BASELINE.name}",
+             f"  {'robot':<8s} {'figure':<34s} {'before':>10s} {'now':>10s}  goal"]
+    before = r.get("before", {})
+
+    def rows(m: dict):
+        yield "model.c, kB", m["model_c_kB"], ".0f", f"<= {g['model_c_kB']:g}"
+        yield "gcc -O2 of the folder, s", m["gcc_s"], ".2f", f"<= {g['gcc_s']:g}"
+        for k, v in m["batch"].items():
+            yield f"batch {k}, speed-up vs Pinocchio", v["speedup"], ".1f", \
+                f">= {g['batch_speedup']:g}x"
+        for k, v in m["batch"].items():
+            yield f"batch {k}, us/state (Pinocchio)", v["generated_us"], ".3f", \
+                f"({v['pinocchio_us']:.3f})"
+        for k, v in m["single"].items():
+            yield f"single {k}, us (Pinocchio)", v["generated_us"], ".3f", \
+                f"<= {v['pinocchio_us']:.3f}"
+        for k, v in m["agreement"].items():
+            yield f"|ours - Pinocchio| {k}", v, ".1e", f"<= {g['agreement']:g}"
+
+    def lookup(m: dict | None, label: str):
+        if m is None:
+            return None
+        for name, value, _, _ in rows(m):
+            if name == label:
+                return value
+        return None
+
+    for robot, m in r["robots"].items():
+        for label, value, spec, goal in rows(m):
+            lines.append(f"  {robot:<8s} {label:<34s} "
+                         f"{_fmt(lookup(before.get(robot), label), spec):>10s} "
+                         f"{_fmt(value, spec):>10s}  {goal}")
+        ops = m.get("ops", {})
+        if ops:
+            top = sorted(ops.items(), key=lambda kv: -kv[1])[:4]
+            lines.append(f"  {robot:<8s} largest SX functions (ops): "
+                         + ", ".join(f"{k} {v}" for k, v in top))
+    return lines
