@@ -113,11 +113,14 @@ def derive_dynamics(desc: RobotDescription, sym: ModelSymbols) -> Dynamics:
 
 @dataclass(frozen=True)
 class SpatialDynamics:
-    """H(q), g(q), D of a general chain; C, Y by CasADi AD of these at emission.
+    """The closed-form H(q), g(q) and D of a general chain: MODEL.md, θ, and the referee.
 
     At six axes the Christoffel symbols written out by SymPy cost seconds and a tree of
-    millions of nodes (DESIGN.md); CasADi differentiates the converted H on its graph:
-    C = ½ (Ḣ + ∂(H q̇)/∂q − ∂(H q̇)/∂qᵀ), which is the Christoffel form of Property 2.
+    millions of nodes (DESIGN.md), and even H alone compiles to thousands of operations
+    per entry; so the emitted dynamics come from the recursion (:mod:`derive.recursion`),
+    and these closed forms are what MODEL.md prints, what fixes the θ entries that have
+    a column in Y (``theta_used``), and what the tests check the recursion against
+    (C = ½ (Ḣ + ∂(H q̇)/∂q − ∂(H q̇)/∂qᵀ) by AD of this H: the Christoffel C).
     """
 
     inertia: sp.Matrix

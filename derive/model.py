@@ -16,8 +16,11 @@ from .kinematics import (
     derive_kinematics,
     derive_spatial_kinematics,
 )
+from .recursion import RecursiveDynamics, derive_recursive_dynamics
 from .symbols import ModelSymbols, Parameter, make_symbols
 from .task_space import TaskSpaceModel, derive_task_space
+
+RECURSION_STAGE = "recursive dynamics: RNEA tau, CRBA H (straight-line program)"
 
 
 @dataclass(frozen=True)
@@ -26,9 +29,13 @@ class RobotModel:
 
     Planar chains are derived completely here (J⁻¹ as adjugate over determinant, C from
     Christoffel symbols, all in a product-to-sum normal form). General chains
-    (``symbolic_derivatives`` false) get x(q), J_A, H, g and D from SymPy; J̇, J⁻¹, C,
-    the regressor and the task-space model are then computed on the CasADi side
-    (AD and an unrolled solve), which is what keeps six axes within seconds.
+    (``symbolic_derivatives`` false) get x(q), J_A, and the closed-form H, g and D (for
+    MODEL.md and as the referee of the recursion) from SymPy; their emitted dynamics come
+    from ``recursion`` (RNEA and CRBA as straight-line programs, :mod:`derive.recursion`),
+    and J̇, J⁻¹, C, the regressor and the task-space model are computed on the CasADi
+    side (AD and a Householder QR), which is what keeps six axes small and fast.
+    ``recursion`` is derived for every chain, so that the two formulations can be tested
+    against each other on planar arms as well.
     """
 
     description: RobotDescription
@@ -36,6 +43,7 @@ class RobotModel:
     kinematics: Kinematics | SpatialKinematics
     dynamics: Dynamics | SpatialDynamics
     task_space: TaskSpaceModel | None
+    recursion: RecursiveDynamics
 
     @property
     def symbolic_derivatives(self) -> bool:
@@ -72,9 +80,11 @@ def derive_model(desc: RobotDescription,
         dyn = stage("dynamics: H, C (Christoffel), g, D, regressor", derive_dynamics, desc,
                     sym)
         task = stage("task-space model: H_r, C_r, D_r, g_r", derive_task_space, kin, dyn)
-        return RobotModel(desc, sym, kin, dyn, task)
+        rec = stage(RECURSION_STAGE, derive_recursive_dynamics, desc, sym)
+        return RobotModel(desc, sym, kin, dyn, task, rec)
     kin = stage("kinematics: frames, x(q) = [p; phi], analytical J", derive_spatial_kinematics,
                 desc, sym)
     dyn = stage("dynamics: H (Jacobian products), g, D", derive_spatial_dynamics, desc, sym,
                 kin.frames)
-    return RobotModel(desc, sym, kin, dyn, None)
+    rec = stage(RECURSION_STAGE, derive_recursive_dynamics, desc, sym)
+    return RobotModel(desc, sym, kin, dyn, None, rec)

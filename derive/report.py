@@ -108,9 +108,9 @@ def _general_chain_notes(model: RobotModel) -> dict:
     return {
         "jacobian_det": (f"\\det J_g(q) \\,/\\, \\det T(\\phi), \\quad \\det T = {det_t}, "
                          f"\\quad {what}"),
-        "jacobian_inv": [{"lhs": "J^{-1}", "rhs": "\\text{unrolled QR solve of } J X = I "
-                          "\\text{ in CasADi (generated function jacobian\\_inv)}"}],
-        "coriolis": [{"lhs": "C", "rhs": "\\tfrac12\\big(\\dot H + \\partial(H\\dot q)/"
-                      "\\partial q - (\\partial(H\\dot q)/\\partial q)^T\\big) \\text{ "
-                      "(Christoffel symbols of the first kind, by CasADi AD of } H)"}],
+        "jacobian_inv": [{"lhs": "J^{-1}", "rhs": "R^{-1} Q^T,\\ J = QR \\text{ (Householder, "
+                          "unrolled in CasADi; generated function jacobian\\_inv)}"}],
+        "coriolis": [{"lhs": "C", "rhs": "\\tfrac12\\,\\partial(C\\dot q)/\\partial\\dot q "
+                      "\\text{ (Christoffel symbols of the first kind; } C\\dot q \\text{ "
+                      "from the RNEA at } \\ddot q = 0, g = 0\\text{, CasADi AD)}"}],
     }

@@ -66,6 +66,12 @@ class SxConverter:
                 unit = tuple(int(j == i) for j in range(len(self._basis)))
                 self._sincos[unit] = (trig_values[0][i], trig_values[1][i])
 
+    def bind(self, assignments) -> None:
+        """Bind each symbol of a straight-line program ``(symbol, expr), …`` (in order) to
+        the SX of its expression: the program's intermediate symbols become SX nodes."""
+        for symbol, expr in assignments:
+            self._cache[symbol] = self.scalar(expr)
+
     def matrix(self, mat: sp.MatrixBase) -> ca.SX:
         """A dense SX matrix of the same shape (structural zeros kept as entries)."""
         rows, cols = mat.shape

@@ -7,6 +7,7 @@ units and meanings that the header, the manifest and the runtime loader all prin
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -14,6 +15,8 @@ import casadi as ca
 from derive.model import RobotModel
 
 from .bridge import SxConverter
+from .householder import conditioning as householder_conditioning
+from .householder import householder_qr
 
 
 @dataclass(frozen=True)
@@ -61,6 +64,7 @@ def _ports(n: int, task: str) -> dict[str, Port]:
         "C": Port("C", n, n, "kg m^2/s", "Coriolis matrix (Christoffel symbols, first kind)"),
         "Cqd": Port("Cqd", n, 1, "N m", "Coriolis and centrifugal torques C(q, qd) qd"),
         "g": Port("g", n, 1, "N m", "gravity torques"),
+        "nle": Port("nle", n, 1, "N m", "nonlinear effects C(q, qd) qd + g(q), without D qd"),
         "H_r": Port("H_r", n, n, f"task units {tu}", "task-space inertia J^-T H J^-1"),
         "C_r": Port("C_r", n, n, f"task units {tu}",
                     "task-space Coriolis J^-T (C J^-1 + H dJ^-1/dt)"),
@@ -102,6 +106,9 @@ def function_specs(model: RobotModel) -> tuple[FunctionSpec, ...]:
         spec("coriolis_velocity", "C(q, qd) qd, eq. (1), without forming C", ["q", "qd"],
              ["Cqd"]),
         spec("gravity", "g(q), eq. (1)", ["q"], ["g"]),
+        spec("nonlinear_effects", "C(q, qd) qd + g(q), eq. (1), in one call (as Pinocchio's "
+             "nonLinearEffects: viscous friction D qd is not included)", ["q", "qd"],
+             ["nle"]),
         spec("inverse_dynamics", "tau = H qdd + C qd + D qd + g, eq. (1)",
              ["q", "qd", "qdd"], ["tau"]),
         spec("forward_dynamics", "qdd = H^-1 (tau - C qd - D qd - g), eq. (1)",
@@ -154,41 +161,45 @@ def spd_solve(A: ca.SX, b: ca.SX) -> ca.SX:
     return ca.vertcat(*x)
 
 
-def square_inverse(J: ca.SX) -> ca.SX:
-    """J⁻¹ of a square SX matrix: CasADi's unrolled QR solve of J X = I.
-
-    Used for general chains (DH, URDF), where the symbolic adjugate does not scale
-    (six axes: about 800 SX instructions this way). It divides by zero only where J is
-    singular; callers check the conditioning first.
-    """
-    return ca.solve(J, ca.SX.eye(J.shape[0]))
-
-
-def conditioning_of(J: ca.SX, J_inv: ca.SX, guarded: bool = False) -> ca.SX:
-    """n / (|J|_F |J⁻¹|_F) ∈ (0, 1]: 1 isotropic, → 0 at a singularity.
+def conditioning_of(J: ca.SX, J_inv: ca.SX) -> ca.SX:
+    """n / (|J|_F |J⁻¹|_F) ∈ (0, 1]: 1 isotropic, → 0 at a singularity (planar chains'
+    adjugate J⁻¹; general chains use :func:`householder.conditioning`).
 
     An overflow of |J⁻¹|² near a singularity gives 0, the safe side of a threshold.
-    ``guarded``: exactly at a singularity the QR solve of a general chain gives NaN;
-    fmax(NaN, 0) = 0 makes the measure 0 there, so that a threshold test sees it.
     """
-    value = J.shape[0] / ca.sqrt(ca.sumsqr(J) * ca.sumsqr(J_inv))  # one sqrt
-    return ca.fmax(value, 0.0) if guarded else value
+    return J.shape[0] / ca.sqrt(ca.sumsqr(J) * ca.sumsqr(J_inv))  # one sqrt
 
 
-def task_kinematics(kin, conv: SxConverter,
-                    symbolic_inverse: bool) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-    """x(q), J(q), J⁻¹(q) and the conditioning from the kinematics alone (law.py).
+@dataclass(frozen=True)
+class TaskKinematics:
+    """x(q), J(q) and J⁻¹(q) as the law and the model functions use them.
+
+    ``solve(v)`` is J⁻¹ v (eq. (18) needs only that product), ``inverse()`` the matrix
+    (the ``jacobian_inv`` of the contract); both from one factorisation of J.
+    """
+
+    x: ca.SX
+    J: ca.SX
+    solve: Callable[[ca.SX], ca.SX]
+    inverse: Callable[[], ca.SX]
+    conditioning: ca.SX
+
+
+def task_kinematics(kin, conv: SxConverter, symbolic_inverse: bool) -> TaskKinematics:
+    """x, J, J⁻¹ and the conditioning from the kinematics alone (law.py).
 
     ``symbolic_inverse`` (planar chains): convert SymPy's x, J and adjugate J⁻¹; else
-    convert x and J and invert J on the CasADi side (:func:`square_inverse`).
+    convert x and J and factorise J = Q R in the graph (:mod:`householder`): J⁻¹ v =
+    R⁻¹ Qᵀ v, |J⁻¹|_F = |R⁻¹|_F.
     """
     x = conv.matrix(kin.x)
     J = conv.matrix(kin.jacobian)
     if symbolic_inverse:
         J_inv = conv.matrix(kin.jacobian_inv)
-        return x, J, J_inv, conditioning_of(J, J_inv)
-    J_inv = square_inverse(J)
-    return x, J, J_inv, conditioning_of(J, J_inv, guarded=True)
+        return TaskKinematics(x, J, lambda v: ca.mtimes(J_inv, v), lambda: J_inv,
+                              conditioning_of(J, J_inv))
+    qr = householder_qr(J)
+    return TaskKinematics(x, J, qr.solve, qr.inverse, householder_conditioning(J, qr))
 
 
 def christoffel_coriolis(H: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
@@ -196,7 +207,8 @@ def christoffel_coriolis(H: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
 
     c_kj = Σᵢ ½ (∂h_kj/∂qᵢ + ∂h_ki/∂qⱼ − ∂h_ij/∂q_k) q̇ᵢ = ½ (Ḣ + A − Aᵀ)_kj with
     Ḣ = Σᵢ ∂H/∂qᵢ q̇ᵢ and A = [∂H/∂q₁ q̇, …, ∂H/∂qₙ q̇] (H symmetric): one forward
-    Jacobian of H. Property 2 (Ḣ − 2C = A − Aᵀ skew) holds by construction.
+    Jacobian of H. Property 2 (Ḣ − 2C = A − Aᵀ skew) holds by construction. The
+    referee of :func:`coriolis_from_velocity_product` (tests).
     """
     n = H.shape[0]
     dH = ca.jacobian(ca.vec(H), q)
@@ -204,6 +216,17 @@ def christoffel_coriolis(H: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
     H_dot = sum((slices[i] * qd[i] for i in range(1, n)), slices[0] * qd[0])
     A = ca.horzcat(*[ca.mtimes(slices[j], qd) for j in range(n)])
     return 0.5 * (H_dot + A - A.T)
+
+
+def coriolis_from_velocity_product(c: ca.SX, qd: ca.SX) -> ca.SX:
+    """The Christoffel C(q, q̇) = ½ ∂c/∂q̇ of c(q, q̇) = C(q, q̇) q̇ (RNEA at q̈ = 0, g = 0).
+
+    c_k = Σᵢⱼ Γ_kij q̇ᵢ q̇ⱼ with the Christoffel symbols Γ_kij = ½ (∂h_kj/∂qᵢ + ∂h_ki/∂qⱼ
+    − ∂h_ij/∂q_k), symmetric in i, j; so ∂c_k/∂q̇ⱼ = 2 Σᵢ Γ_kij q̇ᵢ = 2 c_kj. Any C with
+    the same C q̇ has the same quadratic form, and its symmetric part is this one: the
+    formula gives the Christoffel C whatever algorithm computed c (Property 2 holds).
+    """
+    return 0.5 * ca.jacobian(c, qd)
 
 
 def coriolis_times_velocity(H: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
@@ -220,51 +243,98 @@ def _task_rows(model: RobotModel, geometric: ca.SX) -> ca.SX:
     return geometric[:{"planar_position": 2, "spatial_position": 3}.get(task, 6), :]
 
 
-def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
-    """The function set of a general chain: SymPy's x, J_A, H, g; the rest by CasADi.
+@dataclass(frozen=True)
+class RecursiveSX:
+    """The recursive dynamics (RNEA, CRBA; :mod:`derive.recursion`) as SX of q, q̇, q̈.
 
-    Each costly piece is generated once and called where it is needed (code size, and
-    with it the C compiler's time, is what limits six axes): the model-only functions
-    that share C, J⁻¹ or the inverse dynamics are thin MX wrappers around the SX
-    functions ``coriolis``, ``jacobian_inv``, ``jacobian_inv_dot``, ``inertia`` and an
-    internal τ(q, q̇, q̈, θ). The regressor is τ evaluated at the unit vectors of θ
-    (τ is linear in θ, Property 3: Y eₖ = τ(θ = eₖ) exactly). ``forward_dynamics`` and
-    ``inertia`` stay plain SX functions: the plant builds its own graph from them.
+    ``torque`` = H q̈ + C q̇ + g (rotors in, friction out), ``nonlinear`` = C q̇ + g,
+    ``velocity_product`` = C q̇, ``gravity`` = g, ``inertia`` = H: one program, with
+    q̈, g or q̇ bound to exact zeros (CasADi drops the terms they multiply).
+    ``torque_theta`` is τ + D q̇ with the θ entries as the SX symbols ``theta``.
+    """
+
+    torque: ca.SX
+    nonlinear: ca.SX
+    velocity_product: ca.SX
+    gravity: ca.SX
+    inertia: ca.SX
+    torque_theta: ca.SX
+    theta: ca.SX
+
+
+def recursive_sx(model: RobotModel, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> RecursiveSX:
+    """Convert the recursion of ``model`` once per pattern of zero inputs (above)."""
+    sym, rec = model.symbols, model.recursion
+    used = [sym.theta[k] for k in model.dynamics.theta_used]
+    theta = ca.SX.sym("theta", len(used))
+    numbers = {p.symbol: p.value for p in sym.kinematic + sym.dynamic + sym.theta}
+
+    def program(zero=(), symbolic_theta: bool = False) -> SxConverter:
+        bindings: dict = dict(numbers)
+        if symbolic_theta:
+            bindings.update({p.symbol: theta[k] for k, p in enumerate(used)})
+        for i in range(len(sym.q)):
+            bindings[sym.q[i]], bindings[sym.qd[i]], bindings[sym.qdd[i]] = q[i], qd[i], qdd[i]
+        bindings.update({s: 0.0 for s in zero})
+        conv = SxConverter(bindings, trig_basis=sym.q)
+        conv.bind(rec.assignments)
+        return conv
+
+    full = program()
+    at_rest = list(sym.qd) + list(sym.qdd)
+    by_theta = program(symbolic_theta=True)
+    return RecursiveSX(
+        torque=full.matrix(rec.torque),
+        nonlinear=program(zero=sym.qdd).matrix(rec.torque),
+        velocity_product=program(zero=list(sym.qdd) + [sym.gravity]).matrix(rec.torque),
+        gravity=program(zero=at_rest).matrix(rec.torque),
+        inertia=full.matrix(rec.inertia),
+        torque_theta=by_theta.matrix(rec.torque)
+        + ca.mtimes(by_theta.matrix(model.dynamics.friction), qd),
+        theta=theta)
+
+
+def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
+    """The function set of a general chain: the recursion's τ, H; x, J_A from SymPy.
+
+    Dynamics: RNEA for τ, C q̇ + g, C q̇ and g, CRBA for H (:func:`recursive_sx`); the
+    Christoffel C = ½ ∂(C q̇)/∂q̇ by AD; forward dynamics by H's LDLᵀ; the regressor
+    Y = ∂τ/∂θ, one Jacobian of the RNEA, which is linear in θ (Property 3: no θ is left
+    in Y). Kinematics: J⁻¹ and the conditioning from a Householder QR of J_A.
+
+    ``jacobian_inv_dot`` = −J⁻¹ J̇ J⁻¹ and the task-space functions are thin MX wrappers
+    around the SX functions ``jacobian_inv``, ``jacobian_dot``, ``inertia``,
+    ``coriolis`` and ``gravity`` (code size, and with it the C compiler's time, is what
+    limits six axes).
     """
     sym, kin, dyn = model.symbols, model.kinematics, model.dynamics
     n = model.description.dof
     q, qd, qdd, tau = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd", "tau"))
-    used = [sym.theta[k] for k in dyn.theta_used]
-    theta = ca.SX.sym("theta", len(used))
-    theta_values = ca.DM([p.value for p in used])
-
-    def converter(symbolic_theta: bool) -> SxConverter:
-        bindings: dict = {p.symbol: p.value for p in sym.kinematic + sym.dynamic + sym.theta}
-        if symbolic_theta:
-            bindings.update({p.symbol: theta[k] for k, p in enumerate(used)})
-        for i in range(n):
-            bindings[sym.q[i]] = q[i]
-            bindings[sym.qd[i]] = qd[i]
-        return SxConverter(bindings, trig_basis=sym.q)
-
-    conv = converter(False)
-    x, J, J_inv, conditioning = task_kinematics(kin, conv, symbolic_inverse=False)
-    J_dot = ca.reshape(ca.jtimes(ca.vec(J), q, qd), n, n)
-    J_inv_dot = -ca.mtimes([J_inv, J_dot, J_inv])
-    H = conv.matrix(dyn.inertia)
-    g = conv.matrix(dyn.gravity)
+    bindings: dict = {p.symbol: p.value for p in sym.kinematic + sym.dynamic + sym.theta}
+    for i in range(n):
+        bindings[sym.q[i]] = q[i]
+        bindings[sym.qd[i]] = qd[i]
+    conv = SxConverter(bindings, trig_basis=sym.q)
+    tk = task_kinematics(kin, conv, symbolic_inverse=False)
+    J_inv = tk.inverse()
+    J_dot = ca.reshape(ca.jtimes(ca.vec(tk.J), q, qd), n, n)
+    rec = recursive_sx(model, q, qd, qdd)
     D = conv.matrix(dyn.friction)
-    C = christoffel_coriolis(H, q, qd)
-    bias = coriolis_times_velocity(H, q, qd) + ca.mtimes(D, qd) + g
+    Dqd = ca.mtimes(D, qd)
     geometric = _task_rows(model, conv.matrix(kin.geometric_jacobian))
     representation = (conv.scalar(kin.orientation.singularity_measure)
                       if kin.orientation is not None else ca.SX(1.0))
+    regressor = ca.jacobian(rec.torque_theta, rec.theta)
     sx_values = {
-        "fk": [x], "jacobian": [J], "jacobian_dot": [J_dot], "jacobian_inv": [J_inv],
-        "jacobian_inv_dot": [J_inv_dot], "conditioning": [conditioning], "inertia": [H],
-        "coriolis": [C], "coriolis_velocity": [coriolis_times_velocity(H, q, qd)],
-        "gravity": [g], "forward_dynamics": [spd_solve(H, tau - bias)],
-        "singularity": [conditioning_of(geometric, square_inverse(geometric), guarded=True),
+        "fk": [tk.x], "jacobian": [tk.J], "jacobian_dot": [J_dot], "jacobian_inv": [J_inv],
+        "conditioning": [tk.conditioning], "inertia": [rec.inertia],
+        "coriolis": [coriolis_from_velocity_product(rec.velocity_product, qd)],
+        "coriolis_velocity": [rec.velocity_product], "gravity": [rec.gravity],
+        "nonlinear_effects": [rec.nonlinear],
+        "inverse_dynamics": [rec.torque + Dqd],
+        "forward_dynamics": [spd_solve(rec.inertia, tau - rec.nonlinear - Dqd)],
+        "regressor": [regressor],
+        "singularity": [householder_conditioning(geometric, householder_qr(geometric)),
                         representation],
     }
     inputs = {"q": q, "qd": qd, "qdd": qdd, "tau": tau}
@@ -278,25 +348,16 @@ def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     functions = {name: make(spec, [inputs[p.name] for p in spec.inputs], sx_values[name])
                  for name, spec in specs.items() if name in sx_values}
 
-    ct = converter(True)
-    H_t, g_t = ct.matrix(dyn.inertia), ct.matrix(dyn.gravity)
-    tau_t = (ca.mtimes(H_t, qdd) + coriolis_times_velocity(H_t, q, qd)
-             + ca.mtimes(ct.matrix(dyn.friction), qd) + g_t)
-    tau_theta = ca.Function(f"{prefix}_inverse_dynamics_theta", [q, qd, qdd, theta], [tau_t],
-                            ["q", "qd", "qdd", "theta"], ["tau"], {"cse": True})
-
-    mq, mqd, mqdd = (ca.MX.sym(s, n) for s in ("q", "qd", "qdd"))
-    m_in = {"q": mq, "qd": mqd, "qdd": mqdd}
+    mq, mqd = ca.MX.sym("q", n), ca.MX.sym("qd", n)
+    m_in = {"q": mq, "qd": mqd}
     Ji = functions["jacobian_inv"](mq)
     Hm = functions["inertia"](mq)
-    p = len(used)
+    Ji_dot = -ca.mtimes([Ji, functions["jacobian_dot"](mq, mqd), Ji])
     wrapped = {
-        "inverse_dynamics": tau_theta(mq, mqd, mqdd, theta_values),
-        "regressor": tau_theta.map(p)(ca.repmat(mq, 1, p), ca.repmat(mqd, 1, p),
-                                      ca.repmat(mqdd, 1, p), ca.DM.eye(p)),
+        "jacobian_inv_dot": Ji_dot,
         "task_inertia": ca.mtimes([Ji.T, Hm, Ji]),
         "task_coriolis": ca.mtimes(Ji.T, ca.mtimes(functions["coriolis"](mq, mqd), Ji)
-                                   + ca.mtimes(Hm, functions["jacobian_inv_dot"](mq, mqd))),
+                                   + ca.mtimes(Hm, Ji_dot)),
         "task_friction": ca.mtimes([Ji.T, ca.DM(ca.evalf(D)), Ji]),
         "task_gravity": ca.mtimes(Ji.T, functions["gravity"](mq)),
     }
@@ -338,6 +399,7 @@ def build_functions(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
         "coriolis": C,
         "coriolis_velocity": ca.mtimes(C, qd),
         "gravity": g,
+        "nonlinear_effects": ca.mtimes(C, qd) + g,
         "inverse_dynamics": conv.matrix(dyn.inverse_dynamics),
         "forward_dynamics": spd_solve(H, rhs),
         "regressor": conv.matrix(dyn.regressor),

@@ -161,8 +161,8 @@ def build_law(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     bindings = {s.symbol: s.value for s in model.symbols.kinematic}
     bindings.update({model.symbols.q[i]: q[i] for i in range(n)})
     conv = SxConverter(bindings, trig_basis=model.symbols.q, trig_values=(sin_q, cos_q))
-    x, J, J_inv, conditioning = task_kinematics(model.kinematics, conv,
-                                                model.symbolic_derivatives)
+    tk = task_kinematics(model.kinematics, conv, model.symbolic_derivatives)
+    x, conditioning = tk.x, tk.conditioning
 
     gains = ca.SX.sym("gains", 5 * n + 3)
     G = _split_gains(gains, n)
@@ -198,7 +198,7 @@ def build_law(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     s1 = s - s_d                                            # (12)
     sigma_dot = Kb * s1 + _sign(s1, eps)                    # (16)
     s_o = s1 - Lz_z + Kg * sigma                            # (17) = ẋ_o (6) − ẋ_r (10)
-    tau = -(Kp * ca.mtimes(J_inv, s_o))                     # (18)
+    tau = -(Kp * tk.solve(s_o))                             # (18), J⁻¹ s_o
     xhat_ddot_o = xd_ddot - Lx * x_bar_dot - k * s_d + kd * Lz_z  # (8)
     evolving = ca.vertcat(xhat + T * xhat_dot, xhat_dot_o + T * xhat_ddot_o,
                           sigma + T * sigma_dot)

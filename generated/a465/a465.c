@@ -79,7 +79,7 @@ int a465_jacobian_inv_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[59];
+    casadi_real w[71];
     arg[0] = in + 0;
     res[0] = out + 0;
     return a465_jacobian_inv(arg, res, iw, w, 0);
@@ -99,10 +99,10 @@ int a465_jacobian_inv_batch(long count, const casadi_real *in, casadi_real *out)
 
 int a465_jacobian_inv_dot_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[2];
-    casadi_real *res[1];
+    const casadi_real *arg[5];
+    casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[140];
+    casadi_real w[227];
     arg[0] = in + 0;
     arg[1] = in + 6;
     res[0] = out + 0;
@@ -126,7 +126,7 @@ int a465_conditioning_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[56];
+    casadi_real w[54];
     arg[0] = in + 0;
     res[0] = out + 0;
     return a465_conditioning(arg, res, iw, w, 0);
@@ -149,7 +149,7 @@ int a465_inertia_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[111];
+    casadi_real w[36];
     arg[0] = in + 0;
     res[0] = out + 0;
     return a465_inertia(arg, res, iw, w, 0);
@@ -172,7 +172,7 @@ int a465_coriolis_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[2];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[483];
+    casadi_real w[124];
     arg[0] = in + 0;
     arg[1] = in + 6;
     res[0] = out + 0;
@@ -196,7 +196,7 @@ int a465_coriolis_velocity_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[2];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[485];
+    casadi_real w[80];
     arg[0] = in + 0;
     arg[1] = in + 6;
     res[0] = out + 0;
@@ -220,7 +220,7 @@ int a465_gravity_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[32];
+    casadi_real w[26];
     arg[0] = in + 0;
     res[0] = out + 0;
     return a465_gravity(arg, res, iw, w, 0);
@@ -238,12 +238,36 @@ int a465_gravity_batch(long count, const casadi_real *in, casadi_real *out)
     return 0;
 }
 
+int a465_nonlinear_effects_eval(const casadi_real *in, casadi_real *out)
+{
+    const casadi_real *arg[2];
+    casadi_real *res[1];
+    casadi_int iw[1];
+    casadi_real w[80];
+    arg[0] = in + 0;
+    arg[1] = in + 6;
+    res[0] = out + 0;
+    return a465_nonlinear_effects(arg, res, iw, w, 0);
+}
+
+int a465_nonlinear_effects_batch(long count, const casadi_real *in, casadi_real *out)
+{
+    long k;
+    for (k = 0; k < count; ++k) {
+        int status = a465_nonlinear_effects_eval(in + k * 12, out + k * 6);
+        if (status != 0) {
+            return status;
+        }
+    }
+    return 0;
+}
+
 int a465_inverse_dynamics_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[7];
-    casadi_real *res[2];
+    const casadi_real *arg[3];
+    casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[557];
+    casadi_real w[93];
     arg[0] = in + 0;
     arg[1] = in + 6;
     arg[2] = in + 12;
@@ -268,7 +292,7 @@ int a465_forward_dynamics_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[3];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[511];
+    casadi_real w[86];
     arg[0] = in + 0;
     arg[1] = in + 6;
     arg[2] = in + 12;
@@ -290,10 +314,10 @@ int a465_forward_dynamics_batch(long count, const casadi_real *in, casadi_real *
 
 int a465_regressor_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[11];
-    casadi_real *res[3];
+    const casadi_real *arg[3];
+    casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[2663];
+    casadi_real w[34];
     arg[0] = in + 0;
     arg[1] = in + 6;
     arg[2] = in + 12;
@@ -318,7 +342,7 @@ int a465_task_inertia_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[4];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[297];
+    casadi_real w[257];
     arg[0] = in + 0;
     res[0] = out + 0;
     return a465_task_inertia(arg, res, iw, w, 0);
@@ -341,7 +365,7 @@ int a465_task_coriolis_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[5];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[711];
+    casadi_real w[388];
     arg[0] = in + 0;
     arg[1] = in + 6;
     res[0] = out + 0;
@@ -365,7 +389,7 @@ int a465_task_friction_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[4];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[245];
+    casadi_real w[257];
     arg[0] = in + 0;
     res[0] = out + 0;
     return a465_task_friction(arg, res, iw, w, 0);
@@ -388,7 +412,7 @@ int a465_task_gravity_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[4];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[149];
+    casadi_real w[161];
     arg[0] = in + 0;
     res[0] = out + 0;
     return a465_task_gravity(arg, res, iw, w, 0);
@@ -411,7 +435,7 @@ int a465_singularity_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[58];
+    casadi_real w[55];
     arg[0] = in + 0;
     res[0] = out + 0;
     res[1] = out + 1;
@@ -462,7 +486,7 @@ int a465_cso_law_step_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[8];
     casadi_real *res[8];
     casadi_int iw[1];
-    casadi_real w[164];
+    casadi_real w[171];
     arg[0] = in + 0;
     arg[1] = in + 6;
     arg[2] = in + 7;
@@ -499,7 +523,7 @@ int a465_cso_step_kernel_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[17];
     casadi_real *res[9];
     casadi_int iw[1];
-    casadi_real w[160];
+    casadi_real w[166];
     arg[0] = in + 0;
     arg[1] = in + 6;
     arg[2] = in + 12;

@@ -238,6 +238,30 @@ int a465_planar_gravity_batch(long count, const casadi_real *in, casadi_real *ou
     return 0;
 }
 
+int a465_planar_nonlinear_effects_eval(const casadi_real *in, casadi_real *out)
+{
+    const casadi_real *arg[2];
+    casadi_real *res[1];
+    casadi_int iw[1];
+    casadi_real w[19];
+    arg[0] = in + 0;
+    arg[1] = in + 3;
+    res[0] = out + 0;
+    return a465_planar_nonlinear_effects(arg, res, iw, w, 0);
+}
+
+int a465_planar_nonlinear_effects_batch(long count, const casadi_real *in, casadi_real *out)
+{
+    long k;
+    for (k = 0; k < count; ++k) {
+        int status = a465_planar_nonlinear_effects_eval(in + k * 6, out + k * 3);
+        if (status != 0) {
+            return status;
+        }
+    }
+    return 0;
+}
+
 int a465_planar_inverse_dynamics_eval(const casadi_real *in, casadi_real *out)
 {
     const casadi_real *arg[3];

@@ -38,6 +38,7 @@ extern "C" {
 #define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f16 CASADI_PREFIX(f16)
+#define casadi_f17 CASADI_PREFIX(f17)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -1714,8 +1715,211 @@ CASADI_SYMBOL_EXPORT int a465_planar_gravity_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* a465_planar_inverse_dynamics:(q[3],qd[3],qdd[3])->(tau[3]) */
+/* a465_planar_nonlinear_effects:(q[3],qd[3])->(nle[3]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18;
+  a00=-1.4078830500000000e-01;
+  a01=arg[1]? arg[1][1] : 0;
+  a02=(a00*a01);
+  a03=arg[0]? arg[0][1] : 0;
+  a04=sin(a03);
+  a02=(a02*a04);
+  a05=-1.8733100000000000e-03;
+  a06=(a05*a01);
+  a07=arg[0]? arg[0][2] : 0;
+  a08=cos(a07);
+  a09=(a04*a08);
+  a03=cos(a03);
+  a07=sin(a07);
+  a10=(a03*a07);
+  a09=(a09+a10);
+  a06=(a06*a09);
+  a10=(a02+a06);
+  a11=arg[1]? arg[1][2] : 0;
+  a12=(a05*a11);
+  a12=(a12*a09);
+  a10=(a10+a12);
+  a13=-2.0268600000000001e-03;
+  a14=(a13*a11);
+  a14=(a14*a07);
+  a10=(a10+a14);
+  a15=4.1769750000000001e-02;
+  a16=(a15*a01);
+  a16=(a16*a04);
+  a10=(a10-a16);
+  a17=arg[1]? arg[1][0] : 0;
+  a10=(a10*a17);
+  a00=(a00*a17);
+  a00=(a00*a04);
+  a00=(a00+a02);
+  a05=(a05*a17);
+  a05=(a05*a09);
+  a00=(a00+a05);
+  a00=(a00+a06);
+  a00=(a00+a12);
+  a00=(a00+a14);
+  a15=(a15*a17);
+  a15=(a15*a04);
+  a00=(a00-a15);
+  a00=(a00-a16);
+  a00=(a00*a01);
+  a10=(a10+a00);
+  a00=(a13*a17);
+  a00=(a00*a07);
+  a05=(a05+a00);
+  a05=(a05+a06);
+  a13=(a13*a01);
+  a13=(a13*a07);
+  a05=(a05+a13);
+  a05=(a05+a12);
+  a05=(a05+a14);
+  a05=(a05*a11);
+  a10=(a10+a05);
+  a05=4.4738122410000001e+00;
+  a12=arg[0]? arg[0][0] : 0;
+  a06=cos(a12);
+  a05=(a05*a06);
+  a16=4.5283058100000000e+00;
+  a02=(a06*a03);
+  a12=sin(a12);
+  a18=(a12*a04);
+  a02=(a02-a18);
+  a16=(a16*a02);
+  a05=(a05+a16);
+  a18=6.0253020000000004e-02;
+  a03=(a03*a08);
+  a08=(a04*a07);
+  a03=(a03-a08);
+  a03=(a06*a03);
+  a12=(a12*a09);
+  a03=(a03-a12);
+  a18=(a18*a03);
+  a05=(a05+a18);
+  a03=9.0270148499999987e+00;
+  a03=(a03*a06);
+  a05=(a05+a03);
+  a03=1.2417007499999999e+00;
+  a03=(a03*a06);
+  a05=(a05+a03);
+  a03=1.3434795000000002e+00;
+  a03=(a03*a02);
+  a05=(a05+a03);
+  a10=(a10+a05);
+  if (res[0]!=0) res[0][0]=a10;
+  a10=1.4078830500000000e-01;
+  a10=(a10*a17);
+  a10=(a10*a04);
+  a04=1.8733100000000000e-03;
+  a04=(a04*a17);
+  a04=(a04*a09);
+  a10=(a10+a04);
+  a10=(a10+a14);
+  a10=(a10+a15);
+  a10=(a10*a17);
+  a15=(a14*a01);
+  a10=(a10+a15);
+  a00=(a00+a13);
+  a00=(a00+a14);
+  a00=(a00*a11);
+  a10=(a10+a00);
+  a16=(a16+a18);
+  a16=(a16+a03);
+  a10=(a10+a16);
+  if (res[0]!=0) res[0][1]=a10;
+  a10=2.0268600000000001e-03;
+  a16=(a10*a17);
+  a16=(a16*a07);
+  a04=(a04+a16);
+  a10=(a10*a01);
+  a10=(a10*a07);
+  a04=(a04+a10);
+  a04=(a04*a17);
+  a16=(a16+a10);
+  a16=(a16*a01);
+  a04=(a04+a16);
+  a04=(a04+a18);
+  if (res[0]!=0) res[0][2]=a04;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int a465_planar_nonlinear_effects(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f10(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int a465_planar_nonlinear_effects_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void a465_planar_nonlinear_effects_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void a465_planar_nonlinear_effects_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void a465_planar_nonlinear_effects_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int a465_planar_nonlinear_effects_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int a465_planar_nonlinear_effects_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real a465_planar_nonlinear_effects_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* a465_planar_nonlinear_effects_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* a465_planar_nonlinear_effects_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "nle";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* a465_planar_nonlinear_effects_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* a465_planar_nonlinear_effects_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int a465_planar_nonlinear_effects_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int a465_planar_nonlinear_effects_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* a465_planar_inverse_dynamics:(q[3],qd[3],qdd[3])->(tau[3]) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -1908,7 +2112,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_inverse_dynamics_checkout(void) {
@@ -1984,7 +2188,7 @@ CASADI_SYMBOL_EXPORT int a465_planar_inverse_dynamics_work_bytes(casadi_int *sz_
 }
 
 /* a465_planar_forward_dynamics:(q[3],qd[3],tau[3])->(qdd[3]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -2182,7 +2386,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_forward_dynamics_checkout(void) {
@@ -2258,7 +2462,7 @@ CASADI_SYMBOL_EXPORT int a465_planar_forward_dynamics_work_bytes(casadi_int *sz_
 }
 
 /* a465_planar_regressor:(q[3],qd[3],qdd[3])->(Y[3x14]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -2476,7 +2680,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_regressor_checkout(void) {
@@ -2552,7 +2756,7 @@ CASADI_SYMBOL_EXPORT int a465_planar_regressor_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* a465_planar_task_inertia:(q[3])->(H_r[3x3]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -2764,7 +2968,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_inertia(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_inertia_checkout(void) {
@@ -2836,7 +3040,7 @@ CASADI_SYMBOL_EXPORT int a465_planar_task_inertia_work_bytes(casadi_int *sz_arg,
 }
 
 /* a465_planar_task_coriolis:(q[3],qd[3])->(C_r[3x3]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -3301,7 +3505,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_coriolis_checkout(void) {
@@ -3375,7 +3579,7 @@ CASADI_SYMBOL_EXPORT int a465_planar_task_coriolis_work_bytes(casadi_int *sz_arg
 }
 
 /* a465_planar_task_friction:(q[3])->(D_r[3x3]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
@@ -3495,7 +3699,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_friction_checkout(void) {
@@ -3567,7 +3771,7 @@ CASADI_SYMBOL_EXPORT int a465_planar_task_friction_work_bytes(casadi_int *sz_arg
 }
 
 /* a465_planar_task_gravity:(q[3])->(g_r[3]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
@@ -3672,7 +3876,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int a465_planar_task_gravity_checkout(void) {

@@ -197,6 +197,24 @@ int a465_planar_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casad
 #define a465_planar_gravity_SZ_RES 1
 #define a465_planar_gravity_SZ_IW 0
 #define a465_planar_gravity_SZ_W 0
+int a465_planar_nonlinear_effects(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int a465_planar_nonlinear_effects_checkout(void);
+void a465_planar_nonlinear_effects_release(int mem);
+void a465_planar_nonlinear_effects_incref(void);
+void a465_planar_nonlinear_effects_decref(void);
+casadi_int a465_planar_nonlinear_effects_n_in(void);
+casadi_int a465_planar_nonlinear_effects_n_out(void);
+casadi_real a465_planar_nonlinear_effects_default_in(casadi_int i);
+const char* a465_planar_nonlinear_effects_name_in(casadi_int i);
+const char* a465_planar_nonlinear_effects_name_out(casadi_int i);
+const casadi_int* a465_planar_nonlinear_effects_sparsity_in(casadi_int i);
+const casadi_int* a465_planar_nonlinear_effects_sparsity_out(casadi_int i);
+int a465_planar_nonlinear_effects_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int a465_planar_nonlinear_effects_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define a465_planar_nonlinear_effects_SZ_ARG 2
+#define a465_planar_nonlinear_effects_SZ_RES 1
+#define a465_planar_nonlinear_effects_SZ_IW 0
+#define a465_planar_nonlinear_effects_SZ_W 0
 int a465_planar_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int a465_planar_inverse_dynamics_checkout(void);
 void a465_planar_inverse_dynamics_release(int mem);

@@ -79,7 +79,7 @@ int rrp_arm_jacobian_inv_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[15];
+    casadi_real w[20];
     arg[0] = in + 0;
     res[0] = out + 0;
     return rrp_arm_jacobian_inv(arg, res, iw, w, 0);
@@ -99,10 +99,10 @@ int rrp_arm_jacobian_inv_batch(long count, const casadi_real *in, casadi_real *o
 
 int rrp_arm_jacobian_inv_dot_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[2];
-    casadi_real *res[1];
+    const casadi_real *arg[5];
+    casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[42];
+    casadi_real w[63];
     arg[0] = in + 0;
     arg[1] = in + 3;
     res[0] = out + 0;
@@ -126,7 +126,7 @@ int rrp_arm_conditioning_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[14];
+    casadi_real w[19];
     arg[0] = in + 0;
     res[0] = out + 0;
     return rrp_arm_conditioning(arg, res, iw, w, 0);
@@ -149,7 +149,7 @@ int rrp_arm_inertia_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[26];
+    casadi_real w[11];
     arg[0] = in + 0;
     res[0] = out + 0;
     return rrp_arm_inertia(arg, res, iw, w, 0);
@@ -172,7 +172,7 @@ int rrp_arm_coriolis_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[2];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[64];
+    casadi_real w[37];
     arg[0] = in + 0;
     arg[1] = in + 3;
     res[0] = out + 0;
@@ -196,7 +196,7 @@ int rrp_arm_coriolis_velocity_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[2];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[117];
+    casadi_real w[27];
     arg[0] = in + 0;
     arg[1] = in + 3;
     res[0] = out + 0;
@@ -220,7 +220,7 @@ int rrp_arm_gravity_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[14];
+    casadi_real w[5];
     arg[0] = in + 0;
     res[0] = out + 0;
     return rrp_arm_gravity(arg, res, iw, w, 0);
@@ -238,12 +238,36 @@ int rrp_arm_gravity_batch(long count, const casadi_real *in, casadi_real *out)
     return 0;
 }
 
+int rrp_arm_nonlinear_effects_eval(const casadi_real *in, casadi_real *out)
+{
+    const casadi_real *arg[2];
+    casadi_real *res[1];
+    casadi_int iw[1];
+    casadi_real w[27];
+    arg[0] = in + 0;
+    arg[1] = in + 3;
+    res[0] = out + 0;
+    return rrp_arm_nonlinear_effects(arg, res, iw, w, 0);
+}
+
+int rrp_arm_nonlinear_effects_batch(long count, const casadi_real *in, casadi_real *out)
+{
+    long k;
+    for (k = 0; k < count; ++k) {
+        int status = rrp_arm_nonlinear_effects_eval(in + k * 6, out + k * 3);
+        if (status != 0) {
+            return status;
+        }
+    }
+    return 0;
+}
+
 int rrp_arm_inverse_dynamics_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[7];
-    casadi_real *res[2];
+    const casadi_real *arg[3];
+    casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[163];
+    casadi_real w[33];
     arg[0] = in + 0;
     arg[1] = in + 3;
     arg[2] = in + 6;
@@ -268,7 +292,7 @@ int rrp_arm_forward_dynamics_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[3];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[129];
+    casadi_real w[35];
     arg[0] = in + 0;
     arg[1] = in + 3;
     arg[2] = in + 6;
@@ -290,10 +314,10 @@ int rrp_arm_forward_dynamics_batch(long count, const casadi_real *in, casadi_rea
 
 int rrp_arm_regressor_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[11];
-    casadi_real *res[3];
+    const casadi_real *arg[3];
+    casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[880];
+    casadi_real w[28];
     arg[0] = in + 0;
     arg[1] = in + 3;
     arg[2] = in + 6;
@@ -318,7 +342,7 @@ int rrp_arm_task_inertia_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[4];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[74];
+    casadi_real w[68];
     arg[0] = in + 0;
     res[0] = out + 0;
     return rrp_arm_task_inertia(arg, res, iw, w, 0);
@@ -341,7 +365,7 @@ int rrp_arm_task_coriolis_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[5];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[124];
+    casadi_real w[106];
     arg[0] = in + 0;
     arg[1] = in + 3;
     res[0] = out + 0;
@@ -365,7 +389,7 @@ int rrp_arm_task_friction_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[4];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[63];
+    casadi_real w[68];
     arg[0] = in + 0;
     res[0] = out + 0;
     return rrp_arm_task_friction(arg, res, iw, w, 0);
@@ -388,7 +412,7 @@ int rrp_arm_task_gravity_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[4];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[42];
+    casadi_real w[47];
     arg[0] = in + 0;
     res[0] = out + 0;
     return rrp_arm_task_gravity(arg, res, iw, w, 0);
@@ -411,7 +435,7 @@ int rrp_arm_singularity_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[14];
+    casadi_real w[19];
     arg[0] = in + 0;
     res[0] = out + 0;
     res[1] = out + 1;
@@ -462,7 +486,7 @@ int rrp_arm_cso_law_step_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[8];
     casadi_real *res[8];
     casadi_int iw[1];
-    casadi_real w[62];
+    casadi_real w[66];
     arg[0] = in + 0;
     arg[1] = in + 3;
     arg[2] = in + 4;
@@ -499,7 +523,7 @@ int rrp_arm_cso_step_kernel_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[17];
     casadi_real *res[9];
     casadi_int iw[1];
-    casadi_real w[62];
+    casadi_real w[64];
     arg[0] = in + 0;
     arg[1] = in + 3;
     arg[2] = in + 6;

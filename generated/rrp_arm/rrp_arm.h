@@ -117,6 +117,16 @@ int rrp_arm_coriolis_velocity_batch(long count, const casadi_real *in, casadi_re
 int rrp_arm_gravity_eval(const casadi_real *in, casadi_real *out);
 int rrp_arm_gravity_batch(long count, const casadi_real *in, casadi_real *out);
 
+/* nonlinear_effects: C(q, qd) qd + g(q), eq. (1), in one call (as Pinocchio's nonLinearEffects: viscous friction D qd is not included)
+ * in  q[3x1] at offset 0: joint positions [rad]
+ * in  qd[3x1] at offset 3: joint velocities [rad/s]
+ * out nle[3x1] at offset 0: nonlinear effects C(q, qd) qd + g(q), without D qd [N m]
+ */
+#define RRP_ARM_NONLINEAR_EFFECTS_IN_SIZE 6
+#define RRP_ARM_NONLINEAR_EFFECTS_OUT_SIZE 3
+int rrp_arm_nonlinear_effects_eval(const casadi_real *in, casadi_real *out);
+int rrp_arm_nonlinear_effects_batch(long count, const casadi_real *in, casadi_real *out);
+
 /* inverse_dynamics: tau = H qdd + C qd + D qd + g, eq. (1)
  * in  q[3x1] at offset 0: joint positions [rad]
  * in  qd[3x1] at offset 3: joint velocities [rad/s]

@@ -103,10 +103,10 @@ const casadi_int* rrp_arm_jacobian_inv_dot_sparsity_in(casadi_int i);
 const casadi_int* rrp_arm_jacobian_inv_dot_sparsity_out(casadi_int i);
 int rrp_arm_jacobian_inv_dot_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int rrp_arm_jacobian_inv_dot_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rrp_arm_jacobian_inv_dot_SZ_ARG 2
-#define rrp_arm_jacobian_inv_dot_SZ_RES 1
+#define rrp_arm_jacobian_inv_dot_SZ_ARG 5
+#define rrp_arm_jacobian_inv_dot_SZ_RES 2
 #define rrp_arm_jacobian_inv_dot_SZ_IW 0
-#define rrp_arm_jacobian_inv_dot_SZ_W 0
+#define rrp_arm_jacobian_inv_dot_SZ_W 63
 int rrp_arm_conditioning(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rrp_arm_conditioning_checkout(void);
 void rrp_arm_conditioning_release(int mem);
@@ -197,6 +197,24 @@ int rrp_arm_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_in
 #define rrp_arm_gravity_SZ_RES 1
 #define rrp_arm_gravity_SZ_IW 0
 #define rrp_arm_gravity_SZ_W 0
+int rrp_arm_nonlinear_effects(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int rrp_arm_nonlinear_effects_checkout(void);
+void rrp_arm_nonlinear_effects_release(int mem);
+void rrp_arm_nonlinear_effects_incref(void);
+void rrp_arm_nonlinear_effects_decref(void);
+casadi_int rrp_arm_nonlinear_effects_n_in(void);
+casadi_int rrp_arm_nonlinear_effects_n_out(void);
+casadi_real rrp_arm_nonlinear_effects_default_in(casadi_int i);
+const char* rrp_arm_nonlinear_effects_name_in(casadi_int i);
+const char* rrp_arm_nonlinear_effects_name_out(casadi_int i);
+const casadi_int* rrp_arm_nonlinear_effects_sparsity_in(casadi_int i);
+const casadi_int* rrp_arm_nonlinear_effects_sparsity_out(casadi_int i);
+int rrp_arm_nonlinear_effects_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int rrp_arm_nonlinear_effects_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define rrp_arm_nonlinear_effects_SZ_ARG 2
+#define rrp_arm_nonlinear_effects_SZ_RES 1
+#define rrp_arm_nonlinear_effects_SZ_IW 0
+#define rrp_arm_nonlinear_effects_SZ_W 0
 int rrp_arm_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rrp_arm_inverse_dynamics_checkout(void);
 void rrp_arm_inverse_dynamics_release(int mem);
@@ -211,10 +229,10 @@ const casadi_int* rrp_arm_inverse_dynamics_sparsity_in(casadi_int i);
 const casadi_int* rrp_arm_inverse_dynamics_sparsity_out(casadi_int i);
 int rrp_arm_inverse_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int rrp_arm_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rrp_arm_inverse_dynamics_SZ_ARG 7
-#define rrp_arm_inverse_dynamics_SZ_RES 2
+#define rrp_arm_inverse_dynamics_SZ_ARG 3
+#define rrp_arm_inverse_dynamics_SZ_RES 1
 #define rrp_arm_inverse_dynamics_SZ_IW 0
-#define rrp_arm_inverse_dynamics_SZ_W 141
+#define rrp_arm_inverse_dynamics_SZ_W 0
 int rrp_arm_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rrp_arm_forward_dynamics_checkout(void);
 void rrp_arm_forward_dynamics_release(int mem);
@@ -247,10 +265,10 @@ const casadi_int* rrp_arm_regressor_sparsity_in(casadi_int i);
 const casadi_int* rrp_arm_regressor_sparsity_out(casadi_int i);
 int rrp_arm_regressor_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int rrp_arm_regressor_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rrp_arm_regressor_SZ_ARG 11
-#define rrp_arm_regressor_SZ_RES 3
+#define rrp_arm_regressor_SZ_ARG 3
+#define rrp_arm_regressor_SZ_RES 1
 #define rrp_arm_regressor_SZ_IW 0
-#define rrp_arm_regressor_SZ_W 396
+#define rrp_arm_regressor_SZ_W 0
 int rrp_arm_task_inertia(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rrp_arm_task_inertia_checkout(void);
 void rrp_arm_task_inertia_release(int mem);
@@ -268,7 +286,7 @@ int rrp_arm_task_inertia_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define rrp_arm_task_inertia_SZ_ARG 4
 #define rrp_arm_task_inertia_SZ_RES 2
 #define rrp_arm_task_inertia_SZ_IW 0
-#define rrp_arm_task_inertia_SZ_W 74
+#define rrp_arm_task_inertia_SZ_W 68
 int rrp_arm_task_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rrp_arm_task_coriolis_checkout(void);
 void rrp_arm_task_coriolis_release(int mem);
@@ -286,7 +304,7 @@ int rrp_arm_task_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define rrp_arm_task_coriolis_SZ_ARG 5
 #define rrp_arm_task_coriolis_SZ_RES 2
 #define rrp_arm_task_coriolis_SZ_IW 0
-#define rrp_arm_task_coriolis_SZ_W 124
+#define rrp_arm_task_coriolis_SZ_W 106
 int rrp_arm_task_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rrp_arm_task_friction_checkout(void);
 void rrp_arm_task_friction_release(int mem);
@@ -304,7 +322,7 @@ int rrp_arm_task_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define rrp_arm_task_friction_SZ_ARG 4
 #define rrp_arm_task_friction_SZ_RES 2
 #define rrp_arm_task_friction_SZ_IW 0
-#define rrp_arm_task_friction_SZ_W 54
+#define rrp_arm_task_friction_SZ_W 59
 int rrp_arm_task_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rrp_arm_task_gravity_checkout(void);
 void rrp_arm_task_gravity_release(int mem);
@@ -322,7 +340,7 @@ int rrp_arm_task_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define rrp_arm_task_gravity_SZ_ARG 4
 #define rrp_arm_task_gravity_SZ_RES 2
 #define rrp_arm_task_gravity_SZ_IW 0
-#define rrp_arm_task_gravity_SZ_W 42
+#define rrp_arm_task_gravity_SZ_W 47
 int rrp_arm_singularity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rrp_arm_singularity_checkout(void);
 void rrp_arm_singularity_release(int mem);

@@ -238,6 +238,30 @@ int two_link_planar_gravity_batch(long count, const casadi_real *in, casadi_real
     return 0;
 }
 
+int two_link_planar_nonlinear_effects_eval(const casadi_real *in, casadi_real *out)
+{
+    const casadi_real *arg[2];
+    casadi_real *res[1];
+    casadi_int iw[1];
+    casadi_real w[8];
+    arg[0] = in + 0;
+    arg[1] = in + 2;
+    res[0] = out + 0;
+    return two_link_planar_nonlinear_effects(arg, res, iw, w, 0);
+}
+
+int two_link_planar_nonlinear_effects_batch(long count, const casadi_real *in, casadi_real *out)
+{
+    long k;
+    for (k = 0; k < count; ++k) {
+        int status = two_link_planar_nonlinear_effects_eval(in + k * 4, out + k * 2);
+        if (status != 0) {
+            return status;
+        }
+    }
+    return 0;
+}
+
 int two_link_planar_inverse_dynamics_eval(const casadi_real *in, casadi_real *out)
 {
     const casadi_real *arg[3];

@@ -117,6 +117,16 @@ int two_link_planar_coriolis_velocity_batch(long count, const casadi_real *in, c
 int two_link_planar_gravity_eval(const casadi_real *in, casadi_real *out);
 int two_link_planar_gravity_batch(long count, const casadi_real *in, casadi_real *out);
 
+/* nonlinear_effects: C(q, qd) qd + g(q), eq. (1), in one call (as Pinocchio's nonLinearEffects: viscous friction D qd is not included)
+ * in  q[2x1] at offset 0: joint positions [rad]
+ * in  qd[2x1] at offset 2: joint velocities [rad/s]
+ * out nle[2x1] at offset 0: nonlinear effects C(q, qd) qd + g(q), without D qd [N m]
+ */
+#define TWO_LINK_PLANAR_NONLINEAR_EFFECTS_IN_SIZE 4
+#define TWO_LINK_PLANAR_NONLINEAR_EFFECTS_OUT_SIZE 2
+int two_link_planar_nonlinear_effects_eval(const casadi_real *in, casadi_real *out);
+int two_link_planar_nonlinear_effects_batch(long count, const casadi_real *in, casadi_real *out);
+
 /* inverse_dynamics: tau = H qdd + C qd + D qd + g, eq. (1)
  * in  q[2x1] at offset 0: joint positions [rad]
  * in  qd[2x1] at offset 2: joint velocities [rad/s]

@@ -38,6 +38,7 @@ extern "C" {
 #define casadi_f14 CASADI_PREFIX(f14)
 #define casadi_f15 CASADI_PREFIX(f15)
 #define casadi_f16 CASADI_PREFIX(f16)
+#define casadi_f17 CASADI_PREFIX(f17)
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
@@ -1179,8 +1180,125 @@ CASADI_SYMBOL_EXPORT int two_link_planar_gravity_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* two_link_planar_inverse_dynamics:(q[2],qd[2],qdd[2])->(tau[2]) */
+/* two_link_planar_nonlinear_effects:(q[2],qd[2])->(nle[2]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
+  a0=-3.2000000000000006e-01;
+  a1=arg[1]? arg[1][1] : 0;
+  a2=(a0*a1);
+  a3=arg[0]? arg[0][1] : 0;
+  a4=sin(a3);
+  a2=(a2*a4);
+  a5=arg[1]? arg[1][0] : 0;
+  a6=(a2*a5);
+  a0=(a0*a5);
+  a0=(a0*a4);
+  a0=(a0+a2);
+  a0=(a0*a1);
+  a6=(a6+a0);
+  a0=4.9050000000000002e+00;
+  a1=arg[0]? arg[0][0] : 0;
+  a2=cos(a1);
+  a0=(a0*a2);
+  a7=3.1392000000000007e+00;
+  a3=cos(a3);
+  a3=(a2*a3);
+  a1=sin(a1);
+  a1=(a1*a4);
+  a3=(a3-a1);
+  a7=(a7*a3);
+  a0=(a0+a7);
+  a3=7.8480000000000008e+00;
+  a3=(a3*a2);
+  a0=(a0+a3);
+  a6=(a6+a0);
+  if (res[0]!=0) res[0][0]=a6;
+  a6=3.2000000000000006e-01;
+  a6=(a6*a5);
+  a6=(a6*a4);
+  a6=(a6*a5);
+  a6=(a6+a7);
+  if (res[0]!=0) res[0][1]=a6;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int two_link_planar_nonlinear_effects(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f10(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int two_link_planar_nonlinear_effects_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void two_link_planar_nonlinear_effects_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void two_link_planar_nonlinear_effects_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void two_link_planar_nonlinear_effects_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int two_link_planar_nonlinear_effects_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int two_link_planar_nonlinear_effects_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real two_link_planar_nonlinear_effects_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* two_link_planar_nonlinear_effects_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "qd";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* two_link_planar_nonlinear_effects_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "nle";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_nonlinear_effects_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_nonlinear_effects_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int two_link_planar_nonlinear_effects_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int two_link_planar_nonlinear_effects_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* two_link_planar_inverse_dynamics:(q[2],qd[2],qdd[2])->(tau[2]) */
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
@@ -1247,7 +1365,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_inverse_dynamics_checkout(void) {
@@ -1323,7 +1441,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_inverse_dynamics_work_bytes(casadi_int 
 }
 
 /* two_link_planar_forward_dynamics:(q[2],qd[2],tau[2])->(qdd[2]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   a00=arg[2]? arg[2][0] : 0;
@@ -1391,7 +1509,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_forward_dynamics_checkout(void) {
@@ -1467,7 +1585,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_forward_dynamics_work_bytes(casadi_int 
 }
 
 /* two_link_planar_regressor:(q[2],qd[2],qdd[2])->(Y[2x7]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=9.8100000000000005e+00;
@@ -1525,7 +1643,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_regressor_checkout(void) {
@@ -1601,7 +1719,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_regressor_work_bytes(casadi_int *sz_arg
 }
 
 /* two_link_planar_task_inertia:(q[2])->(H_r[2x2]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
@@ -1673,7 +1791,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_inertia(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f14(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_inertia_checkout(void) {
@@ -1745,7 +1863,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_task_inertia_work_bytes(casadi_int *sz_
 }
 
 /* two_link_planar_task_coriolis:(q[2],qd[2])->(C_r[2x2]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
@@ -1882,7 +2000,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_coriolis_checkout(void) {
@@ -1956,7 +2074,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_task_coriolis_work_bytes(casadi_int *sz
 }
 
 /* two_link_planar_task_friction:(q[2])->(D_r[2x2]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   a00=1.0000000000000001e-01;
@@ -2007,7 +2125,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_friction_checkout(void) {
@@ -2079,7 +2197,7 @@ CASADI_SYMBOL_EXPORT int two_link_planar_task_friction_work_bytes(casadi_int *sz
 }
 
 /* two_link_planar_task_gravity:(q[2])->(g_r[2]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=4.9050000000000002e+00;
@@ -2124,7 +2242,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_task_gravity_checkout(void) {

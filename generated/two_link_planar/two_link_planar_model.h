@@ -197,6 +197,24 @@ int two_link_planar_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define two_link_planar_gravity_SZ_RES 1
 #define two_link_planar_gravity_SZ_IW 0
 #define two_link_planar_gravity_SZ_W 0
+int two_link_planar_nonlinear_effects(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int two_link_planar_nonlinear_effects_checkout(void);
+void two_link_planar_nonlinear_effects_release(int mem);
+void two_link_planar_nonlinear_effects_incref(void);
+void two_link_planar_nonlinear_effects_decref(void);
+casadi_int two_link_planar_nonlinear_effects_n_in(void);
+casadi_int two_link_planar_nonlinear_effects_n_out(void);
+casadi_real two_link_planar_nonlinear_effects_default_in(casadi_int i);
+const char* two_link_planar_nonlinear_effects_name_in(casadi_int i);
+const char* two_link_planar_nonlinear_effects_name_out(casadi_int i);
+const casadi_int* two_link_planar_nonlinear_effects_sparsity_in(casadi_int i);
+const casadi_int* two_link_planar_nonlinear_effects_sparsity_out(casadi_int i);
+int two_link_planar_nonlinear_effects_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int two_link_planar_nonlinear_effects_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define two_link_planar_nonlinear_effects_SZ_ARG 2
+#define two_link_planar_nonlinear_effects_SZ_RES 1
+#define two_link_planar_nonlinear_effects_SZ_IW 0
+#define two_link_planar_nonlinear_effects_SZ_W 0
 int two_link_planar_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int two_link_planar_inverse_dynamics_checkout(void);
 void two_link_planar_inverse_dynamics_release(int mem);
