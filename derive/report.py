@@ -110,7 +110,7 @@ def _general_chain_notes(model: RobotModel) -> dict:
                          f"\\quad {what}"),
         "jacobian_inv": [{"lhs": "J^{-1}", "rhs": "R^{-1} Q^T,\\ J = QR \\text{ (Householder, "
                           "unrolled in CasADi; generated function jacobian\\_inv)}"}],
-        "coriolis": [{"lhs": "C", "rhs": "\\tfrac12\\,\\partial(C\\dot q)/\\partial\\dot q "
-                      "\\text{ (Christoffel symbols of the first kind; } C\\dot q \\text{ "
-                      "from the RNEA at } \\ddot q = 0, g = 0\\text{, CasADi AD)}"}],
+        "coriolis": [{"lhs": "C", "rhs": "\\tfrac12\\big(\\dot H + \\partial(H\\dot q)/"
+                      "\\partial q - (\\partial(H\\dot q)/\\partial q)^T\\big) \\text{ "
+                      "(Christoffel symbols of the first kind, by CasADi AD of the CRBA's } H)"}],
     }

@@ -16,14 +16,17 @@ import pytest
 
 import derive
 from cso_codegen.codegen.bridge import SxConverter
-from cso_codegen.codegen.functions import (
-    christoffel_coriolis,
-    coriolis_from_velocity_product,
-    recursive_sx,
-)
+from cso_codegen.codegen.functions import christoffel_coriolis, recursive_sx
 from derive.model import derive_model
 
 ROBOTS = sorted(derive.shipped_descriptions())
+
+
+def coriolis_from_velocity_product(c: ca.SX, qd: ca.SX) -> ca.SX:
+    """C = ½ ∂c/∂q̇ of c = C q̇: with Γ_kij symmetric in i, j, ∂c_k/∂q̇ⱼ = 2 Σᵢ Γ_kij q̇ᵢ,
+    so this is the Christoffel C whatever computed c (here: the RNEA at q̈ = 0, g = 0);
+    an independent route to the C the generated code takes by AD of the CRBA's H."""
+    return 0.5 * ca.jacobian(c, qd)
 
 
 class Formulations:
@@ -49,7 +52,8 @@ class Formulations:
         C_rec = coriolis_from_velocity_product(rec.velocity_product, qd)
         self.recursive = ca.Function("recursive", [q, qd, qdd],
                                      [rec.inertia, C_rec, rec.gravity, rec.torque,
-                                      rec.nonlinear, rec.velocity_product])
+                                      rec.nonlinear, rec.velocity_product,
+                                      christoffel_coriolis(rec.inertia, q, qd)])
         self.tau_theta = ca.Function("tau_theta", [q, qd, qdd, rec.theta],
                                      [rec.torque_theta])
         self.regressor = ca.Function("Y", [q, qd, qdd],
@@ -75,14 +79,15 @@ def _states(rng, n, count=25):
 
 
 def test_recursion_equals_the_closed_form(forms, rng):
-    """H (CRBA), C = ½ ∂(C q̇)/∂q̇, g and τ (RNEA) equal the Lagrangian closed form,
-    and the Christoffel C entry by entry (not only C q̇)."""
+    """H (CRBA), g and τ (RNEA) equal the Lagrangian closed form, and so does C entry by
+    entry (not only C q̇), both as ½ ∂(C q̇)/∂q̇ of the RNEA and by AD of the CRBA's H."""
     for q, qd, qdd in _states(rng, forms.n):
         H, C, g, tau = _arrays(forms.closed(q, qd, qdd))
-        Hr, Cr, gr, taur, nle, cqd = _arrays(forms.recursive(q, qd, qdd))
+        Hr, Cr, gr, taur, nle, cqd, C_crba = _arrays(forms.recursive(q, qd, qdd))
         scale = max(1.0, np.abs(H).max())
         np.testing.assert_allclose(Hr, H, atol=1e-12 * scale)
         np.testing.assert_allclose(Cr, C, atol=1e-12 * scale)
+        np.testing.assert_allclose(C_crba, C, atol=1e-12 * scale)
         np.testing.assert_allclose(gr, g, atol=1e-11 * max(1.0, np.abs(g).max()))
         np.testing.assert_allclose(taur, tau, atol=1e-11 * max(1.0, np.abs(tau).max()))
         np.testing.assert_allclose(nle, C @ qd + g, atol=1e-11 * max(1.0, np.abs(tau).max()))

@@ -207,8 +207,9 @@ def christoffel_coriolis(H: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
 
     c_kj = Σᵢ ½ (∂h_kj/∂qᵢ + ∂h_ki/∂qⱼ − ∂h_ij/∂q_k) q̇ᵢ = ½ (Ḣ + A − Aᵀ)_kj with
     Ḣ = Σᵢ ∂H/∂qᵢ q̇ᵢ and A = [∂H/∂q₁ q̇, …, ∂H/∂qₙ q̇] (H symmetric): one forward
-    Jacobian of H. Property 2 (Ḣ − 2C = A − Aᵀ skew) holds by construction. The
-    referee of :func:`coriolis_from_velocity_product` (tests).
+    Jacobian of H. Property 2 (Ḣ − 2C = A − Aᵀ skew) holds by construction. General
+    chains take it of the CRBA's H: measured, that is 1,650 operations for the Kinova
+    (888 for the a465) against 2,337 (1,331) for ½ ∂(C q̇)/∂q̇ of the RNEA.
     """
     n = H.shape[0]
     dH = ca.jacobian(ca.vec(H), q)
@@ -216,17 +217,6 @@ def christoffel_coriolis(H: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
     H_dot = sum((slices[i] * qd[i] for i in range(1, n)), slices[0] * qd[0])
     A = ca.horzcat(*[ca.mtimes(slices[j], qd) for j in range(n)])
     return 0.5 * (H_dot + A - A.T)
-
-
-def coriolis_from_velocity_product(c: ca.SX, qd: ca.SX) -> ca.SX:
-    """The Christoffel C(q, q̇) = ½ ∂c/∂q̇ of c(q, q̇) = C(q, q̇) q̇ (RNEA at q̈ = 0, g = 0).
-
-    c_k = Σᵢⱼ Γ_kij q̇ᵢ q̇ⱼ with the Christoffel symbols Γ_kij = ½ (∂h_kj/∂qᵢ + ∂h_ki/∂qⱼ
-    − ∂h_ij/∂q_k), symmetric in i, j; so ∂c_k/∂q̇ⱼ = 2 Σᵢ Γ_kij q̇ᵢ = 2 c_kj. Any C with
-    the same C q̇ has the same quadratic form, and its symmetric part is this one: the
-    formula gives the Christoffel C whatever algorithm computed c (Property 2 holds).
-    """
-    return 0.5 * ca.jacobian(c, qd)
 
 
 def coriolis_times_velocity(H: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
@@ -298,14 +288,14 @@ def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     """The function set of a general chain: the recursion's τ, H; x, J_A from SymPy.
 
     Dynamics: RNEA for τ, C q̇ + g, C q̇ and g, CRBA for H (:func:`recursive_sx`); the
-    Christoffel C = ½ ∂(C q̇)/∂q̇ by AD; forward dynamics by H's LDLᵀ; the regressor
+    Christoffel C by AD of the CRBA's H; forward dynamics by H's LDLᵀ; the regressor
     Y = ∂τ/∂θ, one Jacobian of the RNEA, which is linear in θ (Property 3: no θ is left
     in Y). Kinematics: J⁻¹ and the conditioning from a Householder QR of J_A.
 
-    ``jacobian_inv_dot`` = −J⁻¹ J̇ J⁻¹ and the task-space functions are thin MX wrappers
-    around the SX functions ``jacobian_inv``, ``jacobian_dot``, ``inertia``,
-    ``coriolis`` and ``gravity`` (code size, and with it the C compiler's time, is what
-    limits six axes).
+    ``conditioning``, ``jacobian_inv_dot`` = −J⁻¹ J̇ J⁻¹ and the task-space functions are
+    thin MX wrappers around the SX functions ``jacobian``, ``jacobian_inv``,
+    ``jacobian_dot``, ``inertia``, ``coriolis`` and ``gravity`` (code size, and with it
+    the C compiler's time, is what limits six axes).
     """
     sym, kin, dyn = model.symbols, model.kinematics, model.dynamics
     n = model.description.dof
@@ -327,8 +317,8 @@ def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     regressor = ca.jacobian(rec.torque_theta, rec.theta)
     sx_values = {
         "fk": [tk.x], "jacobian": [tk.J], "jacobian_dot": [J_dot], "jacobian_inv": [J_inv],
-        "conditioning": [tk.conditioning], "inertia": [rec.inertia],
-        "coriolis": [coriolis_from_velocity_product(rec.velocity_product, qd)],
+        "inertia": [rec.inertia],
+        "coriolis": [christoffel_coriolis(rec.inertia, q, qd)],
         "coriolis_velocity": [rec.velocity_product], "gravity": [rec.gravity],
         "nonlinear_effects": [rec.nonlinear],
         "inverse_dynamics": [rec.torque + Dqd],
@@ -353,7 +343,10 @@ def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     Ji = functions["jacobian_inv"](mq)
     Hm = functions["inertia"](mq)
     Ji_dot = -ca.mtimes([Ji, functions["jacobian_dot"](mq, mqd), Ji])
+    Jm = functions["jacobian"](mq)
     wrapped = {
+        # n / (|J|_F |J⁻¹|_F), |J⁻¹|_F of the QR's inverse; fmax: NaN (exact singularity) → 0
+        "conditioning": ca.fmax(n / ca.sqrt(ca.sumsqr(Jm) * ca.sumsqr(Ji)), 0.0),
         "jacobian_inv_dot": Ji_dot,
         "task_inertia": ca.mtimes([Ji.T, Hm, Ji]),
         "task_coriolis": ca.mtimes(Ji.T, ca.mtimes(functions["coriolis"](mq, mqd), Ji)

@@ -123,10 +123,10 @@ int a465_jacobian_inv_dot_batch(long count, const casadi_real *in, casadi_real *
 
 int a465_conditioning_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[1];
-    casadi_real *res[1];
+    const casadi_real *arg[3];
+    casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[54];
+    casadi_real w[117];
     arg[0] = in + 0;
     res[0] = out + 0;
     return a465_conditioning(arg, res, iw, w, 0);
@@ -172,7 +172,7 @@ int a465_coriolis_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[2];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[124];
+    casadi_real w[95];
     arg[0] = in + 0;
     arg[1] = in + 6;
     res[0] = out + 0;
@@ -365,7 +365,7 @@ int a465_task_coriolis_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[5];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[388];
+    casadi_real w[359];
     arg[0] = in + 0;
     arg[1] = in + 6;
     res[0] = out + 0;

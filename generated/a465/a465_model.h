@@ -121,10 +121,10 @@ const casadi_int* a465_conditioning_sparsity_in(casadi_int i);
 const casadi_int* a465_conditioning_sparsity_out(casadi_int i);
 int a465_conditioning_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int a465_conditioning_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define a465_conditioning_SZ_ARG 1
-#define a465_conditioning_SZ_RES 1
+#define a465_conditioning_SZ_ARG 3
+#define a465_conditioning_SZ_RES 2
 #define a465_conditioning_SZ_IW 0
-#define a465_conditioning_SZ_W 0
+#define a465_conditioning_SZ_W 113
 int a465_inertia(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int a465_inertia_checkout(void);
 void a465_inertia_release(int mem);
@@ -304,7 +304,7 @@ int a465_task_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define a465_task_coriolis_SZ_ARG 5
 #define a465_task_coriolis_SZ_RES 2
 #define a465_task_coriolis_SZ_IW 0
-#define a465_task_coriolis_SZ_W 388
+#define a465_task_coriolis_SZ_W 359
 int a465_task_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int a465_task_friction_checkout(void);
 void a465_task_friction_release(int mem);

@@ -123,10 +123,10 @@ int rrp_arm_jacobian_inv_dot_batch(long count, const casadi_real *in, casadi_rea
 
 int rrp_arm_conditioning_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[1];
-    casadi_real *res[1];
+    const casadi_real *arg[3];
+    casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[19];
+    casadi_real w[36];
     arg[0] = in + 0;
     res[0] = out + 0;
     return rrp_arm_conditioning(arg, res, iw, w, 0);
@@ -172,7 +172,7 @@ int rrp_arm_coriolis_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[2];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[37];
+    casadi_real w[12];
     arg[0] = in + 0;
     arg[1] = in + 3;
     res[0] = out + 0;
@@ -365,7 +365,7 @@ int rrp_arm_task_coriolis_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[5];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[106];
+    casadi_real w[90];
     arg[0] = in + 0;
     arg[1] = in + 3;
     res[0] = out + 0;

@@ -121,10 +121,10 @@ const casadi_int* rrp_arm_conditioning_sparsity_in(casadi_int i);
 const casadi_int* rrp_arm_conditioning_sparsity_out(casadi_int i);
 int rrp_arm_conditioning_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int rrp_arm_conditioning_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define rrp_arm_conditioning_SZ_ARG 1
-#define rrp_arm_conditioning_SZ_RES 1
+#define rrp_arm_conditioning_SZ_ARG 3
+#define rrp_arm_conditioning_SZ_RES 2
 #define rrp_arm_conditioning_SZ_IW 0
-#define rrp_arm_conditioning_SZ_W 0
+#define rrp_arm_conditioning_SZ_W 32
 int rrp_arm_inertia(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rrp_arm_inertia_checkout(void);
 void rrp_arm_inertia_release(int mem);
@@ -304,7 +304,7 @@ int rrp_arm_task_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define rrp_arm_task_coriolis_SZ_ARG 5
 #define rrp_arm_task_coriolis_SZ_RES 2
 #define rrp_arm_task_coriolis_SZ_IW 0
-#define rrp_arm_task_coriolis_SZ_W 106
+#define rrp_arm_task_coriolis_SZ_W 90
 int rrp_arm_task_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rrp_arm_task_friction_checkout(void);
 void rrp_arm_task_friction_release(int mem);
