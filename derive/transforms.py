@@ -2,11 +2,24 @@
 
 Descriptions hold plain floats (they stay SymPy-free and hashable). A twist written as
 ``1.5707963267948966`` must still give cos = 0 exactly, not 6e-17: DESIGN.md measured
-trees five times larger when such crumbs survive into the derivation. So every angle
-within :data:`SNAP_TOLERANCE` of a multiple of π/2 is treated as that multiple here
-(cos and sin are then exactly 0 or ±1), and :func:`derive.kinematics.exact_angle` makes
-the same decision on the SymPy side. Angles further away are kept as they are:
-Pinocchio, reading the same numbers, must see the same robot to 1e-12.
+trees five times larger when such crumbs survive into the derivation. So an angle is
+treated as the multiple k·π/2 nearest to it (cos and sin exactly 0 or ±1) when
+
+- it is within :data:`SNAP_TOLERANCE` (1e-12) of k·π/2, or
+- it is k·π/2 *as published*: its shortest decimal form (``repr``, which gives back the
+  digits a file wrote) has d ≥ :data:`PUBLISHED_DECIMALS` (10) digits after the point,
+  and k·π/2 rounded to d decimals is that number. URDFs write π/2 as ``1.57079632679``
+  (4.9e-12 off) and π as ``3.14159265359``; those crumbs doubled the Kinova's code.
+
+:func:`derive.kinematics.exact_angle` makes the same decision on the SymPy side. Angles
+further away are kept as they are (``1.570796327``, nine decimals and 3.2e-10 off, is
+kept: the rule trusts only literals whose rounding moves them by at most 5e-11). The
+digits are those of the float (a file's trailing zeros are not seen: ``1.57079632680``
+counts as the ten-decimal ``1.5707963268``, which is π/2 to ten decimals).
+
+The referee: Pinocchio reads the published numbers themselves (its own URDF parser), so
+a snapped angle differs from its robot by at most 5e-11 rad; the model must still agree
+with it to 1e-9 in H, C q̇ + g and τ (tests/test_constants.py, on UR5).
 
 Rotations compose by the URDF convention: ``rpy = (r, p, y)`` is R = Rz(y) Ry(p) Rx(r).
 """
@@ -17,16 +30,32 @@ import math
 from dataclasses import dataclass
 
 SNAP_TOLERANCE = 1e-12
+PUBLISHED_DECIMALS = 10
 
 Matrix3 = tuple[tuple[float, float, float], tuple[float, float, float],
                 tuple[float, float, float]]
 Vector3 = tuple[float, float, float]
 
 
+def printed_decimals(value: float) -> int:
+    """Digits after the decimal point of the shortest decimal that reads back as ``value``
+    (``repr``: 1.57079632679 → 11, 1e-05 → 5)."""
+    text = repr(abs(float(value))).lower()
+    mantissa, _, exponent = text.partition("e")
+    fraction = len(mantissa.partition(".")[2].rstrip("0"))
+    return max(0, fraction - int(exponent or 0))
+
+
 def quarter_turns(angle: float) -> int | None:
-    """k when ``angle`` is k·π/2 to within SNAP_TOLERANCE, else None."""
+    """k when ``angle`` is k·π/2 to SNAP_TOLERANCE or as published (module doc), else None."""
     k = round(angle / (math.pi / 2))
-    return k if abs(angle - k * math.pi / 2) <= SNAP_TOLERANCE else None
+    exact = k * (math.pi / 2)
+    if abs(angle - exact) <= SNAP_TOLERANCE:
+        return k
+    digits = printed_decimals(angle)
+    if digits >= PUBLISHED_DECIMALS and round(exact, digits) == angle:
+        return k
+    return None
 
 
 def snap_angle(angle: float) -> float:
