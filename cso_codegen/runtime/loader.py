@@ -107,6 +107,75 @@ class Binding:
             raise ArtifactError(f"{self.ports.symbol}_eval returned {status}")
 
 
+def _single_call(binding: Binding):
+    """f(*inputs) for a function with one to three vector inputs and one output, as one
+    closure: one C entry point per call (:mod:`fastcall`: the inputs copied into the
+    prebound buffer and the eval called in C), or, for inputs that are not float64
+    vectors (lists, scalars, strided views) or without the extension, numpy copies into
+    the buffer and one ctypes call on prepared pointers. One allocation: the result
+    (F-ordered for matrices, as CasADi stores them). None for other shapes (the generic
+    ``__call__`` serves them)."""
+    ports = binding.ports
+    if len(ports.outputs) != 1 or not 1 <= len(ports.inputs) <= 3:
+        return None
+    if any(cols != 1 for _, (_, cols) in ports.inputs):
+        return None
+    from . import fastcall
+
+    ins, (out,) = binding.inputs, binding.outputs
+    entry, (a_in, a_out) = binding._eval, binding._args
+    symbol, copy = ports.symbol, np.copyto
+    ext = fastcall.load()
+    c_call = ext.call if ext is not None else None
+    addresses = (ctypes.cast(entry, ctypes.c_void_p).value, binding.input.ctypes.data,
+                 binding.output.ctypes.data)
+    sizes = ports.in_sizes
+
+    def slow(*xs):
+        for view, x in zip(ins, xs):
+            copy(view, x)
+        return entry(a_in, a_out)
+
+    def failed(status):
+        raise ArtifactError(f"{symbol}_eval returned {status}")
+
+    fn, staging, result = addresses
+    if len(ins) == 1:
+        (n0,) = sizes
+
+        def call(x0):
+            try:
+                status = c_call(fn, staging, result, n0, x0)
+            except (TypeError, ValueError, BufferError):
+                status = slow(x0)
+            if status:
+                failed(status)
+            return out.copy(order="K")
+    elif len(ins) == 2:
+        n0, n1 = sizes
+
+        def call(x0, x1):
+            try:
+                status = c_call(fn, staging, result, n0, x0, n1, x1)
+            except (TypeError, ValueError, BufferError):
+                status = slow(x0, x1)
+            if status:
+                failed(status)
+            return out.copy(order="K")
+    else:
+        n0, n1, n2 = sizes
+
+        def call(x0, x1, x2):
+            try:
+                status = c_call(fn, staging, result, n0, x0, n1, x1, n2, x2)
+            except (TypeError, ValueError, BufferError):
+                status = slow(x0, x1, x2)
+            if status:
+                failed(status)
+            return out.copy(order="K")
+    return call
+
+
 class CompiledFunction:
     """One generated function called through ctypes on the flat `_eval`/`_batch` API."""
 
@@ -126,6 +195,12 @@ class CompiledFunction:
         self._in_views = binding.inputs
         self._out_views = binding.outputs
         self._single = len(self._out_views) == 1
+        fast = _single_call(binding)
+        if fast is not None:
+            # Looked up on the type: a class of its own per function makes f(q) the
+            # closure itself, with no generic __call__ in between.
+            self.__class__ = type("CompiledFunction", (CompiledFunction,),
+                                  {"__call__": staticmethod(fast)})
 
     def bind(self) -> Binding:
         """Buffers of one's own for a hot loop (see `Binding`)."""
