@@ -167,13 +167,15 @@ def example_robot_data() -> Path | None:
     return folder if folder.is_dir() else None
 
 
-def _median_per_call(fn, repeats: int = 7, number: int = SINGLE_CALLS) -> float:
+def _median_per_call(fn, repeats: int = 9, number: int = SINGLE_CALLS // 4) -> float:
+    """Median over ``repeats`` of the mean process time per call (CPU time of this
+    process: on a shared machine, wall time also counts the other processes)."""
     samples = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(number):
             fn()
-        samples.append((time.perf_counter() - t0) / number)
+        samples.append((time.process_time() - t0) / number)
     return float(np.median(samples))
 
 
@@ -182,18 +184,25 @@ def _generate(spec: Path, out: Path) -> None:
                     str(out)], check=True, capture_output=True, text=True)
 
 
-def _build_seconds(folder: Path, cc: str, repeats: int = 3) -> float:
-    """Median wall time of one ``cc -O2`` shared-library build of every generated .c."""
+def _build_seconds(folder: Path, cc: str, repeats: int = 1) -> float:
+    """CPU seconds (user + system of the compiler processes) of one ``cc -O2``
+    shared-library build of every generated .c, median over ``repeats``."""
+    import resource
+
     from cso_codegen.runtime.compiled import CFLAGS
+
+    def children() -> float:
+        usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return usage.ru_utime + usage.ru_stime
 
     sources = sorted(str(p) for p in folder.glob("*.c"))
     times = []
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0 = children()
             subprocess.run([cc, *CFLAGS, "-I", str(folder), "-o", os.path.join(tmp, "l.so"),
                             *sources, "-lm"], check=True, capture_output=True)
-            times.append(time.perf_counter() - t0)
+            times.append(children() - t0)
     return float(np.median(times))
 
 
@@ -218,7 +227,7 @@ def measure_robot(desc, folder: Path, states: int = STATES) -> dict:
     cc = compiler()
     out = {"dof": desc.dof,
            "model_c_kB": (folder / f"{desc.name}_model.c").stat().st_size / 1e3,
-           "gcc_s": _build_seconds(folder, cc, repeats=1) if cc else None}
+           "gcc_s": _build_seconds(folder, cc) if cc else None}
     robot = load_robot(desc.name, backend="compiled", root=folder.parent)
     # From the description (revolute joints, nq = nv): Pinocchio's URDF parser makes a
     # URDF ``continuous`` joint a (cos, sin) pair; the dynamics are the same.
@@ -250,7 +259,7 @@ def measure_robot(desc, folder: Path, states: int = STATES) -> dict:
     }
     ours["H"]()  # warm up
     batch = {k: {"generated_us": 1e6 * _best_seconds(ours[k]) / states,
-                 "pinocchio_us": 1e6 * _best_seconds(theirs[k], 1) / states} for k in ours}
+                 "pinocchio_us": 1e6 * _best_seconds(theirs[k]) / states} for k in ours}
     for v in batch.values():
         v["speedup"] = v["pinocchio_us"] / v["generated_us"]
     q, qd = q_all[0].copy(), qd_all[0].copy()
@@ -285,7 +294,12 @@ def measure_robot(desc, folder: Path, states: int = STATES) -> dict:
 
 
 def _best_seconds(fn, repeats: int = 3) -> float:
-    return min(_clock(fn) for _ in range(repeats))
+    """Least process time of ``repeats`` runs of ``fn``."""
+    def once() -> float:
+        t0 = time.process_time()
+        fn()
+        return time.process_time() - t0
+    return min(once() for _ in range(repeats))
 
 
 def _op_counts(serialized: Path, robot: str) -> dict[str, int]:
@@ -345,14 +359,14 @@ def _fmt(value, spec: str) -> str:
 def model_goals_table(r: dict) -> list[str]:
     """The goal table, per robot: before (baseline JSON), now, goal."""
     g = r["goals"]
-    lines = [f"model code goals (issue 11), batch of {r['states']} states; before = "
-             f"{BASELINE.name}",
+    lines = [f"model code goals (issue 11), batch of {r['states']} states, process time; "
+             f"before = {BASELINE.name}",
              f"  {'robot':<8s} {'figure':<34s} {'before':>10s} {'now':>10s}  goal"]
     before = r.get("before", {})
 
     def rows(m: dict):
         yield "model.c, kB", m["model_c_kB"], ".0f", f"<= {g['model_c_kB']:g}"
-        yield "gcc -O2 of the folder, s", m["gcc_s"], ".2f", f"<= {g['gcc_s']:g}"
+        yield "gcc -O2 of the folder, CPU s", m["gcc_s"], ".2f", f"<= {g['gcc_s']:g}"
         for k, v in m["batch"].items():
             yield f"batch {k}, speed-up vs Pinocchio", v["speedup"], ".1f", \
                 f">= {g['batch_speedup']:g}x"
