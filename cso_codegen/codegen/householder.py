@@ -47,10 +47,17 @@ class HouseholderQR:
         return ca.vertcat(*[_dot(self.r_inv[i][i:], y[i:]) for i in range(n)])
 
     def inverse(self) -> ca.SX:
-        """J⁻¹ = R⁻¹ Qᵀ as a dense SX matrix."""
+        """J⁻¹ = R⁻¹ Qᵀ = (Q R⁻ᵀ)ᵀ as a dense SX matrix: the reflectors applied, last
+        first, to the triangular R⁻ᵀ (its zeros save work; 896 operations at n = 6
+        against 1,027 for R⁻¹ (Qᵀ eⱼ) column by column)."""
         n = self.n
-        columns = [self.solve(ca.SX.eye(n)[:, j]) for j in range(n)]
-        return ca.horzcat(*columns)
+        M = [[self.r_inv[j][i] for j in range(n)] for i in range(n)]  # R⁻ᵀ, row-major
+        for k, v, beta in reversed(self.reflectors):
+            for j in range(n):
+                s = beta * _dot(v, [M[i][j] for i in range(k, n)])
+                for i in range(k, n):
+                    M[i][j] = M[i][j] - s * v[i - k]
+        return ca.vertcat(*[ca.horzcat(*row) for row in M]).T
 
     def inverse_frobenius_squared(self) -> ca.SX:
         """|J⁻¹|_F² = |R⁻¹|_F²."""

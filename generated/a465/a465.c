@@ -79,7 +79,7 @@ int a465_jacobian_inv_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[71];
+    casadi_real w[65];
     arg[0] = in + 0;
     res[0] = out + 0;
     return a465_jacobian_inv(arg, res, iw, w, 0);
@@ -102,7 +102,7 @@ int a465_jacobian_inv_dot_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[5];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[227];
+    casadi_real w[224];
     arg[0] = in + 0;
     arg[1] = in + 6;
     res[0] = out + 0;
@@ -126,7 +126,7 @@ int a465_conditioning_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[3];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[117];
+    casadi_real w[111];
     arg[0] = in + 0;
     res[0] = out + 0;
     return a465_conditioning(arg, res, iw, w, 0);
@@ -342,7 +342,7 @@ int a465_task_inertia_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[4];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[257];
+    casadi_real w[251];
     arg[0] = in + 0;
     res[0] = out + 0;
     return a465_task_inertia(arg, res, iw, w, 0);
@@ -389,7 +389,7 @@ int a465_task_friction_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[4];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[257];
+    casadi_real w[251];
     arg[0] = in + 0;
     res[0] = out + 0;
     return a465_task_friction(arg, res, iw, w, 0);
@@ -412,7 +412,7 @@ int a465_task_gravity_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[4];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[161];
+    casadi_real w[155];
     arg[0] = in + 0;
     res[0] = out + 0;
     return a465_task_gravity(arg, res, iw, w, 0);

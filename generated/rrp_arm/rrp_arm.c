@@ -79,7 +79,7 @@ int rrp_arm_jacobian_inv_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[20];
+    casadi_real w[19];
     arg[0] = in + 0;
     res[0] = out + 0;
     return rrp_arm_jacobian_inv(arg, res, iw, w, 0);
@@ -126,7 +126,7 @@ int rrp_arm_conditioning_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[3];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[36];
+    casadi_real w[35];
     arg[0] = in + 0;
     res[0] = out + 0;
     return rrp_arm_conditioning(arg, res, iw, w, 0);
@@ -342,7 +342,7 @@ int rrp_arm_task_inertia_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[4];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[68];
+    casadi_real w[67];
     arg[0] = in + 0;
     res[0] = out + 0;
     return rrp_arm_task_inertia(arg, res, iw, w, 0);
@@ -389,7 +389,7 @@ int rrp_arm_task_friction_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[4];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[68];
+    casadi_real w[67];
     arg[0] = in + 0;
     res[0] = out + 0;
     return rrp_arm_task_friction(arg, res, iw, w, 0);
@@ -412,7 +412,7 @@ int rrp_arm_task_gravity_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[4];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[47];
+    casadi_real w[46];
     arg[0] = in + 0;
     res[0] = out + 0;
     return rrp_arm_task_gravity(arg, res, iw, w, 0);

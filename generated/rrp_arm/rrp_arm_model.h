@@ -124,7 +124,7 @@ int rrp_arm_conditioning_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define rrp_arm_conditioning_SZ_ARG 3
 #define rrp_arm_conditioning_SZ_RES 2
 #define rrp_arm_conditioning_SZ_IW 0
-#define rrp_arm_conditioning_SZ_W 32
+#define rrp_arm_conditioning_SZ_W 31
 int rrp_arm_inertia(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rrp_arm_inertia_checkout(void);
 void rrp_arm_inertia_release(int mem);
@@ -286,7 +286,7 @@ int rrp_arm_task_inertia_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define rrp_arm_task_inertia_SZ_ARG 4
 #define rrp_arm_task_inertia_SZ_RES 2
 #define rrp_arm_task_inertia_SZ_IW 0
-#define rrp_arm_task_inertia_SZ_W 68
+#define rrp_arm_task_inertia_SZ_W 67
 int rrp_arm_task_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rrp_arm_task_coriolis_checkout(void);
 void rrp_arm_task_coriolis_release(int mem);
@@ -322,7 +322,7 @@ int rrp_arm_task_friction_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, cas
 #define rrp_arm_task_friction_SZ_ARG 4
 #define rrp_arm_task_friction_SZ_RES 2
 #define rrp_arm_task_friction_SZ_IW 0
-#define rrp_arm_task_friction_SZ_W 59
+#define rrp_arm_task_friction_SZ_W 58
 int rrp_arm_task_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rrp_arm_task_gravity_checkout(void);
 void rrp_arm_task_gravity_release(int mem);
@@ -340,7 +340,7 @@ int rrp_arm_task_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casa
 #define rrp_arm_task_gravity_SZ_ARG 4
 #define rrp_arm_task_gravity_SZ_RES 2
 #define rrp_arm_task_gravity_SZ_IW 0
-#define rrp_arm_task_gravity_SZ_W 47
+#define rrp_arm_task_gravity_SZ_W 46
 int rrp_arm_singularity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int rrp_arm_singularity_checkout(void);
 void rrp_arm_singularity_release(int mem);
