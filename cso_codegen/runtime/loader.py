@@ -41,16 +41,20 @@ class _Ports:
                             f"got {len(args)}")
 
     def unpack(self, flat: np.ndarray):
-        """Flat output (…, out_size) → one array per output, column-major matrices."""
+        """Flat output (…, out_size) → one array per output, column-major matrices.
+
+        The arrays are views of ``flat``, which every caller allocates afresh per call:
+        no copy (for a batch of 10k six-axis H, the copy cost more than the C).
+        """
         outs = []
         for (_, (rows, cols)), lo, hi in zip(self.outputs, self.out_offsets[:-1],
                                              self.out_offsets[1:]):
             part = flat[..., lo:hi]
             if cols == 1:
-                outs.append(part.copy())
+                outs.append(part)
             else:
                 shape = part.shape[:-1] + (cols, rows)
-                outs.append(np.swapaxes(part.reshape(shape), -1, -2).copy())
+                outs.append(np.swapaxes(part.reshape(shape), -1, -2))
         return outs[0] if len(outs) == 1 else tuple(outs)
 
     def pack_batch(self, args) -> np.ndarray:
