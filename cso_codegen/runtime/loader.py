@@ -289,6 +289,11 @@ class Robot:
                 self.functions[entry["name"]] = SerializedFunction(by_symbol[entry["symbol"]],
                                                                    _Ports(entry))
 
+        # As instance attributes: robot.inertia is then a plain lookup (a __getattr__
+        # fallback costs about as much as the C call of H).
+        for name, fn in self.functions.items():
+            self.__dict__.setdefault(name, fn)
+
     def __getattr__(self, name: str):
         functions = self.__dict__.get("functions", {})
         if name in functions:
