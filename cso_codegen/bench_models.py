@@ -206,6 +206,18 @@ def _build_seconds(folder: Path, cc: str, repeats: int = 1) -> float:
     return float(np.median(times))
 
 
+def snapped_angles(desc):
+    """``desc`` with every joint rpy angle as :func:`derive.transforms.snap_angle` reads it."""
+    import dataclasses
+
+    from derive.transforms import snap_angle
+
+    joints = tuple(dataclasses.replace(j, origin_rpy=tuple(snap_angle(a) for a in j.origin_rpy))
+                   for j in desc.joints)
+    return dataclasses.replace(desc, joints=joints,
+                               tool_rpy=tuple(snap_angle(a) for a in desc.tool_rpy))
+
+
 def _nonlinear_effects(robot):
     """C q̇ + g as users call it: one function when generated, else the two calls."""
     if "nonlinear_effects" in robot.functions:
@@ -230,8 +242,11 @@ def measure_robot(desc, folder: Path, states: int = STATES) -> dict:
            "gcc_s": _build_seconds(folder, cc) if cc else None}
     robot = load_robot(desc.name, backend="compiled", root=folder.parent)
     # From the description (revolute joints, nq = nv): Pinocchio's URDF parser makes a
-    # URDF ``continuous`` joint a (cos, sin) pair; the dynamics are the same.
-    ref = reference.Reference.from_description(desc, from_urdf=False)
+    # URDF ``continuous`` joint a (cos, sin) pair; the dynamics are the same. Angles
+    # published as right angles are given to Pinocchio snapped, as the model reads them
+    # (derive.transforms): the literal robot differs by <= 5e-11 rad, which H⁻¹ amplifies
+    # in forward dynamics (tests/test_constants.py compares with the literal URDF).
+    ref = reference.Reference.from_description(snapped_angles(desc), from_urdf=False)
     model, data = ref.model, ref.data
     q_all, qd_all = _states(desc, states, SEED)
     tau_all = np.random.default_rng(SEED + 1).normal(size=q_all.shape)
