@@ -143,19 +143,14 @@ def _soft_threshold(a, t):
     return ca.if_else(a > t, a - t, 0) + ca.if_else(a < -t, a + t, 0)
 
 
-def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
-    """CasADi Function (x = [q; q̇], u, p = [tpv; u_max; f_c]) -> (x⁺, [τ_u; mean τ_f]).
+def sample_expressions(forward_dynamics, inertia, x, u, p, dt: float, substeps: int,
+                       sweeps: int):
+    """One sample as SX: (x⁺, [τ_u; mean τ_f]) from x = [q; q̇], u and p = [tpv; u_max; f_c].
 
-    Inputs and outputs are packed so that a sample costs one call with three arguments.
+    ``forward_dynamics(q, q̇, τ)`` and ``inertia(q)`` are the plant's: the robot's own
+    (`_sample_graph`) or a perturbed plant's (runtime/batch.py: payload, viscous friction).
     """
-    key = (str(robot.artifacts.folder), robot.manifest["description"]["sha256"], dt,
-           substeps, sweeps)
-    if key in _GRAPHS:
-        return _GRAPHS[key]
-    n = robot.dof
-    forward_dynamics = serialized_function(robot, "forward_dynamics")
-    inertia = serialized_function(robot, "inertia")
-    x, u, p = ca.SX.sym("x", 2 * n), ca.SX.sym("u", n), ca.SX.sym("p", 3 * n)
+    n = x.shape[0] // 2
     tpv, u_max, f_c = p[:n], p[n:2 * n], p[2 * n:]
     tau_u = tpv * ca.fmin(ca.fmax(u, -u_max), u_max)
     h = dt / substeps
@@ -186,9 +181,26 @@ def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
         Q = ca.if_else(ca.logic_and(V == 0, sticks), Q, Q_rk)
         V = ca.if_else(sticks, 0, V_rk)
         friction_impulse = friction_impulse + h * tau_f
+    return ca.vertcat(Q, V), ca.vertcat(tau_u, friction_impulse / dt)
+
+
+def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
+    """CasADi Function (x = [q; q̇], u, p = [tpv; u_max; f_c]) -> (x⁺, [τ_u; mean τ_f]).
+
+    Inputs and outputs are packed so that a sample costs one call with three arguments.
+    """
+    key = (str(robot.artifacts.folder), robot.manifest["description"]["sha256"], dt,
+           substeps, sweeps)
+    if key in _GRAPHS:
+        return _GRAPHS[key]
+    n = robot.dof
+    forward_dynamics = serialized_function(robot, "forward_dynamics")
+    inertia = serialized_function(robot, "inertia")
+    x, u, p = ca.SX.sym("x", 2 * n), ca.SX.sym("u", n), ca.SX.sym("p", 3 * n)
+    x_next, torques = sample_expressions(forward_dynamics, inertia, x, u, p, dt, substeps,
+                                         sweeps)
     fn = ca.Function(f"{robot.name}_plant_sample", [x, u, p],
-                     [ca.vertcat(Q, V), ca.vertcat(tau_u, friction_impulse / dt)],
-                     ["x", "u", "p"], ["x_next", "torques"], {"cse": True})
+                     [x_next, torques], ["x", "u", "p"], ["x_next", "torques"], {"cse": True})
     _GRAPHS[key] = fn
     return fn
 
