@@ -1,4 +1,4 @@
-"""`python -m cso_codegen COMMAND`: bench, simulate, check-trajectory."""
+"""`python -m cso_codegen COMMAND`: bench, simulate, check-trajectory, tune, sweep."""
 
 from __future__ import annotations
 
@@ -10,6 +10,9 @@ COMMANDS = {
     "simulate": ("cso_codegen.runtime.simulate", "run the paper's experiment in simulation"),
     "check-trajectory": ("cso_codegen.runtime.preflight",
                          "singularity pre-flight of a desired trajectory (Remark 1)"),
+    "tune": ("cso_codegen.studies.tune", "find gains for a robot (CMA-ES over scenarios)"),
+    "sweep": ("cso_codegen.studies.sweep", "grids and Monte-Carlo samples over gains and "
+                                           "plant parameters"),
 }
 
 

@@ -1,0 +1,93 @@
+"""The tuner's objective: tracking error after settling and input variation over scenarios.
+
+For one gain set, run on every scenario s (`plan.tuning_scenarios`):
+
+- **error** e_s = max_i (max_{t ≥ t_settle} |Δx_i(t)|) / band_i: the worst coordinate's
+  error after settling, in units of its band (1 mm, 0.5°). 1 is the band's edge;
+- **outside** o_s = 1 − (share of the run with every coordinate inside its band);
+- **variation** v_s = mean_i TV_i / TV_ref,i: the total variation per second of each
+  joint's input (chattering), relative to the first guess on the nominal plant.
+
+    J = mean_s e_s + max_s e_s + 50 · mean_s o_s + w_tv · mean_s v_s      (w_tv = 0.05)
+
+**Hard constraints** on every scenario: the run is finite, never saturates, and keeps
+the joint limits. The input variation keeps mean_s v_s ≤ ``tv_cap`` (2: at most twice
+the first guess's). A gain set that breaks one gets J = 1000 + (number of broken
+scenarios) + its error term, so every feasible set ranks above every infeasible one,
+and among infeasible sets fewer broken scenarios rank higher. A failed run (non-finite)
+is recorded with its reason and never enters a mean.
+
+The Pareto front is over the feasible sets: (mean_s e_s, mean_s v_s), both minimised.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+W_TV = 0.05
+W_OUTSIDE = 50.0
+INFEASIBLE = 1000.0
+
+
+@dataclass(frozen=True)
+class Weights:
+    tv: float = W_TV
+    outside: float = W_OUTSIDE
+    tv_cap: float = 2.0
+
+
+def scenario_terms(metrics: dict, band: np.ndarray, tv_ref: np.ndarray) -> dict:
+    """e_s, o_s, v_s and the broken constraints of one run's metrics."""
+    if not metrics.get("ok", False):
+        return {"broken": [f"failed: {metrics.get('reason', 'unknown')}"]}
+    te = metrics["tracking_error"]
+    broken = []
+    if metrics["input"]["saturation_count"]:
+        broken.append(f"saturated in {metrics['input']['saturation_count']} joint samples")
+    if not metrics["joints"]["inside_limits"]:
+        broken.append("left the joint limits")
+    after = te["max_abs_after_settle"]
+    error = (float(np.max(np.asarray(after, dtype=float) / band)) if None not in after
+             else float(np.max(np.asarray(te["rms"]) / band)))
+    tv = np.asarray(metrics["input"]["total_variation_per_second"])
+    return {"error": error, "outside": 1.0 - te["share_all_inside_band"],
+            "variation": float(np.mean(tv / tv_ref)), "broken": broken}
+
+
+def objective(terms: list[dict], weights: Weights = Weights()) -> dict:
+    """J and its parts from the scenario terms of one gain set (module docstring)."""
+    broken = [t["broken"] for t in terms]
+    count = sum(1 for b in broken if b)
+    usable = [t for t in terms if "error" in t]
+    if usable:
+        errors = np.array([t["error"] for t in usable])
+        error_term = float(errors.mean() + errors.max())
+        mean_error = float(errors.mean())
+        outside = float(np.mean([t["outside"] for t in usable]))
+        variation = float(np.mean([t["variation"] for t in usable]))
+    else:
+        error_term = mean_error = outside = variation = float("nan")
+    over_cap = usable and variation > weights.tv_cap
+    feasible = count == 0 and not over_cap
+    if feasible:
+        value = error_term + weights.outside * outside + weights.tv * variation
+    else:
+        value = INFEASIBLE + count + int(bool(over_cap)) + (
+            min(error_term, INFEASIBLE) if np.isfinite(error_term) else INFEASIBLE)
+    return {"J": float(value), "feasible": bool(feasible), "mean_error": mean_error,
+            "max_error": float(errors.max()) if usable else float("nan"),
+            "outside": outside, "variation": variation, "broken_scenarios": count,
+            "over_tv_cap": bool(over_cap)}
+
+
+def pareto_front(points: np.ndarray) -> np.ndarray:
+    """Indices of the non-dominated rows of ``points`` (minimise every column)."""
+    points = np.asarray(points, dtype=float)
+    keep = []
+    for i, p in enumerate(points):
+        dominated = np.any(np.all(points <= p, axis=1) & np.any(points < p, axis=1))
+        if not dominated:
+            keep.append(i)
+    return np.array(keep, dtype=int)

@@ -1,0 +1,419 @@
+"""`python -m cso_codegen tune`: gains in the paper's structure for any arm, by CMA-ES.
+
+The tuned gains keep the paper's structure: diagonal K_p, Λ_x, Λ_z, K_β, K_γ, the
+scalars k_d and k, and, with ``--tune-eps``, the boundary layer ε. Each entry is
+g = g₀ e^θ, with θ ∈ [−3, 3] searched by CMA-ES (the `cma` package) from θ = 0, where g₀
+is the first guess (studies/plan.py: the experiment's gains, or a model-based guess;
+the model never enters the controller). ε starts at 1e-3 when tuned.
+
+The objective and its hard constraints are in studies/objective.py. It uses the
+scenarios of `plan.tuning_scenarios`: two trajectories; payload; Coulomb and viscous
+friction ×0.5 and ×2; encoder resolution ×4; sample period ×2. One generation (the
+population × every scenario) is one call to the engine: local threads, or Dask with
+``--dask`` / ``--scheduler``.
+
+Writes into ``--out``:
+- ``gains.toml``: the best feasible gains (`simulate --gains` reads them);
+- ``experiment.toml`` (a robot without an experiment file: the default experiment) and
+  ``experiment_holdout.toml`` (the held-out trajectory C), for `simulate --experiment`;
+- ``evaluations.json``: every evaluation (θ, gains, objective parts, per-scenario
+  metrics), the seed, the best, and the validation of best against seed (payload ×
+  friction on the experiment's trajectory and on C);
+- ``convergence.png``, ``pareto.png``, ``tuned_vs_start.png``;
+- ``state.pkl``: the optimiser's state. ``--resume`` continues a run to a new
+  ``--budget`` (evaluations in all), so a run can be resumed or extended.
+Bad input (unknown robot, a budget below 1, an unreachable scheduler, a bad file) exits
+with status 2 and a message naming it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import pickle
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..runtime.artifacts import ArtifactError
+from ..runtime.experiment import ExperimentError, task_angle_mask
+from ..runtime.gains import MATRIX_GAINS, Gains, GainsError
+from ..runtime.scenarios import Scenario, ScenarioError
+from . import plan
+from .engine import EngineError, RunSpec, Study, make_engine
+from .objective import Weights, objective, pareto_front, scenario_terms
+
+EXIT_BAD_INPUT = 2
+BOUND = 3.0
+EPS_START = 1e-3
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m cso_codegen tune",
+        description="Find control-observer gains (paper structure) for a robot by CMA-ES "
+                    "over a set of perturbed-plant scenarios; write gains.toml, a report "
+                    "JSON of every evaluation and PNGs.")
+    parser.add_argument("--robot", required=True, metavar="NAME", help="generated robot")
+    parser.add_argument("--experiment", type=Path, metavar="FILE",
+                        help="experiment TOML (default: the paper's on a465_planar, else a "
+                             "default experiment, written to OUT/experiment.toml)")
+    parser.add_argument("--out", type=Path, default=None, metavar="DIR",
+                        help="output folder (default: out/tune/NAME)")
+    parser.add_argument("--budget", type=int, default=240,
+                        help="gain sets to evaluate in all, the first guess included "
+                             "(default 240)")
+    parser.add_argument("--popsize", type=int, default=None,
+                        help="CMA-ES population (default: cma's, 4 + 3 ln(dim))")
+    parser.add_argument("--sigma", type=float, default=0.4,
+                        help="CMA-ES initial step in log-gain (default 0.4)")
+    parser.add_argument("--seed", type=int, default=1, help="CMA-ES random seed")
+    parser.add_argument("--payload", type=float, default=None,
+                        help="payload of the payload scenarios [kg] (default: 30%% of the "
+                             "link masses the model carries)")
+    parser.add_argument("--tv-cap", type=float, default=2.0,
+                        help="hard cap on the input variation relative to the first guess "
+                             "(default 2)")
+    parser.add_argument("--tune-eps", action="store_true",
+                        help="also tune the boundary layer sign_eps (default: exact sign)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in OUT (to --budget evaluations in all)")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="local threads (default: every core)")
+    parser.add_argument("--dask", action="store_true",
+                        help="run on an in-process Dask LocalCluster (2 workers)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run on the Dask cluster at ADDRESS (e.g. tcp://host:8786)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+class Space:
+    """θ ↔ gain vector: g = g₀ e^θ per entry of the manifest's gain layout."""
+
+    def __init__(self, robot, seed: Gains, tune_eps: bool):
+        self.n = n = robot.dof
+        self.layout = robot.manifest["controller"]["gain_layout"]
+        self.base = seed.vector(n, self.layout)
+        self.tuned = [i for e in self.layout if e["name"] != "sign_eps"
+                      for i in range(e["offset"], e["offset"] + e["size"])]
+        self.eps_index = next(e["offset"] for e in self.layout if e["name"] == "sign_eps")
+        self.tune_eps = tune_eps
+        self.dim = len(self.tuned) + int(tune_eps)
+
+    def vector(self, theta) -> np.ndarray:
+        theta = np.asarray(theta, dtype=float)
+        g = self.base.copy()
+        g[self.tuned] = self.base[self.tuned] * np.exp(theta[:len(self.tuned)])
+        if self.tune_eps:
+            g[self.eps_index] = EPS_START * math.exp(theta[-1])
+        return g
+
+    def gains(self, vector: np.ndarray, source: str) -> Gains:
+        values = {}
+        for entry in self.layout:
+            lo, size = entry["offset"], entry["size"]
+            values[entry["name"]] = (tuple(float(v) for v in vector[lo:lo + size])
+                                     if entry["name"] in MATRIX_GAINS else float(vector[lo]))
+        return Gains(**values, source=source)
+
+
+def gains_toml(gains: Gains, header: str) -> str:
+    lines = [f"# {line}" if line else "#" for line in header.splitlines()] + ["", "[gains]"]
+    for name in ("Kp", "Lambda_x", "Lambda_z", "K_beta", "K_gamma", "k_d", "k", "sign_eps"):
+        value = getattr(gains, name)
+        text = ("[" + ", ".join(f"{v:.6g}" for v in value) + "]"
+                if isinstance(value, tuple) else f"{value:.6g}")
+        lines.append(f"{name} = {text}")
+    return "\n".join(lines) + "\n"
+
+
+def experiment_toml(experiment, gains_name: str) -> str:
+    """An experiment file (radians) that `load_experiment` reads back to ``experiment``."""
+    def vec(values):
+        return "[" + ", ".join(repr(float(v)) for v in values) + "]"
+
+    tr = experiment.trajectory
+    return "\n".join([
+        f"# Written by `python -m cso_codegen tune` ({experiment.source}).",
+        "[experiment]", f'robot = "{experiment.robot}"', f'gains = "{gains_name}"',
+        f"duration = {experiment.duration!r}", f"sample_period = {experiment.sample_period!r}",
+        f'observer_start = "{experiment.observer_start}"', 'angle_unit = "rad"', "",
+        "[initial]", f"pose = {vec(experiment.initial_pose)}",
+        f"joint_guess = {vec(experiment.joint_guess)}", "",
+        "[trajectory]", f"start = {vec(tr.start)}", f"goal = {vec(tr.goal)}",
+        f"t_final = {tr.t_final!r}", "",
+        "[plant]", f"coulomb = {str(experiment.coulomb).lower()}",
+        f"substeps = {experiment.substeps}", f"quantize = {str(experiment.quantize).lower()}",
+        "", "[metrics]", f"settle_time = {experiment.settle_time!r}",
+        f"position_band = {experiment.position_band!r}",
+        f"orientation_band = {math.degrees(experiment.orientation_band)!r}", ""])
+
+
+class Evaluator:
+    """Gain vectors → objective over the scenarios, one engine call per generation."""
+
+    def __init__(self, engine, study: Study, scenarios: list[Scenario], band, weights):
+        self.engine, self.study, self.scenarios = engine, study, scenarios
+        self.band, self.weights = band, weights
+        self.tv_ref: np.ndarray | None = None
+        self._next_id = 0
+
+    def metrics(self, vectors: list[np.ndarray], scenarios: list[Scenario] | None = None
+                ) -> list[list[dict]]:
+        scenarios = scenarios or self.scenarios
+        specs = []
+        for vector in vectors:
+            for scenario in scenarios:
+                specs.append(RunSpec(self._next_id, tuple(float(v) for v in vector), scenario))
+                self._next_id += 1
+        results = self.engine.evaluate(self.study, specs)
+        per_set = [[results[s.id] for s in specs[i:i + len(scenarios)]]
+                   for i in range(0, len(specs), len(scenarios))]
+        return per_set
+
+    def score(self, runs: list[dict]) -> tuple[dict, list[dict]]:
+        terms = [scenario_terms(m, self.band, self.tv_ref) for m in runs]
+        return objective(terms, self.weights), terms
+
+
+def _config_hash(args, robot, experiment, scenarios, seed_vector) -> str:
+    text = json.dumps([robot.name, robot.manifest["description"]["sha256"],
+                       repr(experiment), [repr(s) for s in scenarios],
+                       seed_vector.tolist(), args.tune_eps, args.tv_cap, args.sigma,
+                       args.seed, args.popsize], sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _record(index, theta, vector, score, terms, runs, scenarios) -> dict:
+    return {"index": index, "theta": [float(v) for v in theta],
+            "gain_vector": [float(v) for v in vector], **score,
+            "scenarios": {s.name: {"terms": t, "metrics": m}
+                          for s, t, m in zip(scenarios, terms, runs)}}
+
+
+def _goal_summary(runs: dict, mask) -> dict:
+    """Per-coordinate max error after settling (mm, °), share in band, saturation, TV."""
+    scale = np.where(mask, 180 / math.pi, 1e3)
+    out = {}
+    for name, m in runs.items():
+        if not m.get("ok"):
+            out[name] = {"failed": m.get("reason")}
+            continue
+        te = m["tracking_error"]
+        after = te["max_abs_after_settle"]
+        out[name] = {
+            "max_error_after_settle_mm_deg": ([float(v) for v in np.asarray(after) * scale]
+                                              if None not in after else None),
+            "share_inside_band": te["share_all_inside_band"],
+            "saturation_count": m["input"]["saturation_count"],
+            "inside_limits": m["joints"]["inside_limits"],
+            "tv_per_second": m["input"]["total_variation_per_second"]}
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    start = time.perf_counter()
+
+    def say(text: str) -> None:
+        print(f"[{time.perf_counter() - start:7.2f} s] {text}", flush=True)
+
+    from ..runtime.loader import load_robot
+
+    if args.budget < 1:
+        sys.stderr.write(f"error: --budget: must be at least 1 evaluation, got {args.budget}\n")
+        return EXIT_BAD_INPUT
+    if args.popsize is not None and args.popsize < 2:
+        sys.stderr.write(f"error: --popsize: must be at least 2, got {args.popsize}\n")
+        return EXIT_BAD_INPUT
+    if not (math.isfinite(args.tv_cap) and args.tv_cap > 0):
+        sys.stderr.write(f"error: --tv-cap: must be a number > 0, got {args.tv_cap}\n")
+        return EXIT_BAD_INPUT
+    try:
+        robot = load_robot(args.robot, backend="compiled")
+        experiment = plan.study_experiment(robot, args.experiment)
+        payload = plan.default_payload(robot) if args.payload is None else args.payload
+        Scenario(payload=payload)  # checks the value
+        paths = plan.trajectories(robot, experiment)
+        scenarios = plan.tuning_scenarios(experiment, paths, payload)
+        seed, seed_source = plan.seed_gains(robot, experiment)
+        space = Space(robot, seed, args.tune_eps)
+    except (ArtifactError, ExperimentError, GainsError, ScenarioError) as exc:
+        sys.stderr.write(f"error: {exc}\n")
+        return EXIT_BAD_INPUT
+    out = args.out or Path("out/tune") / robot.name
+    state_file = out / "state.pkl"
+    config = _config_hash(args, robot, experiment, scenarios, space.base)
+    state = None
+    if args.resume:
+        try:
+            state = pickle.loads(state_file.read_bytes())
+        except OSError as exc:
+            sys.stderr.write(f"error: --resume: cannot read {state_file} ({exc.strerror})\n")
+            return EXIT_BAD_INPUT
+        if state.get("config") != config:
+            sys.stderr.write(f"error: --resume: {state_file} is a run with other settings "
+                             f"(robot, experiment, scenarios, seed or options differ)\n")
+            return EXIT_BAD_INPUT
+    try:
+        engine = make_engine(args.scheduler, args.dask, args.threads)
+    except EngineError as exc:
+        sys.stderr.write(f"error: --scheduler: {exc}\n")
+        return EXIT_BAD_INPUT
+    try:
+        return _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source,
+                     space, engine, out, state, config)
+    finally:
+        engine.close()
+
+
+def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, space,
+          engine, out, state, config) -> int:
+    import cma
+
+    mask = task_angle_mask(robot.manifest)
+    band = np.where(mask, experiment.orientation_band, experiment.position_band)
+    study = Study(robot.name, experiment)
+    evaluator = Evaluator(engine, study, scenarios, band, Weights(tv_cap=args.tv_cap))
+    say(f"robot {robot.name}: {space.dim} log-gains, {len(scenarios)} scenarios "
+        f"({', '.join(s.name for s in scenarios)}), payload {payload:.3g} kg; engine "
+        f"{engine.name}; first guess: {seed_source}")
+    out.mkdir(parents=True, exist_ok=True)
+    if state is None:
+        seed_runs = evaluator.metrics([space.base])[0]
+        nominal = seed_runs[0]
+        if not nominal.get("ok"):
+            sys.stderr.write(f"error: the first guess fails on the nominal plant "
+                             f"({nominal.get('reason')})\n")
+            return 1
+        evaluator.tv_ref = np.maximum(
+            np.asarray(nominal["input"]["total_variation_per_second"]), 1e-9)
+        score, terms = evaluator.score(seed_runs)
+        options = {"bounds": [-BOUND, BOUND], "seed": args.seed, "verbose": -9}
+        if args.popsize:
+            options["popsize"] = args.popsize
+        es = cma.CMAEvolutionStrategy(np.zeros(space.dim), args.sigma, options)
+        state = {"config": config, "tv_ref": evaluator.tv_ref.tolist(), "es": None,
+                 "evaluations": [_record(0, np.zeros(space.dim), space.base, score, terms,
+                                         seed_runs, scenarios)],
+                 "generations": []}
+    else:
+        es = pickle.loads(state["es"])
+        evaluator.tv_ref = np.asarray(state["tv_ref"])
+        say(f"resuming: {len(state['evaluations'])} evaluations done")
+    evaluations = state["evaluations"]
+    progress = None
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        progress = tqdm(total=args.budget, initial=min(len(evaluations), args.budget),
+                        desc="tune", unit="gain set", file=sys.stderr)
+    while len(evaluations) < args.budget:
+        thetas = es.ask()
+        vectors = [space.vector(th) for th in thetas]
+        scores = []
+        for theta, vector, runs in zip(thetas, vectors, evaluator.metrics(vectors)):
+            score, terms = evaluator.score(runs)
+            evaluations.append(_record(len(evaluations), theta, vector, score, terms, runs,
+                                       scenarios))
+            scores.append(score["J"])
+        es.tell(thetas, scores)
+        best = min(e["J"] for e in evaluations)
+        state["generations"].append({"evaluations": len(evaluations), "best": best,
+                                     "median": float(np.median(scores))})
+        state["es"] = es.pickle_dumps()
+        state_file = out / "state.pkl"
+        state_file.with_suffix(".tmp").write_bytes(pickle.dumps(state))
+        state_file.with_suffix(".tmp").replace(state_file)
+        if progress is not None:
+            progress.update(min(len(thetas), args.budget - progress.n))
+            progress.set_postfix(best=f"{best:.4g}")
+    if progress is not None:
+        progress.close()
+    if state["es"] is None:
+        state["es"] = es.pickle_dumps()
+        (out / "state.pkl").write_bytes(pickle.dumps(state))
+    return _report(args, say, robot, experiment, payload, paths, scenarios, seed_source,
+                   space, evaluator, state, out, mask)
+
+
+def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source, space,
+            evaluator, state, out, mask) -> int:
+    from .report import convergence_plot, pareto_plot, tuned_vs_start_plot
+
+    evaluations = state["evaluations"]
+    feasible = [e for e in evaluations if e["feasible"]]
+    best = min(feasible or evaluations, key=lambda e: e["J"])
+    seed_eval = evaluations[0]
+    best_vector = np.asarray(best["gain_vector"])
+    tuned = space.gains(best_vector, str(out / "gains.toml"))
+    say(f"best: evaluation {best['index']} of {len(evaluations)}, J = {best['J']:.4g} "
+        f"(first guess {seed_eval['J']:.4g}), feasible: {best['feasible']}")
+    # Validation: payload x friction on the experiment's trajectory and on held-out C.
+    validation = (plan.robustness_grid(payload) +
+                  plan.robustness_grid(payload, frictions=(0.7, 1.0, 1.3),
+                                       payloads=(0.0, payload), trajectory=paths["C"],
+                                       prefix="holdout_C_"))
+    seed_runs, tuned_runs = evaluator.metrics([space.base, best_vector], validation)
+    summary = {
+        "start": _goal_summary({s.name: m for s, m in zip(validation, seed_runs)}, mask),
+        "tuned": _goal_summary({s.name: m for s, m in zip(validation, tuned_runs)}, mask),
+    }
+    header = (f"Gains tuned by `python -m cso_codegen tune --robot {robot.name}` "
+              f"(CMA-ES, {len(evaluations)} evaluations,\n{len(scenarios)} scenarios: "
+              f"{', '.join(s.name for s in scenarios)}).\nFirst guess: {seed_source}.\n"
+              f"Objective J = {best['J']:.4g} (first guess {seed_eval['J']:.4g}); "
+              f"see cso_codegen/studies/objective.py.")
+    (out / "gains.toml").write_text(gains_toml(tuned, header))
+    if experiment.source.startswith("<default"):
+        (out / "experiment.toml").write_text(experiment_toml(experiment, "gains.toml"))
+    (out / "experiment_holdout.toml").write_text(
+        experiment_toml(plan.with_trajectory(experiment, paths["C"]), "gains.toml"))
+    front = pareto_front(np.array([[e["mean_error"], e["variation"]] for e in feasible])) \
+        if feasible else np.array([], dtype=int)
+    doc = {
+        "robot": robot.name, "experiment": experiment.source, "seed_gains": seed_source,
+        "payload_kg": payload, "budget": args.budget, "tv_ref": state["tv_ref"],
+        "objective": "cso_codegen/studies/objective.py: J = mean e + max e + 50 mean o "
+                     "+ 0.05 mean v; constraints: finite, no saturation, joint limits, "
+                     f"mean v <= {args.tv_cap}",
+        "scenarios": [repr(s) for s in scenarios],
+        "trajectories": {k: repr(v) for k, v in paths.items()},
+        "best_index": best["index"], "pareto_indices": [feasible[i]["index"] for i in front],
+        "generations": state["generations"],
+        "validation": summary,
+        "evaluations": evaluations,
+    }
+    (out / "evaluations.json").write_text(json.dumps(doc, indent=1, default=str) + "\n")
+    convergence_plot(evaluations, state["generations"], out / "convergence.png")
+    pareto_plot(evaluations, front, feasible, best, out / "pareto.png")
+    tuned_vs_start_plot(robot, experiment, space.gains(space.base, "first guess"), tuned,
+                        out / "tuned_vs_start.png")
+    _print_summary(summary, say)
+    say(f"wrote gains.toml, evaluations.json and the PNGs to {out}")
+    return 0
+
+
+def _print_summary(summary: dict, say) -> None:
+    for key in ("start", "tuned"):
+        rows = summary[key]
+        worst = {}
+        for name, row in rows.items():
+            if "failed" in row or row["max_error_after_settle_mm_deg"] is None:
+                worst[name] = "failed"
+                continue
+            worst[name] = (f"{' '.join(f'{v:.3f}' for v in row['max_error_after_settle_mm_deg'])}"
+                           f" | {100 * row['share_inside_band']:.1f}% | sat "
+                           f"{row['saturation_count']}")
+        say(f"{key}: max error after settling [mm/°] | inside band | saturation")
+        for name, text in worst.items():
+            print(f"    {name:<40s} {text}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
