@@ -118,7 +118,7 @@ class DaskEngine:
     name = "dask"
 
     def __init__(self, address: str | None = None, workers: int = 2, chunk: int = 8,
-                 timeout: float = 10.0):
+                 timeout: float = 3.0):
         from distributed import Client, LocalCluster
 
         self.chunk = max(1, int(chunk))
