@@ -1,0 +1,134 @@
+"""The batch closed loop (runtime/batch.py): same metrics as the single compiled run, the
+payload plant against Pinocchio, non-finite runs reported, threads change nothing."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from cso_codegen.runtime.compiled import compiler
+
+pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
+
+GAINS = dict(Kp=(11.0, 6.5, 9.0), Lambda_x=(23.0, 31.0, 17.0), Lambda_z=(27.0, 19.0, 25.0),
+             K_beta=(6.0, 12.0, 9.0), K_gamma=(0.05, 0.11, 0.07), k_d=34.0, k=0.02)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    from cso_codegen.runtime.batch import batch_loop
+    from cso_codegen.runtime.experiment import paper_experiment
+    from cso_codegen.runtime.gains import Gains
+    from cso_codegen.runtime.loader import load_robot
+
+    experiment = replace(paper_experiment(), duration=1.2, settle_time=0.4)
+    robot = load_robot("a465_planar", backend="compiled")
+    gains = Gains(**GAINS)
+    loop = batch_loop(robot, experiment.sample_period)
+    return experiment, robot, gains, loop
+
+
+def _metrics(loop, experiment, robot, vector, scenario, threads=1):
+    from cso_codegen.runtime.experiment import task_angle_mask
+    from cso_codegen.runtime.scenarios import run_inputs
+
+    ri = run_inputs(loop, experiment, robot, vector, scenario)
+    out = loop.run(ri.X0, ri.times, ri.P, ri.S, threads=threads)
+    return loop.unpack(out[0], ri.times[-1], ri.times.size, task_angle_mask(robot.manifest))
+
+
+def test_batch_metrics_equal_the_compiled_run(setup):
+    """Nominal scenario: the C reduction gives run_closed_loop's metrics (same bits where
+    the arithmetic is the same; the RMS sums in another order)."""
+    from cso_codegen.runtime.closed_loop import run_closed_loop
+    from cso_codegen.runtime.scenarios import Scenario
+
+    experiment, robot, gains, loop = setup
+    vector = gains.vector(3, robot.manifest["controller"]["gain_layout"])
+    ours = _metrics(loop, experiment, robot, vector, Scenario())
+    ref = run_closed_loop(experiment, robot=robot, gains=gains).metrics
+    assert ours["ok"]
+    te, rte = ours["tracking_error"], ref["tracking_error"]
+    assert te["max_abs_after_settle"] == rte["max_abs_after_settle"]
+    assert te["share_all_inside_band"] == rte["share_all_inside_band"]
+    np.testing.assert_allclose(te["rms"], rte["rms"], rtol=1e-12)
+    assert (ours["observation_error"]["max_abs_after_settle"]
+            == ref["observation_error"]["max_abs_after_settle"])
+    for key in ("min", "max", "saturation_count"):
+        assert ours["input"][key] == ref["input"][key]
+    np.testing.assert_allclose(ours["input"]["total_variation_per_second"],
+                               ref["input"]["total_variation_per_second"], rtol=1e-12)
+    assert ours["joints"]["inside_limits"] == ref["joints"]["inside_limits"]
+
+
+def test_scenarios_change_the_run_and_threads_do_not(setup):
+    from cso_codegen.runtime.scenarios import Scenario, run_inputs
+
+    experiment, robot, gains, loop = setup
+    vector = gains.vector(3, robot.manifest["controller"]["gain_layout"])
+    scenarios = [Scenario(), Scenario(payload=0.8), Scenario(coulomb_scale=2.0),
+                 Scenario(viscous_scale=0.5), Scenario(resolution_scale=8.0)]
+    inputs = [run_inputs(loop, experiment, robot, vector, s) for s in scenarios]
+    X0, P, S = (np.array([getattr(r, k) for r in inputs]) for k in ("X0", "P", "S"))
+    one = loop.run(X0, inputs[0].times, P, S, threads=1)
+    two = loop.run(X0, inputs[0].times, P, S, threads=2)
+    assert np.array_equal(one, two)
+    reversed_ = loop.run(X0[::-1], inputs[0].times, P[::-1], S[::-1], threads=2)
+    assert np.array_equal(reversed_[::-1], one)
+    # every perturbation moves the run's error (row 0 is the nominal)
+    error = loop.reduced["max_error_after"]
+    block = one[:, error[0]:error[0] + error[1]]
+    for i in range(1, len(scenarios)):
+        assert not np.array_equal(block[i], block[0]), scenarios[i]
+
+
+def test_non_finite_run_is_reported_with_its_sample(setup):
+    from cso_codegen.runtime.scenarios import Scenario
+
+    experiment, robot, gains, loop = setup
+    vector = gains.vector(3, robot.manifest["controller"]["gain_layout"])
+    vector[15] = 1e300  # k_d: the observer's x̂˙ = … + k_d z overflows within samples
+    metrics = _metrics(loop, experiment, robot, vector, Scenario())
+    assert not metrics["ok"]
+    assert metrics["reason"].startswith("non-finite value at sample ")
+    assert "tracking_error" not in metrics
+
+
+@pytest.mark.parametrize("name", ["a465_planar", "a465"])
+def test_payload_and_viscous_plant_against_pinocchio(descriptions, name):
+    """q̈ of the perturbed plant = Pinocchio's `aba` with a point mass on the tool frame and
+    the viscous torque −(D + δ) q̇ passed in the torque."""
+    import pinocchio as pin
+
+    from cso_codegen.runtime.batch import perturbed_dynamics, position_count
+    from cso_codegen.runtime.loader import load_robot
+    from cso_codegen.runtime.scenarios import gravity_vector
+    from tests.pinocchio_reference import Reference
+
+    desc = descriptions[name]
+    robot = load_robot(name)
+    n, k = robot.dof, position_count(robot.manifest)
+    mass, delta = 0.9, np.linspace(0.4, 1.3, n)
+    gravity = gravity_vector(robot)
+    np.testing.assert_array_equal(gravity, 9.81 * np.array(desc.gravity_direction)[:k])
+    q, v, tau = (ca.SX.sym(s, n) for s in ("q", "v", "tau"))
+    fd, _ = perturbed_dynamics(robot, k, ca.DM(mass), ca.DM(delta), ca.DM(gravity))
+    ours = ca.Function("fd", [q, v, tau], [fd(q, v, tau)])
+
+    ref = Reference.from_description(desc)
+    model = ref.model
+    tool = model.frames[ref.tool]
+    model.appendBodyToJoint(tool.parentJoint, pin.Inertia(mass, tool.placement.translation,
+                                                          np.zeros((3, 3))), pin.SE3.Identity())
+    data = model.createData()
+    D = np.array([j.viscous_friction for j in desc.joints])
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        qs = rng.uniform(-1.0, 1.0, n) + np.array([0.8] + [0.0] * (n - 1))
+        vs, taus = rng.normal(size=n), rng.normal(size=n) * 3
+        expected = pin.aba(model, data, qs, vs, taus - (D + delta) * vs)
+        np.testing.assert_allclose(np.asarray(ours(qs, vs, taus)).ravel(), expected,
+                                   rtol=1e-9, atol=1e-9)
