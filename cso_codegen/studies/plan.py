@@ -2,7 +2,8 @@
 
 **Experiment.** An experiment file if one is given. The paper's robot uses the shipped
 paper experiment. Any other robot gets `default_experiment`: a well-conditioned pose
-inside the middle half of every joint range (the best of 256 seeded draws), and a quintic
+inside the middle half of every joint range where gravity takes at most 30 % of any
+joint's torque at full voltage (the best conditioned of 256 seeded draws), and a quintic
 x_d(t) to f(q_c + δ), with δ_j = 12 % of joint j's range (at most 0.35). The arm starts
 2 mm / 0.5° off x_d(0), as in the paper. Duration 8 s, t_f = 6 s, 1 kHz.
 
@@ -13,7 +14,7 @@ singularity pre-flight (Remark 1) or is shrunk toward s until it does.
 
 **Scenarios** (`tuning_scenarios`): A and B nominal; A with the payload; A with
 friction (Coulomb and viscous) ×0.5 and ×2; payload with friction ×2; encoder
-resolution ×4; sample period ×2. The payload defaults to 30 % of the link masses that
+resolution ×2; sample period ×2. The payload defaults to 30 % of the link masses that
 the model carries as parameters (θ entries m_i). On the paper's arm that is 1.03 kg.
 
 **First guess** (`seed_gains`). It is the experiment's gain file when it fits the robot
@@ -47,6 +48,7 @@ from ..runtime.trajectory import QuinticTrajectory
 PAPER_ROBOT = "a465_planar"
 SEED_BANDWIDTH = 100.0  # rad/s, the first guess's joint velocity-loop bandwidth
 PAYLOAD_SHARE = 0.3
+GRAVITY_SHARE = 0.3  # of a joint's torque at full voltage, at the default pose
 TRAJECTORY_B = (-0.8, 0.6)  # displacement factor, duration factor
 TRAJECTORY_C_PATTERN = (0.7, -0.5, 0.6, -0.5)
 TRAJECTORY_C_DURATION = 0.8
@@ -87,7 +89,11 @@ def default_experiment(robot, gains_file: Path | None = None) -> Experiment:
     rng = np.random.default_rng(0)
     candidates = lower + span * rng.uniform(0.25, 0.75, (256, robot.dof))
     conditioning = robot.conditioning.batch(candidates)[:, 0]
-    q_c = candidates[int(np.argmax(conditioning))]
+    capacity = _column(robot, "torque_per_volt") * _column(robot, "voltage_limit")
+    load = np.max(np.abs(robot.gravity.batch(candidates)) / capacity, axis=1)
+    # Where gravity takes at most GRAVITY_SHARE of any joint's torque; else the least loaded.
+    score = np.where(load <= GRAVITY_SHARE, conditioning, -load)
+    q_c = candidates[int(np.argmax(score))]
     mask = task_angle_mask(robot.manifest)
     start = robot.fk(q_c)
     signs = np.array([1.0 if i % 2 == 0 else -1.0 for i in range(robot.dof)])
@@ -142,7 +148,7 @@ def tuning_scenarios(experiment: Experiment, paths: dict[str, QuinticTrajectory]
         Scenario("friction_x0.5", coulomb_scale=0.5, viscous_scale=0.5),
         Scenario("friction_x2", coulomb_scale=2.0, viscous_scale=2.0),
         Scenario("payload_friction_x2", payload=payload, coulomb_scale=2.0, viscous_scale=2.0),
-        Scenario("encoder_x4", resolution_scale=4.0),
+        Scenario("encoder_x2", resolution_scale=2.0),
         Scenario("sample_period_x2", sample_period=2 * T),
     ]
 

@@ -8,7 +8,7 @@ the model never enters the controller). ε starts at 1e-3 when tuned.
 
 The objective and its hard constraints are in studies/objective.py. It uses the
 scenarios of `plan.tuning_scenarios`: two trajectories; payload; Coulomb and viscous
-friction ×0.5 and ×2; encoder resolution ×4; sample period ×2. One generation (the
+friction ×0.5 and ×2; encoder resolution ×2; sample period ×2. One generation (the
 population × every scenario) is one call to the engine: local threads, or Dask with
 ``--dask`` / ``--scheduler``.
 
