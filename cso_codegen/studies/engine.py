@@ -135,7 +135,9 @@ class DaskEngine:
                                   f"({type(exc).__name__}: {exc})") from None
         self.address = address or self.cluster.scheduler_address
 
-    def evaluate(self, study: Study, specs: Sequence[RunSpec]) -> dict[int, dict]:
+    def evaluate(self, study: Study, specs: Sequence[RunSpec], on_chunk=None
+                 ) -> dict[int, dict]:
+        """Metrics by run id; ``on_chunk(engine, done)`` is called after each chunk."""
         from distributed import as_completed
 
         chunks = [list(specs[i:i + self.chunk]) for i in range(0, len(specs), self.chunk)]
@@ -145,6 +147,8 @@ class DaskEngine:
         for future in as_completed(futures):
             for run_id, metrics in future.result():
                 results.setdefault(run_id, metrics)
+            if on_chunk is not None:
+                on_chunk(self, len(results))
         missing = [s.id for s in specs if s.id not in results]
         if missing:
             raise EngineError(f"runs lost on the cluster: {missing[:10]}")

@@ -1,0 +1,216 @@
+"""tune and sweep: the objective, the first guess, the CLI (outputs, resume, bad input) and
+the Dask engine (bit-for-bit equal to the local run; a killed worker loses no run)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from cso_codegen.runtime.compiled import compiler
+
+pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
+
+
+def test_pareto_front_against_brute_force():
+    from cso_codegen.studies.objective import pareto_front
+
+    rng = np.random.default_rng(5)
+    points = rng.uniform(size=(60, 2))
+    points[7] = points[3]  # a tie: neither dominates the other
+    front = set(pareto_front(points).tolist())
+    for i, p in enumerate(points):
+        dominated = any((q[0] <= p[0] and q[1] <= p[1]) and (q[0] < p[0] or q[1] < p[1])
+                        for q in points)
+        assert (i in front) == (not dominated)
+    assert {3, 7} <= front or not ({3, 7} & front)
+
+
+def _run_metrics(error, share=0.99, tv=(1.0, 2.0), saturation=0, ok=True):
+    if not ok:
+        return {"ok": False, "reason": "non-finite value at sample 7 (t = 0.007 s)"}
+    return {"ok": True, "tracking_error": {"max_abs_after_settle": list(error), "rms": [0, 0],
+                                           "share_all_inside_band": share},
+            "input": {"saturation_count": saturation, "total_variation_per_second": list(tv)},
+            "joints": {"inside_limits": True}}
+
+
+def test_objective_terms_and_constraints():
+    from cso_codegen.studies.objective import Weights, objective, scenario_terms
+
+    band, ref = np.array([1e-3, 2e-3]), np.array([1.0, 4.0])
+    a = scenario_terms(_run_metrics([0.5e-3, 1.5e-3], share=0.98, tv=(2.0, 2.0)), band, ref)
+    assert a == {"error": 0.75, "outside": pytest.approx(0.02), "variation": 1.25,
+                 "broken": []}
+    b = scenario_terms(_run_metrics([0.2e-3, 0.2e-3], share=1.0, tv=(1.0, 4.0)), band, ref)
+    value = objective([a, b])
+    assert value["feasible"]
+    assert value["J"] == pytest.approx(np.mean([0.75, 0.2]) + 0.75 + 50 * 0.01 + 0.05 * 1.125)
+    failed = scenario_terms(_run_metrics(None, ok=False), band, ref)
+    assert failed["broken"] == ["failed: non-finite value at sample 7 (t = 0.007 s)"]
+    with_failure = objective([a, b, failed])
+    assert not with_failure["feasible"] and with_failure["J"] > 1000
+    assert with_failure["mean_error"] == pytest.approx(np.mean([0.75, 0.2]))  # not averaged in
+    saturated = scenario_terms(_run_metrics([0.1e-3, 0.1e-3], saturation=3), band, ref)
+    assert not objective([saturated])["feasible"]
+    assert not objective([a], Weights(tv_cap=1.0))["feasible"]  # variation 1.25 > cap
+    assert objective([a, failed])["J"] < objective([failed, failed])["J"]
+
+
+def test_model_based_first_guess_against_pinocchio(descriptions):
+    """K_p,i = 100 rad/s · H_ii(q_c) / torque_per_volt_i, H from Pinocchio's CRBA."""
+    from cso_codegen.runtime.loader import load_robot
+    from cso_codegen.studies import plan
+    from tests.pinocchio_reference import Reference
+
+    robot = load_robot("rrp_arm")
+    experiment = plan.default_experiment(robot)
+    gains, source = plan.seed_gains(robot, experiment)
+    assert source.startswith("model-based")
+    q_c = np.asarray(experiment.joint_guess)
+    H = Reference.from_description(descriptions["rrp_arm"], from_urdf=False).inertia(q_c)
+    tpv = np.array([j.torque_per_volt for j in descriptions["rrp_arm"].joints])
+    np.testing.assert_allclose(gains.Kp, 100.0 * np.diag(H) / tpv, rtol=1e-9)
+    # the default pose is inside the middle half of every joint range
+    lower, upper = (np.array([j[k] for j in robot.manifest["plant"]["joints"]])
+                    for k in ("lower", "upper"))
+    assert np.all(q_c >= lower + 0.25 * (upper - lower) - 1e-12)
+    assert np.all(q_c <= upper - 0.25 * (upper - lower) + 1e-12)
+
+
+@pytest.fixture(scope="module")
+def short_experiment(tmp_path_factory):
+    from cso_codegen.runtime.experiment import paper_experiment
+    from cso_codegen.runtime.gains import PAPER_GAINS
+    from cso_codegen.studies.tune import experiment_toml
+
+    folder = tmp_path_factory.mktemp("short")
+    experiment = replace(paper_experiment(), duration=1.0, settle_time=0.3)
+    path = folder / "short.toml"
+    path.write_text(experiment_toml(experiment, str(PAPER_GAINS)))
+    return path
+
+
+def test_tune_writes_gains_simulate_reads_and_resume_extends(short_experiment, tmp_path):
+    from cso_codegen.runtime.experiment import load_experiment
+    from cso_codegen.runtime.gains import load_gains
+    from cso_codegen.runtime.simulate import main as simulate
+    from cso_codegen.studies.tune import main as tune
+
+    out = tmp_path / "tune"
+    argv = ["--robot", "a465_planar", "--experiment", str(short_experiment), "--popsize", "5",
+            "--out", str(out), "--no-progress", "--threads", "2"]
+    assert tune(argv + ["--budget", "6"]) == 0
+    first = json.loads((out / "evaluations.json").read_text())
+    assert len(first["evaluations"]) == 6
+    for name in ("gains.toml", "convergence.png", "pareto.png", "tuned_vs_start.png",
+                 "experiment_holdout.toml", "state.pkl"):
+        assert (out / name).is_file(), name
+    gains = load_gains(out / "gains.toml")
+    best = first["evaluations"][first["best_index"]]
+    np.testing.assert_allclose(gains.vector(3), best["gain_vector"], rtol=1e-5)
+    assert first["evaluations"][0]["scenarios"]["nominal"]["metrics"]["ok"]
+    assert load_experiment(out / "experiment_holdout.toml").trajectory != \
+        load_experiment(short_experiment).trajectory
+    assert simulate(["--experiment", str(short_experiment), "--gains", str(out / "gains.toml"),
+                     "--out", str(tmp_path / "sim"), "--engine", "compiled",
+                     "--skip-preflight"]) == 0
+    assert tune(argv + ["--budget", "11", "--resume"]) == 0
+    second = json.loads((out / "evaluations.json").read_text())
+    assert len(second["evaluations"]) == 11
+    assert second["evaluations"][:6] == first["evaluations"]
+    assert tune(argv + ["--budget", "16", "--resume", "--tv-cap", "3"]) == 2
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--budget", "0"], "--budget"),
+    (["--robot", "no_such_robot"], "no_such_robot"),
+])
+def test_tune_bad_input_exits_2(argv, needle, capsys):
+    from cso_codegen.studies.tune import main as tune
+
+    full = ["--robot", "a465_planar", "--no-progress"] + argv
+    assert tune(full) == 2
+    assert needle in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--grid", "Kq=1:2:3"], "unknown parameter 'Kq'"),
+    (["--grid", "Kp=5:2:3"], "--grid Kp: range 5:2 is empty"),
+    (["--grid", "payload=-1:1:3"], "payload: must be a finite number >= 0"),
+    (["--grid", "Kp[7]=1:2:2"], "Kp[7]"),
+    (["--sample", "coulomb_scale=0:2:log", "--samples", "3"], "coulomb_scale: a log range"),
+    (["--sample", "payload=0:1", "--samples", "0"], "--samples: a budget of at least 1"),
+    (["--robustness", "0"], "--robustness"),
+    (["--grid", "Kp=1:2:2", "--scheduler", "tcp://127.0.0.1:9"], "tcp://127.0.0.1:9"),
+])
+def test_sweep_bad_input_exits_2(argv, needle, capsys, tmp_path):
+    from cso_codegen.studies.sweep import main as sweep
+
+    assert sweep(["--robot", "a465_planar", "--out", str(tmp_path)] + argv) == 2
+    assert needle in capsys.readouterr().err
+    assert not (tmp_path / "runs.csv").exists()
+
+
+def test_sweep_grid_writes_a_row_per_run(short_experiment, tmp_path):
+    import csv
+
+    from cso_codegen.studies.sweep import main as sweep
+
+    out = tmp_path / "sweep"
+    assert sweep(["--robot", "a465_planar", "--experiment", str(short_experiment),
+                  "--grid", "Kp=6:14:3", "--grid", "friction_scale=0.5,2", "--out",
+                  str(out), "--threads", "2"]) == 0
+    rows = list(csv.DictReader((out / "runs.csv").open()))
+    assert [(float(r["Kp"]), float(r["friction_scale"])) for r in rows] == [
+        (6.0, 0.5), (6.0, 2.0), (10.0, 0.5), (10.0, 2.0), (14.0, 0.5), (14.0, 2.0)]
+    assert all(r["ok"] == "True" for r in rows)
+    errors = [float(r["error_after_settle"]) for r in rows]
+    assert len(set(errors)) == 6  # every point is a different run
+    assert (out / "heatmap_error_after_settle.png").is_file()
+    report = json.loads((out / "report.json").read_text())
+    assert report["distribution"]["runs"] == 6 and report["distribution"]["failed"] == 0
+
+
+def test_dask_equals_local_bit_for_bit_and_a_killed_worker_loses_no_run():
+    from cso_codegen.runtime.experiment import paper_experiment
+    from cso_codegen.runtime.gains import paper_gains
+    from cso_codegen.runtime.scenarios import Scenario
+    from cso_codegen.studies.engine import DaskEngine, LocalEngine, RunSpec, Study
+
+    experiment = replace(paper_experiment(), duration=2.0)
+    study = Study("a465_planar", experiment)
+    base = paper_gains().vector(3)
+    specs = []
+    for i in range(16):
+        vector = base.copy()
+        vector[:3] *= 0.6 + 0.05 * i
+        specs.append(RunSpec(100 + i, tuple(vector),
+                             Scenario(f"s{i}", payload=0.03 * i, coulomb_scale=0.5 + 0.05 * i)))
+    vector = base.copy()
+    vector[15] = 1e300  # one run that goes non-finite
+    specs.append(RunSpec(999, tuple(vector), Scenario("diverges")))
+    local = LocalEngine(threads=2).evaluate(study, specs)
+    assert not local[999]["ok"] and "non-finite" in local[999]["reason"]
+    engine = DaskEngine(None, workers=2, chunk=1)
+    try:
+        assert engine.evaluate(study, specs) == local
+        killed = []
+
+        def kill_one_worker(eng, done):
+            if not killed:
+                victim = sorted(eng.client.scheduler_info()["workers"])[0]
+                pid = eng.client.run(os.getpid, workers=[victim])[victim]
+                os.kill(pid, signal.SIGKILL)  # the worker process this test started
+                killed.append((victim, done))
+
+        again = engine.evaluate(study, specs, on_chunk=kill_one_worker)
+        assert killed and killed[0][1] < len(specs)
+        assert sorted(again) == sorted(s.id for s in specs)
+        assert again == local
+    finally:
+        engine.close()
