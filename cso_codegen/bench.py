@@ -158,7 +158,7 @@ def _table(results: dict) -> str:
             label = f"{name} ({'per call' if kind == 'single' else 'per state, batch 10k'})"
             lines.append(f"  {label:<38s}{row}{extra}")
     for key, render in (("closed_loop", _closed_loop_table), ("firmware", _firmware_table),
-                        ("models_vs_pinocchio", _models_table)):
+                        ("models_vs_pinocchio", _models_table), ("studies", _studies_table)):
         section = results.get(key)
         if section:
             lines.append("")
@@ -221,6 +221,12 @@ def _firmware_table(r: dict) -> list[str]:
     return lines
 
 
+def _studies_table(r: dict) -> list[str]:
+    from .bench_studies import table
+
+    return table(r)
+
+
 def _models_table(r: dict) -> list[str]:
     lines = [f"models vs Pinocchio, batch of {r['states']} states, µs per state",
              f"  {'robot':<14s} {'quantity':<6s} {'generated':>10s} {'Pinocchio':>10s} "
@@ -252,6 +258,7 @@ def main(argv: list[str] | None = None) -> int:
         "closed_loop": _optional("bench_loop"),
         "firmware": _optional("bench_firmware"),
         "models_vs_pinocchio": _optional("bench_models"),
+        "studies": _optional("bench_studies"),
     }
     print(_table(results))
     args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -51,3 +51,17 @@ def test_firmware_and_models_sections():
     assert ("kernel graph: 200 arithmetic ops, 50 input reads, 30 output writes, 20 constants;"
             " 2.00 x86 instructions per graph op") in text
     assert "a465           H           0.300      0.900      3.0x" in text
+
+
+def test_studies_section():
+    studies = {"experiment": {"duration_s": 16.0, "samples": 16001}, "runs": 64,
+               "repeats": 3, "cpus": 2, "load_average": [3.5, 3.0, 2.0],
+               "runs_per_s": {"python_api": 20.0, "batch_1_core": 95.0,
+                              "batch_2_cores": 180.0, "dask_2_workers": 150.0},
+               "ms_per_run": {"python_api": 50.0, "batch_1_core": 10.53,
+                              "batch_2_cores": 5.56, "dask_2_workers": 6.67},
+               "goal_runs_per_s": 200.0, "meets_goal": False}
+    text = _table(_results(studies=studies))
+    assert "  batch_2_cores       180.0     5.56" in text
+    assert "goal >= 200 runs/s on 2 cores: NOT met" in text
+    assert "load average 3.5 on 2 cores" in text
