@@ -44,12 +44,12 @@ def test_objective_terms_and_constraints():
 
     band, ref = np.array([1e-3, 2e-3]), np.array([1.0, 4.0])
     a = scenario_terms(_run_metrics([0.5e-3, 1.5e-3], share=0.98, tv=(2.0, 2.0)), band, ref)
-    assert a == {"error": 0.75, "outside": pytest.approx(0.02), "variation": 1.25,
+    assert a == {"error": 0.75, "outside": pytest.approx(0.02), "variation": 2.0,
                  "broken": []}
     b = scenario_terms(_run_metrics([0.2e-3, 0.2e-3], share=1.0, tv=(1.0, 4.0)), band, ref)
     value = objective([a, b])
     assert value["feasible"]
-    assert value["J"] == pytest.approx(np.mean([0.75, 0.2]) + 0.75 + 50 * 0.01 + 0.05 * 1.125)
+    assert value["J"] == pytest.approx(np.mean([0.75, 0.2]) + 0.75 + 50 * 0.01 + 0.05 * 1.5)
     failed = scenario_terms(_run_metrics(None, ok=False), band, ref)
     assert failed["broken"] == ["failed: non-finite value at sample 7 (t = 0.007 s)"]
     with_failure = objective([a, b, failed])
@@ -57,7 +57,8 @@ def test_objective_terms_and_constraints():
     assert with_failure["mean_error"] == pytest.approx(np.mean([0.75, 0.2]))  # not averaged in
     saturated = scenario_terms(_run_metrics([0.1e-3, 0.1e-3], saturation=3), band, ref)
     assert not objective([saturated])["feasible"]
-    assert not objective([a], Weights(tv_cap=1.0))["feasible"]  # variation 1.25 > cap
+    assert not objective([a, b], Weights(tv_cap=1.5))["feasible"]  # nominal: 2 > cap
+    assert objective([b, a], Weights(tv_cap=1.5))["feasible"]  # the cap is on the nominal
     assert objective([a, failed])["J"] < objective([failed, failed])["J"]
 
 

@@ -5,14 +5,15 @@ For one gain set, run on every scenario s (`plan.tuning_scenarios`):
 - **error** e_s = max_i (max_{t ≥ t_settle} |Δx_i(t)|) / band_i: the worst coordinate's
   error after settling, in units of its band (1 mm, 0.5°). 1 is the band's edge;
 - **outside** o_s = 1 − (share of the run with every coordinate inside its band);
-- **variation** v_s = mean_i TV_i / TV_ref,i: the total variation per second of each
-  joint's input (chattering), relative to the first guess on the nominal plant.
+- **variation** v_s = max_i TV_i / TV_ref,i: the total variation per second of the
+  input (chattering) of the worst joint, relative to the first guess's on the nominal
+  plant.
 
     J = mean_s e_s + max_s e_s + 50 · mean_s o_s + w_tv · mean_s v_s      (w_tv = 0.05)
 
 **Hard constraints** on every scenario: the run is finite, never saturates, and keeps
-the joint limits. The input variation keeps mean_s v_s ≤ ``tv_cap`` (2: at most twice
-the first guess's). A gain set that breaks one gets J = 1000 + (number of broken
+the joint limits. On the nominal scenario (the first), v ≤ ``tv_cap`` (2: no joint's
+input varies more than twice as much as under the first guess). A gain set that breaks one gets J = 1000 + (number of broken
 scenarios) + its error term, so every feasible set ranks above every infeasible one,
 and among infeasible sets fewer broken scenarios rank higher. A failed run (non-finite)
 is recorded with its reason and never enters a mean.
@@ -53,11 +54,12 @@ def scenario_terms(metrics: dict, band: np.ndarray, tv_ref: np.ndarray) -> dict:
              else float(np.max(np.asarray(te["rms"]) / band)))
     tv = np.asarray(metrics["input"]["total_variation_per_second"])
     return {"error": error, "outside": 1.0 - te["share_all_inside_band"],
-            "variation": float(np.mean(tv / tv_ref)), "broken": broken}
+            "variation": float(np.max(tv / tv_ref)), "broken": broken}
 
 
 def objective(terms: list[dict], weights: Weights = Weights()) -> dict:
-    """J and its parts from the scenario terms of one gain set (module docstring)."""
+    """J and its parts from the scenario terms of one gain set, the nominal scenario first
+    (module docstring)."""
     broken = [t["broken"] for t in terms]
     count = sum(1 for b in broken if b)
     usable = [t for t in terms if "error" in t]
@@ -69,7 +71,7 @@ def objective(terms: list[dict], weights: Weights = Weights()) -> dict:
         variation = float(np.mean([t["variation"] for t in usable]))
     else:
         error_term = mean_error = outside = variation = float("nan")
-    over_cap = usable and variation > weights.tv_cap
+    over_cap = "variation" in terms[0] and terms[0]["variation"] > weights.tv_cap
     feasible = count == 0 and not over_cap
     if feasible:
         value = error_term + weights.outside * outside + weights.tv * variation

@@ -380,8 +380,8 @@ def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source
         "robot": robot.name, "experiment": experiment.source, "seed_gains": seed_source,
         "payload_kg": payload, "budget": args.budget, "tv_ref": state["tv_ref"],
         "objective": "cso_codegen/studies/objective.py: J = mean e + max e + 50 mean o "
-                     "+ 0.05 mean v; constraints: finite, no saturation, joint limits, "
-                     f"mean v <= {args.tv_cap}",
+                     "+ 0.05 mean v; constraints: finite, no saturation, joint limits, nominal "
+                     f"v <= {args.tv_cap}",
         "scenarios": [repr(s) for s in scenarios],
         "trajectories": {k: repr(v) for k, v in paths.items()},
         "best_index": best["index"], "pareto_indices": [feasible[i]["index"] for i in front],
