@@ -13,10 +13,11 @@ For one gain set, run on every scenario s (`plan.tuning_scenarios`):
 
 **Hard constraints** on every scenario: the run is finite, never saturates, and keeps
 the joint limits. On the nominal scenario (the first), v ≤ ``tv_cap`` (2: no joint's
-input varies more than twice as much as under the first guess). A gain set that breaks one gets J = 1000 + (number of broken
-scenarios) + its error term, so every feasible set ranks above every infeasible one,
-and among infeasible sets fewer broken scenarios rank higher. A failed run (non-finite)
-is recorded with its reason and never enters a mean.
+input varies more than twice as much as under the first guess). A gain set that
+breaks one gets J = 1000 + (number of broken scenarios) + its error term. So every
+feasible set ranks above every infeasible one, and among infeasible sets fewer broken
+scenarios rank higher. A failed run (non-finite) is recorded with its reason and never
+enters a mean.
 
 The Pareto front is over the feasible sets: (mean_s e_s, mean_s v_s), both minimised.
 """

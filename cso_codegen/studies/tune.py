@@ -364,6 +364,7 @@ def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source
         "start": _goal_summary({s.name: m for s, m in zip(validation, seed_runs)}, mask),
         "tuned": _goal_summary({s.name: m for s, m in zip(validation, tuned_runs)}, mask),
     }
+    summary["tuned_no_worse"] = _no_worse(summary["start"], summary["tuned"])
     header = (f"Gains tuned by `python -m cso_codegen tune --robot {robot.name}` "
               f"(CMA-ES, {len(evaluations)} evaluations,\n{len(scenarios)} scenarios: "
               f"{', '.join(s.name for s in scenarios)}).\nFirst guess: {seed_source}.\n"
@@ -399,7 +400,29 @@ def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source
     return 0
 
 
+def _no_worse(start: dict, tuned: dict) -> dict[str, bool]:
+    """Per validation scenario: tuned has no larger error after settling on any coordinate,
+    no smaller share inside the band and no saturation."""
+    out = {}
+    for name, a in start.items():
+        b = tuned[name]
+        if "failed" in b or b["max_error_after_settle_mm_deg"] is None:
+            out[name] = False
+        elif "failed" in a or a["max_error_after_settle_mm_deg"] is None:
+            out[name] = True
+        else:
+            out[name] = bool(
+                np.all(np.asarray(b["max_error_after_settle_mm_deg"])
+                       <= np.asarray(a["max_error_after_settle_mm_deg"]))
+                and b["share_inside_band"] >= a["share_inside_band"]
+                and b["saturation_count"] == 0)
+    return out
+
+
 def _print_summary(summary: dict, say) -> None:
+    no_worse = summary["tuned_no_worse"]
+    say(f"tuned no worse than the first guess on {sum(no_worse.values())} of {len(no_worse)} "
+        f"validation scenarios")
     for key in ("start", "tuned"):
         rows = summary[key]
         worst = {}
