@@ -113,7 +113,7 @@ def test_tune_writes_gains_simulate_reads_and_resume_extends(short_experiment, t
         assert (out / name).is_file(), name
     gains = load_gains(out / "gains.toml")
     best = first["evaluations"][first["best_index"]]
-    np.testing.assert_allclose(gains.vector(3), best["gain_vector"], rtol=1e-5)
+    assert gains.vector(3).tolist() == best["gain_vector"]  # the very gains scored
     assert first["evaluations"][0]["scenarios"]["nominal"]["metrics"]["ok"]
     assert load_experiment(out / "experiment_holdout.toml").trajectory != \
         load_experiment(short_experiment).trajectory
@@ -215,3 +215,20 @@ def test_dask_equals_local_bit_for_bit_and_a_killed_worker_loses_no_run():
         assert again == local
     finally:
         engine.close()
+
+
+def test_shipped_tuned_gains_beat_the_papers_on_its_experiment():
+    """The README row: data/a465_planar_tuned_gains.toml on the paper's 16 s experiment."""
+    from cso_codegen.runtime.closed_loop import run_closed_loop
+    from cso_codegen.runtime.gains import DATA, load_gains
+
+    paper = run_closed_loop().metrics
+    tuned = run_closed_loop(gains=load_gains(DATA / "a465_planar_tuned_gains.toml")).metrics
+    late = np.asarray(tuned["tracking_error"]["max_abs_after_settle"]) * [1e3, 1e3, 180 / np.pi]
+    assert np.all(late <= [0.20, 0.40, 0.12])
+    assert tuned["tracking_error"]["share_all_inside_band"] >= 0.985
+    assert tuned["input"]["saturation_count"] == 0
+    assert np.all(np.asarray(tuned["input"]["total_variation_per_second"])
+                  <= 2 * np.asarray(paper["input"]["total_variation_per_second"]))
+    assert np.all(np.asarray(tuned["tracking_error"]["max_abs_after_settle"])
+                  < np.asarray(paper["tracking_error"]["max_abs_after_settle"]))

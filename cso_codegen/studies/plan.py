@@ -169,7 +169,7 @@ def seed_gains(robot, experiment: Experiment) -> tuple[Gains, str]:
         try:
             gains = load_gains(experiment.gains_file)
             gains.vector(robot.dof, robot.manifest["controller"]["gain_layout"])
-            return gains, f"the experiment's gain file {experiment.gains_file}"
+            return gains, f"the experiment's gain file {experiment.gains_file.name}"
         except GainsError:
             pass
     q_c = np.asarray(experiment.joint_guess)

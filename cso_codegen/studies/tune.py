@@ -126,8 +126,10 @@ def gains_toml(gains: Gains, header: str) -> str:
     lines = [f"# {line}" if line else "#" for line in header.splitlines()] + ["", "[gains]"]
     for name in ("Kp", "Lambda_x", "Lambda_z", "K_beta", "K_gamma", "k_d", "k", "sign_eps"):
         value = getattr(gains, name)
-        text = ("[" + ", ".join(f"{v:.6g}" for v in value) + "]"
-                if isinstance(value, tuple) else f"{value:.6g}")
+        # repr: the shortest text that reads back to the same double, so that a run with
+        # the file is the run the tuner scored, bit for bit
+        text = ("[" + ", ".join(repr(v) for v in value) + "]"
+                if isinstance(value, tuple) else repr(value))
         lines.append(f"{name} = {text}")
     return "\n".join(lines) + "\n"
 
