@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -77,30 +77,28 @@ class Scenario:
             if value is not None:
                 object.__setattr__(self, name, check_plant_value(name, value))
 
-    def with_values(self, name: str | None = None, **values) -> Scenario:
-        return replace(self, name=name or self.name, **values)
-
 
 def gravity_vector(robot) -> np.ndarray:
-    """g in the position coordinates of x = f(q) [m/s²], from the robot's description.
+    """g in the position coordinates of x = f(q) [m/s²], for the payload's weight.
 
-    The manifest carries g's size but not its direction: the direction is read from the
-    description file it names (``gravity_direction``, a unit axis of the base frame; a
-    planar chain's positions are its first two axes).
+    The manifest carries g's size but not its direction. The direction comes from the
+    description file the manifest names (``gravity_direction``, a unit axis of the base
+    frame; a planar chain's positions are its first two axes). A robot read from a URDF
+    without a TOML beside it gets the URDF reader's convention, −z.
     """
     from .batch import position_count
 
     k = position_count(robot.manifest)
-    name = robot.manifest["description"]["file"]
-    path = DESCRIPTIONS / name
-    if path.suffix != ".toml":
-        path = path.with_suffix(".toml")
+    size = float(robot.manifest["parameters"]["gravity"][0]["value"])
+    path = DESCRIPTIONS / robot.manifest["description"]["file"]
+    toml = path.with_suffix(".toml")
+    if not toml.is_file() and path.suffix == ".urdf":
+        return size * np.array([0.0, 0.0, -1.0])[:k]
     try:
-        robot_table = tomllib.loads(path.read_text())["robot"]
-        direction = np.array(robot_table["gravity_direction"], dtype=float)
-        size = float(robot_table["gravity"])
+        direction = np.array(tomllib.loads(toml.read_text())["robot"]["gravity_direction"],
+                             dtype=float)
     except (OSError, KeyError, tomllib.TOMLDecodeError) as exc:
-        raise ArtifactError(f"{robot.name}: no gravity direction for a payload ({path}: "
+        raise ArtifactError(f"{robot.name}: no gravity direction for a payload ({toml}: "
                             f"{exc})") from None
     return size * direction[:k]
 
