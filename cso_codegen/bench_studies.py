@@ -12,6 +12,9 @@ plant). Every run has other gains (K_p from ×0.6 to ×1.6) and another plant (p
 - ``dask_2_workers``: the same runs on an in-process 2-worker LocalCluster, 8 runs per
   task. The cluster is started and warmed first, and that is not counted.
 
+``batch_runs_per_cpu_second`` is the 1-core batch rate per CPU-second of this process,
+not per wall-clock second. It is what one core does when nobody else uses it.
+
 Medians of ``repeats``. Since the machine may be shared, ``load_average`` is recorded
 beside the numbers. ``python -m cso_codegen.bench_studies`` runs this section alone.
 """
@@ -45,12 +48,12 @@ def _specs(count: int):
     return specs
 
 
-def _rate(fn, count: int, repeats: int) -> float:
+def _rate(fn, count: int, repeats: int, clock=time.perf_counter) -> float:
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
     return count / statistics.median(times)
 
 
@@ -74,6 +77,9 @@ def run(repeats: int = 3, runs: int = 64) -> dict:
                                 for i in range(few)], few, repeats)
     one = _rate(lambda: LocalEngine(1).evaluate(study, specs), runs, repeats)
     two = _rate(lambda: LocalEngine(2).evaluate(study, specs), runs, repeats)
+    # Runs per CPU-second of this process: what one core does when it is not shared.
+    cpu = _rate(lambda: LocalEngine(1).evaluate(study, specs), runs, repeats,
+                time.process_time)
     engine = DaskEngine(None, workers=2, chunk=8)
     try:
         engine.evaluate(study, specs[:16])  # workers load the loop from the cache
@@ -88,6 +94,7 @@ def run(repeats: int = 3, runs: int = 64) -> dict:
         "load_average": list(os.getloadavg()),
         "runs_per_s": rates,
         "ms_per_run": {k: 1e3 / v for k, v in rates.items()},
+        "batch_runs_per_cpu_second": cpu,
         "goal_runs_per_s": GOAL_RUNS_PER_S,
         "meets_goal": two >= GOAL_RUNS_PER_S,
         "speedup_batch_2_cores_over_python_api": two / python_api,
@@ -103,6 +110,8 @@ def table(r: dict) -> list[str]:
              f"  {'path':<16s} {'runs/s':>8s} {'ms/run':>8s}"]
     for name, rate in r["runs_per_s"].items():
         lines.append(f"  {name:<16s} {rate:8.1f} {r['ms_per_run'][name]:8.2f}")
+    lines.append(f"  batch path per CPU-second of one core: {r['batch_runs_per_cpu_second']:.1f} "
+                 f"runs (wall-clock rates above are of a shared machine)")
     lines.append(f"  goal >= {r['goal_runs_per_s']:g} runs/s on 2 cores: "
                  f"{'met' if r['meets_goal'] else 'NOT met'}")
     return lines

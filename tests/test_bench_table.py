@@ -60,8 +60,10 @@ def test_studies_section():
                               "batch_2_cores": 180.0, "dask_2_workers": 150.0},
                "ms_per_run": {"python_api": 50.0, "batch_1_core": 10.53,
                               "batch_2_cores": 5.56, "dask_2_workers": 6.67},
+               "batch_runs_per_cpu_second": 101.0,
                "goal_runs_per_s": 200.0, "meets_goal": False}
     text = _table(_results(studies=studies))
     assert "  batch_2_cores       180.0     5.56" in text
     assert "goal >= 200 runs/s on 2 cores: NOT met" in text
     assert "load average 3.5 on 2 cores" in text
+    assert "batch path per CPU-second of one core: 101.0 runs" in text
