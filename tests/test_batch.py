@@ -78,6 +78,12 @@ def test_scenarios_change_the_run_and_threads_do_not(setup):
     assert np.array_equal(one, two)
     reversed_ = loop.run(X0[::-1], inputs[0].times, P[::-1], S[::-1], threads=2)
     assert np.array_equal(reversed_[::-1], one)
+    # the loop without payload terms gives the same bits where the payload is 0
+    from cso_codegen.runtime.batch import batch_loop
+
+    lean = batch_loop(robot, experiment.sample_period, payload=False)
+    keep = [0, 2, 3, 4]
+    assert np.array_equal(lean.run(X0[keep], inputs[0].times, P[keep], S[keep]), one[keep])
     # every perturbation moves the run's error (row 0 is the nominal)
     error = loop.reduced["max_error_after"]
     block = one[:, error[0]:error[0] + error[1]]

@@ -69,9 +69,12 @@ def position_count(manifest: dict) -> int:
     raise ArtifactError(f"{manifest.get('robot')}: the manifest has no fk function")
 
 
-def perturbed_dynamics(robot, k: int, payload, viscous_delta, gravity):
+def perturbed_dynamics(robot, k: int, payload, viscous_delta, gravity,
+                       with_payload: bool = True):
     """(forward_dynamics(q, q̇, τ), inertia(q)) of the plant with a point payload at the
-    tool and extra viscous friction (module docstring); SX in, SX out."""
+    tool and extra viscous friction (module docstring); SX in, SX out. Without
+    ``with_payload`` the payload terms are left out of the graph (the same numbers as
+    m = 0, 20–30 % less work)."""
     n = robot.dof
     fd = serialized_function(robot, "forward_dynamics")
     inertia = serialized_function(robot, "inertia")
@@ -84,7 +87,7 @@ def perturbed_dynamics(robot, k: int, payload, viscous_delta, gravity):
 
     def forward_dynamics(q, v, tau):
         a0 = fd(q, v, tau - viscous_delta * v)
-        if k == 0:
+        if k == 0 or not with_payload:
             return a0
         Jp, Jdv = tool_terms(q, v)
         lhs = inertia(q) + payload * (Jp.T @ Jp)
@@ -92,7 +95,7 @@ def perturbed_dynamics(robot, k: int, payload, viscous_delta, gravity):
         return a0 + ca.solve(lhs, rhs)
 
     def effective_inertia(q):
-        if k == 0:
+        if k == 0 or not with_payload:
             return inertia(q)
         Jp = jacobian(q)[:k, :]
         return inertia(q) + payload * (Jp.T @ Jp)
@@ -101,8 +104,11 @@ def perturbed_dynamics(robot, k: int, payload, viscous_delta, gravity):
     return forward_dynamics, effective_inertia
 
 
-def batch_sample_function(robot, dt: float, substeps: int, quantize: bool) -> ca.Function:
-    """(X = [q; q̇; state], t, P) -> (X⁺, [f(q) − x_d; u; q; z]) of one sample."""
+def batch_sample_function(robot, dt: float, substeps: int, quantize: bool,
+                          payload: bool = True) -> ca.Function:
+    """(X = [q; q̇; state], t, P) -> (X⁺, [f(q) − x_d; u; q; z]) of one sample; without
+    ``payload`` the P block ``payload`` is ignored (a run with m = 0 gives the same bits
+    either way)."""
     n = robot.dof
     cso_law_step = serialized_function(robot, "cso_law_step")
     fk = serialized_function(robot, "fk")
@@ -120,11 +126,12 @@ def batch_sample_function(robot, dt: float, substeps: int, quantize: bool) -> ca
     tau, state_next, _x, z, *_ = cso_law_step(q_measured, t, state, x_d, xd_dot, xd_ddot,
                                               p["gains"], p["T"])
     forward_dynamics, inertia = perturbed_dynamics(robot, k, p["payload"],
-                                                   p["viscous_delta"], p["gravity"])
+                                                   p["viscous_delta"], p["gravity"], payload)
     x_next, _ = sample_expressions(forward_dynamics, inertia, ca.vertcat(q, qd), tau,
                                    p["plant"], dt, substeps, FRICTION_SWEEPS)
     row = ca.vertcat(fk(q) - x_d, tau, q, z)
-    return ca.Function(f"{robot.name}_batch_sample", [X, t, P],
+    name = f"{robot.name}_batch_sample" + ("" if payload else "_no_payload")
+    return ca.Function(name, [X, t, P],
                        [ca.vertcat(x_next, state_next), row], ["X", "t", "P"],
                        ["X_next", "row"], {"cse": True})
 
@@ -250,15 +257,19 @@ void {name}_batch(long runs, long count, const casadi_real* t, const casadi_real
 
 class BatchLoop:
     """Closed-loop runs of one structure (robot, plant sample period, sub-steps,
-    quantisation), compiled once (cached by content), many per call."""
+    quantisation, payload terms or not), compiled once (cached by content), many per
+    call."""
 
-    def __init__(self, robot, dt: float, substeps: int = 1, quantize: bool = True):
+    def __init__(self, robot, dt: float, substeps: int = 1, quantize: bool = True,
+                 payload: bool = True):
         if compiler() is None:
             raise ArtifactError("the batch closed loop needs a C compiler (set $CC)")
         self.robot = robot
         self.n = n = robot.dof
         self.dt, self.substeps, self.quantize = float(dt), int(substeps), bool(quantize)
-        self.sample = fn = batch_sample_function(robot, self.dt, self.substeps, self.quantize)
+        self.payload = bool(payload)
+        self.sample = fn = batch_sample_function(robot, self.dt, self.substeps, self.quantize,
+                                                 self.payload)
         self.layout = BatchLayout(n, serialized_function(robot, "cso_law_step").numel_in(6),
                                   position_count(robot.manifest))
         self.state_size = fn.numel_in(0)
@@ -343,11 +354,12 @@ _LOOPS: dict[tuple, BatchLoop] = {}
 _LOCK = threading.Lock()
 
 
-def batch_loop(robot, dt: float, substeps: int = 1, quantize: bool = True) -> BatchLoop:
+def batch_loop(robot, dt: float, substeps: int = 1, quantize: bool = True,
+               payload: bool = True) -> BatchLoop:
     """`BatchLoop`, built once per process for a structure (the library cached by content)."""
     key = (str(robot.artifacts.folder), robot.manifest["description"]["sha256"], float(dt),
-           int(substeps), bool(quantize))
+           int(substeps), bool(quantize), bool(payload))
     with _LOCK:
         if key not in _LOOPS:
-            _LOOPS[key] = BatchLoop(robot, dt, substeps, quantize)
+            _LOOPS[key] = BatchLoop(robot, dt, substeps, quantize, payload)
         return _LOOPS[key]

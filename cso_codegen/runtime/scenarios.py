@@ -141,6 +141,8 @@ def run_inputs(loop, experiment: Experiment, robot, gain_vector: np.ndarray,
     controller.reset(q_measured, trajectory.sample(0.0))
     friction = column("coulomb_friction") * scenario.coulomb_scale if experiment.coulomb \
         else np.zeros(robot.dof)
+    if scenario.payload > 0 and not loop.payload:
+        raise ValueError(f"scenario {scenario.name}: a payload needs a loop with payload terms")
     if gravity is None:
         gravity = (gravity_vector(robot) if scenario.payload > 0
                    else np.zeros(loop.layout.k))

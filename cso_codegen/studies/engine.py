@@ -71,15 +71,16 @@ def evaluate_runs(study: Study, specs: Sequence[RunSpec], threads: int = 1
     experiment = study.experiment
     mask = task_angle_mask(robot.manifest)
     gravity = None
-    groups: dict[float, list[int]] = {}
+    # One loop per sample period, with the payload terms only where a run has a payload.
+    groups: dict[tuple[float, bool], list[int]] = {}
     for index, spec in enumerate(specs):
         T = spec.scenario.sample_period or experiment.sample_period
-        groups.setdefault(T, []).append(index)
+        groups.setdefault((T, spec.scenario.payload > 0), []).append(index)
         if spec.scenario.payload > 0 and gravity is None:
             gravity = gravity_vector(robot)
     results: list[tuple[int, dict] | None] = [None] * len(specs)
-    for T, members in groups.items():
-        loop = batch_loop(robot, T, experiment.substeps, experiment.quantize)
+    for (T, payload), members in groups.items():
+        loop = batch_loop(robot, T, experiment.substeps, experiment.quantize, payload)
         inputs = [run_inputs(loop, experiment, robot, np.asarray(specs[i].gains),
                              specs[i].scenario,
                              gravity if gravity is not None else np.zeros(loop.layout.k))
