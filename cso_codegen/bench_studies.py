@@ -1,8 +1,9 @@
 """Throughput of the studies: `run()` for `python -m cso_codegen bench`.
 
 Closed-loop runs per second of the paper's 16 s experiment (16,001 samples, the shipped
-plant). Every run has other gains (K_p from ×0.6 to ×1.6) and another plant (payload
-0…1 kg, Coulomb friction ×0.5…×2). Timed four ways:
+plant). Every run has other gains (K_p from ×0.6 to ×1.6) and another plant (Coulomb
+and viscous friction ×0.5…×2; a payload would add its terms to the loop, about 25 %
+more work per sample). Timed four ways:
 
 - ``python_api``: one `run_closed_loop` per run (setup, the compiled loop, every series,
   the metrics), as a user's own script does it;
@@ -44,7 +45,8 @@ def _specs(count: int):
         vector = base.copy()
         vector[:3] *= 0.6 + i / max(count - 1, 1)
         specs.append(RunSpec(i, tuple(vector), Scenario(
-            f"run{i}", payload=i / max(count - 1, 1), coulomb_scale=0.5 + 1.5 * (i % 7) / 6)))
+            f"run{i}", coulomb_scale=0.5 + 1.5 * (i % 7) / 6,
+            viscous_scale=0.5 + 1.5 * (i % 5) / 4)))
     return specs
 
 
