@@ -53,7 +53,7 @@ def pareto_plot(evaluations, front, feasible, best, path: Path) -> None:
     ax.plot(seed["variation"], seed["mean_error"], "s", color="k", label="first guess")
     ax.plot(best["variation"], best["mean_error"], "*", ms=12, color="tab:green",
             label="chosen (min J)")
-    ax.set_xlabel("input variation, mean over scenarios (× first guess)")
+    ax.set_xlabel("input variation of the worst joint, mean over scenarios (× first guess)")
     ax.set_ylabel("error after settling, mean over scenarios (× band)")
     ax.set_title("error vs input variation")
     ax.legend(fontsize=8)
