@@ -177,7 +177,8 @@ def test_sweep_grid_writes_a_row_per_run(short_experiment, tmp_path):
     assert report["distribution"]["runs"] == 6 and report["distribution"]["failed"] == 0
 
 
-def test_dask_equals_local_bit_for_bit_and_a_killed_worker_loses_no_run():
+def test_dask_equals_local_bit_for_bit_and_a_killed_worker_loses_no_run(short_experiment,
+                                                                         tmp_path):
     from cso_codegen.runtime.experiment import paper_experiment
     from cso_codegen.runtime.gains import paper_gains
     from cso_codegen.runtime.scenarios import Scenario
@@ -213,6 +214,16 @@ def test_dask_equals_local_bit_for_bit_and_a_killed_worker_loses_no_run():
         assert killed and killed[0][1] < len(specs)
         assert sorted(again) == sorted(s.id for s in specs)
         assert again == local
+        # the sweep command on that cluster (--scheduler) writes the local table
+        from cso_codegen.studies.sweep import main as sweep
+
+        argv = ["--robot", "a465_planar", "--experiment", str(short_experiment),
+                "--grid", "Kp=6:10:3", "--grid", "payload=0,0.5"]
+        assert sweep(argv + ["--out", str(tmp_path / "local")]) == 0
+        assert sweep(argv + ["--out", str(tmp_path / "dask"), "--scheduler",
+                             engine.address]) == 0
+        assert ((tmp_path / "dask" / "runs.csv").read_text()
+                == (tmp_path / "local" / "runs.csv").read_text())
     finally:
         engine.close()
 
