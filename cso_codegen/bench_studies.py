@@ -35,11 +35,13 @@ GOAL_RUNS_PER_S = 200.0
 
 
 def _specs(count: int):
+    from .runtime.artifacts import find_artifacts
     from .runtime.gains import paper_gains
     from .runtime.scenarios import Scenario
     from .studies.engine import RunSpec
 
-    base = paper_gains().vector(3)
+    base = paper_gains().vector(3, find_artifacts("a465_planar").manifest["controller"]
+                                ["gain_layout"])
     specs = []
     for i in range(count):
         vector = base.copy()

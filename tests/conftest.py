@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,26 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("CSO_GENERATED_DIR", str(ROOT / "generated"))
+# One compile cache for every test and session, never the user's ~/.cache: entries are
+# content-addressed (sources, compiler and flags in the key), so tests share them safely.
+TEST_CACHE = Path(tempfile.gettempdir()) / f"cso_codegen-test-cache-{os.getuid()}"
+os.environ.setdefault("CSO_CACHE_DIR", str(TEST_CACHE))
+
+from toolchain import BACKEND, NO_COMPILER  # noqa: E402  (after the environment is set)
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "compiler: needs a C compiler; skipped without one")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Without a C compiler the tests marked ``compiler`` are skipped, with the reason;
+    the others run on the serialized backend (the fixtures below take `BACKEND`)."""
+    if NO_COMPILER:
+        skip = pytest.mark.skip(reason=NO_COMPILER)
+        for item in items:
+            if "compiler" in item.keywords:
+                item.add_marker(skip)
 
 
 @pytest.fixture(scope="session")
@@ -58,7 +79,7 @@ def a465_fns(casadi_functions):
 def robot():
     from cso_codegen import load_robot
 
-    return load_robot("a465_planar", backend="compiled")
+    return load_robot("a465_planar", backend=BACKEND)
 
 
 @pytest.fixture

@@ -11,6 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from cso_codegen.runtime.artifacts import find_artifacts
 from cso_codegen.runtime.compiled import compiler
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
@@ -113,7 +114,8 @@ def test_tune_writes_gains_simulate_reads_and_resume_extends(short_experiment, t
         assert (out / name).is_file(), name
     gains = load_gains(out / "gains.toml")
     best = first["evaluations"][first["best_index"]]
-    assert gains.vector(3).tolist() == best["gain_vector"]  # the very gains scored
+    layout = find_artifacts("a465_planar").manifest["controller"]["gain_layout"]
+    assert gains.vector(3, layout).tolist() == best["gain_vector"]  # the very gains scored
     assert first["evaluations"][0]["scenarios"]["nominal"]["metrics"]["ok"]
     assert load_experiment(out / "experiment_holdout.toml").trajectory != \
         load_experiment(short_experiment).trajectory
@@ -186,7 +188,8 @@ def test_dask_equals_local_bit_for_bit_and_a_killed_worker_loses_no_run(short_ex
 
     experiment = replace(paper_experiment(), duration=2.0)
     study = Study("a465_planar", experiment)
-    base = paper_gains().vector(3)
+    base = paper_gains().vector(3, find_artifacts("a465_planar").manifest["controller"]
+                                ["gain_layout"])
     specs = []
     for i in range(16):
         vector = base.copy()

@@ -357,8 +357,7 @@ _LOCK = threading.Lock()
 def batch_loop(robot, dt: float, substeps: int = 1, quantize: bool = True,
                payload: bool = True) -> BatchLoop:
     """`BatchLoop`, built once per process for a structure (the library cached by content)."""
-    key = (str(robot.artifacts.folder), robot.manifest["description"]["sha256"], float(dt),
-           int(substeps), bool(quantize), bool(payload))
+    key = (robot.artifacts.content, float(dt), int(substeps), bool(quantize), bool(payload))
     with _LOCK:
         if key not in _LOOPS:
             _LOOPS[key] = BatchLoop(robot, dt, substeps, quantize, payload)
