@@ -169,7 +169,7 @@ def _table(results: dict) -> str:
     for key, render in (("closed_loop", _closed_loop_table), ("firmware", _firmware_table),
                         ("models_vs_pinocchio", _models_table),
                         ("first_load", _first_load_table), ("own_arms", _own_arms_table),
-                        ("model_goals", model_goals_table)):
+                        ("model_goals", model_goals_table), ("studies", _studies_table)):
         section = results.get(key)
         if section:
             lines.append("")
@@ -260,6 +260,12 @@ def _target_table(t: dict | None) -> list[str]:
     return lines
 
 
+def _studies_table(r: dict) -> list[str]:
+    from .bench_studies import table
+
+    return table(r)
+
+
 def _models_table(r: dict) -> list[str]:
     lines = [f"models vs Pinocchio, batch of {r['states']} states, µs per state",
              f"  {'robot':<14s} {'quantity':<6s} {'generated':>10s} {'Pinocchio':>10s} "
@@ -310,6 +316,7 @@ def main(argv: list[str] | None = None) -> int:
         "first_load": _optional("bench_load"),
         "own_arms": _optional("bench_own_arm"),
         "model_goals": _optional_goals(),
+        "studies": _optional("bench_studies"),
     }
     print(_table(results))
     args.json.parent.mkdir(parents=True, exist_ok=True)
