@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from .description import DescriptionError, load_description, shipped_descriptions
+from .export import export_files
 from .model import derive_model
 
 EXIT_DIFFERS = 1
@@ -94,6 +95,8 @@ def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
                                      build_law, model, desc.name))
         artifacts[desc.name] = clock.timed("emit C, header, CMake, manifest, MODEL.md",
                                            render_robot, model, functions)
+        artifacts[desc.name].update(clock.timed("export URDF (+ TOML wrapper), MJCF",
+                                                export_files, desc))
     return artifacts
 
 
