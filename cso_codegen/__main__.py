@@ -1,4 +1,4 @@
-"""`python -m cso_codegen COMMAND`: bench, simulate, check-trajectory."""
+"""`python -m cso_codegen COMMAND`: bench, simulate, check-trajectory, animate."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ COMMANDS = {
     "simulate": ("cso_codegen.runtime.simulate", "run the paper's experiment in simulation"),
     "check-trajectory": ("cso_codegen.runtime.preflight",
                          "singularity pre-flight of a desired trajectory (Remark 1)"),
+    "animate": ("cso_codegen.runtime.animate", "animate a simulated run (GIF, MP4)"),
 }
 
 

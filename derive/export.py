@@ -60,7 +60,7 @@ from .description import DescriptionError, Joint, RobotDescription
 FORMATS = ("urdf", "mjcf")
 MJCF_TIMESTEP = 1e-4  # s: ten MuJoCo steps per 1 ms sample
 SOLREF_FRICTION = (2 * MJCF_TIMESTEP, 1.0)  # time constant, damping ratio
-SOLIMP_FRICTION = (0.99, 0.9999, 0.001, 0.5, 2.0)  # d0, d_width, width, midpoint, power
+SOLIMP_FRICTION = (0.9999, 0.9999, 0.001, 0.5, 2.0)  # d0, d_width, width, midpoint, power
 BASE_LINK = "base_link"
 TOOL_LINK = "tool0"
 TOOL_SITE = "tool"

@@ -40,6 +40,7 @@ from .experiment import (
     task_angle_mask,
 )
 from .gains import GainsError, load_gains
+from .mujoco_plant import PLANTS
 
 EXIT_REFUSED = 1
 EXIT_BAD_INPUT = 2
@@ -78,6 +79,14 @@ def _parser() -> argparse.ArgumentParser:
                              "about twice as fast at 10 plant sub-steps; built once, "
                              "cached). The backward-difference baselines of --compare run "
                              "in Python")
+    parser.add_argument("--plant", choices=PLANTS, default="native",
+                        help="native (default): the generated model with exact stick-slip "
+                             "friction; mujoco: the exported MJCF on MuJoCo (optional "
+                             "package 'mujoco', Python loop); both: also the first variant "
+                             "on MuJoCo, side by side (fig_plants.png, table)")
+    parser.add_argument("--animate", action="store_true",
+                        help="also write animation.gif (and .mp4 where ffmpeg is) of the "
+                             "first variant: the arm, desired and actual tool path")
     return parser
 
 
@@ -110,7 +119,7 @@ def metrics_table(results, mask: np.ndarray) -> str:
 
 
 def _write_outputs(results, folder: Path, voltage_limit, compare: bool,
-                   engine: str = "python") -> None:
+                   engine: str = "python", plant: str = "native") -> None:
     from .plots import paper_figures
 
     experiment = results[0].experiment
@@ -120,7 +129,7 @@ def _write_outputs(results, folder: Path, voltage_limit, compare: bool,
             "gains": str(experiment.gains_file), "duration": experiment.duration,
             "sample_period": experiment.sample_period, "coulomb": experiment.coulomb,
             "substeps": experiment.substeps, "quantize": experiment.quantize,
-            "engine": engine,
+            "engine": engine, "plant": plant,
         },
         "variants": {
             r.variant.name: {"label": r.variant.label, "controller": r.variant.controller,
@@ -157,6 +166,10 @@ def main(argv: list[str] | None = None) -> int:
     from .loader import load_robot
     from .plant import Plant
 
+    if args.plant != "native" and args.engine == "compiled":
+        sys.stderr.write("error: --engine compiled closes the loop on the native plant "
+                         "only; use --engine python with --plant mujoco/both\n")
+        return EXIT_BAD_INPUT
     try:
         experiment = load_experiment(args.experiment, robot=args.robot)
         if args.observer_start:
@@ -184,9 +197,19 @@ def main(argv: list[str] | None = None) -> int:
     compiled = args.engine == "compiled"
     python_loop = [not (compiled and v.controller == "observer") for v in variants]
     # The compiled loop takes only the plant's graph: no compiled sample map needed.
-    plant = Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps,
-                  dt=experiment.sample_period, quantize=experiment.quantize,
-                  backend="auto" if any(python_loop) else "vm")
+    try:
+        if args.plant == "mujoco":
+            from .mujoco_plant import MujocoPlant
+
+            plant = MujocoPlant(robot, coulomb=experiment.coulomb,
+                                dt=experiment.sample_period, quantize=experiment.quantize)
+        else:
+            plant = Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps,
+                          dt=experiment.sample_period, quantize=experiment.quantize,
+                          backend="auto" if any(python_loop) else "vm")
+    except ArtifactError as exc:
+        sys.stderr.write(f"error: {exc}\n")
+        return EXIT_BAD_INPUT
     results = []
     for variant, in_python in zip(variants, python_loop):
         t0 = time.perf_counter()
@@ -200,11 +223,32 @@ def main(argv: list[str] | None = None) -> int:
                                            plant=plant))
         engine = "" if in_python else " [compiled loop]"
         say(f"{variant.name:<28s} {variant.label}{engine}: {time.perf_counter() - t0:5.2f} s")
+    if args.plant == "both":
+        from .mujoco_plant import run_on_mujoco
+
+        t0 = time.perf_counter()
+        try:
+            results.append(run_on_mujoco(experiment, variants[0], robot, gains))
+        except ArtifactError as exc:
+            sys.stderr.write(f"error: {exc}\n")
+            return EXIT_BAD_INPUT
+        say(f"{results[-1].variant.name:<28s} {variants[0].label} [MuJoCo plant]: "
+            f"{time.perf_counter() - t0:5.2f} s")
 
     say("writing metrics, time series and figures")
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=args.out, prefix=".simulate-") as tmp:
-        _write_outputs(results, Path(tmp), plant.voltage_limit, args.compare, args.engine)
+        _write_outputs(results, Path(tmp), plant.voltage_limit,
+                       args.compare or args.plant == "both", args.engine, args.plant)
+        if args.plant == "both":
+            from .mujoco_plant import plant_error_figure
+
+            plant_error_figure(results[0], results[-1], Path(tmp) / "fig_plants.png")
+        if args.animate:
+            from .animate import animate_result
+
+            for path in animate_result(results[0], robot, Path(tmp) / "animation.gif"):
+                say(f"animation: {path.name}")
         _move_into(Path(tmp), args.out)
     say(f"wrote metrics.json, timeseries.npz and Figs. 3-5 to {args.out}")
     print()

@@ -12,7 +12,7 @@
   <compiler angle="radian" eulerseq="XYZ" inertiafromgeom="false" autolimits="true"/>
   <option timestep="0.0001" integrator="implicitfast" gravity="0.0 -9.81 0.0"/>
   <default>
-    <joint solreffriction="0.0002 1.0" solimpfriction="0.99 0.9999 0.001 0.5 2.0"/>
+    <joint solreffriction="0.0002 1.0" solimpfriction="0.9999 0.9999 0.001 0.5 2.0"/>
     <geom contype="0" conaffinity="0" rgba="0.55 0.6 0.7 1"/>
   </default>
   <worldbody>

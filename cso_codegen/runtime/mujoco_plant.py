@@ -1,0 +1,218 @@
+"""MuJoCo as a second plant: the same experiment on ``generated/<robot>/<robot>.mjcf.xml``.
+
+`MujocoPlant` has the interface of `plant.Plant` (``reset``, ``step``, ``measure``,
+``q``, ``qd``, ``tau_joint``, ``tau_friction``, ``voltage_limit``, ``lower``,
+``upper``), so `experiment.run_experiment` closes the same loop on it: the same
+controller, the same encoder quantisation (nearest count, from the manifest), the same
+zero-order hold of u over a sample, and the same metrics. What MuJoCo computes: the motor
+torque gear · clip(u, ctrlrange) = torque_per_volt · sat(u), the rigid-body dynamics with
+``armature`` (rotor inertia) and ``damping`` (viscous D), and Coulomb friction as
+``frictionloss``, integrated by ``implicitfast`` at the MJCF's 0.1 ms time step (ten
+steps per 1 ms sample). Joint-limit constraints are switched off, as the native plant has
+none (both report whether q stayed inside the limits).
+
+**Where the two plants differ, and why.** The native plant sticks exactly: a stuck joint
+has q̇ = 0 and keeps its q (plant.py). MuJoCo's friction loss is a soft constraint: the
+friction force is a regularised (compliant) function of the constraint velocity, so a
+joint "stuck" under a torque below f_c slides slowly, at a speed set by the solver
+impedance (``solreffriction``, ``solimpfriction``). Measured with `creep_speed` (every
+joint loaded to half its f_c from rest, no gravity, speed after 0.5 s, in rad/s):
+
+    joint                     shoulder  elbow     wrist
+    MuJoCo defaults           CREEP_DEFAULT
+    exported (stiff) defaults CREEP_STIFF
+
+The exported defaults (derive/export.py: time constant 2 · 0.1 ms, the stiffest MuJoCo
+accepts, impedance near 1) bring the creep down by DECADES; the rest of the difference is
+sub-step timing (MuJoCo resolves stick-slip at 0.1 ms, the native plant at 1 ms with an
+exact friction impulse) and two integrators (implicitfast against RK4). Both plants share
+H, C, g, D to 1e-14 (tests/test_export.py), so what differs in the closed loop is only
+the friction model and the integration.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .artifacts import ArtifactError
+
+MJCF_SUFFIX = ".mjcf.xml"
+
+
+def mjcf_path(robot):
+    """The MJCF that `python -m derive` wrote beside the generated functions."""
+    path = robot.artifacts.path(f"{robot.name}{MJCF_SUFFIX}")
+    if not path.is_file():
+        raise ArtifactError(f"{robot.name}: no {path.name} in {robot.artifacts.folder}; "
+                            "run `python -m derive`")
+    return path
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError:
+        raise ArtifactError("the MuJoCo plant needs the optional package 'mujoco' "
+                            "(pip install 'cso-codegen[mujoco]')") from None
+    return mujoco
+
+
+class MujocoPlant:
+    """The arm of ``generated/<robot>/<robot>.mjcf.xml`` on MuJoCo, one sample at a time.
+
+    ``coulomb=False`` sets every ``frictionloss`` to zero; ``quantize=False`` makes
+    ``measure()`` return the exact q. ``solref``/``solimp`` replace the MJCF's friction
+    settings (``None``: keep them; ``"mujoco"``: MuJoCo's own defaults) for studies;
+    ``timestep`` replaces the MJCF's (dt must be a multiple), ``gravity=False`` drops g.
+    """
+
+    def __init__(self, robot, coulomb: bool = True, dt: float = 1e-3, quantize: bool = True,
+                 solref=None, solimp=None, gravity: bool = True, timestep: float | None = None):
+        mujoco = _mujoco()
+        self._mj = mujoco
+        self.robot = robot
+        self.model = model = mujoco.MjModel.from_xml_path(str(mjcf_path(robot)))
+        self.data = mujoco.MjData(model)
+        self.n = n = robot.dof
+        if model.nv != n or model.nu != n:
+            raise ArtifactError(f"{robot.name}: the MJCF has {model.nv} joints and "
+                                f"{model.nu} motors, the manifest {n}")
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+        self.dt = float(dt)
+        if timestep is not None:
+            model.opt.timestep = timestep
+        steps = self.dt / model.opt.timestep
+        if abs(steps - round(steps)) > 1e-9 * steps or round(steps) < 1:
+            raise ValueError(f"dt = {dt} s is not a multiple of the MJCF time step "
+                             f"{model.opt.timestep} s")
+        self.steps = int(round(steps))
+        self.coulomb, self.quantize = bool(coulomb), bool(quantize)
+        model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_LIMIT
+        if not gravity:
+            model.opt.gravity[:] = 0.0
+        if not coulomb:
+            model.dof_frictionloss[:] = 0.0
+        if solref is not None:
+            model.dof_solref[:] = (0.02, 1.0) if solref == "mujoco" else solref
+        if solimp is not None:
+            model.dof_solimp[:] = (0.9, 0.95, 0.001, 0.5, 2.0) if solimp == "mujoco" else solimp
+        joints = robot.manifest["plant"]["joints"]
+
+        def column(key):
+            return np.array([float(j[key]) for j in joints])
+
+        self.torque_per_volt = column("torque_per_volt")
+        self.voltage_limit = column("voltage_limit")
+        self.coulomb_friction = model.dof_frictionloss.copy()
+        self.resolution = 2.0 * np.pi / column("encoder_counts")
+        self.lower, self.upper = column("lower"), column("upper")
+        self.samples = 0
+        self._torques = np.zeros(2 * n)
+
+    q = property(lambda self: self.data.qpos.copy())
+    qd = property(lambda self: self.data.qvel.copy())
+    tau_joint = property(lambda self: self._torques[:self.n])
+    tau_friction = property(lambda self: self._torques[self.n:])
+
+    @property
+    def t(self) -> float:
+        return self.samples * self.dt
+
+    def reset(self, q0, qd0=None) -> None:
+        """Start again at rest (or at qd0) from q0."""
+        mj, data = self._mj, self.data
+        mj.mj_resetData(self.model, data)
+        data.qpos[:] = np.asarray(q0, dtype=float).reshape(self.n)
+        if qd0 is not None:
+            data.qvel[:] = np.asarray(qd0, dtype=float).reshape(self.n)
+        mj.mj_forward(self.model, data)
+        self.samples = 0
+        self._torques = np.zeros(2 * self.n)
+
+    def saturated(self, u) -> np.ndarray:
+        return np.abs(u) > self.voltage_limit
+
+    def step(self, u) -> None:
+        """Advance one sample with u held (volts; MuJoCo clips to ctrlrange)."""
+        mj, model, data = self._mj, self.model, self.data
+        data.ctrl[:] = u
+        friction = np.zeros(self.n)
+        for _ in range(self.steps):
+            mj.mj_step(model, data)
+            friction += data.qfrc_constraint
+        self._torques = np.concatenate([data.qfrc_actuator, friction / self.steps])
+        self.samples += 1
+
+    def measure(self) -> np.ndarray:
+        """Encoder reading of q: the nearest multiple of 2π / encoder_counts."""
+        q = self.data.qpos.copy()
+        if not self.quantize:
+            return q
+        return np.rint(q / self.resolution) * self.resolution
+
+
+def creep_speed(robot, load: float = 0.5, seconds: float = 0.5, **settings) -> np.ndarray:
+    """|q̇| of each joint after ``seconds`` from rest under ``load`` · f_c of motor torque,
+    without gravity: zero for exact stick-slip, the creep of a soft friction model."""
+    plant = MujocoPlant(robot, quantize=False, gravity=False, **settings)
+    plant.reset(_away_from_zero(robot))
+    u = load * plant.coulomb_friction / plant.torque_per_volt
+    for _ in range(int(round(seconds / plant.dt))):
+        plant.step(u)
+    return np.abs(plant.qd)
+
+
+def _away_from_zero(robot) -> np.ndarray:
+    """A configuration inside the limits (their middle, 0 for unlimited joints)."""
+    lower, upper = (np.array([j[k] for j in robot.manifest["plant"]["joints"]], float)
+                    for k in ("lower", "upper"))
+    finite = np.isfinite(lower) & np.isfinite(upper)
+    return np.where(finite, (np.where(finite, lower, 0) + np.where(finite, upper, 0)) / 2, 0.0)
+
+
+# --- the two plants side by side ---------------------------------------------------------
+
+PLANTS = ("native", "mujoco", "both")
+MUJOCO_SUFFIX = "_mujoco"
+
+
+def run_on_mujoco(experiment, variant, robot, gains):
+    """``variant`` of ``experiment`` closed on `MujocoPlant`; the result's variant is
+    renamed ``<name>_mujoco`` (labelled "…, MuJoCo plant") to sit beside the native one."""
+    from dataclasses import replace
+
+    from .experiment import run_experiment
+
+    plant = MujocoPlant(robot, coulomb=experiment.coulomb, dt=experiment.sample_period,
+                        quantize=experiment.quantize)
+    result = run_experiment(experiment, variant, robot=robot, gains=gains, plant=plant)
+    result.variant = replace(variant, name=variant.name + MUJOCO_SUFFIX)
+    return result
+
+
+def plant_error_figure(native, mujoco, path):
+    """Tracking errors of one variant on both plants, overlaid per task axis (mm, °)."""
+    from .plots import _angle_mask, _display, _names, _save, plt
+
+    mask = _angle_mask(native)
+    scale, units = _display(mask, small=True)
+    band = np.asarray(native.metrics["band"]) * scale
+    n = len(mask)
+    fig, axes = plt.subplots(n, 1, figsize=(6.5, 2.1 * n), sharex=True, layout="constrained")
+    axes = np.atleast_1d(axes)
+    for i, (ax, name) in enumerate(zip(axes, _names(n))):
+        for result, color, label in ((native, "C0", "native plant (exact stick-slip)"),
+                                     (mujoco, "C3", "MuJoCo (frictionloss, implicitfast)")):
+            s = result.series
+            ax.plot(s["t"], s["tracking_error"][:, i] * scale[i], color=color, lw=0.9,
+                    alpha=0.85, label=label)
+        for sign in (-1, 1):
+            ax.axhline(sign * band[i], color="0.5", lw=0.8, ls=":")
+        ax.set_ylabel(rf"$\Delta {name}$ [{units[i]}]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    axes[-1].set_xlim(native.series["t"][0], native.series["t"][-1])
+    fig.suptitle(f"Tracking error on two plants ({native.variant.label})", fontsize=10)
+    return _save(fig, path)
