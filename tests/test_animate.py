@@ -21,7 +21,7 @@ from generated_robots import load_shipped
 from PIL import Image
 from pinocchio_reference import rotation_of
 
-from cso_codegen.runtime.animate import ArmAnimation, frame_samples, progress_bar
+from cso_codegen.runtime.animate import ArmAnimation, Chain, frame_samples, progress_bar
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -64,6 +64,29 @@ def test_drawn_tool_point_is_f_of_q_in_every_frame(name):
                                                                    - x_d[i, :rows]), atol=1e-12)
     finally:
         anim.close()
+
+
+def test_chain_of_an_exported_urdf_with_compound_rotations_matches_pinocchio(tmp_path):
+    """Origins with three non-zero rpy angles and a prismatic joint (test_export's URDF):
+    the chain's tool frame against Pinocchio reading the original file."""
+    pin = pytest.importorskip("pinocchio")
+    from test_export import COMPOUND_URDF
+
+    import derive
+    from derive.export import urdf_text
+
+    original = tmp_path / "tilted.urdf"
+    original.write_text(COMPOUND_URDF)
+    exported = tmp_path / "exported.urdf"
+    exported.write_text(urdf_text(derive.load_description(original)))
+    chain = Chain.from_urdf(exported)
+    model = pin.buildModelFromUrdf(str(original))
+    data, tip = model.createData(), model.getFrameId("tip")
+    for q in np.random.default_rng(3).uniform([-3, -3, 0], [3, 3, 0.2], (20, 3)):
+        rotations, points = chain.frames(q)
+        pin.framesForwardKinematics(model, data, q)
+        np.testing.assert_allclose(points[-1], data.oMf[tip].translation, atol=1e-12)
+        np.testing.assert_allclose(rotations[-1], data.oMf[tip].rotation, atol=1e-12)
 
 
 def test_frame_samples_follow_fps_and_speed():

@@ -68,10 +68,10 @@ def test_motor_torque_and_encoder_reading(robot):
     np.testing.assert_array_equal(native.tau_joint, expected)
     np.testing.assert_allclose(mj.tau_joint, expected, rtol=1e-15)
     quantised = MujocoPlant(robot)
-    quantised.reset(Q0 + 1e-4)
-    counts = quantised.measure() / quantised.resolution
-    np.testing.assert_allclose(counts, np.rint(counts), atol=1e-9)
-    assert np.all(np.abs(quantised.measure() - quantised.q) <= quantised.resolution / 2)
+    counts = np.array([100000.0, -100000.0, 7.0])
+    quantised.reset((counts + np.array([0.7, -0.7, 0.3])) * quantised.resolution)
+    np.testing.assert_allclose(quantised.measure() / quantised.resolution,
+                               counts + np.array([1.0, -1.0, 0.0]), rtol=0, atol=1e-6)
 
 
 def test_stiff_friction_settings_stop_the_creep_of_stuck_joints(robot):

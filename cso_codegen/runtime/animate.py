@@ -256,6 +256,9 @@ class ArmAnimation:
             writers.append((animation.FFMpegWriter(fps=self.fps, codec="libx264",
                                                    extra_args=["-pix_fmt", "yuv420p"]),
                             gif.with_suffix(".mp4")))
+        self.draw(0)
+        self.fig.canvas.draw()
+        self.fig.set_layout_engine("none")  # the layout of frame 0 for all: no re-layout
         for writer, path in writers:
             writer.setup(self.fig, str(path), dpi=self.dpi)
         try:

@@ -15,19 +15,25 @@ none (both report whether q stayed inside the limits).
 has q̇ = 0 and keeps its q (plant.py). MuJoCo's friction loss is a soft constraint: the
 friction force is a regularised (compliant) function of the constraint velocity, so a
 joint "stuck" under a torque below f_c slides slowly, at a speed set by the solver
-impedance (``solreffriction``, ``solimpfriction``). Measured with `creep_speed` (every
-joint loaded to half its f_c from rest, no gravity, speed after 0.5 s, in rad/s):
+impedance (``solreffriction``, ``solimpfriction``). Measured with `creep_speed` on the
+A465 planar arm (every joint loaded to half its f_c from rest, no gravity, |q̇| after
+0.5 s):
 
-    joint                     shoulder  elbow     wrist
-    MuJoCo defaults           CREEP_DEFAULT
-    exported (stiff) defaults CREEP_STIFF
+    friction settings                                   shoulder  elbow    wrist [rad/s]
+    MuJoCo defaults (solref 0.02 1, solimp 0.9 0.95 …)  4.9e-3    1.3e-2   6.5e-2
+    solref 2·timestep, default solimp                   5.0e-5    1.3e-4   7.4e-4
+    exported: solref 2·timestep, solimp 0.9999 0.9999 …  4.7e-8    1.3e-7   7.0e-7
 
-The exported defaults (derive/export.py: time constant 2 · 0.1 ms, the stiffest MuJoCo
-accepts, impedance near 1) bring the creep down by DECADES; the rest of the difference is
-sub-step timing (MuJoCo resolves stick-slip at 0.1 ms, the native plant at 1 ms with an
-exact friction impulse) and two integrators (implicitfast against RK4). Both plants share
-H, C, g, D to 1e-14 (tests/test_export.py), so what differs in the closed loop is only
-the friction model and the integration.
+With MuJoCo's defaults the creeping joints let the integral action settle where the true
+arm would stick, and the paper's metrics look better than the exact plant's (16 s run,
+max |e| after 2 s: 0.26 / 0.53 mm / 0.11° against 0.40 / 0.79 mm / 0.19°). With the
+exported settings the maxima after 2 s differ by 0.002 mm, 0.010 mm and 0.003°, the size
+of the spread of the native plant over its own sub-step counts (0.014 mm, 0.010 mm,
+0.027°, plant.py). The rest of the difference is sub-step timing (MuJoCo resolves
+stick-slip at 0.1 ms, the native plant at 1 ms with an exact friction impulse) and the
+integrator (implicitfast, first order, against RK4). Both plants share H, C, g, D to
+1e-14 (tests/test_export.py): what differs in the closed loop is the friction model and
+the integration only.
 """
 
 from __future__ import annotations
