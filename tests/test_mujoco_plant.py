@@ -17,6 +17,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from generated_robots import load_shipped
 
 from cso_codegen import load_robot
 from cso_codegen.runtime.experiment import paper_experiment, run_experiment
@@ -24,7 +25,12 @@ from cso_codegen.runtime.plant import Plant
 
 pytest.importorskip("mujoco", reason="the second plant needs MuJoCo (pip 'mujoco')")
 
-from cso_codegen.runtime.mujoco_plant import MujocoPlant, creep_speed, run_on_mujoco  # noqa: E402
+from cso_codegen.runtime.mujoco_plant import (  # noqa: E402
+    MujocoPlant,
+    creep_speed,
+    mid_range,
+    run_on_mujoco,
+)
 
 Q0 = np.radians([90.0, -90.0, 0.0])
 
@@ -50,13 +56,24 @@ def robot():
     return load_robot("a465_planar")
 
 
-def test_without_friction_mujoco_converges_to_the_native_plant_at_first_order(robot):
+@pytest.mark.parametrize("name", ["a465_planar", "two_link_planar", "a465", "rrp_arm"])
+def test_without_friction_mujoco_converges_to_the_native_plant_at_first_order(name):
+    _, shipped = load_shipped(name)
+    n = shipped.dof
+    q0 = mid_range(shipped)
     errors = []
     for h in (1e-4, 5e-5):
-        native, mj = _open_loop(robot, h)
+        native = Plant(shipped, coulomb=False, quantize=False)
+        mj = MujocoPlant(shipped, coulomb=False, quantize=False, timestep=h)
+        native.reset(q0)
+        mj.reset(q0)
+        for k in range(300):
+            u = 2.0 * np.sin((5.0 + np.arange(n)) * k * 1e-3 + np.arange(n))
+            native.step(u)
+            mj.step(u)
         errors.append(np.abs(native.q - mj.q).max())
-    assert errors[0] < 5e-4, errors  # rad after 0.3 s of a falling, driven arm
-    assert 1.8 < errors[0] / errors[1] < 2.2, errors
+    assert errors[0] < 5e-4, errors  # rad or m after 0.3 s of a driven, falling arm
+    assert 1.9 < errors[0] / errors[1] < 2.1, errors
 
 
 def test_motor_torque_and_encoder_reading(robot):

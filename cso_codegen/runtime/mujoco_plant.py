@@ -162,14 +162,14 @@ def creep_speed(robot, load: float = 0.5, seconds: float = 0.5, **settings) -> n
     """|q̇| of each joint after ``seconds`` from rest under ``load`` · f_c of motor torque,
     without gravity: zero for exact stick-slip, the creep of a soft friction model."""
     plant = MujocoPlant(robot, quantize=False, gravity=False, **settings)
-    plant.reset(_away_from_zero(robot))
+    plant.reset(mid_range(robot))
     u = load * plant.coulomb_friction / plant.torque_per_volt
     for _ in range(int(round(seconds / plant.dt))):
         plant.step(u)
     return np.abs(plant.qd)
 
 
-def _away_from_zero(robot) -> np.ndarray:
+def mid_range(robot) -> np.ndarray:
     """A configuration inside the limits (their middle, 0 for unlimited joints)."""
     lower, upper = (np.array([j[k] for j in robot.manifest["plant"]["joints"]], float)
                     for k in ("lower", "upper"))
