@@ -130,3 +130,16 @@ def test_paper_metrics_agree_on_both_plants_within_the_stated_band(robot):
                           plant=MujocoPlant(robot, solref="mujoco", solimp="mujoco"))
     off = _agree(native.metrics, soft.metrics)
     assert off["max_after_settle"] > 3 * BAND["max_after_settle"], off
+
+
+def test_a_missing_mjcf_is_a_clear_error(tmp_path, robot):
+    import shutil
+
+    from cso_codegen.runtime.artifacts import ArtifactError
+
+    folder = tmp_path / "a465_planar"
+    shutil.copytree(robot.artifacts.folder, folder)
+    (folder / "a465_planar.mjcf.xml").unlink()
+    stale = load_robot("a465_planar", backend="serialized", root=tmp_path)
+    with pytest.raises(ArtifactError, match=r"no a465_planar.mjcf.xml .*python -m derive"):
+        MujocoPlant(stale)

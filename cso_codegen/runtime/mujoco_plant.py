@@ -54,6 +54,12 @@ def mjcf_path(robot):
     return path
 
 
+def require_mujoco(robot):
+    """The MJCF of ``robot``, after checking that MuJoCo can be imported (ArtifactError)."""
+    _mujoco()
+    return mjcf_path(robot)
+
+
 def _mujoco():
     try:
         import mujoco

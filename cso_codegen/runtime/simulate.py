@@ -8,7 +8,10 @@ writes into ``--out``:
   range, saturation count and total variation per second (SI units, stated inside);
 - ``timeseries.npz``: every series of every variant, keys ``<variant>/<series>``;
 - ``fig3_tracking.png``, ``fig4_errors.png``, ``fig5_inputs.png``: the paper's Figs. 3–5
-  for the first variant (with ``--compare`` also ``<variant>/fig*.png`` for the others).
+  for the first variant (with ``--compare`` also ``<variant>/fig*.png`` for the others);
+- ``--plant mujoco`` runs on the exported MJCF instead (runtime/mujoco_plant.py);
+  ``--plant both`` adds the first variant on MuJoCo (``<variant>_mujoco``) and
+  ``fig_plants.png``; ``--animate`` adds ``animation.gif`` / ``.mp4`` (runtime/animate.py).
 
 All files are produced in a temporary folder first and moved into place at the end, so
 a failed run leaves ``--out`` as it was. Bad input (experiment or gain file) is reported
@@ -177,6 +180,10 @@ def main(argv: list[str] | None = None) -> int:
         gains = load_gains(args.gains) if args.gains else experiment.gains()
         robot = load_robot(experiment.robot)
         gains.vector(robot.dof, robot.manifest["controller"]["gain_layout"])
+        if args.plant != "native":
+            from .mujoco_plant import require_mujoco
+
+            require_mujoco(robot)
     except (ExperimentError, GainsError, ArtifactError) as exc:
         sys.stderr.write(f"error: {exc}\n")
         return EXIT_BAD_INPUT
@@ -197,19 +204,15 @@ def main(argv: list[str] | None = None) -> int:
     compiled = args.engine == "compiled"
     python_loop = [not (compiled and v.controller == "observer") for v in variants]
     # The compiled loop takes only the plant's graph: no compiled sample map needed.
-    try:
-        if args.plant == "mujoco":
-            from .mujoco_plant import MujocoPlant
+    if args.plant == "mujoco":
+        from .mujoco_plant import MujocoPlant
 
-            plant = MujocoPlant(robot, coulomb=experiment.coulomb,
-                                dt=experiment.sample_period, quantize=experiment.quantize)
-        else:
-            plant = Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps,
-                          dt=experiment.sample_period, quantize=experiment.quantize,
-                          backend="auto" if any(python_loop) else "vm")
-    except ArtifactError as exc:
-        sys.stderr.write(f"error: {exc}\n")
-        return EXIT_BAD_INPUT
+        plant = MujocoPlant(robot, coulomb=experiment.coulomb, dt=experiment.sample_period,
+                            quantize=experiment.quantize)
+    else:
+        plant = Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps,
+                      dt=experiment.sample_period, quantize=experiment.quantize,
+                      backend="auto" if any(python_loop) else "vm")
     results = []
     for variant, in_python in zip(variants, python_loop):
         t0 = time.perf_counter()
@@ -227,11 +230,7 @@ def main(argv: list[str] | None = None) -> int:
         from .mujoco_plant import run_on_mujoco
 
         t0 = time.perf_counter()
-        try:
-            results.append(run_on_mujoco(experiment, variants[0], robot, gains))
-        except ArtifactError as exc:
-            sys.stderr.write(f"error: {exc}\n")
-            return EXIT_BAD_INPUT
+        results.append(run_on_mujoco(experiment, variants[0], robot, gains))
         say(f"{results[-1].variant.name:<28s} {variants[0].label} [MuJoCo plant]: "
             f"{time.perf_counter() - t0:5.2f} s")
 
