@@ -67,16 +67,18 @@ TOOL_SITE = "tool"
 
 
 def templates_dir() -> Path:
-    """`templates/` of the source tree, or its copy inside an installed wheel."""
+    """`templates/` of the source tree, or its copy inside an installed wheel
+    (``cso_codegen/templates``, located without importing `cso_codegen`)."""
     source = Path(__file__).resolve().parents[1] / "templates"
     if source.is_dir():
         return source
     import importlib.util
 
-    spec = importlib.util.find_spec("cso_codegen.templates")
-    if spec is None or not spec.submodule_search_locations:
-        raise FileNotFoundError("the export templates (templates/robot.*.j2) are not installed")
-    return Path(list(spec.submodule_search_locations)[0])
+    spec = importlib.util.find_spec("cso_codegen")  # top level: finds, does not import
+    for location in (spec.submodule_search_locations or []) if spec else []:
+        if (Path(location) / "templates").is_dir():
+            return Path(location) / "templates"
+    raise FileNotFoundError("the export templates (templates/robot.*.j2) are not installed")
 
 
 def number(value: float) -> str:
