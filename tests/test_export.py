@@ -292,3 +292,16 @@ def test_export_command_writes_the_format_asked_and_rejects_bad_input(tmp_path):
     assert refused.returncode == 2
     assert "joints[1].mass: must be > 0" in refused.stderr
     assert not (tmp_path / "no").exists()
+
+
+def test_a_continuous_joint_is_exported_without_limits(tmp_path):
+    source = tmp_path / "tilted.urdf"
+    source.write_text(COMPOUND_URDF.replace('name="a" type="revolute"',
+                                            'name="a" type="continuous"'))
+    desc = derive.load_description(source)
+    assert desc.joints[0].type == "continuous" and desc.joints[0].lower == -math.inf
+    model, _ = mujoco_model(mjcf_text(desc))
+    assert model.jnt_limited.tolist() == [0, 1, 1]
+    d1, _ = _through_urdf(desc, tmp_path / "1")
+    d2, _ = _through_urdf(d1, tmp_path / "2")
+    assert _strip(d1) == _strip(d2) and d1.joints[0].type == "continuous"
