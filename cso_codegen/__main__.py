@@ -1,4 +1,5 @@
-"""`python -m cso_codegen COMMAND`: bench, simulate, check-trajectory, experiment, tune, sweep."""
+"""`python -m cso_codegen COMMAND`: bench, simulate, check-trajectory, experiment, tune,
+sweep, animate."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ COMMANDS = {
     "tune": ("cso_codegen.studies.tune", "find gains for a robot (CMA-ES over scenarios)"),
     "sweep": ("cso_codegen.studies.sweep", "grids and Monte-Carlo samples over gains and "
                                            "plant parameters"),
+    "animate": ("cso_codegen.runtime.animate", "animate a simulated run (GIF, MP4)"),
 }
 
 
