@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .description import DescriptionError, load_description, shipped_descriptions
+from .export import export_files
 from .model import derive_model
 
 EXIT_DIFFERS = 1
@@ -133,6 +134,8 @@ def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
                                      build_law, model, desc.name))
         artifacts[desc.name] = clock.timed("emit C, header, CMake, manifest, MODEL.md",
                                            render_robot, model, functions)
+        artifacts[desc.name].update(clock.timed("export URDF (+ TOML wrapper), MJCF",
+                                                export_files, desc))
     return artifacts
 
 
