@@ -378,6 +378,14 @@ def test_cppcheck_finds_nothing(folder):
     cppcheck = need("cppcheck")
     files = sorted({*sources(folder, "double"), *sources(folder, "single"),
                     folder / "demo" / f"{ROBOT}_demo.c"})
+    target = sorted((folder / "target").glob("*.c"))   # the bare-metal example, its startup
+    assert len(target) == 3
+    result = subprocess.run([cppcheck, "--std=c99", "--enable=warning,style,performance,"
+                             "portability", "--error-exitcode=1", "--quiet", "-I", str(folder),
+                             "-I", str(folder / "target"), *defines(ROBOT, "single"),
+                             "-D__arm__", *map(str, target)], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 0 and result.stderr.strip() == "", result.stderr
     for extra in ([], defines(ROBOT, "single")):
         result = subprocess.run([cppcheck, "--std=c99", "--enable=warning,style,performance,"
                                  "portability", "--error-exitcode=1", "--quiet",

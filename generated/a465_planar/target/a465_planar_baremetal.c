@@ -304,7 +304,6 @@ void SysTick_Handler(void)
     a465_planar_cso_output out;
     a465_planar_cso_status status;
     uint32_t used, now;
-    int i;
     if (app.safe) {
         return;
     }
@@ -325,6 +324,7 @@ void SysTick_Handler(void)
     used = entry >= now ? entry - now : entry + SYST_RVR + 1u - now;
     app.busiest = used > app.busiest ? used : app.busiest;
     if ((double)t >= SETTLED) {
+        int i;
         for (i = 0; i < DEMO_N; ++i) {
             const double error = fabs((double)out.x[i] - (double)ref.x_d[i]);
             app.worst_error[i] = error > app.worst_error[i] ? error : app.worst_error[i];
@@ -354,7 +354,7 @@ int main(void)
     a465_planar_cso_reference ref0;
     a465_planar_real q0[DEMO_N];
     a465_planar_cso_status status;
-    int i;
+    int k;
     app.gains.Kp[0] = A465_PLANAR_CSO_REAL(8.0);
     app.gains.Kp[1] = A465_PLANAR_CSO_REAL(8.0);
     app.gains.Kp[2] = A465_PLANAR_CSO_REAL(8.0);
@@ -408,8 +408,8 @@ int main(void)
     target_puts("\nperiods the simulated plant overran ");
     target_put_uint(app.overruns);
     target_puts("\nmax |x - x_d| after 2 s [1e-6 tu]");
-    for (i = 0; i < DEMO_N; ++i) {
-        report(" ", app.worst_error[i], 1e6, "");
+    for (k = 0; k < DEMO_N; ++k) {
+        report(" ", app.worst_error[k], 1e6, "");
     }
     target_puts("\n");
     target_puts(app.u[0] == 0.0 && app.u[1] == 0.0 && app.u[2] == 0.0 ? "amplifiers at 0 V\n"

@@ -13,8 +13,9 @@
 
 #include "semihosting.h"
 
-extern uint32_t __data_load__, __data_start__, __data_end__, __bss_start__, __bss_end__;
-extern uint32_t __stack_top__;
+/* Addresses the linker script defines (arrays: only their addresses mean anything). */
+extern uint32_t __data_load__[], __data_start__[], __data_end__[], __bss_start__[], __bss_end__[];
+extern uint32_t __stack_top__[];
 int main(void);
 
 void Reset_Handler(void);
@@ -25,15 +26,23 @@ void SysTick_Handler(void) __attribute__((weak, alias("Default_Handler")));
 
 #define SCB_CPACR (*(volatile uint32_t *)0xE000ED88u)
 
+/* Words between two linker-script addresses (compared as numbers: they are not one C
+ * object). */
+static uintptr_t words(const uint32_t *begin, const uint32_t *end)
+{
+    return ((uintptr_t)end - (uintptr_t)begin) / sizeof(uint32_t);
+}
+
 void Reset_Handler(void)
 {
-    const uint32_t *from = &__data_load__;
-    uint32_t *to;
-    for (to = &__data_start__; to < &__data_end__; ++to) {
-        *to = *from++;
+    const uintptr_t data = words(__data_start__, __data_end__);
+    const uintptr_t bss = words(__bss_start__, __bss_end__);
+    uintptr_t i;
+    for (i = 0u; i < data; ++i) {
+        __data_start__[i] = __data_load__[i];
     }
-    for (to = &__bss_start__; to < &__bss_end__; ++to) {
-        *to = 0u;
+    for (i = 0u; i < bss; ++i) {
+        __bss_start__[i] = 0u;
     }
     SCB_CPACR |= 0xFu << 20; /* CP10, CP11: full access to the FPU */
     __asm__ volatile ("dsb\n\tisb" ::: "memory");
@@ -55,7 +64,7 @@ void Default_Handler(void)
 /* ARMv7-M vector table (B1.5.3): initial SP, then the handlers; placed at address 0. */
 __attribute__((section(".vectors"), used))
 static const uintptr_t vectors[16] = {
-    (uintptr_t)&__stack_top__,
+    (uintptr_t)__stack_top__,
     (uintptr_t)Reset_Handler,
     (uintptr_t)Default_Handler,     /* NMI */
     (uintptr_t)HardFault_Handler,
