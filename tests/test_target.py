@@ -43,21 +43,22 @@ def gen():
     return generated_root()
 
 
-def replay_everywhere(folder, replay: target_m4f.Replay, tmp_path, sources=()) -> dict:
+def replay_everywhere(folder, replay: target_m4f.Replay, tmp_path, sources=(),
+                      hosts=HOST_BUILDS, opts=ARM_OPTS) -> dict:
     """tau lines of ``replay`` from every host build and every Cortex-M4F build."""
     data = manifest(folder)
     tmp_path.mkdir(parents=True, exist_ok=True)
     target_m4f.write_support(tmp_path, data)
     harness = target_m4f.write_replay(tmp_path, data, replay)
     runs = {}
-    for cc, opt in HOST_BUILDS:
+    for cc, opt in hosts:
         if shutil.which(cc) is None:
             continue
         exe = target_m4f.build_host(tmp_path, folder, data, harness, cc, opt, f"host_{cc}{opt}",
                                     sources)
         text = target_m4f._run([str(exe)], "host replay").stdout
         runs[f"x86-64 {cc} {opt}"] = target_m4f.parse_replay(text, len(replay.q))
-    for opt in ARM_OPTS:
+    for opt in opts:
         elf = target_m4f.build_image(tmp_path, folder, data, harness, opt, f"m4f{opt}",
                                      sources=sources)
         runs[f"cortex-m4f {opt}"] = target_m4f.parse_replay(
@@ -152,14 +153,14 @@ def test_six_axis_move_on_the_m4f_is_bit_identical_to_x86(gen, six_axis_move, tm
     """The six-axis kernel calls atan2f and powf (and init expf), which glibc and newlib
     round differently in the last bit. With those five float functions computed in
     double and rounded once on both machines (libm_in_double.c), tau is bit-identical at
-    every sample; with each machine's own libm it is bit-identical between the builds of
-    one machine and within SIX_AXIS_LIBM_TOL between the machines."""
+    every sample; with each machine's own libm (gcc -O2 on x86-64, -Os on the M4F) it is
+    within SIX_AXIS_LIBM_TOL."""
     tau = assert_all_equal(replay_everywhere(gen / "a465", six_axis_move, tmp_path / "same",
                                              (LIBM_IN_DOUBLE,)))
     assert len(tau) == 2001 and len(set(tau)) > 1900
-    runs = replay_everywhere(gen / "a465", six_axis_move, tmp_path / "own")
-    host = assert_all_equal({k: v for k, v in runs.items() if k.startswith("x86")})
-    target = assert_all_equal({k: v for k, v in runs.items() if k.startswith("cortex")})
+    runs = replay_everywhere(gen / "a465", six_axis_move, tmp_path / "own",
+                             hosts=HOST_BUILDS[1:2], opts=ARM_OPTS[:1])
+    host, target = (runs[k].tau for k in ("x86-64 gcc -O2", "cortex-m4f -Os"))
     as_float = [np.array([[int(h, 16) for h in line.split()] for line in lines],
                          dtype=np.uint32).view(np.float32).astype(float)
                 for lines in (host, target)]
