@@ -128,6 +128,8 @@ def test_no_file_cites_a_document_the_repository_does_not_contain():
     robots = [p for p in (ROOT / "generated").iterdir() if p.is_dir()]
     missing = []
     for path in _tracked_text_files():
+        if path.name == "NOTICE":  # attribution of third-party files, naming their docs
+            continue
         text = path.read_text(errors="replace")
         for cited in _cited_documents(text):
             places = [ROOT / cited, path.parent / cited, ROOT / "generated" / cited]
@@ -137,16 +139,23 @@ def test_no_file_cites_a_document_the_repository_does_not_contain():
     assert not missing, "cited but not in the repository:\n" + "\n".join(sorted(missing))
 
 
-@pytest.mark.parametrize("module", ["derive.__main__", "cso_codegen.runtime.simulate",
-                                    "cso_codegen.runtime.preflight", "cso_codegen.bench",
-                                    "cso_codegen.plant_convergence"])
+def _command_modules() -> list[str]:
+    from cso_codegen.__main__ import COMMANDS
+
+    return ["derive.__main__", "cso_codegen.plant_convergence",
+            *(module for module, _ in COMMANDS.values())]
+
+
+@pytest.mark.parametrize("module", _command_modules())
 def test_the_readme_documents_every_option_of_every_command(module, capsys):
-    """Each ``--option`` of a command's --help appears in the README's Commands section."""
+    """Each ``--option`` of a command's --help appears in the README's Commands section
+    (every command of ``python -m cso_codegen``, ``python -m derive`` and the plant study)."""
     import importlib
 
     with pytest.raises(SystemExit):
         importlib.import_module(module).main(["--help"])
-    options = set(re.findall(r"(?<![\w-])--[a-z][a-z-]*", capsys.readouterr().out)) - {"--help"}
+    options = set(re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", capsys.readouterr().out))
+    options -= {"--help"}
     assert options
     text = (ROOT / "README.md").read_text()
     section = text[text.index("## Commands"):text.index("\n## ", text.index("## Commands") + 1)]
