@@ -7,6 +7,7 @@ The orchestrator at the top of the pipeline (docs/DESIGN.md): it is the one modu
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import sys
@@ -134,9 +135,19 @@ def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
                                      build_law, model, desc.name))
         artifacts[desc.name] = clock.timed("emit C, header, CMake, manifest, MODEL.md",
                                            render_robot, model, functions)
-        artifacts[desc.name].update(clock.timed("export URDF (+ TOML wrapper), MJCF",
-                                                export_files, desc))
+        exports = clock.timed("export URDF (+ TOML wrapper), MJCF", export_files, desc)
+        artifacts[desc.name] = _with_exports(artifacts[desc.name], exports)
     return artifacts
+
+
+def _with_exports(files: dict[str, bytes], exports: dict[str, bytes]) -> dict[str, bytes]:
+    """``files`` plus the export files, which the manifest's ``files`` table then lists
+    too (a folder holding files its manifest does not list is not replaced)."""
+    data = json.loads(files["manifest.json"])
+    data["files"].update({k: hashlib.sha256(v).hexdigest() for k, v in exports.items()})
+    data["files"] = dict(sorted(data["files"].items()))
+    return {**files, **exports,
+            "manifest.json": (json.dumps(data, indent=2, sort_keys=True) + "\n").encode()}
 
 
 def _same_descriptions(out: Path, artifacts: dict[str, dict[str, bytes]]) -> None:
