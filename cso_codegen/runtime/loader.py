@@ -245,6 +245,7 @@ class Robot:
         self.functions: dict[str, CompiledFunction | SerializedFunction] = {}
         entries = self.manifest["functions"]
         if backend == "compiled":
+            artifacts.check_files(".casadi")  # the plant and the closed loop build on it
             lib = load_library(artifacts)
             self.library = lib
             for entry in entries:
