@@ -120,27 +120,49 @@ def test_a_killed_build_leaves_nothing_behind(tmp_path):
     assert all(compiled.verified(p) for p in cache.glob("*.so"))
 
 
+def _wait_for(condition, what: str, procs, timeout: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        assert all(p.poll() is None for p in procs), f"a process ended before {what}"
+        time.sleep(0.05)
+
+
 @needs_cc
 def test_a_second_process_waits_for_the_first_ones_build(tmp_path):
-    """Two processes on one cold entry: one compile (one link), the other waits."""
-    cache, log = tmp_path / "cache", tmp_path / "links.log"
+    """Two processes on one cold entry: one compile (one link), the other waits. The
+    first one's link is held until the second one says it is waiting."""
+    cache, log, release = tmp_path / "cache", tmp_path / "links.log", tmp_path / "release"
     wrapper = tmp_path / "cc"
     wrapper.write_text("#!/bin/sh\ncase \" $* \" in *\" -shared \"*) "
-                       f"echo link >> {log}; sleep 2;; esac\nexec gcc \"$@\"\n")
+                       f"echo link >> {log}; while [ ! -e {release} ]; do sleep 0.05; done;; "
+                       "esac\nexec gcc \"$@\"\n")
     wrapper.chmod(0o755)
     env = dict(os.environ, CSO_CACHE_DIR=str(cache), CC=str(wrapper), PYTHONPATH=str(ROOT))
     code = (f"from cso_codegen import load_robot\n"
             f"print(load_robot({ROBOT!r}, backend='compiled').fk([0.1, 0.2]).tolist())\n")
-    procs = [subprocess.Popen([sys.executable, "-c", code], env=env, text=True,
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-             for _ in range(2)]
-    outs = [p.communicate(timeout=300) for p in procs]
-    assert [p.returncode for p in procs] == [0, 0], outs
-    assert outs[0][0] == outs[1][0]
+    errs = [tmp_path / f"err{i}" for i in range(2)]
+    procs = []
+    try:
+        for i, err in enumerate(errs):
+            with open(err, "w") as f:
+                procs.append(subprocess.Popen([sys.executable, "-c", code], env=env,
+                                              text=True, stdout=subprocess.PIPE, stderr=f))
+            if i == 0:
+                _wait_for(log.exists, "the first link", procs)
+        _wait_for(lambda: "waiting for another process" in errs[1].read_text(),
+                  "the second process to wait", procs)
+        release.touch()
+        outs = [p.communicate(timeout=300)[0] for p in procs]
+    finally:
+        release.touch()
+        for p in procs:
+            p.kill() if p.poll() is None else None
+    assert [p.returncode for p in procs] == [0, 0], [e.read_text() for e in errs]
+    assert outs[0] == outs[1]
     assert log.read_text().split() == ["link"]
-    stderr = outs[0][1] + outs[1][1]
-    assert f"compiling {ROBOT} (" in stderr  # the progress line of a build over 1 s
-    assert f"waiting for another process compiling {ROBOT}" in stderr
+    assert f"compiling {ROBOT} (" in errs[0].read_text()  # the progress line after 1 s
+    assert f"waiting for another process compiling {ROBOT}" in errs[1].read_text()
 
 
 def copy_robot(tmp_path: Path) -> Path:
