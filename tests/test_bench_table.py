@@ -51,3 +51,12 @@ def test_firmware_and_models_sections():
     assert ("kernel graph: 200 arithmetic ops, 50 input reads, 30 output writes, 20 constants;"
             " 2.00 x86 instructions per graph op") in text
     assert "a465           H           0.300      0.900      3.0x" in text
+
+
+def test_first_load_section():
+    first = {"compiler": "cc", "cpus": 2, "repeats": 3, "goal_cold_load_s": 3.0,
+             "robots": {"a465": {"units": 5, "c_kB": 720.0, "serial_build_s": 7.8,
+                                 "cold_load_s": 6.4, "warm_load_ms": 12.5}}}
+    text = _table(_results(first_load=first))
+    assert "first load_robot, cold cache (cc -O2, 2 CPUs, median of 3); goal <= 3 s" in text
+    assert "a465             5     720          7.80 s          6.40 s    12.5 ms" in text
