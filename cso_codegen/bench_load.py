@@ -7,6 +7,7 @@ Each cold load runs in a fresh process with an empty cache; times are medians.
 
 from __future__ import annotations
 
+import json
 import os
 import statistics
 import subprocess
@@ -25,22 +26,32 @@ _LOAD = ("import sys, time\nt0 = time.perf_counter()\nfrom cso_codegen import lo
          "print(t2 - t1, time.perf_counter() - t2)\n")
 
 
-def _serial_build_s(folder: Path, cmd: list[str]) -> float:
+def _serial_build(folder: Path, cmd: list[str]) -> tuple[float, float]:
+    """Wall and compiler CPU seconds of one cc call over every unit."""
     sources = [str(p) for p in sorted(folder.glob("*.c"))]
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        subprocess.run([*cmd, *CFLAGS, "-I", str(folder), "-o", os.path.join(tmp, "lib.so"),
-                        *sources, "-lm"], check=True, capture_output=True)
-        return time.perf_counter() - t0
+        proc = subprocess.Popen([*cmd, *CFLAGS, "-I", str(folder), "-o",
+                                 os.path.join(tmp, "lib.so"), *sources, "-lm"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        _, status, usage = os.wait4(proc.pid, 0)
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        if proc.returncode:
+            raise RuntimeError(f"building {folder} failed")
+        return time.perf_counter() - t0, usage.ru_utime + usage.ru_stime
 
 
-def _cold_load_s(robot: str) -> tuple[float, float]:
+def _cold_load(robot: str) -> tuple[float, float, dict[str, float]]:
+    """Cold and warm load_robot seconds in a fresh process and cache, and the compiler
+    CPU seconds per unit that the build recorded."""
     root = Path(__file__).resolve().parents[1]
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, **{ENV_CACHE: cache}, PYTHONPATH=str(root))
         out = subprocess.run([sys.executable, "-c", _LOAD, robot], env=env, check=True,
                              capture_output=True, text=True).stdout.split()
-    return float(out[0]), float(out[1])
+        (record,) = Path(cache).glob(f"lib{robot}-*.json")
+        cpu = json.loads(record.read_text())["compiler_cpu_s"]
+    return float(out[0]), float(out[1]), cpu
 
 
 def run(repeats: int = 3) -> dict:
@@ -50,14 +61,21 @@ def run(repeats: int = 3) -> dict:
     rows = {}
     for robot in ROBOTS:
         art = find_artifacts(robot)
-        serial = [_serial_build_s(art.folder, cmd) for _ in range(repeats)]
-        loads = [_cold_load_s(robot) for _ in range(repeats)]
+        serial = [_serial_build(art.folder, cmd) for _ in range(repeats)]
+        loads = [_cold_load(robot) for _ in range(repeats)]
+        units = [{k: v for k, v in cpu.items() if k != "link"} for _, _, cpu in loads]
         rows[robot] = {
             "units": len(art.c_sources()),
             "c_kB": sum(p.stat().st_size for p in art.c_sources()) / 1e3,
-            "serial_build_s": statistics.median(serial),
-            "cold_load_s": statistics.median(c for c, _ in loads),
-            "warm_load_ms": 1e3 * statistics.median(w for _, w in loads),
+            "serial_build_s": statistics.median(w for w, _ in serial),
+            "serial_cpu_s": statistics.median(c for _, c in serial),
+            "cold_load_s": statistics.median(c for c, _, _ in loads),
+            "warm_load_ms": 1e3 * statistics.median(w for _, w, _ in loads),
+            "compiler_cpu_s": statistics.median(sum(cpu.values()) for _, _, cpu in loads),
+            # the cold load on an idle machine with a core per unit: longest unit + link
+            "critical_path_cpu_s": statistics.median(
+                max(u.values()) + cpu["link"] for u, (_, _, cpu) in zip(units, loads)),
+            "longest_unit": max(units[0], key=units[0].get),
         }
     return {"compiler": " ".join(cmd), "cpus": os.cpu_count(), "repeats": repeats,
             "goal_cold_load_s": 3.0, "robots": rows}
@@ -66,12 +84,16 @@ def run(repeats: int = 3) -> dict:
 def table(r: dict) -> list[str]:
     lines = [f"first load_robot, cold cache ({r['compiler']} -O2, {r['cpus']} CPUs, median "
              f"of {r['repeats']}); goal <= {r['goal_cold_load_s']:g} s",
-             f"  {'robot':<12s} {'units':>5s} {'C kB':>7s} {'before: one cc':>15s} "
-             f"{'now: cold load':>15s} {'warm load':>10s}"]
+             "  before: one cc call over every unit; now: units in parallel, then a link",
+             "  (CPU: compiler process time; critical path: longest unit + link, the cold",
+             "  load on an idle machine with a core per unit)",
+             f"  {'robot':<12s} {'C kB':>6s} {'before wall':>11s} {'CPU':>7s} "
+             f"{'now wall':>9s} {'CPU':>7s} {'critical':>9s}  {'warm load':>9s}  longest unit"]
     for robot, m in r["robots"].items():
-        lines.append(f"  {robot:<12s} {m['units']:5d} {m['c_kB']:7.0f} "
-                     f"{m['serial_build_s']:13.2f} s {m['cold_load_s']:13.2f} s "
-                     f"{m['warm_load_ms']:7.1f} ms")
+        lines.append(f"  {robot:<12s} {m['c_kB']:6.0f} {m['serial_build_s']:9.2f} s "
+                     f"{m['serial_cpu_s']:5.2f} s {m['cold_load_s']:7.2f} s "
+                     f"{m['compiler_cpu_s']:5.2f} s {m['critical_path_cpu_s']:7.2f} s  "
+                     f"{m['warm_load_ms']:6.1f} ms  {m['longest_unit']}")
     return lines
 
 

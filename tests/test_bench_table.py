@@ -56,7 +56,10 @@ def test_firmware_and_models_sections():
 def test_first_load_section():
     first = {"compiler": "cc", "cpus": 2, "repeats": 3, "goal_cold_load_s": 3.0,
              "robots": {"a465": {"units": 5, "c_kB": 720.0, "serial_build_s": 7.8,
-                                 "cold_load_s": 6.4, "warm_load_ms": 12.5}}}
+                                 "serial_cpu_s": 7.5, "cold_load_s": 6.4,
+                                 "compiler_cpu_s": 7.6, "critical_path_cpu_s": 6.1,
+                                 "warm_load_ms": 12.5, "longest_unit": "a465_model.c"}}}
     text = _table(_results(first_load=first))
     assert "first load_robot, cold cache (cc -O2, 2 CPUs, median of 3); goal <= 3 s" in text
-    assert "a465             5     720          7.80 s          6.40 s    12.5 ms" in text
+    assert ("a465            720      7.80 s  7.50 s    6.40 s  7.60 s    6.10 s    12.5 ms  "
+            "a465_model.c") in text

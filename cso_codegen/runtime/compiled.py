@@ -212,16 +212,31 @@ def _fsync_write(path: Path, data: bytes) -> None:
         os.fsync(f.fileno())
 
 
-def _compile(art: Artifacts, cmd: list[str], extra: tuple[str, ...], work: Path) -> Path:
-    """Every unit to an object file in parallel (largest first), then one link."""
+def _compile(art: Artifacts, cmd: list[str], extra: tuple[str, ...],
+             work: Path) -> tuple[Path, dict[str, float]]:
+    """Every unit to an object file in parallel (largest first), then one link; returns
+    the library and the compiler's CPU seconds per unit and for the link."""
     compile_flags = [f for f in CFLAGS if f != "-shared"]
     sources = sorted(art.c_sources(), key=lambda p: -p.stat().st_size)
     jobs = max(1, min(len(sources), os.cpu_count() or 1))
-    objects, running, failures = [], [], []
+    objects, running, failures, cpu = [], [], [], {}
 
-    def reap(proc_entry) -> None:
-        proc, command, log = proc_entry
-        proc.wait()
+    def start(name: str, command: list[str]) -> bool:
+        log = tempfile.TemporaryFile(dir=work)
+        try:
+            proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
+        except OSError as exc:
+            log.close()
+            failures.append((command, None, exc.strerror or str(exc)))
+            return False
+        running.append((name, proc, command, log))
+        return True
+
+    def reap() -> None:
+        name, proc, command, log = running.pop(0)
+        _, status, usage = os.wait4(proc.pid, 0)
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        cpu[name] = usage.ru_utime + usage.ru_stime
         if proc.returncode != 0:
             log.seek(0)
             failures.append((command, proc.returncode, log.read().decode(errors="replace")))
@@ -230,32 +245,23 @@ def _compile(art: Artifacts, cmd: list[str], extra: tuple[str, ...], work: Path)
     for i, source in enumerate(sources):
         obj = work / f"{i:02d}-{source.stem}.o"
         objects.append(obj)
-        command = [*cmd, *compile_flags, *extra, "-I", str(art.folder), "-c", str(source),
-                   "-o", str(obj)]
         if len(running) >= jobs:
-            reap(running.pop(0))
-        log = tempfile.TemporaryFile(dir=work)
-        try:
-            proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT)
-        except OSError as exc:
-            log.close()
-            failures.append((command, None, exc.strerror or str(exc)))
+            reap()
+        if not start(source.name, [*cmd, *compile_flags, *extra, "-I", str(art.folder), "-c",
+                                   str(source), "-o", str(obj)]):
             break
-        running.append((proc, command, log))
-    for entry in running:
-        reap(entry)
+    while running:
+        reap()
     library = work / "lib.so"
-    if not failures:
-        command = [*cmd, *CFLAGS, *extra, "-o", str(library), *map(str, objects), "-lm"]
-        result = subprocess.run(command, capture_output=True, text=True)
-        if result.returncode != 0:
-            failures.append((command, result.returncode, result.stdout + result.stderr))
+    if not failures and start("link", [*cmd, *CFLAGS, *extra, "-o", str(library),
+                                       *map(str, objects), "-lm"]):
+        reap()
     if failures:
         command, status, output = failures[0]
         tail = "\n".join(output.strip().splitlines()[-12:])
         raise CompilerUnavailable(f"compiling {art.folder} with {shlex.join(cmd)} failed "
                                   f"(exit {status}):\n{shlex.join(command)}\n{tail}")
-    return library
+    return library, cpu
 
 
 def _build(art: Artifacts, cmd: list[str], extra: tuple[str, ...], target: Path) -> None:
@@ -267,10 +273,10 @@ def _build(art: Artifacts, cmd: list[str], extra: tuple[str, ...], target: Path)
         size_kb = sum(p.stat().st_size for p in units) / 1e3
         with _Progress(f"compiling {art.robot} ({len(units)} C units, {size_kb:.0f} kB) "
                        f"once into {target.parent}"):
-            library = _compile(art, cmd, extra, work)
+            library, cpu = _compile(art, cmd, extra, work)
         data = library.read_bytes()
         record = {"size": len(data), "sha256": hashlib.sha256(data).hexdigest(),
-                  "command": cmd + list(CFLAGS) + list(extra)}
+                  "command": cmd + list(CFLAGS) + list(extra), "compiler_cpu_s": cpu}
         _fsync_write(work / "record.json", (json.dumps(record) + "\n").encode())
         with open(library, "rb") as f:
             os.fsync(f.fileno())
