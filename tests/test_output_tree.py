@@ -257,3 +257,14 @@ def test_read_only_out_is_refused(tmp_path):
     finally:
         if out.parent != Path("/sys"):
             out.parent.chmod(0o755)
+
+
+def test_check_reports_what_a_killed_run_left(tmp_path):
+    out = tmp_path / "out"
+    assert derive("--robot", "two_link_planar", "--out", str(out)).returncode == 0
+    (out / tree.JOURNAL_DIR / "new").mkdir(parents=True)
+    result = derive("--robot", "two_link_planar", "--out", str(out), "--check")
+    assert result.returncode == 1, result.stdout + result.stderr
+    assert ".derive-txn/ (an interrupted write" in result.stdout
+    result = derive("--robot", "two_link_planar", "--out", str(out))
+    assert result.returncode == 0 and not (out / tree.JOURNAL_DIR).exists()
