@@ -16,6 +16,22 @@ os.environ.setdefault("CSO_GENERATED_DIR", str(ROOT / "generated"))
 TEST_CACHE = Path(tempfile.gettempdir()) / f"cso_codegen-test-cache-{os.getuid()}"
 os.environ.setdefault("CSO_CACHE_DIR", str(TEST_CACHE))
 
+from toolchain import BACKEND, NO_COMPILER  # noqa: E402  (after the environment is set)
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "compiler: needs a C compiler; skipped without one")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Without a C compiler the tests marked ``compiler`` are skipped, with the reason;
+    the others run on the serialized backend (the fixtures below take `BACKEND`)."""
+    if NO_COMPILER:
+        skip = pytest.mark.skip(reason=NO_COMPILER)
+        for item in items:
+            if "compiler" in item.keywords:
+                item.add_marker(skip)
+
 
 @pytest.fixture(scope="session")
 def root() -> Path:
@@ -63,7 +79,7 @@ def a465_fns(casadi_functions):
 def robot():
     from cso_codegen import load_robot
 
-    return load_robot("a465_planar", backend="compiled")
+    return load_robot("a465_planar", backend=BACKEND)
 
 
 @pytest.fixture

@@ -8,18 +8,48 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _imports(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text())
+def _module_name(path: Path) -> str:
+    """Dotted name of a module of the repository (``cso_codegen/runtime/plant.py`` →
+    ``cso_codegen.runtime.plant``; a package's ``__init__.py`` is the package)."""
+    parts = list(path.resolve().relative_to(ROOT).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imports(path: Path, source: str | None = None) -> set[str]:
+    """Absolute names of every module ``path`` imports, relative imports resolved:
+    ``from ..codegen import law`` in cso_codegen/runtime/x.py gives cso_codegen.codegen
+    and cso_codegen.codegen.law (the name may be a module or an attribute)."""
+    tree = ast.parse(path.read_text() if source is None else source)
+    package = _module_name(path).split(".")
+    if path.name != "__init__.py":
+        package = package[:-1]
     names = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             names.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names.add(node.module)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[:len(package) - (node.level - 1)]
+                module = ".".join(base + ([node.module] if node.module else []))
+            else:
+                module = node.module
+            names.add(module)
+            names.update(f"{module}.{a.name}" for a in node.names)
     return names
+
+
+def test_imports_resolve_relative_names():
+    runtime = ROOT / "cso_codegen" / "runtime"
+    names = _imports(runtime / "preflight.py")
+    assert "cso_codegen.runtime.loader" in names  # `from .loader import load_robot`
+    names = _imports(runtime / "preflight.py", "from ..codegen import law\nfrom . import plant\n")
+    assert {"cso_codegen.codegen", "cso_codegen.codegen.law",
+            "cso_codegen.runtime.plant"} <= names
 
 
 def _setup_commands() -> list[str]:
@@ -66,3 +96,73 @@ def test_the_law_is_built_from_kinematics_only():
     forbidden = {"dynamics", "task_space", "inertia", "coriolis", "gravity", "friction", "theta"}
     assert used & forbidden == set()
     assert "kinematics" in used
+
+
+def _tracked_text_files() -> list[Path]:
+    listed = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True,
+                            text=True, check=True).stdout.split("\0")
+    files = []
+    for name in filter(None, listed):
+        path = ROOT / name
+        if path.is_file() and b"\0" not in path.read_bytes()[:4096]:
+            files.append(path)
+    return files
+
+
+def _cited_documents(text: str) -> set[str]:
+    """The Markdown file names in ``text`` (scanning back from each ``.md``: linear)."""
+    allowed = set("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_./-")
+    cited = set()
+    for match in re.finditer(r"\.md\b", text):
+        start = match.start()
+        while start > 0 and text[start - 1] in allowed:
+            start -= 1
+        if start < match.start():
+            cited.add(text[start:match.end()])
+    return cited
+
+
+def test_no_file_cites_a_document_the_repository_does_not_contain():
+    """Every Markdown document a tracked file names exists: at the root, next to the
+    file, or (the per-robot MODEL.md and README.md) in each robot's generated folder."""
+    robots = [p for p in (ROOT / "generated").iterdir() if p.is_dir()]
+    missing = []
+    for path in _tracked_text_files():
+        text = path.read_text(errors="replace")
+        for cited in _cited_documents(text):
+            places = [ROOT / cited, path.parent / cited, ROOT / "generated" / cited]
+            places += [robot / cited for robot in robots]
+            if not any(p.is_file() for p in places):
+                missing.append(f"{path.relative_to(ROOT)}: {cited}")
+    assert not missing, "cited but not in the repository:\n" + "\n".join(sorted(missing))
+
+
+@pytest.mark.parametrize("module", ["derive.__main__", "cso_codegen.runtime.simulate",
+                                    "cso_codegen.runtime.preflight", "cso_codegen.bench",
+                                    "cso_codegen.plant_convergence"])
+def test_the_readme_documents_every_option_of_every_command(module, capsys):
+    """Each ``--option`` of a command's --help appears in the README's Commands section."""
+    import importlib
+
+    with pytest.raises(SystemExit):
+        importlib.import_module(module).main(["--help"])
+    options = set(re.findall(r"(?<![\w-])--[a-z][a-z-]*", capsys.readouterr().out)) - {"--help"}
+    assert options
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Commands"):text.index("\n## ", text.index("## Commands") + 1)]
+    undocumented = {o for o in options if not re.search(rf"(?<![\w-]){o}(?![\w-])", section)}
+    assert not undocumented, f"{module}: README's Commands section lacks {undocumented}"
+
+
+def test_the_gain_names_of_the_runtime_are_the_layout_of_every_manifest():
+    """The layout has one definition (codegen/law.py, written into each manifest); the
+    runtime's gain names, which validate gain files, must be exactly its blocks."""
+    import json
+
+    from cso_codegen.codegen.law import GAIN_BLOCKS, GAIN_SCALARS, gain_layout
+    from cso_codegen.runtime.gains import MATRIX_GAINS, SCALAR_GAINS
+
+    assert (MATRIX_GAINS, SCALAR_GAINS) == (GAIN_BLOCKS, GAIN_SCALARS)
+    for manifest in sorted((ROOT / "generated").glob("*/manifest.json")):
+        doc = json.loads(manifest.read_text())
+        assert doc["controller"]["gain_layout"] == gain_layout(int(doc["dof"])), manifest

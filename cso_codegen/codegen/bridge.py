@@ -1,7 +1,7 @@
 """SymPy → CasADi SX, one cached walk over the expression graph.
 
 SymPy shares equal subexpressions in memory; a walk without a cache pays for the tree
-written out in full (DESIGN.md: 1.36 M SX nodes at six axes against ~9,000 with one).
+written out in full (docs/DESIGN.md: 1.36 M SX nodes at six axes against ~9,000 with one).
 :class:`SxConverter` memoizes every visited node, so each distinct subexpression
 becomes one SX node, and maps parameter symbols to numeric constants (substitution at
 emission) or to SX symbols.
@@ -65,6 +65,12 @@ class SxConverter:
             for i in range(len(self._basis)):
                 unit = tuple(int(j == i) for j in range(len(self._basis)))
                 self._sincos[unit] = (trig_values[0][i], trig_values[1][i])
+
+    def bind(self, assignments) -> None:
+        """Bind each symbol of a straight-line program ``(symbol, expr), …`` (in order) to
+        the SX of its expression: the program's intermediate symbols become SX nodes."""
+        for symbol, expr in assignments:
+            self._cache[symbol] = self.scalar(expr)
 
     def matrix(self, mat: sp.MatrixBase) -> ca.SX:
         """A dense SX matrix of the same shape (structural zeros kept as entries)."""

@@ -1,6 +1,6 @@
 """Emission: CasADi's C, template-rendered API/build files, manifest, serialized functions.
 
-Compute, print and write are separate steps (STYLE.md, PyDy): :func:`render_robot`
+Compute, print and write are separate steps (docs/DESIGN.md): :func:`render_robot`
 returns the artifact as ``{file name: bytes}`` without touching the disk, and
 :func:`write_tree` (``tree.py``) puts a finished set of artifacts in place all or nothing,
 so a failed or killed run never leaves a half-written ``generated/``.
@@ -22,6 +22,7 @@ import sympy as sp
 
 from derive.model import RobotModel
 from derive.report import model_report
+from derive.task import task_of
 
 from .casadi_c import casadi_sources
 from .firmware import manifest_section, render_firmware
@@ -93,6 +94,7 @@ def manifest(model: RobotModel, functions: Mapping[str, ca.Function],
         "title": desc.title,
         "dof": desc.dof,
         "task": desc.task,
+        "task_coordinates": task_of(desc.task).describe(desc.joints),
         "description": {"file": Path(desc.path).name, "sha256": desc.sha256},
         "generator": {"toolkit": TOOLKIT_VERSION, "sympy": sp.__version__,
                       "casadi": ca.__version__},
