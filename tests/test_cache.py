@@ -135,8 +135,8 @@ def test_a_second_process_waits_for_the_first_ones_build(tmp_path):
     cache, log, release = tmp_path / "cache", tmp_path / "links.log", tmp_path / "release"
     wrapper = tmp_path / "cc"
     wrapper.write_text("#!/bin/sh\ncase \" $* \" in *\" -shared \"*) "
-                       f"echo link >> {log}; while [ ! -e {release} ]; do sleep 0.05; done;; "
-                       "esac\nexec gcc \"$@\"\n")
+                       f"echo \"$*\" >> {log}; while [ ! -e {release} ]; do sleep 0.05; "
+                       "done;; esac\nexec gcc \"$@\"\n")
     wrapper.chmod(0o755)
     env = dict(os.environ, CSO_CACHE_DIR=str(cache), CC=str(wrapper), PYTHONPATH=str(ROOT))
     code = (f"from cso_codegen import load_robot\n"
@@ -160,7 +160,8 @@ def test_a_second_process_waits_for_the_first_ones_build(tmp_path):
             p.kill() if p.poll() is None else None
     assert [p.returncode for p in procs] == [0, 0], [e.read_text() for e in errs]
     assert outs[0] == outs[1]
-    assert log.read_text().split() == ["link"]
+    links = [line for line in log.read_text().splitlines() if f".build-lib{ROBOT}-" in line]
+    assert len(links) == 1, log.read_text()
     assert f"compiling {ROBOT} (" in errs[0].read_text()  # the progress line after 1 s
     assert f"waiting for another process compiling {ROBOT}" in errs[1].read_text()
 

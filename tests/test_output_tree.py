@@ -214,18 +214,19 @@ def derive(*args):
 
 
 def test_derive_refuses_to_replace_a_folder_named_like_the_robot(tmp_path):
-    """`--out .` with a description named `tests` replaced the test suite."""
-    spec = tmp_path / "tests.toml"
+    """`--out .` with a description named `tests` replaced the test suite (that name is
+    reserved now; any other folder of the same name is just as much the user's)."""
+    spec = tmp_path / "notes.toml"
     spec.write_text((ROOT / "derive/robots/two_link_planar.toml").read_text()
-                    .replace('name = "two_link_planar"', 'name = "tests"'))
+                    .replace('name = "two_link_planar"', 'name = "notes"'))
     out = tmp_path / "out"
-    (out / "tests").mkdir(parents=True)
-    (out / "tests" / "test_x.py").write_text("def test(): pass\n")
+    (out / "notes").mkdir(parents=True)
+    (out / "notes" / "test_x.py").write_text("def test(): pass\n")
     result = derive("--spec", str(spec), "--out", str(out))
     assert result.returncode == 2, result.stderr
-    assert f"{out / 'tests'}: has no readable manifest.json" in result.stderr
+    assert f"{out / 'notes'}: has no readable manifest.json" in result.stderr
     assert "Traceback" not in result.stderr
-    assert (out / "tests" / "test_x.py").read_text() == "def test(): pass\n"
+    assert (out / "notes" / "test_x.py").read_text() == "def test(): pass\n"
     a_file = tmp_path / "file"
     a_file.write_text("x")
     result = derive("--spec", str(spec), "--out", str(a_file))
@@ -268,3 +269,14 @@ def test_check_reports_what_a_killed_run_left(tmp_path):
     assert ".derive-txn/ (an interrupted write" in result.stdout
     result = derive("--robot", "two_link_planar", "--out", str(out))
     assert result.returncode == 0 and not (out / tree.JOURNAL_DIR).exists()
+
+
+def test_files_the_run_writes_beside_the_manifest_are_its_own(tmp_path):
+    """derive adds exports (URDF, MJCF) after the manifest is rendered: a second run into
+    the same folder must not call them foreign."""
+    extra = {r: {**f, f"{r}.urdf": b"<robot/>\n"} for r, f in NEW.items()}
+    write_tree(tmp_path, extra)
+    write_tree(tmp_path, extra)
+    (tmp_path / "r1" / "mine.txt").write_text("mine\n")
+    with pytest.raises(tree.OutputError, match=r"r1: holds files .*\(mine.txt\)"):
+        write_tree(tmp_path, extra)

@@ -68,8 +68,10 @@ def write_files(folder: Path, files: Mapping[str, bytes]) -> None:
         _fsync_dir(path)
 
 
-def foreign(folder: Path, robot: str) -> str | None:
-    """Why ``folder`` may not be replaced by this tool (None: absent, or written by it)."""
+def foreign(folder: Path, robot: str, writing: Mapping[str, bytes] | None = None) -> str | None:
+    """Why ``folder`` may not be replaced by this tool (None: absent, or written by it).
+
+    A file the run is about to write there (``writing``) counts as the tool's."""
     if not folder.exists() and not folder.is_symlink():
         return None
     if folder.is_symlink() or not folder.is_dir():
@@ -85,6 +87,7 @@ def foreign(folder: Path, robot: str) -> str | None:
         return f"has a manifest.json that is not one this tool wrote for robot {robot!r}"
     extra = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*")
                    if not p.is_dir() and p.relative_to(folder).as_posix() not in listed
+                   and p.relative_to(folder).as_posix() not in (writing or {})
                    and p.name != "manifest.json")
     if extra:
         shown = ", ".join(extra[:5]) + (", ..." if len(extra) > 5 else "")
@@ -193,7 +196,7 @@ def write_tree(root: Path, artifacts: Mapping[str, Mapping[str, bytes]]) -> list
         with _root_locked(root):
             said = _recover(root)
             refused = [f"{root / robot}: {why}" for robot in sorted(artifacts)
-                       if (why := foreign(root / robot, robot))]
+                       if (why := foreign(root / robot, robot, artifacts[robot]))]
             if refused:
                 raise OutputError("refusing to replace what this tool did not write:\n  "
                                   + "\n  ".join(refused)
