@@ -317,6 +317,10 @@ def main(argv: list[str] | None = None) -> int:
         except ControlObserverError as exc:
             sys.stderr.write(f"error: {variant.name}: diverged: {exc}; nothing written\n")
             return EXIT_DIVERGED
+        except ArtifactError as exc:  # e.g. the compiled loop cannot be built here
+            sys.stderr.write(f"error: {variant.name}: {exc}\n(--engine python needs no "
+                             f"compiler); nothing written\n")
+            return EXIT_BAD_INPUT
         diverged = divergence(result)
         if diverged:
             sys.stderr.write(f"error: {diverged}; nothing written\n")
