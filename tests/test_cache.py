@@ -325,3 +325,18 @@ def test_tests_share_one_compile_cache():
     setters = [p.name for p in sorted((ROOT / "tests").glob("*.py"))
                if p.name not in own and "CSO_CACHE_DIR" in p.read_text()]
     assert setters == []
+
+
+def test_simulate_without_a_working_compiler(tmp_path, monkeypatch, capsys, fresh_notices):
+    """CC=false: the robot falls back to serialized, the Python loop runs; the compiled
+    loop cannot be built and says so (exit 2), without a traceback."""
+    from cso_codegen.runtime.simulate import main
+
+    monkeypatch.setenv("CC", "false")
+    monkeypatch.setenv("CSO_CACHE_DIR", str(tmp_path / "cache"))
+    status = main(["--engine", "compiled", "--skip-preflight", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert status == 2, err
+    assert "using the serialized backend" in err
+    assert "error: observer: compiling" in err and "(--engine python needs no compiler)" in err
+    assert not (tmp_path / "o").exists()
