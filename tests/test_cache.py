@@ -221,6 +221,8 @@ def _load_twice(capsys):
                                   "cc_missing", "no_compiler", "cc_with_flags"])
 def test_no_compiled_backend_falls_back_to_serialized_and_says_so_once(
         tmp_path, monkeypatch, capsys, fresh_notices, case):
+    if case.startswith("cache") and not HAS_CC:
+        pytest.skip("no C compiler: the cache is never reached")
     cache = tmp_path / "cache"
     if case == "cache_is_a_file":
         cache.write_text("not a folder")
