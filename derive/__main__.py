@@ -132,10 +132,9 @@ def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
                     check_not_singular_everywhere, desc, functions["jacobian"])
         functions.update(clock.timed("control-observer law (5)-(18): init, step, step kernel",
                                      build_law, model, desc.name))
+        exports = clock.timed("export URDF (+ TOML wrapper), MJCF", export_files, desc)
         artifacts[desc.name] = clock.timed("emit C, header, CMake, manifest, MODEL.md",
-                                           render_robot, model, functions)
-        artifacts[desc.name].update(clock.timed("export URDF (+ TOML wrapper), MJCF",
-                                                export_files, desc))
+                                           render_robot, model, functions, exports)
     return artifacts
 
 

@@ -13,15 +13,14 @@ from typing import Any
 from .description_types import DescriptionError, Matrix3
 
 NAME_RULE = "must be a lower-case identifier (letters, digits, '_'; starting with a letter)"
-#: robot names that would make a generated ``<name>.h`` shadow a C or POSIX header under
-#: ``-I.``, or a generated folder shadow a folder of this project
+#: robot names that would make a generated ``<name>.h`` shadow a C or POSIX header (or
+#: CasADi's) under ``-I.``; a folder of the same name is the output writer's concern
 RESERVED_NAMES = frozenset({
     "assert", "complex", "ctype", "errno", "fenv", "float", "inttypes", "iso646", "limits",
     "locale", "math", "setjmp", "signal", "stdalign", "stdarg", "stdatomic", "stdbool",
     "stddef", "stdint", "stdio", "stdlib", "stdnoreturn", "string", "tgmath", "threads",
     "time", "uchar", "wchar", "wctype", "unistd", "fcntl", "pthread", "strings", "alloca",
-    "malloc", "memory", "casadi", "derive", "cso_codegen", "generated", "tests", "templates",
-    "build", "docs"})
+    "malloc", "memory", "casadi"})
 #: characters a title (or a description's file name) may hold: it is pasted into C
 #: comments, Markdown and JSON, where none of them starts or ends anything
 TEXT_CHARACTERS = frozenset(
@@ -110,7 +109,7 @@ class FieldReader:
         value = self.name(value, field)
         if value in RESERVED_NAMES:
             raise self.fail(field, f"{value!r} is reserved: a generated {value}.h would shadow "
-                            "a C header, or its folder a folder of this project")
+                            "a C header")
         return value
 
     def safe_text(self, value: Any, field: str) -> str:

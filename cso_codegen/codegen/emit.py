@@ -135,8 +135,10 @@ def serialize(functions: Mapping[str, ca.Function]) -> bytes:
         return Path(path).read_bytes()
 
 
-def render_robot(model: RobotModel, functions: Mapping[str, ca.Function]) -> dict[str, bytes]:
-    """Every file of ``generated/<robot>/`` as bytes; nothing is written."""
+def render_robot(model: RobotModel, functions: Mapping[str, ca.Function],
+                 extra: Mapping[str, bytes] | None = None) -> dict[str, bytes]:
+    """Every file of ``generated/<robot>/`` as bytes (``extra``: files made elsewhere, e.g.
+    the URDF/MJCF exports, listed in the manifest like the rest); nothing is written."""
     name = model.description.name
     env = _environment()
     units = _units(model)
@@ -170,6 +172,7 @@ def render_robot(model: RobotModel, functions: Mapping[str, ca.Function]) -> dic
                              ("MODEL.md.j2", "MODEL.md"), ("README.md.j2", "README.md")):
         files[target] = env.get_template(template).render(**context).encode()
     files[SERIALIZED_NAME] = serialize(functions)
+    files.update(extra or {})
     data = manifest(model, functions, files, manifest_section(firmware))
     files["manifest.json"] = (json.dumps(data, indent=2, sort_keys=True) + "\n").encode()
     return files
