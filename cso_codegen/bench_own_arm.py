@@ -27,7 +27,8 @@ import numpy as np
 DATA = Path(__file__).resolve().parents[1] / "tests" / "data" / "urdf"
 #: robot name -> description file in DATA
 ROBOTS = {"twodofs": "twodofs.toml", "so100_position": "so100_position.toml",
-          "ur5": "ur5_robot.urdf", "panda_locked": "panda_locked.toml"}
+          "so100": "so100.toml", "ur5": "ur5_robot.urdf", "panda_locked": "panda_locked.toml",
+          "panda_augmented": "panda_augmented.toml"}
 STATES = 200
 SEED = 20061
 

@@ -5,7 +5,10 @@ and licence). Pinocchio builds its model with its own URDF parser
 (`buildModelFromUrdf`) and removes the joints our import locks (fingers, mimic joints,
 ``lock = {...}``) with `buildReducedModel` at the same values (`pinocchio_reference`).
 At random states within the limits, H, C q̇ + g, g, the tool pose and the Jacobian of
-the derived model must agree with it to 1e-9.
+the derived model must agree with it to 1e-9. Robots: UR5 (tool0 by the rule), the Panda
+with its gripper as seven axes (augmented task [pose; q3]) and with joint 3 locked, the
+five-axis SO-ARM100 (px, py, pz, roll, pitch; the jaw locked) and as three axes, and a
+two-joint arm.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from derive.urdf import urdf_chain
 
 pytest.importorskip("pinocchio", reason="the referee needs Pinocchio (pip package 'pin')")
 
+import pinocchio as pin  # noqa: E402
 from pinocchio_reference import Reference, angular_rate_map, rotation_of  # noqa: E402
 
 DATA = Path(__file__).parent / "data" / "urdf"
@@ -34,8 +38,11 @@ STATES = 25
 #: (spec file, dof, tool link, locked joints)
 ROBOTS = {
     "ur5": ("ur5_robot.urdf", 6, "tool0", ()),
+    "panda_augmented": ("panda_augmented.toml", 7, "panda_hand_tcp",
+                        ("panda_finger_joint1", "panda_finger_joint2")),
     "panda_locked": ("panda_locked.toml", 6, "panda_hand_tcp",
                      ("panda_finger_joint1", "panda_finger_joint2", "panda_joint3")),
+    "so100": ("so100.toml", 5, "gripper", ("gripper",)),
     "so100_position": ("so100_position.toml", 3, "gripper",
                        ("gripper", "wrist_flex", "wrist_roll")),
     "twodofs": ("twodofs.toml", 2, "Tip", ()),
@@ -93,11 +100,20 @@ def test_tool_pose_and_jacobian_match_pinocchio(robot):
             continue
         agree(x[:3], pose.translation, "tool point vs oMf")
         agree(J[:3], geometric[:3], "J (p rows) vs LOCAL_WORLD_ALIGNED v")
-        if desc.task == "spatial_rpy":
-            agree(rotation_of("rpy", x[3:]), pose.rotation, "R(rpy of fk) vs oMf rotation")
+        if desc.task.startswith(("spatial_rpy", "px,py,pz,roll,pitch,yaw")):
+            agree(rotation_of("rpy", x[3:6]), pose.rotation, "R(rpy of fk) vs oMf rotation")
             if abs(math.cos(x[4])) > 0.1:  # away from the representation singularity
-                agree(angular_rate_map("rpy", x[3:]) @ J[3:], geometric[3:],
+                agree(angular_rate_map("rpy", x[3:6]) @ J[3:6], geometric[3:],
                       "T(phi) J_A (angle rows) vs w")
+        if desc.task.endswith(",q:panda_joint3"):  # the augmented row: x_7 = q_3, J_7 = e_3
+            agree(x[6], qi[2], "q3 coordinate")
+            agree(J[6], np.eye(desc.dof)[2], "augmented Jacobian row e_3")
+        if desc.task == "px,py,pz,roll,pitch":  # five of the six: rows of T(phi)^-1 w
+            rpy = pin.rpy.matrixToRpy(pose.rotation)
+            agree(x[3:], rpy[:2], "roll, pitch of fk vs matrixToRpy(oMf rotation)")
+            if abs(math.cos(rpy[1])) > 0.1:
+                rates = np.linalg.solve(angular_rate_map("rpy", rpy), geometric[3:])
+                agree(J[3:], rates[:2], "J (roll, pitch rows) vs T(phi)^-1 w")
         checked += 1
     assert checked >= STATES // 2
 
