@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .task import TASK_DOF, TASK_KINDS, parse_task  # noqa: F401  (task kinds: derive.task)
+from .task import parse_task
 from .transforms import Transform
 
 CHAIN_KINDS = ("planar", "dh", "mdh", "urdf")

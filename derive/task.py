@@ -41,7 +41,6 @@ TASK_KINDS = {
     "spatial_zyz": POSITION + ANGLES["zyz"],
     "spatial_rpy": POSITION + ANGLES["rpy"],
 }
-TASK_DOF = {kind: len(names) for kind, names in TASK_KINDS.items()}
 _NAMES = POSITION + tuple(a for names in ANGLES.values() for a in names)
 
 
