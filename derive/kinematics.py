@@ -22,7 +22,7 @@ from sympy.simplify.fu import TR8
 from .description import RobotDescription
 from .orientation import Orientation, planar, rpy, zyz
 from .symbols import ModelSymbols
-from .task import ANGLES, JOINT_PREFIX, POSITION, task_of
+from .task import ANGLES, ARM_ANGLE, JOINT_PREFIX, POSITION, task_of
 from .transforms import Transform, apply, matrix_rpy, quarter_turns
 
 
@@ -244,6 +244,32 @@ def _orientation(desc: RobotDescription, sym: ModelSymbols, rep: str | None,
     return zyz(R) if rep == "zyz" else rpy(R)
 
 
+def arm_angle(frames) -> tuple[sp.Expr, sp.Matrix]:
+    """The arm angle ψ of a seven-joint arm (derive.task) and its Jacobian row.
+
+    With u = W − S, e = E − S and z the base z axis, the parts of e and z normal to u
+    (scaled by |u|², which no angle sees) are p = |u|² e − (e·u) u and
+    r = |u|² z − (z·u) u, and ψ = atan2(u·(r × p), |u| r·p). Its row is
+    Σ_P ∂ψ/∂P J_P over P = S, E, W (their linear Jacobians), the gradient taken on
+    nine fresh symbols and then bound to the frame origins.
+    """
+    points = [sp.Matrix(sp.symbols(f"{name}0:3", real=True)) for name in "sew"]
+    s, e, w = points
+    u, d = w - s, e - s
+    z = sp.Matrix([0, 0, 1])
+    uu = u.dot(u)
+    p = uu * d - d.dot(u) * u
+    r = uu * z - z.dot(u) * u
+    psi = sp.atan2(u.dot(r.cross(p)), sp.sqrt(uu) * r.dot(p))
+    chosen = (frames[1], frames[3], frames[5])
+    binding = {sym: f.origin[k] for pt, f in zip(points, chosen) for k, sym in enumerate(pt)}
+    row = sp.zeros(1, chosen[0].linear_jacobian.cols)
+    for pt, f in zip(points, chosen):
+        grad = sp.Matrix([[psi.diff(c) for c in pt]]).xreplace(binding)
+        row += grad * f.linear_jacobian
+    return psi.xreplace(binding), row
+
+
 def derive_spatial_kinematics(desc: RobotDescription, sym: ModelSymbols) -> SpatialKinematics:
     """x and J_A for the named task coordinates of ``desc`` (derive.task).
 
@@ -282,6 +308,11 @@ def derive_spatial_kinematics(desc: RobotDescription, sym: ModelSymbols) -> Spat
             x.append(orient.angles[k])
             jac.append(angle_rows[k, :])
             kin_rows.append(omega_rows[k, :])
+        elif c == ARM_ANGLE:
+            psi, row = arm_angle(frames)
+            x.append(psi)
+            jac.append(row)
+            kin_rows.append(row)
         else:
             unit = sp.zeros(1, n)
             unit[_joint_coordinate(desc, sym, c)] = 1

@@ -14,13 +14,20 @@ either one of the named kinds below or a list of coordinate names:
   task (extended Jacobian) of a redundant arm, x = [pose; q_k], whose Jacobian rows are
   the unit rows e_kᵀ. J stays n×n and the paper's J⁻¹ holds; where the pose part loses
   rank on the remaining joints the augmented J is singular, and the conditioning and the
-  pre-flight see it as any other kinematic singularity.
+  pre-flight see it as any other kinematic singularity;
+- ``arm_angle`` [rad], seven-joint arms only: the angle about the shoulder–wrist line S→W
+  of the plane through S, the elbow E and W, measured from the vertical plane through
+  S→W (the base z axis projected off S→W; positive about S→W). S, E and W are the
+  origins of joint frames 2, 4 and 6 (the shoulder, elbow and wrist of an
+  anthropomorphic arm). It is undefined with the arm stretched (E on S→W) or with W
+  straight above or below S; near there its Jacobian row grows and the conditioning
+  falls, as at any singularity.
 
-Orientation angles from atan2 wrap at ±π (``wraps``); ``phi`` and joint coordinates do
-not. The canonical text of a task (the description's ``task`` field, the manifest's) is
-the kind's name, or the coordinate names joined by commas. This module is the one table
-of names, units and wrapping; the manifest carries it to the runtime
-(``task_coordinates``).
+Orientation angles and the arm angle come from atan2 and wrap at ±π (``wraps``); ``phi``
+and joint coordinates do not. The canonical text of a task (the description's ``task``
+field, the manifest's) is the kind's name, or the coordinate names joined by commas.
+This module is the one table of names, units and wrapping; the manifest carries it to
+the runtime (``task_coordinates``).
 """
 
 from __future__ import annotations
@@ -32,7 +39,8 @@ POSITION = ("px", "py", "pz")
 #: representation → its angle names, in the order of derive.orientation's φ
 ANGLES = {"rpy": ("roll", "pitch", "yaw"), "zyz": ("zyz_phi", "zyz_theta", "zyz_psi"),
           "planar": ("phi",)}
-WRAPPING = frozenset({"roll", "yaw", "zyz_phi", "zyz_psi"})
+ARM_ANGLE = "arm_angle"
+WRAPPING = frozenset({"roll", "yaw", "zyz_phi", "zyz_psi", ARM_ANGLE})
 JOINT_PREFIX = "q:"
 TASK_KINDS = {
     "planar": ("px", "py", "phi"),
@@ -41,7 +49,7 @@ TASK_KINDS = {
     "spatial_zyz": POSITION + ANGLES["zyz"],
     "spatial_rpy": POSITION + ANGLES["rpy"],
 }
-_NAMES = POSITION + tuple(a for names in ANGLES.values() for a in names)
+_NAMES = POSITION + tuple(a for names in ANGLES.values() for a in names) + (ARM_ANGLE,)
 
 
 @dataclass(frozen=True)
@@ -154,6 +162,9 @@ def parse_task(value, joints: Sequence, chain: str, fail: Callable) -> str:
         if name not in joint_names:
             raise fail("robot.task", f"{JOINT_PREFIX}{name}: no joint named {name!r} "
                        f"(joints: {', '.join(joint_names)})")
+    if ARM_ANGLE in names and len(joints) != 7:
+        raise fail("robot.task", f"{ARM_ANGLE} is defined for seven-joint arms (shoulder, "
+                   f"elbow and wrist at joint frames 2, 4 and 6), got {len(joints)} joints")
     if len(joints) != task.size:
         raise fail("joints", f"task {text!r} has {task.size} coordinates: the square "
                    f"analytical Jacobian needs {task.size} joints, got {len(joints)} "

@@ -231,3 +231,44 @@ def test_preflight_refuses_a_move_through_the_augmented_singularity(generated):
                               branch_margin=0.0)
     assert any("kinematic singularity" in p for p in report.problems), report.problems[:3]
     assert report.kinematic.min() < 0.02
+
+
+def _arm_angle(s, e, w):
+    """ψ from unit vectors, written here independently of derive.kinematics.arm_angle."""
+    u = (w - s) / np.linalg.norm(w - s)
+    p = (e - s) - np.dot(e - s, u) * u
+    r = np.array([0.0, 0.0, 1.0]) - u[2] * u
+    return math.atan2(np.dot(u, np.cross(r, p)), np.dot(r, p))
+
+
+def test_arm_angle_against_pinocchio_joint_placements():
+    """Panda with [pose; arm_angle]: ψ and its Jacobian row against ψ of Pinocchio's
+    joint placements (joints 2, 4, 6) and its finite differences."""
+    import tomllib
+
+    data = tomllib.loads(ARMS["panda_dh"].read_text())
+    data["robot"]["task"] = ["px", "py", "pz", "roll", "pitch", "yaw", "arm_angle"]
+    desc = parse_description(data, "panda_arm_angle.toml")
+    fns = build_functions(derive_model(desc), desc.name)
+    ref = Reference.from_description(desc)
+
+    def psi(q):
+        pin.forwardKinematics(ref.model, ref.data, q)
+        return _arm_angle(*(ref.data.oMi[k].translation.copy() for k in (2, 4, 6)))
+
+    checked = 0
+    for q in _poses(desc, 20, 4):
+        value = psi(q)
+        if abs(abs(value) - math.pi) < 0.1:
+            continue  # the branch cut at ±π
+        x, J = _value(fns["fk"], q).ravel(), _value(fns["jacobian"], q)
+        assert x[6] == pytest.approx(value, abs=1e-9)
+        h = 1e-6
+        fd = [(psi(q + h * e) - psi(q - h * e)) / (2 * h) for e in np.eye(7)]
+        np.testing.assert_allclose(J[6], fd, atol=1e-6)
+        checked += 1
+    assert checked >= 15
+    data["robot"]["task"] = ["px", "py", "pz", "roll", "arm_angle"]
+    with pytest.raises(DescriptionError, match=r"robot\.task: arm_angle is defined for "
+                       r"seven-joint arms .* got 5 joints"):
+        parse_description(_robot_toml(data["robot"]["task"]), "arm5.toml")
