@@ -95,3 +95,19 @@ def test_command_line_init_and_simulate(tmp_path):
                          capture_output=True, text=True, env=env)
     assert bad.returncode == 2 and "no generated artifacts for robot 'no_such_robot'" in (
         bad.stderr)
+
+
+def test_start_and_move_leave_the_actuators_room_against_gravity():
+    """two_link_planar: its best-conditioned poses stretch the arm sideways, where
+    gravity takes all of the ±10 N m; the default keeps the load at most half of it."""
+    from cso_codegen.runtime.default_experiment import MAX_GRAVITY_LOAD, gravity_load
+
+    _, robot = load_shipped("two_link_planar", backend="serialized")
+    default = build_default_experiment(robot)
+    t = np.linspace(0.0, default.trajectory.t_final, 31)
+    from cso_codegen.runtime.preflight import check_trajectory
+
+    report = check_trajectory(robot, (t, default.trajectory.sample(t)[0]), 0.02,
+                              q_guess=default.q_start)
+    assert report.ok
+    assert gravity_load(robot, report.q).max() <= MAX_GRAVITY_LOAD

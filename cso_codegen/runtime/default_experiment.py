@@ -9,7 +9,9 @@ files (experiment and gains, the format of ``data/paper_experiment.toml``);
   unlimited ones) and scored with the pre-flight's measures: the smallest of the
   conditioning of J, of the geometric task rows and of the representation measure, and
   the distance of the wrapping angles to ±π. The best one whose move passes the
-  pre-flight (threshold ``PREFLIGHT_THRESHOLD``) is taken.
+  pre-flight (threshold ``PREFLIGHT_THRESHOLD``) is taken, among those where holding
+  the arm against gravity takes at most half of each actuator's reach (torque per volt
+  times the voltage limit) along the whole move (the model only seeds the experiment).
 - **Move**: q₁ = q₀ + 10 % of each joint's range, with alternating signs; x_d is the
   rest-to-rest quintic from f(q₀) to f(q₁) in ``T_FINAL`` s, held for one more second.
   The arm starts at rest on the reference: x(0) = x_d(0).
@@ -44,6 +46,7 @@ SAMPLE_PERIOD = 0.001
 MOVE_SHARE = 0.10
 CANDIDATES = 400
 KAPPA = 100.0
+MAX_GRAVITY_LOAD = 0.5
 TASK_GAINS = {"Lambda_x": 24.0, "Lambda_z": 24.0, "K_beta": 10.0, "K_gamma": 0.08}
 SCALAR_GAINS = {"k_d": 30.0, "k": 0.01, "sign_eps": 0.0}
 
@@ -71,8 +74,17 @@ def _ranges(robot) -> tuple[np.ndarray, np.ndarray]:
     return np.where(finite, lower, -math.pi), np.where(finite, upper, math.pi)
 
 
+def gravity_load(robot, q: np.ndarray) -> np.ndarray:
+    """max_i |g_i(q)| / (torque per volt · voltage limit)_i per row: the share of the
+    actuators' reach that holding the arm against gravity takes."""
+    joints = robot.manifest["plant"]["joints"]
+    reach = np.array([float(j["torque_per_volt"]) * float(j["voltage_limit"]) for j in joints])
+    return np.max(np.abs(robot.gravity.batch(q)) / reach, axis=1)
+
+
 def _scores(robot, q: np.ndarray) -> np.ndarray:
-    """min(conditioning, kinematic, representation, branch distance / π) per row."""
+    """min(conditioning, kinematic, representation, branch distance / π) per row; 0
+    where gravity alone takes more than ``MAX_GRAVITY_LOAD`` of an actuator's reach."""
     conditioning, kinematic, representation = singularity_measures(robot, q)
     score = np.minimum(np.minimum(conditioning, kinematic), representation)
     wrapping = wrapping_angles(robot.manifest)
@@ -80,6 +92,7 @@ def _scores(robot, q: np.ndarray) -> np.ndarray:
         x = robot.fk.batch(q)
         branch = (math.pi - np.abs(wrap(x[:, wrapping]))).min(axis=1) / math.pi
         score = np.minimum(score, branch)
+    score = np.where(gravity_load(robot, q) > MAX_GRAVITY_LOAD, 0.0, score)
     return np.where(np.isfinite(score), score, 0.0)
 
 
@@ -106,7 +119,7 @@ def build_default_experiment(robot) -> DefaultExperiment:
         trajectory = QuinticTrajectory(tuple(robot.fk(q0)), tuple(robot.fk(q1)), T_FINAL)
         report = check_trajectory(robot, (t, trajectory.sample(t)[0]), PREFLIGHT_THRESHOLD,
                                   q_guess=q0)
-        if report.ok:
+        if report.ok and gravity_load(robot, report.q).max() <= MAX_GRAVITY_LOAD:
             score = float(np.min(np.minimum(report.conditioning, report.representation)))
             return DefaultExperiment(robot.name, q0, q1, trajectory, T_FINAL + HOLD,
                                      starting_gains(robot, q0), score)
