@@ -149,6 +149,8 @@ def experiment_files(robot, default: DefaultExperiment, gains_name: str) -> tupl
                    f"viscous {j['viscous_friction']:g} N m s/rad, coulomb "
                    f"{j['coulomb_friction']:g} N m"
                    for j in robot.manifest["plant"]["joints"]]
+    massless = [j["name"] for j in robot.manifest["plant"]["joints"]
+                if float(j["rotor_inertia"]) == 0.0]
     experiment = "\n".join([
         f"# Default experiment for {robot.name}, built from the robot itself",
         "# (python -m cso_codegen experiment init; rules: cso_codegen/runtime/"
@@ -161,6 +163,10 @@ def experiment_files(robot, default: DefaultExperiment, gains_name: str) -> tupl
         "# Plant: from the description (defaults a URDF cannot give are the reader's, "
         "see the description's sources):",
         *plant_lines,
+        *([f"# warning: rotor_inertia 0 on {', '.join(massless)}: a published URDF has no "
+           "motor data, and the starting gains were seen to diverge on such light, "
+           "undamped joints (give the reflected rotor inertia in the description)"]
+          if massless else []),
         "",
         "[experiment]",
         f'robot = "{robot.name}"',
@@ -229,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
                              "(default: .)")
     args = parser.parse_args(argv)
     try:
-        robot = load_robot(args.robot)
+        robot = load_robot(args.robot, backend="serialized")  # no compile for a few calls
         paths = write_default_experiment(robot, args.out)
     except (ArtifactError, DefaultExperimentError) as exc:
         print(f"error: {exc}", file=sys.stderr)

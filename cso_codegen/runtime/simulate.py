@@ -215,7 +215,7 @@ def _default_experiment_file(robot: str | None, out: Path, say) -> Path:
     say(f"no --experiment: the default experiment of {robot} (start pose away from "
         f"singularities, starting gains), written to {path}; plant from the description:")
     for line in path.read_text().splitlines():
-        if line.startswith("#   "):
+        if line.startswith(("#   ", "# warning")):
             print(line[1:], flush=True)
     return path
 
