@@ -283,3 +283,29 @@ def test_arm_angle_against_pinocchio_joint_placements():
     with pytest.raises(DescriptionError, match=r"robot\.task: arm_angle is defined for "
                        r"seven-joint arms .* got 5 joints"):
         parse_description(_robot_toml(data["robot"]["task"]), "arm5.toml")
+
+
+def test_planar_chain_with_named_coordinates():
+    """A planar chain (symbolic J⁻¹) with x = [py, phi, q:j1]: x is the named rows of
+    [px, py, Σq] and q1, J its derivative, J⁻¹ its inverse."""
+    actuator = {"rotor_inertia": 0.01, "viscous_friction": 0.1, "coulomb_friction": 0.0,
+                "limits": [-170.0, 170.0], "velocity_limit": 180.0, "torque_per_volt": 1.0,
+                "voltage_limit": 10.0, "encoder_counts": 4096}
+    joints = [{"name": f"j{i}", "length": 0.3 - 0.05 * i, "mass": 1.0 - 0.2 * i,
+               "com": [0.1, 0.0], "inertia_zz": 0.01, **actuator} for i in range(3)]
+    robot = {"name": "arm", "title": "t", "chain": "planar", "task": ["py", "phi", "q:j1"],
+             "angle_unit": "deg", "gravity": 9.81, "gravity_direction": [0, -1, 0]}
+    desc = parse_description({"robot": robot, "joints": joints}, "planar.toml")
+    fns = build_functions(derive_model(desc), desc.name)
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        q = rng.uniform(-1.5, 1.5, 3)
+        x = _value(fns["fk"], q).ravel()
+        py = 0.3 * math.sin(q[0]) + 0.25 * math.sin(q[0] + q[1]) + 0.2 * math.sin(q.sum())
+        np.testing.assert_allclose(x, [py, q.sum(), q[1]], atol=1e-12)
+        J = _value(fns["jacobian"], q)
+        h = 1e-6
+        fd = np.column_stack([(_value(fns["fk"], q + h * e) - _value(fns["fk"], q - h * e))
+                              .ravel() / (2 * h) for e in np.eye(3)])
+        np.testing.assert_allclose(J, fd, atol=1e-8)
+        np.testing.assert_allclose(_value(fns["jacobian_inv"], q) @ J, np.eye(3), atol=1e-9)
