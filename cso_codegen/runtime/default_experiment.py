@@ -138,35 +138,38 @@ def _gain_value(value) -> str:
     return _numbers(value) if isinstance(value, list) else f"{value:g}"
 
 
-def experiment_files(robot, default: DefaultExperiment, gains_name: str) -> tuple[str, str]:
-    """(experiment TOML, gains TOML) texts; SI units (rad: prismatic joints' guesses
-    are in m, which an ``angle_unit = "deg"`` file would scale)."""
-    names = ", ".join(task_names(robot.manifest))
-    traj = default.trajectory
-    plant_lines = [f"#   {j['name']}: torque_per_volt {j['torque_per_volt']:g} N m/V, "
-                   f"voltage_limit {j['voltage_limit']:g} V, encoder_counts "
-                   f"{j['encoder_counts']}, rotor_inertia {j['rotor_inertia']:g} kg m^2, "
-                   f"viscous {j['viscous_friction']:g} N m s/rad, coulomb "
-                   f"{j['coulomb_friction']:g} N m"
-                   for j in robot.manifest["plant"]["joints"]]
-    massless = [j["name"] for j in robot.manifest["plant"]["joints"]
-                if float(j["rotor_inertia"]) == 0.0]
-    experiment = "\n".join([
+def _comment_lines(robot, default: DefaultExperiment) -> list[str]:
+    """The experiment file's head: what was chosen, and the plant it runs."""
+    joints = robot.manifest["plant"]["joints"]
+    massless = [j["name"] for j in joints if float(j["rotor_inertia"]) == 0.0]
+    return [
         f"# Default experiment for {robot.name}, built from the robot itself",
         "# (python -m cso_codegen experiment init; rules: cso_codegen/runtime/"
         "default_experiment.py).",
-        f"# Task x = [{names}]; SI units (m, rad).",
+        f"# Task x = [{', '.join(task_names(robot.manifest))}]; SI units (m, rad).",
         f"# Start q0 inside the joint limits, best singularity measure; move: q1 = q0 + "
         f"{MOVE_SHARE:.0%} of each joint's range (alternating signs),",
         f"# x_d from f(q0) to f(q1) in {T_FINAL:g} s (smallest measure along it "
         f"{default.score:.3g}).",
         "# Plant: from the description (defaults a URDF cannot give are the reader's, "
         "see the description's sources):",
-        *plant_lines,
+        *[f"#   {j['name']}: torque_per_volt {j['torque_per_volt']:g} N m/V, "
+          f"voltage_limit {j['voltage_limit']:g} V, encoder_counts {j['encoder_counts']}, "
+          f"rotor_inertia {j['rotor_inertia']:g} kg m^2, viscous "
+          f"{j['viscous_friction']:g} N m s/rad, coulomb {j['coulomb_friction']:g} N m"
+          for j in joints],
         *([f"# warning: rotor_inertia 0 on {', '.join(massless)}: a published URDF has no "
            "motor data, and the starting gains were seen to diverge on such light, "
            "undamped joints (give the reflected rotor inertia in the description)"]
           if massless else []),
+    ]
+
+
+def experiment_files(robot, default: DefaultExperiment, gains_name: str) -> tuple[str, str]:
+    """(experiment TOML, gains TOML) texts; SI units (rad: prismatic joints' guesses
+    are in m, which an ``angle_unit = "deg"`` file would scale)."""
+    traj = default.trajectory
+    experiment = "\n".join(_comment_lines(robot, default) + [
         "",
         "[experiment]",
         f'robot = "{robot.name}"',
@@ -185,14 +188,9 @@ def experiment_files(robot, default: DefaultExperiment, gains_name: str) -> tupl
         f"goal = {_numbers(traj.goal)}",
         f"t_final = {traj.t_final:g}",
         "",
-        "[plant]",
-        "coulomb = true",
-        "substeps = 1",
-        "quantize = true",
+        "[plant]\ncoulomb = true\nsubsteps = 1\nquantize = true",
         "",
-        "[metrics]",
-        "settle_time = 1.0",
-        "position_band = 0.001",
+        "[metrics]\nsettle_time = 1.0\nposition_band = 0.001",
         f"orientation_band = {math.radians(0.5):.6g}",
         ""])
     gains = "\n".join([
