@@ -52,7 +52,7 @@ from .fields import (
 )
 from .fields import FieldReader as _Reader
 from .rigid_bodies import mass_matrix_problem
-from .task import TASK_DOF, TASK_KINDS, parse_task  # noqa: F401  (task kinds: derive.task)
+from .task import parse_task
 from .transforms import Transform
 from .urdf import robot_name, urdf_chain
 

@@ -9,7 +9,9 @@ files (experiment and gains, the format of ``data/paper_experiment.toml``);
   unlimited ones) and scored with the pre-flight's measures: the smallest of the
   conditioning of J, of the geometric task rows and of the representation measure, and
   the distance of the wrapping angles to ±π. The best one whose move passes the
-  pre-flight (threshold ``PREFLIGHT_THRESHOLD``) is taken.
+  pre-flight (threshold ``PREFLIGHT_THRESHOLD``) is taken, among those where holding
+  the arm against gravity takes at most half of each actuator's reach (torque per volt
+  times the voltage limit) along the whole move (the model only seeds the experiment).
 - **Move**: q₁ = q₀ + 10 % of each joint's range, with alternating signs; x_d is the
   rest-to-rest quintic from f(q₀) to f(q₁) in ``T_FINAL`` s, held for one more second.
   The arm starts at rest on the reference: x(0) = x_d(0).
@@ -44,6 +46,7 @@ SAMPLE_PERIOD = 0.001
 MOVE_SHARE = 0.10
 CANDIDATES = 400
 KAPPA = 100.0
+MAX_GRAVITY_LOAD = 0.5
 TASK_GAINS = {"Lambda_x": 24.0, "Lambda_z": 24.0, "K_beta": 10.0, "K_gamma": 0.08}
 SCALAR_GAINS = {"k_d": 30.0, "k": 0.01, "sign_eps": 0.0}
 
@@ -71,8 +74,17 @@ def _ranges(robot) -> tuple[np.ndarray, np.ndarray]:
     return np.where(finite, lower, -math.pi), np.where(finite, upper, math.pi)
 
 
+def gravity_load(robot, q: np.ndarray) -> np.ndarray:
+    """max_i |g_i(q)| / (torque per volt · voltage limit)_i per row: the share of the
+    actuators' reach that holding the arm against gravity takes."""
+    joints = robot.manifest["plant"]["joints"]
+    reach = np.array([float(j["torque_per_volt"]) * float(j["voltage_limit"]) for j in joints])
+    return np.max(np.abs(robot.gravity.batch(q)) / reach, axis=1)
+
+
 def _scores(robot, q: np.ndarray) -> np.ndarray:
-    """min(conditioning, kinematic, representation, branch distance / π) per row."""
+    """min(conditioning, kinematic, representation, branch distance / π) per row; 0
+    where gravity alone takes more than ``MAX_GRAVITY_LOAD`` of an actuator's reach."""
     conditioning, kinematic, representation = singularity_measures(robot, q)
     score = np.minimum(np.minimum(conditioning, kinematic), representation)
     wrapping = wrapping_angles(robot.manifest)
@@ -80,6 +92,7 @@ def _scores(robot, q: np.ndarray) -> np.ndarray:
         x = robot.fk.batch(q)
         branch = (math.pi - np.abs(wrap(x[:, wrapping]))).min(axis=1) / math.pi
         score = np.minimum(score, branch)
+    score = np.where(gravity_load(robot, q) > MAX_GRAVITY_LOAD, 0.0, score)
     return np.where(np.isfinite(score), score, 0.0)
 
 
@@ -106,7 +119,7 @@ def build_default_experiment(robot) -> DefaultExperiment:
         trajectory = QuinticTrajectory(tuple(robot.fk(q0)), tuple(robot.fk(q1)), T_FINAL)
         report = check_trajectory(robot, (t, trajectory.sample(t)[0]), PREFLIGHT_THRESHOLD,
                                   q_guess=q0)
-        if report.ok:
+        if report.ok and gravity_load(robot, report.q).max() <= MAX_GRAVITY_LOAD:
             score = float(np.min(np.minimum(report.conditioning, report.representation)))
             return DefaultExperiment(robot.name, q0, q1, trajectory, T_FINAL + HOLD,
                                      starting_gains(robot, q0), score)
@@ -125,29 +138,38 @@ def _gain_value(value) -> str:
     return _numbers(value) if isinstance(value, list) else f"{value:g}"
 
 
-def experiment_files(robot, default: DefaultExperiment, gains_name: str) -> tuple[str, str]:
-    """(experiment TOML, gains TOML) texts; SI units (rad: prismatic joints' guesses
-    are in m, which an ``angle_unit = "deg"`` file would scale)."""
-    names = ", ".join(task_names(robot.manifest))
-    traj = default.trajectory
-    plant_lines = [f"#   {j['name']}: torque_per_volt {j['torque_per_volt']:g} N m/V, "
-                   f"voltage_limit {j['voltage_limit']:g} V, encoder_counts "
-                   f"{j['encoder_counts']}, rotor_inertia {j['rotor_inertia']:g} kg m^2, "
-                   f"viscous {j['viscous_friction']:g} N m s/rad, coulomb "
-                   f"{j['coulomb_friction']:g} N m"
-                   for j in robot.manifest["plant"]["joints"]]
-    experiment = "\n".join([
+def _comment_lines(robot, default: DefaultExperiment) -> list[str]:
+    """The experiment file's head: what was chosen, and the plant it runs."""
+    joints = robot.manifest["plant"]["joints"]
+    massless = [j["name"] for j in joints if float(j["rotor_inertia"]) == 0.0]
+    return [
         f"# Default experiment for {robot.name}, built from the robot itself",
         "# (python -m cso_codegen experiment init; rules: cso_codegen/runtime/"
         "default_experiment.py).",
-        f"# Task x = [{names}]; SI units (m, rad).",
+        f"# Task x = [{', '.join(task_names(robot.manifest))}]; SI units (m, rad).",
         f"# Start q0 inside the joint limits, best singularity measure; move: q1 = q0 + "
         f"{MOVE_SHARE:.0%} of each joint's range (alternating signs),",
         f"# x_d from f(q0) to f(q1) in {T_FINAL:g} s (smallest measure along it "
         f"{default.score:.3g}).",
         "# Plant: from the description (defaults a URDF cannot give are the reader's, "
         "see the description's sources):",
-        *plant_lines,
+        *[f"#   {j['name']}: torque_per_volt {j['torque_per_volt']:g} N m/V, "
+          f"voltage_limit {j['voltage_limit']:g} V, encoder_counts {j['encoder_counts']}, "
+          f"rotor_inertia {j['rotor_inertia']:g} kg m^2, viscous "
+          f"{j['viscous_friction']:g} N m s/rad, coulomb {j['coulomb_friction']:g} N m"
+          for j in joints],
+        *([f"# warning: rotor_inertia 0 on {', '.join(massless)}: a published URDF has no "
+           "motor data, and the starting gains were seen to diverge on such light, "
+           "undamped joints (give the reflected rotor inertia in the description)"]
+          if massless else []),
+    ]
+
+
+def experiment_files(robot, default: DefaultExperiment, gains_name: str) -> tuple[str, str]:
+    """(experiment TOML, gains TOML) texts; SI units (rad: prismatic joints' guesses
+    are in m, which an ``angle_unit = "deg"`` file would scale)."""
+    traj = default.trajectory
+    experiment = "\n".join(_comment_lines(robot, default) + [
         "",
         "[experiment]",
         f'robot = "{robot.name}"',
@@ -166,14 +188,9 @@ def experiment_files(robot, default: DefaultExperiment, gains_name: str) -> tupl
         f"goal = {_numbers(traj.goal)}",
         f"t_final = {traj.t_final:g}",
         "",
-        "[plant]",
-        "coulomb = true",
-        "substeps = 1",
-        "quantize = true",
+        "[plant]\ncoulomb = true\nsubsteps = 1\nquantize = true",
         "",
-        "[metrics]",
-        "settle_time = 1.0",
-        "position_band = 0.001",
+        "[metrics]\nsettle_time = 1.0\nposition_band = 0.001",
         f"orientation_band = {math.radians(0.5):.6g}",
         ""])
     gains = "\n".join([
@@ -216,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
                              "(default: .)")
     args = parser.parse_args(argv)
     try:
-        robot = load_robot(args.robot)
+        robot = load_robot(args.robot, backend="serialized")  # no compile for a few calls
         paths = write_default_experiment(robot, args.out)
     except (ArtifactError, DefaultExperimentError) as exc:
         print(f"error: {exc}", file=sys.stderr)
