@@ -152,7 +152,8 @@ GOAL_ROBOTS = (("ur5", "ur_description/urdf/ur5_robot.urdf"),
 GOALS = {"model_c_kB": 200.0, "gcc_s": 2.0, "batch_speedup": 3.0, "single_ratio": 1.0,
          "agreement": 1e-9}
 #: The figures measured on the code before issue 11 (recursive dynamics, factorised J⁻¹),
-#: written by ``python -m cso_codegen bench --baseline``.
+#: written by ``python -m cso_codegen bench --models --baseline`` on main at 80241d6;
+#: ``models_after.json`` beside it is one run of ``bench --models`` after the change.
 BASELINE = Path(__file__).resolve().parent / "bench_data" / "models_before.json"
 SINGLE_CALLS = 20_000
 
