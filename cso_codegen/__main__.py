@@ -1,4 +1,5 @@
-"""`python -m cso_codegen COMMAND`: bench, simulate, check-trajectory."""
+"""`python -m cso_codegen COMMAND`: bench, simulate, check-trajectory, experiment, tune,
+sweep, animate."""
 
 from __future__ import annotations
 
@@ -10,6 +11,12 @@ COMMANDS = {
     "simulate": ("cso_codegen.runtime.simulate", "run the paper's experiment in simulation"),
     "check-trajectory": ("cso_codegen.runtime.preflight",
                          "singularity pre-flight of a desired trajectory (Remark 1)"),
+    "experiment": ("cso_codegen.runtime.default_experiment",
+                   "init: write a default experiment for a robot as editable TOML"),
+    "tune": ("cso_codegen.studies.tune", "find gains for a robot (CMA-ES over scenarios)"),
+    "sweep": ("cso_codegen.studies.sweep", "grids and Monte-Carlo samples over gains and "
+                                           "plant parameters"),
+    "animate": ("cso_codegen.runtime.animate", "animate a simulated run (GIF, MP4)"),
 }
 
 

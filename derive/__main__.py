@@ -1,17 +1,22 @@
 """`python -m derive`: descriptions → SymPy model → CasADi functions → generated/<robot>/.
 
-The orchestrator at the top of the pipeline (DESIGN.md): it is the one module of
+The orchestrator at the top of the pipeline (docs/DESIGN.md): it is the one module of
 `derive` that hands models on to `cso_codegen` for emission.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from .description import DescriptionError, load_description, shipped_descriptions
+from .export import export_files
 from .model import derive_model
 
 EXIT_DIFFERS = 1
@@ -73,6 +78,32 @@ def _descriptions(args, parser) -> list[Path]:
     return paths or list(shipped.values())
 
 
+SINGULAR_SAMPLES = 32
+SINGULAR_RATIO = 1e-9  # σ_min/σ_max of J(q) below this counts as singular
+
+
+def check_not_singular_everywhere(desc, jacobian) -> None:
+    """Refuse a robot whose task Jacobian J(q) (eq. (3)) is singular at every one of
+    SINGULAR_SAMPLES configurations drawn inside the joint limits (e.g. three joints
+    about one axis): Assumption 1 needs an invertible J along the trajectory."""
+    lower = np.array([j.lower if math.isfinite(j.lower) else -math.pi for j in desc.joints])
+    upper = np.array([j.upper if math.isfinite(j.upper) else math.pi for j in desc.joints])
+    rng = np.random.default_rng(20061)
+    best = 0.0
+    for q in rng.uniform(lower, upper, size=(SINGULAR_SAMPLES, desc.dof)):
+        J = np.array(jacobian(q), dtype=float)
+        if np.all(np.isfinite(J)):
+            sigma = np.linalg.svd(J, compute_uv=False)
+            best = max(best, float(sigma[-1] / sigma[0]) if sigma[0] > 0 else 0.0)
+    if best < SINGULAR_RATIO:
+        raise DescriptionError(desc.path, "joints",
+                               f"the task Jacobian J(q) is singular at all {SINGULAR_SAMPLES} "
+                               f"configurations sampled inside the joint limits (largest "
+                               f"sigma_min/sigma_max {best:.3g} < {SINGULAR_RATIO:g}): the "
+                               f"joints cannot move the tool along every task coordinate "
+                               f"(e.g. joints about one axis), and the law needs J^-1")
+
+
 def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
     """Load, derive and render every description; raises DescriptionError on bad input."""
     from cso_codegen.codegen.emit import render_robot
@@ -82,19 +113,47 @@ def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
     descriptions = [clock.timed(f"load + validate {p.name}", load_description, p)
                     for p in paths]
     artifacts: dict[str, dict[str, bytes]] = {}
-    for desc in descriptions:
-        if desc.name in artifacts:
+    seen: dict[str, str] = {}
+    for desc in descriptions:  # before any derivation
+        if desc.name in seen:
             raise DescriptionError(desc.path, "robot.name",
-                                   f"robot {desc.name!r} is given twice in this run")
+                                   f"robot {desc.name!r} is given twice in this run (also by "
+                                   f"{seen[desc.name]}): two descriptions never write into "
+                                   "one folder")
+        seen[desc.name] = desc.path
+    for desc in descriptions:
         clock.say(f"{desc.name}:")
+        for notice in desc.notices:
+            clock.say(f"  {notice}")
         model = derive_model(desc, clock.stage)
         functions = clock.timed("CasADi functions (SymPy -> SX, CSE)",
                                 build_functions, model, desc.name)
+        clock.timed("J(q) not singular everywhere (32 samples)",
+                    check_not_singular_everywhere, desc, functions["jacobian"])
         functions.update(clock.timed("control-observer law (5)-(18): init, step, step kernel",
                                      build_law, model, desc.name))
         artifacts[desc.name] = clock.timed("emit C, header, CMake, manifest, MODEL.md",
                                            render_robot, model, functions)
+        artifacts[desc.name].update(clock.timed("export URDF (+ TOML wrapper), MJCF",
+                                                export_files, desc))
     return artifacts
+
+
+def _same_descriptions(out: Path, artifacts: dict[str, dict[str, bytes]]) -> None:
+    """Refuse to replace ``out/<robot>/`` generated from a description file of another
+    name: two descriptions never write into one folder."""
+    for robot, files in artifacts.items():
+        manifest = out / robot / "manifest.json"
+        new = json.loads(files["manifest.json"])["description"]["file"]
+        try:
+            old = json.loads(manifest.read_text())["description"]["file"]
+        except (OSError, ValueError, KeyError, TypeError):
+            continue  # no manifest of ours: not a folder written from a description
+        if old != new:
+            raise DescriptionError(str(out / robot), "<folder>", f"was generated from "
+                                   f"{old!r}; {new!r} is another description named "
+                                   f"{robot!r}: refusing to write over it (give one of them "
+                                   "another robot.name, or remove the folder)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -102,12 +161,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     clock = _Clock(args.quiet)
     paths = _descriptions(args, parser)
+    if args.out.exists() and not args.out.is_dir():
+        print(f"error: --out: {args.out}: is a file, not a folder", file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         artifacts = generate(paths, clock)
     except DescriptionError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    from cso_codegen.codegen.emit import diff_tree, write_tree
+    from cso_codegen.codegen.tree import OutputError, diff_tree, write_tree
 
     if args.check:
         problems = diff_tree(args.out, artifacts)
@@ -120,7 +182,19 @@ def main(argv: list[str] | None = None) -> int:
         clock.say(f"check: {args.out} is up to date "
                   f"({sum(len(f) for f in artifacts.values())} files)")
     else:
-        clock.timed(f"write {args.out}/ (atomic)", write_tree, args.out, artifacts)
+        try:
+            _same_descriptions(args.out, artifacts)
+        except DescriptionError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        try:
+            said = clock.timed(f"write {args.out}/ (all or nothing)", write_tree, args.out,
+                               artifacts)
+        except OutputError as exc:
+            print(f"error: --out: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        for line in said:
+            clock.say(line)
         for robot, files in artifacts.items():
             clock.say(f"wrote {args.out / robot}/ ({len(files)} files)")
     clock.say(f"total {time.perf_counter() - clock.start:.2f} s")

@@ -1,6 +1,6 @@
 """Robot descriptions: a TOML (or URDF) file in, a validated, frozen description out.
 
-The description is the only input of the pipeline (DESIGN.md). It holds the chain, the
+The description is the only input of the pipeline (docs/DESIGN.md). It holds the chain, the
 rigid-body parameters the plant and the tests need, the actuator and sensor data of the
 simulated arm, and the provenance of every number. Loading validates all of it and
 raises :class:`DescriptionError` naming the file, the field and the rule broken.
@@ -10,7 +10,16 @@ Four ways to write the chain (``[robot] chain``), one description out:
 - ``planar``: revolute joints about parallel z axes, links along x (Arteaga's arm);
 - ``dh`` / ``mdh``: a standard (distal) or modified (Craig, proximal) Denavit–Hartenberg
   table, :mod:`derive.dh`;
-- ``urdf``: a URDF file named by the TOML (or given directly), :mod:`derive.urdf`.
+- ``urdf``: a URDF file named by the TOML (or given directly), :mod:`derive.urdf`: the
+  arm from the root link to ``tool_link``, joints off that path and those of
+  ``lock = {joint = value}`` held fixed, what the import decided in ``notices``.
+
+The readers build the types of :mod:`derive.description_types` with the field reader of
+:mod:`derive.fields`; this module validates what they give (task and joint count, names,
+H(q) > 0 at a few configurations, :mod:`derive.rigid_bodies`), so data flow one way.
+Text that reaches generated files (the title, the description's file name) is limited
+to :data:`derive.fields.TEXT_CHARACTERS`; robot names that would shadow C headers are
+reserved; no file is read past :data:`MAX_FILE_BYTES`.
 
 Whatever the input, every :class:`Joint` carries the exact origin of its frame in its
 parent joint's frame (xyz + rpy, URDF convention, at q = 0), its axis and type, and the
@@ -25,112 +34,34 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
+import stat
 import tomllib
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .transforms import Transform, apply
+from .description_types import DescriptionError, Joint, Matrix3, RobotDescription, Vector3
+from .dh import DhRow, dh_chain
+from .fields import (
+    RESERVED_NAMES,
+    TEXT_CHARACTERS,
+    TEXT_RULE,
+    check_inertia,
+    identifier,
+    is_name,
+)
+from .fields import FieldReader as _Reader
+from .rigid_bodies import mass_matrix_problem
+from .task import TASK_DOF, TASK_KINDS, parse_task  # noqa: F401  (task kinds: derive.task)
+from .transforms import Transform
+from .urdf import robot_name, urdf_chain
 
 CHAIN_KINDS = ("planar", "dh", "mdh", "urdf")
-TASK_KINDS = ("planar", "planar_position", "spatial_position", "spatial_zyz", "spatial_rpy")
-TASK_DOF = {"planar": 3, "planar_position": 2, "spatial_position": 3, "spatial_zyz": 6,
-            "spatial_rpy": 6}
 JOINT_TYPES = ("revolute", "continuous", "prismatic")
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 
-Vector3 = tuple[float, float, float]
-Matrix3 = tuple[Vector3, Vector3, Vector3]
-
-
-class DescriptionError(ValueError):
-    """A robot description broke a rule; the message names file, field and rule."""
-
-    def __init__(self, source: str, field: str, rule: str):
-        self.source = source
-        self.field = field
-        self.rule = rule
-        super().__init__(f"{source}: {field}: {rule}")
-
-
-@dataclass(frozen=True)
-class Joint:
-    """One joint and the link it moves.
-
-    Frames: joint frame i is its parent's frame (joint frame i − 1, or the base frame for
-    i = 1) moved by the fixed ``origin`` (translation ``origin_xyz``, then rotation
-    R = Rz(y) Ry(p) Rx(r) of ``origin_rpy``), then by the joint motion: a rotation by q_i
-    about ``axis`` (revolute, continuous) or a translation by q_i along it (prismatic).
-    The link's ``com`` and ``inertia`` (3x3, about the COM) are in joint frame i.
-
-    For a planar chain, joint frame i sits on joint axis i with x along the link towards
-    joint i + 1: ``origin_xyz = (l_{i-1}, 0, 0)``, ``axis = (0, 0, 1)``.
-    """
-
-    name: str
-    type: str
-    origin_xyz: Vector3
-    origin_rpy: Vector3
-    axis: Vector3
-    mass: float
-    com: Vector3
-    inertia: Matrix3
-    rotor_inertia: float
-    viscous_friction: float
-    coulomb_friction: float
-    lower: float
-    upper: float
-    velocity_limit: float
-    torque_per_volt: float
-    voltage_limit: float
-    encoder_counts: int
-    sources: tuple[tuple[str, str], ...]
-
-    @property
-    def origin(self) -> Transform:
-        return Transform.from_xyz_rpy(self.origin_xyz, self.origin_rpy)
-
-    @property
-    def revolute(self) -> bool:
-        return self.type != "prismatic"
-
-
-@dataclass(frozen=True)
-class RobotDescription:
-    """A validated robot description (immutable, SI units).
-
-    ``tool_xyz``/``tool_rpy``: the tool frame (whose origin and orientation x(q)
-    describes) in the last joint frame.
-    """
-
-    name: str
-    title: str
-    chain: str
-    task: str
-    gravity: float
-    gravity_direction: tuple[int, int, int]
-    joints: tuple[Joint, ...]
-    tool_xyz: Vector3
-    tool_rpy: Vector3
-    sources: tuple[tuple[str, str], ...]
-    path: str
-    sha256: str
-    urdf_path: str = ""  # URDF imports: the file and the link whose frame is the tool
-    tool_link: str = ""
-
-    @property
-    def dof(self) -> int:
-        return len(self.joints)
-
-    @property
-    def tool(self) -> Transform:
-        return Transform.from_xyz_rpy(self.tool_xyz, self.tool_rpy)
-
-    @property
-    def link_lengths(self) -> tuple[float, ...]:
-        """Planar chains: l_i, the distance from joint i to joint i + 1 (or the tool)."""
-        ends = [j.origin_xyz[0] for j in self.joints[1:]] + [self.tool_xyz[0]]
-        return tuple(ends)
+__all__ = ["DescriptionError", "Joint", "Matrix3", "RobotDescription", "Vector3",
+           "check_inertia", "load_description", "parse_description", "shipped_descriptions"]
 
 
 _ROBOT_KEYS = {
@@ -144,7 +75,8 @@ _ROBOT_KEYS = {
     "sources": "optional",
 }
 _DH_ROBOT_KEYS = {**_ROBOT_KEYS, "tool": "optional"}
-_URDF_ROBOT_KEYS = {**_ROBOT_KEYS, "urdf": "required", "tool_link": "optional"}
+_URDF_ROBOT_KEYS = {**_ROBOT_KEYS, "name": "optional", "urdf": "required",
+                    "tool_link": "optional", "lock": "optional"}
 _TOOL_KEYS = {"xyz": "optional", "rpy": "optional"}
 _ACTUATOR_KEYS = {
     "rotor_inertia": "required",
@@ -184,103 +116,12 @@ _URDF_JOINT_KEYS = {
     "torque_per_volt": "optional",
     "voltage_limit": "optional",
     "encoder_counts": "optional",
+    "limits": "optional",
+    "velocity_limit": "optional",
+    "viscous_friction": "optional",
+    "coulomb_friction": "optional",
     "sources": "optional",
 }
-_NAME_RULE = "must be a lower-case identifier (letters, digits, '_'; starting with a letter)"
-
-
-class _Reader:
-    """Reads typed fields out of parsed TOML, raising DescriptionError by field path."""
-
-    def __init__(self, source: str):
-        self.source = source
-
-    def fail(self, field: str, rule: str) -> DescriptionError:
-        return DescriptionError(self.source, field, rule)
-
-    def keys(self, table: Any, spec: dict[str, str], where: str) -> None:
-        if not isinstance(table, dict):
-            raise self.fail(where, "must be a table")
-        for key in sorted(table):
-            if key not in spec:
-                allowed = ", ".join(sorted(spec))
-                raise self.fail(f"{where}.{key}", f"unknown key (allowed: {allowed})")
-        for key, need in spec.items():
-            if need == "required" and key not in table:
-                raise self.fail(f"{where}.{key}", "missing required key")
-
-    def number(self, value: Any, field: str, *, positive: bool = False,
-               nonnegative: bool = False) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(field, f"must be a number, got {type(value).__name__}")
-        value = float(value)
-        if not math.isfinite(value):
-            raise self.fail(field, "must be finite (no nan or inf)")
-        if positive and not value > 0.0:
-            raise self.fail(field, f"must be > 0, got {value!r}")
-        if nonnegative and value < 0.0:
-            raise self.fail(field, f"must be >= 0, got {value!r}")
-        return value
-
-    def vector(self, value: Any, field: str, length: int) -> tuple[float, ...]:
-        if not isinstance(value, list):
-            raise self.fail(field, f"must be a list of {length} numbers")
-        if len(value) != length:
-            raise self.fail(field, f"must have {length} entries, got {len(value)}")
-        return tuple(self.number(v, f"{field}[{i}]") for i, v in enumerate(value))
-
-    def text(self, value: Any, field: str) -> str:
-        if not isinstance(value, str) or not value.strip():
-            raise self.fail(field, "must be a non-empty string")
-        return value
-
-    def name(self, value: Any, field: str) -> str:
-        value = self.text(value, field)
-        ok = value.isascii() and value[0].isalpha() and value.replace("_", "").isalnum()
-        if not ok or value != value.lower():
-            raise self.fail(field, _NAME_RULE + f", got {value!r}")
-        return value
-
-    def choice(self, value: Any, field: str, options: tuple[str, ...]) -> str:
-        if value not in options:
-            raise self.fail(field, f"must be one of {', '.join(options)}; got {value!r}")
-        return value
-
-    def counts(self, value: Any, field: str) -> int:
-        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-            raise self.fail(field, "must be a positive integer (counts/rev)")
-        return value
-
-    def sources(self, value: Any, field: str, allowed: dict[str, str]) -> tuple:
-        if not isinstance(value, dict):
-            raise self.fail(field, "must be a table of field = provenance text")
-        out = []
-        for key in sorted(value):
-            if key not in allowed or key == "sources":
-                raise self.fail(f"{field}.{key}", "names no field of this table")
-            out.append((key, self.text(value[key], f"{field}.{key}")))
-        return tuple(out)
-
-
-def check_inertia(inertia: Matrix3, fail, field: str) -> None:
-    """An inertia tensor about the COM: symmetric and positive definite."""
-    for r in range(3):
-        for k in range(3):
-            if not math.isfinite(inertia[r][k]):
-                raise fail(field, "must be finite (no nan or inf)")
-            if abs(inertia[r][k] - inertia[k][r]) > 1e-12 * (1.0 + abs(inertia[r][k])):
-                raise fail(field, "must be symmetric")
-    # Sylvester's criterion: the leading principal minors are positive.
-    a = inertia
-    m1 = a[0][0]
-    m2 = a[0][0] * a[1][1] - a[0][1] * a[1][0]
-    m3 = (a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
-          - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
-          + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]))
-    if not (m1 > 0.0 and m2 > 0.0 and m3 > 0.0):
-        raise fail(field, f"inertia tensor about the COM must be positive definite, got {a}")
-
-
 def _angle_factor(reader: _Reader, robot: dict) -> float:
     """The single place where configured angle units become radians."""
     unit = robot.get("angle_unit", "rad")
@@ -347,8 +188,6 @@ def _planar_chain(reader: _Reader, joints_raw: list, angle: float) -> tuple[tupl
 
 def _dh_chain(reader: _Reader, robot: dict, joints_raw: list, angle: float,
               modified: bool) -> tuple[tuple, tuple]:
-    from .dh import DhRow, dh_chain
-
     rows = []
     for i, raw in enumerate(joints_raw):
         where = f"joints[{i}]"
@@ -391,19 +230,9 @@ def _gravity_direction(reader: _Reader, direction: Any) -> tuple[int, int, int]:
     return tuple(int(v) for v in direction)
 
 
-def _check_task(reader: _Reader, task: str, joints: tuple, chain: str) -> None:
-    if len(joints) != TASK_DOF[task]:
-        raise reader.fail("joints", f"task {task!r} has {TASK_DOF[task]} coordinates: the "
-                          f"square analytical Jacobian needs {TASK_DOF[task]} joints, "
-                          f"got {len(joints)}")
-    if task.startswith("planar") and chain != "planar":
-        frame = Transform()
-        for i, joint in enumerate(joints):
-            frame = frame @ joint.origin
-            axis = tuple(round(v, 12) for v in apply(frame.rotation, joint.axis))
-            if not joint.revolute or axis not in ((0.0, 0.0, 1.0), (0.0, 0.0, -1.0)):
-                raise reader.fail(f"joints[{i}]", f"task {task!r} needs revolute joints "
-                                  "about the base z axis (a planar arm in the x-y plane)")
+def _check_task(reader: _Reader, task, joints: tuple, chain: str) -> str:
+    """``[robot] task`` checked against the chain (derive.task); its canonical text."""
+    return parse_task(task, joints, chain, reader.fail)
 
 
 def _check_names(reader: _Reader, joints: tuple) -> None:
@@ -413,8 +242,13 @@ def _check_names(reader: _Reader, joints: tuple) -> None:
             raise reader.fail(f"joints[{i}].name", f"duplicate joint name {name!r}")
 
 
-def parse_description(data: dict, source: str, sha256: str = "") -> RobotDescription:
-    """Validate parsed TOML ``data``; ``source`` names the file in error messages."""
+def parse_description(data: dict, source: str, sha256: str = "", *,
+                      urdf_raw: bytes | None = None, bare: bool = False) -> RobotDescription:
+    """Validate parsed TOML ``data``; ``source`` names the file in error messages.
+
+    ``urdf_raw``: the bytes of the URDF that ``robot.urdf`` names, when already read;
+    ``bare``: the data stand for a bare URDF file (no ``task``: chosen by joint count).
+    """
     reader = _Reader(source)
     reader.keys(data, {"robot": "required", "joints": "optional"}, "<top level>")
     robot = data["robot"]
@@ -425,7 +259,7 @@ def parse_description(data: dict, source: str, sha256: str = "") -> RobotDescrip
     chain = reader.choice(robot["chain"], "robot.chain", CHAIN_KINDS)
     spec = {"planar": _ROBOT_KEYS, "dh": _DH_ROBOT_KEYS, "mdh": _DH_ROBOT_KEYS,
             "urdf": _URDF_ROBOT_KEYS}[chain]
-    reader.keys(robot, spec, "robot")
+    reader.keys(robot, dict(spec, task="optional") if bare else spec, "robot")
     angle = _angle_factor(reader, robot)
     direction = _gravity_direction(reader, robot["gravity_direction"])
     if chain == "planar" and direction[2] != 0:
@@ -434,14 +268,13 @@ def parse_description(data: dict, source: str, sha256: str = "") -> RobotDescrip
     joints_raw = data.get("joints", [])
     if chain != "urdf" and (not isinstance(joints_raw, list) or not joints_raw):
         raise reader.fail("joints", "must be a non-empty array of tables ([[joints]])")
-    urdf_path, tool_link = "", ""
+    urdf_path, tool_link, locked, notices = "", "", (), []
+    name = robot.get("name")
     if chain == "planar":
         joints, tool = _planar_chain(reader, joints_raw, angle)
     elif chain in ("dh", "mdh"):
         joints, tool = _dh_chain(reader, robot, joints_raw, angle, chain == "mdh")
     else:
-        from .urdf import urdf_chain
-
         path = Path(source).parent / reader.text(robot["urdf"], "robot.urdf")
         urdf_path = str(path)
         if not isinstance(joints_raw, list):
@@ -450,13 +283,38 @@ def parse_description(data: dict, source: str, sha256: str = "") -> RobotDescrip
         for i, raw in enumerate(joints_raw):
             reader.keys(raw, _URDF_JOINT_KEYS, f"joints[{i}]")
             overrides[reader.text(raw["name"], f"joints[{i}].name")] = (i, raw)
-        joints, tool, tool_link = urdf_chain(path, robot.get("tool_link"), overrides, reader)
+        if urdf_raw is None:
+            urdf_raw = read_bounded(path)
+        lock = robot.get("lock", {})
+        if not isinstance(lock, dict):
+            raise reader.fail("robot.lock", "must be a table of joint = value")
+        lock = {key: (f"robot.lock.{key}", reader.number(value, f"robot.lock.{key}"))
+                for key, value in lock.items()}
+        tool_link = robot.get("tool_link")
+        if tool_link is not None:
+            tool_link = reader.text(tool_link, "robot.tool_link")
+        arm = urdf_chain(path, tool_link, overrides, reader, urdf_raw, lock, angle)
+        joints, tool = arm.joints, (arm.tool_xyz, arm.tool_rpy)
+        tool_link, locked, notices = arm.tool_link, arm.locked, list(arm.notices)
+        if name is None:
+            name = _urdf_robot_name(reader, robot_name(path, urdf_raw), notices)
+    if len(joints) > MAX_JOINTS:
+        raise reader.fail("joints", f"at most {MAX_JOINTS} joints, got {len(joints)}")
     _check_names(reader, joints)
-    task = reader.choice(robot["task"], "robot.task", TASK_KINDS)
-    _check_task(reader, task, joints, chain)
+    _check_mass_matrix(reader, joints)
+    if bare:
+        if len(joints) not in BARE_TASKS:
+            raise DescriptionError(source, "<robot>", f"{len(joints)} moving joints: a bare "
+                                   "URDF needs 3 (task spatial_position) or 6 (spatial_rpy); "
+                                   "wrap it in a TOML description to choose the task, or "
+                                   "to lock joints (robot.lock)")
+        raw_task = BARE_TASKS[len(joints)]
+    else:
+        raw_task = robot["task"]
+    task = _check_task(reader, raw_task, joints, chain)
     return RobotDescription(
-        name=reader.name(robot["name"], "robot.name"),
-        title=reader.text(robot["title"], "robot.title"),
+        name=reader.robot_name(name, "robot.name"),
+        title=reader.safe_text(robot["title"], "robot.title"),
         chain=chain,
         task=task,
         gravity=reader.number(robot["gravity"], "robot.gravity", nonnegative=True),
@@ -469,45 +327,106 @@ def parse_description(data: dict, source: str, sha256: str = "") -> RobotDescrip
         sha256=sha256,
         urdf_path=urdf_path,
         tool_link=tool_link,
+        locked=locked,
+        notices=tuple(notices),
     )
 
 
-def _read(path: Path) -> bytes:
+def _urdf_robot_name(reader: _Reader, name: str, notices: list) -> str:
+    """The URDF's ``<robot name>``, made an identifier (with a notice) when it is none."""
+    if is_name(name) and name not in RESERVED_NAMES:
+        return name
+    made = identifier(name)
+    notices.append(f"robot name: the URDF's <robot name> {name!r} is not a lower-case, "
+                   f"unreserved identifier; using {made!r} (set robot.name to choose)")
+    return made
+
+
+def _check_mass_matrix(reader: _Reader, joints: tuple) -> None:
+    """H(q) > 0 (Property 1) at a few configurations, naming the joint that breaks it."""
+    problem = mass_matrix_problem(joints)
+    if problem is not None:
+        k, q = problem
+        at = ", ".join(f"{v:.4g}" for v in q)
+        raise reader.fail(f"joints[{k}]", f"H(q) is not positive definite at q = [{at}]: "
+                          f"joint {joints[k].name!r} moves no mass or inertia that the "
+                          "joints before it do not already move (give the links it carries "
+                          "mass or rotor inertia, or lock it)")
+
+
+#: task of a bare URDF (no TOML wrapper), by its number of moving joints
+BARE_TASKS = {3: "spatial_position", 6: "spatial_rpy"}
+#: no arm has more joints (the validator factors H(q), n x n, at a few configurations)
+MAX_JOINTS = 32
+#: no description or URDF file is longer (bounds reads of /dev/zero and the like)
+MAX_FILE_BYTES = 16 * 1024 * 1024
+
+
+def read_bounded(path: Path) -> bytes:
+    """The bytes of ``path``; a file that cannot be read, is no regular file (a device,
+    a FIFO: reading it may never end) or is longer than MAX_FILE_BYTES is a
+    DescriptionError."""
     try:
-        return path.read_bytes()
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            raise DescriptionError(str(path), "<file>", "is not a regular file (a device, FIFO "
+                                   "or folder: reading it may never end)")
+        with open(path, "rb") as stream:
+            raw = stream.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
         raise DescriptionError(str(path), "<file>", f"cannot be read ({exc.strerror})") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise DescriptionError(str(path), "<file>", f"is longer than {MAX_FILE_BYTES} bytes "
+                               "(the limit for a description or URDF file)")
+    return raw
+
+
+def _bare_urdf(path: Path, raw: bytes) -> RobotDescription:
+    """A bare URDF: task by joint count, gravity 9.81 m/s² along −z, no actuator data."""
+    title = f"imported from {path.name}"
+    if not set(title) <= TEXT_CHARACTERS:
+        title = "imported from a bare URDF file"
+    robot = {"title": title, "chain": "urdf",
+             "urdf": path.name, "gravity": 9.81, "gravity_direction": [0, 0, -1],
+             "sources": {"task": "default for a bare URDF"}}
+    return parse_description({"robot": robot}, str(path), hashlib.sha256(raw).hexdigest(),
+                             urdf_raw=raw, bare=True)
 
 
 def load_description(path: str | Path) -> RobotDescription:
     """Read and validate a TOML robot description file, or a bare URDF file.
 
-    A bare ``.urdf`` gets the defaults of :func:`derive.urdf.bare_urdf_description`
-    (task from the number of joints, gravity 9.81 m/s² along −z); a TOML wrapper with
-    ``chain = "urdf"`` sets them explicitly and adds actuator data and provenance.
+    A bare ``.urdf`` gets defaults (task from the number of joints, gravity 9.81 m/s²
+    along −z); a TOML wrapper with ``chain = "urdf"`` sets them explicitly and adds
+    actuator data and provenance.
     """
     path = Path(path)
     source = str(path)
-    raw = _read(path)
+    raw = read_bounded(path)
+    bad = sorted(set(path.name) - TEXT_CHARACTERS)
+    if bad:  # the file name is quoted in MODEL.md and manifest.json
+        raise DescriptionError(source, "<file name>", f"{TEXT_RULE}; got {''.join(bad)!r}")
     if path.suffix.lower() == ".urdf":
-        from .urdf import bare_urdf_description
-
-        return bare_urdf_description(path, raw)
+        return _bare_urdf(path, raw)
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:
         raise DescriptionError(source, "<file>", "must be UTF-8 text") from None
     except tomllib.TOMLDecodeError as exc:
         raise DescriptionError(source, "<file>", f"is not valid TOML ({exc})") from None
+    except RecursionError:  # tomllib recurses into nested arrays and inline tables
+        raise DescriptionError(source, "<file>", "nests arrays or tables too deeply to be "
+                               "a description") from None
     digest = hashlib.sha256(raw)
     robot = data.get("robot")
+    urdf_raw = None
     if isinstance(robot, dict) and robot.get("chain") == "urdf" and isinstance(
             robot.get("urdf"), str):
         # The hash covers both files: editing the URDF changes the description.
         urdf = path.parent / robot["urdf"]
-        if urdf.is_file():
-            digest.update(b"\0" + _read(urdf))
-    return parse_description(data, source, digest.hexdigest())
+        if urdf.exists():
+            urdf_raw = read_bounded(urdf)
+            digest.update(b"\0" + urdf_raw)
+    return parse_description(data, source, digest.hexdigest(), urdf_raw=urdf_raw)
 
 
 def shipped_descriptions() -> dict[str, Path]:

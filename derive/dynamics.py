@@ -89,7 +89,7 @@ def product_to_sum(expr: sp.Matrix) -> sp.Matrix:
 
     Expanding, rewriting products as sums (Fu's TR8) and expanding again turns
     l1 m2 (cos q1 cos(q1+q2) + sin q1 sin(q1+q2)) into l1 m2 cos q2 in milliseconds,
-    where `trigsimp` needs seconds (DESIGN.md, pitfalls).
+    where `trigsimp` needs seconds (docs/DESIGN.md, pitfalls).
     """
     return expr.applyfunc(lambda e: sp.expand(TR8(sp.expand(e))))
 
@@ -116,7 +116,7 @@ class SpatialDynamics:
     """The closed-form H(q), g(q) and D of a general chain: MODEL.md, θ, and the referee.
 
     At six axes the Christoffel symbols written out by SymPy cost seconds and a tree of
-    millions of nodes (DESIGN.md), and even H alone compiles to thousands of operations
+    millions of nodes (docs/DESIGN.md), and even H alone compiles to thousands of operations
     per entry; so the emitted dynamics come from the recursion (:mod:`derive.recursion`),
     and these closed forms are what MODEL.md prints, what fixes the θ entries that have
     a column in Y (``theta_used``), and what the tests check the recursion against

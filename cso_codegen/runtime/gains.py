@@ -16,8 +16,10 @@ The theorem asks for diagonal positive definite Λ_x, Λ_z, K_β, K_γ, positive
 and positive k, k_d: every entry must be a finite number > 0 (``sign_eps`` ≥ 0). A bad
 file raises `GainsError` naming the file, the field and the rule broken.
 
-`Gains.vector` lays the gains out as the generated ``cso_law_step`` takes them
-(``manifest["controller"]["gain_layout"]``): [K_p, Λ_x, Λ_z, K_β, K_γ (n each), k_d, k, ε].
+`Gains.vector` lays the gains out as the generated ``cso_law_step`` takes them, by the
+layout the manifest records (``manifest["controller"]["gain_layout"]``, written by
+cso_codegen/codegen/law.py: the one definition of the layout). The names below are the
+same blocks (tests/test_project.py checks that they match the manifests).
 """
 
 from __future__ import annotations
@@ -124,14 +126,9 @@ class Gains:
             return np.array(value)
         return np.full(n, value)
 
-    def vector(self, n: int, layout: list[dict] | None = None) -> np.ndarray:
-        """The flat gain vector (5n + 3) for ``cso_law_step``; ``layout`` from the manifest."""
-        if layout is None:
-            layout = []
-            for i, name in enumerate(MATRIX_GAINS):
-                layout.append({"name": name, "offset": i * n, "size": n})
-            for i, name in enumerate(SCALAR_GAINS):
-                layout.append({"name": name, "offset": 5 * n + i, "size": 1})
+    def vector(self, n: int, layout: list[dict]) -> np.ndarray:
+        """The flat gain vector for ``cso_law_step`` (n task coordinates) by the manifest's
+        ``layout``."""
         size = max(e["offset"] + e["size"] for e in layout)
         out = np.full(size, np.nan)
         names = {f.name for f in fields(self)} - {"source"}
@@ -141,7 +138,10 @@ class Gains:
                 raise GainsError(f"{self.source}: the gain layout asks for {name!r}, which "
                                  f"this gain set does not have")
             if name in MATRIX_GAINS:
-                out[lo:lo + size_e] = self.diagonal(name, size_e)
+                if size_e != n:
+                    raise GainsError(f"the gain layout gives {name} {size_e} entries, the "
+                                     f"robot has {n} task coordinates")
+                out[lo:lo + size_e] = self.diagonal(name, n)
             else:
                 out[lo] = getattr(self, name)
         if np.isnan(out).any():
@@ -149,13 +149,30 @@ class Gains:
         return out
 
 
+MAX_TOML_BYTES = 1 << 20
+
+
+def read_toml_text(path: Path, what: str, error: type[Exception]) -> str:
+    """The UTF-8 text of a TOML input file of at most MAX_TOML_BYTES (so that /dev/zero
+    or a FIFO cannot make a read endless); ``error`` names the file and the rule."""
+    try:
+        with open(path, "rb") as f:
+            data = f.read(MAX_TOML_BYTES + 1)
+    except OSError as exc:
+        raise error(f"{path}: cannot read the {what} ({exc.strerror})") from None
+    if len(data) > MAX_TOML_BYTES:
+        raise error(f"{path}: larger than {MAX_TOML_BYTES >> 20} MiB; not a {what}")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: not UTF-8 text (byte {data[exc.start]:#04x} at offset "
+                    f"{exc.start}; TOML files are UTF-8)") from None
+
+
 def load_gains(path: str | Path) -> Gains:
     """Read and validate a gain file (see the module docstring for the format)."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise GainsError(f"{path}: cannot read the gain file ({exc.strerror})") from None
+    text = read_toml_text(path, "gain file", GainsError)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
