@@ -97,10 +97,10 @@ def test_firmware_reports_an_exactly_singular_jacobian_as_err_singular(precision
     desc = derive.load_description(derive.shipped_descriptions()["a465"])
     folder = artifacts_root(desc) / "a465"
     api = shared_api(folder, precision, tmp_path)
-    gains = Gains(Kp=12.0, Lambda_x=20.0, Lambda_z=20.0, K_beta=10.0, K_gamma=0.08,
-                  k_d=30.0, k=0.01).vector(6)
-    g = api.gains(gains, 1e-3, min_conditioning=1e-3)
     _, robot = load_shipped("a465")
+    gains = Gains(Kp=12.0, Lambda_x=20.0, Lambda_z=20.0, K_beta=10.0, K_gamma=0.08,
+                  k_d=30.0, k=0.01).vector(6, robot.manifest["controller"]["gain_layout"])
+    g = api.gains(gains, 1e-3, min_conditioning=1e-3)
     good = np.radians([10, 20, -30, 20, -50, 30])
     x0 = robot.fk(good)
     ref = api.reference(x0, np.zeros(6), np.zeros(6))
