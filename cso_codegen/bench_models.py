@@ -148,9 +148,11 @@ def derivation(robot: str = "a465", cc: str | None = None) -> dict[str, float]:
 #: example-robot-data's ``robots/`` folder.
 GOAL_ROBOTS = (("ur5", "ur_description/urdf/ur5_robot.urdf"),
                ("kinova", "kinova_description/robots/kinova.urdf"),
-               ("a465", None))
+               ("a465", None),
+               ("panda_dh", "tests:data/panda_dh.toml"))  # 7 axes, augmented task (test data)
 GOALS = {"model_c_kB": 200.0, "gcc_s": 2.0, "batch_speedup": 3.0, "single_ratio": 1.0,
          "agreement": 1e-9}
+GOALS_SEVEN = {"model_c_kB": 300.0, "gcc_s": 3.0}
 #: The figures measured on the code before issue 11 (recursive dynamics, factorised J⁻¹),
 #: written by ``python -m cso_codegen bench --models --baseline`` on main at 80241d6;
 #: ``models_after.json`` beside it is one run of ``bench --models`` after the change.
@@ -345,11 +347,16 @@ def goal_robots() -> list[tuple[object, Path]]:
     shipped = derive.shipped_descriptions()
     erd = example_robot_data()
     out = []
-    for name, urdf in GOAL_ROBOTS:
-        if urdf is None:
+    tests = Path(__file__).resolve().parents[1] / "tests"
+    for name, where in GOAL_ROBOTS:
+        if where is None:
             out.append((derive.load_description(shipped[name]), Path(shipped[name])))
-        elif erd is not None and (erd / urdf).is_file():
-            out.append((derive.load_description(erd / urdf), erd / urdf))
+        elif where.startswith("tests:"):
+            path = tests / where.removeprefix("tests:")
+            if path.is_file():
+                out.append((derive.load_description(path), path))
+        elif erd is not None and (erd / where).is_file():
+            out.append((derive.load_description(erd / where), erd / where))
     return out
 
 
@@ -381,8 +388,9 @@ def model_goals_table(r: dict) -> list[str]:
     before = r.get("before", {})
 
     def rows(m: dict):
-        yield "model.c, kB", m["model_c_kB"], ".0f", f"<= {g['model_c_kB']:g}"
-        yield "gcc -O2 of the folder, CPU s", m["gcc_s"], ".2f", f"<= {g['gcc_s']:g}"
+        size = dict(g, **GOALS_SEVEN) if m.get("dof", 6) >= 7 else g
+        yield "model.c, kB", m["model_c_kB"], ".0f", f"<= {size['model_c_kB']:g}"
+        yield "gcc -O2 of the folder, CPU s", m["gcc_s"], ".2f", f"<= {size['gcc_s']:g}"
         for k, v in m["batch"].items():
             yield f"batch {k}, speed-up vs Pinocchio", v["speedup"], ".1f", \
                 f">= {g['batch_speedup']:g}x"
