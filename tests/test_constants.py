@@ -5,7 +5,6 @@ own URDF parser, still agrees to 1e-9 with the model derived from the snapped on
 from __future__ import annotations
 
 import math
-import sysconfig
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +12,7 @@ import pytest
 
 from derive.transforms import printed_decimals, quarter_turns
 
-ROBOTS = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots"
-UR5 = ROBOTS / "ur_description/urdf/ur5_robot.urdf"
+UR5 = Path(__file__).parent / "data" / "urdf" / "ur5_robot.urdf"  # as example-robot-data has it
 
 
 @pytest.mark.parametrize(("literal", "turns"), [
@@ -51,7 +49,6 @@ def test_snapped_rotations_are_exact():
     assert math.cos(1.57079632679) != 0.0  # what the crumbs would have been
 
 
-@pytest.mark.skipif(not UR5.is_file(), reason="example-robot-data is not installed")
 def test_ur5_as_published_agrees_with_pinocchio_reading_the_urdf(tmp_path):
     """UR5 writes π/2 as 1.57079632679: the model uses exact right angles, Pinocchio the
     literal; H, C q̇ + g and g agree to 1e-9 (absolute, SI), the referee's tolerance."""
