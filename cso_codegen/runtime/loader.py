@@ -161,6 +161,10 @@ class Binding:
             raise ArtifactError(f"{self.ports.symbol}_eval returned {status}")
 
 
+def _no_extension(*args):
+    raise TypeError("no fastcall extension here")
+
+
 def _single_call(binding: Binding):
     """f(*inputs) for a function with one to three vector inputs and one output, as one
     closure: one C entry point per call (:mod:`fastcall`: the inputs copied into the
@@ -179,8 +183,18 @@ def _single_call(binding: Binding):
     ins, (out,) = binding.inputs, binding.outputs
     entry, (a_in, a_out) = binding._eval, binding._args
     symbol, copy = ports.symbol, np.copyto
-    ext = fastcall.load()
-    c_call = ext.call if ext is not None else None
+    c_call = [None]
+
+    def first(*args):
+        # The extension is loaded (built once per machine) at the first call with a
+        # numpy array: a list or a scalar takes the numpy path and builds nothing.
+        if not isinstance(args[4], np.ndarray):
+            raise TypeError("not an array")
+        ext = fastcall.load()
+        c_call[0] = ext.call if ext is not None else _no_extension
+        return c_call[0](*args)
+
+    c_call[0] = first
     addresses = (ctypes.cast(entry, ctypes.c_void_p).value, binding.input.ctypes.data,
                  binding.output.ctypes.data)
     sizes = ports.in_sizes
@@ -199,7 +213,7 @@ def _single_call(binding: Binding):
 
         def call(x0):
             try:
-                status = c_call(fn, staging, result, n0, x0)
+                status = c_call[0](fn, staging, result, n0, x0)
             except (TypeError, ValueError, BufferError):
                 status = slow(x0)
             if status:
@@ -210,7 +224,7 @@ def _single_call(binding: Binding):
 
         def call(x0, x1):
             try:
-                status = c_call(fn, staging, result, n0, x0, n1, x1)
+                status = c_call[0](fn, staging, result, n0, x0, n1, x1)
             except (TypeError, ValueError, BufferError):
                 status = slow(x0, x1)
             if status:
@@ -221,7 +235,7 @@ def _single_call(binding: Binding):
 
         def call(x0, x1, x2):
             try:
-                status = c_call(fn, staging, result, n0, x0, n1, x1, n2, x2)
+                status = c_call[0](fn, staging, result, n0, x0, n1, x1, n2, x2)
             except (TypeError, ValueError, BufferError):
                 status = slow(x0, x1, x2)
             if status:
