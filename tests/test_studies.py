@@ -131,6 +131,8 @@ def test_tune_writes_gains_simulate_reads_and_resume_extends(short_experiment, t
 
 @pytest.mark.parametrize("argv, needle", [
     (["--budget", "0"], "--budget"),
+    (["--sigma", "-1"], "--sigma"),
+    (["--payload", "-2"], "payload"),
     (["--robot", "no_such_robot"], "no_such_robot"),
 ])
 def test_tune_bad_input_exits_2(argv, needle, capsys):

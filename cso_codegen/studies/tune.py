@@ -233,6 +233,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.popsize is not None and args.popsize < 2:
         sys.stderr.write(f"error: --popsize: must be at least 2, got {args.popsize}\n")
         return EXIT_BAD_INPUT
+    if not (math.isfinite(args.sigma) and 0 < args.sigma <= BOUND):
+        sys.stderr.write(f"error: --sigma: must be in (0, {BOUND:g}], got {args.sigma}\n")
+        return EXIT_BAD_INPUT
     if not (math.isfinite(args.tv_cap) and args.tv_cap > 0):
         sys.stderr.write(f"error: --tv-cap: must be a number > 0, got {args.tv_cap}\n")
         return EXIT_BAD_INPUT
