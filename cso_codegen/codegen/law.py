@@ -32,7 +32,7 @@ import casadi as ca
 from derive.model import RobotModel
 
 from .bridge import SxConverter
-from .functions import TASK_UNITS, FunctionSpec, Port, task_kinematics
+from .functions import FunctionSpec, Port, task_kinematics, task_units
 
 OBSERVER_START = {"measured": 0.0, "desired": 1.0}
 GAIN_BLOCKS = ("Kp", "Lambda_x", "Lambda_z", "K_beta", "K_gamma")
@@ -78,7 +78,7 @@ def _split_gains(gains: ca.SX, n: int) -> dict[str, ca.SX]:
 
 def law_specs(model: RobotModel) -> tuple[FunctionSpec, ...]:
     n = model.description.dof
-    tu = TASK_UNITS[model.description.task]
+    tu = task_units(model.description)
     n_gains = 5 * n + 3
 
     def v(name, meaning, unit="", rows=n):
@@ -161,8 +161,8 @@ def build_law(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     bindings = {s.symbol: s.value for s in model.symbols.kinematic}
     bindings.update({model.symbols.q[i]: q[i] for i in range(n)})
     conv = SxConverter(bindings, trig_basis=model.symbols.q, trig_values=(sin_q, cos_q))
-    x, J, J_inv, conditioning = task_kinematics(model.kinematics, conv,
-                                                model.symbolic_derivatives)
+    tk = task_kinematics(model.kinematics, conv, model.symbolic_derivatives)
+    x, conditioning = tk.x, tk.conditioning
 
     gains = ca.SX.sym("gains", 5 * n + 3)
     G = _split_gains(gains, n)
@@ -198,7 +198,7 @@ def build_law(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     s1 = s - s_d                                            # (12)
     sigma_dot = Kb * s1 + _sign(s1, eps)                    # (16)
     s_o = s1 - Lz_z + Kg * sigma                            # (17) = ẋ_o (6) − ẋ_r (10)
-    tau = -(Kp * ca.mtimes(J_inv, s_o))                     # (18)
+    tau = -(Kp * tk.solve(s_o))                             # (18), J⁻¹ s_o
     xhat_ddot_o = xd_ddot - Lx * x_bar_dot - k * s_d + kd * Lz_z  # (8)
     evolving = ca.vertcat(xhat + T * xhat_dot, xhat_dot_o + T * xhat_ddot_o,
                           sigma + T * sigma_dot)

@@ -27,6 +27,7 @@ from .artifacts import ArtifactError, find_artifacts
 from .control_observer import OBSERVER_STARTS, BackwardDifferenceController, ControlObserver
 from .gains import DATA, Gains, load_gains, read_toml_text
 from .plant import Plant
+from .task import task_angle_mask
 from .trajectory import QuinticTrajectory
 
 PAPER_EXPERIMENT = DATA / "paper_experiment.toml"
@@ -41,15 +42,6 @@ RECORDED_SERIES = ("q", "qd", "q_measured", "x_measured", "z", "xhat_dot", "s", 
 
 class ExperimentError(ValueError):
     """An experiment file breaks a rule; the message names the file, the field and the rule."""
-
-
-def task_angle_mask(manifest: dict) -> np.ndarray:
-    """Which task coordinates are angles, from the unit of ``fk``'s output ("[m, m, rad]")."""
-    for entry in manifest["functions"]:
-        if entry["name"] == "fk":
-            units = entry["outputs"][0]["unit"].strip("[]").split(",")
-            return np.array([u.strip() == "rad" for u in units])
-    raise ArtifactError(f"{manifest.get('robot')}: the manifest has no fk function")
 
 
 @dataclass(frozen=True)
@@ -182,12 +174,8 @@ class _Reader:
         return value
 
 
-def load_experiment(path: str | Path, robot: str | None = None) -> Experiment:
-    """Read and validate an experiment file (format: ``data/paper_experiment.toml``).
-
-    ``robot`` replaces the file's robot before the file is checked against it.
-    """
-    path = Path(path)
+def _read_document(path: Path) -> dict:
+    """The parsed TOML of an experiment file, with its tables checked by name."""
     source = str(path)
     try:
         doc = tomllib.loads(read_toml_text(path, "experiment file", ExperimentError))
@@ -198,7 +186,11 @@ def load_experiment(path: str | Path, robot: str | None = None) -> Experiment:
         if key not in tables:
             raise ExperimentError(f"{source}: [{key}]: unknown table (known: "
                                   f"{', '.join(tables)})")
-    main = _Reader(doc, "experiment", source)
+    return doc
+
+
+def _main_table(main: _Reader, path: Path, robot: str | None) -> dict:
+    """[experiment]: robot (and its manifest), gain file, angle unit, times."""
     main.check_keys(("robot", "gains", "duration", "sample_period", "observer_start",
                      "angle_unit"))
     robot = robot or main.raw("robot")
@@ -208,16 +200,12 @@ def load_experiment(path: str | Path, robot: str | None = None) -> Experiment:
         manifest = find_artifacts(robot).manifest
     except ArtifactError as exc:
         main.fail("robot", str(exc))
-    angles = task_angle_mask(manifest)
-    n = int(manifest["dof"])
     gains_name = main.raw("gains")
     if not isinstance(gains_name, str):
         main.fail("gains", f"must be a file name, got {gains_name!r}")
     gains_file = (path.parent / gains_name).resolve()
     if not gains_file.is_file():
         main.fail("gains", f"no such file {gains_file}")
-    unit = ANGLE_UNITS[main.choice("angle_unit", tuple(ANGLE_UNITS), "rad")]
-    task_scale = np.where(angles, unit, 1.0)
     duration = main.number("duration")
     sample_period = main.number("sample_period")
     if sample_period > duration:
@@ -226,18 +214,30 @@ def load_experiment(path: str | Path, robot: str | None = None) -> Experiment:
         main.fail("duration", f"duration / sample_period = {duration / sample_period:.3g} "
                               f"samples; at most {MAX_SAMPLES:,} (every series is held in "
                               f"memory)")
+    return dict(robot=robot, manifest=manifest, gains_file=gains_file, duration=duration,
+                sample_period=sample_period,
+                unit=ANGLE_UNITS[main.choice("angle_unit", tuple(ANGLE_UNITS), "rad")],
+                observer_start=main.choice("observer_start", OBSERVER_STARTS, "desired"))
 
+
+def _motion_tables(doc: dict, source: str, manifest: dict, unit: float) -> dict:
+    """[initial] and [trajectory]: x(0), the joint guess and x_d(t), in SI units."""
+    n = int(manifest["dof"])
+    task_scale = np.where(task_angle_mask(manifest), unit, 1.0)
     initial = _Reader(doc, "initial", source)
     initial.check_keys(("pose", "joint_guess"))
-    pose = initial.vector("pose", n) * task_scale
-    guess = initial.vector("joint_guess", n) * unit
-
     traj = _Reader(doc, "trajectory", source)
     traj.check_keys(("start", "goal", "t_final"))
     trajectory = QuinticTrajectory(tuple(traj.vector("start", n) * task_scale),
                                    tuple(traj.vector("goal", n) * task_scale),
                                    traj.number("t_final"))
+    return dict(initial_pose=tuple(initial.vector("pose", n) * task_scale),
+                joint_guess=tuple(initial.vector("joint_guess", n) * unit),
+                trajectory=trajectory)
 
+
+def _plant_and_metrics(doc: dict, source: str, unit: float) -> dict:
+    """[plant] switches and [metrics] bands (both tables optional)."""
     plant = _Reader(doc, "plant", source, required=False)
     plant.check_keys(("coulomb", "substeps", "quantize"))
     substeps = plant.raw("substeps", 1)
@@ -251,16 +251,24 @@ def load_experiment(path: str | Path, robot: str | None = None) -> Experiment:
     settle_time = metrics.number("settle_time", 2.0, positive=False)
     if settle_time < 0:
         metrics.fail("settle_time", f"must be >= 0, got {settle_time!r}")
-    return Experiment(
-        robot=robot, gains_file=gains_file, duration=duration, sample_period=sample_period,
-        observer_start=main.choice("observer_start", OBSERVER_STARTS, "desired"),
-        initial_pose=tuple(pose), joint_guess=tuple(guess), trajectory=trajectory,
-        coulomb=plant.flag("coulomb", True), substeps=substeps,
-        quantize=plant.flag("quantize", True),
-        settle_time=settle_time,
-        position_band=metrics.number("position_band", 1e-3),
-        orientation_band=metrics.number("orientation_band", 0.5) * unit,
-        source=source)
+    return dict(coulomb=plant.flag("coulomb", True), substeps=substeps,
+                quantize=plant.flag("quantize", True), settle_time=settle_time,
+                position_band=metrics.number("position_band", 1e-3),
+                orientation_band=metrics.number("orientation_band", 0.5) * unit)
+
+
+def load_experiment(path: str | Path, robot: str | None = None) -> Experiment:
+    """Read and validate an experiment file (format: ``data/paper_experiment.toml``).
+
+    ``robot`` replaces the file's robot before the file is checked against it.
+    """
+    path = Path(path)
+    source = str(path)
+    doc = _read_document(path)
+    main = _main_table(_Reader(doc, "experiment", source), path, robot)
+    manifest, unit = main.pop("manifest"), main.pop("unit")
+    return Experiment(**main, **_motion_tables(doc, source, manifest, unit),
+                      **_plant_and_metrics(doc, source, unit), source=source)
 
 
 def paper_experiment() -> Experiment:
