@@ -1,6 +1,6 @@
 """The firmware controller library: `<robot>_cso.h/.c`, a single-precision kernel, a C demo.
 
-What a firmware build takes from ``generated/<robot>/`` (DESIGN.md, artifact contract):
+What a firmware build takes from ``generated/<robot>/`` (docs/DESIGN.md, artifact contract):
 
 - ``<robot>_cso.h`` / ``<robot>_cso.c`` (templates ``firmware_cso.*.j2``): gains, state
   and reference structs, status codes, ``<robot>_cso_init`` /
@@ -12,7 +12,11 @@ What a firmware build takes from ``generated/<robot>/`` (DESIGN.md, artifact con
   and ``<robot>_float_math.h``, the libm names CasADi prints mapped to their ``f``
   variants for that one translation unit.
 - ``demo/<robot>_demo.c`` (only for the robot of the paper's experiment): the experiment
-  of Section 4 in pure C, controller plus a plant that mirrors ``runtime/plant.py``.
+  of Section 4 in pure C, controller plus a plant that mirrors ``runtime/plant.py``;
+- ``target/`` (same robot): a bare-metal example for the emulated Cortex-M4F board (MPS2
+  AN386): SysTick at the sample period runs the step on fake encoders read from that
+  plant, a status other than OK goes to a safe state; startup code, linker script,
+  semihosting, a CMake project and toolchain file.
 
 Why a separate float kernel rather than ``-Dcasadi_real=float`` on the double one: CasADi
 prints every constant as a double literal (``a=3.0499999999999999e-01;``) and calls
@@ -29,13 +33,14 @@ promotes to double at every call and constant. Two generation-time measures remo
    without the standard header those names are not reserved as macros in that
    translation unit (C99 7.1.3), and unlike ``<tgmath.h>`` this works with newlib.
 
-Compute, print, write stay separate (STYLE.md): everything here returns text; emit.py
+Compute, print, write stay separate (docs/DESIGN.md): everything here returns text; emit.py
 puts it into the artifact.
 """
 
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,9 +49,10 @@ import casadi as ca
 import numpy as np
 
 from derive.model import RobotModel
+from derive.task import task_of
 
 from .casadi_c import casadi_sources
-from .functions import TASK_UNITS, FunctionSpec
+from .functions import FunctionSpec
 from .law import GAIN_DOCS, OBSERVER_START, gain_layout, law_specs
 from .trig import sincos_constants
 
@@ -191,9 +197,9 @@ def single_precision(fn: ca.Function, name: str, constant=float32_constant) -> c
 # Where each port of cso_law_init / cso_step_kernel comes from or goes to, in the C
 # wrapper (a gain block is passed as its struct member: nothing is packed).
 def _step_inputs(gain_sizes: dict) -> dict:
-    ports = {"q": "q", "sin_q": "sin_q", "cos_q": "cos_q", "decay": "&decay", "state": "st->x",
-             "x_d": "ref->x_d", "xd_dot": "ref->xd_dot", "xd_ddot": "ref->xd_ddot",
-             "T": "&g->sample_period"}
+    ports = {"q": "q", "sin_q": "sin_q", "cos_q": "cos_q", "decay": "&st->decay",
+             "state": "st->x", "x_d": "ref->x_d", "xd_dot": "ref->xd_dot",
+             "xd_ddot": "ref->xd_ddot", "T": "&g->sample_period"}
     ports.update({name: f"g->{name}" if size > 1 else f"&g->{name}"
                   for name, size in gain_sizes.items()})
     return ports
@@ -206,9 +212,12 @@ INIT_INPUTS = {"q": "q0", "x_d": "ref0->x_d", "xd_dot": "ref0->xd_dot", "gains":
                "observer_start": "&start_code"}
 INIT_OUTPUTS = {"state": "fresh"}
 # At init the step runs once on the fresh state for its conditioning only (t = 0).
-PROBE_REPLACED = {"state": "fresh", "x_d": "ref0->x_d", "xd_dot": "ref0->xd_dot",
-                  "xd_ddot": "ref0->xd_ddot", "q": "q0"}
-PROBE_OUTPUTS = {"conditioning": "&conditioning"}
+PROBE_REPLACED = {"state": "fresh", "decay": "&decay", "x_d": "ref0->x_d",
+                  "xd_dot": "ref0->xd_dot", "xd_ddot": "ref0->xd_ddot", "q": "q0"}
+# Every output gets a place (the float kernel has no NULL tests, see without_null_tests).
+PROBE_OUTPUTS = dict({k: v.replace("out->", "probe_out.") for k, v in STEP_OUTPUTS.items()},
+                     state_next="probe_next", conditioning="&conditioning",
+                     finite_probe="&probe_sum")
 
 
 def trig_joints(kernel: ca.Function) -> list[int]:
@@ -219,8 +228,8 @@ def trig_joints(kernel: ca.Function) -> list[int]:
     return [i for i, used in enumerate(zip(sin_used, cos_used)) if any(used)]
 
 
-def _task_units(task: str) -> list[str]:
-    return [u.strip() for u in TASK_UNITS[task].strip("[]").split(",")]
+def _task_units(desc) -> list[str]:
+    return list(task_of(desc.task).units(desc.joints))
 
 
 def _work(fn: ca.Function) -> dict[str, int]:
@@ -287,7 +296,7 @@ def paper_experiment(model: RobotModel, path: Path = PAPER_EXPERIMENT) -> DemoEx
         return None
     n = model.description.dof
     unit = {"deg": math.pi / 180.0, "rad": 1.0}[main.get("angle_unit", "rad")]
-    scale = [unit if u == "rad" else 1.0 for u in _task_units(model.description.task)]
+    scale = [unit if u == "rad" else 1.0 for u in _task_units(model.description)]
     gains_doc = tomllib.loads((path.parent / main["gains"]).read_text())["gains"]
     gains = {e["name"]: _diagonal(gains_doc.get(e["name"], 0.0), n)[:e["size"]]
              for e in gain_layout(n)}
@@ -322,7 +331,7 @@ def firmware_context(model: RobotModel, functions: dict[str, ca.Function],
     specs = {s.name: s for s in law_specs(model)}
     state_port = specs["cso_law_init"].outputs[0]
     layout = gain_layout(n)
-    units = _task_units(desc.task)
+    units = _task_units(desc)
     kernels = {"double": {"init": _kernel(functions["cso_law_init"], f"{name}_controller.h"),
                           "step": _kernel(functions["cso_step_kernel"], f"{name}_controller.h")}}
     if single is not None:
@@ -356,7 +365,7 @@ def firmware_context(model: RobotModel, functions: dict[str, ca.Function],
         "wiring": {
             "step": _wiring(kernel_spec, step_inputs, STEP_OUTPUTS),
             "init": _wiring(specs["cso_law_init"], INIT_INPUTS, INIT_OUTPUTS),
-            "probe": _wiring(kernel_spec, probe_inputs, PROBE_OUTPUTS, every_output=False),
+            "probe": _wiring(kernel_spec, probe_inputs, PROBE_OUTPUTS),
         },
         "files": {"header": f"{name}_cso.h", "source": f"{name}_cso.c",
                   "kernel_double": f"{name}_controller.c",
@@ -394,6 +403,33 @@ def demo_context(model: RobotModel, functions: dict[str, ca.Function],
     }
 
 
+# CasADi prints every read of an input as ``arg[i]? arg[i][j] : 0`` and every write of an
+# output as ``if (res[i]!=0) res[i][j]=...``: a NULL pointer means "zeros" / "not wanted".
+# <robot>_cso.c passes every pointer, so in the float kernel (called by nothing else)
+# these tests are dead weight: one load and one branch per element, 92 of the 877
+# Thumb-2 instructions of the a465_planar step.
+_ARG_READ = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
+_RES_WRITE = re.compile(r"if \(res\[(\d+)\]!=0\) (res\[\1\]\[\d+\]=)")
+_NULL_NOTE = ("/* cso_codegen (firmware.py): the NULL tests of arg[i] and res[i] are removed from\n"
+              " * the kernels below; every pointer passed to them must be valid (the wrapper\n"
+              " * <robot>_cso.c passes all of them). */\n")
+
+
+def without_null_tests(c_source: str) -> str:
+    """``c_source`` with CasADi's NULL tests of ``arg[i]``/``res[i]`` removed, and a note.
+
+    Exact for non-NULL pointers (the same loads and stores, in the same order); refuses a
+    source where any other use of a NULL ``arg``/``res`` is left (a printing change of
+    CasADi's would show here, not as a crash).
+    """
+    text = _RES_WRITE.sub(r"\2", _ARG_READ.sub(r"arg[\1][\2]", c_source))
+    left = re.findall(r"(?:arg|res)\[\d+\]\s*(?:\?|!=\s*0)", text)
+    if left:
+        raise FirmwareError(f"float kernel: NULL tests of another form are left: {left[:3]}")
+    head_end = text.index("*/") + 3
+    return text[:head_end] + _NULL_NOTE + text[head_end:]
+
+
 # What <robot>_cso.c itself calls in a float build: exp(-k t) (only when s(0) != 0) and
 # the libm fallback of its sin/cos outside the polynomial's range.
 WRAPPER_LIBM_SINGLE = ("cosf", "expf", "fabsf", "sinf")
@@ -417,6 +453,17 @@ def single_precision_law(model: RobotModel, functions: dict[str, ca.Function]
         return None, str(exc)
 
 
+# The bare-metal example for the emulated Cortex-M4F board (MPS2 AN386), next to the demo:
+# startup code, linker script, semihosting, a CMake toolchain file and project, the main.
+TARGET_FILES = {"target_startup.c.j2": "target/startup.c",
+                "target_semihosting.c.j2": "target/semihosting.c",
+                "target_semihosting.h.j2": "target/semihosting.h",
+                "target.ld.j2": "target/target.ld",
+                "target_toolchain.cmake.j2": "target/arm-none-eabi.cmake",
+                "target_CMakeLists.txt.j2": "target/CMakeLists.txt",
+                "target_baremetal.c.j2": "target/{robot}_baremetal.c"}
+
+
 def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env,
                     base: dict) -> tuple[dict[str, bytes], dict]:
     """The firmware files of one robot as bytes, and the context emit.py renders with."""
@@ -431,9 +478,11 @@ def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env,
         math_header = context["files"]["float_math"]
         files[math_header] = env.get_template("firmware_float_math.h.j2").render(
             **context, libm=[(f, _LIBM_ARITY.get(f, 1)) for f in LIBM_NAMES]).encode()
-        files.update(casadi_sources(f"{name}_controller{FLOAT_SUFFIX}", single,
-                                    real=REAL_SINGLE, include_math=False,
-                                    includes=(math_header,)))
+        unit = f"{name}_controller{FLOAT_SUFFIX}"
+        kernel = casadi_sources(unit, single, real=REAL_SINGLE, include_math=False,
+                                includes=(math_header,))
+        kernel[f"{unit}.c"] = without_null_tests(kernel[f"{unit}.c"].decode()).encode()
+        files.update(kernel)
     for template, target in (("firmware_cso.h.j2", context["files"]["header"]),
                              ("firmware_cso.c.j2", context["files"]["source"])):
         files[target] = env.get_template(template).render(**context).encode()
@@ -444,6 +493,10 @@ def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env,
         context["demo"] = demo
         files[demo["file"]] = env.get_template("firmware_demo.c.j2").render(
             **context, **demo).encode()
+        if single is not None:
+            for template, target in TARGET_FILES.items():
+                files[target.format(robot=name)] = env.get_template(template).render(
+                    **context, **demo).encode()
     return files, context
 
 
@@ -461,4 +514,6 @@ def manifest_section(context: dict) -> dict:
                                 for k, v in kernel.items()}
                     for precision, kernel in context["kernels"].items()},
         "demo": context["demo"]["file"] if context["demo"] else None,
+        "baremetal": (f"target/{context['robot']}_baremetal.c"
+                      if context["demo"] and context["single"] else None),
     }
