@@ -156,11 +156,20 @@ def _context(desc: RobotDescription) -> dict:
         })
     return {
         "desc": desc, "joints": joints, "base_link": BASE_LINK, "tool_link": TOOL_LINK,
-        "tool_site": TOOL_SITE,
+        "tool_site": TOOL_SITE, "task_toml": _task_toml(desc.task),
         "gravity": tuple(desc.gravity * d for d in desc.gravity_direction),
         "timestep": MJCF_TIMESTEP, "solref": SOLREF_FRICTION, "solimp": SOLIMP_FRICTION,
         "radius": max(0.005, 0.03 * reach),
     }
+
+
+def _task_toml(task: str) -> str:
+    """The task as TOML: a kind's name, or the list of coordinate names (derive.task)."""
+    from .task import TASK_KINDS
+
+    if task in TASK_KINDS:
+        return json.dumps(task)
+    return "[" + ", ".join(json.dumps(name) for name in task.split(",")) + "]"
 
 
 def urdf_text(desc: RobotDescription) -> str:

@@ -166,3 +166,36 @@ def test_simulate_animates_and_compares_both_plants(tmp_path):
                               "--variant", "nonesuch"], cwd=ROOT, capture_output=True,
                              text=True, timeout=120)
     assert refused.returncode == 2 and "variants: observer, observer_mujoco" in refused.stderr
+
+
+def test_a_task_by_coordinate_names_draws_its_position_coordinates(tmp_path):
+    """Task (px, pz, q:c): the drawn tool point is the chain's, its px and pz are f(q)'s;
+    the desired point takes x_d for px, pz and the actual py (no py in the task)."""
+    from generated_robots import artifacts_root
+    from test_export import COMPOUND_URDF
+
+    import derive
+    from cso_codegen import load_robot
+
+    (tmp_path / "tilted.urdf").write_text(COMPOUND_URDF)
+    (tmp_path / "tilted.toml").write_text(
+        '[robot]\nname = "tilted"\ntitle = "tilted"\nchain = "urdf"\nurdf = "tilted.urdf"\n'
+        'tool_link = "tip"\ntask = ["px", "pz", "q:c"]\ngravity = 9.81\n'
+        'gravity_direction = [0, 0, -1]\n')
+    desc = derive.load_description(tmp_path / "tilted.toml")
+    robot = load_robot("tilted", backend="serialized", root=artifacts_root(desc))
+    t, q, x_d = _motion(robot, seconds=0.3)
+    anim = ArmAnimation(robot, t, q, x_d, fps=10, magnify=4.0)
+    try:
+        assert not anim.planar and len(anim.frames) == 4
+        for k, i in enumerate(anim.frames):
+            anim.draw(k)
+            tool = anim.drawn_tool_point()
+            x = robot.fk(q[i])
+            np.testing.assert_allclose(tool[[0, 2]], x[:2], atol=1e-12)
+            end = np.array(anim.trace.get_data_3d())[:, -1]
+            np.testing.assert_allclose(end[[0, 2]], x_d[i, :2] + 4.0 * (x[:2] - x_d[i, :2]),
+                                       atol=1e-12)
+            assert end[1] == tool[1]  # py: not a task coordinate, no error to magnify
+    finally:
+        anim.close()

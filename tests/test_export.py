@@ -305,3 +305,15 @@ def test_a_continuous_joint_is_exported_without_limits(tmp_path):
     d1, _ = _through_urdf(desc, tmp_path / "1")
     d2, _ = _through_urdf(d1, tmp_path / "2")
     assert _strip(d1) == _strip(d2) and d1.joints[0].type == "continuous"
+
+
+def test_a_task_chosen_by_coordinate_names_survives_the_round_trip(tmp_path):
+    (tmp_path / "tilted.urdf").write_text(COMPOUND_URDF)
+    (tmp_path / "tilted.toml").write_text(
+        '[robot]\nname = "tilted"\ntitle = "tilted"\nchain = "urdf"\nurdf = "tilted.urdf"\n'
+        'tool_link = "tip"\ntask = ["px", "pz", "q:c"]\ngravity = 9.81\n'
+        'gravity_direction = [0, 0, -1]\n')
+    d0 = derive.load_description(tmp_path / "tilted.toml")
+    d1, _ = _through_urdf(d0, tmp_path / "1")
+    d2, _ = _through_urdf(d1, tmp_path / "2")
+    assert d0.task == d1.task == "px,pz,q:c" and _strip(d1) == _strip(d2)

@@ -145,18 +145,19 @@ class ArmAnimation:
 
         self.robot, self.chain = robot, load_chain(robot)
         self.t, self.q = np.asarray(t, float), np.asarray(q, float)
-        self.planar = robot.manifest["task"].startswith("planar")
         self.frames = frame_samples(self.t, fps, speed)
         self.fps, self.dpi, self.magnify = fps, dpi, float(magnify)
         dt = (self.t[-1] - self.t[0]) / max(len(self.t) - 1, 1)
         self.tail = len(self.t) if tail is None else max(1, int(round(tail / dt)))
-        dims = 2 if self.planar else 3
-        x_d = np.asarray(x_d, float)[:, :dims]
-        x = robot.fk.batch(self.q)[:, :dims]
-        self.desired, self.actual = x_d, x_d + self.magnify * (x - x_d)
         self.points = np.stack([self.chain.points(self.q[k]) for k in self.frames])
+        self.desired, self.actual = self._tool_paths(np.asarray(x_d, float))
+        names = [c["name"] for c in robot.manifest.get("task_coordinates", [])]
+        self.planar = "pz" not in names and bool(np.all(np.abs(self.points[..., 2]) < 1e-9))
+        if self.planar:
+            self.desired, self.actual = self.desired[:, :2], self.actual[:, :2]
+        x_d = self.desired[::self.TRACE_STRIDE]
         label = "actual" if self.magnify == 1.0 else f"actual, error ×{self.magnify:g}"
-        path = x_d[::self.TRACE_STRIDE]
+        path = x_d
         if self.planar:
             self.fig, (ax, zoom) = plt.subplots(1, 2, figsize=(8.0, 4.0), dpi=dpi,
                                                 layout="constrained")
@@ -197,10 +198,28 @@ class ArmAnimation:
         self.clock = self.fig.suptitle(title, fontsize=9)
         self._reach = float(np.max(np.linalg.norm(self.points, axis=2)))
 
+    def _tool_paths(self, x_d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Desired and drawn (magnified) tool point, (N, 3), at the samples the trace and
+        the frames show (NaN elsewhere). The tool point is the chain's; the desired one
+        takes x_d for the task's position coordinates (px, py, pz by name) and the
+        actual value for an axis the task does not hold."""
+        count = len(self.t)
+        shown = np.union1d(np.arange(0, count, self.TRACE_STRIDE), self.frames)
+        tool = np.stack([self.chain.points(self.q[i])[-1] for i in shown])
+        desired = tool.copy()
+        names = [c["name"] for c in self.robot.manifest.get("task_coordinates", [])]
+        for axis, name in enumerate(("px", "py", "pz")):
+            if name in names:
+                desired[:, axis] = x_d[shown, names.index(name)]
+        full_desired, full_actual = np.full((count, 3), np.nan), np.full((count, 3), np.nan)
+        full_desired[shown] = desired
+        full_actual[shown] = desired + self.magnify * (tool - desired)
+        return full_desired, full_actual
+
     @staticmethod
     def _limits(ax, cloud: np.ndarray, margin: float) -> None:
         """Equal ranges on every axis around ``cloud``, ``margin`` m and 10 % more."""
-        lo, hi = cloud.min(axis=0), cloud.max(axis=0)
+        lo, hi = np.nanmin(cloud, axis=0), np.nanmax(cloud, axis=0)
         centre, half = (lo + hi) / 2, 0.55 * float(np.max(hi - lo)) + margin
         for setter, c in zip((ax.set_xlim, ax.set_ylim, getattr(ax, "set_zlim", None)),
                              centre):
@@ -210,8 +229,9 @@ class ArmAnimation:
         """Show frame ``k`` (sample ``frames[k]``); returns the artists."""
         i = int(self.frames[k])
         points = self.points[k]
-        first = max(0, i - self.tail)
-        trace = np.vstack([self.actual[first:i + 1:self.TRACE_STRIDE], self.actual[i:i + 1]])
+        stride = self.TRACE_STRIDE
+        first = -(-max(0, i - self.tail) // stride) * stride  # on the trace's grid
+        trace = np.vstack([self.actual[first:i + 1:stride], self.actual[i:i + 1]])
         if self.planar:
             self.arm.set_data(points[:, 0], points[:, 1])
             self.tool.set_data(points[-1:, 0], points[-1:, 1])
