@@ -242,10 +242,6 @@ def main(argv: list[str] | None = None) -> int:
     from .loader import load_robot
     from .plant import Plant
 
-    if args.plant != "native" and args.engine == "compiled":
-        sys.stderr.write("error: --engine compiled closes the loop on the native plant "
-                         "only; use --engine python with --plant mujoco/both\n")
-        return EXIT_BAD_INPUT
     threshold = args.preflight_threshold
     if not (math.isfinite(threshold) and 0.0 <= threshold < 1.0):
         sys.stderr.write(f"error: --preflight-threshold: must be a number in [0, 1), got "
@@ -254,6 +250,10 @@ def main(argv: list[str] | None = None) -> int:
     problem = _check_out(args.out)
     if problem:
         sys.stderr.write(f"error: {problem}\n")
+        return EXIT_BAD_INPUT
+    if args.plant != "native" and args.engine == "compiled":
+        sys.stderr.write("error: --engine compiled closes the loop on the native plant "
+                         "only; use --engine python with --plant mujoco/both\n")
         return EXIT_BAD_INPUT
     try:
         if args.experiment is None:
