@@ -121,16 +121,25 @@ def body_inertia(desc: RobotDescription, joint: Joint) -> tuple[float, ...]:
     return ixx, iyy, izz, ixy, ixz, iyz
 
 
-def _check_names(desc: RobotDescription) -> None:
-    links = {BASE_LINK, TOOL_LINK}
-    for i, joint in enumerate(desc.joints):
-        link = f"{joint.name}_link"
-        if link in links or joint.name in (f"{TOOL_LINK}_mount",):
-            raise DescriptionError(desc.path, f"joints[{i}].name",
-                                   f"{joint.name!r} collides with a name the export uses "
-                                   f"({BASE_LINK}, {TOOL_LINK}, {TOOL_LINK}_mount, "
-                                   "<joint>_link)")
-        links.add(link)
+def _unique(wanted: str, taken: set[str]) -> str:
+    """``wanted``, or ``wanted_2``, ``wanted_3`` … the first name not in ``taken``."""
+    name, k = wanted, 1
+    while name in taken:
+        k += 1
+        name = f"{wanted}_{k}"
+    taken.add(name)
+    return name
+
+
+def link_names(desc: RobotDescription) -> dict:
+    """Names of the exported links and the tool's fixed joint: ``<joint>_link`` per
+    joint, ``base_link``, ``tool0`` and ``tool0_mount``, each with a suffix where a
+    joint's name would make two of them equal (a joint named ``base``, ``tool0_mount``)."""
+    links: set[str] = set()
+    bodies = [_unique(f"{joint.name}_link", links) for joint in desc.joints]
+    base, tool = _unique(BASE_LINK, links), _unique(TOOL_LINK, links)
+    mount = _unique(f"{TOOL_LINK}_mount", {joint.name for joint in desc.joints})
+    return {"base": base, "tool": tool, "mount": mount, "bodies": bodies}
 
 
 def _segments(desc: RobotDescription) -> list[tuple[float, float, float]]:
@@ -140,13 +149,13 @@ def _segments(desc: RobotDescription) -> list[tuple[float, float, float]]:
 
 
 def _context(desc: RobotDescription) -> dict:
-    _check_names(desc)
+    names = link_names(desc)
     reach = sum(math.sqrt(sum(v * v for v in j.origin_xyz)) for j in desc.joints)
     reach += math.sqrt(sum(v * v for v in desc.tool_xyz))
     joints = []
-    for joint, end in zip(desc.joints, _segments(desc)):
+    for joint, end, link in zip(desc.joints, _segments(desc), names["bodies"]):
         joints.append({
-            "j": joint, "link": f"{joint.name}_link",
+            "j": joint, "link": link,
             "inertia": body_inertia(desc, joint),
             "limited": math.isfinite(joint.lower) and math.isfinite(joint.upper),
             "urdf_type": joint.type,
@@ -155,7 +164,8 @@ def _context(desc: RobotDescription) -> dict:
             "segment": end, "segment_length": math.sqrt(sum(v * v for v in end)),
         })
     return {
-        "desc": desc, "joints": joints, "base_link": BASE_LINK, "tool_link": TOOL_LINK,
+        "desc": desc, "joints": joints, "base_link": names["base"],
+        "tool_link": names["tool"], "tool_mount": names["mount"],
         "tool_site": TOOL_SITE, "task_toml": _task_toml(desc.task),
         "gravity": tuple(desc.gravity * d for d in desc.gravity_direction),
         "timestep": MJCF_TIMESTEP, "solref": SOLREF_FRICTION, "solimp": SOLIMP_FRICTION,

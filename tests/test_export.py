@@ -31,10 +31,10 @@ from derive.export import (
     MJCF_TIMESTEP,
     SOLIMP_FRICTION,
     SOLREF_FRICTION,
-    TOOL_LINK,
     TOOL_SITE,
     export_files,
     export_names,
+    link_names,
     mjcf_text,
 )
 
@@ -147,7 +147,7 @@ def pinocchio_model(urdf: Path, desc):
     model.armature = np.array([j.rotor_inertia for j in desc.joints])
     model.gravity = pin.Motion(desc.gravity * np.array(desc.gravity_direction, float),
                                np.zeros(3))
-    return model, model.createData(), model.getFrameId(TOOL_LINK)
+    return model, model.createData(), model.getFrameId(link_names(desc)["tool"])
 
 
 def test_pinocchio_on_the_urdf_matches_the_generated_functions(shipped):
@@ -317,3 +317,19 @@ def test_a_task_chosen_by_coordinate_names_survives_the_round_trip(tmp_path):
     d1, _ = _through_urdf(d0, tmp_path / "1")
     d2, _ = _through_urdf(d1, tmp_path / "2")
     assert d0.task == d1.task == "px,pz,q:c" and _strip(d1) == _strip(d2)
+
+
+def test_joint_names_that_collide_with_exported_names_get_a_suffix(tmp_path):
+    """A joint named ``base`` (link ``base_link``) or ``tool0_mount``: every exported name
+    stays unique, and the round trip still holds."""
+    text = (COMPOUND_URDF.replace('name="a"', 'name="base"').replace('"b"', '"tool0_mount"')
+            .replace('name="c"', 'name="tool0"'))
+    (tmp_path / "tilted.urdf").write_text(text)
+    desc = derive.load_description(tmp_path / "tilted.urdf")
+    names = link_names(desc)
+    assert names == {"base": "base_link_2", "tool": "tool0", "mount": "tool0_mount_2",
+                     "bodies": ["base_link", "tool0_mount_link", "tool0_link"]}
+    d1, _ = _through_urdf(desc, tmp_path / "1")
+    d2, _ = _through_urdf(d1, tmp_path / "2")
+    assert _strip(d1) == _strip(d2) and d1.tool_link == "tool0"
+    mujoco_model(mjcf_text(desc))  # MuJoCo accepts the names
