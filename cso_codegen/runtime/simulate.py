@@ -332,7 +332,16 @@ def main(argv: list[str] | None = None) -> int:
         from .mujoco_plant import run_on_mujoco
 
         t0 = time.perf_counter()
-        results.append(run_on_mujoco(experiment, variants[0], robot, gains))
+        try:
+            result = run_on_mujoco(experiment, variants[0], robot, gains)
+        except ControlObserverError as exc:
+            sys.stderr.write(f"error: observer_mujoco: diverged: {exc}; nothing written\n")
+            return EXIT_DIVERGED
+        diverged = divergence(result)
+        if diverged:
+            sys.stderr.write(f"error: {diverged}; nothing written\n")
+            return EXIT_DIVERGED
+        results.append(result)
         say(f"{results[-1].variant.name:<28s} {variants[0].label} [MuJoCo plant]: "
             f"{time.perf_counter() - t0:5.2f} s")
 
