@@ -332,8 +332,13 @@ def test_tests_share_one_compile_cache():
 def test_simulate_without_a_working_compiler(tmp_path, monkeypatch, capsys, fresh_notices):
     """CC=false: the robot falls back to serialized, the Python loop runs; the compiled
     loop cannot be built and says so (exit 2), without a traceback."""
+    from cso_codegen.runtime import closed_loop, plant
     from cso_codegen.runtime.simulate import main
 
+    # A loop another test compiled earlier in this process would be reused (the memo is
+    # per process and structure, not per $CC): start from none.
+    monkeypatch.setattr(closed_loop, "_LOOPS", {})
+    monkeypatch.setattr(plant, "_COMPILED", {})
     monkeypatch.setenv("CC", "false")
     monkeypatch.setenv("CSO_CACHE_DIR", str(tmp_path / "cache"))
     status = main(["--engine", "compiled", "--skip-preflight", "--out", str(tmp_path / "o")])
