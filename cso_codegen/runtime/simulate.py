@@ -30,6 +30,7 @@ import shutil
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -232,29 +233,32 @@ def _default_experiment_file(robot: str | None, out: Path, say) -> Path:
     return path
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    start = time.perf_counter()
+class _Stop(Exception):
+    """End `main` with ``code``; ``message`` (if any) goes to stderr as ``error: …``."""
 
-    def say(text: str) -> None:
-        print(f"[{time.perf_counter() - start:6.2f} s] {text}", flush=True)
+    def __init__(self, code: int, message: str | None = None):
+        super().__init__(message)
+        self.code, self.message = code, message
 
-    from .loader import load_robot
-    from .plant import Plant
 
+def _check_arguments(args) -> None:
+    """The command line's own rules, before anything is loaded."""
     threshold = args.preflight_threshold
     if not (math.isfinite(threshold) and 0.0 <= threshold < 1.0):
-        sys.stderr.write(f"error: --preflight-threshold: must be a number in [0, 1), got "
-                         f"{threshold!r}\n")
-        return EXIT_BAD_INPUT
+        raise _Stop(EXIT_BAD_INPUT, f"--preflight-threshold: must be a number in [0, 1), "
+                                    f"got {threshold!r}")
     problem = _check_out(args.out)
     if problem:
-        sys.stderr.write(f"error: {problem}\n")
-        return EXIT_BAD_INPUT
+        raise _Stop(EXIT_BAD_INPUT, problem)
     if args.plant != "native" and args.engine == "compiled":
-        sys.stderr.write("error: --engine compiled closes the loop on the native plant "
-                         "only; use --engine python with --plant mujoco/both\n")
-        return EXIT_BAD_INPUT
+        raise _Stop(EXIT_BAD_INPUT, "--engine compiled closes the loop on the native plant "
+                                    "only; use --engine python with --plant mujoco/both")
+
+
+def _load_inputs(args, say):
+    """(experiment, gains, robot), each checked against the others; bad input: exit 2."""
+    from .loader import load_robot
+
     try:
         if args.experiment is None:
             args.experiment = _default_experiment_file(args.robot, args.out, say)
@@ -274,58 +278,75 @@ def main(argv: list[str] | None = None) -> int:
 
             require_mujoco(robot)
     except (ExperimentError, GainsError, ArtifactError, DefaultExperimentError) as exc:
-        sys.stderr.write(f"error: {exc}\n")
-        return EXIT_BAD_INPUT
-    say(f"robot {robot.name} ({robot.backend}), gains {gains.source}, "
-        f"{experiment.samples} samples of {experiment.sample_period * 1e3:g} ms")
-    if not args.skip_preflight:
-        from .preflight import check_trajectory
+        raise _Stop(EXIT_BAD_INPUT, str(exc)) from None
+    return experiment, gains, robot
 
-        t_check = np.linspace(0.0, experiment.duration, 321)
-        report = check_trajectory(robot, (t_check, experiment.trajectory.sample(t_check)[0]),
-                                  threshold, q_guess=experiment.joint_guess)
-        say(f"pre-flight (Remark 1): {report.message}")
-        if not report.ok:
-            return EXIT_REFUSED
 
+def _preflight(args, experiment, robot, say) -> None:
+    """Remark 1: refuse (exit 1) if x_d(t) comes too close to a singularity."""
+    if args.skip_preflight:
+        return
+    from .preflight import check_trajectory
+
+    t_check = np.linspace(0.0, experiment.duration, 321)
+    report = check_trajectory(robot, (t_check, experiment.trajectory.sample(t_check)[0]),
+                              args.preflight_threshold, q_guess=experiment.joint_guess)
+    say(f"pre-flight (Remark 1): {report.message}")
+    if not report.ok:
+        raise _Stop(EXIT_REFUSED)
+
+
+def _make_plant(args, experiment, robot, python_loop: list[bool]):
+    """The plant of every variant (the compiled loop takes only its graph)."""
+    if args.plant == "mujoco":
+        from .mujoco_plant import MujocoPlant
+
+        return MujocoPlant(robot, coulomb=experiment.coulomb, dt=experiment.sample_period,
+                           quantize=experiment.quantize)
+    from .plant import Plant
+
+    # The compiled loop takes only the plant's graph: no compiled sample map needed.
+    return Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps,
+                 dt=experiment.sample_period, quantize=experiment.quantize,
+                 backend="auto" if any(python_loop) else "vm")
+
+
+def _checked(result):
+    """``result``, or exit 3 if one of its series went non-finite."""
+    diverged = divergence(result)
+    if diverged:
+        raise _Stop(EXIT_DIVERGED, f"{diverged}; nothing written")
+    return result
+
+
+def _run_variant(experiment, variant, in_python: bool, robot, gains, plant):
+    """One variant on the Python or the compiled loop; divergence: exit 3."""
+    if in_python:
+        run = run_experiment
+    else:
+        from .closed_loop import run_closed_loop as run
+    try:
+        result = run(experiment, variant, robot=robot, gains=gains, plant=plant)
+    except ControlObserverError as exc:
+        raise _Stop(EXIT_DIVERGED, f"{variant.name}: diverged: {exc}; nothing written"
+                    ) from None
+    except ArtifactError as exc:  # e.g. the compiled loop cannot be built here
+        raise _Stop(EXIT_BAD_INPUT, f"{variant.name}: {exc}\n(--engine python needs no "
+                                    f"compiler); nothing written") from None
+    return _checked(result)
+
+
+def _run_variants(args, experiment, robot, gains, say):
+    """(results, plant): every variant, then with ``--plant both`` the first on MuJoCo."""
     variants = (compare_variants(experiment.observer_start) if args.compare else
                 (Variant("observer", observer_start=experiment.observer_start),))
     compiled = args.engine == "compiled"
     python_loop = [not (compiled and v.controller == "observer") for v in variants]
-    # The compiled loop takes only the plant's graph: no compiled sample map needed.
-    if args.plant == "mujoco":
-        from .mujoco_plant import MujocoPlant
-
-        plant = MujocoPlant(robot, coulomb=experiment.coulomb, dt=experiment.sample_period,
-                            quantize=experiment.quantize)
-    else:
-        plant = Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps,
-                      dt=experiment.sample_period, quantize=experiment.quantize,
-                      backend="auto" if any(python_loop) else "vm")
+    plant = _make_plant(args, experiment, robot, python_loop)
     results = []
     for variant, in_python in zip(variants, python_loop):
         t0 = time.perf_counter()
-        try:
-            if in_python:
-                result = run_experiment(experiment, variant, robot=robot, gains=gains,
-                                        plant=plant)
-            else:
-                from .closed_loop import run_closed_loop
-
-                result = run_closed_loop(experiment, variant, robot=robot, gains=gains,
-                                         plant=plant)
-        except ControlObserverError as exc:
-            sys.stderr.write(f"error: {variant.name}: diverged: {exc}; nothing written\n")
-            return EXIT_DIVERGED
-        except ArtifactError as exc:  # e.g. the compiled loop cannot be built here
-            sys.stderr.write(f"error: {variant.name}: {exc}\n(--engine python needs no "
-                             f"compiler); nothing written\n")
-            return EXIT_BAD_INPUT
-        diverged = divergence(result)
-        if diverged:
-            sys.stderr.write(f"error: {diverged}; nothing written\n")
-            return EXIT_DIVERGED
-        results.append(result)
+        results.append(_run_variant(experiment, variant, in_python, robot, gains, plant))
         engine = "" if in_python else " [compiled loop]"
         say(f"{variant.name:<28s} {variant.label}{engine}: {time.perf_counter() - t0:5.2f} s")
     if args.plant == "both":
@@ -335,22 +356,22 @@ def main(argv: list[str] | None = None) -> int:
         try:
             result = run_on_mujoco(experiment, variants[0], robot, gains)
         except ControlObserverError as exc:
-            sys.stderr.write(f"error: observer_mujoco: diverged: {exc}; nothing written\n")
-            return EXIT_DIVERGED
-        diverged = divergence(result)
-        if diverged:
-            sys.stderr.write(f"error: {diverged}; nothing written\n")
-            return EXIT_DIVERGED
-        results.append(result)
+            raise _Stop(EXIT_DIVERGED, f"observer_mujoco: diverged: {exc}; nothing written"
+                        ) from None
+        results.append(_checked(result))
         say(f"{results[-1].variant.name:<28s} {variants[0].label} [MuJoCo plant]: "
             f"{time.perf_counter() - t0:5.2f} s")
+    return results, plant
 
+
+def _write(args, results, robot, plant, say) -> None:
+    """Every output file, made in a temporary folder and moved into ``--out`` at the end."""
     say("writing metrics, time series and figures")
     try:
         args.out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        sys.stderr.write(f"error: --out: {args.out}: cannot create it ({exc.strerror})\n")
-        return EXIT_BAD_INPUT
+        raise _Stop(EXIT_BAD_INPUT, f"--out: {args.out}: cannot create it ({exc.strerror})"
+                    ) from None
     with tempfile.TemporaryDirectory(dir=args.out, prefix=".simulate-") as tmp:
         _write_outputs(results, Path(tmp), plant.voltage_limit,
                        args.compare or args.plant == "both", args.engine, args.plant)
@@ -365,6 +386,33 @@ def main(argv: list[str] | None = None) -> int:
                 say(f"animation: {path.name}")
         _move_into(Path(tmp), args.out)
     say(f"wrote metrics.json, timeseries.npz and Figs. 3-5 to {args.out}")
+
+
+def progress_printer(width: int = 6) -> Callable[[str], None]:
+    """``say(text)``: print ``[  1.23 s] text`` (seconds since this call), flushed."""
+    start = time.perf_counter()
+
+    def say(text: str) -> None:
+        print(f"[{time.perf_counter() - start:{width}.2f} s] {text}", flush=True)
+
+    return say
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    say = progress_printer()
+    try:
+        _check_arguments(args)
+        experiment, gains, robot = _load_inputs(args, say)
+        say(f"robot {robot.name} ({robot.backend}), gains {gains.source}, "
+            f"{experiment.samples} samples of {experiment.sample_period * 1e3:g} ms")
+        _preflight(args, experiment, robot, say)
+        results, plant = _run_variants(args, experiment, robot, gains, say)
+        _write(args, results, robot, plant, say)
+    except _Stop as stop:
+        if stop.message is not None:
+            sys.stderr.write(f"error: {stop.message}\n")
+        return stop.code
     print()
     print(metrics_table(results, task_angle_mask(robot.manifest)))
     return 0
