@@ -45,14 +45,13 @@ import numpy as np
 
 from .artifacts import ArtifactError
 from .compiled import CompiledCasadi, compiler
-from .control_observer import ControlObserver
 from .experiment import (
     Experiment,
     ExperimentResult,
     Variant,
     experiment_result,
-    initial_joints,
-    paper_experiment,
+    run_defaults,
+    setup_run,
 )
 from .gains import Gains
 from .plant import Plant, encoder_reading, serialized_function
@@ -275,28 +274,18 @@ class ClosedLoopRun:
 def prepare_closed_loop(experiment: Experiment | None = None, variant: Variant | None = None,
                         *, robot=None, gains: Gains | None = None, plant: Plant | None = None,
                         backend: str = "auto") -> ClosedLoopRun:
-    """Set a run up as `run_experiment` does (q(0) by Newton, plant at rest, controller
-    reset on the first measurement) and build (or fetch) the compiled loop."""
-    from .loader import load_robot
-
-    experiment = experiment or paper_experiment()
-    variant = variant or Variant("observer", observer_start=experiment.observer_start)
+    """Set a run up with `setup_run`, as `run_experiment` does (q(0) by Newton, plant at
+    rest, controller reset on the first measurement), and build (or fetch) the loop."""
+    experiment, variant = run_defaults(experiment, variant)
     if variant.controller != "observer":
         raise ValueError(f"variant {variant.name}: the compiled closed loop runs the "
                          f"observer only; run the {variant.controller} baseline with "
                          f"run_experiment")
-    robot = robot or load_robot(experiment.robot)
-    gains = gains or experiment.gains()
-    T = experiment.sample_period
-    if plant is None:
-        plant = Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps, dt=T,
-                      quantize=experiment.quantize, backend="vm")
-    controller = ControlObserver(robot, gains, T, variant.observer_start, variant.with_sd)
+    setup = setup_run(experiment, variant, robot=robot, gains=gains, plant=plant,
+                      plant_backend="vm")
+    robot, plant, controller = setup.robot, setup.plant, setup.controller
     trajectory: QuinticTrajectory = experiment.trajectory
     start = np.asarray(trajectory.start)
-    q0 = initial_joints(robot, experiment.initial_pose, experiment.joint_guess)
-    plant.reset(q0)
-    controller.reset(plant.measure(), trajectory.sample(0.0))
     loop = closed_loop(robot, plant, backend)
     P = loop.layout.pack(gains=controller.gain_vector, T=controller.dt,
                          plant=plant.parameters, resolution=plant.resolution, start=start,
@@ -304,7 +293,8 @@ def prepare_closed_loop(experiment: Experiment | None = None, variant: Variant |
                          t_final=trajectory.t_final, t_final_sq=trajectory.t_final**2)
     return ClosedLoopRun(experiment, variant, robot, plant, loop,
                          X0=np.concatenate([plant.q, plant.qd, controller.state]),
-                         t=np.arange(experiment.samples + 1) * T, P=P)
+                         t=np.arange(experiment.samples + 1) * experiment.sample_period,
+                         P=P)
 
 
 def run_closed_loop(experiment: Experiment | None = None, variant: Variant | None = None, *,

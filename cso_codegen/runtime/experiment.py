@@ -300,35 +300,63 @@ class ExperimentResult:
     metrics: dict
 
 
-def run_experiment(experiment: Experiment | None = None, variant: Variant | None = None, *,
-                   robot=None, gains: Gains | None = None, plant: Plant | None = None
-                   ) -> ExperimentResult:
-    """Close the loop of ``experiment`` (default: the paper's) with ``variant``."""
+@dataclass(frozen=True)
+class RunSetup:
+    """A run at t = 0, as every engine of the loop starts it: the plant at rest in q(0)
+    (Newton on f(q) = x(0)), the controller reset on the first measurement."""
+
+    experiment: Experiment
+    variant: Variant
+    robot: object
+    gains: Gains
+    plant: Plant
+    controller: ControlObserver | BackwardDifferenceController
+
+
+def run_defaults(experiment: Experiment | None, variant: Variant | None
+                 ) -> tuple[Experiment, Variant]:
+    """``experiment`` (default: the paper's) and ``variant`` (default: the observer)."""
+    experiment = experiment or paper_experiment()
+    return experiment, variant or Variant("observer", observer_start=experiment.observer_start)
+
+
+def setup_run(experiment: Experiment | None = None, variant: Variant | None = None, *,
+              robot=None, gains: Gains | None = None, plant: Plant | None = None,
+              plant_backend: str = "auto") -> RunSetup:
+    """Fill in the defaults (robot, gains, a plant of ``plant_backend``), build the
+    variant's controller and bring plant and controller to t = 0 (`RunSetup`)."""
     from .loader import load_robot
 
-    experiment = experiment or paper_experiment()
-    variant = variant or Variant("observer", observer_start=experiment.observer_start)
+    experiment, variant = run_defaults(experiment, variant)
     robot = robot or load_robot(experiment.robot)
     gains = gains or experiment.gains()
     T = experiment.sample_period
     if plant is None:
         plant = Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps, dt=T,
-                      quantize=experiment.quantize)
+                      quantize=experiment.quantize, backend=plant_backend)
     if variant.controller == "observer":
         controller = ControlObserver(robot, gains, T, variant.observer_start, variant.with_sd)
     else:
         controller = BackwardDifferenceController(robot, gains, T, variant.with_sd)
-
-    n, count = robot.dof, experiment.samples + 1
-    t = np.arange(count) * T
-    x_d, xd_dot, xd_ddot = experiment.trajectory.sample(t)
     q0 = initial_joints(robot, experiment.initial_pose, experiment.joint_guess)
+    plant.reset(q0)
+    controller.reset(plant.measure(), experiment.trajectory.sample(0.0))
+    return RunSetup(experiment, variant, robot, gains, plant, controller)
+
+
+def run_experiment(experiment: Experiment | None = None, variant: Variant | None = None, *,
+                   robot=None, gains: Gains | None = None, plant: Plant | None = None
+                   ) -> ExperimentResult:
+    """Close the loop of ``experiment`` (default: the paper's) with ``variant``."""
+    run = setup_run(experiment, variant, robot=robot, gains=gains, plant=plant)
+    experiment, robot, plant, controller = run.experiment, run.robot, run.plant, run.controller
+    n, count = robot.dof, experiment.samples + 1
+    t = np.arange(count) * experiment.sample_period
+    x_d, xd_dot, xd_ddot = experiment.trajectory.sample(t)
     series = {name: np.empty((count, n)) for name in RECORDED_SERIES}
     conditioning = np.empty(count)
     q_, qd_, qm_, xm_, z_, xhd_, s_, s1_, u_, tj_, tf_ = (series[k] for k in RECORDED_SERIES)
 
-    plant.reset(q0)
-    controller.reset(plant.measure(), (x_d[0], xd_dot[0], xd_ddot[0]))
     times = t.tolist()
     references = list(zip(x_d, xd_dot, xd_ddot))
     last = count - 1
@@ -351,7 +379,7 @@ def run_experiment(experiment: Experiment | None = None, variant: Variant | None
         tf_[k] = plant.tau_friction
 
     series["conditioning"] = conditioning
-    return experiment_result(experiment, variant, robot, plant, series, t,
+    return experiment_result(experiment, run.variant, robot, plant, series, t,
                              (x_d, xd_dot, xd_ddot))
 
 
