@@ -92,3 +92,26 @@ def random_configurations(rng, count: int, dof: int = 3) -> np.ndarray:
     q = rng.uniform(-np.pi, np.pi, size=(count, dof))
     q[:, 1] = rng.choice([-1.0, 1.0], size=count) * rng.uniform(0.3, np.pi - 0.3, size=count)
     return q
+
+
+def planar_experiment_text(duration: float = 0.05, goal: str = "[0.45, 0.35, 45.0]",
+                           t_final: float = 15.0) -> str:
+    """A short a465_planar experiment file (the paper's gains, x(0) and x_d(0))."""
+    from cso_codegen.runtime.gains import PAPER_GAINS
+
+    return f"""[experiment]
+robot = "a465_planar"
+gains = "{PAPER_GAINS.as_posix()}"
+duration = {duration!r}
+sample_period = 0.001
+angle_unit = "deg"
+
+[initial]
+pose = [0.4076, 0.301, -0.5]
+joint_guess = [90.0, -90.0, 0.0]
+
+[trajectory]
+start = [0.406, 0.305, 0.0]
+goal = {goal}
+t_final = {t_final!r}
+"""

@@ -172,17 +172,12 @@ def test_a_task_by_coordinate_names_draws_its_position_coordinates(tmp_path):
     """Task (px, pz, q:c): the drawn tool point is the chain's, its px and pz are f(q)'s;
     the desired point takes x_d for px, pz and the actual py (no py in the task)."""
     from generated_robots import artifacts_root
-    from test_export import COMPOUND_URDF
+    from test_export import write_tilted_task
 
     import derive
     from cso_codegen import load_robot
 
-    (tmp_path / "tilted.urdf").write_text(COMPOUND_URDF)
-    (tmp_path / "tilted.toml").write_text(
-        '[robot]\nname = "tilted"\ntitle = "tilted"\nchain = "urdf"\nurdf = "tilted.urdf"\n'
-        'tool_link = "tip"\ntask = ["px", "pz", "q:c"]\ngravity = 9.81\n'
-        'gravity_direction = [0, 0, -1]\n')
-    desc = derive.load_description(tmp_path / "tilted.toml")
+    desc = derive.load_description(write_tilted_task(tmp_path))
     robot = load_robot("tilted", backend="serialized", root=artifacts_root(desc))
     t, q, x_d = _motion(robot, seconds=0.3)
     anim = ArmAnimation(robot, t, q, x_d, fps=10, magnify=4.0)

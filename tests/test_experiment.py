@@ -27,6 +27,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import planar_experiment_text
 from toolchain import BACKEND
 
 from cso_codegen.runtime.experiment import (
@@ -183,30 +184,12 @@ def test_variants_are_distinct(runs):
 
 # --------------------------------------------------------------------------- files, CLI
 
-GOOD = """[experiment]
-robot = "a465_planar"
-gains = "{gains}"
-duration = 0.05
-sample_period = 0.001
-angle_unit = "deg"
-
-[initial]
-pose = [0.4076, 0.301, -0.5]
-joint_guess = [90.0, -90.0, 0.0]
-
-[trajectory]
-start = [0.406, 0.305, 0.0]
-goal = [0.45, 0.35, 45.0]
-t_final = 15.0
-"""
 
 
 @pytest.fixture
 def experiment_file(tmp_path):
-    from cso_codegen.runtime.gains import PAPER_GAINS
-
     path = tmp_path / "short.toml"
-    path.write_text(GOOD.format(gains=PAPER_GAINS.as_posix()))
+    path.write_text(planar_experiment_text())
     return path
 
 

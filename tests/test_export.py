@@ -233,6 +233,17 @@ COMPOUND_URDF = """<?xml version="1.0"?>
 """
 
 
+def write_tilted_task(folder: Path) -> Path:
+    """``folder``/tilted.toml: COMPOUND_URDF with the task chosen by coordinate names."""
+    (folder / "tilted.urdf").write_text(COMPOUND_URDF)
+    path = folder / "tilted.toml"
+    path.write_text(
+        '[robot]\nname = "tilted"\ntitle = "tilted"\nchain = "urdf"\nurdf = "tilted.urdf"\n'
+        'tool_link = "tip"\ntask = ["px", "pz", "q:c"]\ngravity = 9.81\n'
+        'gravity_direction = [0, 0, -1]\n')
+    return path
+
+
 def test_compound_rotations_and_full_inertia_match_pinocchio_on_the_original(tmp_path):
     """Three non-zero rpy angles per origin (the order of rotations matters), a rotated
     inertial frame and a full tensor: both exports against Pinocchio reading the original."""
@@ -308,12 +319,7 @@ def test_a_continuous_joint_is_exported_without_limits(tmp_path):
 
 
 def test_a_task_chosen_by_coordinate_names_survives_the_round_trip(tmp_path):
-    (tmp_path / "tilted.urdf").write_text(COMPOUND_URDF)
-    (tmp_path / "tilted.toml").write_text(
-        '[robot]\nname = "tilted"\ntitle = "tilted"\nchain = "urdf"\nurdf = "tilted.urdf"\n'
-        'tool_link = "tip"\ntask = ["px", "pz", "q:c"]\ngravity = 9.81\n'
-        'gravity_direction = [0, 0, -1]\n')
-    d0 = derive.load_description(tmp_path / "tilted.toml")
+    d0 = derive.load_description(write_tilted_task(tmp_path))
     d1, _ = _through_urdf(d0, tmp_path / "1")
     d2, _ = _through_urdf(d1, tmp_path / "2")
     assert d0.task == d1.task == "px,pz,q:c" and _strip(d1) == _strip(d2)

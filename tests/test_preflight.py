@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import planar_experiment_text
 from generated_robots import artifacts_root, load_shipped
 
 from cso_codegen.runtime.preflight import (
@@ -176,25 +177,11 @@ def test_the_default_threshold_refuses_what_a_lower_one_accepts(planar, capsys):
 
 
 def test_simulate_refuses_it_at_its_default_threshold(tmp_path, capsys):
-    from cso_codegen.runtime.gains import PAPER_GAINS
     from cso_codegen.runtime.simulate import main as simulate
 
     experiment = tmp_path / "near_singular.toml"
-    experiment.write_text(f"""[experiment]
-robot = "a465_planar"
-gains = "{PAPER_GAINS}"
-duration = 2.0
-sample_period = 0.001
-observer_start = "desired"
-angle_unit = "deg"
-[initial]
-pose = [0.4076, 0.301, -0.5]
-joint_guess = [90.0, -90.0, 0.0]
-[trajectory]
-start = [0.406, 0.305, 0.0]
-goal = [0.6052, 0.35, 0.0]
-t_final = 2.0
-""")
+    experiment.write_text(planar_experiment_text(duration=2.0, goal="[0.6052, 0.35, 0.0]",
+                                                 t_final=2.0))
     out = tmp_path / "sim"
     assert simulate(["--experiment", str(experiment), "--out", str(out)]) == 1
     assert "pre-flight (Remark 1): refused" in capsys.readouterr().out
