@@ -35,6 +35,9 @@ import numpy as np
 from .task import task_angle_mask, wrapping_angles
 
 EXIT_OK, EXIT_REFUSED, EXIT_BAD_INPUT = 0, 1, 2
+# The smallest conditioning of x_d(t) a run accepts by default (Remark 1): the one
+# default of `check-trajectory --threshold` and `simulate --preflight-threshold`.
+DEFAULT_THRESHOLD = 0.02
 
 
 class PreflightError(ValueError):
@@ -247,8 +250,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="unit of the angle coordinates of --start/--goal/--guess")
     parser.add_argument("--guess", type=float, nargs="+",
                         help="joint positions to start the inverse kinematics from")
-    parser.add_argument("--threshold", type=float, default=0.02,
-                        help="smallest acceptable conditioning (default 0.02)")
+    parser.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD,
+                        help=f"smallest acceptable conditioning (default "
+                             f"{DEFAULT_THRESHOLD:g})")
     parser.add_argument("--samples", type=int, default=301,
                         help="number of samples of x_d(t) (default 301)")
     parser.add_argument("--generated", metavar="DIR", default=None,
