@@ -313,6 +313,12 @@ class RunSetup:
     controller: ControlObserver | BackwardDifferenceController
 
 
+def experiment_plant(experiment: Experiment, robot, backend: str = "auto") -> Plant:
+    """The native plant ``experiment`` describes: Coulomb on/off, sub-steps, T, encoder."""
+    return Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps,
+                 dt=experiment.sample_period, quantize=experiment.quantize, backend=backend)
+
+
 def run_defaults(experiment: Experiment | None, variant: Variant | None
                  ) -> tuple[Experiment, Variant]:
     """``experiment`` (default: the paper's) and ``variant`` (default: the observer)."""
@@ -332,8 +338,7 @@ def setup_run(experiment: Experiment | None = None, variant: Variant | None = No
     gains = gains or experiment.gains()
     T = experiment.sample_period
     if plant is None:
-        plant = Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps, dt=T,
-                      quantize=experiment.quantize, backend=plant_backend)
+        plant = experiment_plant(experiment, robot, plant_backend)
     if variant.controller == "observer":
         controller = ControlObserver(robot, gains, T, variant.observer_start, variant.with_sd)
     else:

@@ -189,6 +189,12 @@ PLANTS = ("native", "mujoco", "both")
 MUJOCO_SUFFIX = "_mujoco"
 
 
+def experiment_mujoco_plant(experiment, robot) -> MujocoPlant:
+    """`MujocoPlant` with ``experiment``'s Coulomb switch, sample period and encoder."""
+    return MujocoPlant(robot, coulomb=experiment.coulomb, dt=experiment.sample_period,
+                       quantize=experiment.quantize)
+
+
 def run_on_mujoco(experiment, variant, robot, gains):
     """``variant`` of ``experiment`` closed on `MujocoPlant`; the result's variant is
     renamed ``<name>_mujoco`` (labelled "…, MuJoCo plant") to sit beside the native one."""
@@ -196,9 +202,8 @@ def run_on_mujoco(experiment, variant, robot, gains):
 
     from .experiment import run_experiment
 
-    plant = MujocoPlant(robot, coulomb=experiment.coulomb, dt=experiment.sample_period,
-                        quantize=experiment.quantize)
-    result = run_experiment(experiment, variant, robot=robot, gains=gains, plant=plant)
+    result = run_experiment(experiment, variant, robot=robot, gains=gains,
+                            plant=experiment_mujoco_plant(experiment, robot))
     result.variant = replace(variant, name=variant.name + MUJOCO_SUFFIX)
     return result
 

@@ -44,6 +44,7 @@ from .experiment import (
     ExperimentError,
     Variant,
     compare_variants,
+    experiment_plant,
     initial_joints,
     load_experiment,
     run_experiment,
@@ -301,16 +302,11 @@ def _preflight(args, experiment, robot, say) -> None:
 def _make_plant(args, experiment, robot, python_loop: list[bool]):
     """The plant of every variant (the compiled loop takes only its graph)."""
     if args.plant == "mujoco":
-        from .mujoco_plant import MujocoPlant
+        from .mujoco_plant import experiment_mujoco_plant
 
-        return MujocoPlant(robot, coulomb=experiment.coulomb, dt=experiment.sample_period,
-                           quantize=experiment.quantize)
-    from .plant import Plant
-
+        return experiment_mujoco_plant(experiment, robot)
     # The compiled loop takes only the plant's graph: no compiled sample map needed.
-    return Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps,
-                 dt=experiment.sample_period, quantize=experiment.quantize,
-                 backend="auto" if any(python_loop) else "vm")
+    return experiment_plant(experiment, robot, "auto" if any(python_loop) else "vm")
 
 
 def _checked(result):
