@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 from hypothesis import HealthCheck, given, settings
@@ -63,57 +64,52 @@ EXPERIMENT_KEYS = {
     "metrics": ["settle_time", "position_band", "orientation_band"]}
 
 
-def _folder() -> Path:
+@contextmanager
+def _folder():
+    """A fresh folder holding the paper's gains as gains.toml, removed afterwards."""
     folder = Path(tempfile.mkdtemp(prefix="cso-fuzz-"))
     shutil.copy(PAPER_GAINS, folder / "gains.toml")
-    return folder
+    try:
+        yield folder
+    finally:
+        shutil.rmtree(folder)
+
+
+def _loads_or_fails_by_name(path: Path, load, error) -> None:
+    """``load(path)`` returns, or raises ``error`` with a message starting at the file."""
+    try:
+        load(path)
+    except error as exc:
+        assert str(exc).startswith(str(path))
 
 
 @SETTINGS
 @given(doc=tables(GAIN_KEYS))
 def test_gain_files_load_or_fail_by_name(doc):
-    folder = _folder()
-    try:
+    with _folder() as folder:
         path = folder / "g.toml"
         path.write_text(toml(doc))
-        try:
-            load_gains(path)
-        except GainsError as exc:
-            assert str(exc).startswith(str(path))
-    finally:
-        shutil.rmtree(folder)
+        _loads_or_fails_by_name(path, load_gains, GainsError)
 
 
 @SETTINGS
 @given(doc=tables(EXPERIMENT_KEYS))
 def test_experiment_files_load_or_fail_by_name(doc):
-    folder = _folder()
-    try:
+    with _folder() as folder:
         path = folder / "e.toml"
         path.write_text(toml(doc))
-        try:
-            load_experiment(path)
-        except ExperimentError as exc:
-            assert str(exc).startswith(str(path))
-    finally:
-        shutil.rmtree(folder)
+        _loads_or_fails_by_name(path, load_experiment, ExperimentError)
 
 
 @SETTINGS
 @given(data=st.binary(max_size=200))
 def test_arbitrary_bytes_fail_by_name(data):
-    folder = _folder()
-    try:
+    with _folder() as folder:
         for name, load, error in (("g.toml", load_gains, GainsError),
                                   ("e.toml", load_experiment, ExperimentError)):
             path = folder / name
             path.write_bytes(data)
-            try:
-                load(path)
-            except error as exc:
-                assert str(exc).startswith(str(path))
-    finally:
-        shutil.rmtree(folder)
+            _loads_or_fails_by_name(path, load, error)
 
 
 def _mutations(base: dict):
