@@ -106,6 +106,16 @@ class ParameterLayout:
         return np.concatenate(parts)
 
 
+def controller_sample(cso_law_step: ca.Function, X, t, p: dict, n: int, quantize: bool):
+    """The controller's half of one sample on symbols X = [q; q̇; state], t and the P
+    blocks ``p``: (q_m, (x_d, ẋ_d, ẍ_d), the outputs of ``cso_law_step``)."""
+    q, state = X[:n], X[2 * n:]
+    q_measured = encoder_reading(q, p["resolution"]) if quantize else q
+    references = quintic_reference(t, p["start"], p["delta"], p["t_final"], p["t_final_sq"])
+    return q_measured, references, cso_law_step(q_measured, t, state, *references,
+                                                p["gains"], p["T"])
+
+
 def sample_function(robot, plant: Plant) -> ca.Function:
     """The SX Function of one sample: (X = [q; q̇; state], t, P) -> (X⁺, outputs)."""
     n = robot.dof
@@ -115,13 +125,11 @@ def sample_function(robot, plant: Plant) -> ca.Function:
     X = ca.SX.sym("X", 2 * n + n_state)
     t = ca.SX.sym("t")
     P = ca.SX.sym("P", layout.size)
-    q, qd, state = X[:n], X[n:2 * n], X[2 * n:]
+    q, qd = X[:n], X[n:2 * n]
     p = layout.split(P)
-    q_measured = encoder_reading(q, p["resolution"]) if plant.quantize else q
-    x_d, xd_dot, xd_ddot = quintic_reference(t, p["start"], p["delta"], p["t_final"],
-                                             p["t_final_sq"])
-    tau, state_next, x, z, xhat_dot, s, s1, conditioning = cso_law_step(
-        q_measured, t, state, x_d, xd_dot, xd_ddot, p["gains"], p["T"])
+    q_measured, (x_d, xd_dot, xd_ddot), law = controller_sample(cso_law_step, X, t, p, n,
+                                                                plant.quantize)
+    tau, state_next, x, z, xhat_dot, s, s1, conditioning = law
     x_next, torques = plant.graph(ca.vertcat(q, qd), tau, p["plant"])
     outputs = ca.vertcat(q, qd, q_measured, tau, x, z, xhat_dot, s, s1, conditioning,
                          torques, x_d, xd_dot, xd_ddot)
