@@ -157,46 +157,52 @@ class ArmAnimation:
             self.desired, self.actual = self.desired[:, :2], self.actual[:, :2]
         x_d = self.desired[::self.TRACE_STRIDE]
         label = "actual" if self.magnify == 1.0 else f"actual, error ×{self.magnify:g}"
-        path = x_d
-        if self.planar:
-            self.fig, (ax, zoom) = plt.subplots(1, 2, figsize=(8.0, 4.0), dpi=dpi,
-                                                layout="constrained")
-            for panel in (ax, zoom):
-                panel.set_aspect("equal")
-                panel.plot(*path.T, "--", color="C3", lw=1.0, label="desired $x_d(t)$")
-                panel.set_xlabel("x [m]")
-                panel.grid(alpha=0.3)
-            ax.set_ylabel("y [m]")
-            self.arm, = ax.plot([], [], "-o", color="0.25", lw=3, ms=5, mfc="w")
-            self.tool, = ax.plot([], [], "o", color="C0", ms=5)
-            self.trace, = zoom.plot([], [], "-", color="C0", lw=1.0, label=label)
-            self.tip, = zoom.plot([], [], "o", color="C0", ms=5)
-            self.target, = zoom.plot([], [], "x", color="C3", ms=8, mew=2)
-            self.axes_lines = []
-            self._limits(ax, np.vstack([self.points.reshape(-1, 3)[:, :2], x_d]), 0.05)
-            self._limits(zoom, x_d, 0.005)
-            zoom.set_title("tool", fontsize=9)
-            zoom.legend(loc="upper left", fontsize=8)
-        else:
-            self.fig = plt.figure(figsize=(5.5, 5.0), dpi=dpi, layout="constrained")
-            ax = self.fig.add_subplot(projection="3d")
-            ax.plot(*path.T, "--", color="C3", lw=1.0, label="desired $x_d(t)$")
-            self.trace, = ax.plot([], [], [], "-", color="C0", lw=1.0, label=label)
-            self.arm, = ax.plot([], [], [], "-o", color="0.25", lw=3, ms=4, mfc="w")
-            self.tool, = ax.plot([], [], [], "o", color="C0", ms=5)
-            self.tip = None
-            self.target, = ax.plot([], [], [], "x", color="C3", ms=7)
-            self.axes_lines = [ax.plot([], [], [], "-", color=c, lw=1.5)[0]
-                               for c in ("tab:red", "tab:green", "tab:blue")]
-            ax.set_xlabel("x [m]")
-            ax.set_ylabel("y [m]")
-            ax.set_zlabel("z [m]")
-            self._limits(ax, np.vstack([self.points.reshape(-1, 3), x_d]), 0.05)
-            ax.legend(loc="upper left", fontsize=8)
-        self.ax = ax
+        figure = self._planar_figure if self.planar else self._spatial_figure
+        self.ax = figure(plt, x_d, label, dpi)
         self.title = title
         self.clock = self.fig.suptitle(title, fontsize=9)
         self._reach = float(np.max(np.linalg.norm(self.points, axis=2)))
+
+    def _planar_figure(self, plt, x_d: np.ndarray, label: str, dpi: int):
+        """The arm in its plane and the zoom on the tool; returns the arm's axes."""
+        self.fig, (ax, zoom) = plt.subplots(1, 2, figsize=(8.0, 4.0), dpi=dpi,
+                                            layout="constrained")
+        for panel in (ax, zoom):
+            panel.set_aspect("equal")
+            panel.plot(*x_d.T, "--", color="C3", lw=1.0, label="desired $x_d(t)$")
+            panel.set_xlabel("x [m]")
+            panel.grid(alpha=0.3)
+        ax.set_ylabel("y [m]")
+        self.arm, = ax.plot([], [], "-o", color="0.25", lw=3, ms=5, mfc="w")
+        self.tool, = ax.plot([], [], "o", color="C0", ms=5)
+        self.trace, = zoom.plot([], [], "-", color="C0", lw=1.0, label=label)
+        self.tip, = zoom.plot([], [], "o", color="C0", ms=5)
+        self.target, = zoom.plot([], [], "x", color="C3", ms=8, mew=2)
+        self.axes_lines = []
+        self._limits(ax, np.vstack([self.points.reshape(-1, 3)[:, :2], x_d]), 0.05)
+        self._limits(zoom, x_d, 0.005)
+        zoom.set_title("tool", fontsize=9)
+        zoom.legend(loc="upper left", fontsize=8)
+        return ax
+
+    def _spatial_figure(self, plt, x_d: np.ndarray, label: str, dpi: int):
+        """One 3D panel: arm, tool frame, paths; returns its axes."""
+        self.fig = plt.figure(figsize=(5.5, 5.0), dpi=dpi, layout="constrained")
+        ax = self.fig.add_subplot(projection="3d")
+        ax.plot(*x_d.T, "--", color="C3", lw=1.0, label="desired $x_d(t)$")
+        self.trace, = ax.plot([], [], [], "-", color="C0", lw=1.0, label=label)
+        self.arm, = ax.plot([], [], [], "-o", color="0.25", lw=3, ms=4, mfc="w")
+        self.tool, = ax.plot([], [], [], "o", color="C0", ms=5)
+        self.tip = None
+        self.target, = ax.plot([], [], [], "x", color="C3", ms=7)
+        self.axes_lines = [ax.plot([], [], [], "-", color=c, lw=1.5)[0]
+                           for c in ("tab:red", "tab:green", "tab:blue")]
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_zlabel("z [m]")
+        self._limits(ax, np.vstack([self.points.reshape(-1, 3), x_d]), 0.05)
+        ax.legend(loc="upper left", fontsize=8)
+        return ax
 
     def _tool_paths(self, x_d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Desired and drawn (magnified) tool point, (N, 3), at the samples the trace and
