@@ -35,8 +35,10 @@ DATA = Path(__file__).parent / "data"
 #: the DH arms written for these tests, and wrappers of published URDFs (tests/data/urdf)
 ARMS = {"arm5": DATA / "arm5_dh.toml", "panda_dh": DATA / "panda_dh.toml",
         "panda_augmented": DATA / "urdf" / "panda_augmented.toml",
-        "so100_pose": DATA / "urdf" / "so100_pose.toml"}
-PUBLISHED = ("panda_augmented", "so100_pose")
+        "so100_pose": DATA / "urdf" / "so100_pose.toml",
+        "ur5": DATA / "urdf" / "ur5_robot.urdf", "twodofs": DATA / "urdf" / "twodofs.toml"}
+#: published arms whose default experiment must converge: 7, 5, 6 (bare URDF) and 2 axes
+PUBLISHED = ("panda_augmented", "so100_pose", "ur5", "twodofs")
 
 
 @pytest.fixture(scope="module", params=["arm5", "panda_augmented", "so100_pose"])
