@@ -160,3 +160,25 @@ def test_derive_refuses_a_robot_singular_everywhere(tmp_path):
     assert (f"error: {spec}: joints: the task Jacobian J(q) is singular at all 32 "
             f"configurations sampled inside the joint limits") in result.stderr
     assert "Traceback" not in result.stderr and not out.exists()
+
+
+def test_the_metrics_table_stays_readable_for_absurd_inputs():
+    """Kp = 1e300 gave a finite run (the amplifiers saturate) whose table printed the
+    commanded input as a 300-digit number: large values are printed in 3 digits."""
+    from types import SimpleNamespace
+
+    from cso_codegen.runtime.simulate import metrics_table
+
+    three = [0.001, 0.002, 0.003]
+    metrics = {"tracking_error": {"rms": three, "max_abs_after_settle": three,
+                                  "share_all_inside_band": 0.5},
+               "observation_error": {"max_abs_after_settle": three},
+               "input": {"min": [-3.6e306, -1.0, 0.0], "max": [3.7e306, 1.0, 2.0],
+                         "saturation_count": 48003,
+                         "total_variation_per_second": [1.2e307, 2.5, 3.0]}}
+    row = metrics_table([SimpleNamespace(variant=SimpleNamespace(name="observer"),
+                                         metrics=metrics)],
+                        np.array([False, False, True])).splitlines()[2]
+    assert "-3.6e+306..3.7e+306" in row and "1.2e+307" in row, row
+    assert len(row) < 160, row
+    assert " 2.50   3.00" in row  # ordinary values keep their fixed-point form

@@ -110,10 +110,15 @@ def _mm_deg(values, mask) -> np.ndarray:
     return np.asarray(values, dtype=float) * np.where(mask, 180.0 / np.pi, 1e3)
 
 
+def _cell(x: float, width: int, decimals: int) -> str:
+    """``x`` in fixed point, or in three significant digits once it would not fit."""
+    return f"{x:{width}.{decimals}f}" if abs(x) < 1e4 else f"{x:{width}.3g}"
+
+
 def metrics_table(results, mask: np.ndarray) -> str:
     """One row per variant: the numbers of the paper's claims, in mm, degrees and volts."""
-    def triple(v, fmt="{:6.3f}"):
-        return " ".join(fmt.format(x) for x in v)
+    def triple(v, width=6, decimals=3):
+        return " ".join(_cell(x, width, decimals) for x in v)
 
     width = max(len(r.variant.name) for r in results)
     axes = "[mm mm °]"
@@ -129,8 +134,9 @@ def metrics_table(results, mask: np.ndarray) -> str:
             f"{triple(_mm_deg(te['max_abs_after_settle'], mask)):<20s}  "
             f"{100 * te['share_all_inside_band']:6.1f}%  "
             f"{triple(_mm_deg(oe['max_abs_after_settle'], mask)):<20s}  "
-            f"{min(u['min']):6.2f}..{max(u['max']):5.2f}  {u['saturation_count']:4d}  "
-            f"{triple(u['total_variation_per_second'], '{:6.2f}'):<20s}")
+            f"{_cell(min(u['min']), 6, 2)}..{_cell(max(u['max']), 5, 2)}  "
+            f"{u['saturation_count']:4d}  "
+            f"{triple(u['total_variation_per_second'], 6, 2):<20s}")
     return "\n".join(lines)
 
 
