@@ -153,40 +153,24 @@ def _elements(*vectors: ca.SX) -> list[ca.SX]:
     return [v[i] for v in vectors for i in range(v.numel())]
 
 
-def build_law(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
-    """`<prefix>_cso_law_init`, `_cso_law_step` and `_cso_step_kernel` from f(q), J⁻¹(q)."""
-    n = model.description.dof
-    q = ca.SX.sym("q", n)
-    sin_q, cos_q, decay = ca.SX.sym("sin_q", n), ca.SX.sym("cos_q", n), ca.SX.sym("decay")
-    bindings = {s.symbol: s.value for s in model.symbols.kinematic}
-    bindings.update({model.symbols.q[i]: q[i] for i in range(n)})
-    conv = SxConverter(bindings, trig_basis=model.symbols.q, trig_values=(sin_q, cos_q))
-    tk = task_kinematics(model.kinematics, conv, model.symbolic_derivatives)
-    x, conditioning = tk.x, tk.conditioning
-
-    gains = ca.SX.sym("gains", 5 * n + 3)
-    G = _split_gains(gains, n)
-    gain_inputs = [ca.SX.sym(e["name"], e["size"]) for e in gain_layout(n)]
-    Lx, Lz, Kb, Kg, Kp = G["Lambda_x"], G["Lambda_z"], G["K_beta"], G["K_gamma"], G["Kp"]
-    kd, k, eps = G["k_d"], G["k"], G["sign_eps"]
-    x_d, xd_dot, xd_ddot = (ca.SX.sym(s, n) for s in ("x_d", "xd_dot", "xd_ddot"))
-    trig = ca.vertcat(sin_q, cos_q)
-    trig_of_q = ca.vertcat(ca.sin(q), ca.cos(q))
-
-    # Initialisation: x̂˙_o(0) = −Λ_z z(0) − k_d z(0) ⇒ x̂˙(0) = 0; σ(0) = 0.
-    start = ca.SX.sym("observer_start")
+def _init_state(x: ca.SX, x_d: ca.SX, xd_dot: ca.SX, G: dict[str, ca.SX],
+                start: ca.SX) -> ca.SX:
+    """[x̂(0), x̂˙_o(0), σ(0), s(0)]: x̂˙_o(0) = −Λ_z z(0) − k_d z(0) ⇒ x̂˙(0) = 0; σ(0) = 0."""
+    n = x.numel()
     xhat0 = (1 - start) * x + start * x_d
     z0 = x - xhat0
-    xhat_dot_o0 = -(Lz * z0) - kd * z0
-    s0 = -xd_dot + Lx * (xhat0 - x_d)
-    init_state = ca.substitute(ca.vertcat(xhat0, xhat_dot_o0, ca.DM.zeros(n), s0), trig,
-                               trig_of_q)
-    init = ca.Function(
-        f"{prefix}_cso_law_init", [q, x_d, xd_dot, gains, start], [init_state],
-        ["q", "x_d", "xd_dot", "gains", "observer_start"], ["state"], {"cse": True})
+    xhat_dot_o0 = -(G["Lambda_z"] * z0) - G["k_d"] * z0
+    s0 = -xd_dot + G["Lambda_x"] * (xhat0 - x_d)
+    return ca.vertcat(xhat0, xhat_dot_o0, ca.DM.zeros(n), s0)
 
-    t, T = ca.SX.sym("t"), ca.SX.sym("T")
-    state = ca.SX.sym("state", 4 * n)
+
+def _step_values(x: ca.SX, tk, state: ca.SX, refs: tuple[ca.SX, ca.SX, ca.SX],
+                 G: dict[str, ca.SX], decay: ca.SX, T: ca.SX) -> dict[str, ca.SX]:
+    """One sample of (5)–(18) with s_d = s(0)·decay; ``evolving`` is [x̂, x̂˙_o, σ] at k+1."""
+    n = x.numel()
+    Lx, Lz, Kb, Kg, Kp = G["Lambda_x"], G["Lambda_z"], G["K_beta"], G["K_gamma"], G["Kp"]
+    kd, k, eps = G["k_d"], G["k"], G["sign_eps"]
+    x_d, xd_dot, xd_ddot = refs
     xhat, xhat_dot_o, sigma, s_init = (state[i * n:(i + 1) * n] for i in range(4))
     z = x - xhat                                            # (5)
     Lz_z = Lz * z
@@ -202,25 +186,66 @@ def build_law(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     xhat_ddot_o = xd_ddot - Lx * x_bar_dot - k * s_d + kd * Lz_z  # (8)
     evolving = ca.vertcat(xhat + T * xhat_dot, xhat_dot_o + T * xhat_ddot_o,
                           sigma + T * sigma_dot)
-    outputs = [tau, ca.vertcat(evolving, s_init), x, z, xhat_dot, s, s1, conditioning]
-    names_out = ["tau", "state_next", "x", "z", "xhat_dot", "s", "s1", "conditioning"]
-    step = ca.Function(
-        f"{prefix}_cso_law_step", [q, t, state, x_d, xd_dot, xd_ddot, gains, T],
-        ca.substitute(outputs, [trig, decay], [trig_of_q, ca.exp(-k * t)]),
-        ["q", "t", "state", "x_d", "xd_dot", "xd_ddot", "gains", "T"], names_out,
-        {"cse": True})
+    return {"tau": tau, "state_next": ca.vertcat(evolving, s_init), "x": x, "z": z,
+            "xhat_dot": xhat_dot, "s": s, "s1": s1, "conditioning": tk.conditioning,
+            "evolving": evolving}
 
+
+STEP_OUTPUT_NAMES = ("tau", "state_next", "x", "z", "xhat_dot", "s", "s1", "conditioning")
+
+
+def _kernel_function(name: str, inputs: list[ca.SX], gains: ca.SX, n: int,
+                     values: dict[str, ca.SX], eps: ca.SX) -> ca.Function:
+    """cso_step_kernel: the step graph with the gains as one input per block, the 3n
+    evolving state entries, and the finite probe (module doc)."""
     # Every input but ε reaches τ or the next state through +, −, ×, ÷ or sin/cos, which
     # turn a NaN or ±inf into a non-finite result (∞·0 included); ε only divides, so it
     # is added itself (tests/test_step_kernel.py drives each input non-finite).
-    probe = balanced_sum(_elements(tau, evolving, eps))
-    named = dict(zip(names_out, outputs), state_next=evolving, finite_probe=probe)
-    kernel = ca.Function(
-        f"{prefix}_cso_step_kernel",
-        [q, sin_q, cos_q, decay, state, x_d, xd_dot, xd_ddot, *gain_inputs, T],
-        ca.substitute([named[name] for name in KERNEL_OUTPUTS], [gains],
+    probe = balanced_sum(_elements(values["tau"], values["evolving"], eps))
+    named = dict(values, state_next=values["evolving"], finite_probe=probe)
+    gain_inputs = [ca.SX.sym(e["name"], e["size"]) for e in gain_layout(n)]
+    q, sin_q, cos_q, decay, state, x_d, xd_dot, xd_ddot, T = inputs
+    return ca.Function(
+        name, [q, sin_q, cos_q, decay, state, x_d, xd_dot, xd_ddot, *gain_inputs, T],
+        ca.substitute([named[key] for key in KERNEL_OUTPUTS], [gains],
                       [ca.vertcat(*gain_inputs)]),
         ["q", "sin_q", "cos_q", "decay", "state", "x_d", "xd_dot", "xd_ddot",
          *(e["name"] for e in gain_layout(n)), "T"],
         list(KERNEL_OUTPUTS), {"cse": True})
+
+
+def build_law(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
+    """`<prefix>_cso_law_init`, `_cso_law_step` and `_cso_step_kernel` from f(q), J⁻¹(q)."""
+    n = model.description.dof
+    q = ca.SX.sym("q", n)
+    sin_q, cos_q, decay = ca.SX.sym("sin_q", n), ca.SX.sym("cos_q", n), ca.SX.sym("decay")
+    bindings = {s.symbol: s.value for s in model.symbols.kinematic}
+    bindings.update({model.symbols.q[i]: q[i] for i in range(n)})
+    conv = SxConverter(bindings, trig_basis=model.symbols.q, trig_values=(sin_q, cos_q))
+    tk = task_kinematics(model.kinematics, conv, model.symbolic_derivatives)
+
+    gains = ca.SX.sym("gains", 5 * n + 3)
+    G = _split_gains(gains, n)
+    x_d, xd_dot, xd_ddot = (ca.SX.sym(s, n) for s in ("x_d", "xd_dot", "xd_ddot"))
+    trig = ca.vertcat(sin_q, cos_q)
+    trig_of_q = ca.vertcat(ca.sin(q), ca.cos(q))
+
+    start = ca.SX.sym("observer_start")
+    init = ca.Function(
+        f"{prefix}_cso_law_init", [q, x_d, xd_dot, gains, start],
+        [ca.substitute(_init_state(tk.x, x_d, xd_dot, G, start), trig, trig_of_q)],
+        ["q", "x_d", "xd_dot", "gains", "observer_start"], ["state"], {"cse": True})
+
+    t, T = ca.SX.sym("t"), ca.SX.sym("T")
+    state = ca.SX.sym("state", 4 * n)
+    values = _step_values(tk.x, tk, state, (x_d, xd_dot, xd_ddot), G, decay, T)
+    outputs = [values[name] for name in STEP_OUTPUT_NAMES]
+    step = ca.Function(
+        f"{prefix}_cso_law_step", [q, t, state, x_d, xd_dot, xd_ddot, gains, T],
+        ca.substitute(outputs, [trig, decay], [trig_of_q, ca.exp(-G["k"] * t)]),
+        ["q", "t", "state", "x_d", "xd_dot", "xd_ddot", "gains", "T"],
+        list(STEP_OUTPUT_NAMES), {"cse": True})
+    kernel = _kernel_function(f"{prefix}_cso_step_kernel",
+                              [q, sin_q, cos_q, decay, state, x_d, xd_dot, xd_ddot, T],
+                              gains, n, values, G["sign_eps"])
     return {"cso_law_init": init, "cso_law_step": step, "cso_step_kernel": kernel}
