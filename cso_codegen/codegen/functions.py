@@ -289,9 +289,32 @@ def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     ``jacobian_dot``, ``inertia``, ``coriolis`` and ``gravity`` (code size, and with it
     the C compiler's time, is what limits six axes).
     """
-    sym, kin, dyn = model.symbols, model.kinematics, model.dynamics
     n = model.description.dof
     q, qd, qdd, tau = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd", "tau"))
+    sx_values, D = _spatial_sx_values(model, q, qd, qdd, tau)
+    inputs = {"q": q, "qd": qd, "qdd": qdd, "tau": tau}
+    specs = {spec.name: spec for spec in function_specs(model)}
+
+    def make(spec: FunctionSpec, args, outs) -> ca.Function:
+        return ca.Function(f"{prefix}_{spec.name}", args, [ca.densify(o) for o in outs],
+                           [p.name for p in spec.inputs], [p.name for p in spec.outputs],
+                           {"cse": True})
+
+    functions = {name: make(spec, [inputs[p.name] for p in spec.inputs], sx_values[name])
+                 for name, spec in specs.items() if name in sx_values}
+    mq, mqd = ca.MX.sym("q", n), ca.MX.sym("qd", n)
+    m_in = {"q": mq, "qd": mqd}
+    for name, value in _spatial_wrappers(functions, mq, mqd, D).items():
+        spec = specs[name]
+        functions[name] = make(spec, [m_in[p.name] for p in spec.inputs], [value])
+    return {spec.name: functions[spec.name] for spec in function_specs(model)}
+
+
+def _spatial_sx_values(model: RobotModel, q: ca.SX, qd: ca.SX, qdd: ca.SX, tau: ca.SX
+                       ) -> tuple[dict[str, list[ca.SX]], ca.SX]:
+    """The SX outputs of :func:`_build_spatial`'s functions by name, and the friction D."""
+    sym, kin, dyn = model.symbols, model.kinematics, model.dynamics
+    n = model.description.dof
     bindings: dict = {p.symbol: p.value for p in sym.kinematic + sym.dynamic + sym.theta}
     for i in range(n):
         bindings[sym.q[i]] = q[i]
@@ -319,24 +342,18 @@ def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
         "singularity": [householder_conditioning(geometric, householder_qr(geometric)),
                         representation],
     }
-    inputs = {"q": q, "qd": qd, "qdd": qdd, "tau": tau}
-    specs = {spec.name: spec for spec in function_specs(model)}
+    return sx_values, D
 
-    def make(spec: FunctionSpec, args, outs) -> ca.Function:
-        return ca.Function(f"{prefix}_{spec.name}", args, [ca.densify(o) for o in outs],
-                           [p.name for p in spec.inputs], [p.name for p in spec.outputs],
-                           {"cse": True})
 
-    functions = {name: make(spec, [inputs[p.name] for p in spec.inputs], sx_values[name])
-                 for name, spec in specs.items() if name in sx_values}
-
-    mq, mqd = ca.MX.sym("q", n), ca.MX.sym("qd", n)
-    m_in = {"q": mq, "qd": mqd}
+def _spatial_wrappers(functions: dict[str, ca.Function], mq: ca.MX, mqd: ca.MX, D: ca.SX
+                      ) -> dict[str, ca.MX]:
+    """The MX outputs of :func:`_build_spatial`'s thin wrappers around its SX functions."""
+    n = mq.numel()
     Ji = functions["jacobian_inv"](mq)
     Hm = functions["inertia"](mq)
     Ji_dot = -ca.mtimes([Ji, functions["jacobian_dot"](mq, mqd), Ji])
     Jm = functions["jacobian"](mq)
-    wrapped = {
+    return {
         # n / (|J|_F |J⁻¹|_F), |J⁻¹|_F of the QR's inverse; fmax: NaN (exact singularity) → 0
         "conditioning": ca.fmax(n / ca.sqrt(ca.sumsqr(Jm) * ca.sumsqr(Ji)), 0.0),
         "jacobian_inv_dot": Ji_dot,
@@ -346,10 +363,6 @@ def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
         "task_friction": ca.mtimes([Ji.T, ca.DM(ca.evalf(D)), Ji]),
         "task_gravity": ca.mtimes(Ji.T, functions["gravity"](mq)),
     }
-    for name, value in wrapped.items():
-        spec = specs[name]
-        functions[name] = make(spec, [m_in[p.name] for p in spec.inputs], [value])
-    return {spec.name: functions[spec.name] for spec in function_specs(model)}
 
 
 def build_functions(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
