@@ -140,10 +140,6 @@ def single_precision(fn: ca.Function, name: str, constant=float32_constant) -> c
     work: dict[int, ca.SX] = {}
     made_by: dict[int, int] = {}
     zero = ca.SX(0.0)
-
-    def truth(w: int) -> ca.SX:
-        return work[w] if made_by[w] in _TRUTH_OPS else (work[w] != zero)
-
     for k in range(fn.n_instructions()):
         op = fn.instruction_id(k)
         arg = fn.instruction_input(k)
@@ -153,43 +149,59 @@ def single_precision(fn: ca.Function, name: str, constant=float32_constant) -> c
         elif op == ca.OP_OUTPUT:
             outs[res[0]].nz[res[1]] = work[arg[0]]
             continue
-        elif op == ca.OP_CONST:
-            work[res[0]] = ca.SX(constant(fn.instruction_constant(k)))
-        elif op == ca.OP_NOT:
-            work[res[0]] = work[arg[0]] == zero
-        elif op == ca.OP_AND:
-            work[res[0]] = truth(arg[0]) * truth(arg[1])
-        elif op == ca.OP_OR:
-            work[res[0]] = (truth(arg[0]) + truth(arg[1])) != zero
-        elif op == ca.OP_INV:
-            four = ca.SX(constant(4.0))
-            work[res[0]] = ca.SX.binary(ca.OP_DIV, four, ca.SX.binary(ca.OP_MUL, four,
-                                                                      work[arg[0]]))
-        elif op == ca.OP_TWICE:
-            four = ca.SX(constant(4.0))
-            work[res[0]] = ca.SX.binary(ca.OP_DIV, ca.SX.binary(ca.OP_MUL, four, work[arg[0]]),
-                                        ca.SX(constant(2.0)))
-        elif op == ca.OP_IF_ELSE_ZERO:
-            if made_by[arg[1]] not in _BOUNDED_OPS:
-                raise FirmwareError(
-                    f"{fn.name()}: if_else of a value made by "
-                    f"{_OP_NAMES.get(made_by[arg[1]], made_by[arg[1]])} cannot be "
-                    "rewritten exactly for the float kernel (c ? x : 0 uses a float as a "
-                    "truth value)")
-            work[res[0]] = truth(arg[0]) * work[arg[1]]
-        elif len(arg) == 1:
-            work[res[0]] = ca.SX.unary(op, work[arg[0]])
         else:
-            work[res[0]] = ca.SX.binary(op, work[arg[0]], work[arg[1]])
+            work[res[0]] = _float_node(fn, k, op, arg, work, made_by, constant, zero)
         made_by[res[0]] = op
     single = ca.Function(name, ins, outs, fn.name_in(), fn.name_out(), {"cse": True})
+    _refuse_unclean_ops(fn.name(), single)
+    return single
+
+
+def _float_node(fn: ca.Function, k: int, op: int, arg: list[int], work: dict[int, ca.SX],
+                made_by: dict[int, int], constant, zero: ca.SX) -> ca.SX:
+    """The rebuilt node of instruction ``k`` of ``fn`` (an op other than input/output),
+    from the rebuilt operands ``work``; the rewrites of :func:`single_precision`."""
+
+    def truth(w: int) -> ca.SX:
+        return work[w] if made_by[w] in _TRUTH_OPS else (work[w] != zero)
+
+    if op == ca.OP_CONST:
+        return ca.SX(constant(fn.instruction_constant(k)))
+    if op == ca.OP_NOT:
+        return work[arg[0]] == zero
+    if op == ca.OP_AND:
+        return truth(arg[0]) * truth(arg[1])
+    if op == ca.OP_OR:
+        return (truth(arg[0]) + truth(arg[1])) != zero
+    if op == ca.OP_INV:
+        four = ca.SX(constant(4.0))
+        return ca.SX.binary(ca.OP_DIV, four, ca.SX.binary(ca.OP_MUL, four, work[arg[0]]))
+    if op == ca.OP_TWICE:
+        four = ca.SX(constant(4.0))
+        return ca.SX.binary(ca.OP_DIV, ca.SX.binary(ca.OP_MUL, four, work[arg[0]]),
+                            ca.SX(constant(2.0)))
+    if op == ca.OP_IF_ELSE_ZERO:
+        if made_by[arg[1]] not in _BOUNDED_OPS:
+            raise FirmwareError(
+                f"{fn.name()}: if_else of a value made by "
+                f"{_OP_NAMES.get(made_by[arg[1]], made_by[arg[1]])} cannot be "
+                "rewritten exactly for the float kernel (c ? x : 0 uses a float as a "
+                "truth value)")
+        return truth(arg[0]) * work[arg[1]]
+    if len(arg) == 1:
+        return ca.SX.unary(op, work[arg[0]])
+    return ca.SX.binary(op, work[arg[0]], work[arg[1]])
+
+
+def _refuse_unclean_ops(source: str, single: ca.Function) -> None:
+    """FirmwareError if ``single`` (rebuilt from ``source``) has an op outside
+    _FLOAT_CLEAN_OPS (one the rewrites do not cover, or that SX made again)."""
     bad = sorted({_OP_NAMES.get(op, str(op)) for op in
                   (single.instruction_id(k) for k in range(single.n_instructions()))
                   if op not in _FLOAT_CLEAN_OPS})
     if bad:
-        raise FirmwareError(f"{fn.name()}: ops {', '.join(bad)} print double literals or "
+        raise FirmwareError(f"{source}: ops {', '.join(bad)} print double literals or "
                             "float truth values; no float kernel can be emitted")
-    return single
 
 
 # --- context for the templates -------------------------------------------------------------
