@@ -208,6 +208,7 @@ def _firmware_table(r: dict) -> list[str]:
     guard = r["x86_guard"]["instructions_per_step"]
     lines = [f"firmware step {r['step']} ({r['compiler']} -O2, x86-64); regression guard "
              f"<= {guard} instructions (double)",
+             f"  artifacts: {r.get('artifacts', '?')}",
              f"  {'precision':<10s} {'ns/step':>8s} {'instr/step':>11s}  dominated by"]
     for precision in ("double", "single"):
         m = r.get(precision, {})

@@ -49,19 +49,22 @@ ARM_FLAGS = ("-std=c99", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mf
 _ANNOTATE_LINE = re.compile(r"^\s*([\d,]+)\s+\(\s*[\d.]+%\)\s+(.+?)\s*$")
 
 
-def _artifacts(robot: str, root, workdir: Path) -> Artifacts:
-    """The generated robot; regenerated into ``workdir`` when it has no firmware API yet."""
+def _artifacts(robot: str, root, workdir: Path) -> tuple[Artifacts, str]:
+    """The generated robot and where it comes from (reported in the results): ``root``'s,
+    or regenerated into ``workdir`` when it is not there or has no firmware API yet."""
     try:
         art = find_artifacts(robot, root)
+    except ArtifactError as exc:
+        why = str(exc)
+    else:
         if "firmware" in art.manifest:
-            return art
-    except ArtifactError:
-        pass
+            return art, str(art.folder)
+        why = f"{art.folder} has no firmware API"
     out = workdir / "generated"
     subprocess.run([sys.executable, "-m", "derive", "--robot", robot, "--out", str(out),
                     "--quiet"], check=True, capture_output=True,
                    cwd=Path(__file__).resolve().parents[1])
-    return find_artifacts(robot, out)
+    return find_artifacts(robot, out), f"regenerated in a temporary folder ({why})"
 
 
 def _gains_and_pose(art: Artifacts) -> tuple[dict, list[float]]:
@@ -274,12 +277,13 @@ def target_section(root) -> dict:
     missing = target_m4f.missing_tools()
     if missing:
         return {"skipped": missing}
-    robots = {}
+    robots, sources = {}, {}
     with tempfile.TemporaryDirectory() as tmp_name:
         for robot in TARGET_ROBOTS:
-            robots[robot] = target_figures(_artifacts(robot, root, Path(tmp_name)))
+            art, sources[robot] = _artifacts(robot, root, Path(tmp_name))
+            robots[robot] = target_figures(art)
     return {"machine": "QEMU mps2-an386 (Cortex-M4F), float build",
-            "flags": " ".join(target_m4f.ARM_CFLAGS), "robots": robots,
+            "flags": " ".join(target_m4f.ARM_CFLAGS), "robots": robots, "artifacts": sources,
             "method": "exact: QEMU -singlestep -d exec trace, from the step's first "
                       "instruction until control is back in main; calibrated: SysTick "
                       "under -icount shift=0 (40 instructions a tick, checked against a "
@@ -316,11 +320,11 @@ def run(robot: str = "a465_planar", root=None, steps: int = 20000, repeats: int 
         return {"skipped": "no C compiler"}
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
-        art = _artifacts(robot, root, tmp)
+        art, source = _artifacts(robot, root, tmp)
         harness = tmp / "bench_firmware.c"
         harness.write_text(_harness(art, steps, repeats))
         results = {"robot": art.robot, "compiler": cc, "step": art.manifest["firmware"]["api"]
-                   ["step"], "x86_guard": X86_GUARD}
+                   ["step"], "x86_guard": X86_GUARD, "artifacts": source}
         for precision in ("double", "single"):
             results[precision] = _measure(art, precision, cc, harness, tmp, callgrind_steps)
         results["cortex_m4f"] = _arm_sizes(art, tmp)

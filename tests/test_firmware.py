@@ -673,9 +673,18 @@ def bench_results(gen):
     return run(ROBOT, root=gen, steps=500, repeats=3, callgrind_steps=200, target=False)
 
 
-def test_bench_firmware_reports_time(bench_results):
+def test_bench_firmware_reports_time(bench_results, gen):
     for precision in PRECISIONS:
         assert bench_results[precision]["ns_per_step"] > 0
+    assert Path(bench_results["artifacts"]).resolve() == (gen / ROBOT).resolve()
+
+
+def test_bench_firmware_states_why_it_regenerates(tmp_path):
+    from cso_codegen.bench_firmware import _artifacts
+
+    art, source = _artifacts("two_link_planar", tmp_path / "empty", tmp_path)
+    assert "firmware" in art.manifest and art.folder.is_relative_to(tmp_path)
+    assert source.startswith("regenerated in a temporary folder (") and "empty" in source
 
 
 def test_bench_firmware_counts_instructions_under_callgrind(bench_results):
