@@ -201,6 +201,25 @@ t_final = 2.0
     assert not out.exists()
 
 
+def test_one_default_threshold_for_the_preflight_the_simulation_and_the_c_demo():
+    """cso_codegen/thresholds.py holds it; both CLIs default to it and print it, and the
+    generated demo and bare-metal example refuse a step below it."""
+    from pathlib import Path
+
+    from cso_codegen.runtime import preflight, simulate
+    from cso_codegen.thresholds import SINGULARITY_THRESHOLD
+
+    for parser, option in ((preflight._parser(), "threshold"),
+                           (simulate._parser(), "preflight_threshold")):
+        assert parser.get_default(option) == SINGULARITY_THRESHOLD
+        assert f"default {SINGULARITY_THRESHOLD:g})" in " ".join(parser.format_help().split())
+    folder = Path(__file__).resolve().parents[1] / "generated" / "a465_planar"
+    for source in (folder / "demo" / "a465_planar_demo.c",
+                   folder / "target" / "a465_planar_baremetal.c"):
+        assert (f"gains.min_conditioning = A465_PLANAR_CSO_REAL({SINGULARITY_THRESHOLD!r});"
+                in source.read_text()), source
+
+
 def _inequalities(text: str):
     import re
 

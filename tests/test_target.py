@@ -26,6 +26,7 @@ import pytest
 from test_firmware import ROBOT, build_demo, columns, generated_root, manifest, need, run_demo
 
 from cso_codegen import target_m4f
+from cso_codegen.thresholds import SINGULARITY_THRESHOLD
 
 HOST_BUILDS = (("gcc", "-O0"), ("gcc", "-O2"), ("gcc", "-Os"), ("clang", "-O2"))
 ARM_OPTS = ("-Os", "-O2")
@@ -91,7 +92,7 @@ def paper_replay(demo: np.ndarray, samples: int | None = None, **changes) -> tar
     layout = manifest(generated_root() / ROBOT)["controller"]["gain_layout"]
     q = columns(demo, "q_measured")[:samples]
     fields = dict(q=q.tolist(), gains=[float(v) for v in experiment.gains().vector(3, layout)],
-                  sample_period=experiment.sample_period, min_conditioning=0.05,
+                  sample_period=experiment.sample_period, min_conditioning=SINGULARITY_THRESHOLD,
                   start=list(experiment.trajectory.start), goal=list(experiment.trajectory.goal),
                   t_final=experiment.trajectory.t_final,
                   observer_start=experiment.observer_start)

@@ -51,6 +51,7 @@ import numpy as np
 from derive.model import RobotModel
 from derive.task import task_of
 
+from ..thresholds import SINGULARITY_THRESHOLD
 from .casadi_c import casadi_sources
 from .functions import FunctionSpec
 from .law import GAIN_DOCS, OBSERVER_START, gain_layout, law_specs
@@ -397,6 +398,7 @@ def demo_context(model: RobotModel, functions: dict[str, ca.Function],
             for key in ("pose", "joint_guess", "start", "goal")}
     text.update({key: _c_number(getattr(experiment, key))
                  for key in ("duration", "sample_period", "t_final")})
+    text["min_conditioning"] = _c_number(SINGULARITY_THRESHOLD)  # the pre-flight's default
     return {
         "experiment": experiment,
         "text": text,

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..thresholds import SINGULARITY_THRESHOLD as DEFAULT_THRESHOLD
 from .task import task_angle_mask, wrapping_angles
 
 EXIT_OK, EXIT_REFUSED, EXIT_BAD_INPUT = 0, 1, 2
@@ -247,8 +248,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="unit of the angle coordinates of --start/--goal/--guess")
     parser.add_argument("--guess", type=float, nargs="+",
                         help="joint positions to start the inverse kinematics from")
-    parser.add_argument("--threshold", type=float, default=0.02,
-                        help="smallest acceptable conditioning (default 0.02)")
+    parser.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD,
+                        help="smallest acceptable conditioning (default %(default)g)")
     parser.add_argument("--samples", type=int, default=301,
                         help="number of samples of x_d(t) (default 301)")
     parser.add_argument("--generated", metavar="DIR", default=None,

@@ -50,6 +50,7 @@ from .experiment import (
 )
 from .gains import GainsError, load_gains
 from .mujoco_plant import PLANTS
+from .preflight import DEFAULT_THRESHOLD
 
 EXIT_REFUSED = 1
 EXIT_BAD_INPUT = 2
@@ -79,9 +80,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--observer-start", choices=OBSERVER_STARTS, default=None,
                         help="x̂(0) = x_d(0) ('desired') or x(0) ('measured'); default: "
                              "the experiment file's")
-    parser.add_argument("--preflight-threshold", type=float, default=0.02, metavar="C",
+    parser.add_argument("--preflight-threshold", type=float, default=DEFAULT_THRESHOLD, metavar="C",
                         help="refuse the run if x_d(t) comes closer than this conditioning "
-                             "to a singularity (Remark 1; default 0.02)")
+                             "to a singularity (Remark 1; default %(default)g)")
     parser.add_argument("--skip-preflight", action="store_true",
                         help="run without the singularity pre-flight of x_d(t)")
     parser.add_argument("--engine", choices=ENGINES, default="python",

@@ -296,7 +296,7 @@ int main(int argc, char **argv)
     gains.k = A465_PLANAR_CSO_REAL(0.01);
     gains.sign_eps = A465_PLANAR_CSO_REAL(0.0);
     gains.sample_period = A465_PLANAR_CSO_REAL(0.001);
-    gains.min_conditioning = A465_PLANAR_CSO_REAL(0.05);
+    gains.min_conditioning = A465_PLANAR_CSO_REAL(0.02);
     status = a465_planar_cso_quintic_init(&traj, start, goal, A465_PLANAR_CSO_REAL(15.0));
     if (status != A465_PLANAR_CSO_OK) {
         fprintf(stderr, "quintic_init: %s\n", a465_planar_cso_status_text(status));

@@ -374,7 +374,7 @@ int main(void)
     app.gains.k = A465_PLANAR_CSO_REAL(0.01);
     app.gains.sign_eps = A465_PLANAR_CSO_REAL(0.0);
     app.gains.sample_period = A465_PLANAR_CSO_REAL(0.001);
-    app.gains.min_conditioning = A465_PLANAR_CSO_REAL(0.05);
+    app.gains.min_conditioning = A465_PLANAR_CSO_REAL(0.02);
     if (initial_joints(app.q) != 0) {
         target_puts("no q(0) with f(q(0)) = x(0)\n");
         return 1;
