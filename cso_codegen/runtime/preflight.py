@@ -32,10 +32,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..thresholds import SINGULARITY_THRESHOLD as DEFAULT_THRESHOLD
+from ..thresholds import SINGULARITY_THRESHOLD
 from .task import task_angle_mask, wrapping_angles
 
 EXIT_OK, EXIT_REFUSED, EXIT_BAD_INPUT = 0, 1, 2
+# The smallest conditioning of x_d(t) a run accepts by default (Remark 1): the one
+# default of `check-trajectory --threshold` and `simulate --preflight-threshold`, and
+# the C demo's min_conditioning (cso_codegen/thresholds.py, shared with the codegen side).
+DEFAULT_THRESHOLD = SINGULARITY_THRESHOLD
 
 
 class PreflightError(ValueError):
@@ -249,7 +253,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--guess", type=float, nargs="+",
                         help="joint positions to start the inverse kinematics from")
     parser.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD,
-                        help="smallest acceptable conditioning (default %(default)g)")
+                        help=f"smallest acceptable conditioning (default "
+                             f"{DEFAULT_THRESHOLD:g})")
     parser.add_argument("--samples", type=int, default=301,
                         help="number of samples of x_d(t) (default 301)")
     parser.add_argument("--generated", metavar="DIR", default=None,
