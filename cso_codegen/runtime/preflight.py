@@ -32,12 +32,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..thresholds import SINGULARITY_THRESHOLD
 from .task import task_angle_mask, wrapping_angles
 
 EXIT_OK, EXIT_REFUSED, EXIT_BAD_INPUT = 0, 1, 2
 # The smallest conditioning of x_d(t) a run accepts by default (Remark 1): the one
-# default of `check-trajectory --threshold` and `simulate --preflight-threshold`.
-DEFAULT_THRESHOLD = 0.02
+# default of `check-trajectory --threshold` and `simulate --preflight-threshold`, and
+# the C demo's min_conditioning (cso_codegen/thresholds.py, shared with the codegen side).
+DEFAULT_THRESHOLD = SINGULARITY_THRESHOLD
 
 
 class PreflightError(ValueError):
