@@ -52,6 +52,7 @@ import argparse
 import functools
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -259,10 +260,16 @@ def main(argv: list[str] | None = None) -> int:
     except DescriptionError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    args.out.mkdir(parents=True, exist_ok=True)
-    for name, data in sorted(outputs.items()):
-        (args.out / name).write_bytes(data)
-        print(f"wrote {args.out / name}")
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+        for name, data in sorted(outputs.items()):
+            part = args.out / f".{name}.part"   # each file whole or not at all
+            part.write_bytes(data)
+            os.replace(part, args.out / name)
+            print(f"wrote {args.out / name}")
+    except OSError as exc:
+        print(f"error: --out {args.out}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     return 0
 
 

@@ -294,6 +294,18 @@ def test_export_command_writes_the_format_asked_and_rejects_bad_input(tmp_path):
     assert not (tmp_path / "no").exists()
 
 
+
+def test_export_to_a_folder_that_cannot_be_made_is_exit_2_naming_it(tmp_path, capsys):
+    from derive.export import main
+
+    plain = tmp_path / "a_file"
+    plain.write_text("not a folder\n")
+    for out in (plain, plain / "below"):
+        assert main(["urdf", "--robot", "two_link_planar", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"error: --out {out}: ") and "Traceback" not in err
+    assert plain.read_text() == "not a folder\n"
+
 def test_a_continuous_joint_is_exported_without_limits(tmp_path):
     source = tmp_path / "tilted.urdf"
     source.write_text(COMPOUND_URDF.replace('name="a" type="revolute"',
