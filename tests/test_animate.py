@@ -199,3 +199,14 @@ def test_a_task_by_coordinate_names_draws_its_position_coordinates(tmp_path):
             assert end[1] == tool[1]  # py: not a task coordinate, no error to magnify
     finally:
         anim.close()
+
+
+@pytest.mark.parametrize("content", [b"", b"not an npz\n", b"PK\x03\x04 truncated"])
+def test_a_run_file_that_is_not_an_npz_is_exit_2_naming_it(tmp_path, capsys, content):
+    from cso_codegen.runtime.animate import main
+
+    bad = tmp_path / "timeseries.npz"
+    bad.write_bytes(content)
+    assert main([str(bad), "--robot", "a465_planar"]) == 2
+    err = capsys.readouterr().err
+    assert f"{bad}: not a `simulate --out` timeseries.npz" in err, err

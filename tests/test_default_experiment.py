@@ -111,3 +111,14 @@ def test_start_and_move_leave_the_actuators_room_against_gravity():
                               q_guess=default.q_start)
     assert report.ok
     assert gravity_load(robot, report.q).max() <= MAX_GRAVITY_LOAD
+
+
+def test_init_into_a_folder_that_cannot_be_made_is_exit_2_naming_it(tmp_path, capsys):
+    from cso_codegen.runtime.default_experiment import main
+
+    plain = tmp_path / "a_file"
+    plain.write_text("not a folder\n")
+    assert main(["init", "--robot", "a465_planar", "--out", str(plain)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: --out {plain}: ") and "Traceback" not in err
+    assert plain.read_text() == "not a folder\n"

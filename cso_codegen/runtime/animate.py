@@ -26,6 +26,7 @@ import json
 import sys
 import time
 import xml.etree.ElementTree as ET
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -341,10 +342,16 @@ def read_run(run: Path, variant: str) -> tuple[dict[str, np.ndarray], str | None
     if not npz.is_file():
         raise ArtifactError(f"{npz}: no such file (a `simulate --out` folder or its "
                             "timeseries.npz)")
-    with np.load(npz) as data:
-        series = {key.split("/", 1)[1]: data[key] for key in data.files
-                  if key.startswith(variant + "/")}
-        variants = sorted({key.split("/", 1)[0] for key in data.files})
+    try:
+        data = np.load(npz)
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ValueError("a single array, not an archive")
+        with data:
+            series = {key.split("/", 1)[1]: data[key] for key in data.files
+                      if key.startswith(variant + "/")}
+            variants = sorted({key.split("/", 1)[0] for key in data.files})
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise ArtifactError(f"{npz}: not a `simulate --out` timeseries.npz ({exc})") from None
     missing = [k for k in ("t", "q", "x_d") if k not in series]
     if missing:
         raise ArtifactError(f"{npz}: variant {variant!r} has no {', '.join(missing)} "

@@ -238,6 +238,9 @@ def main(argv: list[str] | None = None) -> int:
     except (ArtifactError, DefaultExperimentError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(f"error: --out {args.out}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     print(f"wrote {paths[0]} and {paths[1]}")
     print(paths[0].read_text().split("\n\n")[0])
     return 0
