@@ -161,6 +161,20 @@ def test_sweep_bad_input_exits_2(argv, needle, capsys, tmp_path):
     assert not (tmp_path / "runs.csv").exists()
 
 
+
+def test_an_out_that_is_a_file_is_exit_2_before_any_run(tmp_path, capsys):
+    from cso_codegen.studies.sweep import main as sweep
+    from cso_codegen.studies.tune import main as tune
+
+    plain = tmp_path / "a_file"
+    plain.write_text("not a folder\n")
+    for main, argv in ((tune, ["--budget", "2", "--popsize", "2", "--no-progress"]),
+                       (sweep, ["--grid", "Kp=4:24:2"])):
+        assert main(["--robot", "a465_planar", "--out", str(plain)] + argv) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"error: --out {plain}: ") and "runs" not in err, err
+    assert plain.read_text() == "not a folder\n"
+
 def test_sweep_grid_writes_a_row_per_run(short_experiment, tmp_path):
     import csv
 

@@ -316,6 +316,11 @@ def main(argv: list[str] | None = None) -> int:
     except (ArtifactError, ExperimentError, GainsError, SweepError) as exc:
         sys.stderr.write(f"error: {exc}\n")
         return EXIT_BAD_INPUT
+    try:  # before the runs: a --out that cannot hold the results is bad input
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        sys.stderr.write(f"error: --out {args.out}: {exc.strerror or exc}\n")
+        return EXIT_BAD_INPUT
     points = points_of(args, axes, samples, n_samples or 0, args.seed)
     specs = []
     for i, point in enumerate(points):

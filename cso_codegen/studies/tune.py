@@ -252,6 +252,11 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"error: {exc}\n")
         return EXIT_BAD_INPUT
     out = args.out or Path("out/tune") / robot.name
+    try:  # before any run: a --out that cannot hold the results is bad input
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        sys.stderr.write(f"error: --out {out}: {exc.strerror or exc}\n")
+        return EXIT_BAD_INPUT
     state_file = out / "state.pkl"
     config = _config_hash(args, robot, experiment, scenarios, space.base)
     state = None
