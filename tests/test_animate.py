@@ -210,3 +210,18 @@ def test_a_run_file_that_is_not_an_npz_is_exit_2_naming_it(tmp_path, capsys, con
     assert main([str(bad), "--robot", "a465_planar"]) == 2
     err = capsys.readouterr().err
     assert f"{bad}: not a `simulate --out` timeseries.npz" in err, err
+
+
+def test_an_output_that_cannot_be_written_is_exit_2_naming_it(tmp_path, capsys):
+    from cso_codegen.runtime.animate import main
+
+    _, robot = load_shipped("a465_planar")
+    t = np.linspace(0.0, 0.1, 11)
+    q = np.tile(np.radians([90.0, -90.0, 0.0]), (t.size, 1))
+    run = tmp_path / "timeseries.npz"
+    np.savez(run, **{"observer/t": t, "observer/q": q,
+                     "observer/x_d": np.array([robot.fk(qi) for qi in q])})
+    out = tmp_path / "no_such_folder" / "frame.png"
+    assert main([str(run), "--robot", "a465_planar", "--still", "0.05", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {out}: ") and "Traceback" not in err, err

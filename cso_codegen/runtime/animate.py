@@ -420,6 +420,9 @@ def main(argv: list[str] | None = None) -> int:
         for path in anim.save(args.out or folder / f"{stem}.gif", not args.no_mp4,
                               progress_bar("rendering")):
             print(f"wrote {path} ({path.stat().st_size / 1e3:.0f} kB)")
+    except OSError as exc:
+        sys.stderr.write(f"error: {exc.filename or args.out}: {exc.strerror or exc}\n")
+        return 2
     finally:
         anim.close()
     return 0
