@@ -16,6 +16,7 @@ the original file.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import subprocess
 import sys
@@ -276,6 +277,17 @@ def test_generated_folder_holds_the_exports():
     for name, data in export_files(desc).items():
         assert (ROOT / "generated" / "a465_planar" / name).read_bytes() == data, name
 
+
+
+@pytest.mark.parametrize("name", sorted(derive.shipped_descriptions()))
+def test_the_generated_readme_names_every_file_of_its_folder(name):
+    """The folder's README.md table, against the files its manifest lists (subfolders by
+    name: demo/, target/)."""
+    folder = ROOT / "generated" / name
+    files = json.loads((folder / "manifest.json").read_text())["files"]
+    readme = (folder / "README.md").read_text()
+    named = {f for f in files if f"`{f}`" in readme or f"`{f.split('/')[0]}/`" in readme}
+    assert set(files) - named == {"README.md"}
 
 def test_export_command_writes_the_format_asked_and_rejects_bad_input(tmp_path):
     def run(*args):
