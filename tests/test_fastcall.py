@@ -48,3 +48,24 @@ def test_other_inputs_take_the_numpy_path(robots, rng):
         compiled.inertia(np.zeros(5))
     with pytest.raises(TypeError):
         compiled.inertia(q, q)
+
+
+def test_the_extension_copies_the_inputs_and_calls_the_eval(robots, rng):
+    """The C of fastcall itself (the loader falls back to numpy on any TypeError, so the
+    comparisons above pass even when the fast path never runs): H of a465 through
+    ``call`` on the library's own eval, and its refusals."""
+    import ctypes
+
+    compiled, serialized = robots
+    ext = fastcall.load()
+    entry = ctypes.cast(compiled.library.a465_inertia_eval, ctypes.c_void_p).value
+    staging, out = np.zeros(6), np.full(36, np.nan)
+    q = rng.normal(size=6)
+    status = ext.call(entry, staging.ctypes.data, out.ctypes.data, 6, q)
+    assert status == 0
+    np.testing.assert_array_equal(staging, q)
+    np.testing.assert_allclose(out.reshape(6, 6, order="F"), serialized.inertia(q),
+                               rtol=1e-12, atol=1e-12)
+    for bad in (q[:5], q.astype(np.float32), [float(v) for v in q]):
+        with pytest.raises(TypeError):
+            ext.call(entry, staging.ctypes.data, out.ctypes.data, 6, bad)
