@@ -66,7 +66,8 @@ def test_help():
 
 
 def test_controller_is_model_free(tmp_path):
-    """Other masses, inertias and friction: the model C changes, the controller C does not."""
+    """Other masses, inertias and friction: the model C changes, the controller C (and the
+    firmware built on it, double and float) does not."""
     text = SHIPPED.read_text()
     for old, new in (("mass = 4.909", "mass = 7.5"), ("inertia_zz = 0.0368", "inertia_zz = 0.09"),
                      ("viscous_friction = 2.0", "viscous_friction = 4.5"),
@@ -80,7 +81,8 @@ def test_controller_is_model_free(tmp_path):
     result = derive("--spec", str(spec), "--out", str(out))
     assert result.returncode == 0, result.stderr
     new, shipped = out / "a465_planar", ROOT / "generated" / "a465_planar"
-    for name in ("a465_planar_controller.c", "a465_planar_controller.h"):
+    for name in ("a465_planar_controller.c", "a465_planar_controller.h",
+                 "a465_planar_controller_f32.c", "a465_planar_cso.c", "a465_planar_cso.h"):
         assert (new / name).read_bytes() == (shipped / name).read_bytes(), name
     model = "a465_planar_model.c"
     assert (new / model).read_bytes() != (shipped / model).read_bytes()
