@@ -42,3 +42,13 @@ def test_a_missing_symbol_is_refused():
     with pytest.raises(FirmwareError, match="no CasADi function found behind it"):
         step_kernel_without_null_tests(
             _unit("  return casadi_f2(arg, res, iw, w, mem);\n").encode(), "absent")
+
+
+@pytest.mark.xfail(strict=True, reason="firmware.py without_null_tests: its leftover check "
+                   "misses `if (res[i]) ...`, a form CasADi prints (a465_model.c has it); to "
+                   "be fixed there (also refuse `(arg|res)[i])`), then drop this mark")
+def test_the_pointer_as_a_truth_value_is_refused_too():
+    from cso_codegen.codegen.firmware import without_null_tests
+
+    with pytest.raises(FirmwareError, match="NULL tests of another form"):
+        without_null_tests("/* x */\n  if (res[0]) res[0][0] = w0;\n")
