@@ -17,7 +17,7 @@ more work per sample). Timed four ways:
 not per wall-clock second. It is what one core does when nobody else uses it.
 
 Medians of ``repeats``. Since the machine may be shared, ``load_average`` is recorded
-beside the numbers. ``python -m cso_codegen.bench_studies`` runs this section alone.
+beside the numbers. ``python -m cso_codegen.bench_studies [--json FILE]`` runs this section alone.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ import statistics
 import sys
 import time
 from dataclasses import replace
+from pathlib import Path
 
 from .runtime.compiled import compiler
 
@@ -121,9 +122,21 @@ def table(r: dict) -> list[str]:
     return lines
 
 
-if __name__ == "__main__":
+def main(argv: list[str] | None = None) -> int:
+    """`python -m cso_codegen.bench_studies [--json FILE]`: this section alone."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m cso_codegen.bench_studies",
+                                     description="Closed-loop runs per second of the "
+                                                 "studies (one section of the bench).")
+    parser.add_argument("--json", type=Path, metavar="FILE", help="also write the results")
+    args = parser.parse_args(argv)
     result = run()
     print("\n".join(table(result)) if "skipped" not in result else result)
-    if len(sys.argv) > 1:
-        with open(sys.argv[1], "w") as handle:
-            json.dump(result, handle, indent=2, sort_keys=True)
+    if args.json is not None:
+        args.json.write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

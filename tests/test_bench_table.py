@@ -97,3 +97,21 @@ def test_own_arms_section():
     text = _table(_results(own_arms={"states": 200, "repeats": 3,
                                      "robots": {"panda_locked": arm}}))
     assert "  panda_locked       6      2.50    1375      12.25    3.0e-14  f1, j3" in text
+
+
+def test_bench_studies_alone_takes_options_not_a_bare_output_path(tmp_path, monkeypatch,
+                                                                  capsys):
+    """`python -m cso_codegen.bench_studies --help` wrote its results into a file named
+    --help (argv[1] was the output path); it now prints its help and runs nothing."""
+    import pytest
+
+    from cso_codegen import bench_studies
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(bench_studies, "run", lambda: pytest.fail("ran the benchmark"))
+    for argv, status in ((["--help"], 0), (["results.json"], 2)):
+        with pytest.raises(SystemExit) as exit_:
+            bench_studies.main(argv)
+        assert exit_.value.code == status
+    assert "--json FILE" in capsys.readouterr().out
+    assert list(tmp_path.iterdir()) == []
