@@ -29,7 +29,7 @@ def _c_quintic(robot, start, goal, t_final, times):
     init = getattr(lib, f"{robot.name}_cso_quintic_init")
     init.restype = ctypes.c_int
     evaluate = getattr(lib, f"{robot.name}_cso_quintic_eval")
-    evaluate.restype = None
+    evaluate.restype = ctypes.c_int
     traj = (ctypes.c_double * (2 * n + 1))()  # {start[n], delta[n], t_final}
     status = init(traj, (ctypes.c_double * n)(*start), (ctypes.c_double * n)(*goal),
                   ctypes.c_double(t_final))
@@ -37,7 +37,7 @@ def _c_quintic(robot, start, goal, t_final, times):
     out = []
     ref = (ctypes.c_double * (3 * n))()  # {x_d[n], xd_dot[n], xd_ddot[n]}
     for t in times:
-        evaluate(traj, ctypes.c_double(t), ref)
+        assert evaluate(traj, ctypes.c_double(t), ref) == 0  # _CSO_OK
         values = np.array(ref[:])
         out.append((values[:n], values[n:2 * n], values[2 * n:]))
     return out
