@@ -16,6 +16,7 @@ the original file.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import subprocess
 import sys
@@ -288,6 +289,17 @@ def test_generated_folder_holds_the_exports():
         assert (ROOT / "generated" / "a465_planar" / name).read_bytes() == data, name
 
 
+
+@pytest.mark.parametrize("name", sorted(derive.shipped_descriptions()))
+def test_the_generated_readme_names_every_file_of_its_folder(name):
+    """The folder's README.md table, against the files its manifest lists (subfolders by
+    name: demo/, target/)."""
+    folder = ROOT / "generated" / name
+    files = json.loads((folder / "manifest.json").read_text())["files"]
+    readme = (folder / "README.md").read_text()
+    named = {f for f in files if f"`{f}`" in readme or f"`{f.split('/')[0]}/`" in readme}
+    assert set(files) - named == {"README.md"}
+
 def test_export_command_writes_the_format_asked_and_rejects_bad_input(tmp_path):
     def run(*args):
         return subprocess.run([sys.executable, "-m", "derive.export", *args], cwd=ROOT,
@@ -304,6 +316,18 @@ def test_export_command_writes_the_format_asked_and_rejects_bad_input(tmp_path):
     assert "joints[1].mass: must be > 0" in refused.stderr
     assert not (tmp_path / "no").exists()
 
+
+
+def test_export_to_a_folder_that_cannot_be_made_is_exit_2_naming_it(tmp_path, capsys):
+    from derive.export import main
+
+    plain = tmp_path / "a_file"
+    plain.write_text("not a folder\n")
+    for out in (plain, plain / "below"):
+        assert main(["urdf", "--robot", "two_link_planar", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"error: --out {out}: ") and "Traceback" not in err
+    assert plain.read_text() == "not a folder\n"
 
 def test_a_continuous_joint_is_exported_without_limits(tmp_path):
     source = tmp_path / "tilted.urdf"
