@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from derive.__main__ import main
+from toolchain import needs_compiler
 
 CORPUS = Path(__file__).parent / "corpus" / "descriptions"
 CASES = sorted(p.stem for p in CORPUS.glob("*.json"))
@@ -46,6 +47,7 @@ def test_corpus_has_every_case_once():
         "an input without expectation, or an expectation without input"
 
 
+@needs_compiler
 def test_every_allowed_title_character_is_inert_in_every_sink(tmp_path):
     """The title's whole character set, through C comments (both headers compile under
     -Werror, the comment holds it verbatim), Markdown (its own line, verbatim) and JSON."""

@@ -28,10 +28,6 @@ def test_only_the_kernels_function_loses_its_null_tests():
     assert "a0=arg[0][0];\n  res[0][0]=a0;" in f2 and "? arg" not in f2
 
 
-@pytest.mark.xfail(strict=True, reason="firmware.py step_kernel_without_null_tests: the "
-                   "lazy re.S search runs past the symbol's body to the next exported "
-                   "function's `return casadi_fN(` and rewrites that one; to be fixed there "
-                   "(match the body without crossing a '}'), then drop this mark")
 def test_a_symbol_with_another_body_is_refused_not_matched_to_the_next_function():
     with pytest.raises(FirmwareError):
         step_kernel_without_null_tests(
@@ -44,9 +40,6 @@ def test_a_missing_symbol_is_refused():
             _unit("  return casadi_f2(arg, res, iw, w, mem);\n").encode(), "absent")
 
 
-@pytest.mark.xfail(strict=True, reason="firmware.py without_null_tests: its leftover check "
-                   "misses `if (res[i]) ...`, a form CasADi prints (a465_model.c has it); to "
-                   "be fixed there (also refuse `(arg|res)[i])`), then drop this mark")
 def test_the_pointer_as_a_truth_value_is_refused_too():
     from cso_codegen.codegen.firmware import without_null_tests
 

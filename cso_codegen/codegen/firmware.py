@@ -437,7 +437,7 @@ def without_null_tests(c_source: str) -> str:
     CasADi's would show here, not as a crash).
     """
     text = _RES_WRITE.sub(r"\2", _ARG_READ.sub(r"arg[\1][\2]", c_source))
-    left = re.findall(r"(?:arg|res)\[\d+\]\s*(?:\?|!=\s*0)", text)
+    left = re.findall(r"(?:arg|res)\[\d+\]\s*(?:\?|!=\s*0|\))", text)
     if left:
         raise FirmwareError(f"float kernel: NULL tests of another form are left: {left[:3]}")
     head_end = text.index("*/") + 3
@@ -449,8 +449,10 @@ def step_kernel_without_null_tests(c_source: bytes, symbol: str) -> bytes:
     the one function behind ``symbol`` (cso_step_kernel: only <robot>_cso.c calls it; the
     runtime's cso_law_init/cso_law_step keep CasADi's NULL conventions)."""
     text = c_source.decode()
-    called = re.search(rf"CASADI_SYMBOL_EXPORT int {re.escape(symbol)}\(.*?\{{\s*return "
-                       r"(casadi_f\d+)\(", text, re.S)
+    # The body must be the one return statement (no crossing of a brace: a lazy search
+    # across lines could reach the next exported function's call).
+    called = re.search(rf"CASADI_SYMBOL_EXPORT int {re.escape(symbol)}\([^)]*\)\s*\{{\s*"
+                       r"return (casadi_f\d+)\(arg, res, iw, w, mem\);\s*\}", text)
     if called is None:
         raise FirmwareError(f"{symbol}: no CasADi function found behind it")
     start = text.index(f"static int {called.group(1)}(")
