@@ -12,9 +12,9 @@ import json
 from pathlib import Path
 
 import pytest
+from toolchain import needs_compiler
 
 from derive.__main__ import main
-from toolchain import needs_compiler
 
 CORPUS = Path(__file__).parent / "corpus" / "descriptions"
 CASES = sorted(p.stem for p in CORPUS.glob("*.json"))
