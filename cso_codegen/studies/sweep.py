@@ -45,6 +45,7 @@ from ..runtime.artifacts import ArtifactError
 from ..runtime.experiment import ExperimentError, task_angle_mask
 from ..runtime.gains import MATRIX_GAINS, SCALAR_GAINS, GainsError, load_gains
 from ..runtime.scenarios import PLANT_PARAMETERS, Scenario, ScenarioError, check_plant_value
+from ..runtime.simulate import progress_printer
 from . import plan
 from .engine import EngineError, RunSpec, Study, make_engine
 
@@ -272,10 +273,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    start = time.perf_counter()
-
-    def say(text: str) -> None:
-        print(f"[{time.perf_counter() - start:7.2f} s] {text}", flush=True)
+    say = progress_printer(7)
 
     from ..runtime.loader import load_robot
 

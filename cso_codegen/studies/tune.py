@@ -34,7 +34,6 @@ import json
 import math
 import pickle
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +42,7 @@ from ..runtime.artifacts import ArtifactError
 from ..runtime.experiment import ExperimentError, task_angle_mask
 from ..runtime.gains import MATRIX_GAINS, Gains, GainsError
 from ..runtime.scenarios import Scenario, ScenarioError
+from ..runtime.simulate import progress_printer
 from . import plan
 from .engine import EngineError, RunSpec, Study, make_engine
 from .objective import Weights, objective, pareto_front, scenario_terms
@@ -220,10 +220,7 @@ def _goal_summary(runs: dict, mask) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    start = time.perf_counter()
-
-    def say(text: str) -> None:
-        print(f"[{time.perf_counter() - start:7.2f} s] {text}", flush=True)
+    say = progress_printer(7)
 
     from ..runtime.loader import load_robot
 
