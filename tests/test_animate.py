@@ -219,4 +219,5 @@ def test_an_output_that_cannot_be_written_is_exit_2_naming_it(tmp_path, capsys):
     out = tmp_path / "no_such_folder" / "frame.png"
     assert main([str(run), "--robot", "a465_planar", "--still", "0.05", "--out", str(out)]) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f"error: {out}: ") and "Traceback" not in err, err
+    # (a line about the backend may come first: the error is the last line)
+    assert err.splitlines()[-1].startswith(f"error: {out}: ") and "Traceback" not in err, err

@@ -6,8 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from generated_robots import load_shipped
+from toolchain import needs_compiler
 
 from cso_codegen.runtime import fastcall
+
+#: the fast path is a C extension built with the compiler, over the compiled backend
+pytestmark = needs_compiler
 
 
 @pytest.fixture(scope="module")
