@@ -38,9 +38,9 @@ import casadi as ca
 import numpy as np
 
 from .artifacts import ArtifactError
-from .closed_loop import ParameterLayout, quintic_reference
+from .closed_loop import ParameterLayout, controller_sample
 from .compiled import CompiledCasadi, compiler
-from .plant import encoder_reading, sample_expressions, serialized_function
+from .plant import sample_expressions, serialized_function
 
 FRICTION_SWEEPS = 12  # as Plant's default
 
@@ -118,13 +118,10 @@ def batch_sample_function(robot, dt: float, substeps: int, quantize: bool,
     X = ca.SX.sym("X", 2 * n + n_state)
     t = ca.SX.sym("t")
     P = ca.SX.sym("P", layout.size)
-    q, qd, state = X[:n], X[n:2 * n], X[2 * n:]
+    q, qd = X[:n], X[n:2 * n]
     p = layout.split(P)
-    q_measured = encoder_reading(q, p["resolution"]) if quantize else q
-    x_d, xd_dot, xd_ddot = quintic_reference(t, p["start"], p["delta"], p["t_final"],
-                                             p["t_final_sq"])
-    tau, state_next, _x, z, *_ = cso_law_step(q_measured, t, state, x_d, xd_dot, xd_ddot,
-                                              p["gains"], p["T"])
+    _, (x_d, _, _), (tau, state_next, _x, z, *_) = controller_sample(cso_law_step, X, t, p,
+                                                                     n, quantize)
     forward_dynamics, inertia = perturbed_dynamics(robot, k, p["payload"],
                                                    p["viscous_delta"], p["gravity"], payload)
     x_next, _ = sample_expressions(forward_dynamics, inertia, ca.vertcat(q, qd), tau,
