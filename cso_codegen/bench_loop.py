@@ -34,7 +34,13 @@ import numpy as np
 from .runtime.closed_loop import ClosedLoop, prepare_closed_loop, run_closed_loop
 from .runtime.compiled import ENV_CACHE, compiler
 from .runtime.control_observer import ControlObserver
-from .runtime.experiment import Experiment, initial_joints, paper_experiment, run_experiment
+from .runtime.experiment import (
+    Experiment,
+    experiment_plant,
+    initial_joints,
+    paper_experiment,
+    run_experiment,
+)
 from .runtime.loader import load_robot
 from .runtime.plant import Plant
 
@@ -75,8 +81,7 @@ def _engines(experiment: Experiment, robot, repeats: int) -> dict:
     count = experiment.samples + 1
     run = prepare_closed_loop(experiment, robot=robot, backend="compiled")
     compiled_ms = _median_ms(lambda: run.loop(run.X0, run.t, run.P), repeats)
-    plant = Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps,
-                  dt=experiment.sample_period, quantize=experiment.quantize)
+    plant = experiment_plant(experiment, robot)
     python_ms = _median_ms(_python_loop(experiment, robot, plant), repeats)
     return {
         "substeps": experiment.substeps,
@@ -95,10 +100,7 @@ def _cold_build_s(experiment: Experiment, robot) -> float:
         with tempfile.TemporaryDirectory() as cache:
             os.environ[ENV_CACHE] = cache
             t0 = time.perf_counter()
-            ClosedLoop(robot, Plant(robot, coulomb=experiment.coulomb,
-                                    substeps=experiment.substeps,
-                                    dt=experiment.sample_period,
-                                    quantize=experiment.quantize, backend="vm"),
+            ClosedLoop(robot, experiment_plant(experiment, robot, backend="vm"),
                        backend="compiled")
             return time.perf_counter() - t0
     finally:
@@ -116,8 +118,7 @@ def run(repeats: int = 5) -> dict:
     count = experiment.samples + 1
     build_s = _cold_build_s(experiment, robot)
     main = _engines(experiment, robot, repeats)
-    plant = Plant(robot, coulomb=experiment.coulomb, substeps=experiment.substeps,
-                  dt=experiment.sample_period, quantize=experiment.quantize)
+    plant = experiment_plant(experiment, robot)
     end_to_end = {
         "compiled_ms": _median_ms(lambda: run_closed_loop(experiment, robot=robot), repeats),
         "python_ms": _median_ms(lambda: run_experiment(experiment, robot=robot, plant=plant),
