@@ -168,7 +168,8 @@ class ControlObserver:
             out = self._step(q, t, self.state, x_d, xd_dot, xd_ddot, self._gains_at_reset,
                              self.dt)
             flat = np.concatenate([np.ravel(o) for o in out])
-            self._check_result(t, q, flat, [np.ravel(o) for o in out], float(out[7][0]))
+            self._check_result(t, q, flat, lambda: [np.ravel(o) for o in out],
+                               float(out[7][0]))
             tau, self.state = out[0], out[1]
             self._diagnostics.update(zip(self._DIAGNOSTICS, out[2:7]))
             self._diagnostics["conditioning"] = float(out[7][0])
@@ -185,7 +186,8 @@ class ControlObserver:
         binding.call()
         out = binding.output.copy()  # one fresh array; results are views
         slices = binding.output_slices
-        self._check_result(t, q, out, [out[sl] for sl in slices], float(out[slices[7]][0]))
+        self._check_result(t, q, out, lambda: [out[sl] for sl in slices],
+                           float(out[slices[7]][0]))
         self._out = out
         self.state = out[slices[1]]
         return out[slices[0]]
@@ -197,6 +199,8 @@ class ControlObserver:
                     ("xd_ddot", xd_ddot)])
 
     def _check_result(self, t, q, flat, parts, conditioning: float) -> None:
+        """Refuse a singular J or a non-finite result; ``parts()`` splits ``flat`` into the
+        named outputs, only when one has to be named (the step's hot path never calls it)."""
         if not (conditioning >= self.min_conditioning and conditioning > 0.0):
             raise ControlObserverError(
                 f"ControlObserver.step at t = {t:.6g} s: J(q) is singular or too close to "
@@ -204,7 +208,7 @@ class ControlObserver:
                 f"q = {np.round(np.asarray(q, dtype=float), 6).tolist()} (Assumption 1)")
         if not math.isfinite(flat.sum()):
             _first_bad(f"ControlObserver.step at t = {t:.6g} s (result, from finite inputs: "
-                       f"a gain or the state out of range)", zip(self._OUTPUTS, parts))
+                       f"a gain or the state out of range)", zip(self._OUTPUTS, parts()))
 
     def block(self, name: str) -> np.ndarray:
         """One block of the state to be used at the next sample: xhat, xhat_dot_o, sigma, s0."""
