@@ -105,6 +105,12 @@ class ControlObserver:
         # of the outputs, which the diagnostics are views into.
         bind = getattr(self._step, "bind", None)
         self._binding = bind() if bind is not None else None
+        # sums of the buffers for the finiteness guards, as one dot product with ones each
+        # (a NaN or an infinity reaches the sum; half the cost of ndarray.sum here)
+        self._ones_in = self._ones_out = None
+        if self._binding is not None:
+            self._ones_in = np.ones(self._binding.input.size)
+            self._ones_out = np.ones(self._binding.output.size)
         self.state: np.ndarray | None = None
         self._clear_diagnostics()
 
@@ -168,8 +174,8 @@ class ControlObserver:
             out = self._step(q, t, self.state, x_d, xd_dot, xd_ddot, self._gains_at_reset,
                              self.dt)
             flat = np.concatenate([np.ravel(o) for o in out])
-            self._check_result(t, q, flat, lambda: [np.ravel(o) for o in out],
-                               float(out[7][0]))
+            self._check_result(t, q, lambda: [np.ravel(o) for o in out],
+                               float(out[7][0]), float(flat.sum()))
             tau, self.state = out[0], out[1]
             self._diagnostics.update(zip(self._DIAGNOSTICS, out[2:7]))
             self._diagnostics["conditioning"] = float(out[7][0])
@@ -181,13 +187,13 @@ class ControlObserver:
         xd_in[...] = x_d
         xdd_in[...] = xd_dot
         xddd_in[...] = xd_ddot
-        if not math.isfinite(binding.input.sum()):
+        if not math.isfinite(self._ones_in.dot(binding.input)):
             self._refuse_inputs(t, q, x_d, xd_dot, xd_ddot)
         binding.call()
         out = binding.output.copy()  # one fresh array; results are views
         slices = binding.output_slices
-        self._check_result(t, q, out, lambda: [out[sl] for sl in slices],
-                           float(out[slices[7]][0]))
+        self._check_result(t, q, lambda: [out[sl] for sl in slices],
+                           float(out[slices[7]][0]), self._ones_out.dot(out))
         self._out = out
         self.state = out[slices[1]]
         return out[slices[0]]
@@ -198,15 +204,16 @@ class ControlObserver:
                    [("t", t), ("q", q), ("x_d", x_d), ("xd_dot", xd_dot),
                     ("xd_ddot", xd_ddot)])
 
-    def _check_result(self, t, q, flat, parts, conditioning: float) -> None:
-        """Refuse a singular J or a non-finite result; ``parts()`` splits ``flat`` into the
-        named outputs, only when one has to be named (the step's hot path never calls it)."""
+    def _check_result(self, t, q, parts, conditioning: float, total: float) -> None:
+        """Refuse a singular J or a non-finite result (``total``: the sum of all outputs);
+        ``parts()`` gives the named outputs, only when one has to be named (the step's hot
+        path never calls it)."""
         if not (conditioning >= self.min_conditioning and conditioning > 0.0):
             raise ControlObserverError(
                 f"ControlObserver.step at t = {t:.6g} s: J(q) is singular or too close to "
                 f"it (conditioning {conditioning:.4g}, below {self.min_conditioning:g}) at "
                 f"q = {np.round(np.asarray(q, dtype=float), 6).tolist()} (Assumption 1)")
-        if not math.isfinite(flat.sum()):
+        if not math.isfinite(total):
             _first_bad(f"ControlObserver.step at t = {t:.6g} s (result, from finite inputs: "
                        f"a gain or the state out of range)", zip(self._OUTPUTS, parts()))
 
