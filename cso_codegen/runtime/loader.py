@@ -161,18 +161,17 @@ class Binding:
             raise ArtifactError(f"{self.ports.symbol}_eval returned {status}")
 
 
-def _no_extension(*args):
-    raise TypeError("no fastcall extension here")
+def _single_call(binding: Binding, install):
+    """f(*inputs) for a function with one to three vector inputs and one output, or None
+    for other shapes (the generic ``__call__`` serves them).
 
-
-def _single_call(binding: Binding):
-    """f(*inputs) for a function with one to three vector inputs and one output, as one
-    closure: one C entry point per call (:mod:`fastcall`: the inputs copied into the
-    prebound buffer and the eval called in C), or, for inputs that are not float64
-    vectors (lists, scalars, strided views) or without the extension, numpy copies into
-    the buffer and one ctypes call on prepared pointers. One allocation: the result
-    (F-ordered for matrices, as CasADi stores them). None for other shapes (the generic
-    ``__call__`` serves them)."""
+    At the first call with a numpy array the :mod:`fastcall` extension is loaded (built
+    once per machine) and its ``Eval`` object, which copies the inputs into the binding's
+    buffer, allocates the result and calls the eval in C, is passed to ``install`` to
+    replace this function. Other inputs (lists, scalars, other dtypes, strided views)
+    and a machine without the extension take the numpy path: copies into the buffer,
+    one ctypes call on prepared pointers and a copy of the result (F-ordered for
+    matrices, as CasADi stores them)."""
     ports = binding.ports
     if len(ports.outputs) != 1 or not 1 <= len(ports.inputs) <= 3:
         return None
@@ -182,66 +181,35 @@ def _single_call(binding: Binding):
 
     ins, (out,) = binding.inputs, binding.outputs
     entry, (a_in, a_out) = binding._eval, binding._args
-    symbol, copy = ports.symbol, np.copyto
-    c_call = [None]
-
-    def first(*args):
-        # The extension is loaded (built once per machine) at the first call with a
-        # numpy array: a list or a scalar takes the numpy path and builds nothing.
-        if not isinstance(args[4], np.ndarray):
-            raise TypeError("not an array")
-        ext = fastcall.load()
-        c_call[0] = ext.call if ext is not None else _no_extension
-        return c_call[0](*args)
-
-    c_call[0] = first
-    addresses = (ctypes.cast(entry, ctypes.c_void_p).value, binding.input.ctypes.data,
-                 binding.output.ctypes.data)
-    sizes = ports.in_sizes
-
-    def slow(*xs):
-        for view, x in zip(ins, xs):
-            copy(view, x)
-        return entry(a_in, a_out)
+    copy = np.copyto
 
     def failed(status):
-        raise ArtifactError(f"{symbol}_eval returned {status}")
+        raise ArtifactError(f"{ports.symbol}_eval returned {status}")
 
-    fn, staging, result = addresses
-    if len(ins) == 1:
-        (n0,) = sizes
+    def slow(*xs):
+        if len(xs) != len(ins):
+            ports.check_args(xs)
+        for view, x in zip(ins, xs):
+            copy(view, x)
+        status = entry(a_in, a_out)
+        if status:
+            failed(status)
+        return out.copy(order="K")
 
-        def call(x0):
-            try:
-                status = c_call[0](fn, staging, result, n0, x0)
-            except (TypeError, ValueError, BufferError):
-                status = slow(x0)
-            if status:
-                failed(status)
-            return out.copy(order="K")
-    elif len(ins) == 2:
-        n0, n1 = sizes
+    def first(*xs):
+        if not any(isinstance(x, np.ndarray) for x in xs):
+            return slow(*xs)  # builds nothing for a user of lists
+        ext = fastcall.load()
+        if ext is None:
+            install(slow)
+            return slow(*xs)
+        rows, cols = ports.outputs[0][1]
+        fast = ext.Eval(ctypes.cast(entry, ctypes.c_void_p).value, binding.input.ctypes.data,
+                        tuple(ports.in_sizes), rows, cols, slow, failed)
+        install(fast)
+        return fast(*xs)
 
-        def call(x0, x1):
-            try:
-                status = c_call[0](fn, staging, result, n0, x0, n1, x1)
-            except (TypeError, ValueError, BufferError):
-                status = slow(x0, x1)
-            if status:
-                failed(status)
-            return out.copy(order="K")
-    else:
-        n0, n1, n2 = sizes
-
-        def call(x0, x1, x2):
-            try:
-                status = c_call[0](fn, staging, result, n0, x0, n1, x1, n2, x2)
-            except (TypeError, ValueError, BufferError):
-                status = slow(x0, x1, x2)
-            if status:
-                failed(status)
-            return out.copy(order="K")
-    return call
+    return first
 
 
 class CompiledFunction:
@@ -263,12 +231,17 @@ class CompiledFunction:
         self._in_views = binding.inputs
         self._out_views = binding.outputs
         self._single = len(self._out_views) == 1
-        fast = _single_call(binding)
+        own = type("CompiledFunction", (CompiledFunction,), {})
+
+        def install(call):
+            own.__call__ = staticmethod(call)
+
+        fast = _single_call(binding, install)
         if fast is not None:
             # Looked up on the type: a class of its own per function makes f(q) the
-            # closure itself, with no generic __call__ in between.
-            self.__class__ = type("CompiledFunction", (CompiledFunction,),
-                                  {"__call__": staticmethod(fast)})
+            # callable itself, with no generic __call__ in between.
+            install(fast)
+            self.__class__ = own
 
     def bind(self) -> Binding:
         """Buffers of one's own for a hot loop (see `Binding`)."""
