@@ -233,6 +233,9 @@ class RecursiveSX:
     ``velocity_product`` = C q̇, ``gravity`` = g, ``inertia`` = H: one program, with
     q̈, g or q̇ bound to exact zeros (CasADi drops the terms they multiply).
     ``torque_theta`` is τ + D q̇ with the θ entries as the SX symbols ``theta``.
+    ``rnea`` is ``torque`` with the gravitational acceleration as the SX symbol
+    ``g0`` (the generated code's one RNEA, which C q̇ + g, C q̇, τ and q̈ call), and
+    ``g0_value`` the description's number for it.
     """
 
     torque: ca.SX
@@ -242,6 +245,9 @@ class RecursiveSX:
     inertia: ca.SX
     torque_theta: ca.SX
     theta: ca.SX
+    rnea: ca.SX
+    g0: ca.SX
+    g0_value: float
 
 
 def recursive_sx(model: RobotModel, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> RecursiveSX:
@@ -251,10 +257,15 @@ def recursive_sx(model: RobotModel, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> Recursiv
     theta = ca.SX.sym("theta", len(used))
     numbers = {p.symbol: p.value for p in sym.kinematic + sym.dynamic + sym.theta}
 
-    def program(zero=(), symbolic_theta: bool = False) -> SxConverter:
+    g0 = ca.SX.sym("g0")
+
+    def program(zero=(), symbolic_theta: bool = False, symbolic_g: bool = False
+                ) -> SxConverter:
         bindings: dict = dict(numbers)
         if symbolic_theta:
             bindings.update({p.symbol: theta[k] for k, p in enumerate(used)})
+        if symbolic_g:
+            bindings[sym.gravity] = g0
         for i in range(len(sym.q)):
             bindings[sym.q[i]], bindings[sym.qd[i]], bindings[sym.qdd[i]] = q[i], qd[i], qdd[i]
         bindings.update({s: 0.0 for s in zero})
@@ -273,7 +284,8 @@ def recursive_sx(model: RobotModel, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> Recursiv
         inertia=full.matrix(rec.inertia),
         torque_theta=by_theta.matrix(rec.torque)
         + ca.mtimes(by_theta.matrix(model.dynamics.friction), qd),
-        theta=theta)
+        theta=theta, rnea=program(symbolic_g=True).matrix(rec.torque), g0=g0,
+        g0_value=float(numbers[sym.gravity]))
 
 
 def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
@@ -291,7 +303,7 @@ def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
     """
     n = model.description.dof
     q, qd, qdd, tau = (ca.SX.sym(s, n) for s in ("q", "qd", "qdd", "tau"))
-    sx_values, D = _spatial_sx_values(model, q, qd, qdd, tau)
+    sx_values, D, rec = _spatial_sx_values(model, q, qd, qdd, tau)
     inputs = {"q": q, "qd": qd, "qdd": qdd, "tau": tau}
     specs = {spec.name: spec for spec in function_specs(model)}
 
@@ -302,17 +314,23 @@ def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
 
     functions = {name: make(spec, [inputs[p.name] for p in spec.inputs], sx_values[name])
                  for name, spec in specs.items() if name in sx_values}
-    mq, mqd = ca.MX.sym("q", n), ca.MX.sym("qd", n)
-    m_in = {"q": mq, "qd": mqd}
-    for name, value in _spatial_wrappers(functions, mq, mqd, D).items():
+    A = ca.SX.sym("A", n, n)
+    helpers = {  # called by the wrappers, emitted once as static C functions
+        "rnea": ca.Function(f"{prefix}_rnea", [q, qd, qdd, rec.g0], [ca.densify(rec.rnea)],
+                            ["q", "qd", "qdd", "g0"], ["tau"], {"cse": True}),
+        "spd_solve": ca.Function(f"{prefix}_spd_solve", [A, tau], [spd_solve(A, tau)],
+                                 ["A", "b"], ["x"], {"cse": True})}
+    m_in = {name: ca.MX.sym(name, n) for name in ("q", "qd", "qdd", "tau")}
+    for name, value in _spatial_wrappers(functions, helpers, m_in, D, rec.g0_value).items():
         spec = specs[name]
         functions[name] = make(spec, [m_in[p.name] for p in spec.inputs], [value])
     return {spec.name: functions[spec.name] for spec in function_specs(model)}
 
 
 def _spatial_sx_values(model: RobotModel, q: ca.SX, qd: ca.SX, qdd: ca.SX, tau: ca.SX
-                       ) -> tuple[dict[str, list[ca.SX]], ca.SX]:
-    """The SX outputs of :func:`_build_spatial`'s functions by name, and the friction D."""
+                       ) -> tuple[dict[str, list[ca.SX]], ca.SX, RecursiveSX]:
+    """The SX outputs of :func:`_build_spatial`'s SX functions by name, the friction D
+    and the recursion."""
     sym, kin, dyn = model.symbols, model.kinematics, model.dynamics
     n = model.description.dof
     bindings: dict = {p.symbol: p.value for p in sym.kinematic + sym.dynamic + sym.theta}
@@ -325,7 +343,6 @@ def _spatial_sx_values(model: RobotModel, q: ca.SX, qd: ca.SX, qdd: ca.SX, tau: 
     J_dot = ca.reshape(ca.jtimes(ca.vec(tk.J), q, qd), n, n)
     rec = recursive_sx(model, q, qd, qdd)
     D = conv.matrix(dyn.friction)
-    Dqd = ca.mtimes(D, qd)
     geometric = conv.matrix(kin.task_geometric)
     representation = (conv.scalar(kin.orientation.singularity_measure)
                       if kin.orientation is not None else ca.SX(1.0))
@@ -334,21 +351,28 @@ def _spatial_sx_values(model: RobotModel, q: ca.SX, qd: ca.SX, qdd: ca.SX, tau: 
         "fk": [tk.x], "jacobian": [tk.J], "jacobian_dot": [J_dot], "jacobian_inv": [J_inv],
         "inertia": [rec.inertia],
         "coriolis": [christoffel_coriolis(rec.inertia, q, qd)],
-        "coriolis_velocity": [rec.velocity_product], "gravity": [rec.gravity],
-        "nonlinear_effects": [rec.nonlinear],
-        "inverse_dynamics": [rec.torque + Dqd],
-        "forward_dynamics": [spd_solve(rec.inertia, tau - rec.nonlinear - Dqd)],
+        "gravity": [rec.gravity],
         "regressor": [regressor],
         "singularity": [householder_conditioning(geometric, householder_qr(geometric)),
                         representation],
     }
-    return sx_values, D
+    return sx_values, D, rec
 
 
-def _spatial_wrappers(functions: dict[str, ca.Function], mq: ca.MX, mqd: ca.MX, D: ca.SX
-                      ) -> dict[str, ca.MX]:
-    """The MX outputs of :func:`_build_spatial`'s thin wrappers around its SX functions."""
+def _spatial_wrappers(functions: dict[str, ca.Function], helpers: dict[str, ca.Function],
+                      m_in: dict[str, ca.MX], D: ca.SX, g0: float) -> dict[str, ca.MX]:
+    """The MX outputs of :func:`_build_spatial`'s thin wrappers around its SX functions.
+
+    One RNEA serves four: τ = RNEA(q, q̇, q̈, g₀) + D q̇, C q̇ + g = RNEA(q, q̇, 0, g₀),
+    C q̇ = RNEA(q, q̇, 0, 0) and q̈ = H⁻¹(τ − RNEA(q, q̇, 0, g₀) − D q̇) (H's LDLᵀ). The
+    zero inputs cost their multiplications (about 6–9 % more work than a program with
+    the zeros folded in, measured), and the C holds one RNEA instead of four.
+    """
+    mq, mqd = m_in["q"], m_in["qd"]
     n = mq.numel()
+    rnea, Dm = helpers["rnea"], ca.DM(ca.sparsify(ca.evalf(D)))
+    Dqd = ca.mtimes(Dm, mqd)
+    nonlinear = rnea(mq, mqd, ca.DM.zeros(n), g0)
     Ji = functions["jacobian_inv"](mq)
     Hm = functions["inertia"](mq)
     Ji_dot = -ca.mtimes([Ji, functions["jacobian_dot"](mq, mqd), Ji])
@@ -362,6 +386,10 @@ def _spatial_wrappers(functions: dict[str, ca.Function], mq: ca.MX, mqd: ca.MX, 
                                    + ca.mtimes(Hm, Ji_dot)),
         "task_friction": ca.mtimes([Ji.T, ca.DM(ca.evalf(D)), Ji]),
         "task_gravity": ca.mtimes(Ji.T, functions["gravity"](mq)),
+        "inverse_dynamics": rnea(mq, mqd, m_in["qdd"], g0) + Dqd,
+        "nonlinear_effects": nonlinear,
+        "coriolis_velocity": rnea(mq, mqd, ca.DM.zeros(n), 0.0),
+        "forward_dynamics": helpers["spd_solve"](Hm, m_in["tau"] - nonlinear - Dqd),
     }
 
 

@@ -193,10 +193,10 @@ int a465_coriolis_batch(long count, const casadi_real *in, casadi_real *out)
 
 int a465_coriolis_velocity_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[2];
-    casadi_real *res[1];
+    const casadi_real *arg[6];
+    casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[80];
+    casadi_real w[115];
     arg[0] = in + 0;
     arg[1] = in + 6;
     res[0] = out + 0;
@@ -240,10 +240,10 @@ int a465_gravity_batch(long count, const casadi_real *in, casadi_real *out)
 
 int a465_nonlinear_effects_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[2];
-    casadi_real *res[1];
+    const casadi_real *arg[6];
+    casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[80];
+    casadi_real w[115];
     arg[0] = in + 0;
     arg[1] = in + 6;
     res[0] = out + 0;
@@ -264,10 +264,10 @@ int a465_nonlinear_effects_batch(long count, const casadi_real *in, casadi_real 
 
 int a465_inverse_dynamics_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[3];
-    casadi_real *res[1];
+    const casadi_real *arg[7];
+    casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[93];
+    casadi_real w[115];
     arg[0] = in + 0;
     arg[1] = in + 6;
     arg[2] = in + 12;
@@ -289,10 +289,10 @@ int a465_inverse_dynamics_batch(long count, const casadi_real *in, casadi_real *
 
 int a465_forward_dynamics_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[3];
-    casadi_real *res[1];
+    const casadi_real *arg[7];
+    casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[86];
+    casadi_real w[157];
     arg[0] = in + 0;
     arg[1] = in + 6;
     arg[2] = in + 12;

@@ -193,10 +193,10 @@ int rrp_arm_coriolis_batch(long count, const casadi_real *in, casadi_real *out)
 
 int rrp_arm_coriolis_velocity_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[2];
-    casadi_real *res[1];
+    const casadi_real *arg[6];
+    casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[27];
+    casadi_real w[45];
     arg[0] = in + 0;
     arg[1] = in + 3;
     res[0] = out + 0;
@@ -240,10 +240,10 @@ int rrp_arm_gravity_batch(long count, const casadi_real *in, casadi_real *out)
 
 int rrp_arm_nonlinear_effects_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[2];
-    casadi_real *res[1];
+    const casadi_real *arg[6];
+    casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[27];
+    casadi_real w[45];
     arg[0] = in + 0;
     arg[1] = in + 3;
     res[0] = out + 0;
@@ -264,10 +264,10 @@ int rrp_arm_nonlinear_effects_batch(long count, const casadi_real *in, casadi_re
 
 int rrp_arm_inverse_dynamics_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[3];
-    casadi_real *res[1];
+    const casadi_real *arg[7];
+    casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[33];
+    casadi_real w[45];
     arg[0] = in + 0;
     arg[1] = in + 3;
     arg[2] = in + 6;
@@ -289,10 +289,10 @@ int rrp_arm_inverse_dynamics_batch(long count, const casadi_real *in, casadi_rea
 
 int rrp_arm_forward_dynamics_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[3];
-    casadi_real *res[1];
+    const casadi_real *arg[7];
+    casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[35];
+    casadi_real w[57];
     arg[0] = in + 0;
     arg[1] = in + 3;
     arg[2] = in + 6;

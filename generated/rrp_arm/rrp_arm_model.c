@@ -30,6 +30,7 @@ extern "C" {
 
 /* Add prefix to internal symbols */
 #define casadi_c0 CASADI_PREFIX(c0)
+#define casadi_c1 CASADI_PREFIX(c1)
 #define casadi_clear CASADI_PREFIX(clear)
 #define casadi_copy CASADI_PREFIX(copy)
 #define casadi_dot CASADI_PREFIX(dot)
@@ -44,7 +45,9 @@ extern "C" {
 #define casadi_f16 CASADI_PREFIX(f16)
 #define casadi_f17 CASADI_PREFIX(f17)
 #define casadi_f18 CASADI_PREFIX(f18)
+#define casadi_f19 CASADI_PREFIX(f19)
 #define casadi_f2 CASADI_PREFIX(f2)
+#define casadi_f20 CASADI_PREFIX(f20)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
@@ -147,7 +150,8 @@ static const casadi_int casadi_s1[3] = {3, 3, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {3, 22, 1};
 
-static const casadi_real casadi_c0[9] = 
+static const casadi_real casadi_c0[3] = {1.5000000000000000e+00, 1., 20.};
+static const casadi_real casadi_c1[9] = 
   {1.5000000000000000e+00, 0., 0., 0., 1., 0., 0., 0.,
   20.};
 
@@ -1361,161 +1365,230 @@ CASADI_SYMBOL_EXPORT int rrp_arm_coriolis_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* rrp_arm_coriolis_velocity:(q[3],qd[3])->(Cqd[3]) */
-static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* rrp_arm_rnea:(q[3],qd[3],qdd[3],g0)->(tau[3]) */
+static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26;
-  a00=2.5975730419798056e-03;
-  a01=arg[1]? arg[1][1] : 0;
-  a02=arg[1]? arg[1][0] : 0;
-  a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
-  a05=(a02*a04);
-  a06=(a01*a05);
-  a07=(a00*a06);
-  a08=-3.8059283961605532e-03;
-  a03=sin(a03);
-  a02=(a02*a03);
-  a09=(a01*a02);
-  a10=(a08*a09);
-  a07=(a07-a10);
-  a10=-1.9866933079506122e-05;
-  a11=(a10*a02);
-  a12=9.8006657784124163e-05;
-  a13=(a12*a05);
-  a11=(a11+a13);
-  a13=4.1965000000000002e-02;
-  a13=(a13*a01);
-  a11=(a11+a13);
-  a13=(a05*a11);
-  a07=(a07+a13);
-  a13=(a08*a02);
-  a14=4.1367426958020190e-02;
-  a15=(a14*a05);
-  a13=(a13+a15);
-  a15=(a12*a01);
-  a13=(a13+a15);
-  a15=(a01*a13);
-  a07=(a07-a15);
-  a15=8.1921308235993490e-04;
-  a16=(a15*a06);
-  a17=-2.3942279607025755e-04;
-  a18=(a17*a09);
-  a16=(a16-a18);
-  a18=1.7731212399680371e-03;
-  a19=2.0000000000000001e-01;
-  a20=arg[0]? arg[0][2] : 0;
-  a19=(a19+a20);
-  a20=(a01*a19);
-  a21=(a02*a20);
-  a22=(a09*a19);
-  a21=(a21+a22);
-  a22=-2.;
-  a23=arg[1]? arg[1][2] : 0;
-  a22=(a22*a23);
-  a22=(a22*a05);
-  a21=(a21+a22);
-  a22=(a18*a21);
-  a16=(a16+a22);
-  a22=1.4326403786950728e-02;
-  a22=(a22*a01);
-  a24=(a05*a22);
-  a16=(a16+a24);
-  a24=(a17*a02);
-  a25=1.4307190704590793e-02;
-  a26=(a25*a05);
-  a24=(a24+a26);
-  a26=(a01*a24);
-  a16=(a16-a26);
-  a07=(a07+a16);
-  a07=(a07*a03);
-  a03=(a08*a06);
-  a14=(a14*a09);
-  a03=(a03-a14);
-  a00=(a00*a02);
-  a08=(a08*a05);
-  a00=(a00+a08);
-  a08=(a10*a01);
-  a00=(a00+a08);
-  a08=(a01*a00);
-  a03=(a03+a08);
-  a11=(a02*a11);
-  a03=(a03-a11);
-  a11=(a17*a06);
-  a25=(a25*a09);
-  a11=(a11-a25);
-  a15=(a15*a02);
-  a17=(a17*a05);
-  a15=(a15+a17);
-  a17=(a01*a15);
-  a11=(a11+a17);
-  a17=3.6267981065246369e-02;
-  a25=(a17*a21);
-  a11=(a11+a25);
-  a22=(a02*a22);
-  a11=(a11-a22);
-  a03=(a03+a11);
-  a11=(a18*a06);
-  a22=-3.6267981065246369e-02;
-  a25=(a22*a01);
-  a08=(a02*a25);
-  a11=(a11+a08);
-  a08=1.2000000000000000e+00;
-  a21=(a08*a21);
-  a11=(a11+a21);
-  a21=(a17*a09);
-  a11=(a11-a21);
-  a21=-1.7731212399680371e-03;
-  a14=(a21*a01);
-  a16=(a05*a14);
-  a11=(a11-a16);
-  a11=(a19*a11);
-  a03=(a03-a11);
-  a03=(a03*a04);
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31;
+  a00=9.2499999999999995e-03;
+  a01=arg[2]? arg[2][0] : 0;
+  a00=(a00*a01);
+  a02=2.5975730419798056e-03;
+  a03=arg[1]? arg[1][1] : 0;
+  a04=arg[1]? arg[1][0] : 0;
+  a05=arg[0]? arg[0][1] : 0;
+  a06=cos(a05);
+  a07=(a04*a06);
+  a08=(a03*a07);
+  a05=sin(a05);
+  a09=(a01*a05);
+  a08=(a08+a09);
+  a09=(a02*a08);
+  a10=-3.8059283961605532e-03;
+  a11=(a01*a06);
+  a04=(a04*a05);
+  a12=(a03*a04);
+  a11=(a11-a12);
+  a12=(a10*a11);
+  a09=(a09+a12);
+  a12=-1.9866933079506122e-05;
+  a13=arg[2]? arg[2][1] : 0;
+  a14=(a12*a13);
+  a09=(a09+a14);
+  a14=(a12*a04);
+  a15=9.8006657784124163e-05;
+  a16=(a15*a07);
+  a14=(a14+a16);
+  a16=4.1965000000000002e-02;
+  a17=(a16*a03);
+  a14=(a14+a17);
+  a17=(a07*a14);
+  a09=(a09+a17);
+  a17=(a10*a04);
+  a18=4.1367426958020190e-02;
+  a19=(a18*a07);
+  a17=(a17+a19);
+  a19=(a15*a03);
+  a17=(a17+a19);
+  a19=(a03*a17);
+  a09=(a09-a19);
+  a19=8.1921308235993490e-04;
+  a20=(a19*a08);
+  a21=-2.3942279607025755e-04;
+  a22=(a21*a11);
+  a20=(a20+a22);
+  a22=1.7731212399680371e-03;
+  a23=2.0000000000000001e-01;
+  a24=arg[0]? arg[0][2] : 0;
+  a23=(a23+a24);
+  a24=(a03*a23);
+  a25=(a04*a24);
+  a26=(a11*a23);
+  a25=(a25-a26);
+  a26=-2.;
+  a27=arg[1]? arg[1][2] : 0;
+  a26=(a26*a27);
+  a26=(a26*a07);
+  a25=(a25+a26);
+  a26=(a22*a25);
+  a20=(a20+a26);
+  a26=1.4326403786950728e-02;
+  a28=(a26*a03);
+  a29=(a07*a28);
+  a20=(a20+a29);
+  a29=(a21*a04);
+  a30=1.4307190704590793e-02;
+  a31=(a30*a07);
+  a29=(a29+a31);
+  a31=(a03*a29);
+  a20=(a20-a31);
+  a09=(a09+a20);
+  a09=(a09*a05);
+  a00=(a00+a09);
+  a09=(a10*a08);
+  a18=(a18*a11);
+  a09=(a09+a18);
+  a18=(a15*a13);
+  a09=(a09+a18);
+  a02=(a02*a04);
+  a10=(a10*a07);
+  a02=(a02+a10);
+  a10=(a12*a03);
+  a02=(a02+a10);
+  a10=(a03*a02);
+  a09=(a09+a10);
+  a14=(a04*a14);
+  a09=(a09-a14);
+  a14=(a21*a08);
+  a30=(a30*a11);
+  a14=(a14+a30);
+  a19=(a19*a04);
+  a21=(a21*a07);
+  a19=(a19+a21);
+  a21=(a03*a19);
+  a14=(a14+a21);
+  a21=3.6267981065246369e-02;
+  a30=(a21*a25);
+  a14=(a14+a30);
+  a28=(a04*a28);
+  a14=(a14-a28);
+  a09=(a09+a14);
+  a14=(a22*a08);
+  a28=-3.6267981065246369e-02;
+  a30=(a28*a03);
+  a10=(a04*a30);
+  a14=(a14+a10);
+  a10=1.2000000000000000e+00;
+  a25=(a10*a25);
+  a14=(a14+a25);
+  a25=(a21*a11);
+  a14=(a14+a25);
+  a25=-1.7731212399680371e-03;
+  a18=(a25*a03);
+  a20=(a07*a18);
+  a14=(a14-a20);
+  a14=(a23*a14);
+  a09=(a09-a14);
+  a09=(a09*a06);
+  a00=(a00+a09);
+  a09=2.0000000000000000e-02;
+  a01=(a09*a01);
+  a00=(a00+a01);
+  if (res[0]!=0) res[0][0]=a00;
+  a12=(a12*a08);
+  a15=(a15*a11);
+  a12=(a12+a15);
+  a16=(a16*a13);
+  a12=(a12+a16);
+  a16=2.1600000000000000e-01;
+  a15=arg[3]? arg[3][0] : 0;
+  a06=(a15*a06);
+  a16=(a16*a06);
+  a12=(a12+a16);
+  a17=(a04*a17);
+  a12=(a12+a17);
+  a17=-9.0000000000000011e-03;
+  a15=(a15*a05);
+  a17=(a17*a15);
+  a12=(a12+a17);
+  a02=(a07*a02);
+  a12=(a12-a02);
+  a26=(a26*a13);
+  a02=(a13*a23);
+  a06=(a06+a02);
+  a02=(a07*a23);
+  a17=(a04*a02);
+  a06=(a06+a17);
+  a17=(2.*a03);
+  a17=(a17*a27);
+  a06=(a06+a17);
+  a17=(a28*a06);
+  a26=(a26+a17);
+  a29=(a04*a29);
+  a26=(a26+a29);
+  a29=arg[2]? arg[2][2] : 0;
+  a02=(a07*a02);
+  a15=(a15-a02);
+  a24=(a03*a24);
+  a15=(a15-a24);
+  a15=(a29+a15);
+  a24=(a25*a15);
+  a26=(a26+a24);
+  a19=(a07*a19);
+  a26=(a26-a19);
+  a12=(a12+a26);
+  a28=(a28*a13);
+  a18=(a03*a18);
+  a28=(a28+a18);
+  a06=(a10*a06);
+  a28=(a28+a06);
+  a22=(a22*a04);
+  a21=(a21*a07);
+  a22=(a22+a21);
+  a04=(a04*a22);
+  a28=(a28-a04);
+  a23=(a23*a28);
+  a12=(a12+a23);
+  a09=(a09*a13);
+  a12=(a12+a09);
+  if (res[0]!=0) res[0][1]=a12;
+  a07=(a07*a22);
+  a10=(a10*a15);
+  a07=(a07+a10);
+  a25=(a25*a13);
+  a07=(a07+a25);
+  a03=(a03*a30);
+  a07=(a07-a03);
+  a03=5.0000000000000000e-01;
+  a03=(a03*a29);
   a07=(a07+a03);
-  if (res[0]!=0) res[0][0]=a07;
-  a10=(a10*a06);
-  a12=(a12*a09);
-  a10=(a10-a12);
-  a13=(a02*a13);
-  a10=(a10+a13);
-  a00=(a05*a00);
-  a10=(a10-a00);
-  a00=(a05*a19);
-  a13=(a02*a00);
-  a12=(2.*a01);
-  a12=(a12*a23);
-  a13=(a13+a12);
-  a22=(a22*a13);
-  a24=(a02*a24);
-  a22=(a22+a24);
-  a00=(a05*a00);
-  a20=(a01*a20);
-  a00=(a00+a20);
-  a21=(a21*a00);
-  a22=(a22-a21);
-  a15=(a05*a15);
-  a22=(a22-a15);
-  a10=(a10+a22);
-  a14=(a01*a14);
-  a13=(a08*a13);
-  a14=(a14+a13);
-  a18=(a18*a02);
-  a17=(a17*a05);
-  a18=(a18+a17);
-  a02=(a02*a18);
-  a14=(a14-a02);
-  a19=(a19*a14);
-  a10=(a10+a19);
-  if (res[0]!=0) res[0][1]=a10;
-  a05=(a05*a18);
-  a08=(a08*a00);
-  a05=(a05-a08);
-  a01=(a01*a25);
-  a05=(a05-a01);
-  if (res[0]!=0) res[0][2]=a05;
+  if (res[0]!=0) res[0][2]=a07;
+  return 0;
+}
+
+/* rrp_arm_coriolis_velocity:(q[3],qd[3])->(Cqd[3]) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real **res1=res+1, *w0=w+32, *w1=w+35, *w2=w+38, w3, *w4=w+41;
+  const casadi_real **arg1=arg+2;
+  /* #0: @0 = input[0][0] */
+  casadi_copy(arg[0], 3, w0);
+  /* #1: @1 = input[1][0] */
+  casadi_copy(arg[1], 3, w1);
+  /* #2: @2 = zeros(3x1) */
+  casadi_clear(w2, 3);
+  /* #3: @3 = 0 */
+  w3 = 0.;
+  /* #4: @4 = rrp_arm_rnea(@0, @1, @2, @3) */
+  arg1[0]=w0;
+  arg1[1]=w1;
+  arg1[2]=w2;
+  arg1[3]=(&w3);
+  res1[0]=w4;
+  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  /* #5: output[0][0] = @4 */
+  casadi_copy(w4, 3, res[0]);
   return 0;
 }
 
@@ -1578,23 +1651,23 @@ CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_coriolis_velocity_sparsity_out(ca
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_coriolis_velocity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2;
-  if (sz_res) *sz_res = 1;
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
+  if (sz_w) *sz_w = 44;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_coriolis_velocity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  if (sz_w) *sz_w = 44*sizeof(casadi_real);
   return 0;
 }
 
 /* rrp_arm_gravity:(q[3])->(g[3]) */
-static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
   a0=0.;
@@ -1627,7 +1700,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f9(arg, res, iw, w, mem);
+  return casadi_f10(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_gravity_checkout(void) {
@@ -1699,176 +1772,32 @@ CASADI_SYMBOL_EXPORT int rrp_arm_gravity_work_bytes(casadi_int *sz_arg, casadi_i
 }
 
 /* rrp_arm_nonlinear_effects:(q[3],qd[3])->(nle[3]) */
-static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26;
-  a00=2.5975730419798056e-03;
-  a01=arg[1]? arg[1][1] : 0;
-  a02=arg[1]? arg[1][0] : 0;
-  a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
-  a05=(a02*a04);
-  a06=(a01*a05);
-  a07=(a00*a06);
-  a08=-3.8059283961605532e-03;
-  a03=sin(a03);
-  a02=(a02*a03);
-  a09=(a01*a02);
-  a10=(a08*a09);
-  a07=(a07-a10);
-  a10=-1.9866933079506122e-05;
-  a11=(a10*a02);
-  a12=9.8006657784124163e-05;
-  a13=(a12*a05);
-  a11=(a11+a13);
-  a13=4.1965000000000002e-02;
-  a13=(a13*a01);
-  a11=(a11+a13);
-  a13=(a05*a11);
-  a07=(a07+a13);
-  a13=(a08*a02);
-  a14=4.1367426958020190e-02;
-  a15=(a14*a05);
-  a13=(a13+a15);
-  a15=(a12*a01);
-  a13=(a13+a15);
-  a15=(a01*a13);
-  a07=(a07-a15);
-  a15=8.1921308235993490e-04;
-  a16=(a15*a06);
-  a17=-2.3942279607025755e-04;
-  a18=(a17*a09);
-  a16=(a16-a18);
-  a18=1.7731212399680371e-03;
-  a19=2.0000000000000001e-01;
-  a20=arg[0]? arg[0][2] : 0;
-  a19=(a19+a20);
-  a20=(a01*a19);
-  a21=(a02*a20);
-  a22=(a09*a19);
-  a21=(a21+a22);
-  a22=-2.;
-  a23=arg[1]? arg[1][2] : 0;
-  a22=(a22*a23);
-  a22=(a22*a05);
-  a21=(a21+a22);
-  a22=(a18*a21);
-  a16=(a16+a22);
-  a22=1.4326403786950728e-02;
-  a22=(a22*a01);
-  a24=(a05*a22);
-  a16=(a16+a24);
-  a24=(a17*a02);
-  a25=1.4307190704590793e-02;
-  a26=(a25*a05);
-  a24=(a24+a26);
-  a26=(a01*a24);
-  a16=(a16-a26);
-  a07=(a07+a16);
-  a07=(a07*a03);
-  a16=(a08*a06);
-  a14=(a14*a09);
-  a16=(a16-a14);
-  a00=(a00*a02);
-  a08=(a08*a05);
-  a00=(a00+a08);
-  a08=(a10*a01);
-  a00=(a00+a08);
-  a08=(a01*a00);
-  a16=(a16+a08);
-  a11=(a02*a11);
-  a16=(a16-a11);
-  a11=(a17*a06);
-  a25=(a25*a09);
-  a11=(a11-a25);
-  a15=(a15*a02);
-  a17=(a17*a05);
-  a15=(a15+a17);
-  a17=(a01*a15);
-  a11=(a11+a17);
-  a17=3.6267981065246369e-02;
-  a25=(a17*a21);
-  a11=(a11+a25);
-  a22=(a02*a22);
-  a11=(a11-a22);
-  a16=(a16+a11);
-  a11=(a18*a06);
-  a22=-3.6267981065246369e-02;
-  a25=(a22*a01);
-  a08=(a02*a25);
-  a11=(a11+a08);
-  a08=1.2000000000000000e+00;
-  a21=(a08*a21);
-  a11=(a11+a21);
-  a21=(a17*a09);
-  a11=(a11-a21);
-  a21=-1.7731212399680371e-03;
-  a14=(a21*a01);
-  a26=(a05*a14);
-  a11=(a11-a26);
-  a11=(a19*a11);
-  a16=(a16-a11);
-  a16=(a16*a04);
-  a07=(a07+a16);
-  if (res[0]!=0) res[0][0]=a07;
-  a10=(a10*a06);
-  a12=(a12*a09);
-  a10=(a10-a12);
-  a12=2.1189600000000000e+00;
-  a12=(a12*a04);
-  a10=(a10+a12);
-  a13=(a02*a13);
-  a10=(a10+a13);
-  a13=-8.8290000000000021e-02;
-  a13=(a13*a03);
-  a10=(a10+a13);
-  a00=(a05*a00);
-  a10=(a10-a00);
-  a00=9.8100000000000005e+00;
-  a04=(a00*a04);
-  a13=(a05*a19);
-  a12=(a02*a13);
-  a04=(a04+a12);
-  a12=(2.*a01);
-  a12=(a12*a23);
-  a04=(a04+a12);
-  a22=(a22*a04);
-  a24=(a02*a24);
-  a22=(a22+a24);
-  a00=(a00*a03);
-  a13=(a05*a13);
-  a00=(a00-a13);
-  a20=(a01*a20);
-  a00=(a00-a20);
-  a21=(a21*a00);
-  a22=(a22+a21);
-  a15=(a05*a15);
-  a22=(a22-a15);
-  a10=(a10+a22);
-  a14=(a01*a14);
-  a04=(a08*a04);
-  a14=(a14+a04);
-  a18=(a18*a02);
-  a17=(a17*a05);
-  a18=(a18+a17);
-  a02=(a02*a18);
-  a14=(a14-a02);
-  a19=(a19*a14);
-  a10=(a10+a19);
-  if (res[0]!=0) res[0][1]=a10;
-  a05=(a05*a18);
-  a08=(a08*a00);
-  a05=(a05+a08);
-  a01=(a01*a25);
-  a05=(a05-a01);
-  if (res[0]!=0) res[0][2]=a05;
+  casadi_real **res1=res+1, *w0=w+32, *w1=w+35, *w2=w+38, w3, *w4=w+41;
+  const casadi_real **arg1=arg+2;
+  /* #0: @0 = input[0][0] */
+  casadi_copy(arg[0], 3, w0);
+  /* #1: @1 = input[1][0] */
+  casadi_copy(arg[1], 3, w1);
+  /* #2: @2 = zeros(3x1) */
+  casadi_clear(w2, 3);
+  /* #3: @3 = 9.81 */
+  w3 = 9.8100000000000005e+00;
+  /* #4: @4 = rrp_arm_rnea(@0, @1, @2, @3) */
+  arg1[0]=w0;
+  arg1[1]=w1;
+  arg1[2]=w2;
+  arg1[3]=(&w3);
+  res1[0]=w4;
+  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  /* #5: output[0][0] = @4 */
+  casadi_copy(w4, 3, res[0]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_nonlinear_effects(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f10(arg, res, iw, w, mem);
+  return casadi_f11(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_nonlinear_effects_checkout(void) {
@@ -1926,232 +1855,59 @@ CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_nonlinear_effects_sparsity_out(ca
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_nonlinear_effects_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2;
-  if (sz_res) *sz_res = 1;
+  if (sz_arg) *sz_arg = 6;
+  if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
+  if (sz_w) *sz_w = 44;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_nonlinear_effects_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 6*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  if (sz_w) *sz_w = 44*sizeof(casadi_real);
   return 0;
 }
 
 /* rrp_arm_inverse_dynamics:(q[3],qd[3],qdd[3])->(tau[3]) */
-static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32;
-  a00=9.2499999999999995e-03;
-  a01=arg[2]? arg[2][0] : 0;
-  a00=(a00*a01);
-  a02=2.5975730419798056e-03;
-  a03=arg[1]? arg[1][1] : 0;
-  a04=arg[1]? arg[1][0] : 0;
-  a05=arg[0]? arg[0][1] : 0;
-  a06=cos(a05);
-  a07=(a04*a06);
-  a08=(a03*a07);
-  a05=sin(a05);
-  a09=(a01*a05);
-  a08=(a08+a09);
-  a09=(a02*a08);
-  a10=-3.8059283961605532e-03;
-  a11=(a01*a06);
-  a12=(a04*a05);
-  a13=(a03*a12);
-  a11=(a11-a13);
-  a13=(a10*a11);
-  a09=(a09+a13);
-  a13=-1.9866933079506122e-05;
-  a14=arg[2]? arg[2][1] : 0;
-  a15=(a13*a14);
-  a09=(a09+a15);
-  a15=(a13*a12);
-  a16=9.8006657784124163e-05;
-  a17=(a16*a07);
-  a15=(a15+a17);
-  a17=4.1965000000000002e-02;
-  a18=(a17*a03);
-  a15=(a15+a18);
-  a18=(a07*a15);
-  a09=(a09+a18);
-  a18=(a10*a12);
-  a19=4.1367426958020190e-02;
-  a20=(a19*a07);
-  a18=(a18+a20);
-  a20=(a16*a03);
-  a18=(a18+a20);
-  a20=(a03*a18);
-  a09=(a09-a20);
-  a20=8.1921308235993490e-04;
-  a21=(a20*a08);
-  a22=-2.3942279607025755e-04;
-  a23=(a22*a11);
-  a21=(a21+a23);
-  a23=1.7731212399680371e-03;
-  a24=2.0000000000000001e-01;
-  a25=arg[0]? arg[0][2] : 0;
-  a24=(a24+a25);
-  a25=(a03*a24);
-  a26=(a12*a25);
-  a27=(a11*a24);
-  a26=(a26-a27);
-  a27=-2.;
-  a28=arg[1]? arg[1][2] : 0;
-  a27=(a27*a28);
-  a27=(a27*a07);
-  a26=(a26+a27);
-  a27=(a23*a26);
-  a21=(a21+a27);
-  a27=1.4326403786950728e-02;
-  a29=(a27*a03);
-  a30=(a07*a29);
-  a21=(a21+a30);
-  a30=(a22*a12);
-  a31=1.4307190704590793e-02;
-  a32=(a31*a07);
-  a30=(a30+a32);
-  a32=(a03*a30);
-  a21=(a21-a32);
-  a09=(a09+a21);
-  a09=(a09*a05);
-  a00=(a00+a09);
-  a09=(a10*a08);
-  a19=(a19*a11);
-  a09=(a09+a19);
-  a19=(a16*a14);
-  a09=(a09+a19);
-  a02=(a02*a12);
-  a10=(a10*a07);
-  a02=(a02+a10);
-  a10=(a13*a03);
-  a02=(a02+a10);
-  a10=(a03*a02);
-  a09=(a09+a10);
-  a15=(a12*a15);
-  a09=(a09-a15);
-  a15=(a22*a08);
-  a31=(a31*a11);
-  a15=(a15+a31);
-  a20=(a20*a12);
-  a22=(a22*a07);
-  a20=(a20+a22);
-  a22=(a03*a20);
-  a15=(a15+a22);
-  a22=3.6267981065246369e-02;
-  a31=(a22*a26);
-  a15=(a15+a31);
-  a29=(a12*a29);
-  a15=(a15-a29);
-  a09=(a09+a15);
-  a15=(a23*a08);
-  a29=-3.6267981065246369e-02;
-  a31=(a29*a03);
-  a10=(a12*a31);
-  a15=(a15+a10);
-  a10=1.2000000000000000e+00;
-  a26=(a10*a26);
-  a15=(a15+a26);
-  a26=(a22*a11);
-  a15=(a15+a26);
-  a26=-1.7731212399680371e-03;
-  a19=(a26*a03);
-  a21=(a07*a19);
-  a15=(a15-a21);
-  a15=(a24*a15);
-  a09=(a09-a15);
-  a09=(a09*a06);
-  a00=(a00+a09);
-  a09=2.0000000000000000e-02;
-  a01=(a09*a01);
-  a00=(a00+a01);
-  a01=1.5000000000000000e+00;
-  a01=(a01*a04);
-  a00=(a00+a01);
-  if (res[0]!=0) res[0][0]=a00;
-  a13=(a13*a08);
-  a16=(a16*a11);
-  a13=(a13+a16);
-  a17=(a17*a14);
-  a13=(a13+a17);
-  a17=2.1189600000000000e+00;
-  a17=(a17*a06);
-  a13=(a13+a17);
-  a18=(a12*a18);
-  a13=(a13+a18);
-  a18=-8.8290000000000021e-02;
-  a18=(a18*a05);
-  a13=(a13+a18);
-  a02=(a07*a02);
-  a13=(a13-a02);
-  a27=(a27*a14);
-  a02=9.8100000000000005e+00;
-  a06=(a02*a06);
-  a18=(a14*a24);
-  a06=(a06+a18);
-  a18=(a07*a24);
-  a17=(a12*a18);
-  a06=(a06+a17);
-  a17=(2.*a03);
-  a17=(a17*a28);
-  a06=(a06+a17);
-  a17=(a29*a06);
-  a27=(a27+a17);
-  a30=(a12*a30);
-  a27=(a27+a30);
-  a30=arg[2]? arg[2][2] : 0;
-  a02=(a02*a05);
-  a18=(a07*a18);
-  a02=(a02-a18);
-  a25=(a03*a25);
-  a02=(a02-a25);
-  a02=(a30+a02);
-  a25=(a26*a02);
-  a27=(a27+a25);
-  a20=(a07*a20);
-  a27=(a27-a20);
-  a13=(a13+a27);
-  a29=(a29*a14);
-  a19=(a03*a19);
-  a29=(a29+a19);
-  a06=(a10*a06);
-  a29=(a29+a06);
-  a23=(a23*a12);
-  a22=(a22*a07);
-  a23=(a23+a22);
-  a12=(a12*a23);
-  a29=(a29-a12);
-  a24=(a24*a29);
-  a13=(a13+a24);
-  a09=(a09*a14);
-  a13=(a13+a09);
-  a13=(a13+a03);
-  if (res[0]!=0) res[0][1]=a13;
-  a07=(a07*a23);
-  a10=(a10*a02);
-  a07=(a07+a10);
-  a26=(a26*a14);
-  a07=(a07+a26);
-  a03=(a03*a31);
-  a07=(a07-a03);
-  a03=5.0000000000000000e-01;
-  a03=(a03*a30);
-  a07=(a07+a03);
-  a03=20.;
-  a03=(a03*a28);
-  a07=(a07+a03);
-  if (res[0]!=0) res[0][2]=a07;
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, *w0=w+32, *w1=w+35, *w2=w+38, w3, *w4=w+41;
+  const casadi_real **arg1=arg+3, *cs;
+  /* #0: @0 = input[0][0] */
+  casadi_copy(arg[0], 3, w0);
+  /* #1: @1 = input[1][0] */
+  casadi_copy(arg[1], 3, w1);
+  /* #2: @2 = input[2][0] */
+  casadi_copy(arg[2], 3, w2);
+  /* #3: @3 = 9.81 */
+  w3 = 9.8100000000000005e+00;
+  /* #4: @4 = rrp_arm_rnea(@0, @1, @2, @3) */
+  arg1[0]=w0;
+  arg1[1]=w1;
+  arg1[2]=w2;
+  arg1[3]=(&w3);
+  res1[0]=w4;
+  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  /* #5: @0 = 
+  [[1.5, 00, 00], 
+   [00, 1, 00], 
+   [00, 00, 20]] */
+  casadi_copy(casadi_c0, 3, w0);
+  /* #6: @0 = nonzeros(@0) */
+  /* #7: @0 = (@0*@1) */
+  for (i=0, rr=w0, cs=w1; i<3; ++i) (*rr++) *= (*cs++);
+  /* #8: @4 = (@4+@0) */
+  for (i=0, rr=w4, cs=w0; i<3; ++i) (*rr++) += (*cs++);
+  /* #9: output[0][0] = @4 */
+  casadi_copy(w4, 3, res[0]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_inverse_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f11(arg, res, iw, w, mem);
+  return casadi_f12(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_inverse_dynamics_checkout(void) {
@@ -2211,254 +1967,117 @@ CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_inverse_dynamics_sparsity_out(cas
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_inverse_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
-  if (sz_res) *sz_res = 1;
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
+  if (sz_w) *sz_w = 44;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_inverse_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  if (sz_w) *sz_w = 44*sizeof(casadi_real);
+  return 0;
+}
+
+/* rrp_arm_spd_solve:(A[3x3],b[3])->(x[3]) */
+static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
+  a0=arg[1]? arg[1][0] : 0;
+  a1=arg[0]? arg[0][0] : 0;
+  a2=(a0/a1);
+  a3=arg[0]? arg[0][1] : 0;
+  a4=(a3/a1);
+  a5=arg[1]? arg[1][1] : 0;
+  a6=(a4*a0);
+  a5=(a5-a6);
+  a6=arg[0]? arg[0][4] : 0;
+  a3=(a3*a4);
+  a6=(a6-a3);
+  a3=(a5/a6);
+  a7=arg[0]? arg[0][5] : 0;
+  a8=arg[0]? arg[0][2] : 0;
+  a9=(a8*a4);
+  a7=(a7-a9);
+  a6=(a7/a6);
+  a9=arg[1]? arg[1][2] : 0;
+  a1=(a8/a1);
+  a0=(a1*a0);
+  a9=(a9-a0);
+  a5=(a6*a5);
+  a9=(a9-a5);
+  a5=arg[0]? arg[0][8] : 0;
+  a8=(a8*a1);
+  a5=(a5-a8);
+  a7=(a7*a6);
+  a5=(a5-a7);
+  a9=(a9/a5);
+  a6=(a6*a9);
+  a3=(a3-a6);
+  a4=(a4*a3);
+  a2=(a2-a4);
+  a1=(a1*a9);
+  a2=(a2-a1);
+  if (res[0]!=0) res[0][0]=a2;
+  if (res[0]!=0) res[0][1]=a3;
+  if (res[0]!=0) res[0][2]=a9;
   return 0;
 }
 
 /* rrp_arm_forward_dynamics:(q[3],qd[3],tau[3])->(qdd[3]) */
-static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34;
-  a00=arg[2]? arg[2][0] : 0;
-  a01=2.5975730419798056e-03;
-  a02=arg[1]? arg[1][1] : 0;
-  a03=arg[1]? arg[1][0] : 0;
-  a04=arg[0]? arg[0][1] : 0;
-  a05=cos(a04);
-  a06=(a03*a05);
-  a07=(a02*a06);
-  a08=(a01*a07);
-  a09=-3.8059283961605532e-03;
-  a04=sin(a04);
-  a10=(a03*a04);
-  a11=(a02*a10);
-  a12=(a09*a11);
-  a08=(a08-a12);
-  a12=-1.9866933079506122e-05;
-  a13=(a12*a10);
-  a14=9.8006657784124163e-05;
-  a15=(a14*a06);
-  a13=(a13+a15);
-  a15=4.1965000000000002e-02;
-  a16=(a15*a02);
-  a13=(a13+a16);
-  a16=(a06*a13);
-  a08=(a08+a16);
-  a16=(a09*a10);
-  a17=4.1367426958020190e-02;
-  a18=(a17*a06);
-  a16=(a16+a18);
-  a18=(a14*a02);
-  a16=(a16+a18);
-  a18=(a02*a16);
-  a08=(a08-a18);
-  a18=8.1921308235993490e-04;
-  a19=(a18*a07);
-  a20=-2.3942279607025755e-04;
-  a21=(a20*a11);
-  a19=(a19-a21);
-  a21=1.7731212399680371e-03;
-  a22=2.0000000000000001e-01;
-  a23=arg[0]? arg[0][2] : 0;
-  a22=(a22+a23);
-  a23=(a02*a22);
-  a24=(a10*a23);
-  a25=(a11*a22);
-  a24=(a24+a25);
-  a25=-2.;
-  a26=arg[1]? arg[1][2] : 0;
-  a25=(a25*a26);
-  a25=(a25*a06);
-  a24=(a24+a25);
-  a25=(a21*a24);
-  a19=(a19+a25);
-  a25=1.4326403786950728e-02;
-  a27=(a25*a02);
-  a28=(a06*a27);
-  a19=(a19+a28);
-  a28=(a20*a10);
-  a29=1.4307190704590793e-02;
-  a30=(a29*a06);
-  a28=(a28+a30);
-  a30=(a02*a28);
-  a19=(a19-a30);
-  a08=(a08+a19);
-  a08=(a08*a04);
-  a19=(a09*a07);
-  a30=(a17*a11);
-  a19=(a19-a30);
-  a01=(a01*a10);
-  a30=(a09*a06);
-  a01=(a01+a30);
-  a30=(a12*a02);
-  a01=(a01+a30);
-  a30=(a02*a01);
-  a19=(a19+a30);
-  a13=(a10*a13);
-  a19=(a19-a13);
-  a13=(a20*a07);
-  a30=(a29*a11);
-  a13=(a13-a30);
-  a18=(a18*a10);
-  a30=(a20*a06);
-  a18=(a18+a30);
-  a30=(a02*a18);
-  a13=(a13+a30);
-  a30=3.6267981065246369e-02;
-  a31=(a30*a24);
-  a13=(a13+a31);
-  a27=(a10*a27);
-  a13=(a13-a27);
-  a19=(a19+a13);
-  a13=(a21*a07);
-  a27=-3.6267981065246369e-02;
-  a31=(a27*a02);
-  a32=(a10*a31);
-  a13=(a13+a32);
-  a32=1.2000000000000000e+00;
-  a24=(a32*a24);
-  a13=(a13+a24);
-  a24=(a30*a11);
-  a13=(a13-a24);
-  a24=-1.7731212399680371e-03;
-  a33=(a24*a02);
-  a34=(a06*a33);
-  a13=(a13-a34);
-  a13=(a22*a13);
-  a19=(a19-a13);
-  a19=(a19*a05);
-  a08=(a08+a19);
-  a00=(a00-a08);
-  a08=1.5000000000000000e+00;
-  a08=(a08*a03);
-  a00=(a00-a08);
-  a08=9.2499999999999995e-03;
-  a03=3.4167861243397405e-03;
-  a03=(a03*a04);
-  a19=(a24*a22);
-  a20=(a20+a19);
-  a09=(a09+a20);
-  a20=(a09*a05);
-  a03=(a03+a20);
-  a03=(a03*a04);
-  a09=(a09*a04);
-  a20=casadi_sq(a22);
-  a20=(a32*a20);
-  a29=(a29+a20);
-  a19=-7.2535962130492737e-02;
-  a19=(a19*a22);
-  a29=(a29+a19);
-  a17=(a17+a29);
-  a17=(a17*a05);
-  a09=(a09+a17);
-  a09=(a09*a05);
-  a03=(a03+a09);
-  a08=(a08+a03);
-  a03=2.0000000000000000e-02;
-  a08=(a08+a03);
-  a09=(a00/a08);
-  a17=(a12*a04);
-  a29=(a14*a05);
-  a17=(a17+a29);
-  a08=(a17/a08);
-  a29=arg[2]? arg[2][1] : 0;
-  a12=(a12*a07);
-  a14=(a14*a11);
-  a12=(a12-a14);
-  a14=2.1189600000000000e+00;
-  a14=(a14*a05);
-  a12=(a12+a14);
-  a16=(a10*a16);
-  a12=(a12+a16);
-  a16=-8.8290000000000021e-02;
-  a16=(a16*a04);
-  a12=(a12+a16);
-  a01=(a06*a01);
-  a12=(a12-a01);
-  a01=9.8100000000000005e+00;
-  a05=(a01*a05);
-  a16=(a06*a22);
-  a14=(a10*a16);
-  a05=(a05+a14);
-  a14=(2.*a02);
-  a14=(a14*a26);
-  a05=(a05+a14);
-  a27=(a27*a05);
-  a28=(a10*a28);
-  a27=(a27+a28);
-  a01=(a01*a04);
-  a16=(a06*a16);
-  a01=(a01-a16);
-  a23=(a02*a23);
-  a01=(a01-a23);
-  a23=(a24*a01);
-  a27=(a27+a23);
-  a18=(a06*a18);
-  a27=(a27-a18);
-  a12=(a12+a27);
-  a33=(a02*a33);
-  a05=(a32*a05);
-  a33=(a33+a05);
-  a21=(a21*a10);
-  a30=(a30*a06);
-  a21=(a21+a30);
-  a10=(a10*a21);
-  a33=(a33-a10);
-  a22=(a22*a33);
-  a12=(a12+a22);
-  a29=(a29-a12);
-  a29=(a29-a02);
-  a00=(a08*a00);
-  a29=(a29-a00);
-  a25=(a25+a20);
-  a25=(a25+a19);
-  a15=(a15+a25);
-  a15=(a15+a03);
-  a17=(a17*a08);
-  a15=(a15-a17);
-  a17=(a29/a15);
-  a15=(a24/a15);
-  a03=arg[2]? arg[2][2] : 0;
-  a06=(a06*a21);
-  a32=(a32*a01);
-  a06=(a06+a32);
-  a02=(a02*a31);
-  a06=(a06-a02);
-  a03=(a03-a06);
-  a06=20.;
-  a06=(a06*a26);
-  a03=(a03-a06);
-  a29=(a15*a29);
-  a03=(a03-a29);
-  a29=1.7000000000000000e+00;
-  a24=(a24*a15);
-  a29=(a29-a24);
-  a03=(a03/a29);
-  a15=(a15*a03);
-  a17=(a17-a15);
-  a08=(a08*a17);
-  a09=(a09-a08);
-  if (res[0]!=0) res[0][0]=a09;
-  if (res[0]!=0) res[0][1]=a17;
-  if (res[0]!=0) res[0][2]=a03;
+  casadi_int i;
+  casadi_real **res1=res+1, *rr, *w0=w+32, *w1=w+35, *w2=w+44, *w3=w+47, *w4=w+50, w5, *w6=w+53;
+  const casadi_real **arg1=arg+3, *cs;
+  /* #0: @0 = input[0][0] */
+  casadi_copy(arg[0], 3, w0);
+  /* #1: @1 = rrp_arm_inertia(@0) */
+  arg1[0]=w0;
+  res1[0]=w1;
+  if (casadi_f6(arg1, res1, iw, w, 0)) return 1;
+  /* #2: @2 = input[2][0] */
+  casadi_copy(arg[2], 3, w2);
+  /* #3: @3 = input[1][0] */
+  casadi_copy(arg[1], 3, w3);
+  /* #4: @4 = zeros(3x1) */
+  casadi_clear(w4, 3);
+  /* #5: @5 = 9.81 */
+  w5 = 9.8100000000000005e+00;
+  /* #6: @6 = rrp_arm_rnea(@0, @3, @4, @5) */
+  arg1[0]=w0;
+  arg1[1]=w3;
+  arg1[2]=w4;
+  arg1[3]=(&w5);
+  res1[0]=w6;
+  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  /* #7: @2 = (@2-@6) */
+  for (i=0, rr=w2, cs=w6; i<3; ++i) (*rr++) -= (*cs++);
+  /* #8: @6 = 
+  [[1.5, 00, 00], 
+   [00, 1, 00], 
+   [00, 00, 20]] */
+  casadi_copy(casadi_c0, 3, w6);
+  /* #9: @6 = nonzeros(@6) */
+  /* #10: @6 = (@6*@3) */
+  for (i=0, rr=w6, cs=w3; i<3; ++i) (*rr++) *= (*cs++);
+  /* #11: @2 = (@2-@6) */
+  for (i=0, rr=w2, cs=w6; i<3; ++i) (*rr++) -= (*cs++);
+  /* #12: @6 = rrp_arm_spd_solve(@1, @2) */
+  arg1[0]=w1;
+  arg1[1]=w2;
+  res1[0]=w6;
+  if (casadi_f14(arg1, res1, iw, w, 0)) return 1;
+  /* #13: output[0][0] = @6 */
+  casadi_copy(w6, 3, res[0]);
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_forward_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f12(arg, res, iw, w, mem);
+  return casadi_f13(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_forward_dynamics_checkout(void) {
@@ -2518,23 +2137,23 @@ CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_forward_dynamics_sparsity_out(cas
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_forward_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3;
-  if (sz_res) *sz_res = 1;
+  if (sz_arg) *sz_arg = 7;
+  if (sz_res) *sz_res = 2;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
+  if (sz_w) *sz_w = 56;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_forward_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 7*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 2*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  if (sz_w) *sz_w = 56*sizeof(casadi_real);
   return 0;
 }
 
 /* rrp_arm_regressor:(q[3],qd[3],qdd[3])->(Y[3x22]) */
-static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -2718,7 +2337,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_regressor(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f13(arg, res, iw, w, mem);
+  return casadi_f15(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_regressor_checkout(void) {
@@ -2794,7 +2413,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_regressor_work_bytes(casadi_int *sz_arg, casadi
 }
 
 /* rrp_arm_task_inertia:(q[3])->(H_r[3x3]) */
-static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, *w0=w+19, *w1=w+28, *w2=w+31, *w3=w+40, *w4=w+49, *w5=w+58;
@@ -2824,7 +2443,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_inertia(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f14(arg, res, iw, w, mem);
+  return casadi_f16(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_inertia_checkout(void) {
@@ -2896,7 +2515,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_task_inertia_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* rrp_arm_task_coriolis:(q[3],qd[3])->(C_r[3x3]) */
-static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, *w0=w+21, *w1=w+30, *w2=w+33, *w3=w+42, *w4=w+51, *w5=w+54, *w6=w+63, *w7=w+72, *w8=w+81;
@@ -2951,7 +2570,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_coriolis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f15(arg, res, iw, w, mem);
+  return casadi_f17(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_coriolis_checkout(void) {
@@ -3025,7 +2644,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_task_coriolis_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* rrp_arm_task_friction:(q[3])->(D_r[3x3]) */
-static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, *w0=w+19, *w1=w+28, *w2=w+31, *w3=w+40, *w5=w+49;
@@ -3044,7 +2663,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   [[1.5, 0, 0], 
    [0, 1, 0], 
    [0, 0, 20]] */
-  wr4 = casadi_c0;
+  wr4 = casadi_c1;
   /* #5: @5 = mac(@3,@4,@0) */
   casadi_copy(w0, 9, w5);
   casadi_mtimes_dense(w3, 3, 3, wr4, 3, w5, 0);
@@ -3056,7 +2675,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f16(arg, res, iw, w, mem);
+  return casadi_f18(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_friction_checkout(void) {
@@ -3128,7 +2747,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_task_friction_work_bytes(casadi_int *sz_arg, ca
 }
 
 /* rrp_arm_task_gravity:(q[3])->(g_r[3]) */
-static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f19(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_int i, j;
   casadi_real **res1=res+1, *rr, *w0=w+19, *w1=w+22, *w2=w+25, *w3=w+34, *w4=w+43;
@@ -3146,7 +2765,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   /* #4: @4 = rrp_arm_gravity(@1) */
   arg1[0]=w1;
   res1[0]=w4;
-  if (casadi_f9(arg1, res1, iw, w, 0)) return 1;
+  if (casadi_f10(arg1, res1, iw, w, 0)) return 1;
   /* #5: @0 = mac(@3,@4,@0) */
   casadi_mtimes_dense(w3, 3, 3, w4, 1, w0, 0);
   /* #6: output[0][0] = @0 */
@@ -3155,7 +2774,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_gravity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f17(arg, res, iw, w, mem);
+  return casadi_f19(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_task_gravity_checkout(void) {
@@ -3227,7 +2846,7 @@ CASADI_SYMBOL_EXPORT int rrp_arm_task_gravity_work_bytes(casadi_int *sz_arg, cas
 }
 
 /* rrp_arm_singularity:(q[3])->(kinematic,representation) */
-static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f20(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
@@ -3371,7 +2990,7 @@ static int casadi_f18(const casadi_real** arg, casadi_real** res, casadi_int* iw
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_singularity(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f18(arg, res, iw, w, mem);
+  return casadi_f20(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int rrp_arm_singularity_checkout(void) {
