@@ -130,14 +130,19 @@ def derive_recursive_dynamics(desc: RobotDescription,
                               sym: ModelSymbols) -> RecursiveDynamics:
     """The RNEA torque and the CRBA inertia of ``desc`` (module doc)."""
     prog = _Program()
-    n = desc.dof
-    links = sym.links
     frames = [(prog.matrix(R), prog.vector(p), z, rev)
               for R, p, z, rev in joint_placements(desc, sym)]
     g_vec = sym.gravity * sp.Matrix(desc.gravity_direction)
+    forces = _rnea_forward(prog, frames, sym, -g_vec)
+    torque = _rnea_backward(prog, frames, sym, forces)
+    inertia = _crba(prog, frames, sym)
+    return RecursiveDynamics(tuple(prog.assignments), sp.Matrix(torque), inertia)
 
-    # RNEA, forward: velocities and accelerations of each link frame, in its own axes.
-    w, wd, a = sp.zeros(3, 1), sp.zeros(3, 1), -g_vec
+
+def _rnea_forward(prog: _Program, frames, sym: ModelSymbols, a_base: sp.Matrix) -> list:
+    """RNEA, forward: each link's velocities and accelerations in its own axes, and the
+    force f_i and moment n_i (about the frame origin) its motion needs."""
+    w, wd, a = sp.zeros(3, 1), sp.zeros(3, 1), a_base
     forces = []
     for i, (R, p, z, revolute) in enumerate(frames):
         E = R.T
@@ -152,15 +157,20 @@ def derive_recursive_dynamics(desc: RobotDescription,
             wd_next = prog.vector(E * wd)
             a_next = prog.vector(a_next + 2 * _cross(w_next, z * qd) + z * qdd)
         w, wd, a = w_next, wd_next, a_next
-        link = links[i]
+        link = sym.links[i]
         h = sp.Matrix(link.first_moment)
         f = prog.vector(link.mass * a + _cross(wd, h)
                         + _cross(w, prog.vector(_cross(w, h))))
         Iw = prog.vector(link.inertia * w)
         nm = prog.vector(link.inertia * wd + _cross(w, Iw) + _cross(h, a))
         forces.append((f, nm))
+    return forces
 
-    # RNEA, backward: forces and moments at each frame origin, joint torques.
+
+def _rnea_backward(prog: _Program, frames, sym: ModelSymbols, forces: list) -> list:
+    """RNEA, backward: force and moment at each frame origin, and the joint torques
+    (rotor inertia I_r,i q̈_i included)."""
+    n = len(frames)
     torque = [sp.S.Zero] * n
     F, N = sp.zeros(3, 1), sp.zeros(3, 1)
     for i in reversed(range(n)):
@@ -174,9 +184,13 @@ def derive_recursive_dynamics(desc: RobotDescription,
             F, N = f, nm
         _, _, z, revolute = frames[i]
         torque[i] = prog.let(_dot(z, N if revolute else F)
-                             + links[i].rotor_inertia * sym.qdd[i])
+                             + sym.links[i].rotor_inertia * sym.qdd[i])
+    return torque
 
-    # CRBA: composite inertias from the tip down, then the columns of H.
+
+def _crba(prog: _Program, frames, sym: ModelSymbols) -> sp.Matrix:
+    """CRBA: composite inertias from the tip down, then the columns of H (module doc)."""
+    n, links = len(frames), sym.links
     composite = [(links[i].mass, sp.Matrix(links[i].first_moment), links[i].inertia)
                  for i in range(n)]
     for i in reversed(range(1, n)):
@@ -203,4 +217,4 @@ def derive_recursive_dynamics(desc: RobotDescription,
             nm = prog.vector(R * nm + _cross(p, f))
             zj, rev_j = frames[j][2], frames[j][3]
             H[i, j] = H[j, i] = prog.let(_dot(zj, nm if rev_j else f))
-    return RecursiveDynamics(tuple(prog.assignments), sp.Matrix(torque), H)
+    return H
