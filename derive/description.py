@@ -277,23 +277,7 @@ def parse_description(data: dict, source: str, sha256: str = "", *,
     else:
         path = Path(source).parent / reader.text(robot["urdf"], "robot.urdf")
         urdf_path = str(path)
-        if not isinstance(joints_raw, list):
-            raise reader.fail("joints", "must be an array of tables ([[joints]])")
-        overrides = {}
-        for i, raw in enumerate(joints_raw):
-            reader.keys(raw, _URDF_JOINT_KEYS, f"joints[{i}]")
-            overrides[reader.text(raw["name"], f"joints[{i}].name")] = (i, raw)
-        if urdf_raw is None:
-            urdf_raw = read_bounded(path)
-        lock = robot.get("lock", {})
-        if not isinstance(lock, dict):
-            raise reader.fail("robot.lock", "must be a table of joint = value")
-        lock = {key: (f"robot.lock.{key}", reader.number(value, f"robot.lock.{key}"))
-                for key, value in lock.items()}
-        tool_link = robot.get("tool_link")
-        if tool_link is not None:
-            tool_link = reader.text(tool_link, "robot.tool_link")
-        arm = urdf_chain(path, tool_link, overrides, reader, urdf_raw, lock, angle)
+        arm, urdf_raw = _urdf_arm(reader, robot, joints_raw, path, urdf_raw, angle)
         joints, tool = arm.joints, (arm.tool_xyz, arm.tool_rpy)
         tool_link, locked, notices = arm.tool_link, arm.locked, list(arm.notices)
         if name is None:
@@ -302,15 +286,7 @@ def parse_description(data: dict, source: str, sha256: str = "", *,
         raise reader.fail("joints", f"at most {MAX_JOINTS} joints, got {len(joints)}")
     _check_names(reader, joints)
     _check_mass_matrix(reader, joints)
-    if bare:
-        if len(joints) not in BARE_TASKS:
-            raise DescriptionError(source, "<robot>", f"{len(joints)} moving joints: a bare "
-                                   "URDF needs 3 (task spatial_position) or 6 (spatial_rpy); "
-                                   "wrap it in a TOML description to choose the task, or "
-                                   "to lock joints (robot.lock)")
-        raw_task = BARE_TASKS[len(joints)]
-    else:
-        raw_task = robot["task"]
+    raw_task = _bare_task(source, len(joints)) if bare else robot["task"]
     task = _check_task(reader, raw_task, joints, chain)
     return RobotDescription(
         name=reader.robot_name(name, "robot.name"),
@@ -330,6 +306,40 @@ def parse_description(data: dict, source: str, sha256: str = "", *,
         locked=locked,
         notices=tuple(notices),
     )
+
+
+def _urdf_arm(reader: _Reader, robot: dict, joints_raw, path: Path,
+              urdf_raw: bytes | None, angle: float):
+    """(arm, URDF bytes) of a ``chain = "urdf"`` description: its ``[[joints]]``
+    overrides, ``robot.lock`` and ``robot.tool_link`` read, then
+    :func:`derive.urdf.urdf_chain`."""
+    if not isinstance(joints_raw, list):
+        raise reader.fail("joints", "must be an array of tables ([[joints]])")
+    overrides = {}
+    for i, raw in enumerate(joints_raw):
+        reader.keys(raw, _URDF_JOINT_KEYS, f"joints[{i}]")
+        overrides[reader.text(raw["name"], f"joints[{i}].name")] = (i, raw)
+    if urdf_raw is None:
+        urdf_raw = read_bounded(path)
+    lock = robot.get("lock", {})
+    if not isinstance(lock, dict):
+        raise reader.fail("robot.lock", "must be a table of joint = value")
+    lock = {key: (f"robot.lock.{key}", reader.number(value, f"robot.lock.{key}"))
+            for key, value in lock.items()}
+    tool_link = robot.get("tool_link")
+    if tool_link is not None:
+        tool_link = reader.text(tool_link, "robot.tool_link")
+    return urdf_chain(path, tool_link, overrides, reader, urdf_raw, lock, angle), urdf_raw
+
+
+def _bare_task(source: str, joint_count: int):
+    """The task of a bare URDF, chosen by its count of moving joints."""
+    if joint_count not in BARE_TASKS:
+        raise DescriptionError(source, "<robot>", f"{joint_count} moving joints: a bare "
+                               "URDF needs 3 (task spatial_position) or 6 (spatial_rpy); "
+                               "wrap it in a TOML description to choose the task, or "
+                               "to lock joints (robot.lock)")
+    return BARE_TASKS[joint_count]
 
 
 def _urdf_robot_name(reader: _Reader, name: str, notices: list) -> str:

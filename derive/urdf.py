@@ -476,21 +476,7 @@ def urdf_chain(path: Path, tool_link: str | None, overrides: dict, reader, raw: 
         raise reader.fail("robot.tool_link", f"no moving joint between the root link "
                           f"{imp.root!r} and {tool_link!r}")
     arm_names = {j.name for j in arm}
-    for joint in arm:
-        if not JOINT_NAME.fullmatch(joint.name):
-            raise imp.urdf.fail(f"joint {joint.name!r}", "an arm joint's name must be ASCII "
-                                "letters, digits, '_', '-' or '.' (it names the joint in the "
-                                "generated code)")
-        if joint.mimic is not None:
-            raise imp.urdf.fail(f"joint {joint.name!r} <mimic>", f"follows "
-                                f"{joint.mimic[0]!r} inside the arm chain: a mimic joint has "
-                                "no coordinate of its own; lock it (robot.lock) or name a "
-                                "tool link before it")
-    for name, (index, _) in overrides.items():
-        if name not in arm_names:
-            raise reader.fail(f"joints[{index}].name", f"names no moving joint of the arm "
-                              f"in {path.name}: {name!r} (arm: "
-                              f"{', '.join(j.name for j in arm)})")
+    _check_arm(imp, arm, overrides, reader, path)
 
     locked: dict[str, tuple[float, str]] = {}
     offsets, offset = {}, Transform()
@@ -513,6 +499,37 @@ def urdf_chain(path: Path, tool_link: str | None, overrides: dict, reader, raw: 
                          origin_rpy=tuple(rpy), axis=imp.axis(joint), mass=mass, com=com,
                          inertia=inertia,
                          **_limits(imp, joint, overrides.get(joint.name), reader, angle)))
+    _lock_the_rest(imp, arm_names, locked)
+    xyz, rpy = tool_frame.xyz_rpy()
+    return UrdfChain(tuple(out), xyz, rpy, tool_link,
+                     tuple((name, locked[name][0]) for name in sorted(locked)),
+                     tuple(imp.notices))
+
+
+def _check_arm(imp: _Import, arm: list, overrides: dict, reader, path: Path) -> None:
+    """Refuse arm joints the generated code cannot name or move, and overrides of joints
+    that are not in the arm."""
+    arm_names = {j.name for j in arm}
+    for joint in arm:
+        if not JOINT_NAME.fullmatch(joint.name):
+            raise imp.urdf.fail(f"joint {joint.name!r}", "an arm joint's name must be ASCII "
+                                "letters, digits, '_', '-' or '.' (it names the joint in the "
+                                "generated code)")
+        if joint.mimic is not None:
+            raise imp.urdf.fail(f"joint {joint.name!r} <mimic>", f"follows "
+                                f"{joint.mimic[0]!r} inside the arm chain: a mimic joint has "
+                                "no coordinate of its own; lock it (robot.lock) or name a "
+                                "tool link before it")
+    for name, (index, _) in overrides.items():
+        if name not in arm_names:
+            raise reader.fail(f"joints[{index}].name", f"names no moving joint of the arm "
+                              f"in {path.name}: {name!r} (arm: "
+                              f"{', '.join(j.name for j in arm)})")
+
+
+def _lock_the_rest(imp: _Import, arm_names: set, locked: dict) -> None:
+    """Lock the moving joints the base carries, add the ``robot.lock`` joints below the
+    tool link, and report each lock (``locked``: name → (value, why), updated)."""
     for joint in imp.by_name.values():  # moving joints the base carries
         if joint.type in MOVING and joint.name not in arm_names and joint.name not in locked:
             value, why = imp.lock_value(joint, arm_names)
@@ -525,10 +542,6 @@ def urdf_chain(path: Path, tool_link: str | None, overrides: dict, reader, raw: 
         if name not in locked:  # a lock below the tool link: nothing of it is carried
             locked[name] = (imp.lock[name], "lock")
         imp.notices.append(f"locked joint {name!r} at {imp.lock[name]:g} (robot.lock)")
-    xyz, rpy = tool_frame.xyz_rpy()
-    return UrdfChain(tuple(out), xyz, rpy, tool_link,
-                     tuple((name, locked[name][0]) for name in sorted(locked)),
-                     tuple(imp.notices))
 
 
 def _limits(imp: _Import, joint: UrdfJoint, override, reader, angle: float) -> dict:
@@ -547,19 +560,7 @@ def _limits(imp: _Import, joint: UrdfJoint, override, reader, angle: float) -> d
         (v,) = urdf.numbers(node.get(key), 1, f"{where} <limit {key}>")
         return v
 
-    if "limits" in table:
-        lower, upper = (v * scale for v in reader.vector(table["limits"], f"{at}.limits", 2))
-        if not lower < upper:
-            raise reader.fail(f"{at}.limits", f"lower limit must be below upper, got "
-                              f"{table['limits']}")
-    elif joint.type == "continuous":
-        lower, upper = -math.inf, math.inf
-    else:
-        lower = urdf_value("lower", "lower and upper limits are needed")
-        upper = urdf_value("upper", "lower and upper limits are needed")
-        if not lower < upper:
-            raise urdf.fail(f"{where} <limit>", f"lower must be below upper, got "
-                            f"{lower!r}, {upper!r}")
+    lower, upper = _position_limits(urdf, joint, table, at, scale, reader, urdf_value)
     if "velocity_limit" in table:
         velocity = reader.number(table["velocity_limit"], f"{at}.velocity_limit",
                                  positive=True) * scale
@@ -568,24 +569,7 @@ def _limits(imp: _Import, joint: UrdfJoint, override, reader, angle: float) -> d
         if not velocity > 0.0:
             raise urdf.fail(f"{where} <limit velocity>", f"must be > 0, got {velocity!r} "
                             "(or give velocity_limit in the TOML [[joints]])")
-    friction = {"damping": 0.0, "friction": 0.0}
-    dyn = joint.node.find("dynamics")
-    for key in friction:
-        if dyn is not None and dyn.get(key) is not None:
-            (v,) = urdf.numbers(dyn.get(key), 1, f"{where} <dynamics {key}>")
-            if v < 0.0:
-                raise urdf.fail(f"{where} <dynamics {key}>", f"must be >= 0, got {v!r}")
-            friction[key] = v
-    extra = {"rotor_inertia": 0.0, "voltage_limit": DEFAULT_VOLTAGE_LIMIT,
-             "encoder_counts": DEFAULT_ENCODER_COUNTS,
-             "viscous_friction": friction["damping"], "coulomb_friction": friction["friction"]}
-    for key in ("rotor_inertia", "voltage_limit", "viscous_friction", "coulomb_friction"):
-        if key in table:
-            extra[key] = reader.number(table[key], f"{at}.{key}",
-                                       positive=key == "voltage_limit",
-                                       nonnegative=key != "voltage_limit")
-    if "encoder_counts" in table:
-        extra["encoder_counts"] = reader.counts(table["encoder_counts"], f"{at}.encoder_counts")
+    extra = _actuator(urdf, joint, table, at, reader)
     if "torque_per_volt" in table:
         torque_per_volt = reader.number(table["torque_per_volt"], f"{at}.torque_per_volt",
                                         positive=True)
@@ -605,3 +589,48 @@ def _limits(imp: _Import, joint: UrdfJoint, override, reader, angle: float) -> d
         sources += list(given)
     return dict(lower=lower, upper=upper, velocity_limit=velocity,
                 torque_per_volt=torque_per_volt, **extra, sources=tuple(sorted(sources)))
+
+
+def _position_limits(urdf, joint: UrdfJoint, table: dict, at: str, scale: float, reader,
+                     urdf_value) -> tuple[float, float]:
+    """(lower, upper): the TOML's ``limits``, ±inf for a continuous joint, else the
+    URDF's ``<limit lower upper>``; lower must be below upper."""
+    if "limits" in table:
+        lower, upper = (v * scale for v in reader.vector(table["limits"], f"{at}.limits", 2))
+        if not lower < upper:
+            raise reader.fail(f"{at}.limits", f"lower limit must be below upper, got "
+                              f"{table['limits']}")
+    elif joint.type == "continuous":
+        lower, upper = -math.inf, math.inf
+    else:
+        lower = urdf_value("lower", "lower and upper limits are needed")
+        upper = urdf_value("upper", "lower and upper limits are needed")
+        if not lower < upper:
+            raise urdf.fail(f"joint {joint.name!r} <limit>", f"lower must be below upper, "
+                            f"got {lower!r}, {upper!r}")
+    return lower, upper
+
+
+def _actuator(urdf, joint: UrdfJoint, table: dict, at: str, reader) -> dict:
+    """Rotor inertia, amplifier limit, encoder and friction of an arm joint: the TOML's
+    values, else the URDF's ``<dynamics damping friction>``, else the defaults."""
+    friction = {"damping": 0.0, "friction": 0.0}
+    dyn = joint.node.find("dynamics")
+    for key in friction:
+        if dyn is not None and dyn.get(key) is not None:
+            element = f"joint {joint.name!r} <dynamics {key}>"
+            (v,) = urdf.numbers(dyn.get(key), 1, element)
+            if v < 0.0:
+                raise urdf.fail(element, f"must be >= 0, got {v!r}")
+            friction[key] = v
+    extra = {"rotor_inertia": 0.0, "voltage_limit": DEFAULT_VOLTAGE_LIMIT,
+             "encoder_counts": DEFAULT_ENCODER_COUNTS,
+             "viscous_friction": friction["damping"], "coulomb_friction": friction["friction"]}
+    for key in ("rotor_inertia", "voltage_limit", "viscous_friction", "coulomb_friction"):
+        if key in table:
+            extra[key] = reader.number(table[key], f"{at}.{key}",
+                                       positive=key == "voltage_limit",
+                                       nonnegative=key != "voltage_limit")
+    if "encoder_counts" in table:
+        extra["encoder_counts"] = reader.counts(table["encoder_counts"], f"{at}.encoder_counts")
+    return extra
