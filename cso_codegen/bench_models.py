@@ -233,8 +233,6 @@ def _nonlinear_effects(robot):
 def measure_robot(desc, folder: Path, states: int = STATES) -> dict:
     """Size, build time, batch and single-call speed and Pinocchio agreement of one
     generated robot folder (``folder`` holds ``manifest.json``)."""
-    import pinocchio as pin
-
     from cso_codegen import load_robot
     from cso_codegen.runtime.compiled import compiler
 
@@ -250,11 +248,22 @@ def measure_robot(desc, folder: Path, states: int = STATES) -> dict:
     # (derive.transforms): the literal robot differs by <= 5e-11 rad, which H⁻¹ amplifies
     # in forward dynamics (tests/test_constants.py compares with the literal URDF).
     ref = reference.Reference.from_description(snapped_angles(desc), from_urdf=False)
-    model, data = ref.model, ref.data
     q_all, qd_all = _states(desc, states, SEED)
     tau_all = np.random.default_rng(SEED + 1).normal(size=q_all.shape)
     D = np.diag([j.viscous_friction for j in desc.joints])
-    nle, nle_batch = _nonlinear_effects(robot)
+    out.update(batch=_batch_speed(robot, ref, q_all, qd_all, tau_all),
+               single=_single_speed(robot, ref, q_all[0].copy(), qd_all[0].copy()),
+               agreement=_agreement(robot, ref, D, q_all[:200], qd_all[:200], tau_all[:200]),
+               ops=_op_counts(folder / "functions.casadi", desc.name))
+    return out
+
+
+def _batch_speed(robot, ref, q_all, qd_all, tau_all) -> dict:
+    """µs per state of our ``.batch`` calls and of Pinocchio looping over the states."""
+    import pinocchio as pin
+
+    model, data = ref.model, ref.data
+    _, nle_batch = _nonlinear_effects(robot)
     ours = {
         "H": lambda: robot.inertia.batch(q_all),
         "RNEA": lambda: robot.inverse_dynamics.batch(q_all, qd_all, tau_all),
@@ -276,11 +285,20 @@ def measure_robot(desc, folder: Path, states: int = STATES) -> dict:
         "FD": loop(lambda q, qd, a: pin.aba(model, data, q, qd, a)),
     }
     ours["H"]()  # warm up
+    states = len(rows)
     batch = {k: {"generated_us": 1e6 * _best_seconds(ours[k]) / states,
                  "pinocchio_us": 1e6 * _best_seconds(theirs[k]) / states} for k in ours}
     for v in batch.values():
         v["speedup"] = v["pinocchio_us"] / v["generated_us"]
-    q, qd = q_all[0].copy(), qd_all[0].copy()
+    return batch
+
+
+def _single_speed(robot, ref, q, qd) -> dict:
+    """µs per single call from Python of H and C q̇ + g, ours and Pinocchio's."""
+    import pinocchio as pin
+
+    model, data = ref.model, ref.data
+    nle, _ = _nonlinear_effects(robot)
     single = {
         "H": {"generated_us": 1e6 * _median_per_call(lambda: robot.inertia(q)),
               "pinocchio_us": 1e6 * _median_per_call(lambda: pin.crba(model, data, q))},
@@ -290,25 +308,32 @@ def measure_robot(desc, folder: Path, states: int = STATES) -> dict:
     }
     for v in single.values():
         v["ratio"] = v["generated_us"] / v["pinocchio_us"]
-    count = 200
-    Q, QD, TAU = q_all[:count], qd_all[:count], tau_all[:count]
+    return single
+
+
+def _agreement(robot, ref, D, Q, QD, TAU) -> dict[str, float]:
+    """Largest |ours − Pinocchio| over the states, per quantity (our τ and q̈ include
+    the viscous friction D q̇, which Pinocchio's models leave out)."""
+    import pinocchio as pin
+
+    model, data = ref.model, ref.data
+    nle, _ = _nonlinear_effects(robot)
     H = robot.inertia.batch(Q)
+    states = range(len(Q))
     agreement = {
-        "H": max(np.abs(H[k] - ref.inertia(Q[k])).max() for k in range(count)),
+        "H": max(np.abs(H[k] - ref.inertia(Q[k])).max() for k in states),
         "RNEA": max(np.abs(robot.inverse_dynamics(Q[k], QD[k], TAU[k]) - D @ QD[k]
                            - pin.rnea(model, data, Q[k], QD[k], TAU[k])).max()
-                    for k in range(count)),
+                    for k in states),
         "NLE": max(np.abs(nle(Q[k], QD[k]) - pin.nonLinearEffects(model, data, Q[k], QD[k])
-                          ).max() for k in range(count)),
+                          ).max() for k in states),
         "FD": max(np.abs(robot.forward_dynamics(Q[k], QD[k], TAU[k] + D @ QD[k])
                          - pin.aba(model, data, Q[k], QD[k], TAU[k])).max()
-                  for k in range(count)),
+                  for k in states),
         "C": max(np.abs(robot.coriolis(Q[k], QD[k]) - ref.coriolis(Q[k], QD[k])).max()
-                 for k in range(count)),
+                 for k in states),
     }
-    out.update(batch=batch, single=single, agreement={k: float(v) for k, v in agreement.items()},
-               ops=_op_counts(folder / "functions.casadi", desc.name))
-    return out
+    return {k: float(v) for k, v in agreement.items()}
 
 
 def _best_seconds(fn, repeats: int = 3) -> float:
@@ -322,22 +347,19 @@ def _best_seconds(fn, repeats: int = 3) -> float:
 
 def _op_counts(serialized: Path, robot: str) -> dict[str, int]:
     """Arithmetic operations (SX instructions that are neither inputs, outputs nor
-    constants) of each model function, from the serialized CasADi functions; MX wrappers
-    count the SX functions they call."""
+    constants) of each SX function in the generated C, from the serialized CasADi
+    functions: the exported ones and the helpers that MX wrappers call (``rnea``,
+    ``spd_solve``), each once, as the C holds them. MX wrappers hold calls only."""
     import casadi as ca
 
-    counts = {}
+    functions = {}
     for fn in ca.FileDeserializer(str(serialized)).unpack():
-        name = fn.name().removeprefix(f"{robot}_")
-        if not fn.is_a("SXFunction"):
-            continue
-        ops = 0
-        for k in range(fn.n_instructions()):
-            if fn.instruction_id(k) not in (ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST,
-                                            ca.OP_PARAMETER):
-                ops += 1
-        counts[name] = ops
-    return counts
+        for sx in [fn] if fn.is_a("SXFunction") else fn.find_functions():
+            if sx.is_a("SXFunction"):
+                functions[sx.name().removeprefix(f"{robot}_")] = sx
+    skip = (ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, ca.OP_PARAMETER)
+    return {name: sum(fn.instruction_id(k) not in skip for k in range(fn.n_instructions()))
+            for name, fn in functions.items()}
 
 
 def goal_robots() -> list[tuple[object, Path]]:

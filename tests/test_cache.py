@@ -347,3 +347,48 @@ def test_simulate_without_a_working_compiler(tmp_path, monkeypatch, capsys, fres
     assert "using the serialized backend" in err
     assert "error: observer: compiling" in err and "(--engine python needs no compiler)" in err
     assert not (tmp_path / "o").exists()
+
+
+def _fake_entry(cache: Path, name: str, key: str, age_s: float) -> Path:
+    lib = cache / f"lib{name}-{key}.so"
+    for part in (lib, lib.with_suffix(".json"), lib.with_suffix(".lock")):
+        part.write_bytes(b"x")
+    stamp = time.time() - age_s
+    os.utime(lib, (stamp, stamp))
+    return lib
+
+
+def test_the_cache_keeps_the_most_recently_used_entries_per_name(tmp_path):
+    """prune(): beyond `keep` entries of one name the least recently used go, with their
+    record and lock; other names, and files that are not entries, are left alone."""
+    keys = [f"{i:020x}" for i in range(6)]
+    libs = [_fake_entry(tmp_path, ROBOT, key, age_s=100.0 * i) for i, key in enumerate(keys)]
+    other = _fake_entry(tmp_path, ROBOT + "_batch", keys[0], age_s=1e6)
+    stray = tmp_path / f"lib{ROBOT}-notakey.so"
+    stray.write_bytes(b"x")
+    removed = compiled.prune(tmp_path, ROBOT, keep=4)
+    assert sorted(removed) == sorted(libs[4:])  # the two oldest
+    for lib in libs[4:]:
+        assert not lib.exists() and not lib.with_suffix(".json").exists()
+        assert not lib.with_suffix(".lock").exists()
+    assert all(lib.exists() and lib.with_suffix(".json").exists() for lib in libs[:4])
+    assert other.exists() and stray.exists()
+    assert compiled.prune(tmp_path, ROBOT, keep=4) == []
+
+
+@needs_cc
+def test_a_load_marks_its_entry_used_and_a_build_prunes(built, tmp_path, monkeypatch):
+    """A cache hit refreshes the entry's time, so a build that prunes keeps it; the
+    build prunes the oldest entries of its own name."""
+    cache, entry = copy_cache(built, tmp_path)
+    old = time.time() - 1e5
+    os.utime(entry, (old, old))
+    stale = [_fake_entry(cache, ROBOT, f"{i:020x}", age_s=1e4 + i) for i in range(3)]
+    assert run_load(cache).returncode == 0  # a hit
+    assert entry.stat().st_mtime > old + 1e4
+    monkeypatch.setattr(compiled, "CACHE_KEEP", 2)
+    monkeypatch.setenv("CSO_CACHE_DIR", str(cache))
+    art = find_artifacts(ROBOT)
+    target = compiled.shared_library(art, ("-DCSO_TEST_PRUNE",))  # a new entry: a build
+    assert target.exists() and entry.exists()  # the two most recently used
+    assert not any(lib.exists() for lib in stale)

@@ -13,6 +13,11 @@ removes if its process died. Anything that makes compiling impossible (no compil
 compiler that fails, a cache folder that cannot be written, a library that cannot be
 loaded) raises `CompilerUnavailable`, so that ``backend="auto"`` can fall back to the
 serialized functions and say why.
+
+The cache is pruned: after each build, the entries of that library name beyond the
+CACHE_KEEP most recently used are removed (a load of an entry marks it used), so
+regenerating a robot many times does not fill the disk. A process that already mapped
+a removed library keeps its mapping.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import fcntl
 import hashlib
 import json
 import os
+import re
 import shlex
 import shutil
 import subprocess
@@ -38,6 +44,8 @@ ENV_CACHE = "CSO_CACHE_DIR"
 CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared")
 PROGRESS_AFTER_S = 1.0  # a build or a wait longer than this prints a progress line
 _STALE_LEGACY_S = 600.0  # tmp*.so of older versions: removed once this old
+CACHE_KEEP = 16  # entries kept per library name (most recently used), see the module doc
+_KEY_HEX = 20  # hex digits of the cache key in an entry's name
 
 
 class CompilerUnavailable(ArtifactError):
@@ -113,7 +121,7 @@ def _key(art: Artifacts, cmd: list[str], extra: tuple[str, ...]) -> str:
     for path in art.build_files():
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
-    return digest.hexdigest()[:20]
+    return digest.hexdigest()[:_KEY_HEX]
 
 
 def _record(target: Path) -> Path:
@@ -143,6 +151,32 @@ def _pid_alive(pid: int) -> bool:
     except PermissionError:
         return True
     return True
+
+
+def _mark_used(target: Path) -> None:
+    """Set the entry's modification time to now: the pruning keeps the latest used."""
+    with contextlib.suppress(OSError):
+        os.utime(target)
+
+
+def prune(folder: Path, name: str, keep: int | None = None) -> list[Path]:
+    """Remove the entries ``lib<name>-<key>.so`` (with their record and lock file) beyond
+    the ``keep`` (default CACHE_KEEP) most recently used; returns the libraries removed."""
+    keep = CACHE_KEEP if keep is None else keep
+    pattern = re.compile(rf"lib{re.escape(name)}-[0-9a-f]{{{_KEY_HEX}}}\.so")
+    entries = []
+    for path in folder.glob(f"lib{name}-*.so"):
+        if pattern.fullmatch(path.name):
+            with contextlib.suppress(OSError):
+                entries.append((path.stat().st_mtime, path))
+    entries.sort(reverse=True)
+    removed = []
+    for _, path in entries[keep:]:
+        for part in (path, _record(path), path.with_suffix(".lock")):
+            with contextlib.suppress(OSError):
+                part.unlink()
+        removed.append(path)
+    return removed
 
 
 def _sweep(folder: Path) -> None:
@@ -306,6 +340,7 @@ def shared_library(art: Artifacts, extra_flags: tuple[str, ...] = ()) -> Path:
     folder = _usable_cache()
     target = folder / f"lib{art.robot}-{_key(art, cmd, extra_flags)}.so"
     if verified(target):
+        _mark_used(target)
         return target
     if target in _FAILED:  # do not run a failing compiler again for every load
         raise _FAILED[target]
@@ -320,6 +355,7 @@ def shared_library(art: Artifacts, extra_flags: tuple[str, ...] = ()) -> Path:
         except CompilerUnavailable as exc:
             _FAILED[target] = exc
             raise
+    prune(folder, art.robot)
     return target
 
 
