@@ -109,6 +109,7 @@ def manifest(model: RobotModel, functions: Mapping[str, ca.Function],
             "theta": _parameter_json(model.theta),
         },
         "plant": {
+            "gravity_direction": list(desc.gravity_direction),
             "joints": [
                 {"name": j.name, "coulomb_friction": j.coulomb_friction,
                  "viscous_friction": j.viscous_friction, "rotor_inertia": j.rotor_inertia,
