@@ -44,8 +44,7 @@ TARGET_ROBOTS = ("a465_planar", "a465")
 TARGET_GUARDS = {"a465_planar": {"instructions": 900, "stack": 1024, "text": 8192},
                  "a465": {"instructions": 3500, "stack": 2048, "text": 16384}}
 TARGET_OPTS = ("-Os", "-O2")
-ARM_FLAGS = ("-std=c99", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard",
-             "-Os")
+ARM_FLAGS = (*target_m4f.ARM_CFLAGS, "-Os")
 _ANNOTATE_LINE = re.compile(r"^\s*([\d,]+)\s+\(\s*[\d.]+%\)\s+(.+?)\s*$")
 
 

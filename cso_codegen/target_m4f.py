@@ -31,8 +31,9 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
+# -fno-math-errno as the generated CMakeLists.txt sets it for the float firmware library.
 ARM_CFLAGS = ("-std=c99", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16",
-              "-mfloat-abi=hard")
+              "-mfloat-abi=hard", "-fno-math-errno")
 QEMU_MACHINE = ("-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
                 "-semihosting-config", "enable=on,target=native")
 INSTRUCTIONS_PER_TICK = 40    # 1 ns per instruction (-icount shift=0), 25 MHz SysTick

@@ -270,6 +270,25 @@ def arm_angle(frames) -> tuple[sp.Expr, sp.Matrix]:
     return psi.xreplace(binding), row
 
 
+def _exact_axis_columns(orient: Orientation, R: sp.Matrix, jw: sp.Matrix,
+                        rows: sp.Matrix) -> sp.Matrix:
+    """``rows`` = T⁻¹ J_ω with the column of a joint whose axis is ±R eₖ (orientation's
+    ``fixed_axis``) replaced by its exact value ±T⁻¹ R eₖ: 0 where the entries of T⁻¹
+    give a difference that cancels only in exact arithmetic (and leaves rounding noise
+    in floating point), 1 in place of (a² + b²)/s². The axis is compared exactly (both
+    signs, expanded)."""
+    if orient.fixed_axis is None:
+        return rows
+    k, unit = orient.fixed_axis
+    rows = rows.copy()
+    for j in range(jw.cols):
+        for sign in (1, -1):
+            if all(sp.expand(jw[i, j] - sign * R[i, k]) == 0 for i in range(3)):
+                rows[:, j] = sp.Matrix([sign * e for e in unit])
+                break
+    return rows
+
+
 def derive_spatial_kinematics(desc: RobotDescription, sym: ModelSymbols) -> SpatialKinematics:
     """x and J_A for the named task coordinates of ``desc`` (derive.task).
 
@@ -294,7 +313,7 @@ def derive_spatial_kinematics(desc: RobotDescription, sym: ModelSymbols) -> Spat
     if rep == "planar":
         angle_rows, omega_rows = jw[2:3, :], jw[2:3, :]
     elif rep is not None:
-        angle_rows = orient.rate_map_inverse * jw
+        angle_rows = _exact_axis_columns(orient, R, jw, orient.rate_map_inverse * jw)
         omega_rows = jw if len(chosen) == 3 else angle_rows
     x, jac, kin_rows = [], [], []
     for c in task.coordinates:

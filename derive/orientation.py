@@ -56,6 +56,10 @@ class Orientation:
     angles: sp.Matrix  # φ(q), m x 1
     rate_map_inverse: sp.Matrix  # T⁻¹: φ̇ = T⁻¹ ω, m x 3 (1 x 3 for planar)
     singularity_measure: sp.Expr  # in [0, 1], 0 at the representation singularity
+    # (k, e): T⁻¹ R eₖ = e exactly (R's orthonormal columns), which T⁻¹'s entries only
+    # give after cancellations: a joint turning about the tool's axis k moves one angle
+    # at unit rate (ZYZ: ψ about the tool z axis; RPY: roll about the tool x axis).
+    fixed_axis: tuple[int, tuple[int, int, int]] | None = None
 
 
 def _regular(measure_squared: sp.Expr) -> sp.Expr:
@@ -64,9 +68,12 @@ def _regular(measure_squared: sp.Expr) -> sp.Expr:
     return sp.sign(sp.Abs(d) + d)
 
 
-def _about_z(rot: sp.Matrix) -> sp.Expr:
-    """The angle about the base z axis on the singularity: atan2(−R₀₁, R₁₁)."""
-    return sp.atan2(-rot[0, 1], rot[1, 1])
+def _switched_angle(w: sp.Expr, y: sp.Expr, x: sp.Expr, rot: sp.Matrix) -> sp.Expr:
+    """atan2(y, x) where w = 1, the angle about the base z axis on the singularity,
+    atan2(−R₀₁, R₁₁), where w = 0: one atan2 of the switched arguments (w ∈ {0, 1}
+    exactly, so w·y + (1 − w)·(−R₀₁) is y or −R₀₁ exactly; a y of −0 becomes +0, which
+    moves the angle only on the branch cut, x < 0, from −π to π)."""
+    return sp.atan2(w * y - (1 - w) * rot[0, 1], w * x + (1 - w) * rot[1, 1])
 
 
 def zyz(rot: sp.Matrix) -> Orientation:
@@ -74,10 +81,10 @@ def zyz(rot: sp.Matrix) -> Orientation:
     s2 = a**2 + b**2
     s = sp.sqrt(s2)
     w = _regular(s2)
-    phi = w * sp.atan2(b, a) + (1 - w) * _about_z(rot)
+    phi = _switched_angle(w, b, a, rot)
     angles = sp.Matrix([phi, sp.atan2(s, c), w * sp.atan2(rot[2, 1], -rot[2, 0])])
     t_inv = sp.Matrix([[-a * c / s2, -b * c / s2, 1], [-b / s, a / s, 0], [a / s2, b / s2, 0]])
-    return Orientation("zyz", angles, t_inv, s)
+    return Orientation("zyz", angles, t_inv, s, (2, (0, 0, 1)))
 
 
 def rpy(rot: sp.Matrix) -> Orientation:
@@ -85,10 +92,10 @@ def rpy(rot: sp.Matrix) -> Orientation:
     k = a**2 + b**2
     cp = sp.sqrt(k)
     w = _regular(k)
-    yaw = w * sp.atan2(b, a) + (1 - w) * _about_z(rot)
+    yaw = _switched_angle(w, b, a, rot)
     angles = sp.Matrix([w * sp.atan2(rot[2, 1], rot[2, 2]), sp.atan2(-c, cp), yaw])
     t_inv = sp.Matrix([[a / k, b / k, 0], [-b / cp, a / cp, 0], [-c * a / k, -c * b / k, 1]])
-    return Orientation("rpy", angles, t_inv, cp)
+    return Orientation("rpy", angles, t_inv, cp, (0, (1, 0, 0)))
 
 
 def planar(angle: sp.Expr) -> Orientation:

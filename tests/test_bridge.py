@@ -63,3 +63,18 @@ def test_arguments_it_cannot_expand_are_evaluated_directly(rng):
     q = rng.uniform(-2.0, 2.0, size=3)
     expected = [np.sin(q[0] + 0.25), np.cos(q[1] / 2), np.sin(q[0] * q[1])]
     np.testing.assert_allclose(np.asarray(fn(q)).ravel(), expected, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("exponent", [sp.Rational(1, 2), sp.Rational(-1, 2), sp.Rational(3, 2),
+                                      sp.Rational(-3, 2), sp.Rational(5, 2), sp.Rational(-5, 2)])
+def test_half_integer_powers_are_square_roots(exponent, rng):
+    # x^(p/2) from sqrt x (no pow call; bridge.py), equal to the power to rounding.
+    expression = (q1 * q1 + q2 * q2 + 1) ** exponent
+    fn = _convert([expression, sp.sqrt(q1 * q1 + q2 * q2 + 1)])
+    ids = [fn.instruction_id(k) for k in range(fn.n_instructions())]
+    assert ca.OP_POW not in ids and ca.OP_CONSTPOW not in ids
+    assert ids.count(ca.OP_SQRT) == 1  # shared with the plain square root
+    for _ in range(50):
+        q = rng.uniform(-3.0, 3.0, size=3)
+        value = float(q[0] ** 2 + q[1] ** 2 + 1)
+        np.testing.assert_allclose(float(fn(q)[0]), value ** float(exponent), rtol=1e-15)

@@ -31,17 +31,23 @@ def _evaluate(factorised, A, b):
     return np.array(inv), np.array(x).ravel(), float(cond), np.array(R)
 
 
+def _check_against_numpy(fn, A, b) -> np.ndarray:
+    """fn's inverse, solve and conditioning of A against numpy; its R (triangular)."""
+    inv, x, cond, R = _evaluate(fn, A, b)
+    ref = np.linalg.inv(A)
+    np.testing.assert_allclose(inv, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+    np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-9,
+                               atol=1e-12 * np.abs(ref).max())
+    assert cond == pytest.approx(N / (np.linalg.norm(A) * np.linalg.norm(ref)), rel=1e-10)
+    assert np.allclose(np.tril(R, -1), 0.0)
+    return R
+
+
 def test_inverse_solve_and_conditioning_equal_numpy(factorised, rng):
     for scale in (1.0, 1e-3, 1e3):
         A = scale * rng.normal(size=(N, N))
         b = rng.normal(size=N)
-        inv, x, cond, R = _evaluate(factorised, A, b)
-        ref = np.linalg.inv(A)
-        np.testing.assert_allclose(inv, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
-        np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-9,
-                                   atol=1e-12 * np.abs(ref).max())
-        assert cond == pytest.approx(N / (np.linalg.norm(A) * np.linalg.norm(ref)), rel=1e-10)
-        assert np.allclose(np.tril(R, -1), 0.0)
+        R = _check_against_numpy(factorised, A, b)
         # R is the triangular factor: RᵀR = AᵀA (Q orthogonal)
         np.testing.assert_allclose(R.T @ R, A.T @ A, rtol=1e-10, atol=1e-12 * scale**2)
 
@@ -54,6 +60,50 @@ def test_reflector_sign_avoids_cancellation(factorised, rng):
     inv, x, _, _ = _evaluate(factorised, A, b)
     np.testing.assert_allclose(inv, np.linalg.inv(A), atol=1e-13)
     np.testing.assert_allclose(x, np.linalg.solve(A, b), atol=1e-13)
+
+
+# The structural pattern of the six-axis A465's J (its last column is e₆ exactly).
+A465_PATTERN = np.array([[1, 1, 1, 1, 1, 0], [1, 1, 1, 1, 1, 0], [0, 1, 1, 1, 1, 0],
+                         [1, 1, 1, 1, 1, 0], [0, 1, 1, 1, 1, 0], [0, 1, 1, 1, 1, 1]])
+
+
+def _structured(pattern):
+    A = ca.SX.sym("A", N, N)
+    S = ca.SX(N, N)
+    for i, j in zip(*np.nonzero(pattern)):
+        S[i, j] = A[i, j]
+    b = ca.SX.sym("b", N)
+    qr = householder_qr(S)
+    R = ca.vertcat(*[ca.horzcat(*row) for row in qr.r])
+    fn = ca.Function("qr", [A, b], [qr.inverse(), qr.solve(b), conditioning(S, qr), R],
+                     {"cse": True})
+    return fn, qr
+
+
+@pytest.mark.parametrize("pattern", [A465_PATTERN, A465_PATTERN.T, np.eye(N, dtype=int)
+                                     + np.triu(np.ones((N, N), dtype=int), 3)])
+def test_static_order_of_a_structured_matrix(pattern, rng):
+    """Rows and columns in the order of the structural zeros (pivot_order): the same
+    inverse, solve and conditioning, R the factor of P A C, and fewer operations."""
+    fn, qr = _structured(pattern)
+    assert sorted(qr.rows) == list(range(N)) and sorted(qr.cols) == list(range(N))
+    for _ in range(5):
+        A = pattern * rng.normal(size=(N, N))
+        b = rng.normal(size=N)
+        R = _check_against_numpy(fn, A, b)
+        PAC = A[np.ix_(qr.rows, qr.cols)]
+        np.testing.assert_allclose(R.T @ R, PAC.T @ PAC, rtol=1e-10, atol=1e-12)
+    dense_fn, _ = _structured(np.ones((N, N), dtype=int))
+    assert fn.n_instructions() < dense_fn.n_instructions()
+
+
+def test_pivot_order_of_the_a465_pattern():
+    _, qr = _structured(A465_PATTERN)
+    # e₆ first (row 6, no reflector), then the column with three nonzeros
+    assert qr.rows[0] == 5 and qr.cols[0] == 5 and qr.cols[1] == 0
+    assert [k for k, _, _ in qr.reflectors] == [1, 2, 3, 4]
+    _, dense = _structured(np.ones((N, N), dtype=int))
+    assert dense.rows == dense.cols == tuple(range(N))
 
 
 @pytest.mark.parametrize("kind", ["zero column", "equal columns", "zero matrix", "zero row"])

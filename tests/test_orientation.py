@@ -103,3 +103,36 @@ def test_generated_fk_on_the_zyz_singularity_of_a465(pose_deg):
     x = robot.fk(q)
     np.testing.assert_allclose(rotation_of("zyz", x[3:]), R, atol=1e-12)
     assert x[5] == 0.0
+
+
+@pytest.mark.parametrize("representation", ["zyz", "rpy"])
+def test_fixed_axis_is_what_the_rate_map_gives(representation):
+    """T⁻¹ R eₖ = e (Orientation.fixed_axis) for rotations R, which derive.kinematics puts
+    in J_A for a joint turning about the tool axis k, in place of the cancelling sums."""
+    orient = {"zyz": zyz, "rpy": rpy}[representation](R_SYMBOLS)
+    k, unit = orient.fixed_axis
+    rate = sp.lambdify(list(R_SYMBOLS), orient.rate_map_inverse * R_SYMBOLS[:, k], "numpy")
+    rng = np.random.default_rng(13)
+    for _ in range(20):
+        R = rotation_of(representation, rng.uniform(-3, 3, 3))
+        np.testing.assert_allclose(np.ravel(rate(*R.ravel())), unit, atol=1e-12)
+
+
+def test_a465_tool_axis_column_of_the_jacobian_is_exact():
+    """The a465's joint 6 turns about the tool z axis: ψ̇ = q̇₆ and φ̇, ϑ̇ do not see it,
+    as exact entries of J_A (0, 0, 1), and the numbers of T⁻¹ J_ω elsewhere."""
+    import derive
+    from derive.kinematics import chain_frames
+    from derive.model import derive_spatial_kinematics, make_symbols
+
+    desc = derive.load_description(derive.shipped_descriptions()["a465"])
+    sym = make_symbols(desc)
+    kin = derive_spatial_kinematics(desc, sym)
+    assert list(kin.jacobian[3:, 5]) == [0, 0, 1]
+    frames, _, R = chain_frames(desc, sym)
+    generic = kin.orientation.rate_map_inverse * frames[-1].angular_jacobian
+    values = {s.symbol: s.value for s in sym.kinematic}
+    values.update({q: v for q, v in zip(sym.q, (0.3, -0.4, 0.5, 0.6, 0.7, -0.8))})
+    np.testing.assert_allclose(np.array(generic.xreplace(values).evalf(), dtype=float),
+                               np.array(kin.jacobian[3:, :].xreplace(values).evalf(),
+                                        dtype=float), atol=1e-12)

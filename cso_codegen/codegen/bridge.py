@@ -118,14 +118,9 @@ class SxConverter:
         if node.is_Pow:
             base, exponent = node.args
             if exponent.is_Integer:
-                k = int(exponent)
-                if k == -1:
-                    return 1 / args[0]
-                if k == 2:
-                    return args[0] * args[0]
-                return ca.constpow(args[0], float(k))
-            if exponent == sp.Rational(1, 2):
-                return ca.sqrt(args[0])
+                return _integer_power(args[0], int(exponent))
+            if exponent.is_Rational and exponent.q == 2:
+                return _half_power(args[0], int(exponent.p))
             return ca.power(args[0], args[1])
         if node.func is sp.atan2:
             return ca.atan2(args[0], args[1])
@@ -177,6 +172,27 @@ class SxConverter:
                 self._sincos_of(tuple(step if i == first else 0 for i in range(len(k)))))
         self._sincos[k] = out
         return out
+
+
+def _integer_power(x: ca.SX, k: int) -> ca.SX:
+    """x^k: x for k = 1, a division for k = −1, a product for k = 2, else constpow."""
+    if k == 1:
+        return x
+    if k == -1:
+        return 1 / x
+    if k == 2:
+        return x * x
+    return ca.constpow(x, float(k))
+
+
+def _half_power(x: ca.SX, p: int) -> ca.SX:
+    """x^(p/2), p odd, from sqrt x: 1/x^(−p/2) for p < 0, x^((p−1)/2)·sqrt x else. No
+    pow() call (≈ 240 Thumb-2 instructions in newlib's powf) and the sqrt x is shared by
+    CSE with any sqrt of the same x (the Jacobian of an atan2 of a square root)."""
+    if p < 0:
+        return 1 / _half_power(x, -p)
+    root = ca.sqrt(x)
+    return root if p == 1 else _integer_power(x, (p - 1) // 2) * root
 
 
 def _angle_sum(a: tuple[ca.SX, ca.SX], b: tuple[ca.SX, ca.SX]) -> tuple[ca.SX, ca.SX]:

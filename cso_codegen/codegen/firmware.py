@@ -82,6 +82,10 @@ LIBM_NAMES = ("sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cos
               "hypot", "erf", "floor", "ceil", "fmod", "fabs", "copysign", "fmin", "fmax")
 _LIBM_ARITY = {"atan2": 2, "pow": 2, "hypot": 2, "fmod": 2, "copysign": 2, "fmin": 2,
                "fmax": 2}
+# Defined inline by <robot>_float_math.h rather than called (C99 F.9.9.2/3: a NaN
+# argument gives the other one): an FPU without VMAXNM, the Cortex-M4F's, has no
+# instruction for them and newlib's fmaxf/fminf are calls.
+INLINE_SINGLE = ("fmax", "fmin")
 # The libm function each op ends up calling (directly or via casadi_fabs/fmin/fmax/…).
 _OP_LIBM = {getattr(ca, f"OP_{op.upper()}"): op for op in (
     "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "asinh",
@@ -471,7 +475,7 @@ def libm_calls(functions) -> list[str]:
     """The single-precision libm functions the float kernel calls (sinf, expf, …)."""
     names = {_OP_LIBM[op] for fn in functions.values()
              for op in (fn.instruction_id(k) for k in range(fn.n_instructions()))
-             if op in _OP_LIBM}
+             if op in _OP_LIBM and _OP_LIBM[op] not in INLINE_SINGLE}
     return sorted(f"{name}f" for name in names)
 
 
@@ -509,7 +513,8 @@ def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env,
     if single is not None:
         math_header = context["files"]["float_math"]
         files[math_header] = env.get_template("firmware_float_math.h.j2").render(
-            **context, libm=[(f, _LIBM_ARITY.get(f, 1)) for f in LIBM_NAMES]).encode()
+            **context, libm=[(f, _LIBM_ARITY.get(f, 1)) for f in LIBM_NAMES
+                             if f not in INLINE_SINGLE], inline=INLINE_SINGLE).encode()
         unit = f"{name}_controller{FLOAT_SUFFIX}"
         kernel = casadi_sources(unit, single, real=REAL_SINGLE, include_math=False,
                                 includes=(math_header,))

@@ -37,7 +37,10 @@ if(A465_CSO_SINGLE)
     add_library(a465_cso STATIC a465_cso.c a465_controller_f32.c)
     target_compile_definitions(a465_cso PUBLIC A465_CSO_SINGLE)
     if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
-        target_compile_options(a465_cso PRIVATE -Wdouble-promotion -Wfloat-conversion)
+        # -fno-math-errno: sqrtf is one VSQRT.F32 instead of a call that may set errno
+        # (nothing here reads errno; every result stays IEEE's, unlike -ffast-math).
+        target_compile_options(a465_cso PRIVATE -Wdouble-promotion -Wfloat-conversion
+            -fno-math-errno)
     endif()
 else()
     add_library(a465_cso STATIC a465_cso.c)

@@ -6,7 +6,8 @@
  * puts this header where <math.h> would be). CasADi prints the C99 double names (sin,
  * exp, fmax, ...); with <math.h> absent from that translation unit those names are not
  * reserved as macros there (C99 7.1.3), so each becomes its float variant, declared
- * here as C99 7.1.4 permits. Do not include this header anywhere else.
+ * here as C99 7.1.4 permits (fmax and fmin become the inline functions below). Do not
+ * include this header anywhere else.
  */
 #ifndef A465_FLOAT_MATH_H
 #define A465_FLOAT_MATH_H
@@ -37,8 +38,18 @@ float ceilf(float);
 float fmodf(float, float);
 float fabsf(float);
 float copysignf(float, float);
-float fminf(float, float);
-float fmaxf(float, float);
+
+/* fmax and fmin inline (C99 F.9.9.2/3: a NaN argument gives the other one), not
+ * calls: the FPU has no instruction for them on every target (no VMAXNM on a Cortex-M4F). */
+static inline float a465_fmaxf(float x, float y)
+{
+    return (x >= y || y != y) ? x : y;
+}
+
+static inline float a465_fminf(float x, float y)
+{
+    return (x <= y || y != y) ? x : y;
+}
 
 #define sin(x) sinf(x)
 #define cos(x) cosf(x)
@@ -66,7 +77,7 @@ float fmaxf(float, float);
 #define fmod(x, y) fmodf(x, y)
 #define fabs(x) fabsf(x)
 #define copysign(x, y) copysignf(x, y)
-#define fmin(x, y) fminf(x, y)
-#define fmax(x, y) fmaxf(x, y)
+#define fmax(x, y) a465_fmaxf(x, y)
+#define fmin(x, y) a465_fminf(x, y)
 
 #endif /* A465_FLOAT_MATH_H */

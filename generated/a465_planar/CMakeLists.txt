@@ -43,7 +43,10 @@ if(A465_PLANAR_CSO_SINGLE)
     add_library(a465_planar_cso STATIC a465_planar_cso.c a465_planar_controller_f32.c)
     target_compile_definitions(a465_planar_cso PUBLIC A465_PLANAR_CSO_SINGLE)
     if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
-        target_compile_options(a465_planar_cso PRIVATE -Wdouble-promotion -Wfloat-conversion)
+        # -fno-math-errno: sqrtf is one VSQRT.F32 instead of a call that may set errno
+        # (nothing here reads errno; every result stays IEEE's, unlike -ffast-math).
+        target_compile_options(a465_planar_cso PRIVATE -Wdouble-promotion -Wfloat-conversion
+            -fno-math-errno)
     endif()
 else()
     add_library(a465_planar_cso STATIC a465_planar_cso.c)

@@ -37,7 +37,10 @@ if(RRP_ARM_CSO_SINGLE)
     add_library(rrp_arm_cso STATIC rrp_arm_cso.c rrp_arm_controller_f32.c)
     target_compile_definitions(rrp_arm_cso PUBLIC RRP_ARM_CSO_SINGLE)
     if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
-        target_compile_options(rrp_arm_cso PRIVATE -Wdouble-promotion -Wfloat-conversion)
+        # -fno-math-errno: sqrtf is one VSQRT.F32 instead of a call that may set errno
+        # (nothing here reads errno; every result stays IEEE's, unlike -ffast-math).
+        target_compile_options(rrp_arm_cso PRIVATE -Wdouble-promotion -Wfloat-conversion
+            -fno-math-errno)
     endif()
 else()
     add_library(rrp_arm_cso STATIC rrp_arm_cso.c)

@@ -435,7 +435,7 @@ int rrp_arm_singularity_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[19];
+    casadi_real w[20];
     arg[0] = in + 0;
     res[0] = out + 0;
     res[1] = out + 1;
@@ -486,7 +486,7 @@ int rrp_arm_cso_law_step_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[8];
     casadi_real *res[8];
     casadi_int iw[1];
-    casadi_real w[66];
+    casadi_real w[63];
     arg[0] = in + 0;
     arg[1] = in + 3;
     arg[2] = in + 4;
@@ -523,7 +523,7 @@ int rrp_arm_cso_step_kernel_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[17];
     casadi_real *res[9];
     casadi_int iw[1];
-    casadi_real w[64];
+    casadi_real w[61];
     arg[0] = in + 0;
     arg[1] = in + 3;
     arg[2] = in + 6;

@@ -37,7 +37,10 @@ if(TWO_LINK_PLANAR_CSO_SINGLE)
     add_library(two_link_planar_cso STATIC two_link_planar_cso.c two_link_planar_controller_f32.c)
     target_compile_definitions(two_link_planar_cso PUBLIC TWO_LINK_PLANAR_CSO_SINGLE)
     if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
-        target_compile_options(two_link_planar_cso PRIVATE -Wdouble-promotion -Wfloat-conversion)
+        # -fno-math-errno: sqrtf is one VSQRT.F32 instead of a call that may set errno
+        # (nothing here reads errno; every result stays IEEE's, unlike -ffast-math).
+        target_compile_options(two_link_planar_cso PRIVATE -Wdouble-promotion -Wfloat-conversion
+            -fno-math-errno)
     endif()
 else()
     add_library(two_link_planar_cso STATIC two_link_planar_cso.c)
