@@ -38,11 +38,14 @@ OBSERVER_START = {"measured": 0.0, "desired": 1.0}
 GAIN_BLOCKS = ("Kp", "Lambda_x", "Lambda_z", "K_beta", "K_gamma")
 GAIN_SCALARS = ("k_d", "k", "sign_eps")
 # Output order of cso_step_kernel: CasADi evaluates outputs in order, which sets how long
-# intermediate values stay live (register spills). Measured with `python -m cso_codegen
-# bench` (callgrind, a465_planar, when the probe still summed the inputs too): tau first
-# 734 kernel instructions, the probe first 649.
-KERNEL_OUTPUTS = ("finite_probe", "x", "z", "xhat_dot", "s", "s1", "tau", "state_next",
-                  "conditioning")
+# intermediate values stay live (register spills). The cheap per-coordinate outputs first,
+# the QR's (tau, then conditioning) after them and the probe, which only sums values
+# already there, last. Measured (Thumb-2 instructions of the float kernel at -Os, a local
+# search over the orders): a465 1,327 with the probe first, 1,136 so (stack spills 462 ->
+# 260 loads and stores), a465_planar 396 -> 331; the x86-64 double kernel (gcc -O2) 2,019
+# -> 1,895 (a465) and 514 -> 477 (a465_planar).
+KERNEL_OUTPUTS = ("x", "z", "xhat_dot", "state_next", "s1", "s", "tau", "conditioning",
+                  "finite_probe")
 # Meaning and unit of each gain ({tu}: the task units, m or rad per coordinate; input
 # units: the plant's, V on the A465), for the kernel's ports and the firmware header.
 GAIN_DOCS = {

@@ -523,7 +523,7 @@ int a465_cso_step_kernel_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[17];
     casadi_real *res[9];
     casadi_int iw[1];
-    casadi_real w[137];
+    casadi_real w[89];
     arg[0] = in + 0;
     arg[1] = in + 6;
     arg[2] = in + 12;
@@ -542,13 +542,13 @@ int a465_cso_step_kernel_eval(const casadi_real *in, casadi_real *out)
     arg[15] = in + 93;
     arg[16] = in + 94;
     res[0] = out + 0;
-    res[1] = out + 1;
-    res[2] = out + 7;
-    res[3] = out + 13;
-    res[4] = out + 19;
-    res[5] = out + 25;
-    res[6] = out + 31;
-    res[7] = out + 37;
+    res[1] = out + 6;
+    res[2] = out + 12;
+    res[3] = out + 18;
+    res[4] = out + 36;
+    res[5] = out + 42;
+    res[6] = out + 48;
+    res[7] = out + 54;
     res[8] = out + 55;
     return a465_cso_step_kernel(arg, res, iw, w, 0);
 }

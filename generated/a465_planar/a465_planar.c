@@ -499,7 +499,7 @@ int a465_planar_cso_step_kernel_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[17];
     casadi_real *res[9];
     casadi_int iw[1];
-    casadi_real w[63];
+    casadi_real w[38];
     arg[0] = in + 0;
     arg[1] = in + 3;
     arg[2] = in + 6;
@@ -518,13 +518,13 @@ int a465_planar_cso_step_kernel_eval(const casadi_real *in, casadi_real *out)
     arg[15] = in + 48;
     arg[16] = in + 49;
     res[0] = out + 0;
-    res[1] = out + 1;
-    res[2] = out + 4;
-    res[3] = out + 7;
-    res[4] = out + 10;
-    res[5] = out + 13;
-    res[6] = out + 16;
-    res[7] = out + 19;
+    res[1] = out + 3;
+    res[2] = out + 6;
+    res[3] = out + 9;
+    res[4] = out + 18;
+    res[5] = out + 21;
+    res[6] = out + 24;
+    res[7] = out + 27;
     res[8] = out + 28;
     return a465_planar_cso_step_kernel(arg, res, iw, w, 0);
 }

@@ -390,15 +390,15 @@ rrp_arm_cso_status rrp_arm_cso_init(rrp_arm_cso_state *st,
     arg[14] = &g->k;
     arg[15] = &g->sign_eps;
     arg[16] = &g->sample_period;
-    res[0] = &probe_sum;
-    res[1] = probe_out.x;
-    res[2] = probe_out.z;
-    res[3] = probe_out.xhat_dot;
-    res[4] = probe_out.s;
-    res[5] = probe_out.s1;
+    res[0] = probe_out.x;
+    res[1] = probe_out.z;
+    res[2] = probe_out.xhat_dot;
+    res[3] = probe_next;
+    res[4] = probe_out.s1;
+    res[5] = probe_out.s;
     res[6] = probe_out.tau;
-    res[7] = probe_next;
-    res[8] = &conditioning;
+    res[7] = &conditioning;
+    res[8] = &probe_sum;
 
     if (RRP_ARM_CSO_KERNEL_STEP(arg, res, iw, w, 0) != 0) {
         return RRP_ARM_CSO_ERR_KERNEL;
@@ -461,15 +461,15 @@ rrp_arm_cso_status rrp_arm_cso_step(rrp_arm_cso_state *st,
     arg[14] = &g->k;
     arg[15] = &g->sign_eps;
     arg[16] = &g->sample_period;
-    res[0] = &probe;
-    res[1] = out->x;
-    res[2] = out->z;
-    res[3] = out->xhat_dot;
-    res[4] = out->s;
-    res[5] = out->s1;
+    res[0] = out->x;
+    res[1] = out->z;
+    res[2] = out->xhat_dot;
+    res[3] = next;
+    res[4] = out->s1;
+    res[5] = out->s;
     res[6] = out->tau;
-    res[7] = next;
-    res[8] = &out->conditioning;
+    res[7] = &out->conditioning;
+    res[8] = &probe;
 
     if (RRP_ARM_CSO_KERNEL_STEP(arg, res, iw, w, 0) != 0) {
         return fail(out, RRP_ARM_CSO_ERR_KERNEL);

@@ -499,7 +499,7 @@ int two_link_planar_cso_step_kernel_eval(const casadi_real *in, casadi_real *out
     const casadi_real *arg[17];
     casadi_real *res[9];
     casadi_int iw[1];
-    casadi_real w[40];
+    casadi_real w[27];
     arg[0] = in + 0;
     arg[1] = in + 2;
     arg[2] = in + 4;
@@ -518,13 +518,13 @@ int two_link_planar_cso_step_kernel_eval(const casadi_real *in, casadi_real *out
     arg[15] = in + 33;
     arg[16] = in + 34;
     res[0] = out + 0;
-    res[1] = out + 1;
-    res[2] = out + 3;
-    res[3] = out + 5;
-    res[4] = out + 7;
-    res[5] = out + 9;
-    res[6] = out + 11;
-    res[7] = out + 13;
+    res[1] = out + 2;
+    res[2] = out + 4;
+    res[3] = out + 6;
+    res[4] = out + 12;
+    res[5] = out + 14;
+    res[6] = out + 16;
+    res[7] = out + 18;
     res[8] = out + 19;
     return two_link_planar_cso_step_kernel(arg, res, iw, w, 0);
 }

@@ -378,15 +378,15 @@ two_link_planar_cso_status two_link_planar_cso_init(two_link_planar_cso_state *s
     arg[14] = &g->k;
     arg[15] = &g->sign_eps;
     arg[16] = &g->sample_period;
-    res[0] = &probe_sum;
-    res[1] = probe_out.x;
-    res[2] = probe_out.z;
-    res[3] = probe_out.xhat_dot;
-    res[4] = probe_out.s;
-    res[5] = probe_out.s1;
+    res[0] = probe_out.x;
+    res[1] = probe_out.z;
+    res[2] = probe_out.xhat_dot;
+    res[3] = probe_next;
+    res[4] = probe_out.s1;
+    res[5] = probe_out.s;
     res[6] = probe_out.tau;
-    res[7] = probe_next;
-    res[8] = &conditioning;
+    res[7] = &conditioning;
+    res[8] = &probe_sum;
 
     if (TWO_LINK_PLANAR_CSO_KERNEL_STEP(arg, res, iw, w, 0) != 0) {
         return TWO_LINK_PLANAR_CSO_ERR_KERNEL;
@@ -449,15 +449,15 @@ two_link_planar_cso_status two_link_planar_cso_step(two_link_planar_cso_state *s
     arg[14] = &g->k;
     arg[15] = &g->sign_eps;
     arg[16] = &g->sample_period;
-    res[0] = &probe;
-    res[1] = out->x;
-    res[2] = out->z;
-    res[3] = out->xhat_dot;
-    res[4] = out->s;
-    res[5] = out->s1;
+    res[0] = out->x;
+    res[1] = out->z;
+    res[2] = out->xhat_dot;
+    res[3] = next;
+    res[4] = out->s1;
+    res[5] = out->s;
     res[6] = out->tau;
-    res[7] = next;
-    res[8] = &out->conditioning;
+    res[7] = &out->conditioning;
+    res[8] = &probe;
 
     if (TWO_LINK_PLANAR_CSO_KERNEL_STEP(arg, res, iw, w, 0) != 0) {
         return fail(out, TWO_LINK_PLANAR_CSO_ERR_KERNEL);
