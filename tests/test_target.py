@@ -151,8 +151,9 @@ SIX_AXIS_LIBM_TOL = 0.02   # V; measured 0.0112 V of |tau| up to 11.6 V (glibc v
 
 
 def test_six_axis_move_on_the_m4f_is_bit_identical_to_x86(gen, six_axis_move, tmp_path):
-    """The six-axis kernel calls atan2f and powf (and init expf), which glibc and newlib
-    round differently in the last bit. With those five float functions computed in
+    """The six-axis step calls no libm function (its atan2 is the float math header's
+    own), but its init calls sinf and cosf (x(0) = f(q(0))) and expf, which glibc and
+    newlib round differently in the last bit. With the float functions computed in
     double and rounded once on both machines (libm_in_double.c), tau is bit-identical at
     every sample; with each machine's own libm (gcc -O2 on x86-64, -Os on the M4F) it is
     within SIX_AXIS_LIBM_TOL."""

@@ -55,7 +55,7 @@ from ..thresholds import SINGULARITY_THRESHOLD
 from .casadi_c import casadi_sources
 from .functions import FunctionSpec
 from .law import GAIN_DOCS, OBSERVER_START, gain_layout, law_specs
-from .trig import sincos_constants
+from .trig import atan2_constants, sincos_constants
 
 FLOAT_SUFFIX = "_f32"
 REAL_SINGLE = "float"
@@ -86,6 +86,10 @@ _LIBM_ARITY = {"atan2": 2, "pow": 2, "hypot": 2, "fmod": 2, "copysign": 2, "fmin
 # argument gives the other one): an FPU without VMAXNM, the Cortex-M4F's, has no
 # instruction for them and newlib's fmaxf/fminf are calls.
 INLINE_SINGLE = ("fmax", "fmin")
+# Names <robot>_float_math.h maps to its own functions: those two, and atan2 (a
+# polynomial, ≈ 40 instructions against ≈ 110 for newlib's atan2f, which stays the
+# fallback for zero, inf and NaN arguments; cso_codegen/codegen/trig.py).
+OWN_SINGLE = (*INLINE_SINGLE, "atan2")
 # The libm function each op ends up calling (directly or via casadi_fabs/fmin/fmax/…).
 _OP_LIBM = {getattr(ca, f"OP_{op.upper()}"): op for op in (
     "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "asinh",
@@ -514,7 +518,9 @@ def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env,
         math_header = context["files"]["float_math"]
         files[math_header] = env.get_template("firmware_float_math.h.j2").render(
             **context, libm=[(f, _LIBM_ARITY.get(f, 1)) for f in LIBM_NAMES
-                             if f not in INLINE_SINGLE], inline=INLINE_SINGLE).encode()
+                             if f not in INLINE_SINGLE],
+            own=OWN_SINGLE if "atan2f" in context["libm_single"] else INLINE_SINGLE,
+            atan=atan2_constants()).encode()
         unit = f"{name}_controller{FLOAT_SUFFIX}"
         kernel = casadi_sources(unit, single, real=REAL_SINGLE, include_math=False,
                                 includes=(math_header,))

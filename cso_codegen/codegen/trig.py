@@ -1,4 +1,5 @@
-"""Constants of the emitted sin+cos routine (``templates/_sincos.c.j2``), computed here.
+"""Constants of the emitted sin+cos routine (``templates/_sincos.c.j2``) and of the float
+kernels' atan2 (``templates/_atan2.c.j2``), computed here.
 
 The routine reduces x to r + y = x − k·π/2 (k the nearest integer to x·2/π, |r| ≤ π/4,
 y the rounding error of r) and evaluates
@@ -29,6 +30,15 @@ single; glibc 2.36's sin and cos reach 0.56 ulp on the same points. Cost of the 
 function on x86-64 (gcc 12 -O2, callgrind, 1,000 calls on [−3, 3]): 92.5 instructions per
 call, against 122 for glibc's sincos (140 with the call through the PLT). The quadrant is
 picked by two ifs; a switch took 93.3, selects 94.5, integer sign masks 109.
+
+atan2 (single precision only; the float kernel's atan2 of the Euler angles): t = min/max
+of |x|, |y| in [0, 1] (one division), atan t = t + t·z·A(z) with z = t², A minimax in
+relative error on the same kind of grid (1,000 points) with 9 coefficients: 0.044·2^−24,
+below an eighth of an ulp. Then π/2 − a where |y| > |x|, π − that where x < 0, π/2 and π
+each as a float plus the float nearest the rest, and the sign of y. Measured
+(tests/test_atan2.py, ~600,000 pairs): at most 1.55 ulp, where |y| ≈ |x| (the error of a
+and the rounding of π/2 − a add); zero, inf and NaN arguments go to libm's atan2f. On the
+Cortex-M4F (-Os) about 57 instructions a call, newlib's atan2f about 110.
 """
 
 from __future__ import annotations
@@ -38,9 +48,13 @@ import struct
 from dataclasses import dataclass
 
 import mpmath
+import numpy as np
 
 _WORK_BITS = 160
 _GRID_POINTS = 400
+_ATAN_GRID_POINTS = 1000  # with 400 points, or with 8 coefficients, the exchange cycles
+ATAN_COUNT = 9  # coefficients of A (single): error 0.044·2^−24 on [0, 1]
+ATAN2_MAX_ULP = 1.6  # measured by tests/test_atan2.py, which asserts it
 
 
 @dataclass(frozen=True)
@@ -110,17 +124,24 @@ def _remez(z: list, target: list, weight: list, powers: list[int]) -> tuple[list
 
 @functools.cache
 def fit_polynomial(function: str, precision: str, count: int) -> tuple[tuple[float, ...], float]:
-    """S (``function`` "sin") or C ("cos") with ``count`` coefficients rounded to
-    ``precision``, lowest degree first, and its maximum relative error on the grid."""
+    """S (``function`` "sin"), C ("cos") or A ("atan") with ``count`` coefficients rounded
+    to ``precision``, lowest degree first, and its maximum relative error on the grid."""
     fmt = FORMATS[precision]
     with mpmath.workprec(_WORK_BITS):
-        radius = mpmath.pi / 4 + fmt.bound * mpmath.mpf(2) ** (1 - fmt.bits)
-        z = [radius**2 * (1 - mpmath.cos(mpmath.pi * (i + 0.5) / _GRID_POINTS)) / 2
-             for i in range(_GRID_POINTS)]
+        if function == "atan":
+            radius, points = mpmath.mpf(1), _ATAN_GRID_POINTS
+        else:
+            radius = mpmath.pi / 4 + fmt.bound * mpmath.mpf(2) ** (1 - fmt.bits)
+            points = _GRID_POINTS
+        z = [radius**2 * (1 - mpmath.cos(mpmath.pi * (i + 0.5) / points)) / 2
+             for i in range(points)]
         r = [mpmath.sqrt(zi) for zi in z]
         if function == "sin":
             exact = [(mpmath.sin(ri) - ri) / (ri * zi) for ri, zi in zip(r, z)]
             weight = [ri * zi / mpmath.sin(ri) for ri, zi in zip(r, z)]
+        elif function == "atan":
+            exact = [(mpmath.atan(ri) - ri) / (ri * zi) for ri, zi in zip(r, z)]
+            weight = [ri * zi / mpmath.atan(ri) for ri, zi in zip(r, z)]
         else:
             exact = [(mpmath.cos(ri) - 1 + zi / 2) / zi**2 for ri, zi in zip(r, z)]
             weight = [zi**2 / mpmath.cos(ri) for ri, zi in zip(r, z)]
@@ -165,3 +186,20 @@ def sincos_constants(precision: str) -> dict:
         "k_bits": str(fmt.k_bits),
         "max_ulp": f"{fmt.max_ulp:.2f}",
     }
+
+
+def atan2_constants() -> dict:
+    """What ``atan2`` in ``_atan2.c.j2`` needs (single precision only): ``atan``: A lowest
+    degree first; ``pio2`` and ``pi``: (hi, lo), hi the float nearest and lo the float
+    nearest the rest; ``max`` = FLT_MAX; ``max_ulp`` (module doc)."""
+    fmt = FORMATS["single"]
+    coefficients, _ = fit_polynomial("atan", "single", ATAN_COUNT)
+    parts = []
+    with mpmath.workprec(_WORK_BITS):
+        for value in (mpmath.pi / 2, mpmath.pi):
+            hi = _round(value, fmt.bits)
+            parts.append([_literal(float(hi), fmt), _literal(float(_round(value - hi, fmt.bits)),
+                                                              fmt)])
+    return {"atan": [_literal(v, fmt) for v in coefficients], "pio2": parts[0],
+            "pi": parts[1], "max": _literal(float(np.finfo(np.float32).max), fmt),
+            "max_ulp": f"{ATAN2_MAX_ULP:.1f}"}

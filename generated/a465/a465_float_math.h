@@ -6,8 +6,8 @@
  * puts this header where <math.h> would be). CasADi prints the C99 double names (sin,
  * exp, fmax, ...); with <math.h> absent from that translation unit those names are not
  * reserved as macros there (C99 7.1.3), so each becomes its float variant, declared
- * here as C99 7.1.4 permits (fmax and fmin become the inline functions below). Do not
- * include this header anywhere else.
+ * here as C99 7.1.4 permits (fmax, fmin, atan2: the inline functions below).
+ * Do not include this header anywhere else.
  */
 #ifndef A465_FLOAT_MATH_H
 #define A465_FLOAT_MATH_H
@@ -51,13 +51,48 @@ static inline float a465_fminf(float x, float y)
     return (x <= y || y != y) ? x : y;
 }
 
+/* a465_atan2f(y, x) = atan2(y, x), max error 1.6 ulp for finite x, y not both 0 (measured,
+ * tests/test_atan2.py); both 0, inf or NaN: libm atan2f. a = atan t of t = min/max of |x|, |y|
+ * in [0, 1], as t + t*z*A(z), z = t*t, A minimax in z (cso_codegen/codegen/trig.py); then
+ * pi/2 - a where |y| > |x|, pi - that where x < 0 (pi/2 and pi as hi + lo), the sign of y. */
+static inline float a465_atan2f(float y, float x)
+{
+    const float ax = fabsf(x);
+    const float ay = fabsf(y);
+    const int swap = ay > ax;
+    const float num = swap ? ax : ay;
+    const float den = swap ? ay : ax;
+    float t, z, p, a;
+    if (!(den > 0.0f && den <= 3.40282347e+38f)) {
+        return atan2f(y, x);
+    }
+    t = num / den;
+    z = t * t;
+    p = -1.78214512e-03f;
+    p = p * z + 1.08662723e-02f;
+    p = p * z + -3.10935341e-02f;
+    p = p * z + 5.78788705e-02f;
+    p = p * z + -8.39920789e-02f;
+    p = p * z + 1.09508611e-01f;
+    p = p * z + -1.42640144e-01f;
+    p = p * z + 1.99985296e-01f;
+    p = p * z + -3.33332986e-01f;
+    a = t + (t * z) * p;
+    if (swap) {
+        a = 1.57079637e+00f - (a - -4.37113883e-08f);
+    }
+    if (x < 0.0f) {
+        a = 3.14159274e+00f - (a - -8.74227766e-08f);
+    }
+    return copysignf(a, y);
+}
+
 #define sin(x) sinf(x)
 #define cos(x) cosf(x)
 #define tan(x) tanf(x)
 #define asin(x) asinf(x)
 #define acos(x) acosf(x)
 #define atan(x) atanf(x)
-#define atan2(x, y) atan2f(x, y)
 #define sinh(x) sinhf(x)
 #define cosh(x) coshf(x)
 #define tanh(x) tanhf(x)
@@ -77,6 +112,7 @@ static inline float a465_fminf(float x, float y)
 #define fmod(x, y) fmodf(x, y)
 #define fabs(x) fabsf(x)
 #define copysign(x, y) copysignf(x, y)
+#define atan2(x, y) a465_atan2f(x, y)
 #define fmax(x, y) a465_fmaxf(x, y)
 #define fmin(x, y) a465_fminf(x, y)
 

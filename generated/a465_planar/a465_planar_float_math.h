@@ -6,8 +6,8 @@
  * puts this header where <math.h> would be). CasADi prints the C99 double names (sin,
  * exp, fmax, ...); with <math.h> absent from that translation unit those names are not
  * reserved as macros there (C99 7.1.3), so each becomes its float variant, declared
- * here as C99 7.1.4 permits (fmax and fmin become the inline functions below). Do not
- * include this header anywhere else.
+ * here as C99 7.1.4 permits (fmax, fmin: the inline functions below).
+ * Do not include this header anywhere else.
  */
 #ifndef A465_PLANAR_FLOAT_MATH_H
 #define A465_PLANAR_FLOAT_MATH_H
