@@ -42,9 +42,9 @@ from .runtime.compiled import compiler
 X86_GUARD = {"instructions_per_step": 1040}
 TARGET_ROBOTS = ("a465_planar", "a465")
 # Measured (QEMU trace, -Os / -O2): a465_planar 741 / 791 instructions, 360 / 336 B of
-# stack, 5,629 / 6,799 B of .text; a465 1,975 / 2,189, 616 / 612 B, 10,121 / 13,367 B.
+# stack, 5,629 / 6,799 B of .text; a465 1,943 / 2,145, 584 / 592 B, 9,989 / 13,191 B.
 TARGET_GUARDS = {"a465_planar": {"instructions": 850, "stack": 768, "text": 8192},
-                 "a465": {"instructions": 2300, "stack": 1024, "text": 15360}}
+                 "a465": {"instructions": 2250, "stack": 1024, "text": 15360}}
 TARGET_OPTS = ("-Os", "-O2")
 ARM_FLAGS = (*target_m4f.ARM_CFLAGS, "-Os")
 _ANNOTATE_LINE = re.compile(r"^\s*([\d,]+)\s+\(\s*[\d.]+%\)\s+(.+?)\s*$")

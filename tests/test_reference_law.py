@@ -128,6 +128,8 @@ def test_generated_law_matches_the_hand_written_one(loaded, start, sign_eps):
     n = robot.dof
     g = reference_gains(n, sign_eps)
     controller = robot.manifest["controller"]
+    kernel_outputs = [p["name"] for f in robot.manifest["functions"]
+                      if f["name"] == "cso_step_kernel" for p in f["outputs"]]
     gains = gain_vector(controller["gain_layout"], g)
     ref = HandWrittenLaw(robot, g)
     x_d_at = reference_in_motion(robot.fk(q_c) + 0.004 * np.cos(np.arange(n)))
@@ -162,8 +164,7 @@ def test_generated_law_matches_the_hand_written_one(loaded, start, sign_eps):
             np.testing.assert_allclose(value, diag[key], rtol=1e-9, atol=1e-11,
                                        err_msg=f"{key}, k={k}")
         # The firmware's form of the same step: sin q, cos q and exp(−k t) as inputs.
-        out = dict(zip(("finite_probe", "x", "z", "xhat_dot", "s", "s1", "tau",
-                        "state_next", "conditioning"),
+        out = dict(zip(kernel_outputs,
                        robot.cso_step_kernel(q, np.sin(q), np.cos(q), np.exp(-g["k"] * t),
                                              np.concatenate([kernel_state, s0]), x_d,
                                              xd_dot, xd_ddot, *kernel_gains, T)))

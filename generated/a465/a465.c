@@ -486,7 +486,7 @@ int a465_cso_law_step_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[8];
     casadi_real *res[8];
     casadi_int iw[1];
-    casadi_real w[140];
+    casadi_real w[135];
     arg[0] = in + 0;
     arg[1] = in + 6;
     arg[2] = in + 7;
@@ -523,7 +523,7 @@ int a465_cso_step_kernel_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[17];
     casadi_real *res[9];
     casadi_int iw[1];
-    casadi_real w[89];
+    casadi_real w[82];
     arg[0] = in + 0;
     arg[1] = in + 6;
     arg[2] = in + 12;

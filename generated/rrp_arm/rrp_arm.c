@@ -523,7 +523,7 @@ int rrp_arm_cso_step_kernel_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[17];
     casadi_real *res[9];
     casadi_int iw[1];
-    casadi_real w[38];
+    casadi_real w[37];
     arg[0] = in + 0;
     arg[1] = in + 3;
     arg[2] = in + 6;
