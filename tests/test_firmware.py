@@ -374,6 +374,23 @@ def test_exported_symbols_carry_the_robot_prefix(folder, tmp_path):
             assert mutable == [], mutable
 
 
+def casadi_mx_suppressions(files) -> list[str]:
+    """cppcheck suppressions, line by line, for two patterns of CasADi's MX printing in the
+    double controller unit (cso_law_step calls the kernel): a scalar result the callee
+    wrote through a pointer (``res1[k]=(&w25)``), read afterwards, which cppcheck takes for
+    uninitialised; and the C89 loop counter of CasADi's ``casadi_copy`` helper."""
+    out = []
+    for path in files:
+        lines = Path(path).read_text().splitlines()
+        for number, line in enumerate(lines, 1):
+            if re.fullmatch(r"\s*if \(res\[\d+\]\) res\[\d+\]\[0\] = w\d+;", line):
+                out.append(f"--suppress=uninitvar:{path}:{number}")
+            if (line.strip() == "casadi_int i;" and number > 1
+                    and lines[number - 2].startswith("void casadi_copy(")):
+                out.append(f"--suppress=variableScope:{path}:{number}")
+    return out
+
+
 def test_cppcheck_finds_nothing(folder):
     cppcheck = need("cppcheck")
     files = sorted({*sources(folder, "double"), *sources(folder, "single"),
@@ -389,7 +406,8 @@ def test_cppcheck_finds_nothing(folder):
     for extra in ([], defines(ROBOT, "single")):
         result = subprocess.run([cppcheck, "--std=c99", "--enable=warning,style,performance,"
                                  "portability", "--error-exitcode=1", "--quiet",
-                                 "--inline-suppr", "-I", str(folder), *extra, *map(str, files)],
+                                 "--inline-suppr", *casadi_mx_suppressions(files), "-I",
+                                 str(folder), *extra, *map(str, files)],
                                 capture_output=True, text=True, timeout=120)
         assert result.returncode == 0 and result.stderr.strip() == "", result.stderr
 
@@ -424,13 +442,16 @@ def test_float_kernel_has_no_null_tests_and_the_rewrite_is_exact(folder):
               "  if (res[12]!=0) res[12][0]=a17;\n")
     assert without_null_tests(casadi).split("*/\n", 2)[-1] == (
         "  a0=arg[4][3];\n  res[1][2]=a0;\n  res[12][0]=a17;\n")
-    # The double unit: only the step kernel's function (the firmware's) lost its tests;
-    # cso_law_init/cso_law_step, which the runtime calls, keep CasADi's conventions.
+    # The double unit: only the step kernel's function lost the tests of its inputs (the
+    # firmware and cso_law_step give every input; cso_law_step leaves the probe NULL, so
+    # the output tests stay); cso_law_init, which the runtime calls, keeps CasADi's.
     double = (folder / f"{ROBOT}_controller.c").read_text()
-    note = double.index("NULL tests of arg[i] and res[i] are removed")
+    note = double.index("NULL tests of arg[i] are removed")
     kernel = double[note:double.index("\n}\n", note)]
     assert f"({ROBOT}_cso_step_kernel)" in kernel and "? arg" not in kernel
-    assert "!=0)" not in kernel and double.count("? arg[") > 20
+    assert kernel.count("if (res[") == double.count("if (res[") - double[:note].count(
+        "if (res[") - double[note + len(kernel):].count("if (res[") > 0
+    assert double.count("? arg[") > 5
     with pytest.raises(FirmwareError, match="NULL tests of another form"):
         without_null_tests("/* x */\n  if (arg[0]!=0) casadi_copy(arg[0], 3, w);\n")
 
@@ -439,7 +460,7 @@ def test_single_precision_rebuild_is_exact_apart_from_the_constants(a465_fns):
     """With constants left alone, the rewrites (!c, c ? x : 0) change no value."""
     from cso_codegen.codegen.firmware import single_precision
 
-    step = a465_fns["cso_law_step"]
+    step = a465_fns["cso_law_step"].expand()  # the kernel called on sin q, cos q, exp(-kt)
     same = single_precision(step, "same", constant=float)
     rng = np.random.default_rng(7)
     for eps in (0.0, 0.02):

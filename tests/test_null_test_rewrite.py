@@ -20,12 +20,14 @@ def _unit(kernel_body: str) -> str:
             "  return casadi_f1(arg, res, iw, w, mem);\n}\n")
 
 
-def test_only_the_kernels_function_loses_its_null_tests():
+def test_only_the_kernels_function_loses_its_input_null_tests():
+    """The kernel's inputs are always given; its outputs may be NULL (cso_law_step calls
+    it without the probe), so their tests stay."""
     out = step_kernel_without_null_tests(
         _unit("  return casadi_f2(arg, res, iw, w, mem);\n").encode(), "k").decode()
     f1, f2 = out.split("static int casadi_f2")
     assert "arg[0]? arg[0][0] : 0" in f1 and "if (res[0]!=0)" in f1
-    assert "a0=arg[0][0];\n  res[0][0]=a0;" in f2 and "? arg" not in f2
+    assert "a0=arg[0][0];\n  if (res[0]!=0) res[0][0]=a0;" in f2 and "? arg" not in f2
 
 
 def test_a_symbol_with_another_body_is_refused_not_matched_to_the_next_function():

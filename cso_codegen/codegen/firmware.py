@@ -437,15 +437,19 @@ _NULL_NOTE = ("/* cso_codegen (firmware.py): the NULL tests of arg[i] and res[i]
               " * <robot>_cso.c passes all of them). */\n")
 
 
-def without_null_tests(c_source: str) -> str:
-    """``c_source`` with CasADi's NULL tests of ``arg[i]``/``res[i]`` removed, and a note.
+def without_null_tests(c_source: str, outputs: bool = True) -> str:
+    """``c_source`` with CasADi's NULL tests of ``arg[i]`` (and, with ``outputs``, of
+    ``res[i]``) removed, and a note.
 
     Exact for non-NULL pointers (the same loads and stores, in the same order); refuses a
     source where any other use of a NULL ``arg``/``res`` is left (a printing change of
     CasADi's would show here, not as a crash).
     """
-    text = _RES_WRITE.sub(r"\2", _ARG_READ.sub(r"arg[\1][\2]", c_source))
-    left = re.findall(r"(?:arg|res)\[\d+\]\s*(?:\?|!=\s*0|\))", text)
+    text = _ARG_READ.sub(r"arg[\1][\2]", c_source)
+    if outputs:
+        text = _RES_WRITE.sub(r"\2", text)
+    left = re.findall(r"(?:arg|res)\[\d+\]\s*(?:\?|!=\s*0|\))"
+                      if outputs else r"arg\[\d+\]\s*(?:\?|!=\s*0|\))", text)
     if left:
         raise FirmwareError(f"float kernel: NULL tests of another form are left: {left[:3]}")
     head_end = text.index("*/") + 3
@@ -453,9 +457,10 @@ def without_null_tests(c_source: str) -> str:
 
 
 def step_kernel_without_null_tests(c_source: bytes, symbol: str) -> bytes:
-    """The double controller unit with :func:`without_null_tests` applied to the body of
-    the one function behind ``symbol`` (cso_step_kernel: only <robot>_cso.c calls it; the
-    runtime's cso_law_init/cso_law_step keep CasADi's NULL conventions)."""
+    """The double controller unit with the NULL tests of the inputs removed from the body
+    of the one function behind ``symbol`` (cso_step_kernel: <robot>_cso.c and
+    cso_law_step call it with every input; cso_law_step leaves outputs it does not need
+    NULL, so the tests of ``res[i]`` stay). cso_law_init keeps CasADi's conventions."""
     text = c_source.decode()
     # The body must be the one return statement (no crossing of a brace: a lazy search
     # across lines could reach the next exported function's call).
@@ -465,8 +470,11 @@ def step_kernel_without_null_tests(c_source: bytes, symbol: str) -> bytes:
         raise FirmwareError(f"{symbol}: no CasADi function found behind it")
     start = text.index(f"static int {called.group(1)}(")
     end = text.index("\n}\n", start) + 3
-    body = without_null_tests("/* */" + text[start:end]).replace(_NULL_NOTE, "")[len("/* */"):]
-    note = _NULL_NOTE.replace("the kernels below;", f"the kernel below\n * ({symbol});")
+    body = without_null_tests("/* */" + text[start:end], outputs=False)
+    body = body.replace(_NULL_NOTE, "")[len("/* */"):]
+    note = (f"/* cso_codegen (firmware.py): the NULL tests of arg[i] are removed from the "
+            f"kernel below\n * ({symbol}); every input pointer passed to it must be valid "
+            "(<robot>_cso.c and cso_law_step\n * pass all of them). */\n")
     return (text[:start] + note + body + text[end:]).encode()
 
 

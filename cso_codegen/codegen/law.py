@@ -239,16 +239,30 @@ def build_law(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
         [ca.substitute(_init_state(tk.x, x_d, xd_dot, G, start), trig, trig_of_q)],
         ["q", "x_d", "xd_dot", "gains", "observer_start"], ["state"], {"cse": True})
 
-    t, T = ca.SX.sym("t"), ca.SX.sym("T")
+    T = ca.SX.sym("T")
     state = ca.SX.sym("state", 4 * n)
     values = _step_values(tk.x, tk, state, (x_d, xd_dot, xd_ddot), G, decay, T)
-    outputs = [values[name] for name in STEP_OUTPUT_NAMES]
-    step = ca.Function(
-        f"{prefix}_cso_law_step", [q, t, state, x_d, xd_dot, xd_ddot, gains, T],
-        ca.substitute(outputs, [trig, decay], [trig_of_q, ca.exp(-G["k"] * t)]),
-        ["q", "t", "state", "x_d", "xd_dot", "xd_ddot", "gains", "T"],
-        list(STEP_OUTPUT_NAMES), {"cse": True})
     kernel = _kernel_function(f"{prefix}_cso_step_kernel",
                               [q, sin_q, cos_q, decay, state, x_d, xd_dot, xd_ddot, T],
                               gains, n, values, G["sign_eps"])
+    step = _step_function(f"{prefix}_cso_law_step", kernel, n)
     return {"cso_law_init": init, "cso_law_step": step, "cso_step_kernel": kernel}
+
+
+def _step_function(name: str, kernel: ca.Function, n: int) -> ca.Function:
+    """cso_law_step: the kernel called on sin q, cos q and exp(−k t) (13) of its inputs,
+    the gain vector split into the kernel's blocks and s(0) passed on, so the C holds the
+    step's graph once (the same operations as the kernel, so the same numbers)."""
+    q, t, T = ca.MX.sym("q", n), ca.MX.sym("t"), ca.MX.sym("T")
+    state, gains = ca.MX.sym("state", 4 * n), ca.MX.sym("gains", 5 * n + 3)
+    refs = [ca.MX.sym(s, n) for s in ("x_d", "xd_dot", "xd_ddot")]
+    layout = {e["name"]: e for e in gain_layout(n)}
+    blocks = [gains[e["offset"]:e["offset"] + e["size"]] for e in gain_layout(n)]
+    decay = ca.exp(-gains[layout["k"]["offset"]] * t)
+    out = dict(zip(KERNEL_OUTPUTS, kernel(q, ca.sin(q), ca.cos(q), decay, state, *refs,
+                                          *blocks, T), strict=True))
+    out["state_next"] = ca.vertcat(out["state_next"], state[3 * n:])
+    return ca.Function(name, [q, t, state, *refs, gains, T],
+                       [out[key] for key in STEP_OUTPUT_NAMES],
+                       ["q", "t", "state", "x_d", "xd_dot", "xd_ddot", "gains", "T"],
+                       list(STEP_OUTPUT_NAMES), {"cse": True})

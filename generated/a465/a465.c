@@ -483,10 +483,10 @@ int a465_cso_law_init_batch(long count, const casadi_real *in, casadi_real *out)
 
 int a465_cso_law_step_eval(const casadi_real *in, casadi_real *out)
 {
-    const casadi_real *arg[8];
-    casadi_real *res[8];
+    const casadi_real *arg[25];
+    casadi_real *res[17];
     casadi_int iw[1];
-    casadi_real w[135];
+    casadi_real w[265];
     arg[0] = in + 0;
     arg[1] = in + 6;
     arg[2] = in + 7;

@@ -29,6 +29,7 @@ extern "C" {
 #endif
 
 /* Add prefix to internal symbols */
+#define casadi_copy CASADI_PREFIX(copy)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f2 CASADI_PREFIX(f2)
@@ -41,6 +42,7 @@ extern "C" {
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_sign CASADI_PREFIX(sign)
 #define casadi_sq CASADI_PREFIX(sq)
+#define casadi_zeros CASADI_PREFIX(zeros)
 
 /* Symbol visibility in DLLs */
 #ifndef CASADI_SYMBOL_EXPORT
@@ -79,6 +81,17 @@ casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 #endif
 }
 
+void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
+  casadi_int i;
+  if (y) {
+    if (x) {
+      for (i=0; i<n; ++i) *y++ = *x++;
+    } else {
+      for (i=0; i<n; ++i) *y++ = 0.;
+    }
+  }
+}
+
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void a465_controller_casadi_version(int* major, int* minor, int* patch) {
   *major = 3;
@@ -93,6 +106,9 @@ static const casadi_int casadi_s1[3] = {33, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {24, 1, 1};
 static const casadi_int casadi_s4[3] = {18, 1, 1};
+
+static const casadi_real casadi_zeros[33] = 
+  {0.};
 
 /* a465_cso_law_init:(q[6],x_d[6],xd_dot[6],gains[33],observer_start)->(state[24]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -435,1086 +451,10 @@ CASADI_SYMBOL_EXPORT int a465_cso_law_init_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* a465_cso_law_step:(q[6],t,state[24],x_d[6],xd_dot[6],xd_ddot[6],gains[33],T)->(tau[6],state_next[24],x[6],z[6],xhat_dot[6],s[6],s1[6],conditioning) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
-  casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
-  casadi_real a024, a025, a026, a027, a028, a029, a030, a031, a032, a033, a034, a035;
-  casadi_real a036, a037, a038, a039, a040, a041, a042, a043, a044, a045, a046, a047;
-  casadi_real a048, a049, a050, a051, a052, a053, a054, a055, a056, a057, a058, a059;
-  casadi_real a060, a061, a062, a063, a064, a065, a066, a067, a068, a069, a070, a071;
-  casadi_real a072, a073, a074, a075, a076, a077, a078, a079, a080, a081, a082, a083;
-  casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
-  casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
-  casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116, a117, a118, a119;
-  casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129, a130, a131;
-  casadi_real a132, a133, a134;
-  a000=arg[6]? arg[6][0] : 0;
-  a001=arg[2]? arg[2][6] : 0;
-  a002=arg[6]? arg[6][12] : 0;
-  a003=3.3019999999999999e-01;
-  a004=arg[0]? arg[0][0] : 0;
-  a005=cos(a004);
-  a006=arg[0]? arg[0][1] : 0;
-  a007=cos(a006);
-  a008=(a005*a007);
-  a009=arg[0]? arg[0][2] : 0;
-  a010=cos(a009);
-  a011=(a008*a010);
-  a006=sin(a006);
-  a012=(a005*a006);
-  a009=sin(a009);
-  a012=(a012*a009);
-  a013=(a011-a012);
-  a014=(a003*a013);
-  a015=7.6200000000000004e-02;
-  a004=sin(a004);
-  a016=arg[0]? arg[0][3] : 0;
-  a017=sin(a016);
-  a018=(a004*a017);
-  a008=(a008*a009);
-  a019=(a005*a010);
-  a019=(a019*a006);
-  a008=(a008+a019);
-  a016=cos(a016);
-  a019=(a008*a016);
-  a018=(a018-a019);
-  a019=arg[0]? arg[0][4] : 0;
-  a020=sin(a019);
-  a021=(a018*a020);
-  a012=(a012-a011);
-  a019=cos(a019);
-  a011=(a012*a019);
-  a022=(a021-a011);
-  a023=(a015*a022);
-  a014=(a014+a023);
-  a023=-3.0480000000000002e-01;
-  a024=(a023*a005);
-  a024=(a024*a006);
-  a024=(a014+a024);
-  a025=arg[2]? arg[2][0] : 0;
-  a026=(a024-a025);
-  a002=(a002*a026);
-  a027=(a001+a002);
-  a028=arg[6]? arg[6][30] : 0;
-  a029=(a028*a026);
-  a027=(a027+a029);
-  a029=arg[4]? arg[4][0] : 0;
-  a029=(a027-a029);
-  a030=arg[6]? arg[6][6] : 0;
-  a031=arg[3]? arg[3][0] : 0;
-  a031=(a025-a031);
-  a031=(a030*a031);
-  a031=(a029+a031);
-  a032=arg[2]? arg[2][18] : 0;
-  a033=arg[6]? arg[6][31] : 0;
-  a034=arg[1]? arg[1][0] : 0;
-  a034=(a033*a034);
-  a034=(-a034);
-  a034=exp(a034);
-  a035=(a032*a034);
-  a036=(a031-a035);
-  a037=(a036-a002);
-  a038=arg[6]? arg[6][24] : 0;
-  a039=arg[2]? arg[2][12] : 0;
-  a038=(a038*a039);
-  a037=(a037+a038);
-  a038=2.;
-  a040=-3.3019999999999999e-01;
-  a041=(a007*a010);
-  a042=(a041*a004);
-  a043=(a004*a006);
-  a043=(a043*a009);
-  a044=(a042-a043);
-  a040=(a040*a044);
-  a045=-7.6200000000000004e-02;
-  a046=(a007*a004);
-  a046=(a046*a009);
-  a047=(a010*a004);
-  a047=(a047*a006);
-  a046=(a046+a047);
-  a047=(a046*a016);
-  a048=(a005*a017);
-  a047=(a047+a048);
-  a048=(a047*a020);
-  a043=(a043-a042);
-  a042=(a043*a019);
-  a049=(a048+a042);
-  a050=(a045*a049);
-  a040=(a040-a050);
-  a050=3.0480000000000002e-01;
-  a051=(a050*a004);
-  a051=(a051*a006);
-  a040=(a040+a051);
-  a051=casadi_sq(a040);
-  a052=casadi_sq(a024);
-  a053=1.;
-  a052=(a052+a053);
-  a051=(a051+a052);
-  a054=sqrt(a051);
-  a054=copysign(a054,a040);
-  a040=(a040+a054);
-  a055=casadi_sq(a040);
-  a055=(a055+a052);
-  a052=0.;
-  a056=(a055==a052);
-  a055=(a055+a056);
-  a055=(a038/a055);
-  a056=(a040*a037);
-  a057=arg[2]? arg[2][7] : 0;
-  a058=arg[6]? arg[6][13] : 0;
-  a059=(a003*a044);
-  a060=(a015*a049);
-  a059=(a059-a060);
-  a023=(a023*a004);
-  a023=(a023*a006);
-  a023=(a059+a023);
-  a061=arg[2]? arg[2][1] : 0;
-  a062=(a023-a061);
-  a058=(a058*a062);
-  a063=(a057+a058);
-  a064=(a028*a062);
-  a063=(a063+a064);
-  a064=arg[4]? arg[4][1] : 0;
-  a064=(a063-a064);
-  a065=arg[6]? arg[6][7] : 0;
-  a066=arg[3]? arg[3][1] : 0;
-  a066=(a061-a066);
-  a066=(a065*a066);
-  a066=(a064+a066);
-  a067=arg[2]? arg[2][19] : 0;
-  a068=(a067*a034);
-  a069=(a066-a068);
-  a070=(a069-a058);
-  a071=arg[6]? arg[6][25] : 0;
-  a072=arg[2]? arg[2][13] : 0;
-  a071=(a071*a072);
-  a070=(a070+a071);
-  a071=(a024*a070);
-  a056=(a056+a071);
-  a071=arg[2]? arg[2][9] : 0;
-  a073=arg[6]? arg[6][15] : 0;
-  a074=-9.9999999999999998e-17;
-  a075=casadi_sq(a022);
-  a074=(a074+a075);
-  a076=casadi_sq(a049);
-  a074=(a074+a076);
-  a077=casadi_fabs(a074);
-  a074=(a074+a077);
-  a074=casadi_sign(a074);
-  a077=(a049*a074);
-  a078=(a053-a074);
-  a018=(a018*a019);
-  a012=(a012*a020);
-  a018=(a018+a012);
-  a012=arg[0]? arg[0][5] : 0;
-  a079=sin(a012);
-  a018=(a018*a079);
-  a080=(a016*a004);
-  a008=(a008*a017);
-  a080=(a080+a008);
-  a012=cos(a012);
-  a008=(a080*a012);
-  a018=(a018-a008);
-  a018=(a078*a018);
-  a077=(a077+a018);
-  a077=(-a077);
-  a043=(a043*a020);
-  a047=(a047*a019);
-  a043=(a043-a047);
-  a043=(a043*a079);
-  a046=(a046*a017);
-  a047=(a005*a016);
-  a046=(a046-a047);
-  a047=(a046*a012);
-  a043=(a043-a047);
-  a078=(a078*a043);
-  a043=(a022*a074);
-  a078=(a078+a043);
-  a077=atan2(a077,a078);
-  a078=arg[2]? arg[2][3] : 0;
-  a043=(a077-a078);
-  a073=(a073*a043);
-  a047=(a071+a073);
-  a018=(a028*a043);
-  a047=(a047+a018);
-  a018=arg[4]? arg[4][3] : 0;
-  a018=(a047-a018);
-  a008=arg[6]? arg[6][9] : 0;
-  a081=arg[3]? arg[3][3] : 0;
-  a081=(a078-a081);
-  a081=(a008*a081);
-  a081=(a018+a081);
-  a082=arg[2]? arg[2][21] : 0;
-  a083=(a082*a034);
-  a084=(a081-a083);
-  a085=(a084-a073);
-  a086=arg[6]? arg[6][27] : 0;
-  a087=arg[2]? arg[2][15] : 0;
-  a086=(a086*a087);
-  a085=(a085+a086);
-  a056=(a056+a085);
-  a056=(a055*a056);
-  a086=(a056*a040);
-  a037=(a037-a086);
-  a050=(a050*a007);
-  a007=(a007*a009);
-  a010=(a010*a006);
-  a007=(a007+a010);
-  a010=(a003*a007);
-  a086=(a050+a010);
-  a088=(a007*a019);
-  a006=(a006*a009);
-  a041=(a041-a006);
-  a016=(a041*a016);
-  a006=(a016*a020);
-  a088=(a088+a006);
-  a015=(a015*a088);
-  a086=(a086+a015);
-  a006=(a086*a005);
-  a011=(a011-a021);
-  a075=(a075+a076);
-  a011=(a011/a075);
-  a076=(a011*a088);
-  a021=(a076*a004);
-  a042=(a042+a048);
-  a048=(a042/a075);
-  a048=(a048*a088);
-  a009=(a048*a005);
-  a021=(a021-a009);
-  a009=(a040*a006);
-  a086=(a086*a004);
-  a089=(a024*a086);
-  a009=(a009+a089);
-  a009=(a021-a009);
-  a009=(a055*a009);
-  a089=(a009*a040);
-  a006=(a006+a089);
-  a089=(a056*a024);
-  a070=(a070-a089);
-  a089=(a009*a024);
-  a086=(a086+a089);
-  a089=casadi_sq(a086);
-  a090=(a024*a005);
-  a091=(a023*a004);
-  a090=(a090+a091);
-  a091=casadi_sq(a090);
-  a009=(a021-a009);
-  a092=casadi_sq(a009);
-  a091=(a091+a092);
-  a092=sqrt(a075);
-  a042=(a042/a092);
-  a093=(a042*a004);
-  a094=(a022/a092);
-  a095=(a094*a005);
-  a093=(a093-a095);
-  a095=casadi_sq(a093);
-  a091=(a091+a095);
-  a089=(a089+a091);
-  a096=sqrt(a089);
-  a097=(-a086);
-  a096=copysign(a096,a097);
-  a086=(a096-a086);
-  a097=casadi_sq(a086);
-  a097=(a097+a091);
-  a091=(a097==a052);
-  a097=(a097+a091);
-  a097=(a038/a097);
-  a091=(a086*a070);
-  a098=arg[2]? arg[2][8] : 0;
-  a099=arg[6]? arg[6][14] : 0;
-  a003=(a003+a050);
-  a003=(a003+a010);
-  a003=(a003+a015);
-  a050=arg[2]? arg[2][2] : 0;
-  a100=(a003-a050);
-  a099=(a099*a100);
-  a101=(a098+a099);
-  a102=(a028*a100);
-  a101=(a101+a102);
-  a102=arg[4]? arg[4][2] : 0;
-  a102=(a101-a102);
-  a103=arg[6]? arg[6][8] : 0;
-  a104=arg[3]? arg[3][2] : 0;
-  a104=(a050-a104);
-  a104=(a103*a104);
-  a104=(a102+a104);
-  a105=arg[2]? arg[2][20] : 0;
-  a106=(a105*a034);
-  a107=(a104-a106);
-  a108=(a107-a099);
-  a109=arg[6]? arg[6][26] : 0;
-  a110=arg[2]? arg[2][14] : 0;
-  a109=(a109*a110);
-  a108=(a108+a109);
-  a109=(a090*a108);
-  a091=(a091+a109);
-  a085=(a085-a056);
-  a056=(a009*a085);
-  a091=(a091+a056);
-  a056=arg[2]? arg[2][10] : 0;
-  a109=arg[6]? arg[6][16] : 0;
-  a092=atan2(a092,a088);
-  a111=arg[2]? arg[2][4] : 0;
-  a112=(a092-a111);
-  a109=(a109*a112);
-  a113=(a056+a109);
-  a114=(a028*a112);
-  a113=(a113+a114);
-  a114=arg[4]? arg[4][4] : 0;
-  a114=(a113-a114);
-  a115=arg[6]? arg[6][10] : 0;
-  a116=arg[3]? arg[3][4] : 0;
-  a116=(a111-a116);
-  a116=(a115*a116);
-  a116=(a114+a116);
-  a117=arg[2]? arg[2][22] : 0;
-  a118=(a117*a034);
-  a119=(a116-a118);
-  a120=(a119-a109);
-  a121=arg[6]? arg[6][28] : 0;
-  a122=arg[2]? arg[2][16] : 0;
-  a121=(a121*a122);
-  a120=(a120+a121);
-  a121=(a093*a120);
-  a091=(a091+a121);
-  a091=(a097*a091);
-  a121=(a091*a086);
-  a070=(a070-a121);
-  a010=(a010+a015);
-  a121=(a010*a004);
-  a123=(a010*a005);
-  a124=(a040*a123);
-  a125=(a024*a121);
-  a124=(a124+a125);
-  a124=(a021-a124);
-  a124=(a055*a124);
-  a125=(a124*a024);
-  a121=(a121+a125);
-  a125=(a014*a005);
-  a126=(a059*a004);
-  a125=(a125+a126);
-  a126=(a090*a125);
-  a127=(a086*a121);
-  a126=(a126-a127);
-  a021=(a021-a124);
-  a127=(a009*a021);
-  a126=(a126+a127);
-  a126=(a126+a095);
-  a126=(a097*a126);
-  a095=(a126*a086);
-  a121=(a121+a095);
-  a095=(a091*a090);
-  a108=(a108-a095);
-  a095=(a126*a090);
-  a125=(a125-a095);
-  a095=casadi_sq(a125);
-  a127=(a126*a009);
-  a021=(a021-a127);
-  a127=casadi_sq(a021);
-  a126=(a126*a093);
-  a126=(a093-a126);
-  a128=casadi_sq(a126);
-  a127=(a127+a128);
-  a095=(a095+a127);
-  a128=sqrt(a095);
-  a128=copysign(a128,a125);
-  a125=(a125+a128);
-  a129=casadi_sq(a125);
-  a129=(a129+a127);
-  a127=(a129==a052);
-  a129=(a129+a127);
-  a129=(a038/a129);
-  a127=(a125*a108);
-  a130=(a091*a009);
-  a085=(a085-a130);
-  a130=(a021*a085);
-  a127=(a127+a130);
-  a091=(a091*a093);
-  a120=(a120-a091);
-  a091=(a126*a120);
-  a127=(a127+a091);
-  a127=(a129*a127);
-  a091=(a127*a125);
-  a108=(a108-a091);
-  a091=(a045*a022);
-  a130=(a091*a046);
-  a131=(a060*a080);
-  a130=(a130-a131);
-  a045=(a045*a080);
-  a045=(a045*a088);
-  a091=(a091*a041);
-  a091=(a091*a017);
-  a045=(a045+a091);
-  a015=(a015*a046);
-  a060=(a060*a041);
-  a060=(a060*a017);
-  a015=(a015-a060);
-  a060=(a040*a015);
-  a091=(a024*a045);
-  a060=(a060+a091);
-  a011=(a011*a080);
-  a011=(a011*a088);
-  a088=(a041*a017);
-  a011=(a011-a088);
-  a091=(a048*a046);
-  a011=(a011+a091);
-  a060=(a060+a011);
-  a060=(a055*a060);
-  a091=(a060*a024);
-  a045=(a045-a091);
-  a091=(a086*a045);
-  a131=(a090*a130);
-  a091=(a091+a131);
-  a011=(a011-a060);
-  a131=(a009*a011);
-  a091=(a091+a131);
-  a131=(a094*a046);
-  a132=(a042*a080);
-  a131=(a131+a132);
-  a132=(a093*a131);
-  a091=(a091+a132);
-  a091=(a097*a091);
-  a132=(a091*a090);
-  a130=(a130-a132);
-  a132=(a125*a130);
-  a133=(a091*a009);
-  a011=(a011-a133);
-  a133=(a021*a011);
-  a132=(a132+a133);
-  a133=(a091*a093);
-  a131=(a131-a133);
-  a133=(a126*a131);
-  a132=(a132+a133);
-  a132=(a129*a132);
-  a133=(a132*a125);
-  a130=(a130-a133);
-  a133=(a127*a126);
-  a120=(a120-a133);
-  a076=(a076*a013);
-  a076=(a007+a076);
-  a048=(a048*a044);
-  a076=(a076+a048);
-  a048=(a010*a044);
-  a133=(a059*a007);
-  a048=(a048-a133);
-  a133=(a040*a048);
-  a134=(a014*a007);
-  a010=(a010*a013);
-  a134=(a134-a010);
-  a010=(a024*a134);
-  a133=(a133+a010);
-  a133=(a133+a076);
-  a055=(a055*a133);
-  a076=(a076-a055);
-  a133=(a055*a024);
-  a134=(a134-a133);
-  a133=(a086*a134);
-  a059=(a059*a013);
-  a014=(a014*a044);
-  a059=(a059-a014);
-  a014=(a090*a059);
-  a133=(a133+a014);
-  a014=(a009*a076);
-  a133=(a133+a014);
-  a094=(a094*a044);
-  a042=(a042*a013);
-  a094=(a094+a042);
-  a042=(a093*a094);
-  a133=(a133+a042);
-  a097=(a097*a133);
-  a009=(a097*a009);
-  a076=(a076-a009);
-  a090=(a097*a090);
-  a059=(a059-a090);
-  a090=(a125*a059);
-  a009=(a021*a076);
-  a090=(a090+a009);
-  a093=(a097*a093);
-  a094=(a094-a093);
-  a093=(a126*a094);
-  a090=(a090+a093);
-  a129=(a129*a090);
-  a090=(a129*a021);
-  a076=(a076-a090);
-  a090=casadi_sq(a076);
-  a093=(a129*a126);
-  a094=(a094-a093);
-  a093=casadi_sq(a094);
-  a090=(a090+a093);
-  a009=sqrt(a090);
-  a009=copysign(a009,a076);
-  a076=(a076+a009);
-  a133=casadi_sq(a076);
-  a133=(a133+a093);
-  a093=(a133==a052);
-  a133=(a133+a093);
-  a038=(a038/a133);
-  a127=(a127*a021);
-  a085=(a085-a127);
-  a127=(a076*a085);
-  a133=(a094*a120);
-  a127=(a127+a133);
-  a127=(a038*a127);
-  a133=(a127*a094);
-  a120=(a120-a133);
-  a126=(a132*a126);
-  a131=(a131-a126);
-  a132=(a132*a021);
-  a011=(a011-a132);
-  a132=(a076*a011);
-  a021=(a094*a131);
-  a132=(a132+a021);
-  a038=(a038*a132);
-  a094=(a038*a094);
-  a131=(a131-a094);
-  a120=(a120/a131);
-  a094=(a130*a120);
-  a129=(a129*a125);
-  a059=(a059-a129);
-  a127=(a127*a076);
-  a085=(a085-a127);
-  a038=(a038*a076);
-  a011=(a011-a038);
-  a038=(a011*a120);
-  a085=(a085-a038);
-  a085=(a085/a009);
-  a038=(a059*a085);
-  a094=(a094-a038);
-  a108=(a108-a094);
-  a108=(a108/a128);
-  a094=(a121*a108);
-  a097=(a097*a086);
-  a134=(a134-a097);
-  a097=(a134*a085);
-  a094=(a094-a097);
-  a091=(a091*a086);
-  a045=(a045-a091);
-  a091=(a045*a120);
-  a094=(a094+a091);
-  a070=(a070-a094);
-  a070=(a070/a096);
-  a094=(a006*a070);
-  a124=(a124*a040);
-  a123=(a123+a124);
-  a124=(a123*a108);
-  a094=(a094+a124);
-  a055=(a055*a040);
-  a048=(a048-a055);
-  a055=(a048*a085);
-  a094=(a094-a055);
-  a060=(a060*a040);
-  a015=(a015-a060);
-  a060=(a015*a120);
-  a094=(a094+a060);
-  a037=(a037-a094);
-  a037=(a037/a054);
-  a000=(a000*a037);
-  if (res[0]!=0) res[0][0]=a000;
-  a000=arg[6]? arg[6][1] : 0;
-  a000=(a000*a070);
-  if (res[0]!=0) res[0][1]=a000;
-  a000=arg[6]? arg[6][2] : 0;
-  a000=(a000*a108);
-  if (res[0]!=0) res[0][2]=a000;
-  a000=arg[6]? arg[6][3] : 0;
-  a000=(a000*a085);
-  if (res[0]!=0) res[0][3]=a000;
-  a000=arg[6]? arg[6][4] : 0;
-  a000=(a000*a120);
-  a000=(-a000);
-  if (res[0]!=0) res[0][4]=a000;
-  a000=arg[6]? arg[6][5] : 0;
-  a037=arg[2]? arg[2][11] : 0;
-  a094=arg[6]? arg[6][17] : 0;
-  a016=(a016*a019);
-  a007=(a007*a020);
-  a016=(a016-a007);
-  a007=(a016*a079);
-  a041=(a041*a012);
-  a041=(a041*a017);
-  a007=(a007+a041);
-  a016=(a016*a012);
-  a088=(a088*a079);
-  a016=(a016-a088);
-  a007=atan2(a007,a016);
-  a007=(a007*a074);
-  a074=arg[2]? arg[2][5] : 0;
-  a016=(a007-a074);
-  a094=(a094*a016);
-  a088=(a037+a094);
-  a079=(a028*a016);
-  a088=(a088+a079);
-  a079=arg[4]? arg[4][5] : 0;
-  a079=(a088-a079);
-  a012=arg[6]? arg[6][11] : 0;
-  a041=arg[3]? arg[3][5] : 0;
-  a041=(a074-a041);
-  a041=(a012*a041);
-  a041=(a079+a041);
-  a017=arg[2]? arg[2][23] : 0;
-  a034=(a017*a034);
-  a020=(a041-a034);
-  a019=(a020-a094);
-  a060=arg[6]? arg[6][29] : 0;
-  a040=arg[2]? arg[2][17] : 0;
-  a060=(a060*a040);
-  a019=(a019+a060);
-  a022=(a022/a075);
-  a080=(a022*a080);
-  a049=(a049/a075);
-  a046=(a049*a046);
-  a080=(a080-a046);
-  a120=(a080*a120);
-  a004=(a022*a004);
-  a005=(a049*a005);
-  a004=(a004+a005);
-  a070=(a004*a070);
-  a108=(a004*a108);
-  a070=(a070+a108);
-  a022=(a022*a013);
-  a049=(a049*a044);
-  a022=(a022-a049);
-  a085=(a022*a085);
-  a070=(a070+a085);
-  a120=(a120-a070);
-  a019=(a019-a120);
-  a000=(a000*a019);
-  a000=(-a000);
-  if (res[0]!=0) res[0][5]=a000;
-  a000=arg[7]? arg[7][0] : 0;
-  a019=(a000*a027);
-  a025=(a025+a019);
-  if (res[1]!=0) res[1][0]=a025;
-  a025=(a000*a063);
-  a061=(a061+a025);
-  if (res[1]!=0) res[1][1]=a061;
-  a061=(a000*a101);
-  a050=(a050+a061);
-  if (res[1]!=0) res[1][2]=a050;
-  a050=(a000*a047);
-  a078=(a078+a050);
-  if (res[1]!=0) res[1][3]=a078;
-  a078=(a000*a113);
-  a111=(a111+a078);
-  if (res[1]!=0) res[1][4]=a111;
-  a111=(a000*a088);
-  a074=(a074+a111);
-  if (res[1]!=0) res[1][5]=a074;
-  a074=arg[5]? arg[5][0] : 0;
-  a030=(a030*a029);
-  a074=(a074-a030);
-  a035=(a033*a035);
-  a074=(a074-a035);
-  a002=(a028*a002);
-  a074=(a074+a002);
-  a074=(a000*a074);
-  a001=(a001+a074);
-  if (res[1]!=0) res[1][6]=a001;
-  a001=arg[5]? arg[5][1] : 0;
-  a065=(a065*a064);
-  a001=(a001-a065);
-  a068=(a033*a068);
-  a001=(a001-a068);
-  a058=(a028*a058);
-  a001=(a001+a058);
-  a001=(a000*a001);
-  a057=(a057+a001);
-  if (res[1]!=0) res[1][7]=a057;
-  a057=arg[5]? arg[5][2] : 0;
-  a103=(a103*a102);
-  a057=(a057-a103);
-  a106=(a033*a106);
-  a057=(a057-a106);
-  a099=(a028*a099);
-  a057=(a057+a099);
-  a057=(a000*a057);
-  a098=(a098+a057);
-  if (res[1]!=0) res[1][8]=a098;
-  a098=arg[5]? arg[5][3] : 0;
-  a008=(a008*a018);
-  a098=(a098-a008);
-  a083=(a033*a083);
-  a098=(a098-a083);
-  a073=(a028*a073);
-  a098=(a098+a073);
-  a098=(a000*a098);
-  a071=(a071+a098);
-  if (res[1]!=0) res[1][9]=a071;
-  a071=arg[5]? arg[5][4] : 0;
-  a115=(a115*a114);
-  a071=(a071-a115);
-  a118=(a033*a118);
-  a071=(a071-a118);
-  a109=(a028*a109);
-  a071=(a071+a109);
-  a071=(a000*a071);
-  a056=(a056+a071);
-  if (res[1]!=0) res[1][10]=a056;
-  a056=arg[5]? arg[5][5] : 0;
-  a012=(a012*a079);
-  a056=(a056-a012);
-  a033=(a033*a034);
-  a056=(a056-a033);
-  a028=(a028*a094);
-  a056=(a056+a028);
-  a056=(a000*a056);
-  a037=(a037+a056);
-  if (res[1]!=0) res[1][11]=a037;
-  a037=arg[6]? arg[6][18] : 0;
-  a037=(a037*a036);
-  a056=casadi_fabs(a036);
-  a028=arg[6]? arg[6][32] : 0;
-  a056=(a056+a028);
-  a094=(a056<=a052);
-  a056=(a056+a094);
-  a056=(a036/a056);
-  a037=(a037+a056);
-  a037=(a000*a037);
-  a039=(a039+a037);
-  if (res[1]!=0) res[1][12]=a039;
-  a039=arg[6]? arg[6][19] : 0;
-  a039=(a039*a069);
-  a037=casadi_fabs(a069);
-  a037=(a037+a028);
-  a056=(a037<=a052);
-  a037=(a037+a056);
-  a037=(a069/a037);
-  a039=(a039+a037);
-  a039=(a000*a039);
-  a072=(a072+a039);
-  if (res[1]!=0) res[1][13]=a072;
-  a072=arg[6]? arg[6][20] : 0;
-  a072=(a072*a107);
-  a039=casadi_fabs(a107);
-  a039=(a039+a028);
-  a037=(a039<=a052);
-  a039=(a039+a037);
-  a039=(a107/a039);
-  a072=(a072+a039);
-  a072=(a000*a072);
-  a110=(a110+a072);
-  if (res[1]!=0) res[1][14]=a110;
-  a110=arg[6]? arg[6][21] : 0;
-  a110=(a110*a084);
-  a072=casadi_fabs(a084);
-  a072=(a072+a028);
-  a039=(a072<=a052);
-  a072=(a072+a039);
-  a072=(a084/a072);
-  a110=(a110+a072);
-  a110=(a000*a110);
-  a087=(a087+a110);
-  if (res[1]!=0) res[1][15]=a087;
-  a087=arg[6]? arg[6][22] : 0;
-  a087=(a087*a119);
-  a110=casadi_fabs(a119);
-  a110=(a110+a028);
-  a072=(a110<=a052);
-  a110=(a110+a072);
-  a110=(a119/a110);
-  a087=(a087+a110);
-  a087=(a000*a087);
-  a122=(a122+a087);
-  if (res[1]!=0) res[1][16]=a122;
-  a122=arg[6]? arg[6][23] : 0;
-  a122=(a122*a020);
-  a087=casadi_fabs(a020);
-  a087=(a087+a028);
-  a028=(a087<=a052);
-  a087=(a087+a028);
-  a087=(a020/a087);
-  a122=(a122+a087);
-  a000=(a000*a122);
-  a040=(a040+a000);
-  if (res[1]!=0) res[1][17]=a040;
-  if (res[1]!=0) res[1][18]=a032;
-  if (res[1]!=0) res[1][19]=a067;
-  if (res[1]!=0) res[1][20]=a105;
-  if (res[1]!=0) res[1][21]=a082;
-  if (res[1]!=0) res[1][22]=a117;
-  if (res[1]!=0) res[1][23]=a017;
-  if (res[2]!=0) res[2][0]=a024;
-  if (res[2]!=0) res[2][1]=a023;
-  if (res[2]!=0) res[2][2]=a003;
-  if (res[2]!=0) res[2][3]=a077;
-  if (res[2]!=0) res[2][4]=a092;
-  if (res[2]!=0) res[2][5]=a007;
-  if (res[3]!=0) res[3][0]=a026;
-  if (res[3]!=0) res[3][1]=a062;
-  if (res[3]!=0) res[3][2]=a100;
-  if (res[3]!=0) res[3][3]=a043;
-  if (res[3]!=0) res[3][4]=a112;
-  if (res[3]!=0) res[3][5]=a016;
-  if (res[4]!=0) res[4][0]=a027;
-  if (res[4]!=0) res[4][1]=a063;
-  if (res[4]!=0) res[4][2]=a101;
-  if (res[4]!=0) res[4][3]=a047;
-  if (res[4]!=0) res[4][4]=a113;
-  if (res[4]!=0) res[4][5]=a088;
-  if (res[5]!=0) res[5][0]=a031;
-  if (res[5]!=0) res[5][1]=a066;
-  if (res[5]!=0) res[5][2]=a104;
-  if (res[5]!=0) res[5][3]=a081;
-  if (res[5]!=0) res[5][4]=a116;
-  if (res[5]!=0) res[5][5]=a041;
-  if (res[6]!=0) res[6][0]=a036;
-  if (res[6]!=0) res[6][1]=a069;
-  if (res[6]!=0) res[6][2]=a107;
-  if (res[6]!=0) res[6][3]=a084;
-  if (res[6]!=0) res[6][4]=a119;
-  if (res[6]!=0) res[6][5]=a020;
-  a020=6.;
-  a051=(a053+a051);
-  a051=(a051+a089);
-  a051=(a051+a095);
-  a051=(a051+a090);
-  a090=casadi_sq(a131);
-  a051=(a051+a090);
-  a090=casadi_sq(a004);
-  a051=(a051+a090);
-  a051=(a051+a090);
-  a090=casadi_sq(a022);
-  a051=(a051+a090);
-  a090=casadi_sq(a080);
-  a051=(a051+a090);
-  a090=casadi_sq(a006);
-  a051=(a051+a090);
-  a090=casadi_sq(a123);
-  a051=(a051+a090);
-  a090=casadi_sq(a048);
-  a051=(a051+a090);
-  a090=casadi_sq(a015);
-  a051=(a051+a090);
-  a090=casadi_sq(a121);
-  a051=(a051+a090);
-  a090=casadi_sq(a134);
-  a051=(a051+a090);
-  a090=casadi_sq(a045);
-  a051=(a051+a090);
-  a090=casadi_sq(a059);
-  a051=(a051+a090);
-  a090=casadi_sq(a130);
-  a051=(a051+a090);
-  a090=casadi_sq(a011);
-  a051=(a051+a090);
-  a090=(a004/a096);
-  a090=casadi_sq(a090);
-  a053=(a053+a090);
-  a090=(a121/a128);
-  a090=(a090/a096);
-  a095=(a004*a090);
-  a089=(a004/a128);
-  a095=(a095-a089);
-  a095=casadi_sq(a095);
-  a053=(a053+a095);
-  a095=(a059/a009);
-  a095=(a095/a128);
-  a089=(a121*a095);
-  a119=(a134/a009);
-  a089=(a089-a119);
-  a089=(a089/a096);
-  a119=(a004*a089);
-  a084=(a004*a095);
-  a119=(a119-a084);
-  a084=(a022/a009);
-  a119=(a119-a084);
-  a119=casadi_sq(a119);
-  a053=(a053+a119);
-  a011=(a011/a131);
-  a011=(a011/a009);
-  a134=(a134*a011);
-  a059=(a059*a011);
-  a130=(a130/a131);
-  a059=(a059+a130);
-  a059=(a059/a128);
-  a121=(a121*a059);
-  a134=(a134-a121);
-  a045=(a045/a131);
-  a134=(a134+a045);
-  a134=(a134/a096);
-  a045=(a004*a134);
-  a004=(a004*a059);
-  a045=(a045+a004);
-  a022=(a022*a011);
-  a045=(a045+a022);
-  a080=(a080/a131);
-  a045=(a045+a080);
-  a045=casadi_sq(a045);
-  a053=(a053+a045);
-  a045=(-a054);
-  a045=(1./a045);
-  a045=casadi_sq(a045);
-  a053=(a053+a045);
-  a045=(a006/a096);
-  a045=(a045/a054);
-  a045=casadi_sq(a045);
-  a053=(a053+a045);
-  a045=(a123/a128);
-  a080=(a006*a090);
-  a045=(a045-a080);
-  a045=(a045/a054);
-  a045=casadi_sq(a045);
-  a053=(a053+a045);
-  a045=(a123*a095);
-  a080=(a006*a089);
-  a045=(a045-a080);
-  a080=(a048/a009);
-  a045=(a045-a080);
-  a045=(a045/a054);
-  a045=casadi_sq(a045);
-  a053=(a053+a045);
-  a048=(a048*a011);
-  a006=(a006*a134);
-  a123=(a123*a059);
-  a006=(a006+a123);
-  a048=(a048-a006);
-  a015=(a015/a131);
-  a048=(a048+a015);
-  a048=(a048/a054);
-  a048=casadi_sq(a048);
-  a053=(a053+a048);
-  a096=(-a096);
-  a096=(1./a096);
-  a096=casadi_sq(a096);
-  a053=(a053+a096);
-  a090=casadi_sq(a090);
-  a053=(a053+a090);
-  a089=casadi_sq(a089);
-  a053=(a053+a089);
-  a134=casadi_sq(a134);
-  a053=(a053+a134);
-  a128=(-a128);
-  a128=(1./a128);
-  a128=casadi_sq(a128);
-  a053=(a053+a128);
-  a095=casadi_sq(a095);
-  a053=(a053+a095);
-  a059=casadi_sq(a059);
-  a053=(a053+a059);
-  a009=(-a009);
-  a009=(1./a009);
-  a009=casadi_sq(a009);
-  a053=(a053+a009);
-  a011=casadi_sq(a011);
-  a053=(a053+a011);
-  a131=(1./a131);
-  a131=casadi_sq(a131);
-  a053=(a053+a131);
-  a051=(a051*a053);
-  a051=sqrt(a051);
-  a020=(a020/a051);
-  a020=casadi_fmax(a020,a052);
-  if (res[7]!=0) res[7][0]=a020;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int a465_cso_law_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int a465_cso_law_step_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void a465_cso_law_step_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void a465_cso_law_step_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void a465_cso_law_step_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int a465_cso_law_step_n_in(void) { return 8;}
-
-CASADI_SYMBOL_EXPORT casadi_int a465_cso_law_step_n_out(void) { return 8;}
-
-CASADI_SYMBOL_EXPORT casadi_real a465_cso_law_step_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* a465_cso_law_step_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "q";
-    case 1: return "t";
-    case 2: return "state";
-    case 3: return "x_d";
-    case 4: return "xd_dot";
-    case 5: return "xd_ddot";
-    case 6: return "gains";
-    case 7: return "T";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* a465_cso_law_step_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "tau";
-    case 1: return "state_next";
-    case 2: return "x";
-    case 3: return "z";
-    case 4: return "xhat_dot";
-    case 5: return "s";
-    case 6: return "s1";
-    case 7: return "conditioning";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* a465_cso_law_step_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s2;
-    case 2: return casadi_s3;
-    case 3: return casadi_s0;
-    case 4: return casadi_s0;
-    case 5: return casadi_s0;
-    case 6: return casadi_s1;
-    case 7: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* a465_cso_law_step_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s3;
-    case 2: return casadi_s0;
-    case 3: return casadi_s0;
-    case 4: return casadi_s0;
-    case 5: return casadi_s0;
-    case 6: return casadi_s0;
-    case 7: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int a465_cso_law_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 8;
-  if (sz_res) *sz_res = 8;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int a465_cso_law_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 /* a465_cso_step_kernel:(q[6],sin_q[6],cos_q[6],decay,state[24],x_d[6],xd_dot[6],xd_ddot[6],Kp[6],Lambda_x[6],Lambda_z[6],K_beta[6],K_gamma[6],k_d,k,sign_eps,T)->(x[6],z[6],xhat_dot[6],state_next[18],s1[6],s[6],tau[6],conditioning,finite_probe) */
-/* cso_codegen (firmware.py): the NULL tests of arg[i] and res[i] are removed from
- * the kernel below
- * (a465_cso_step_kernel); every pointer passed to them must be valid (the wrapper
- * <robot>_cso.c passes all of them). */
+/* cso_codegen (firmware.py): the NULL tests of arg[i] are removed from the kernel below
+ * (a465_cso_step_kernel); every input pointer passed to it must be valid (<robot>_cso.c and cso_law_step
+ * pass all of them). */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1559,7 +499,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a21=(a20*a01);
   a21=(a21*a06);
   a21=(a10+a21);
-  res[0][0]=a21;
+  if (res[0]!=0) res[0][0]=a21;
   a22=(a02*a04);
   a23=(a22*a12);
   a24=(a12*a06);
@@ -1583,7 +523,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a20*a12);
   a20=(a20*a06);
   a20=(a26+a20);
-  res[0][1]=a20;
+  if (res[0]!=0) res[0][1]=a20;
   a32=3.0480000000000002e-01;
   a33=(a32*a02);
   a34=(a00+a33);
@@ -1600,7 +540,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a04+a35);
   a11=(a11*a04);
   a34=(a34+a11);
-  res[0][2]=a34;
+  if (res[0]!=0) res[0][2]=a34;
   a35=-9.9999999999999998e-17;
   a36=casadi_sq(a19);
   a35=(a35+a36);
@@ -1639,11 +579,11 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a19*a35);
   a40=(a40+a24);
   a38=atan2(a38,a40);
-  res[0][3]=a38;
+  if (res[0]!=0) res[0][3]=a38;
   a36=(a36+a37);
   a37=sqrt(a36);
   a40=atan2(a37,a04);
-  res[0][4]=a40;
+  if (res[0]!=0) res[0][4]=a40;
   a08=(a08*a05);
   a16=(a02*a16);
   a08=(a08-a16);
@@ -1657,25 +597,25 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08-a07);
   a16=atan2(a16,a08);
   a16=(a16*a35);
-  res[0][5]=a16;
+  if (res[0]!=0) res[0][5]=a16;
   a35=arg[4][0];
   a08=(a21-a35);
-  res[1][0]=a08;
+  if (res[1]!=0) res[1][0]=a08;
   a07=arg[4][1];
   a05=(a20-a07);
-  res[1][1]=a05;
+  if (res[1]!=0) res[1][1]=a05;
   a24=arg[4][2];
   a34=(a34-a24);
-  res[1][2]=a34;
+  if (res[1]!=0) res[1][2]=a34;
   a15=arg[4][3];
   a38=(a38-a15);
-  res[1][3]=a38;
+  if (res[1]!=0) res[1][3]=a38;
   a28=arg[4][4];
   a40=(a40-a28);
-  res[1][4]=a40;
+  if (res[1]!=0) res[1][4]=a40;
   a14=arg[4][5];
   a16=(a16-a14);
-  res[1][5]=a16;
+  if (res[1]!=0) res[1][5]=a16;
   a42=arg[4][6];
   a43=arg[10][0];
   a43=(a43*a08);
@@ -1683,61 +623,61 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a45=arg[13][0];
   a08=(a45*a08);
   a44=(a44+a08);
-  res[2][0]=a44;
+  if (res[2]!=0) res[2][0]=a44;
   a08=arg[4][7];
   a46=arg[10][1];
   a46=(a46*a05);
   a47=(a08+a46);
   a05=(a45*a05);
   a47=(a47+a05);
-  res[2][1]=a47;
+  if (res[2]!=0) res[2][1]=a47;
   a05=arg[4][8];
   a48=arg[10][2];
   a48=(a48*a34);
   a49=(a05+a48);
   a34=(a45*a34);
   a49=(a49+a34);
-  res[2][2]=a49;
+  if (res[2]!=0) res[2][2]=a49;
   a34=arg[4][9];
   a50=arg[10][3];
   a50=(a50*a38);
   a51=(a34+a50);
   a38=(a45*a38);
   a51=(a51+a38);
-  res[2][3]=a51;
+  if (res[2]!=0) res[2][3]=a51;
   a38=arg[4][10];
   a52=arg[10][4];
   a52=(a52*a40);
   a53=(a38+a52);
   a40=(a45*a40);
   a53=(a53+a40);
-  res[2][4]=a53;
+  if (res[2]!=0) res[2][4]=a53;
   a40=arg[4][11];
   a54=arg[10][5];
   a54=(a54*a16);
   a55=(a40+a54);
   a16=(a45*a16);
   a55=(a55+a16);
-  res[2][5]=a55;
+  if (res[2]!=0) res[2][5]=a55;
   a16=arg[16][0];
   a56=(a16*a44);
   a56=(a35+a56);
-  res[3][0]=a56;
+  if (res[3]!=0) res[3][0]=a56;
   a57=(a16*a47);
   a57=(a07+a57);
-  res[3][1]=a57;
+  if (res[3]!=0) res[3][1]=a57;
   a58=(a16*a49);
   a58=(a24+a58);
-  res[3][2]=a58;
+  if (res[3]!=0) res[3][2]=a58;
   a59=(a16*a51);
   a59=(a15+a59);
-  res[3][3]=a59;
+  if (res[3]!=0) res[3][3]=a59;
   a60=(a16*a53);
   a60=(a28+a60);
-  res[3][4]=a60;
+  if (res[3]!=0) res[3][4]=a60;
   a61=(a16*a55);
   a61=(a14+a61);
-  res[3][5]=a61;
+  if (res[3]!=0) res[3][5]=a61;
   a62=arg[7][0];
   a63=arg[9][0];
   a64=arg[6][0];
@@ -1754,7 +694,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a62=(a62+a67);
   a62=(a16*a62);
   a42=(a42+a62);
-  res[3][6]=a42;
+  if (res[3]!=0) res[3][6]=a42;
   a62=arg[7][1];
   a67=arg[9][1];
   a68=arg[6][1];
@@ -1769,7 +709,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a62=(a62+a69);
   a62=(a16*a62);
   a08=(a08+a62);
-  res[3][7]=a08;
+  if (res[3]!=0) res[3][7]=a08;
   a62=arg[7][2];
   a69=arg[9][2];
   a70=arg[6][2];
@@ -1784,7 +724,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a62=(a62+a71);
   a62=(a16*a62);
   a05=(a05+a62);
-  res[3][8]=a05;
+  if (res[3]!=0) res[3][8]=a05;
   a62=arg[7][3];
   a71=arg[9][3];
   a72=arg[6][3];
@@ -1799,7 +739,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a62=(a62+a73);
   a62=(a16*a62);
   a34=(a34+a62);
-  res[3][9]=a34;
+  if (res[3]!=0) res[3][9]=a34;
   a62=arg[7][4];
   a73=arg[9][4];
   a74=arg[6][4];
@@ -1814,7 +754,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a62=(a62+a75);
   a62=(a16*a62);
   a38=(a38+a62);
-  res[3][10]=a38;
+  if (res[3]!=0) res[3][10]=a38;
   a62=arg[7][5];
   a75=arg[9][5];
   a76=arg[6][5];
@@ -1829,7 +769,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a62=(a62+a45);
   a62=(a16*a62);
   a40=(a40+a62);
-  res[3][11]=a40;
+  if (res[3]!=0) res[3][11]=a40;
   a62=arg[4][12];
   a45=arg[11][0];
   a64=arg[5][0];
@@ -1848,7 +788,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a45=(a45+a63);
   a45=(a16*a45);
   a45=(a62+a45);
-  res[3][12]=a45;
+  if (res[3]!=0) res[3][12]=a45;
   a63=arg[4][13];
   a66=arg[11][1];
   a77=arg[5][1];
@@ -1865,7 +805,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a66=(a66+a67);
   a66=(a16*a66);
   a66=(a63+a66);
-  res[3][13]=a66;
+  if (res[3]!=0) res[3][13]=a66;
   a67=arg[4][14];
   a07=arg[11][2];
   a77=arg[5][2];
@@ -1882,7 +822,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a07+a69);
   a07=(a16*a07);
   a07=(a67+a07);
-  res[3][14]=a07;
+  if (res[3]!=0) res[3][14]=a07;
   a69=arg[4][15];
   a24=arg[11][3];
   a77=arg[5][3];
@@ -1899,7 +839,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a24+a71);
   a24=(a16*a24);
   a24=(a69+a24);
-  res[3][15]=a24;
+  if (res[3]!=0) res[3][15]=a24;
   a71=arg[4][16];
   a15=arg[11][4];
   a77=arg[5][4];
@@ -1916,7 +856,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a15+a73);
   a15=(a16*a15);
   a15=(a71+a15);
-  res[3][16]=a15;
+  if (res[3]!=0) res[3][16]=a15;
   a73=arg[4][17];
   a28=arg[11][5];
   a77=arg[5][5];
@@ -1933,19 +873,19 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a28+a75);
   a16=(a16*a28);
   a16=(a73+a16);
-  res[3][17]=a16;
-  res[4][0]=a65;
-  res[4][1]=a68;
-  res[4][2]=a70;
-  res[4][3]=a72;
-  res[4][4]=a74;
-  res[4][5]=a76;
-  res[5][0]=a44;
-  res[5][1]=a47;
-  res[5][2]=a49;
-  res[5][3]=a51;
-  res[5][4]=a53;
-  res[5][5]=a55;
+  if (res[3]!=0) res[3][17]=a16;
+  if (res[4]!=0) res[4][0]=a65;
+  if (res[4]!=0) res[4][1]=a68;
+  if (res[4]!=0) res[4][2]=a70;
+  if (res[4]!=0) res[4][3]=a72;
+  if (res[4]!=0) res[4][4]=a74;
+  if (res[4]!=0) res[4][5]=a76;
+  if (res[5]!=0) res[5][0]=a44;
+  if (res[5]!=0) res[5][1]=a47;
+  if (res[5]!=0) res[5][2]=a49;
+  if (res[5]!=0) res[5][3]=a51;
+  if (res[5]!=0) res[5][4]=a53;
+  if (res[5]!=0) res[5][5]=a55;
   a55=arg[8][0];
   a65=(a65-a43);
   a43=arg[12][0];
@@ -2283,20 +1223,20 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a65=(a65-a37);
   a65=(a65/a51);
   a55=(a55*a65);
-  res[6][0]=a55;
+  if (res[6]!=0) res[6][0]=a55;
   a65=arg[8][1];
   a65=(a65*a68);
-  res[6][1]=a65;
+  if (res[6]!=0) res[6][1]=a65;
   a37=arg[8][2];
   a37=(a37*a70);
-  res[6][2]=a37;
+  if (res[6]!=0) res[6][2]=a37;
   a31=arg[8][3];
   a31=(a31*a72);
-  res[6][3]=a31;
+  if (res[6]!=0) res[6][3]=a31;
   a62=arg[8][4];
   a62=(a62*a74);
   a49=(-a62);
-  res[6][4]=a49;
+  if (res[6]!=0) res[6][4]=a49;
   a49=arg[8][5];
   a76=(a76-a54);
   a54=arg[12][5];
@@ -2323,7 +1263,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a76=(a76-a74);
   a49=(a49*a76);
   a76=(-a49);
-  res[6][5]=a76;
+  if (res[6]!=0) res[6][5]=a76;
   a76=6.;
   a32=(a39+a32);
   a32=(a32+a63);
@@ -2465,7 +1405,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a32=sqrt(a32);
   a76=(a76/a32);
   a76=casadi_fmax(a76,a64);
-  res[7][0]=a76;
+  if (res[7]!=0) res[7][0]=a76;
   a65=(a65+a37);
   a55=(a55+a65);
   a62=(a62+a49);
@@ -2490,7 +1430,207 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a45=(a45+a24);
   a42=(a42+a45);
   a55=(a55+a42);
-  res[8][0]=a55;
+  if (res[8]!=0) res[8][0]=a55;
+  return 0;
+}
+
+/* a465_cso_law_step:(q[6],t,state[24],x_d[6],xd_dot[6],xd_ddot[6],gains[33],T)->(tau[6],state_next[24],x[6],z[6],xhat_dot[6],s[6],s1[6],conditioning) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_int i;
+  casadi_real **res1=res+8, *rr, *w00=w+82, *w01=w+88, *w02=w+94, w04, w05, *w07=w+100, *w08=w+106, *w09=w+112, w15, w16;
+  casadi_real w17, *w18=w+118, *w19=w+124, *w20=w+130, *w21=w+136, *w22=w+154, *w23=w+160, *w24=w+166, w25;
+  const casadi_real **arg1=arg+8, *cs, *wr03, *wr06, *wr10, *wr11, *wr12, *wr13, *wr14, *wr24;
+  /* #0: @0 = input[0][0] */
+  casadi_copy(arg[0], 6, w00);
+  /* #1: @1 = sin(@0) */
+  for (i=0, rr=w01, cs=w00; i<6; ++i) *rr++ = sin( *cs++ );
+  /* #2: @2 = cos(@0) */
+  for (i=0, rr=w02, cs=w00; i<6; ++i) *rr++ = cos( *cs++ );
+  /* #3: @3 = input[6][0] */
+  wr03 = arg[6] ? arg[6] : casadi_zeros;
+  /* #4: @4 = @3[31] */
+  w04 = wr03[31];
+  /* #5: @5 = input[1][0] */
+  w05 = arg[1] ? arg[1][0] : 0;
+  /* #6: @5 = (@4*@5) */
+  w05  = (w04*w05);
+  /* #7: @5 = (-@5) */
+  w05 = (- w05 );
+  /* #8: @5 = exp(@5) */
+  w05 = exp( w05 );
+  /* #9: @6 = input[2][0] */
+  wr06 = arg[2] ? arg[2] : casadi_zeros;
+  /* #10: @7 = input[3][0] */
+  casadi_copy(arg[3], 6, w07);
+  /* #11: @8 = input[4][0] */
+  casadi_copy(arg[4], 6, w08);
+  /* #12: @9 = input[5][0] */
+  casadi_copy(arg[5], 6, w09);
+  /* #13: @10 = @3[:6] */
+  wr10 = wr03+0;
+  /* #14: @11 = @3[6:12] */
+  wr11 = wr03+6;
+  /* #15: @12 = @3[12:18] */
+  wr12 = wr03+12;
+  /* #16: @13 = @3[18:24] */
+  wr13 = wr03+18;
+  /* #17: @14 = @3[24:30] */
+  wr14 = wr03+24;
+  /* #18: @15 = @3[30] */
+  w15 = wr03[30];
+  /* #19: @16 = @3[32] */
+  w16 = wr03[32];
+  /* #20: @17 = input[7][0] */
+  w17 = arg[7] ? arg[7][0] : 0;
+  /* #21: {@18, @19, @20, @21, @22, @23, @24, @25, NULL} = a465_cso_step_kernel(@0, @1, @2, @5, @6, @7, @8, @9, @10, @11, @12, @13, @14, @15, @4, @16, @17) */
+  arg1[0]=w00;
+  arg1[1]=w01;
+  arg1[2]=w02;
+  arg1[3]=(&w05);
+  arg1[4]=wr06;
+  arg1[5]=w07;
+  arg1[6]=w08;
+  arg1[7]=w09;
+  arg1[8]=wr10;
+  arg1[9]=wr11;
+  arg1[10]=wr12;
+  arg1[11]=wr13;
+  arg1[12]=wr14;
+  arg1[13]=(&w15);
+  arg1[14]=(&w04);
+  arg1[15]=(&w16);
+  arg1[16]=(&w17);
+  res1[0]=w18;
+  res1[1]=w19;
+  res1[2]=w20;
+  res1[3]=w21;
+  res1[4]=w22;
+  res1[5]=w23;
+  res1[6]=w24;
+  res1[7]=(&w25);
+  res1[8]=0;
+  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
+  /* #22: output[0][0] = @24 */
+  casadi_copy(w24, 6, res[0]);
+  /* #23: output[1][0] = @21 */
+  casadi_copy(w21, 18, res[1]);
+  /* #24: @24 = @6[18:24] */
+  wr24 = wr06+18;
+  /* #25: output[1][1] = @24 */
+  if (res[1]) casadi_copy(wr24, 6, res[1]+18);
+  /* #26: output[2][0] = @18 */
+  casadi_copy(w18, 6, res[2]);
+  /* #27: output[3][0] = @19 */
+  casadi_copy(w19, 6, res[3]);
+  /* #28: output[4][0] = @20 */
+  casadi_copy(w20, 6, res[4]);
+  /* #29: output[5][0] = @23 */
+  casadi_copy(w23, 6, res[5]);
+  /* #30: output[6][0] = @22 */
+  casadi_copy(w22, 6, res[6]);
+  /* #31: output[7][0] = @25 */
+  if (res[7]) res[7][0] = w25;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int a465_cso_law_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f1(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int a465_cso_law_step_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void a465_cso_law_step_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void a465_cso_law_step_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void a465_cso_law_step_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int a465_cso_law_step_n_in(void) { return 8;}
+
+CASADI_SYMBOL_EXPORT casadi_int a465_cso_law_step_n_out(void) { return 8;}
+
+CASADI_SYMBOL_EXPORT casadi_real a465_cso_law_step_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* a465_cso_law_step_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "t";
+    case 2: return "state";
+    case 3: return "x_d";
+    case 4: return "xd_dot";
+    case 5: return "xd_ddot";
+    case 6: return "gains";
+    case 7: return "T";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* a465_cso_law_step_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    case 1: return "state_next";
+    case 2: return "x";
+    case 3: return "z";
+    case 4: return "xhat_dot";
+    case 5: return "s";
+    case 6: return "s1";
+    case 7: return "conditioning";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* a465_cso_law_step_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s2;
+    case 2: return casadi_s3;
+    case 3: return casadi_s0;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    case 6: return casadi_s1;
+    case 7: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* a465_cso_law_step_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s3;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    case 6: return casadi_s0;
+    case 7: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int a465_cso_law_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 25;
+  if (sz_res) *sz_res = 17;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 172;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int a465_cso_law_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 25*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 17*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 172*sizeof(casadi_real);
   return 0;
 }
 

@@ -49,10 +49,10 @@ const casadi_int* a465_planar_cso_law_step_sparsity_in(casadi_int i);
 const casadi_int* a465_planar_cso_law_step_sparsity_out(casadi_int i);
 int a465_planar_cso_law_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int a465_planar_cso_law_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define a465_planar_cso_law_step_SZ_ARG 8
-#define a465_planar_cso_law_step_SZ_RES 8
+#define a465_planar_cso_law_step_SZ_ARG 25
+#define a465_planar_cso_law_step_SZ_RES 17
 #define a465_planar_cso_law_step_SZ_IW 0
-#define a465_planar_cso_law_step_SZ_W 0
+#define a465_planar_cso_law_step_SZ_W 83
 int a465_planar_cso_step_kernel(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int a465_planar_cso_step_kernel_checkout(void);
 void a465_planar_cso_step_kernel_release(int mem);

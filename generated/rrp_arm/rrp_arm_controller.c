@@ -29,6 +29,7 @@ extern "C" {
 #endif
 
 /* Add prefix to internal symbols */
+#define casadi_copy CASADI_PREFIX(copy)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f2 CASADI_PREFIX(f2)
@@ -40,6 +41,7 @@ extern "C" {
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_sq CASADI_PREFIX(sq)
+#define casadi_zeros CASADI_PREFIX(zeros)
 
 /* Symbol visibility in DLLs */
 #ifndef CASADI_SYMBOL_EXPORT
@@ -56,8 +58,6 @@ extern "C" {
   #endif
 #endif
 
-casadi_real casadi_sq(casadi_real x) { return x*x;}
-
 casadi_real casadi_fabs(casadi_real x) {
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
@@ -67,6 +67,8 @@ casadi_real casadi_fabs(casadi_real x) {
 #endif
 }
 
+casadi_real casadi_sq(casadi_real x) { return x*x;}
+
 casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 /* Pre-c99 compatibility */
 #if __STDC_VERSION__ < 199901L
@@ -74,6 +76,17 @@ casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 #else
   return fmax(x, y);
 #endif
+}
+
+void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
+  casadi_int i;
+  if (y) {
+    if (x) {
+      for (i=0; i<n; ++i) *y++ = *x++;
+    } else {
+      for (i=0; i<n; ++i) *y++ = 0.;
+    }
+  }
 }
 
 /* Configuration this file was compiled with */
@@ -90,6 +103,9 @@ static const casadi_int casadi_s1[3] = {18, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {12, 1, 1};
 static const casadi_int casadi_s4[3] = {9, 1, 1};
+
+static const casadi_real casadi_zeros[18] = 
+  {0.};
 
 /* rrp_arm_cso_law_init:(q[3],x_d[3],xd_dot[3],gains[18],observer_start)->(state[12]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -273,461 +289,10 @@ CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_init_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* rrp_arm_cso_law_step:(q[3],t,state[12],x_d[3],xd_dot[3],xd_ddot[3],gains[18],T)->(tau[3],state_next[12],x[3],z[3],xhat_dot[3],s[3],s1[3],conditioning) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
-  casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
-  casadi_real a60, a61, a62;
-  a00=arg[6]? arg[6][0] : 0;
-  a01=arg[2]? arg[2][3] : 0;
-  a02=arg[6]? arg[6][6] : 0;
-  a03=2.0000000000000001e-01;
-  a04=arg[0]? arg[0][0] : 0;
-  a05=cos(a04);
-  a06=(a03*a05);
-  a07=arg[0]? arg[0][1] : 0;
-  a08=cos(a07);
-  a06=(a06*a08);
-  a09=1.0000000000000001e-01;
-  a10=(a09*a05);
-  a10=(a10*a08);
-  a06=(a06+a10);
-  a10=arg[0]? arg[0][2] : 0;
-  a11=(a10*a05);
-  a11=(a11*a08);
-  a06=(a06+a11);
-  a11=arg[2]? arg[2][0] : 0;
-  a12=(a06-a11);
-  a02=(a02*a12);
-  a13=(a01+a02);
-  a14=arg[6]? arg[6][15] : 0;
-  a15=(a14*a12);
-  a13=(a13+a15);
-  a15=arg[4]? arg[4][0] : 0;
-  a15=(a13-a15);
-  a16=arg[6]? arg[6][3] : 0;
-  a17=arg[3]? arg[3][0] : 0;
-  a17=(a11-a17);
-  a17=(a16*a17);
-  a17=(a15+a17);
-  a18=arg[2]? arg[2][9] : 0;
-  a19=arg[6]? arg[6][16] : 0;
-  a20=arg[1]? arg[1][0] : 0;
-  a20=(a19*a20);
-  a20=(-a20);
-  a20=exp(a20);
-  a21=(a18*a20);
-  a22=(a17-a21);
-  a23=(a22-a02);
-  a24=arg[6]? arg[6][12] : 0;
-  a25=arg[2]? arg[2][6] : 0;
-  a24=(a24*a25);
-  a23=(a23+a24);
-  a24=2.;
-  a26=-2.0000000000000001e-01;
-  a26=(a26*a08);
-  a04=sin(a04);
-  a26=(a26*a04);
-  a27=-1.0000000000000001e-01;
-  a27=(a27*a08);
-  a27=(a27*a04);
-  a26=(a26+a27);
-  a27=(a10*a08);
-  a27=(a27*a04);
-  a26=(a26-a27);
-  a28=casadi_sq(a26);
-  a29=casadi_sq(a06);
-  a28=(a28+a29);
-  a30=sqrt(a28);
-  a30=copysign(a30,a26);
-  a26=(a26+a30);
-  a31=casadi_sq(a26);
-  a31=(a31+a29);
-  a29=0.;
-  a32=(a31==a29);
-  a31=(a31+a32);
-  a31=(a24/a31);
-  a32=(a26*a23);
-  a33=arg[2]? arg[2][4] : 0;
-  a34=arg[6]? arg[6][7] : 0;
-  a35=(a03*a08);
-  a35=(a35*a04);
-  a36=(a09*a08);
-  a36=(a36*a04);
-  a35=(a35+a36);
-  a35=(a35+a27);
-  a27=arg[2]? arg[2][1] : 0;
-  a36=(a35-a27);
-  a34=(a34*a36);
-  a37=(a33+a34);
-  a38=(a14*a36);
-  a37=(a37+a38);
-  a38=arg[4]? arg[4][1] : 0;
-  a38=(a37-a38);
-  a39=arg[6]? arg[6][4] : 0;
-  a40=arg[3]? arg[3][1] : 0;
-  a40=(a27-a40);
-  a40=(a39*a40);
-  a40=(a38+a40);
-  a41=arg[2]? arg[2][10] : 0;
-  a42=(a41*a20);
-  a43=(a40-a42);
-  a44=(a43-a34);
-  a45=arg[6]? arg[6][13] : 0;
-  a46=arg[2]? arg[2][7] : 0;
-  a45=(a45*a46);
-  a44=(a44+a45);
-  a45=(a06*a44);
-  a32=(a32+a45);
-  a32=(a31*a32);
-  a45=(a32*a26);
-  a23=(a23-a45);
-  a45=(a05*a08);
-  a47=(a26*a45);
-  a08=(a08*a04);
-  a48=(a06*a08);
-  a47=(a47+a48);
-  a47=(a31*a47);
-  a48=(a47*a26);
-  a45=(a45-a48);
-  a48=arg[2]? arg[2][5] : 0;
-  a49=arg[6]? arg[6][8] : 0;
-  a50=4.5000000000000007e-01;
-  a07=sin(a07);
-  a03=(a03*a07);
-  a50=(a50+a03);
-  a09=(a09*a07);
-  a50=(a50+a09);
-  a10=(a10*a07);
-  a50=(a50+a10);
-  a51=arg[2]? arg[2][2] : 0;
-  a52=(a50-a51);
-  a49=(a49*a52);
-  a53=(a48+a49);
-  a54=(a14*a52);
-  a53=(a53+a54);
-  a54=arg[4]? arg[4][2] : 0;
-  a54=(a53-a54);
-  a55=arg[6]? arg[6][5] : 0;
-  a56=arg[3]? arg[3][2] : 0;
-  a56=(a51-a56);
-  a56=(a55*a56);
-  a56=(a54+a56);
-  a57=arg[2]? arg[2][11] : 0;
-  a20=(a57*a20);
-  a58=(a56-a20);
-  a59=(a58-a49);
-  a60=arg[6]? arg[6][14] : 0;
-  a61=arg[2]? arg[2][8] : 0;
-  a60=(a60*a61);
-  a59=(a59+a60);
-  a03=(a03+a09);
-  a03=(a03+a10);
-  a10=(a03*a05);
-  a09=(a26*a10);
-  a03=(a03*a04);
-  a60=(a06*a03);
-  a09=(a09+a60);
-  a31=(a31*a09);
-  a09=(a31*a06);
-  a09=(a09-a03);
-  a03=casadi_sq(a09);
-  a05=(a06*a05);
-  a04=(a35*a04);
-  a05=(a05+a04);
-  a04=casadi_sq(a05);
-  a03=(a03+a04);
-  a60=sqrt(a03);
-  a60=copysign(a60,a09);
-  a09=(a09+a60);
-  a62=casadi_sq(a09);
-  a62=(a62+a04);
-  a04=(a62==a29);
-  a62=(a62+a04);
-  a24=(a24/a62);
-  a32=(a32*a06);
-  a44=(a44-a32);
-  a32=(a09*a44);
-  a62=(a05*a59);
-  a32=(a32+a62);
-  a32=(a24*a32);
-  a62=(a32*a05);
-  a59=(a59-a62);
-  a47=(a47*a06);
-  a08=(a08-a47);
-  a47=(a09*a08);
-  a62=(a05*a07);
-  a47=(a47+a62);
-  a24=(a24*a47);
-  a05=(a24*a05);
-  a07=(a07-a05);
-  a59=(a59/a07);
-  a05=(a45*a59);
-  a31=(a31*a26);
-  a31=(a31-a10);
-  a32=(a32*a09);
-  a44=(a44-a32);
-  a24=(a24*a09);
-  a08=(a08-a24);
-  a24=(a08*a59);
-  a44=(a44-a24);
-  a44=(a44/a60);
-  a24=(a31*a44);
-  a05=(a05-a24);
-  a23=(a23-a05);
-  a23=(a23/a30);
-  a00=(a00*a23);
-  if (res[0]!=0) res[0][0]=a00;
-  a00=arg[6]? arg[6][1] : 0;
-  a00=(a00*a44);
-  if (res[0]!=0) res[0][1]=a00;
-  a00=arg[6]? arg[6][2] : 0;
-  a00=(a00*a59);
-  a00=(-a00);
-  if (res[0]!=0) res[0][2]=a00;
-  a00=arg[7]? arg[7][0] : 0;
-  a59=(a00*a13);
-  a11=(a11+a59);
-  if (res[1]!=0) res[1][0]=a11;
-  a11=(a00*a37);
-  a27=(a27+a11);
-  if (res[1]!=0) res[1][1]=a27;
-  a27=(a00*a53);
-  a51=(a51+a27);
-  if (res[1]!=0) res[1][2]=a51;
-  a51=arg[5]? arg[5][0] : 0;
-  a16=(a16*a15);
-  a51=(a51-a16);
-  a21=(a19*a21);
-  a51=(a51-a21);
-  a02=(a14*a02);
-  a51=(a51+a02);
-  a51=(a00*a51);
-  a01=(a01+a51);
-  if (res[1]!=0) res[1][3]=a01;
-  a01=arg[5]? arg[5][1] : 0;
-  a39=(a39*a38);
-  a01=(a01-a39);
-  a42=(a19*a42);
-  a01=(a01-a42);
-  a34=(a14*a34);
-  a01=(a01+a34);
-  a01=(a00*a01);
-  a33=(a33+a01);
-  if (res[1]!=0) res[1][4]=a33;
-  a33=arg[5]? arg[5][2] : 0;
-  a55=(a55*a54);
-  a33=(a33-a55);
-  a19=(a19*a20);
-  a33=(a33-a19);
-  a14=(a14*a49);
-  a33=(a33+a14);
-  a33=(a00*a33);
-  a48=(a48+a33);
-  if (res[1]!=0) res[1][5]=a48;
-  a48=arg[6]? arg[6][9] : 0;
-  a48=(a48*a22);
-  a33=casadi_fabs(a22);
-  a14=arg[6]? arg[6][17] : 0;
-  a33=(a33+a14);
-  a49=(a33<=a29);
-  a33=(a33+a49);
-  a33=(a22/a33);
-  a48=(a48+a33);
-  a48=(a00*a48);
-  a25=(a25+a48);
-  if (res[1]!=0) res[1][6]=a25;
-  a25=arg[6]? arg[6][10] : 0;
-  a25=(a25*a43);
-  a48=casadi_fabs(a43);
-  a48=(a48+a14);
-  a33=(a48<=a29);
-  a48=(a48+a33);
-  a48=(a43/a48);
-  a25=(a25+a48);
-  a25=(a00*a25);
-  a46=(a46+a25);
-  if (res[1]!=0) res[1][7]=a46;
-  a46=arg[6]? arg[6][11] : 0;
-  a46=(a46*a58);
-  a25=casadi_fabs(a58);
-  a25=(a25+a14);
-  a14=(a25<=a29);
-  a25=(a25+a14);
-  a25=(a58/a25);
-  a46=(a46+a25);
-  a00=(a00*a46);
-  a61=(a61+a00);
-  if (res[1]!=0) res[1][8]=a61;
-  if (res[1]!=0) res[1][9]=a18;
-  if (res[1]!=0) res[1][10]=a41;
-  if (res[1]!=0) res[1][11]=a57;
-  if (res[2]!=0) res[2][0]=a06;
-  if (res[2]!=0) res[2][1]=a35;
-  if (res[2]!=0) res[2][2]=a50;
-  if (res[3]!=0) res[3][0]=a12;
-  if (res[3]!=0) res[3][1]=a36;
-  if (res[3]!=0) res[3][2]=a52;
-  if (res[4]!=0) res[4][0]=a13;
-  if (res[4]!=0) res[4][1]=a37;
-  if (res[4]!=0) res[4][2]=a53;
-  if (res[5]!=0) res[5][0]=a17;
-  if (res[5]!=0) res[5][1]=a40;
-  if (res[5]!=0) res[5][2]=a56;
-  if (res[6]!=0) res[6][0]=a22;
-  if (res[6]!=0) res[6][1]=a43;
-  if (res[6]!=0) res[6][2]=a58;
-  a58=3.;
-  a28=(a28+a03);
-  a03=casadi_sq(a07);
-  a28=(a28+a03);
-  a03=casadi_sq(a31);
-  a28=(a28+a03);
-  a03=casadi_sq(a45);
-  a28=(a28+a03);
-  a03=casadi_sq(a08);
-  a28=(a28+a03);
-  a03=(-a30);
-  a03=(1./a03);
-  a03=casadi_sq(a03);
-  a43=(a31/a60);
-  a43=(a43/a30);
-  a43=casadi_sq(a43);
-  a03=(a03+a43);
-  a08=(a08/a07);
-  a08=(a08/a60);
-  a31=(a31*a08);
-  a45=(a45/a07);
-  a31=(a31+a45);
-  a31=(a31/a30);
-  a31=casadi_sq(a31);
-  a03=(a03+a31);
-  a60=(-a60);
-  a60=(1./a60);
-  a60=casadi_sq(a60);
-  a03=(a03+a60);
-  a08=casadi_sq(a08);
-  a03=(a03+a08);
-  a07=(1./a07);
-  a07=casadi_sq(a07);
-  a03=(a03+a07);
-  a28=(a28*a03);
-  a28=sqrt(a28);
-  a58=(a58/a28);
-  a58=casadi_fmax(a58,a29);
-  if (res[7]!=0) res[7][0]=a58;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f1(arg, res, iw, w, mem);
-}
-
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step_checkout(void) {
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT void rrp_arm_cso_law_step_release(int mem) {
-  (void)mem;
-}
-
-CASADI_SYMBOL_EXPORT void rrp_arm_cso_law_step_incref(void) {
-}
-
-CASADI_SYMBOL_EXPORT void rrp_arm_cso_law_step_decref(void) {
-}
-
-CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_law_step_n_in(void) { return 8;}
-
-CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_law_step_n_out(void) { return 8;}
-
-CASADI_SYMBOL_EXPORT casadi_real rrp_arm_cso_law_step_default_in(casadi_int i) {
-  switch (i) {
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_law_step_name_in(casadi_int i) {
-  switch (i) {
-    case 0: return "q";
-    case 1: return "t";
-    case 2: return "state";
-    case 3: return "x_d";
-    case 4: return "xd_dot";
-    case 5: return "xd_ddot";
-    case 6: return "gains";
-    case 7: return "T";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_law_step_name_out(casadi_int i) {
-  switch (i) {
-    case 0: return "tau";
-    case 1: return "state_next";
-    case 2: return "x";
-    case 3: return "z";
-    case 4: return "xhat_dot";
-    case 5: return "s";
-    case 6: return "s1";
-    case 7: return "conditioning";
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_law_step_sparsity_in(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s2;
-    case 2: return casadi_s3;
-    case 3: return casadi_s0;
-    case 4: return casadi_s0;
-    case 5: return casadi_s0;
-    case 6: return casadi_s1;
-    case 7: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_law_step_sparsity_out(casadi_int i) {
-  switch (i) {
-    case 0: return casadi_s0;
-    case 1: return casadi_s3;
-    case 2: return casadi_s0;
-    case 3: return casadi_s0;
-    case 4: return casadi_s0;
-    case 5: return casadi_s0;
-    case 6: return casadi_s0;
-    case 7: return casadi_s2;
-    default: return 0;
-  }
-}
-
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 8;
-  if (sz_res) *sz_res = 8;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
-CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
-  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
 /* rrp_arm_cso_step_kernel:(q[3],sin_q[3],cos_q[3],decay,state[12],x_d[3],xd_dot[3],xd_ddot[3],Kp[3],Lambda_x[3],Lambda_z[3],K_beta[3],K_gamma[3],k_d,k,sign_eps,T)->(x[3],z[3],xhat_dot[3],state_next[9],s1[3],s[3],tau[3],conditioning,finite_probe) */
-/* cso_codegen (firmware.py): the NULL tests of arg[i] and res[i] are removed from
- * the kernel below
- * (rrp_arm_cso_step_kernel); every pointer passed to them must be valid (the wrapper
- * <robot>_cso.c passes all of them). */
+/* cso_codegen (firmware.py): the NULL tests of arg[i] are removed from the kernel below
+ * (rrp_arm_cso_step_kernel); every input pointer passed to it must be valid (<robot>_cso.c and cso_law_step
+ * pass all of them). */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -747,7 +312,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a05*a01);
   a06=(a06*a03);
   a02=(a02+a06);
-  res[0][0]=a02;
+  if (res[0]!=0) res[0][0]=a02;
   a06=(a00*a03);
   a07=arg[1][0];
   a06=(a06*a07);
@@ -757,7 +322,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a05*a03);
   a08=(a08*a07);
   a06=(a06+a08);
-  res[0][1]=a06;
+  if (res[0]!=0) res[0][1]=a06;
   a09=4.5000000000000007e-01;
   a10=arg[1][1];
   a00=(a00*a10);
@@ -766,16 +331,16 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09+a04);
   a05=(a05*a10);
   a09=(a09+a05);
-  res[0][2]=a09;
+  if (res[0]!=0) res[0][2]=a09;
   a11=arg[4][0];
   a12=(a02-a11);
-  res[1][0]=a12;
+  if (res[1]!=0) res[1][0]=a12;
   a13=arg[4][1];
   a14=(a06-a13);
-  res[1][1]=a14;
+  if (res[1]!=0) res[1][1]=a14;
   a15=arg[4][2];
   a09=(a09-a15);
-  res[1][2]=a09;
+  if (res[1]!=0) res[1][2]=a09;
   a16=arg[4][3];
   a17=arg[10][0];
   a17=(a17*a12);
@@ -783,31 +348,31 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=arg[13][0];
   a12=(a19*a12);
   a18=(a18+a12);
-  res[2][0]=a18;
+  if (res[2]!=0) res[2][0]=a18;
   a12=arg[4][4];
   a20=arg[10][1];
   a20=(a20*a14);
   a21=(a12+a20);
   a14=(a19*a14);
   a21=(a21+a14);
-  res[2][1]=a21;
+  if (res[2]!=0) res[2][1]=a21;
   a14=arg[4][5];
   a22=arg[10][2];
   a22=(a22*a09);
   a23=(a14+a22);
   a09=(a19*a09);
   a23=(a23+a09);
-  res[2][2]=a23;
+  if (res[2]!=0) res[2][2]=a23;
   a09=arg[16][0];
   a24=(a09*a18);
   a24=(a11+a24);
-  res[3][0]=a24;
+  if (res[3]!=0) res[3][0]=a24;
   a25=(a09*a21);
   a25=(a13+a25);
-  res[3][1]=a25;
+  if (res[3]!=0) res[3][1]=a25;
   a26=(a09*a23);
   a26=(a15+a26);
-  res[3][2]=a26;
+  if (res[3]!=0) res[3][2]=a26;
   a27=arg[7][0];
   a28=arg[9][0];
   a29=arg[6][0];
@@ -824,7 +389,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27+a32);
   a27=(a09*a27);
   a16=(a16+a27);
-  res[3][3]=a16;
+  if (res[3]!=0) res[3][3]=a16;
   a27=arg[7][1];
   a32=arg[9][1];
   a33=arg[6][1];
@@ -839,7 +404,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27+a34);
   a27=(a09*a27);
   a12=(a12+a27);
-  res[3][4]=a12;
+  if (res[3]!=0) res[3][4]=a12;
   a27=arg[7][2];
   a34=arg[9][2];
   a35=arg[6][2];
@@ -854,7 +419,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27+a19);
   a27=(a09*a27);
   a14=(a14+a27);
-  res[3][5]=a14;
+  if (res[3]!=0) res[3][5]=a14;
   a27=arg[4][6];
   a19=arg[11][0];
   a29=arg[5][0];
@@ -873,7 +438,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a19+a28);
   a19=(a09*a19);
   a19=(a27+a19);
-  res[3][6]=a19;
+  if (res[3]!=0) res[3][6]=a19;
   a28=arg[4][7];
   a31=arg[11][1];
   a36=arg[5][1];
@@ -890,7 +455,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a31=(a31+a32);
   a31=(a09*a31);
   a31=(a28+a31);
-  res[3][7]=a31;
+  if (res[3]!=0) res[3][7]=a31;
   a32=arg[4][8];
   a13=arg[11][2];
   a36=arg[5][2];
@@ -907,13 +472,13 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a13=(a13+a34);
   a09=(a09*a13);
   a09=(a32+a09);
-  res[3][8]=a09;
-  res[4][0]=a30;
-  res[4][1]=a33;
-  res[4][2]=a35;
-  res[5][0]=a18;
-  res[5][1]=a21;
-  res[5][2]=a23;
+  if (res[3]!=0) res[3][8]=a09;
+  if (res[4]!=0) res[4][0]=a30;
+  if (res[4]!=0) res[4][1]=a33;
+  if (res[4]!=0) res[4][2]=a35;
+  if (res[5]!=0) res[5][0]=a18;
+  if (res[5]!=0) res[5][1]=a21;
+  if (res[5]!=0) res[5][2]=a23;
   a23=arg[8][0];
   a30=(a30-a17);
   a17=arg[12][0];
@@ -1017,14 +582,14 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a30=(a30-a01);
   a30=(a30/a18);
   a23=(a23*a30);
-  res[6][0]=a23;
+  if (res[6]!=0) res[6][0]=a23;
   a30=arg[8][1];
   a30=(a30*a33);
-  res[6][1]=a30;
+  if (res[6]!=0) res[6][1]=a30;
   a33=arg[8][2];
   a33=(a33*a35);
   a35=(-a33);
-  res[6][2]=a35;
+  if (res[6]!=0) res[6][2]=a35;
   a35=3.;
   a08=(a08+a00);
   a00=casadi_sq(a10);
@@ -1063,7 +628,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=sqrt(a08);
   a35=(a35/a08);
   a35=casadi_fmax(a35,a29);
-  res[7][0]=a35;
+  if (res[7]!=0) res[7][0]=a35;
   a30=(a30-a33);
   a23=(a23+a30);
   a25=(a25+a26);
@@ -1076,7 +641,207 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a19+a09);
   a16=(a16+a19);
   a23=(a23+a16);
-  res[8][0]=a23;
+  if (res[8]!=0) res[8][0]=a23;
+  return 0;
+}
+
+/* rrp_arm_cso_law_step:(q[3],t,state[12],x_d[3],xd_dot[3],xd_ddot[3],gains[18],T)->(tau[3],state_next[12],x[3],z[3],xhat_dot[3],s[3],s1[3],conditioning) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_int i;
+  casadi_real **res1=res+8, *rr, *w00=w+37, *w01=w+40, *w02=w+43, w04, w05, *w07=w+46, *w08=w+49, *w09=w+52, w15, w16;
+  casadi_real w17, *w18=w+55, *w19=w+58, *w20=w+61, *w21=w+64, *w22=w+73, *w23=w+76, *w24=w+79, w25;
+  const casadi_real **arg1=arg+8, *cs, *wr03, *wr06, *wr10, *wr11, *wr12, *wr13, *wr14, *wr24;
+  /* #0: @0 = input[0][0] */
+  casadi_copy(arg[0], 3, w00);
+  /* #1: @1 = sin(@0) */
+  for (i=0, rr=w01, cs=w00; i<3; ++i) *rr++ = sin( *cs++ );
+  /* #2: @2 = cos(@0) */
+  for (i=0, rr=w02, cs=w00; i<3; ++i) *rr++ = cos( *cs++ );
+  /* #3: @3 = input[6][0] */
+  wr03 = arg[6] ? arg[6] : casadi_zeros;
+  /* #4: @4 = @3[16] */
+  w04 = wr03[16];
+  /* #5: @5 = input[1][0] */
+  w05 = arg[1] ? arg[1][0] : 0;
+  /* #6: @5 = (@4*@5) */
+  w05  = (w04*w05);
+  /* #7: @5 = (-@5) */
+  w05 = (- w05 );
+  /* #8: @5 = exp(@5) */
+  w05 = exp( w05 );
+  /* #9: @6 = input[2][0] */
+  wr06 = arg[2] ? arg[2] : casadi_zeros;
+  /* #10: @7 = input[3][0] */
+  casadi_copy(arg[3], 3, w07);
+  /* #11: @8 = input[4][0] */
+  casadi_copy(arg[4], 3, w08);
+  /* #12: @9 = input[5][0] */
+  casadi_copy(arg[5], 3, w09);
+  /* #13: @10 = @3[:3] */
+  wr10 = wr03+0;
+  /* #14: @11 = @3[3:6] */
+  wr11 = wr03+3;
+  /* #15: @12 = @3[6:9] */
+  wr12 = wr03+6;
+  /* #16: @13 = @3[9:12] */
+  wr13 = wr03+9;
+  /* #17: @14 = @3[12:15] */
+  wr14 = wr03+12;
+  /* #18: @15 = @3[15] */
+  w15 = wr03[15];
+  /* #19: @16 = @3[17] */
+  w16 = wr03[17];
+  /* #20: @17 = input[7][0] */
+  w17 = arg[7] ? arg[7][0] : 0;
+  /* #21: {@18, @19, @20, @21, @22, @23, @24, @25, NULL} = rrp_arm_cso_step_kernel(@0, @1, @2, @5, @6, @7, @8, @9, @10, @11, @12, @13, @14, @15, @4, @16, @17) */
+  arg1[0]=w00;
+  arg1[1]=w01;
+  arg1[2]=w02;
+  arg1[3]=(&w05);
+  arg1[4]=wr06;
+  arg1[5]=w07;
+  arg1[6]=w08;
+  arg1[7]=w09;
+  arg1[8]=wr10;
+  arg1[9]=wr11;
+  arg1[10]=wr12;
+  arg1[11]=wr13;
+  arg1[12]=wr14;
+  arg1[13]=(&w15);
+  arg1[14]=(&w04);
+  arg1[15]=(&w16);
+  arg1[16]=(&w17);
+  res1[0]=w18;
+  res1[1]=w19;
+  res1[2]=w20;
+  res1[3]=w21;
+  res1[4]=w22;
+  res1[5]=w23;
+  res1[6]=w24;
+  res1[7]=(&w25);
+  res1[8]=0;
+  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
+  /* #22: output[0][0] = @24 */
+  casadi_copy(w24, 3, res[0]);
+  /* #23: output[1][0] = @21 */
+  casadi_copy(w21, 9, res[1]);
+  /* #24: @24 = @6[9:12] */
+  wr24 = wr06+9;
+  /* #25: output[1][1] = @24 */
+  if (res[1]) casadi_copy(wr24, 3, res[1]+9);
+  /* #26: output[2][0] = @18 */
+  casadi_copy(w18, 3, res[2]);
+  /* #27: output[3][0] = @19 */
+  casadi_copy(w19, 3, res[3]);
+  /* #28: output[4][0] = @20 */
+  casadi_copy(w20, 3, res[4]);
+  /* #29: output[5][0] = @23 */
+  casadi_copy(w23, 3, res[5]);
+  /* #30: output[6][0] = @22 */
+  casadi_copy(w22, 3, res[6]);
+  /* #31: output[7][0] = @25 */
+  if (res[7]) res[7][0] = w25;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f1(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void rrp_arm_cso_law_step_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void rrp_arm_cso_law_step_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void rrp_arm_cso_law_step_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_law_step_n_in(void) { return 8;}
+
+CASADI_SYMBOL_EXPORT casadi_int rrp_arm_cso_law_step_n_out(void) { return 8;}
+
+CASADI_SYMBOL_EXPORT casadi_real rrp_arm_cso_law_step_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_law_step_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "t";
+    case 2: return "state";
+    case 3: return "x_d";
+    case 4: return "xd_dot";
+    case 5: return "xd_ddot";
+    case 6: return "gains";
+    case 7: return "T";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* rrp_arm_cso_law_step_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau";
+    case 1: return "state_next";
+    case 2: return "x";
+    case 3: return "z";
+    case 4: return "xhat_dot";
+    case 5: return "s";
+    case 6: return "s1";
+    case 7: return "conditioning";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_law_step_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s2;
+    case 2: return casadi_s3;
+    case 3: return casadi_s0;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    case 6: return casadi_s1;
+    case 7: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* rrp_arm_cso_law_step_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s3;
+    case 2: return casadi_s0;
+    case 3: return casadi_s0;
+    case 4: return casadi_s0;
+    case 5: return casadi_s0;
+    case 6: return casadi_s0;
+    case 7: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 25;
+  if (sz_res) *sz_res = 17;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 82;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int rrp_arm_cso_law_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 25*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 17*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 82*sizeof(casadi_real);
   return 0;
 }
 

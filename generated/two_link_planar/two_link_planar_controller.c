@@ -29,6 +29,7 @@ extern "C" {
 #endif
 
 /* Add prefix to internal symbols */
+#define casadi_copy CASADI_PREFIX(copy)
 #define casadi_f0 CASADI_PREFIX(f0)
 #define casadi_f1 CASADI_PREFIX(f1)
 #define casadi_f2 CASADI_PREFIX(f2)
@@ -39,6 +40,7 @@ extern "C" {
 #define casadi_s3 CASADI_PREFIX(s3)
 #define casadi_s4 CASADI_PREFIX(s4)
 #define casadi_sq CASADI_PREFIX(sq)
+#define casadi_zeros CASADI_PREFIX(zeros)
 
 /* Symbol visibility in DLLs */
 #ifndef CASADI_SYMBOL_EXPORT
@@ -66,6 +68,17 @@ casadi_real casadi_fabs(casadi_real x) {
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
 
+void casadi_copy(const casadi_real* x, casadi_int n, casadi_real* y) {
+  casadi_int i;
+  if (y) {
+    if (x) {
+      for (i=0; i<n; ++i) *y++ = *x++;
+    } else {
+      for (i=0; i<n; ++i) *y++ = 0.;
+    }
+  }
+}
+
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void two_link_planar_controller_casadi_version(int* major, int* minor, int* patch) {
   *major = 3;
@@ -80,6 +93,9 @@ static const casadi_int casadi_s1[3] = {13, 1, 1};
 static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {8, 1, 1};
 static const casadi_int casadi_s4[3] = {6, 1, 1};
+
+static const casadi_real casadi_zeros[13] = 
+  {0.};
 
 /* two_link_planar_cso_law_init:(q[2],x_d[2],xd_dot[2],gains[13],observer_start)->(state[8]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
@@ -228,189 +244,293 @@ CASADI_SYMBOL_EXPORT int two_link_planar_cso_law_init_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* two_link_planar_cso_law_step:(q[2],t,state[8],x_d[2],xd_dot[2],xd_ddot[2],gains[13],T)->(tau[2],state_next[8],x[2],z[2],xhat_dot[2],s[2],s1[2],conditioning) */
-static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+/* two_link_planar_cso_step_kernel:(q[2],sin_q[2],cos_q[2],decay,state[8],x_d[2],xd_dot[2],xd_ddot[2],Kp[2],Lambda_x[2],Lambda_z[2],K_beta[2],K_gamma[2],k_d,k,sign_eps,T)->(x[2],z[2],xhat_dot[2],state_next[6],s1[2],s[2],tau[2],conditioning,finite_probe) */
+/* cso_codegen (firmware.py): the NULL tests of arg[i] are removed from the kernel below
+ * (two_link_planar_cso_step_kernel); every input pointer passed to it must be valid (<robot>_cso.c and cso_law_step
+ * pass all of them). */
+static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
-  casadi_real a36, a37, a38, a39, a40;
-  a00=arg[6]? arg[6][0] : 0;
-  a01=arg[0]? arg[0][0] : 0;
-  a02=cos(a01);
-  a03=arg[0]? arg[0][1] : 0;
-  a04=cos(a03);
-  a05=(a02*a04);
-  a01=sin(a01);
-  a03=sin(a03);
+  casadi_real a24, a25, a26;
+  a00=arg[2][0];
+  a01=8.0000000000000004e-01;
+  a02=arg[2][1];
+  a03=(a00*a02);
+  a04=arg[1][0];
+  a05=arg[1][1];
+  a06=(a04*a05);
+  a03=(a03-a06);
   a06=(a01*a03);
-  a05=(a05-a06);
-  a06=(a05/a03);
-  a07=arg[2]? arg[2][2] : 0;
-  a08=arg[6]? arg[6][4] : 0;
-  a09=8.0000000000000004e-01;
-  a10=(a09*a05);
-  a11=(a02+a10);
-  a12=arg[2]? arg[2][0] : 0;
-  a13=(a11-a12);
-  a08=(a08*a13);
-  a14=(a07+a08);
-  a15=arg[6]? arg[6][10] : 0;
-  a16=(a15*a13);
-  a14=(a14+a16);
-  a16=arg[4]? arg[4][0] : 0;
-  a16=(a14-a16);
-  a17=arg[6]? arg[6][2] : 0;
-  a18=arg[3]? arg[3][0] : 0;
-  a18=(a12-a18);
-  a18=(a17*a18);
-  a18=(a16+a18);
-  a19=arg[2]? arg[2][6] : 0;
-  a20=arg[6]? arg[6][11] : 0;
-  a21=arg[1]? arg[1][0] : 0;
-  a21=(a20*a21);
-  a21=(-a21);
-  a21=exp(a21);
-  a22=(a19*a21);
-  a23=(a18-a22);
-  a24=(a23-a08);
-  a25=arg[6]? arg[6][8] : 0;
-  a26=arg[2]? arg[2][4] : 0;
-  a25=(a25*a26);
-  a24=(a24+a25);
-  a25=(a06*a24);
-  a04=(a01*a04);
-  a27=(a02*a03);
-  a04=(a04+a27);
-  a27=(a04/a03);
-  a28=arg[2]? arg[2][3] : 0;
-  a29=arg[6]? arg[6][5] : 0;
-  a09=(a09*a04);
-  a09=(a01+a09);
-  a30=arg[2]? arg[2][1] : 0;
-  a31=(a09-a30);
-  a29=(a29*a31);
-  a32=(a28+a29);
-  a33=(a15*a31);
-  a32=(a32+a33);
-  a33=arg[4]? arg[4][1] : 0;
-  a33=(a32-a33);
-  a34=arg[6]? arg[6][3] : 0;
-  a35=arg[3]? arg[3][1] : 0;
-  a35=(a30-a35);
-  a35=(a34*a35);
-  a35=(a33+a35);
-  a36=arg[2]? arg[2][7] : 0;
-  a21=(a36*a21);
-  a37=(a35-a21);
-  a38=(a37-a29);
-  a39=arg[6]? arg[6][9] : 0;
-  a40=arg[2]? arg[2][5] : 0;
-  a39=(a39*a40);
-  a38=(a38+a39);
-  a39=(a27*a38);
-  a25=(a25+a39);
-  a00=(a00*a25);
-  a00=(-a00);
-  if (res[0]!=0) res[0][0]=a00;
-  a00=arg[6]? arg[6][1] : 0;
-  a25=1.2500000000000000e+00;
-  a25=(a25/a03);
-  a03=-8.0000000000000004e-01;
-  a05=(a03*a05);
-  a05=(a05-a02);
-  a05=(a25*a05);
-  a24=(a05*a24);
-  a03=(a03*a04);
-  a01=(a03-a01);
-  a25=(a25*a01);
-  a38=(a25*a38);
-  a24=(a24+a38);
-  a00=(a00*a24);
-  a00=(-a00);
-  if (res[0]!=0) res[0][1]=a00;
-  a00=arg[7]? arg[7][0] : 0;
-  a24=(a00*a14);
-  a12=(a12+a24);
-  if (res[1]!=0) res[1][0]=a12;
-  a12=(a00*a32);
-  a30=(a30+a12);
-  if (res[1]!=0) res[1][1]=a30;
-  a30=arg[5]? arg[5][0] : 0;
-  a17=(a17*a16);
-  a30=(a30-a17);
-  a22=(a20*a22);
-  a30=(a30-a22);
-  a08=(a15*a08);
-  a30=(a30+a08);
-  a30=(a00*a30);
-  a07=(a07+a30);
-  if (res[1]!=0) res[1][2]=a07;
-  a07=arg[5]? arg[5][1] : 0;
-  a34=(a34*a33);
-  a07=(a07-a34);
-  a20=(a20*a21);
-  a07=(a07-a20);
-  a15=(a15*a29);
-  a07=(a07+a15);
-  a07=(a00*a07);
-  a28=(a28+a07);
-  if (res[1]!=0) res[1][3]=a28;
-  a28=arg[6]? arg[6][6] : 0;
-  a28=(a28*a23);
-  a07=casadi_fabs(a23);
-  a15=arg[6]? arg[6][12] : 0;
-  a07=(a07+a15);
-  a29=0.;
-  a20=(a07<=a29);
-  a07=(a07+a20);
-  a07=(a23/a07);
-  a28=(a28+a07);
-  a28=(a00*a28);
-  a26=(a26+a28);
-  if (res[1]!=0) res[1][4]=a26;
-  a26=arg[6]? arg[6][7] : 0;
-  a26=(a26*a37);
-  a28=casadi_fabs(a37);
-  a28=(a28+a15);
-  a29=(a28<=a29);
-  a28=(a28+a29);
-  a28=(a37/a28);
-  a26=(a26+a28);
-  a00=(a00*a26);
-  a40=(a40+a00);
-  if (res[1]!=0) res[1][5]=a40;
-  if (res[1]!=0) res[1][6]=a19;
-  if (res[1]!=0) res[1][7]=a36;
-  if (res[2]!=0) res[2][0]=a11;
-  if (res[2]!=0) res[2][1]=a09;
-  if (res[3]!=0) res[3][0]=a13;
-  if (res[3]!=0) res[3][1]=a31;
-  if (res[4]!=0) res[4][0]=a14;
-  if (res[4]!=0) res[4][1]=a32;
-  if (res[5]!=0) res[5][0]=a18;
-  if (res[5]!=0) res[5][1]=a35;
-  if (res[6]!=0) res[6][0]=a23;
-  if (res[6]!=0) res[6][1]=a37;
-  a37=2.;
-  a01=casadi_sq(a01);
-  a11=casadi_sq(a11);
-  a01=(a01+a11);
-  a03=casadi_sq(a03);
-  a01=(a01+a03);
-  a10=casadi_sq(a10);
-  a01=(a01+a10);
-  a06=casadi_sq(a06);
+  a07=(a00+a06);
+  if (res[0]!=0) res[0][0]=a07;
+  a02=(a04*a02);
+  a08=(a00*a05);
+  a02=(a02+a08);
+  a01=(a01*a02);
+  a01=(a04+a01);
+  if (res[0]!=0) res[0][1]=a01;
+  a08=arg[4][0];
+  a09=(a07-a08);
+  if (res[1]!=0) res[1][0]=a09;
+  a10=arg[4][1];
+  a01=(a01-a10);
+  if (res[1]!=0) res[1][1]=a01;
+  a11=arg[4][2];
+  a12=arg[10][0];
+  a12=(a12*a09);
+  a13=(a11+a12);
+  a14=arg[13][0];
+  a09=(a14*a09);
+  a13=(a13+a09);
+  if (res[2]!=0) res[2][0]=a13;
+  a09=arg[4][3];
+  a15=arg[10][1];
+  a15=(a15*a01);
+  a16=(a09+a15);
+  a01=(a14*a01);
+  a16=(a16+a01);
+  if (res[2]!=0) res[2][1]=a16;
+  a01=arg[16][0];
+  a17=(a01*a13);
+  a17=(a08+a17);
+  if (res[3]!=0) res[3][0]=a17;
+  a18=(a01*a16);
+  a18=(a10+a18);
+  if (res[3]!=0) res[3][1]=a18;
+  a19=arg[7][0];
+  a20=arg[9][0];
+  a21=arg[6][0];
+  a13=(a13-a21);
+  a21=(a20*a13);
+  a19=(a19-a21);
+  a21=arg[14][0];
+  a22=arg[4][6];
+  a23=arg[3][0];
+  a22=(a22*a23);
+  a24=(a21*a22);
+  a19=(a19-a24);
+  a24=(a14*a12);
+  a19=(a19+a24);
+  a19=(a01*a19);
+  a11=(a11+a19);
+  if (res[3]!=0) res[3][2]=a11;
+  a19=arg[7][1];
+  a24=arg[9][1];
+  a25=arg[6][1];
+  a16=(a16-a25);
+  a25=(a24*a16);
+  a19=(a19-a25);
+  a25=arg[4][7];
+  a25=(a25*a23);
+  a21=(a21*a25);
+  a19=(a19-a21);
+  a14=(a14*a15);
+  a19=(a19+a14);
+  a19=(a01*a19);
+  a09=(a09+a19);
+  if (res[3]!=0) res[3][3]=a09;
+  a19=arg[4][4];
+  a14=arg[11][0];
+  a21=arg[5][0];
+  a08=(a08-a21);
+  a20=(a20*a08);
+  a13=(a13+a20);
+  a22=(a13-a22);
+  a14=(a14*a22);
+  a20=casadi_fabs(a22);
+  a08=arg[15][0];
+  a20=(a20+a08);
+  a21=0.;
+  a23=(a20<=a21);
+  a20=(a20+a23);
+  a20=(a22/a20);
+  a14=(a14+a20);
+  a14=(a01*a14);
+  a14=(a19+a14);
+  if (res[3]!=0) res[3][4]=a14;
+  a20=arg[4][5];
+  a23=arg[11][1];
+  a26=arg[5][1];
+  a10=(a10-a26);
+  a24=(a24*a10);
+  a16=(a16+a24);
+  a25=(a16-a25);
+  a23=(a23*a25);
+  a24=casadi_fabs(a25);
+  a24=(a24+a08);
+  a21=(a24<=a21);
+  a24=(a24+a21);
+  a24=(a25/a24);
+  a23=(a23+a24);
+  a01=(a01*a23);
+  a01=(a20+a01);
+  if (res[3]!=0) res[3][5]=a01;
+  if (res[4]!=0) res[4][0]=a22;
+  if (res[4]!=0) res[4][1]=a25;
+  if (res[5]!=0) res[5][0]=a13;
+  if (res[5]!=0) res[5][1]=a16;
+  a16=arg[8][0];
+  a13=(a03/a05);
+  a22=(a22-a12);
+  a12=arg[12][0];
+  a12=(a12*a19);
+  a22=(a22+a12);
+  a12=(a13*a22);
+  a19=(a02/a05);
+  a25=(a25-a15);
+  a15=arg[12][1];
+  a15=(a15*a20);
+  a25=(a25+a15);
+  a15=(a19*a25);
+  a12=(a12+a15);
+  a16=(a16*a12);
+  a12=(-a16);
+  if (res[6]!=0) res[6][0]=a12;
+  a12=arg[8][1];
+  a15=1.2500000000000000e+00;
+  a15=(a15/a05);
+  a05=-8.0000000000000004e-01;
+  a03=(a05*a03);
+  a03=(a03-a00);
+  a03=(a15*a03);
+  a22=(a03*a22);
+  a05=(a05*a02);
+  a04=(a05-a04);
+  a15=(a15*a04);
+  a25=(a15*a25);
+  a22=(a22+a25);
+  a12=(a12*a22);
+  a22=(-a12);
+  if (res[6]!=0) res[6][1]=a22;
+  a22=2.;
+  a04=casadi_sq(a04);
+  a07=casadi_sq(a07);
+  a04=(a04+a07);
   a05=casadi_sq(a05);
-  a06=(a06+a05);
-  a27=casadi_sq(a27);
-  a06=(a06+a27);
-  a25=casadi_sq(a25);
-  a06=(a06+a25);
-  a01=(a01*a06);
-  a01=sqrt(a01);
-  a37=(a37/a01);
-  if (res[7]!=0) res[7][0]=a37;
+  a04=(a04+a05);
+  a06=casadi_sq(a06);
+  a04=(a04+a06);
+  a13=casadi_sq(a13);
+  a03=casadi_sq(a03);
+  a13=(a13+a03);
+  a19=casadi_sq(a19);
+  a13=(a13+a19);
+  a15=casadi_sq(a15);
+  a13=(a13+a15);
+  a04=(a04*a13);
+  a04=sqrt(a04);
+  a22=(a22/a04);
+  if (res[7]!=0) res[7][0]=a22;
+  a17=(a17+a18);
+  a16=(a16+a12);
+  a17=(a17-a16);
+  a11=(a11+a09);
+  a01=(a01+a08);
+  a14=(a14+a01);
+  a11=(a11+a14);
+  a17=(a17+a11);
+  if (res[8]!=0) res[8][0]=a17;
+  return 0;
+}
+
+/* two_link_planar_cso_law_step:(q[2],t,state[8],x_d[2],xd_dot[2],xd_ddot[2],gains[13],T)->(tau[2],state_next[8],x[2],z[2],xhat_dot[2],s[2],s1[2],conditioning) */
+static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  casadi_int i;
+  casadi_real **res1=res+8, *rr, *w00=w+27, *w01=w+29, *w02=w+31, w04, w05, *w07=w+33, *w08=w+35, *w09=w+37, w15, w16;
+  casadi_real w17, *w18=w+39, *w19=w+41, *w20=w+43, *w21=w+45, *w22=w+51, *w23=w+53, *w24=w+55, w25;
+  const casadi_real **arg1=arg+8, *cs, *wr03, *wr06, *wr10, *wr11, *wr12, *wr13, *wr14, *wr24;
+  /* #0: @0 = input[0][0] */
+  casadi_copy(arg[0], 2, w00);
+  /* #1: @1 = sin(@0) */
+  for (i=0, rr=w01, cs=w00; i<2; ++i) *rr++ = sin( *cs++ );
+  /* #2: @2 = cos(@0) */
+  for (i=0, rr=w02, cs=w00; i<2; ++i) *rr++ = cos( *cs++ );
+  /* #3: @3 = input[6][0] */
+  wr03 = arg[6] ? arg[6] : casadi_zeros;
+  /* #4: @4 = @3[11] */
+  w04 = wr03[11];
+  /* #5: @5 = input[1][0] */
+  w05 = arg[1] ? arg[1][0] : 0;
+  /* #6: @5 = (@4*@5) */
+  w05  = (w04*w05);
+  /* #7: @5 = (-@5) */
+  w05 = (- w05 );
+  /* #8: @5 = exp(@5) */
+  w05 = exp( w05 );
+  /* #9: @6 = input[2][0] */
+  wr06 = arg[2] ? arg[2] : casadi_zeros;
+  /* #10: @7 = input[3][0] */
+  casadi_copy(arg[3], 2, w07);
+  /* #11: @8 = input[4][0] */
+  casadi_copy(arg[4], 2, w08);
+  /* #12: @9 = input[5][0] */
+  casadi_copy(arg[5], 2, w09);
+  /* #13: @10 = @3[:2] */
+  wr10 = wr03+0;
+  /* #14: @11 = @3[2:4] */
+  wr11 = wr03+2;
+  /* #15: @12 = @3[4:6] */
+  wr12 = wr03+4;
+  /* #16: @13 = @3[6:8] */
+  wr13 = wr03+6;
+  /* #17: @14 = @3[8:10] */
+  wr14 = wr03+8;
+  /* #18: @15 = @3[10] */
+  w15 = wr03[10];
+  /* #19: @16 = @3[12] */
+  w16 = wr03[12];
+  /* #20: @17 = input[7][0] */
+  w17 = arg[7] ? arg[7][0] : 0;
+  /* #21: {@18, @19, @20, @21, @22, @23, @24, @25, NULL} = two_link_planar_cso_step_kernel(@0, @1, @2, @5, @6, @7, @8, @9, @10, @11, @12, @13, @14, @15, @4, @16, @17) */
+  arg1[0]=w00;
+  arg1[1]=w01;
+  arg1[2]=w02;
+  arg1[3]=(&w05);
+  arg1[4]=wr06;
+  arg1[5]=w07;
+  arg1[6]=w08;
+  arg1[7]=w09;
+  arg1[8]=wr10;
+  arg1[9]=wr11;
+  arg1[10]=wr12;
+  arg1[11]=wr13;
+  arg1[12]=wr14;
+  arg1[13]=(&w15);
+  arg1[14]=(&w04);
+  arg1[15]=(&w16);
+  arg1[16]=(&w17);
+  res1[0]=w18;
+  res1[1]=w19;
+  res1[2]=w20;
+  res1[3]=w21;
+  res1[4]=w22;
+  res1[5]=w23;
+  res1[6]=w24;
+  res1[7]=(&w25);
+  res1[8]=0;
+  if (casadi_f2(arg1, res1, iw, w, 0)) return 1;
+  /* #22: output[0][0] = @24 */
+  casadi_copy(w24, 2, res[0]);
+  /* #23: output[1][0] = @21 */
+  casadi_copy(w21, 6, res[1]);
+  /* #24: @24 = @6[6:8] */
+  wr24 = wr06+6;
+  /* #25: output[1][1] = @24 */
+  if (res[1]) casadi_copy(wr24, 2, res[1]+6);
+  /* #26: output[2][0] = @18 */
+  casadi_copy(w18, 2, res[2]);
+  /* #27: output[3][0] = @19 */
+  casadi_copy(w19, 2, res[3]);
+  /* #28: output[4][0] = @20 */
+  casadi_copy(w20, 2, res[4]);
+  /* #29: output[5][0] = @23 */
+  casadi_copy(w23, 2, res[5]);
+  /* #30: output[6][0] = @22 */
+  casadi_copy(w22, 2, res[6]);
+  /* #31: output[7][0] = @25 */
+  if (res[7]) res[7][0] = w25;
   return 0;
 }
 
@@ -499,209 +619,18 @@ CASADI_SYMBOL_EXPORT const casadi_int* two_link_planar_cso_law_step_sparsity_out
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_cso_law_step_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 8;
-  if (sz_res) *sz_res = 8;
+  if (sz_arg) *sz_arg = 25;
+  if (sz_res) *sz_res = 17;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
+  if (sz_w) *sz_w = 57;
   return 0;
 }
 
 CASADI_SYMBOL_EXPORT int two_link_planar_cso_law_step_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 8*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
+  if (sz_arg) *sz_arg = 25*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 17*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
-  if (sz_w) *sz_w = 0*sizeof(casadi_real);
-  return 0;
-}
-
-/* two_link_planar_cso_step_kernel:(q[2],sin_q[2],cos_q[2],decay,state[8],x_d[2],xd_dot[2],xd_ddot[2],Kp[2],Lambda_x[2],Lambda_z[2],K_beta[2],K_gamma[2],k_d,k,sign_eps,T)->(x[2],z[2],xhat_dot[2],state_next[6],s1[2],s[2],tau[2],conditioning,finite_probe) */
-/* cso_codegen (firmware.py): the NULL tests of arg[i] and res[i] are removed from
- * the kernel below
- * (two_link_planar_cso_step_kernel); every pointer passed to them must be valid (the wrapper
- * <robot>_cso.c passes all of them). */
-static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  (void)arg; (void)res; (void)iw; (void)w; (void)mem;
-  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  casadi_real a24, a25, a26;
-  a00=arg[2][0];
-  a01=8.0000000000000004e-01;
-  a02=arg[2][1];
-  a03=(a00*a02);
-  a04=arg[1][0];
-  a05=arg[1][1];
-  a06=(a04*a05);
-  a03=(a03-a06);
-  a06=(a01*a03);
-  a07=(a00+a06);
-  res[0][0]=a07;
-  a02=(a04*a02);
-  a08=(a00*a05);
-  a02=(a02+a08);
-  a01=(a01*a02);
-  a01=(a04+a01);
-  res[0][1]=a01;
-  a08=arg[4][0];
-  a09=(a07-a08);
-  res[1][0]=a09;
-  a10=arg[4][1];
-  a01=(a01-a10);
-  res[1][1]=a01;
-  a11=arg[4][2];
-  a12=arg[10][0];
-  a12=(a12*a09);
-  a13=(a11+a12);
-  a14=arg[13][0];
-  a09=(a14*a09);
-  a13=(a13+a09);
-  res[2][0]=a13;
-  a09=arg[4][3];
-  a15=arg[10][1];
-  a15=(a15*a01);
-  a16=(a09+a15);
-  a01=(a14*a01);
-  a16=(a16+a01);
-  res[2][1]=a16;
-  a01=arg[16][0];
-  a17=(a01*a13);
-  a17=(a08+a17);
-  res[3][0]=a17;
-  a18=(a01*a16);
-  a18=(a10+a18);
-  res[3][1]=a18;
-  a19=arg[7][0];
-  a20=arg[9][0];
-  a21=arg[6][0];
-  a13=(a13-a21);
-  a21=(a20*a13);
-  a19=(a19-a21);
-  a21=arg[14][0];
-  a22=arg[4][6];
-  a23=arg[3][0];
-  a22=(a22*a23);
-  a24=(a21*a22);
-  a19=(a19-a24);
-  a24=(a14*a12);
-  a19=(a19+a24);
-  a19=(a01*a19);
-  a11=(a11+a19);
-  res[3][2]=a11;
-  a19=arg[7][1];
-  a24=arg[9][1];
-  a25=arg[6][1];
-  a16=(a16-a25);
-  a25=(a24*a16);
-  a19=(a19-a25);
-  a25=arg[4][7];
-  a25=(a25*a23);
-  a21=(a21*a25);
-  a19=(a19-a21);
-  a14=(a14*a15);
-  a19=(a19+a14);
-  a19=(a01*a19);
-  a09=(a09+a19);
-  res[3][3]=a09;
-  a19=arg[4][4];
-  a14=arg[11][0];
-  a21=arg[5][0];
-  a08=(a08-a21);
-  a20=(a20*a08);
-  a13=(a13+a20);
-  a22=(a13-a22);
-  a14=(a14*a22);
-  a20=casadi_fabs(a22);
-  a08=arg[15][0];
-  a20=(a20+a08);
-  a21=0.;
-  a23=(a20<=a21);
-  a20=(a20+a23);
-  a20=(a22/a20);
-  a14=(a14+a20);
-  a14=(a01*a14);
-  a14=(a19+a14);
-  res[3][4]=a14;
-  a20=arg[4][5];
-  a23=arg[11][1];
-  a26=arg[5][1];
-  a10=(a10-a26);
-  a24=(a24*a10);
-  a16=(a16+a24);
-  a25=(a16-a25);
-  a23=(a23*a25);
-  a24=casadi_fabs(a25);
-  a24=(a24+a08);
-  a21=(a24<=a21);
-  a24=(a24+a21);
-  a24=(a25/a24);
-  a23=(a23+a24);
-  a01=(a01*a23);
-  a01=(a20+a01);
-  res[3][5]=a01;
-  res[4][0]=a22;
-  res[4][1]=a25;
-  res[5][0]=a13;
-  res[5][1]=a16;
-  a16=arg[8][0];
-  a13=(a03/a05);
-  a22=(a22-a12);
-  a12=arg[12][0];
-  a12=(a12*a19);
-  a22=(a22+a12);
-  a12=(a13*a22);
-  a19=(a02/a05);
-  a25=(a25-a15);
-  a15=arg[12][1];
-  a15=(a15*a20);
-  a25=(a25+a15);
-  a15=(a19*a25);
-  a12=(a12+a15);
-  a16=(a16*a12);
-  a12=(-a16);
-  res[6][0]=a12;
-  a12=arg[8][1];
-  a15=1.2500000000000000e+00;
-  a15=(a15/a05);
-  a05=-8.0000000000000004e-01;
-  a03=(a05*a03);
-  a03=(a03-a00);
-  a03=(a15*a03);
-  a22=(a03*a22);
-  a05=(a05*a02);
-  a04=(a05-a04);
-  a15=(a15*a04);
-  a25=(a15*a25);
-  a22=(a22+a25);
-  a12=(a12*a22);
-  a22=(-a12);
-  res[6][1]=a22;
-  a22=2.;
-  a04=casadi_sq(a04);
-  a07=casadi_sq(a07);
-  a04=(a04+a07);
-  a05=casadi_sq(a05);
-  a04=(a04+a05);
-  a06=casadi_sq(a06);
-  a04=(a04+a06);
-  a13=casadi_sq(a13);
-  a03=casadi_sq(a03);
-  a13=(a13+a03);
-  a19=casadi_sq(a19);
-  a13=(a13+a19);
-  a15=casadi_sq(a15);
-  a13=(a13+a15);
-  a04=(a04*a13);
-  a04=sqrt(a04);
-  a22=(a22/a04);
-  res[7][0]=a22;
-  a17=(a17+a18);
-  a16=(a16+a12);
-  a17=(a17-a16);
-  a11=(a11+a09);
-  a01=(a01+a08);
-  a14=(a14+a01);
-  a11=(a11+a14);
-  a17=(a17+a11);
-  res[8][0]=a17;
+  if (sz_w) *sz_w = 57*sizeof(casadi_real);
   return 0;
 }
 
