@@ -21,8 +21,9 @@ one sin/cos pair per joint, and skips the exponential when s(0) = 0), the gains 
 one input per block (the wrapper passes its struct members, nothing is packed), only the
 3n evolving state entries are output, and `finite_probe` is a balanced sum of the
 results τ and the next state (and ε): non-finite exactly when one of them or an input is
-(or when the sum overflows, which the wrapper tells apart). cso_law_step is that graph
-with sin q, cos q and exp(−k t) substituted, so the two agree by construction.
+(or when the sum overflows, which the wrapper tells apart). cso_law_step calls that
+kernel on sin q, cos q and exp(−k t) of its own inputs (a thin MX wrapper), so the two
+agree by construction and the C holds the graph once.
 """
 
 from __future__ import annotations
