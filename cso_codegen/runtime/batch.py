@@ -39,10 +39,12 @@ import numpy as np
 
 from .artifacts import ArtifactError
 from .closed_loop import ParameterLayout, controller_sample
-from .compiled import CompiledCasadi, compiler
+from .compiled import CompiledCasadi, compiler, notice
+from .lanes import LaneError, lanes_function, prelude
 from .plant import sample_expressions, serialized_function
 
 FRICTION_SWEEPS = 12  # as Plant's default
+GROUP = 4  # runs a thread takes at a time (a multiple of the lanes of either unit)
 
 
 @dataclass(frozen=True)
@@ -152,104 +154,255 @@ def _offsets(spec, n: int) -> dict[str, tuple[int, int]]:
     return out
 
 
-_BATCH_C = """\
-/* {name}_batch: closed-loop runs with metrics reduced per run (runtime/batch.py). */
-#include <math.h>
-#include <string.h>
+# The sample function for LANES runs per call when the vector C cannot be had (an
+# operation runtime/lanes.py does not know): CasADi's scalar C, one call per lane.
+_SCALAR_LANES_C = """\
+int {name}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+           int mem);
 
+static int all_finite(const casadi_real* v, int count)
+{{
+    int i, finite = 1;
+    for (i = 0; i < count; ++i) finite &= isfinite(v[i]) != 0;
+    return finite;
+}}
+
+/* bit l: an output of lane l is not finite; bit LANES: the sample function failed */
+LANES_FN int sample_lanes(const double* const* const* arg, double* const* const* res,
+                          lanes_trig* trig)
+{{
+    casadi_real w[{nw}];
+    casadi_int iw[{niw}];
+    int l, flags = 0;
+    (void)trig;
+    for (l = 0; l < LANES; ++l) {{
+        if ({name}((const casadi_real**)arg[l], (casadi_real**)res[l], iw, w, 0) != 0)
+            return 1 << LANES;
+        if (!(all_finite(res[l][0], NX) & all_finite(res[l][1], NROW))) flags |= 1 << l;
+    }}
+    return flags;
+}}
+"""
+
+_UNIT_C = """\
+/* {name}_batch_{variant}: closed-loop runs, LANES at a time, metrics reduced per run
+   (runtime/batch.py). */
 #ifndef casadi_real
 #define casadi_real double
 #endif
 #ifndef casadi_int
 #define casadi_int long long int
 #endif
-
-int {name}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
-           int mem);
-
+{guard}
 #define N {n}
 #define NX {nx}
 #define NP {np}
 #define NS {ns}
 #define NO {no}
+#define NROW (4 * N)
+
+{prelude}
+{sample}
+/* One run's reduction: its settings (layout SETTINGS) and its numbers (layout REDUCED). */
+typedef struct {{
+    const casadi_real *band, *lower, *upper, *limit;
+    casadi_real settle;
+    casadi_real *o, *max_e, *sum_sq, *tv, *u_min, *u_max, *max_z;
+    casadi_real u_prev[N];
+}} run_t;
+
+LANES_FN void run_start(run_t* a, const casadi_real* s, casadi_real* o)
+{{
+    int i;
+    a->settle = s[0];
+    a->band = s + 1;
+    a->lower = s + 1 + N;
+    a->upper = s + 1 + 2 * N;
+    a->limit = s + 1 + 3 * N;
+    a->o = o;
+    a->max_e = o + 2;
+    a->sum_sq = o + 2 + N;
+    a->tv = o + 3 + 2 * N;
+    a->u_min = o + 3 + 3 * N;
+    a->u_max = o + 3 + 4 * N;
+    a->max_z = o + 5 + 5 * N;
+    memset(o, 0, sizeof(casadi_real) * NO);
+    o[1] = -1.0;
+    o[4 + 5 * N] = 1.0;
+    for (i = 0; i < N; ++i) {{
+        a->u_min[i] = INFINITY;
+        a->u_max[i] = -INFINITY;
+    }}
+}}
+
+/* row = [f(q) - x_d; u; q; z] of sample k at time t */
+LANES_FN inline void run_reduce(run_t* a, const casadi_real* row, casadi_real t, long k)
+{{
+    const int after = t >= a->settle;
+    int i, inside = 1, saturated = 0, outside = 0;
+    for (i = 0; i < N; ++i) {{
+        const casadi_real e = fabs(row[i]), u = row[N + i], q = row[2 * N + i];
+        const casadi_real z = fabs(row[3 * N + i]);
+        a->sum_sq[i] += row[i] * row[i];
+        inside &= e < a->band[i];
+        if (after) {{
+            a->max_e[i] = e > a->max_e[i] ? e : a->max_e[i];
+            a->max_z[i] = z > a->max_z[i] ? z : a->max_z[i];
+        }}
+        if (k > 0) a->tv[i] += fabs(u - a->u_prev[i]);
+        a->u_prev[i] = u;
+        a->u_min[i] = u < a->u_min[i] ? u : a->u_min[i];
+        a->u_max[i] = u > a->u_max[i] ? u : a->u_max[i];
+        saturated += fabs(u) > a->limit[i];
+        outside |= !(q >= a->lower[i] && q <= a->upper[i]);
+    }}
+    a->o[3 + 5 * N] += saturated;
+    if (outside) a->o[4 + 5 * N] = 0.0;
+    a->o[5 + 6 * N] += after;
+    a->o[2 + 2 * N] += inside;
+}}
 
 /* runs runs of count samples at times t; X0: runs x NX, P: runs x NP, S: runs x NS
-   (settings), out: runs x NO (reduced metrics, layout REDUCED of batch.py). */
-void {name}_batch(long runs, long count, const casadi_real* t, const casadi_real* X0,
-                  const casadi_real* P, const casadi_real* S, casadi_real* out)
+   (settings), out: runs x NO (reduced metrics). Runs go LANES at a time, one per lane; a
+   lane whose run has stopped (or that has no run) recomputes another lane's sample into
+   its own buffers, and its numbers are not used. */
+LANES_FN void batch(long runs, long count, const casadi_real* t, const casadi_real* X0,
+                    const casadi_real* P, const casadi_real* S, casadi_real* out)
 {{
-    casadi_real X[NX], X_next[NX], row[4 * N], u_prev[N];
-    casadi_real w[{nw}];
-    casadi_int iw[{niw}];
-    const casadi_real* arg[{narg}];
-    casadi_real* res[{nres}];
-    long r, k;
-    int i;
-    for (r = 0; r < runs; ++r) {{
-        const casadi_real* s = S + r * NS;
-        const casadi_real settle = s[0];
-        const casadi_real* band = s + 1;
-        const casadi_real* lower = s + 1 + N;
-        const casadi_real* upper = s + 1 + 2 * N;
-        const casadi_real* limit = s + 1 + 3 * N;
-        casadi_real* o = out + r * NO;
-        casadi_real* max_e = o + 2;
-        casadi_real* sum_sq = o + 2 + N;
-        casadi_real* tv = o + 3 + 2 * N;
-        casadi_real* u_min = o + 3 + 3 * N;
-        casadi_real* u_max = o + 3 + 4 * N;
-        casadi_real* max_z = o + 5 + 5 * N;
-        memset(o, 0, sizeof(casadi_real) * NO);
-        o[1] = -1.0;
-        o[4 + 5 * N] = 1.0;
-        for (i = 0; i < N; ++i) {{
-            u_min[i] = INFINITY;
-            u_max[i] = -INFINITY;
+    casadi_real X[LANES][2][NX], row[LANES][NROW], spare[NO];
+    const casadi_real* arg[LANES][3];
+    casadi_real* res[LANES][2];
+    const casadi_real* const* lane_arg[LANES];
+    casadi_real* const* lane_res[LANES];
+    const casadi_real* param[LANES];
+    run_t run[LANES];
+    lanes_trig trig;
+    long g, k;
+    int l;
+    lanes_trig_init(&trig);
+    for (l = 0; l < LANES; ++l) {{
+        lane_arg[l] = arg[l];
+        lane_res[l] = res[l];
+        res[l][1] = row[l];
+    }}
+    for (g = 0; g < runs; g += LANES) {{
+        int live[LANES], alive = 0;
+        for (l = 0; l < LANES; ++l) {{
+            const long r = g + l < runs ? g + l : g;
+            live[l] = g + l < runs;
+            alive += live[l];
+            run_start(&run[l], S + r * NS, live[l] ? out + r * NO : spare);
+            memcpy(X[l][0], X0 + r * NX, sizeof X[l][0]);
+            param[l] = P + r * NP;
         }}
-        memcpy(X, X0 + r * NX, sizeof X);
-        for (k = 0; k < count; ++k) {{
-            int status, inside = 1, finite = 1;
-            arg[0] = X;
-            arg[1] = t + k;
-            arg[2] = P + r * NP;
-            res[0] = X_next;
-            res[1] = row;
-            status = {name}(arg, res, iw, w, 0);
-            if (status != 0) {{
-                o[0] = 2.0;
-                o[1] = (casadi_real)k;
-                break;
+        for (k = 0; k < count && alive; ++k) {{
+            const int cur = (int)(k & 1);
+            int flags, source = 0;
+            while (!live[source]) ++source;
+            for (l = 0; l < LANES; ++l) {{
+                const int from = live[l] ? l : source;
+                arg[l][0] = X[from][cur];
+                arg[l][1] = t + k;
+                arg[l][2] = param[from];
+                res[l][0] = X[l][cur ^ 1];
             }}
-            for (i = 0; i < 4 * N; ++i) finite = finite && isfinite(row[i]);
-            for (i = 0; i < NX; ++i) finite = finite && isfinite(X_next[i]);
-            if (!finite) {{
-                o[0] = 1.0;
-                o[1] = (casadi_real)k;
-                break;
-            }}
-            for (i = 0; i < N; ++i) {{
-                const casadi_real e = row[i], u = row[N + i], q = row[2 * N + i];
-                const casadi_real z = row[3 * N + i];
-                sum_sq[i] += e * e;
-                if (!(fabs(e) < band[i])) inside = 0;
-                if (t[k] >= settle) {{
-                    if (fabs(e) > max_e[i]) max_e[i] = fabs(e);
-                    if (fabs(z) > max_z[i]) max_z[i] = fabs(z);
+            flags = sample_lanes(lane_arg, lane_res, &trig);
+            for (l = 0; l < LANES; ++l) {{
+                if (!live[l]) continue;
+                if (flags & (1 << LANES | 1 << l)) {{
+                    run[l].o[0] = flags & 1 << LANES ? 2.0 : 1.0;
+                    run[l].o[1] = (casadi_real)k;
+                    live[l] = 0;
+                    --alive;
+                    continue;
                 }}
-                if (k > 0) tv[i] += fabs(u - u_prev[i]);
-                u_prev[i] = u;
-                if (u < u_min[i]) u_min[i] = u;
-                if (u > u_max[i]) u_max[i] = u;
-                if (fabs(u) > limit[i]) o[3 + 5 * N] += 1.0;
-                if (!(q >= lower[i] && q <= upper[i])) o[4 + 5 * N] = 0.0;
+                run_reduce(&run[l], row[l], t[k], k);
             }}
-            if (t[k] >= settle) o[5 + 6 * N] += 1.0;
-            o[2 + 2 * N] += inside;
-            memcpy(X, X_next, sizeof X);
         }}
     }}
 }}
+{entry}
 """
+
+_ENTRY_C = {
+    "generic": """
+int {name}_batch_avx(long runs, long count, const casadi_real* t, const casadi_real* X0,
+                     const casadi_real* P, const casadi_real* S, casadi_real* out);
+
+void {name}_batch_generic(long runs, long count, const casadi_real* t, const casadi_real* X0,
+                          const casadi_real* P, const casadi_real* S, casadi_real* out)
+{{
+    batch(runs, count, t, X0, P, S, out);
+}}
+
+/* The AVX unit where the CPU has AVX, else this one. */
+void {name}_batch(long runs, long count, const casadi_real* t, const casadi_real* X0,
+                  const casadi_real* P, const casadi_real* S, casadi_real* out)
+{{
+    if (!{name}_batch_avx(runs, count, t, X0, P, S, out))
+        batch(runs, count, t, X0, P, S, out);
+}}
+""",
+    "avx": """
+/* 1 when the runs were done; 0 (nothing done) where the CPU has no AVX. */
+int {name}_batch_avx(long runs, long count, const casadi_real* t, const casadi_real* X0,
+                     const casadi_real* P, const casadi_real* S, casadi_real* out)
+{{
+    if (!__builtin_cpu_supports("avx")) return 0;
+    batch(runs, count, t, X0, P, S, out);
+    return 1;
+}}
+#else
+int {name}_batch_avx(long runs, long count, const double* t, const double* X0,
+                     const double* P, const double* S, double* out)
+{{
+    (void)runs; (void)count; (void)t; (void)X0; (void)P; (void)S; (void)out;
+    return 0;
+}}
+#endif
+""",
+    "none": """
+int {name}_batch_avx(long runs, long count, const double* t, const double* X0,
+                     const double* P, const double* S, double* out)
+{{
+    (void)runs; (void)count; (void)t; (void)X0; (void)P; (void)S; (void)out;
+    return 0;
+}}
+"""}
+
+# Lanes per unit: plain x86-64 (SSE2) and other CPUs have two doubles to a vector
+# register, AVX four. The AVX unit is compiled for x86-64 with GCC or Clang only, its
+# functions with the target attribute "avx": three-operand instructions, 256-bit
+# vectors, no FMA, so the same IEEE operations as the generic unit.
+GENERIC_LANES, AVX_LANES = 2, 4
+_AVX_GUARD = ("#if defined(__x86_64__) && defined(__GNUC__)\n"
+              '#define LANES_FN static __attribute__((target("avx")))\n')
+
+
+def batch_sources(fn, sizes: dict, vectorize: bool = True) -> tuple[dict[str, str], bool]:
+    """The C units of the batch loop around ``fn`` (the sample function), by file name,
+    and whether they use the vector C of runtime/lanes.py (else `LaneError` or not
+    ``vectorize``: CasADi's scalar C, one run at a time, and no AVX unit)."""
+    name = fn.name()
+
+    def unit(variant: str, lanes: int, sample: str, guard: str, entry: str) -> str:
+        return _UNIT_C.format(name=name, variant=variant, guard=guard, prelude=prelude(lanes),
+                              sample=sample, entry=_ENTRY_C[entry].format(name=name), **sizes)
+
+    if vectorize:
+        try:
+            return {f"{name}_batch.c": unit(
+                        "generic", GENERIC_LANES,
+                        lanes_function(fn, "sample_lanes", GENERIC_LANES),
+                        "#define LANES_FN static\n", "generic"),
+                    f"{name}_batch_avx.c": unit(
+                        "avx", AVX_LANES, lanes_function(fn, "sample_lanes", AVX_LANES),
+                        _AVX_GUARD, "avx")}, True
+        except LaneError as exc:
+            notice(f"batch loop: {exc}; calling CasADi's scalar C instead")
+    scalar = _SCALAR_LANES_C.format(name=name, nw=max(fn.sz_w(), 1), niw=max(fn.sz_iw(), 1))
+    generic = unit("generic", 1, scalar, "#define LANES_FN static\n", "generic")
+    return {f"{name}_batch.c": generic + _ENTRY_C["none"].format(name=name)}, False
 
 
 class BatchLoop:
@@ -258,7 +411,7 @@ class BatchLoop:
     call."""
 
     def __init__(self, robot, dt: float, substeps: int = 1, quantize: bool = True,
-                 payload: bool = True):
+                 payload: bool = True, vectorize: bool = True):
         if compiler() is None:
             raise ArtifactError("the batch closed loop needs a C compiler (set $CC)")
         self.robot = robot
@@ -275,20 +428,29 @@ class BatchLoop:
         self.n_out = sum(size for _, size in self.reduced.values())
         self.n_settings = sum(size for _, size in self.settings.values())
         name = fn.name()
-        source = _BATCH_C.format(name=name, n=n, nx=self.state_size, np=self.layout.size,
-                                 ns=self.n_settings, no=self.n_out, nw=max(fn.sz_w(), 1),
-                                 niw=max(fn.sz_iw(), 1), narg=fn.sz_arg(), nres=fn.sz_res())
-        self.compiled = CompiledCasadi(fn, f"{robot.name}_batch", {f"{name}_batch.c": source})
-        self._batch = getattr(self.compiled.library, f"{name}_batch")
-        self._batch.argtypes = (ctypes.c_long, ctypes.c_long) + (ctypes.c_void_p,) * 5
-        self._batch.restype = None
+        sources, self.vectorized = batch_sources(
+            fn, dict(n=n, nx=self.state_size, np=self.layout.size, ns=self.n_settings,
+                     no=self.n_out), vectorize)
+        self.compiled = CompiledCasadi(fn, f"{robot.name}_batch", sources)
+        self._entries = {}
+        for variant, restype in (("auto", None), ("generic", None), ("avx", ctypes.c_int)):
+            entry = getattr(self.compiled.library,
+                            f"{name}_batch" + ("" if variant == "auto" else f"_{variant}"))
+            entry.argtypes = (ctypes.c_long, ctypes.c_long) + (ctypes.c_void_p,) * 5
+            entry.restype = restype
+            self._entries[variant] = entry
 
     def pack_settings(self, settle_time: float, band, lower, upper, voltage_limit):
         return np.concatenate([[settle_time], band, lower, upper, voltage_limit]).astype(float)
 
     def run(self, X0: np.ndarray, times: np.ndarray, P: np.ndarray, S: np.ndarray,
-            threads: int = 1) -> np.ndarray:
-        """Reduced metrics (runs, `n_out`) of runs X0[r], P[r], S[r] over ``times``."""
+            threads: int = 1, variant: str = "auto") -> np.ndarray:
+        """Reduced metrics (runs, `n_out`) of runs X0[r], P[r], S[r] over ``times``.
+
+        ``threads`` take groups of `GROUP` runs in turn until none is left (runs cost
+        different times: a run whose joints stick a lot finds more sin/cos in its table).
+        ``variant``: "auto" (AVX where the CPU has it), "generic" or "avx" (tests; an
+        `ArtifactError` where AVX cannot run)."""
         X0, P, S = (np.ascontiguousarray(np.atleast_2d(a), dtype=float) for a in (X0, P, S))
         times = np.ascontiguousarray(times, dtype=float)
         runs = X0.shape[0]
@@ -297,20 +459,35 @@ class BatchLoop:
             raise ValueError(f"batch: X0 {X0.shape}, P {P.shape}, S {S.shape}; expected "
                              f"({runs}, {self.state_size}), ({runs}, {self.layout.size}), "
                              f"({runs}, {self.n_settings})")
+        if variant not in self._entries:
+            raise ValueError(f"batch variant must be one of {', '.join(self._entries)}, "
+                             f"got {variant!r}")
+        entry = self._entries[variant]
         out = np.empty((runs, self.n_out))
-        threads = max(1, min(int(threads), runs))
-        bounds = np.linspace(0, runs, threads + 1).astype(int)
+        if runs == 0:
+            return out
 
         def chunk(lo: int, hi: int) -> None:
-            if hi > lo:
-                self._batch(hi - lo, times.size, times.ctypes.data, X0[lo].ctypes.data,
-                            P[lo].ctypes.data, S[lo].ctypes.data, out[lo].ctypes.data)
+            done = entry(hi - lo, times.size, times.ctypes.data, X0[lo].ctypes.data,
+                         P[lo].ctypes.data, S[lo].ctypes.data, out[lo].ctypes.data)
+            if done == 0:
+                raise ArtifactError("batch: no AVX variant here (a CPU without AVX, not x86-64 "
+                                    "with GCC or Clang, or the scalar loop)")
 
+        groups = range(0, runs, GROUP)
+        threads = max(1, min(int(threads), len(groups)))
         if threads == 1:
             chunk(0, runs)
-        else:
-            with ThreadPoolExecutor(threads) as pool:
-                list(pool.map(chunk, bounds[:-1], bounds[1:]))
+            return out
+        turns = iter(groups)  # next() of a range iterator is atomic under the GIL
+
+        def worker() -> None:
+            for lo in turns:
+                chunk(lo, min(lo + GROUP, runs))
+
+        with ThreadPoolExecutor(threads) as pool:
+            for future in [pool.submit(worker) for _ in range(threads)]:
+                future.result()
         return out
 
     def unpack(self, row: np.ndarray, duration: float, count: int,
@@ -352,10 +529,11 @@ _LOCK = threading.Lock()
 
 
 def batch_loop(robot, dt: float, substeps: int = 1, quantize: bool = True,
-               payload: bool = True) -> BatchLoop:
+               payload: bool = True, vectorize: bool = True) -> BatchLoop:
     """`BatchLoop`, built once per process for a structure (the library cached by content)."""
-    key = (robot.artifacts.content, float(dt), int(substeps), bool(quantize), bool(payload))
+    key = (robot.artifacts.content, float(dt), int(substeps), bool(quantize), bool(payload),
+           bool(vectorize))
     with _LOCK:
         if key not in _LOOPS:
-            _LOOPS[key] = BatchLoop(robot, dt, substeps, quantize, payload)
+            _LOOPS[key] = BatchLoop(robot, dt, substeps, quantize, payload, vectorize)
         return _LOOPS[key]
