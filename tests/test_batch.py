@@ -9,6 +9,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from cso_codegen.runtime.artifacts import ArtifactError
 from cso_codegen.runtime.compiled import compiler
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
@@ -89,6 +90,38 @@ def test_scenarios_change_the_run_and_threads_do_not(setup):
     block = one[:, error[0]:error[0] + error[1]]
     for i in range(1, len(scenarios)):
         assert not np.array_equal(block[i], block[0]), scenarios[i]
+
+
+def test_vector_units_and_scalar_loop_give_the_same_bits(setup):
+    """The generic (2-lane) and AVX (4-lane) vector units and the loop of CasADi's scalar
+    C: equal reduced numbers for perturbed plants and a run that stops, any run count."""
+    from cso_codegen.runtime.batch import batch_loop
+    from cso_codegen.runtime.scenarios import Scenario, run_inputs
+
+    experiment, robot, gains, loop = setup
+    vector = gains.vector(3, robot.manifest["controller"]["gain_layout"])
+    broken = vector.copy()
+    broken[15] = 1e300
+    cases = [(vector, Scenario()), (vector, Scenario(payload=0.8)),
+             (broken, Scenario()), (vector, Scenario(coulomb_scale=2.0)),
+             (vector * 1.3, Scenario(viscous_scale=0.5)),
+             (vector, Scenario(resolution_scale=8.0))]
+    inputs = [run_inputs(loop, experiment, robot, g, s) for g, s in cases]
+    X0, P, S = (np.array([getattr(r, k) for r in inputs]) for k in ("X0", "P", "S"))
+    times = inputs[0].times
+    scalar = batch_loop(robot, experiment.sample_period, vectorize=False)
+    assert loop.vectorized and not scalar.vectorized
+    reference = scalar.run(X0, times, P, S)
+    assert reference[2, 0] == 1.0 and reference[0, 0] == 0.0  # the broken run stops
+    for variant in ("auto", "generic", "avx"):
+        # 1, 3, 6 runs: groups with lanes left over; runs[2:3]: every run of a group stops
+        for rows in (slice(0, 1), slice(0, 3), slice(0, 6), slice(2, 3)):
+            try:
+                out = loop.run(X0[rows], times, P[rows], S[rows], threads=2, variant=variant)
+            except ArtifactError:
+                assert variant == "avx"
+                continue
+            assert np.array_equal(out.view(np.int64), reference[rows].view(np.int64))
 
 
 def test_non_finite_run_is_reported_with_its_sample(setup):

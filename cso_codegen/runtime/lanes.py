@@ -31,8 +31,7 @@ NAMES = {getattr(ca, k): k[3:] for k in dir(ca) if k.startswith("OP_")}
 
 # IEEE operations written as C operators on vectors: template of the operands
 _OPERATORS = {"ADD": "{0} + {1}", "SUB": "{0} - {1}", "MUL": "{0} * {1}", "DIV": "{0} / {1}",
-              "NEG": "-{0}", "TWICE": "2. * {0}", "SQ": "{0} * {0}", "INV": "1. / {0}",
-              "ASSIGN": "{0}"}
+              "NEG": "-{0}", "TWICE": "2. * {0}", "SQ": "{0} * {0}", "INV": "1. / {0}"}
 # bit selections (masks of all ones or all zeros per lane)
 _SELECTIONS = {
     "LT": "LANES_BOOL({0} < {1})", "LE": "LANES_BOOL({0} <= {1})",

@@ -1,0 +1,168 @@
+"""The vector C of runtime/lanes.py against CasADi's own C: every operation it writes, on
+special and random operands, bit for bit in every lane (2 and 4 lanes, AVX where the CPU
+has it); the non-finite flags; sin and cos through the remembering table."""
+
+from __future__ import annotations
+
+import ctypes
+import itertools
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from cso_codegen.runtime import lanes as L
+from cso_codegen.runtime.compiled import CompiledCasadi, compiler
+
+pytestmark = [pytest.mark.compiler,
+              pytest.mark.skipif(compiler() is None, reason="no C compiler")]
+
+# one shim per unit: groups of LANES input sets through the lane function, the table kept
+_SHIM = """
+{guard}
+{prelude}
+{function}
+static lanes_trig trig;
+static int ready;
+
+int shim_{tag}(long groups, const double* x, double* y, int* flags)
+{{
+    const double* a[LANES][1];
+    double* r[LANES][1];
+    const double* const* pa[LANES];
+    double* const* pr[LANES];
+    long g;
+    int l;
+    if (!ready) {{
+        lanes_trig_init(&trig);
+        ready = 1;
+    }}
+    for (g = 0; g < groups; ++g) {{
+        for (l = 0; l < LANES; ++l) {{
+            a[l][0] = x + (g * LANES + l) * {n_in};
+            r[l][0] = y + (g * LANES + l) * {n_out};
+            pa[l] = a[l];
+            pr[l] = r[l];
+        }}
+        flags[g] = lane_function(pa, pr, &trig);
+    }}
+    return 1;
+}}
+{tail}
+"""
+_AVX = ("#if defined(__x86_64__) && defined(__GNUC__)\n"
+        '#define LANES_FN static __attribute__((target("avx")))\n')
+_NO_AVX = ("#else\nint shim_{tag}(long groups, const double* x, double* y, int* flags)\n"
+           "{{ (void)groups; (void)x; (void)y; (void)flags; return 0; }}\n#endif")
+UNITS = (("2", 2, "#define LANES_FN static", ""), ("4", 4, "#define LANES_FN static", ""),
+         ("4avx", 4, _AVX, _NO_AVX))
+
+
+def _every_operation():
+    x = ca.SX.sym("x", 3)
+    a, b, c = x[0], x[1], x[2]
+    out = [a + b, a - b, a * b, a / b, -a, 2 * a, a ** 2, 1 / a, a < b, a <= b, a == b,
+           a != b, ca.logic_not(a), ca.logic_and(a, b), ca.logic_or(a, b),
+           ca.if_else(c, a, 0), ca.fabs(a), ca.sign(a), ca.exp(a), ca.log(a), ca.sqrt(a),
+           ca.floor(a), ca.ceil(a), ca.tan(a), ca.tanh(a), ca.asin(a), ca.acos(a),
+           ca.atan(a), ca.fmin(a, b), ca.fmax(a, b), ca.copysign(a, b), ca.atan2(a, b),
+           a ** b, a ** 2.5, ca.fmod(a, b), ca.sin(a), ca.cos(a), ca.sin(b) * ca.cos(c),
+           ca.cos(a + b)]
+    return ca.Function("every_operation", [x], [ca.vertcat(*out)])
+
+
+@pytest.fixture(scope="module")
+def every():
+    fn = _every_operation()
+    sources = {}
+    for tag, lanes, guard, tail in UNITS:
+        sources[f"lanes_{tag}.c"] = _SHIM.format(
+            guard=guard, prelude=L.prelude(lanes),
+            function=L.lanes_function(fn, "lane_function", lanes), tag=tag,
+            n_in=fn.numel_in(0), n_out=fn.numel_out(0), tail=tail.format(tag=tag))
+    compiled = CompiledCasadi(fn, "lanes_test", sources)
+    return fn, compiled
+
+
+def _operands(rng) -> np.ndarray:
+    special = [0.0, -0.0, 1.0, -1.0, 0.5, -2.5, 3.0, 1e-310, -1e-310, 1e300, -7.25, np.pi / 2,
+               np.inf, -np.inf, np.nan]
+    pairs = np.array(list(itertools.product(special, special)))
+    conditions = np.resize([0.0, 1.0, np.nan, -0.0, 2.0], len(pairs))
+    grid = np.column_stack([pairs, conditions])
+    random = rng.normal(scale=3.0, size=(240, 3)) * rng.choice([1e-3, 1.0, 1e3], (240, 3))
+    operands = np.vstack([grid, random, random])  # the second copy: sin/cos from the table
+    return operands[:len(operands) // 4 * 4]
+
+
+def _scalar(fn, compiled, X) -> np.ndarray:
+    call = compiled.bind()
+    out = []
+    for x in X:
+        call.inputs[0][:] = x
+        call.call()
+        out.append(call.output.copy())
+    return np.array(out)
+
+
+def _lanes(compiled, tag, lanes, X, n_out):
+    shim = getattr(compiled.library, f"shim_{tag}")
+    shim.argtypes = (ctypes.c_long,) + (ctypes.c_void_p,) * 3
+    shim.restype = ctypes.c_int
+    X = np.ascontiguousarray(X)
+    Y = np.full((len(X), n_out), 7.0)
+    flags = np.zeros(len(X) // lanes, dtype=np.intc)
+    if not shim(len(X) // lanes, X.ctypes.data, Y.ctypes.data, flags.ctypes.data):
+        return None, None
+    return Y, flags
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Equal bits, or both NaN (a NaN's payload is not a number's value)."""
+    return (a.view(np.int64) == b.view(np.int64)) | (np.isnan(a) & np.isnan(b))
+
+
+def test_every_operation_is_covered(every):
+    fn, _ = every
+    used = {L.NAMES[fn.instruction_id(k)] for k in range(fn.n_instructions())}
+    written = set(L._OPERATORS) | set(L._SELECTIONS) | set(L._CALLS) | {
+        "SIN", "COS", "INPUT", "OUTPUT", "CONST"}
+    assert written <= used, written - used
+
+
+@pytest.mark.parametrize("tag,lanes", [(t, n) for t, n, *_ in UNITS])
+def test_lanes_equal_casadi_c_bit_for_bit(every, tag, lanes):
+    fn, compiled = every
+    X = _operands(np.random.default_rng(3))
+    reference = _scalar(fn, compiled, X)
+    Y, flags = _lanes(compiled, tag, lanes, X, fn.numel_out(0))
+    if Y is None:
+        pytest.skip("no AVX here")
+    same = _same_bits(Y, reference)
+    rows, cols = np.nonzero(~same)
+    assert same.all(), [(X[r].tolist(), int(c), Y[r, c], reference[r, c])
+                        for r, c in zip(rows[:5], cols[:5])]
+    bad = ~np.isfinite(reference).all(axis=1)
+    expected = (bad.reshape(-1, lanes) * (1 << np.arange(lanes))).sum(axis=1)
+    assert np.array_equal(flags, expected)
+
+
+def test_table_collisions_keep_the_values(every):
+    """More distinct arguments than table entries, in an order that reuses each entry."""
+    fn, compiled = every
+    rng = np.random.default_rng(11)
+    X = np.repeat(rng.uniform(-4, 4, size=(600, 3)), 2, axis=0)[::-1].copy()
+    Y, _ = _lanes(compiled, "2", 2, X, fn.numel_out(0))
+    assert _same_bits(Y, _scalar(fn, compiled, X)).all()
+
+
+def test_what_the_emitter_refuses():
+    x = ca.SX.sym("x")
+    with pytest.raises(L.LaneError, match="ERF"):
+        L.lanes_function(ca.Function("f", [x], [ca.erf(x)]), "g", 2)
+    with pytest.raises(L.LaneError, match="sparse"):
+        L.lanes_function(ca.Function("f", [x], [ca.SX(2, 1)]), "g", 2)
+    with pytest.raises(L.LaneError, match="not an SX Function"):
+        L.lanes_function(ca.Function("f", [m := ca.MX.sym("m")], [2 * m]), "g", 2)
+    with pytest.raises(L.LaneError, match="lanes must be 1, 2, 4 or 8"):
+        L.prelude(3)
