@@ -9,7 +9,9 @@ more work per sample). Timed four ways:
   the metrics), as a user's own script does it;
 - ``batch_1_core`` / ``batch_2_cores``: the batch path (runtime/batch.py) through the
   local engine, 1 and 2 threads. It includes the per-run setup (q(0), controller
-  reset, P) and the metrics;
+  reset, P) and the metrics. The sample function runs as vector C, four runs at a time
+  with AVX, two without (``batch_unit``: "avx", "generic", or "scalar" where the vector C
+  could not be written);
 - ``dask_2_workers``: the same runs on an in-process 2-worker LocalCluster, 8 runs per
   task. The cluster is started and warmed first, and that is not counted.
 
@@ -65,6 +67,7 @@ def _rate(fn, count: int, repeats: int, clock=time.perf_counter) -> float:
 def run(repeats: int = 3, runs: int = 64) -> dict:
     if compiler() is None:
         return {"skipped": "no C compiler"}
+    from .runtime.batch import batch_loop
     from .runtime.closed_loop import run_closed_loop
     from .runtime.experiment import paper_experiment
     from .runtime.loader import load_robot
@@ -100,6 +103,8 @@ def run(repeats: int = 3, runs: int = 64) -> dict:
         "runs_per_s": rates,
         "ms_per_run": {k: 1e3 / v for k, v in rates.items()},
         "batch_runs_per_cpu_second": cpu,
+        "batch_unit": batch_loop(robot, experiment.sample_period, experiment.substeps,
+                                 experiment.quantize, payload=False).unit,
         "goal_runs_per_s": GOAL_RUNS_PER_S,
         "meets_goal": two >= GOAL_RUNS_PER_S,
         "speedup_batch_2_cores_over_python_api": two / python_api,
@@ -116,7 +121,8 @@ def table(r: dict) -> list[str]:
     for name, rate in r["runs_per_s"].items():
         lines.append(f"  {name:<16s} {rate:8.1f} {r['ms_per_run'][name]:8.2f}")
     lines.append(f"  batch path per CPU-second of one core: {r['batch_runs_per_cpu_second']:.1f} "
-                 f"runs (wall-clock rates above are of a shared machine)")
+                 f"runs, {r.get('batch_unit', '?')} unit (wall-clock rates above are of a "
+                 f"shared machine)")
     lines.append(f"  goal >= {r['goal_runs_per_s']:g} runs/s on 2 cores: "
                  f"{'met' if r['meets_goal'] else 'NOT met'}")
     return lines

@@ -439,6 +439,9 @@ class BatchLoop:
             entry.argtypes = (ctypes.c_long, ctypes.c_long) + (ctypes.c_void_p,) * 5
             entry.restype = restype
             self._entries[variant] = entry
+        # which unit "auto" runs: the AVX entry reports, on no runs, whether it can run
+        avx = self._entries["avx"](0, 0, None, None, None, None, None) != 0
+        self.unit = "scalar" if not self.vectorized else "avx" if avx else "generic"
 
     def pack_settings(self, settle_time: float, band, lower, upper, voltage_limit):
         return np.concatenate([[settle_time], band, lower, upper, voltage_limit]).astype(float)

@@ -115,6 +115,21 @@ def scenario_trajectory(experiment: Experiment, scenario: Scenario) -> QuinticTr
     return scenario.trajectory or experiment.trajectory
 
 
+_START_JOINTS: dict[tuple, np.ndarray] = {}
+
+
+def start_joints(robot, pose, guess) -> np.ndarray:
+    """`initial_joints`, remembered per robot, pose and guess: Newton from the same guess
+    gives the same bits, and a study's runs mostly share their start."""
+    key = (robot.artifacts.content, np.asarray(pose, dtype=float).tobytes(),
+           np.asarray(guess, dtype=float).tobytes())
+    if key not in _START_JOINTS:
+        if len(_START_JOINTS) >= 1024:
+            _START_JOINTS.clear()
+        _START_JOINTS[key] = initial_joints(robot, pose, guess)
+    return _START_JOINTS[key].copy()
+
+
 def run_inputs(loop, experiment: Experiment, robot, gain_vector: np.ndarray,
                scenario: Scenario, gravity: np.ndarray | None = None) -> RunInputs:
     """X0, P and the metric settings S of one run of ``loop`` (a `BatchLoop`)."""
@@ -129,7 +144,7 @@ def run_inputs(loop, experiment: Experiment, robot, gain_vector: np.ndarray,
     trajectory = scenario_trajectory(experiment, scenario)
     start = np.asarray(trajectory.start)
     pose = np.asarray(experiment.initial_pose) + (start - np.asarray(experiment.trajectory.start))
-    q0 = initial_joints(robot, pose, experiment.joint_guess)
+    q0 = start_joints(robot, pose, experiment.joint_guess)
     resolution = 2.0 * np.pi / column("encoder_counts") * scenario.resolution_scale
     if loop.quantize:
         q_measured = q0 / resolution
