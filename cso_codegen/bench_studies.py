@@ -9,9 +9,9 @@ more work per sample). Timed four ways:
   the metrics), as a user's own script does it;
 - ``batch_1_core`` / ``batch_2_cores``: the batch path (runtime/batch.py) through the
   local engine, 1 and 2 threads. It includes the per-run setup (q(0), controller
-  reset, P) and the metrics. The sample function runs as vector C, four runs at a time
-  with AVX, two without (``batch_unit``: "avx", "generic", or "scalar" where the vector C
-  could not be written);
+  reset, P) and the metrics. The sample function runs as vector C, eight runs at a time
+  with AVX-512, four with AVX2, two without (``batch_unit``: "avx512", "avx2",
+  "generic", or "scalar" where the vector C could not be written);
 - ``dask_2_workers``: the same runs on an in-process 2-worker LocalCluster, 8 runs per
   task. The cluster is started and warmed first, and that is not counted.
 

@@ -93,8 +93,9 @@ def test_scenarios_change_the_run_and_threads_do_not(setup):
 
 
 def test_vector_units_and_scalar_loop_give_the_same_bits(setup):
-    """The generic (2-lane) and AVX (4-lane) vector units and the loop of CasADi's scalar
-    C: equal reduced numbers for perturbed plants and a run that stops, any run count."""
+    """The generic (2-lane), AVX2 (4-lane) and AVX-512 (8-lane) vector units and the loop
+    of CasADi's scalar C: equal reduced numbers for perturbed plants and a run that
+    stops, any run count."""
     from cso_codegen.runtime.batch import batch_loop
     from cso_codegen.runtime.scenarios import Scenario, run_inputs
 
@@ -113,13 +114,13 @@ def test_vector_units_and_scalar_loop_give_the_same_bits(setup):
     assert loop.vectorized and not scalar.vectorized
     reference = scalar.run(X0, times, P, S)
     assert reference[2, 0] == 1.0 and reference[0, 0] == 0.0  # the broken run stops
-    for variant in ("auto", "generic", "avx"):
+    for variant in ("auto", "generic", "avx2", "avx512"):
         # 1, 3, 6 runs: groups with lanes left over; runs[2:3]: every run of a group stops
         for rows in (slice(0, 1), slice(0, 3), slice(0, 6), slice(2, 3)):
             try:
                 out = loop.run(X0[rows], times, P[rows], S[rows], threads=2, variant=variant)
             except ArtifactError:
-                assert variant == "avx"
+                assert variant.startswith("avx")
                 continue
             assert np.array_equal(out.view(np.int64), reference[rows].view(np.int64))
 

@@ -27,6 +27,7 @@ static int ready;
 
 int shim_{tag}(long groups, const double* x, double* y, int* flags)
 {{
+{check}
     const double* a[LANES][1];
     double* r[LANES][1];
     const double* const* pa[LANES];
@@ -50,12 +51,13 @@ int shim_{tag}(long groups, const double* x, double* y, int* flags)
 }}
 {tail}
 """
-_AVX = ("#if defined(__x86_64__) && defined(__GNUC__)\n"
-        '#define LANES_FN static __attribute__((target("avx")))\n')
-_NO_AVX = ("#else\nint shim_{tag}(long groups, const double* x, double* y, int* flags)\n"
-           "{{ (void)groups; (void)x; (void)y; (void)flags; return 0; }}\n#endif")
+_FEATURE = ("#if defined(__x86_64__) && defined(__GNUC__)\n"
+            '#define LANES_FN static __attribute__((target("{0}")))\n')
+_NO_FEATURE = ("#else\nint shim_{tag}(long groups, const double* x, double* y, int* flags)\n"
+               "{{ (void)groups; (void)x; (void)y; (void)flags; return 0; }}\n#endif")
 UNITS = (("2", 2, "#define LANES_FN static", ""), ("4", 4, "#define LANES_FN static", ""),
-         ("4avx", 4, _AVX, _NO_AVX))
+         ("4avx2", 4, _FEATURE.format("avx2"), _NO_FEATURE),
+         ("8avx512", 8, _FEATURE.format("avx512f"), _NO_FEATURE))
 
 
 def _every_operation():
@@ -76,10 +78,12 @@ def every():
     fn = _every_operation()
     sources = {}
     for tag, lanes, guard, tail in UNITS:
+        feature = guard.split('target("')[1].split('"')[0] if "target" in guard else ""
         sources[f"lanes_{tag}.c"] = _SHIM.format(
             guard=guard, prelude=L.prelude(lanes),
             function=L.lanes_function(fn, "lane_function", lanes), tag=tag,
-            n_in=fn.numel_in(0), n_out=fn.numel_out(0), tail=tail.format(tag=tag))
+            n_in=fn.numel_in(0), n_out=fn.numel_out(0), tail=tail.format(tag=tag),
+            check=f'    if (!__builtin_cpu_supports("{feature}")) return 0;' if feature else "")
     compiled = CompiledCasadi(fn, "lanes_test", sources)
     return fn, compiled
 
@@ -137,7 +141,7 @@ def test_lanes_equal_casadi_c_bit_for_bit(every, tag, lanes):
     reference = _scalar(fn, compiled, X)
     Y, flags = _lanes(compiled, tag, lanes, X, fn.numel_out(0))
     if Y is None:
-        pytest.skip("no AVX here")
+        pytest.skip(f"no {tag} unit on this CPU")
     same = _same_bits(Y, reference)
     rows, cols = np.nonzero(~same)
     assert same.all(), [(X[r].tolist(), int(c), Y[r, c], reference[r, c])

@@ -44,7 +44,7 @@ from .lanes import LaneError, lanes_function, prelude
 from .plant import sample_expressions, serialized_function
 
 FRICTION_SWEEPS = 12  # as Plant's default
-GROUP = 4  # runs a thread takes at a time (a multiple of the lanes of either unit)
+GROUP = 8  # runs a thread takes at a time (a multiple of the lanes of every unit)
 
 
 @dataclass(frozen=True)
@@ -193,6 +193,7 @@ _UNIT_C = """\
 #ifndef casadi_int
 #define casadi_int long long int
 #endif
+#pragma STDC FP_CONTRACT OFF
 {guard}
 #define N {n}
 #define NX {nx}
@@ -324,85 +325,82 @@ LANES_FN void batch(long runs, long count, const casadi_real* t, const casadi_re
 {entry}
 """
 
-_ENTRY_C = {
-    "generic": """
-int {name}_batch_avx(long runs, long count, const casadi_real* t, const casadi_real* X0,
-                     const casadi_real* P, const casadi_real* S, casadi_real* out);
+_SIGNATURE = ("(long runs, long count, const double* t, const double* X0, const double* P, "
+              "const double* S, double* out)")
+_ARGUMENTS = "(runs, count, t, X0, P, S, out)"
+_UNUSED = "    (void)runs; (void)count; (void)t; (void)X0; (void)P; (void)S; (void)out;\n"
 
-void {name}_batch_generic(long runs, long count, const casadi_real* t, const casadi_real* X0,
-                          const casadi_real* P, const casadi_real* S, casadi_real* out)
-{{
-    batch(runs, count, t, X0, P, S, out);
-}}
-
-/* The AVX unit where the CPU has AVX, else this one. */
-void {name}_batch(long runs, long count, const casadi_real* t, const casadi_real* X0,
-                  const casadi_real* P, const casadi_real* S, casadi_real* out)
-{{
-    if (!{name}_batch_avx(runs, count, t, X0, P, S, out))
-        batch(runs, count, t, X0, P, S, out);
-}}
-""",
-    "avx": """
-/* 1 when the runs were done; 0 (nothing done) where the CPU has no AVX. */
-int {name}_batch_avx(long runs, long count, const casadi_real* t, const casadi_real* X0,
-                     const casadi_real* P, const casadi_real* S, casadi_real* out)
-{{
-    if (!__builtin_cpu_supports("avx")) return 0;
-    batch(runs, count, t, X0, P, S, out);
+# The entry of a unit compiled for a CPU feature: 1 when the runs were done, 0 (nothing
+# done) where the CPU lacks the feature or the unit is not compiled (not x86-64 with GCC
+# or Clang).
+_FEATURE_ENTRY_C = f"""
+int {{name}}_batch_{{variant}}{_SIGNATURE}
+{{{{
+    if (!__builtin_cpu_supports("{{feature}}")) return 0;
+    batch{_ARGUMENTS};
     return 1;
-}}
+}}}}
 #else
-int {name}_batch_avx(long runs, long count, const double* t, const double* X0,
-                     const double* P, const double* S, double* out)
-{{
-    (void)runs; (void)count; (void)t; (void)X0; (void)P; (void)S; (void)out;
-    return 0;
-}}
+int {{name}}_batch_{{variant}}{_SIGNATURE}
+{{{{
+{_UNUSED}    return 0;
+}}}}
 #endif
-""",
-    "none": """
-int {name}_batch_avx(long runs, long count, const double* t, const double* X0,
-                     const double* P, const double* S, double* out)
-{{
-    (void)runs; (void)count; (void)t; (void)X0; (void)P; (void)S; (void)out;
-    return 0;
-}}
-"""}
+"""
+_STUB_C = f"""
+int {{name}}_batch_{{variant}}{_SIGNATURE}
+{{{{
+{_UNUSED}    return 0;
+}}}}
+"""
+# Lanes per unit: the generic unit (SSE2 on x86-64, or any other CPU) has two doubles to
+# a vector register, AVX2 four, AVX-512 eight. The feature units have the target
+# attribute of their feature: wider registers and three-operand instructions, no FMA
+# (and FP_CONTRACT off), so the same IEEE operations as the generic unit.
+FEATURE_UNITS = (("avx512", "avx512f", 8), ("avx2", "avx2", 4))  # variant, feature, lanes
+GENERIC_LANES = 2
+_GUARD = ("#if defined(__x86_64__) && defined(__GNUC__)\n"
+          '#define LANES_FN static __attribute__((target("{feature}")))\n')
 
-# Lanes per unit: plain x86-64 (SSE2) and other CPUs have two doubles to a vector
-# register, AVX four. The AVX unit is compiled for x86-64 with GCC or Clang only, its
-# functions with the target attribute "avx": three-operand instructions, 256-bit
-# vectors, no FMA, so the same IEEE operations as the generic unit.
-GENERIC_LANES, AVX_LANES = 2, 4
-_AVX_GUARD = ("#if defined(__x86_64__) && defined(__GNUC__)\n"
-              '#define LANES_FN static __attribute__((target("avx")))\n')
+
+def _generic_entry(name: str) -> str:
+    """The generic unit's entries: its own, and the dispatcher (the widest unit the CPU
+    runs, else this one)."""
+    declarations = "".join(f"int {name}_batch_{v}{_SIGNATURE};\n" for v, _, _ in FEATURE_UNITS)
+    tries = " && ".join(f"!{name}_batch_{v}{_ARGUMENTS}" for v, _, _ in FEATURE_UNITS)
+    return (f"\n{declarations}\nint {name}_batch_generic{_SIGNATURE}\n{{\n"
+            f"    batch{_ARGUMENTS};\n    return 1;\n}}\n\n"
+            f"void {name}_batch{_SIGNATURE}\n{{\n    if ({tries}) batch{_ARGUMENTS};\n}}\n")
 
 
 def batch_sources(fn, sizes: dict, vectorize: bool = True) -> tuple[dict[str, str], bool]:
     """The C units of the batch loop around ``fn`` (the sample function), by file name,
     and whether they use the vector C of runtime/lanes.py (else `LaneError` or not
-    ``vectorize``: CasADi's scalar C, one run at a time, and no AVX unit)."""
+    ``vectorize``: CasADi's scalar C, one run at a time, and no feature units)."""
     name = fn.name()
 
     def unit(variant: str, lanes: int, sample: str, guard: str, entry: str) -> str:
         return _UNIT_C.format(name=name, variant=variant, guard=guard, prelude=prelude(lanes),
-                              sample=sample, entry=_ENTRY_C[entry].format(name=name), **sizes)
+                              sample=sample, entry=entry, **sizes)
 
+    generic_guard = "#define LANES_FN static\n"
     if vectorize:
         try:
-            return {f"{name}_batch.c": unit(
-                        "generic", GENERIC_LANES,
-                        lanes_function(fn, "sample_lanes", GENERIC_LANES),
-                        "#define LANES_FN static\n", "generic"),
-                    f"{name}_batch_avx.c": unit(
-                        "avx", AVX_LANES, lanes_function(fn, "sample_lanes", AVX_LANES),
-                        _AVX_GUARD, "avx")}, True
+            units = {f"{name}_batch.c": unit(
+                "generic", GENERIC_LANES, lanes_function(fn, "sample_lanes", GENERIC_LANES),
+                generic_guard, _generic_entry(name))}
+            for variant, feature, lanes in FEATURE_UNITS:
+                units[f"{name}_batch_{variant}.c"] = unit(
+                    variant, lanes, lanes_function(fn, "sample_lanes", lanes),
+                    _GUARD.format(feature=feature),
+                    _FEATURE_ENTRY_C.format(name=name, variant=variant, feature=feature))
+            return units, True
         except LaneError as exc:
             notice(f"batch loop: {exc}; calling CasADi's scalar C instead")
     scalar = _SCALAR_LANES_C.format(name=name, nw=max(fn.sz_w(), 1), niw=max(fn.sz_iw(), 1))
-    generic = unit("generic", 1, scalar, "#define LANES_FN static\n", "generic")
-    return {f"{name}_batch.c": generic + _ENTRY_C["none"].format(name=name)}, False
+    stubs = "".join(_STUB_C.format(name=name, variant=v) for v, _, _ in FEATURE_UNITS)
+    return {f"{name}_batch.c": unit("generic", 1, scalar, generic_guard,
+                                    stubs + _generic_entry(name))}, False
 
 
 class BatchLoop:
@@ -433,15 +431,16 @@ class BatchLoop:
                      no=self.n_out), vectorize)
         self.compiled = CompiledCasadi(fn, f"{robot.name}_batch", sources)
         self._entries = {}
-        for variant, restype in (("auto", None), ("generic", None), ("avx", ctypes.c_int)):
+        for variant in ("auto", "generic") + tuple(v for v, _, _ in FEATURE_UNITS):
             entry = getattr(self.compiled.library,
                             f"{name}_batch" + ("" if variant == "auto" else f"_{variant}"))
             entry.argtypes = (ctypes.c_long, ctypes.c_long) + (ctypes.c_void_p,) * 5
-            entry.restype = restype
+            entry.restype = None if variant == "auto" else ctypes.c_int
             self._entries[variant] = entry
-        # which unit "auto" runs: the AVX entry reports, on no runs, whether it can run
-        avx = self._entries["avx"](0, 0, None, None, None, None, None) != 0
-        self.unit = "scalar" if not self.vectorized else "avx" if avx else "generic"
+        # the unit "auto" runs: a feature unit reports, on no runs, whether it can run
+        self.unit = "scalar" if not self.vectorized else next(
+            (v for v, _, _ in FEATURE_UNITS
+             if self._entries[v](0, 0, None, None, None, None, None)), "generic")
 
     def pack_settings(self, settle_time: float, band, lower, upper, voltage_limit):
         return np.concatenate([[settle_time], band, lower, upper, voltage_limit]).astype(float)
@@ -452,8 +451,8 @@ class BatchLoop:
 
         ``threads`` take groups of `GROUP` runs in turn until none is left (runs cost
         different times: a run whose joints stick a lot finds more sin/cos in its table).
-        ``variant``: "auto" (AVX where the CPU has it), "generic" or "avx" (tests; an
-        `ArtifactError` where AVX cannot run)."""
+        ``variant``: "auto" (the widest unit the CPU runs: `unit`), or one unit,
+        "generic", "avx2" or "avx512" (tests; an `ArtifactError` where it cannot run)."""
         X0, P, S = (np.ascontiguousarray(np.atleast_2d(a), dtype=float) for a in (X0, P, S))
         times = np.ascontiguousarray(times, dtype=float)
         runs = X0.shape[0]
@@ -474,8 +473,8 @@ class BatchLoop:
             done = entry(hi - lo, times.size, times.ctypes.data, X0[lo].ctypes.data,
                          P[lo].ctypes.data, S[lo].ctypes.data, out[lo].ctypes.data)
             if done == 0:
-                raise ArtifactError("batch: no AVX variant here (a CPU without AVX, not x86-64 "
-                                    "with GCC or Clang, or the scalar loop)")
+                raise ArtifactError(f"batch: no {variant} unit here (a CPU without it, not "
+                                    f"x86-64 with GCC or Clang, or the scalar loop)")
 
         groups = range(0, runs, GROUP)
         threads = max(1, min(int(threads), len(groups)))

@@ -2,7 +2,7 @@
 
 CasADi's C evaluates one run's sample with scalar instructions. `lanes_function` writes
 the same algorithm (the Function's own instruction list, in its order, on its work
-slots) with GCC/Clang vector extensions: every slot is a ``vd`` of L doubles (L = 2 or 4),
+slots) with GCC/Clang vector extensions: every slot is a ``vd`` of L doubles (L = 2, 4, 8),
 lane l one run. Each lane performs exactly the IEEE operations CasADi's C performs, in
 the same order, so each lane's numbers are bit for bit those of the scalar code:
 
