@@ -70,8 +70,10 @@ static const vm lanes_exponent = {{{exponent}}}, lanes_exponent_one = {{{exponen
 /* the exponent field is all ones (inf, NaN) exactly when adding 2^52 carries into bit 63 */
 #define LANES_NOT_FINITE(x) (((vm)(x) & lanes_exponent) + lanes_exponent_one)
 
-/* (sin x, cos x) remembered by the bits of x: a direct-mapped table */
-#define LANES_TRIG_BITS 7
+/* (sin x, cos x) remembered by the bits of x: a direct-mapped table of 512 entries
+   (12 kB). On the paper's experiment, 16 runs: 9.6 of the 15 sin/cos pairs of a sample
+   are computed with 128 entries and 4 lanes, 8.8 with 512, 8.4 with 2048. */
+#define LANES_TRIG_BITS 9
 typedef struct {{ uint64_t key; double s, c; }} lanes_trig_entry;
 typedef struct {{ lanes_trig_entry e[1 << LANES_TRIG_BITS]; }} lanes_trig;
 
