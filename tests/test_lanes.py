@@ -17,7 +17,8 @@ from cso_codegen.runtime.compiled import CompiledCasadi, compiler
 pytestmark = [pytest.mark.compiler,
               pytest.mark.skipif(compiler() is None, reason="no C compiler")]
 
-# one shim per unit: groups of LANES input sets through the lane function, the table kept
+# one shim per unit: groups of LANES input sets through the lane function (as vectors: lane
+# l of element j), the table kept from call to call
 _SHIM = """
 {guard}
 {prelude}
@@ -28,24 +29,23 @@ static int ready;
 int shim_{tag}(long groups, const double* x, double* y, int* flags)
 {{
 {check}
-    const double* a[LANES][1];
-    double* r[LANES][1];
-    const double* const* pa[LANES];
-    double* const* pr[LANES];
+    vd in[{n_in}], out[{n_out}];
+    const vd* a[1];
+    vd* r[1];
     long g;
-    int l;
+    int j, l;
     if (!ready) {{
         lanes_trig_init(&trig);
         ready = 1;
     }}
+    a[0] = in;
+    r[0] = out;
     for (g = 0; g < groups; ++g) {{
-        for (l = 0; l < LANES; ++l) {{
-            a[l][0] = x + (g * LANES + l) * {n_in};
-            r[l][0] = y + (g * LANES + l) * {n_out};
-            pa[l] = a[l];
-            pr[l] = r[l];
-        }}
-        flags[g] = lane_function(pa, pr, &trig);
+        for (l = 0; l < LANES; ++l)
+            for (j = 0; j < {n_in}; ++j) in[j][l] = x[(g * LANES + l) * {n_in} + j];
+        flags[g] = lane_function(a, r, &trig);
+        for (l = 0; l < LANES; ++l)
+            for (j = 0; j < {n_out}; ++j) y[(g * LANES + l) * {n_out} + j] = out[j][l];
     }}
     return 1;
 }}

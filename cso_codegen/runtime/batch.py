@@ -167,20 +167,22 @@ static int all_finite(const casadi_real* v, int count)
     return finite;
 }}
 
-/* bit l: an output of lane l is not finite; bit LANES: the sample function failed */
-LANES_FN int sample_lanes(const double* const* const* arg, double* const* const* res,
-                          lanes_trig* trig)
+/* One lane: a vector of one double is laid out as the double. Bit 0: an output is not
+   finite; bit LANES: the sample function failed. */
+LANES_FN int sample_lanes(const vd* const* arg, vd* const* res, lanes_trig* trig)
 {{
+    const casadi_real* a[3];
+    casadi_real* r[2];
     casadi_real w[{nw}];
     casadi_int iw[{niw}];
-    int l, flags = 0;
     (void)trig;
-    for (l = 0; l < LANES; ++l) {{
-        if ({name}((const casadi_real**)arg[l], (casadi_real**)res[l], iw, w, 0) != 0)
-            return 1 << LANES;
-        if (!(all_finite(res[l][0], NX) & all_finite(res[l][1], NROW))) flags |= 1 << l;
-    }}
-    return flags;
+    a[0] = (const casadi_real*)arg[0];
+    a[1] = (const casadi_real*)arg[1];
+    a[2] = (const casadi_real*)arg[2];
+    r[0] = (casadi_real*)res[0];
+    r[1] = (casadi_real*)res[1];
+    if ({name}(a, r, iw, w, 0) != 0) return 1 << LANES;
+    return !(all_finite(r[0], NX) & all_finite(r[1], NROW));
 }}
 """
 
@@ -236,15 +238,15 @@ LANES_FN void run_start(run_t* a, const casadi_real* s, casadi_real* o)
     }}
 }}
 
-/* row = [f(q) - x_d; u; q; z] of sample k at time t */
-LANES_FN inline void run_reduce(run_t* a, const casadi_real* row, casadi_real t, long k)
+/* lane l of row = [f(q) - x_d; u; q; z] of sample k at time t */
+LANES_FN inline void run_reduce(run_t* a, const vd* row, int l, casadi_real t, long k)
 {{
     const int after = t >= a->settle;
     int i, inside = 1, saturated = 0, outside = 0;
     for (i = 0; i < N; ++i) {{
-        const casadi_real e = fabs(row[i]), u = row[N + i], q = row[2 * N + i];
-        const casadi_real z = fabs(row[3 * N + i]);
-        a->sum_sq[i] += row[i] * row[i];
+        const casadi_real e = fabs(row[i][l]), u = row[N + i][l], q = row[2 * N + i][l];
+        const casadi_real z = fabs(row[3 * N + i][l]);
+        a->sum_sq[i] += row[i][l] * row[i][l];
         inside &= e < a->band[i];
         if (after) {{
             a->max_e[i] = e > a->max_e[i] ? e : a->max_e[i];
@@ -264,28 +266,24 @@ LANES_FN inline void run_reduce(run_t* a, const casadi_real* row, casadi_real t,
 }}
 
 /* runs runs of count samples at times t; X0: runs x NX, P: runs x NP, S: runs x NS
-   (settings), out: runs x NO (reduced metrics). Runs go LANES at a time, one per lane; a
-   lane whose run has stopped (or that has no run) recomputes another lane's sample into
-   its own buffers, and its numbers are not used. */
+   (settings), out: runs x NO (reduced metrics). Runs go LANES at a time, one per lane of
+   the vectors X, P and row. A lane whose run has stopped (or that has no run) takes a
+   copy of a live lane's X and P, and its numbers are not used. */
 LANES_FN void batch(long runs, long count, const casadi_real* t, const casadi_real* X0,
                     const casadi_real* P, const casadi_real* S, casadi_real* out)
 {{
-    casadi_real X[LANES][2][NX], row[LANES][NROW], spare[NO];
-    const casadi_real* arg[LANES][3];
-    casadi_real* res[LANES][2];
-    const casadi_real* const* lane_arg[LANES];
-    casadi_real* const* lane_res[LANES];
-    const casadi_real* param[LANES];
+    vd X[2][NX], Pv[NP], row[NROW], tv;
+    const vd* arg[3];
+    vd* res[2];
+    casadi_real spare[NO];
     run_t run[LANES];
     lanes_trig trig;
     long g, k;
-    int l;
+    int j, l;
     lanes_trig_init(&trig);
-    for (l = 0; l < LANES; ++l) {{
-        lane_arg[l] = arg[l];
-        lane_res[l] = res[l];
-        res[l][1] = row[l];
-    }}
+    arg[1] = &tv;
+    arg[2] = Pv;
+    res[1] = row;
     for (g = 0; g < runs; g += LANES) {{
         int live[LANES], alive = 0;
         for (l = 0; l < LANES; ++l) {{
@@ -293,21 +291,16 @@ LANES_FN void batch(long runs, long count, const casadi_real* t, const casadi_re
             live[l] = g + l < runs;
             alive += live[l];
             run_start(&run[l], S + r * NS, live[l] ? out + r * NO : spare);
-            memcpy(X[l][0], X0 + r * NX, sizeof X[l][0]);
-            param[l] = P + r * NP;
+            for (j = 0; j < NX; ++j) X[0][j][l] = X0[r * NX + j];
+            for (j = 0; j < NP; ++j) Pv[j][l] = P[r * NP + j];
         }}
         for (k = 0; k < count && alive; ++k) {{
             const int cur = (int)(k & 1);
-            int flags, source = 0;
-            while (!live[source]) ++source;
-            for (l = 0; l < LANES; ++l) {{
-                const int from = live[l] ? l : source;
-                arg[l][0] = X[from][cur];
-                arg[l][1] = t + k;
-                arg[l][2] = param[from];
-                res[l][0] = X[l][cur ^ 1];
-            }}
-            flags = sample_lanes(lane_arg, lane_res, &trig);
+            int flags;
+            for (l = 0; l < LANES; ++l) tv[l] = t[k];
+            arg[0] = X[cur];
+            res[0] = X[cur ^ 1];
+            flags = sample_lanes(arg, res, &trig);
             for (l = 0; l < LANES; ++l) {{
                 if (!live[l]) continue;
                 if (flags & (1 << LANES | 1 << l)) {{
@@ -317,7 +310,16 @@ LANES_FN void batch(long runs, long count, const casadi_real* t, const casadi_re
                     --alive;
                     continue;
                 }}
-                run_reduce(&run[l], row[l], t[k], k);
+                run_reduce(&run[l], row, l, t[k], k);
+            }}
+            if (flags && alive) {{  /* stopped lanes follow a live one from here */
+                int source = 0;
+                while (!live[source]) ++source;
+                for (l = 0; l < LANES; ++l) {{
+                    if (live[l]) continue;
+                    for (j = 0; j < NX; ++j) X[cur ^ 1][j][l] = X[cur ^ 1][j][source];
+                    for (j = 0; j < NP; ++j) Pv[j][l] = Pv[j][source];
+                }}
             }}
         }}
     }}

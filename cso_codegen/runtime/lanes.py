@@ -18,8 +18,9 @@ the same order, so each lane's numbers are bit for bit those of the scalar code:
   the RK4 stages then all sit at that q), and the encoder reading q_m changes only when
   a count flips.
 
-The function also returns, per lane, whether an output is not finite (bit l: lane l), so
-the loop around it need not scan the outputs. An operation the emitter does not know
+Inputs and outputs are vectors too (lane l of element j), so a sample reads and writes
+whole registers. The function also returns, per lane, whether an output is not finite
+(bit l: lane l), so the loop around it need not scan the outputs. An operation the emitter does not know
 raises `LaneError`; runtime/batch.py then calls CasADi's scalar C instead.
 """
 
@@ -169,12 +170,11 @@ def _body(fn: ca.Function, lanes: int) -> tuple[list[str], set[str]]:
         inputs, outputs = fn.instruction_input(k), fn.instruction_output(k)
         if op == "OUTPUT":
             (i, nz), w = outputs, f"w{inputs[0]}"
-            stores = " ".join(f"res[{lane}][{i}][{nz}] = {w}[{lane}];" for lane in range(lanes))
-            lines.append(f"  {stores} bad |= LANES_NOT_FINITE({w});")
+            lines.append(f"  res[{i}][{nz}] = {w}; bad |= LANES_NOT_FINITE({w});")
             continue
         if op == "INPUT":
             i, nz = inputs
-            value = f"(vd){{{', '.join(f'arg[{lane}][{i}][{nz}]' for lane in range(lanes))}}}"
+            value = f"arg[{i}][{nz}]"
         elif op == "CONST":
             value = _constant(fn.instruction_constant(k), lanes)
         elif op in ("SIN", "COS"):  # one look-up gives both, while the slot holds x
@@ -195,19 +195,17 @@ def _body(fn: ca.Function, lanes: int) -> tuple[list[str], set[str]]:
 def lanes_function(fn: ca.Function, name: str, lanes: int) -> str:
     """C text (after `prelude` of ``lanes``) of
 
-        LANES_FN int name(const double* const* const* arg, double* const* const* res,
-                          lanes_trig* trig)
+        LANES_FN int name(const vd* const* arg, vd* const* res, lanes_trig* trig)
 
     ``fn`` (an SX Function with dense inputs and outputs) for ``lanes`` argument sets at
-    once: lane l reads arg[l][i] and writes res[l][i], every pointer set. Returns bit l
-    set when an output of lane l is not finite."""
+    once, as vectors: element j of input i of lane l is arg[i][j][l], of output i
+    res[i][j][l]. Returns bit l set when an output of lane l is not finite."""
     _check(fn)
     lines, names = _body(fn, lanes)
     ordered = sorted(names, key=lambda v: (v[0], int(v[1:])))
     declarations = [f"  vd {', '.join(ordered[i:i + 10])};" for i in range(0, len(ordered), 10)]
     return "\n".join([
-        f"LANES_FN int {name}(const double* const* const* arg, "
-        f"double* const* const* res, lanes_trig* trig)", "{",
+        f"LANES_FN int {name}(const vd* const* arg, vd* const* res, lanes_trig* trig)", "{",
         "  vm bad = {0};", "  int l, flags = 0;", *declarations, *lines,
         "  for (l = 0; l < LANES; ++l) flags |= (int)((uint64_t)bad[l] >> 63) << l;",
         "  return flags;", "}", ""])
