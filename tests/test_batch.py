@@ -125,6 +125,28 @@ def test_vector_units_and_scalar_loop_give_the_same_bits(setup):
             assert np.array_equal(out.view(np.int64), reference[rows].view(np.int64))
 
 
+@pytest.mark.parametrize("vectorize", [True, False])
+def test_batch_units_compile_without_warnings(setup, tmp_path, vectorize):
+    """Every C unit of the batch loop (vector or scalar), -Wall -Wextra -Werror."""
+    import subprocess
+
+    from cso_codegen.runtime.batch import batch_sources
+    from cso_codegen.runtime.compiled import compiler_command
+
+    _, _, _, loop = setup
+    sizes = dict(n=loop.n, nx=loop.state_size, np=loop.layout.size, ns=loop.n_settings,
+                 no=loop.n_out)
+    sources, vectorized = batch_sources(loop.sample, sizes, vectorize)
+    assert vectorized == vectorize and len(sources) == (3 if vectorize else 1)
+    for name, text in sources.items():
+        path = tmp_path / name
+        path.write_text(text)
+        done = subprocess.run([*compiler_command(), "-std=c99", "-O2", "-Wall", "-Wextra",
+                               "-Werror", "-fPIC", "-c", str(path), "-o",
+                               str(path.with_suffix(".o"))], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr[-2000:]
+
+
 def test_non_finite_run_is_reported_with_its_sample(setup):
     from cso_codegen.runtime.scenarios import Scenario
 

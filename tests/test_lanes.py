@@ -52,10 +52,11 @@ int shim_{tag}(long groups, const double* x, double* y, int* flags)
 {tail}
 """
 _FEATURE = ("#if defined(__x86_64__) && defined(__GNUC__)\n"
-            '#define LANES_FN static __attribute__((target("{0}")))\n')
+            '#define LANES_FN static __attribute__((unused, target("{0}")))\n')
 _NO_FEATURE = ("#else\nint shim_{tag}(long groups, const double* x, double* y, int* flags)\n"
                "{{ (void)groups; (void)x; (void)y; (void)flags; return 0; }}\n#endif")
-UNITS = (("2", 2, "#define LANES_FN static", ""), ("4", 4, "#define LANES_FN static", ""),
+_PLAIN = "#define LANES_FN static __attribute__((unused))"
+UNITS = (("2", 2, _PLAIN, ""), ("4", 4, _PLAIN, ""),
          ("4avx2", 4, _FEATURE.format("avx2"), _NO_FEATURE),
          ("8avx512", 8, _FEATURE.format("avx512f"), _NO_FEATURE))
 

@@ -195,7 +195,9 @@ _UNIT_C = """\
 #ifndef casadi_int
 #define casadi_int long long int
 #endif
+#ifdef __clang__
 #pragma STDC FP_CONTRACT OFF
+#endif
 {guard}
 #define N {n}
 #define NX {nx}
@@ -272,7 +274,7 @@ LANES_FN inline void run_reduce(run_t* a, const vd* row, int l, casadi_real t, l
 LANES_FN void batch(long runs, long count, const casadi_real* t, const casadi_real* X0,
                     const casadi_real* P, const casadi_real* S, casadi_real* out)
 {{
-    vd X[2][NX], Pv[NP], row[NROW], tv;
+    vd X[2][NX], Pv[NP], row[NROW], tv = LANES_ZERO;
     const vd* arg[3];
     vd* res[2];
     casadi_real spare[NO];
@@ -362,7 +364,7 @@ int {{name}}_batch_{{variant}}{_SIGNATURE}
 FEATURE_UNITS = (("avx512", "avx512f", 8), ("avx2", "avx2", 4))  # variant, feature, lanes
 GENERIC_LANES = 2
 _GUARD = ("#if defined(__x86_64__) && defined(__GNUC__)\n"
-          '#define LANES_FN static __attribute__((target("{feature}")))\n')
+          '#define LANES_FN static __attribute__((unused, target("{feature}")))\n')
 
 
 def _generic_entry(name: str) -> str:
@@ -385,7 +387,7 @@ def batch_sources(fn, sizes: dict, vectorize: bool = True) -> tuple[dict[str, st
         return _UNIT_C.format(name=name, variant=variant, guard=guard, prelude=prelude(lanes),
                               sample=sample, entry=entry, **sizes)
 
-    generic_guard = "#define LANES_FN static\n"
+    generic_guard = "#define LANES_FN static __attribute__((unused))\n"
     if vectorize:
         try:
             units = {f"{name}_batch.c": unit(

@@ -37,14 +37,14 @@ _OPERATORS = {"ADD": "{0} + {1}", "SUB": "{0} - {1}", "MUL": "{0} * {1}", "DIV":
 _SELECTIONS = {
     "LT": "LANES_BOOL({0} < {1})", "LE": "LANES_BOOL({0} <= {1})",
     "EQ": "LANES_BOOL({0} == {1})", "NE": "LANES_BOOL({0} != {1})",
-    "NOT": "LANES_BOOL({0} == lanes_zero)",
+    "NOT": "LANES_BOOL({0} == LANES_ZERO)",
     "AND": "LANES_BOOL(LANES_TRUE({0}) & LANES_TRUE({1}))",
     "OR": "LANES_BOOL(LANES_TRUE({0}) | LANES_TRUE({1}))",
     "IF_ELSE_ZERO": "(vd)(LANES_TRUE({0}) & (vm){1})",  # c ? x : 0
-    "FABS": "(vd)((vm){0} & lanes_magnitude)",
+    "FABS": "(vd)((vm){0} & LANES_MAGNITUDE)",
     # x < 0 ? -1 : x > 0 ? 1 : x
-    "SIGN": "LANES_SELECT({0} < lanes_zero, lanes_minus_one, "
-            "LANES_SELECT({0} > lanes_zero, lanes_one, {0}))",
+    "SIGN": "LANES_SELECT({0} < LANES_ZERO, LANES_MINUS_ONE, "
+            "LANES_SELECT({0} > LANES_ZERO, LANES_ONE, {0}))",
 }
 # one libm call per lane, as CasADi's C calls it: function, number of operands
 _CALLS = {"EXP": ("exp", 1), "LOG": ("log", 1), "SQRT": ("sqrt", 1), "FLOOR": ("floor", 1),
@@ -61,15 +61,18 @@ _PRELUDE = """\
 #define LANES {lanes}
 typedef double vd __attribute__((vector_size({size})));
 typedef int64_t vm __attribute__((vector_size({size})));
-static const vd lanes_zero = {{{zero}}}, lanes_one = {{{one}}}, lanes_minus_one = {{{minus_one}}};
-static const vm lanes_magnitude = {{{magnitude}}};
-static const vm lanes_exponent = {{{exponent}}}, lanes_exponent_one = {{{exponent_one}}};
+#define LANES_ZERO ((vd){{{zero}}})
+#define LANES_ONE ((vd){{{one}}})
+#define LANES_MINUS_ONE ((vd){{{minus_one}}})
+#define LANES_MAGNITUDE ((vm){{{magnitude}}})
+#define LANES_EXPONENT ((vm){{{exponent}}})
+#define LANES_EXPONENT_ONE ((vm){{{exponent_one}}})
 /* 1.0 where the mask is set, else 0.0 */
-#define LANES_BOOL(m) ((vd)((vm)(m) & (vm)lanes_one))
-#define LANES_TRUE(a) ((vm)((a) != lanes_zero))
+#define LANES_BOOL(m) ((vd)((vm)(m) & (vm)LANES_ONE))
+#define LANES_TRUE(a) ((vm)((a) != LANES_ZERO))
 #define LANES_SELECT(m, x, y) ((vd)(((vm)(m) & (vm)(x)) | (~(vm)(m) & (vm)(y))))
 /* the exponent field is all ones (inf, NaN) exactly when adding 2^52 carries into bit 63 */
-#define LANES_NOT_FINITE(x) (((vm)(x) & lanes_exponent) + lanes_exponent_one)
+#define LANES_NOT_FINITE(x) (((vm)(x) & LANES_EXPONENT) + LANES_EXPONENT_ONE)
 
 /* (sin x, cos x) remembered by the bits of x: a direct-mapped table of 512 entries
    (12 kB). On the paper's experiment, 16 runs: 9.6 of the 15 sin/cos pairs of a sample
@@ -118,7 +121,7 @@ LANES_FN inline void lanes_sincos(lanes_trig* m, vd x, vd* s, vd* c)
 def prelude(lanes: int) -> str:
     """Types, constants and the sin/cos table of `lanes_function`'s C, for ``lanes`` lanes
     (a power of two). Its functions are declared ``LANES_FN``, a macro the includer
-    defines (``static``, or ``static`` with a target attribute)."""
+    defines (``static __attribute__((unused))``, with a target attribute or not)."""
     if lanes not in (1, 2, 4, 8):
         raise LaneError(f"lanes must be 1, 2, 4 or 8 (a vector of doubles), got {lanes}")
     def fill(text: str) -> str:
