@@ -105,15 +105,14 @@ LANES_FN inline const lanes_trig_entry* lanes_trig_get(lanes_trig* m, double x)
     return e;
 }}
 
-/* (sin x, cos x) of every lane, lane by lane (a later look-up may take the same entry) */
+/* (sin x, cos x) of every lane, lane by lane: each lane's numbers are read before the
+   next look-up, which may take the same entry; the vectors are built from them at once */
 LANES_FN inline void lanes_sincos(lanes_trig* m, vd x, vd* s, vd* c)
 {{
-    int l;
-    for (l = 0; l < LANES; ++l) {{
-        const lanes_trig_entry* e = lanes_trig_get(m, x[l]);
-        (*s)[l] = e->s;
-        (*c)[l] = e->c;
-    }}
+    const lanes_trig_entry* e;
+{lookups}
+    *s = (vd){{{sines}}};
+    *c = (vd){{{cosines}}};
 }}
 """
 
@@ -127,7 +126,12 @@ def prelude(lanes: int) -> str:
     def fill(text: str) -> str:
         return ", ".join([text] * lanes)
 
+    lookups = "\n".join(f"    double s{l}, c{l};" for l in range(lanes)) + "\n" + "\n".join(
+        f"    e = lanes_trig_get(m, x[{l}]);\n    s{l} = e->s;\n    c{l} = e->c;"
+        for l in range(lanes))
     return _PRELUDE.format(lanes=lanes, size=8 * lanes, zero=fill("0.0"), one=fill("1.0"),
+                           lookups=lookups, sines=", ".join(f"s{l}" for l in range(lanes)),
+                           cosines=", ".join(f"c{l}" for l in range(lanes)),
                            minus_one=fill("-1.0"), magnitude=fill("INT64_MAX"),
                            exponent=fill("INT64_C(0x7ff0000000000000)"),
                            exponent_one=fill("INT64_C(0x0010000000000000)"))
