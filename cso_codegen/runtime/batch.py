@@ -23,8 +23,15 @@ The controller never sees any of this. It is the same model-free law.
 The per-sample row [e = f(q) − x_d; u; q; z] is reduced in C into the metrics of
 `compute_metrics` (experiment.py). The row is never stored. A sample with a non-finite
 value stops its run: ``status`` 1 and the sample index, reported, never averaged in.
-The batch entry point loops over the runs. Python threads split a batch, since ctypes
-releases the GIL during the call, so two threads use two cores.
+
+The sample function runs as the vector C of runtime/lanes.py: runs go 2, 4 or 8 at a
+time, one per lane, each lane bit for bit CasADi's scalar C (so a run's numbers do not
+depend on its neighbours, the lane count or the unit). Three units are compiled into
+the library, generic (2 lanes), AVX2 (4) and AVX-512 (8); the entry point runs the widest
+the CPU has. Where the vector C cannot be written (`LaneError`), the loop calls CasADi's
+scalar C one run at a time. Python threads split a batch into groups of `GROUP` runs,
+taken in turn, since ctypes releases the GIL during the call, so two threads use two
+cores.
 """
 
 from __future__ import annotations
