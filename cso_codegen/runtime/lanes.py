@@ -45,12 +45,16 @@ _SELECTIONS = {
     # x < 0 ? -1 : x > 0 ? 1 : x
     "SIGN": "LANES_SELECT({0} < LANES_ZERO, LANES_MINUS_ONE, "
             "LANES_SELECT({0} > LANES_ZERO, LANES_ONE, {0}))",
+    # the smaller (larger) operand where they differ and neither is NaN, which is what
+    # every libm's fmin (fmax) returns; libm itself where a lane has NaN or equal operands
+    # (±0 ties differ between libms)
+    "FMIN": "lanes_fmin({0}, {1})", "FMAX": "lanes_fmax({0}, {1})",
 }
 # one libm call per lane, as CasADi's C calls it: function, number of operands
 _CALLS = {"EXP": ("exp", 1), "LOG": ("log", 1), "SQRT": ("sqrt", 1), "FLOOR": ("floor", 1),
           "CEIL": ("ceil", 1), "TAN": ("tan", 1), "TANH": ("tanh", 1), "ASIN": ("asin", 1),
-          "ACOS": ("acos", 1), "ATAN": ("atan", 1), "FMIN": ("fmin", 2),
-          "FMAX": ("fmax", 2), "COPYSIGN": ("copysign", 2), "ATAN2": ("atan2", 2),
+          "ACOS": ("acos", 1), "ATAN": ("atan", 1), "COPYSIGN": ("copysign", 2),
+          "ATAN2": ("atan2", 2),
           "POW": ("pow", 2), "CONSTPOW": ("pow", 2), "FMOD": ("fmod", 2)}
 
 _PRELUDE = """\
@@ -105,6 +109,22 @@ LANES_FN inline const lanes_trig_entry* lanes_trig_get(lanes_trig* m, double x)
     return e;
 }}
 
+/* fmin and fmax: a selection where every lane's operands differ and are numbers, else
+   libm lane by lane */
+#define LANES_PLAIN(x, y) (!LANES_ANY((vm)((x) != (x)) | (vm)((y) != (y)) | (vm)((x) == (y))))
+#define LANES_ANY(m) ({any})
+LANES_FN inline vd lanes_fmin(vd x, vd y)
+{{
+    if (LANES_PLAIN(x, y)) return LANES_SELECT(x < y, x, y);
+    return (vd){{{fmin}}};
+}}
+
+LANES_FN inline vd lanes_fmax(vd x, vd y)
+{{
+    if (LANES_PLAIN(x, y)) return LANES_SELECT(x > y, x, y);
+    return (vd){{{fmax}}};
+}}
+
 /* (sin x, cos x) of every lane, lane by lane: each lane's numbers are read before the
    next look-up, which may take the same entry; the vectors are built from them at once */
 LANES_FN inline void lanes_sincos(lanes_trig* m, vd x, vd* s, vd* c)
@@ -131,6 +151,9 @@ def prelude(lanes: int) -> str:
         for l in range(lanes))
     return _PRELUDE.format(lanes=lanes, size=8 * lanes, zero=fill("0.0"), one=fill("1.0"),
                            lookups=lookups, sines=", ".join(f"s{l}" for l in range(lanes)),
+                           any=" | ".join(f"(m)[{l}]" for l in range(lanes)),
+                           fmin=", ".join(f"fmin(x[{l}], y[{l}])" for l in range(lanes)),
+                           fmax=", ".join(f"fmax(x[{l}], y[{l}])" for l in range(lanes)),
                            cosines=", ".join(f"c{l}" for l in range(lanes)),
                            minus_one=fill("-1.0"), magnitude=fill("INT64_MAX"),
                            exponent=fill("INT64_C(0x7ff0000000000000)"),
