@@ -9,8 +9,11 @@ the same order, so each lane's numbers are bit for bit those of the scalar code:
 - + − × ÷, negation, 2x, x², 1/x are IEEE operations, correctly rounded lane by lane;
 - comparisons give 1.0 or 0.0 (CasADi's doubles) from the vector comparison's mask;
   a condition is "true" when it is not 0, as in C (NaN is true);
-- ``c ? x : 0``, |x| and sign(x) are selections of bits;
-- everything else (exp, floor, fmin, …) is the same libm call, once per lane;
+- ``c ? x : 0``, |x|, copysign and sign(x) are selections of bits;
+- fmin and fmax select the smaller (larger) operand where the operands differ and are
+  numbers, which is what every libm returns there, and call libm lane by lane where a
+  lane has a NaN or equal operands (libms differ on fmin(-0, +0));
+- everything else (exp, floor, …) is the same libm call, once per lane;
 - sin and cos go through a table remembering (sin x, cos x) by the bits of x
   (``lanes_trig``): a pure function's values, so a hit gives what the calls give
   (glibc's sincos, which GCC makes of the two calls, equals sin and cos bit for bit).
@@ -42,6 +45,7 @@ _SELECTIONS = {
     "OR": "LANES_BOOL(LANES_TRUE({0}) | LANES_TRUE({1}))",
     "IF_ELSE_ZERO": "(vd)(LANES_TRUE({0}) & (vm){1})",  # c ? x : 0
     "FABS": "(vd)((vm){0} & LANES_MAGNITUDE)",
+    "COPYSIGN": "(vd)(((vm){0} & LANES_MAGNITUDE) | ((vm){1} & ~LANES_MAGNITUDE))",
     # x < 0 ? -1 : x > 0 ? 1 : x
     "SIGN": "LANES_SELECT({0} < LANES_ZERO, LANES_MINUS_ONE, "
             "LANES_SELECT({0} > LANES_ZERO, LANES_ONE, {0}))",
@@ -53,8 +57,7 @@ _SELECTIONS = {
 # one libm call per lane, as CasADi's C calls it: function, number of operands
 _CALLS = {"EXP": ("exp", 1), "LOG": ("log", 1), "SQRT": ("sqrt", 1), "FLOOR": ("floor", 1),
           "CEIL": ("ceil", 1), "TAN": ("tan", 1), "TANH": ("tanh", 1), "ASIN": ("asin", 1),
-          "ACOS": ("acos", 1), "ATAN": ("atan", 1), "COPYSIGN": ("copysign", 2),
-          "ATAN2": ("atan2", 2),
+          "ACOS": ("acos", 1), "ATAN": ("atan", 1), "ATAN2": ("atan2", 2),
           "POW": ("pow", 2), "CONSTPOW": ("pow", 2), "FMOD": ("fmod", 2)}
 
 _PRELUDE = """\
