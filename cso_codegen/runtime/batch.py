@@ -23,8 +23,15 @@ The controller never sees any of this. It is the same model-free law.
 The per-sample row [e = f(q) − x_d; u; q; z] is reduced in C into the metrics of
 `compute_metrics` (experiment.py). The row is never stored. A sample with a non-finite
 value stops its run: ``status`` 1 and the sample index, reported, never averaged in.
-The batch entry point loops over the runs. Python threads split a batch, since ctypes
-releases the GIL during the call, so two threads use two cores.
+
+The sample function runs as the vector C of runtime/lanes.py: runs go 2, 4 or 8 at a
+time, one per lane, each lane bit for bit CasADi's scalar C (so a run's numbers do not
+depend on its neighbours, the lane count or the unit). Three units are compiled into
+the library, generic (2 lanes), AVX2 (4) and AVX-512 (8); the entry point runs the widest
+the CPU has. Where the vector C cannot be written (`LaneError`), the loop calls CasADi's
+scalar C one run at a time. Python threads split a batch into groups of `GROUP` runs,
+taken in turn, since ctypes releases the GIL during the call, so two threads use two
+cores.
 """
 
 from __future__ import annotations
@@ -39,10 +46,12 @@ import numpy as np
 
 from .artifacts import ArtifactError
 from .closed_loop import ParameterLayout, controller_sample
-from .compiled import CompiledCasadi, compiler
+from .compiled import CompiledCasadi, compiler, notice
+from .lanes import LaneError, lanes_function, prelude
 from .plant import sample_expressions, serialized_function
 
 FRICTION_SWEEPS = 12  # as Plant's default
+GROUP = 8  # runs a thread takes at a time (a multiple of the lanes of every unit)
 
 
 @dataclass(frozen=True)
@@ -152,104 +161,257 @@ def _offsets(spec, n: int) -> dict[str, tuple[int, int]]:
     return out
 
 
-_BATCH_C = """\
-/* {name}_batch: closed-loop runs with metrics reduced per run (runtime/batch.py). */
-#include <math.h>
-#include <string.h>
+# The sample function for LANES runs per call when the vector C cannot be had (an
+# operation runtime/lanes.py does not know): CasADi's scalar C, one call per lane.
+_SCALAR_LANES_C = """\
+int {name}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
+           int mem);
 
+static int all_finite(const casadi_real* v, int count)
+{{
+    int i, finite = 1;
+    for (i = 0; i < count; ++i) finite &= isfinite(v[i]) != 0;
+    return finite;
+}}
+
+/* One lane: a vector of one double is laid out as the double. Bit 0: an output is not
+   finite; bit LANES: the sample function failed. */
+LANES_FN int sample_lanes(const vd* const* arg, vd* const* res, lanes_trig* trig)
+{{
+    const casadi_real* a[3];
+    casadi_real* r[2];
+    casadi_real w[{nw}];
+    casadi_int iw[{niw}];
+    (void)trig;
+    a[0] = (const casadi_real*)arg[0];
+    a[1] = (const casadi_real*)arg[1];
+    a[2] = (const casadi_real*)arg[2];
+    r[0] = (casadi_real*)res[0];
+    r[1] = (casadi_real*)res[1];
+    if ({name}(a, r, iw, w, 0) != 0) return 1 << LANES;
+    return !(all_finite(r[0], NX) & all_finite(r[1], NROW));
+}}
+"""
+
+_UNIT_C = """\
+/* {name}_batch_{variant}: closed-loop runs, LANES at a time, metrics reduced per run
+   (runtime/batch.py). */
 #ifndef casadi_real
 #define casadi_real double
 #endif
 #ifndef casadi_int
 #define casadi_int long long int
 #endif
-
-int {name}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w,
-           int mem);
-
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF
+#endif
+{guard}
 #define N {n}
 #define NX {nx}
 #define NP {np}
 #define NS {ns}
 #define NO {no}
+#define NROW (4 * N)
+
+{prelude}
+{sample}
+/* One run's reduction: its settings (layout SETTINGS) and its numbers (layout REDUCED). */
+typedef struct {{
+    const casadi_real *band, *lower, *upper, *limit;
+    casadi_real settle;
+    casadi_real *o, *max_e, *sum_sq, *tv, *u_min, *u_max, *max_z;
+    casadi_real u_prev[N];
+}} run_t;
+
+LANES_FN void run_start(run_t* a, const casadi_real* s, casadi_real* o)
+{{
+    int i;
+    a->settle = s[0];
+    a->band = s + 1;
+    a->lower = s + 1 + N;
+    a->upper = s + 1 + 2 * N;
+    a->limit = s + 1 + 3 * N;
+    a->o = o;
+    a->max_e = o + 2;
+    a->sum_sq = o + 2 + N;
+    a->tv = o + 3 + 2 * N;
+    a->u_min = o + 3 + 3 * N;
+    a->u_max = o + 3 + 4 * N;
+    a->max_z = o + 5 + 5 * N;
+    memset(o, 0, sizeof(casadi_real) * NO);
+    o[1] = -1.0;
+    o[4 + 5 * N] = 1.0;
+    for (i = 0; i < N; ++i) {{
+        a->u_min[i] = INFINITY;
+        a->u_max[i] = -INFINITY;
+    }}
+}}
+
+/* lane l of row = [f(q) - x_d; u; q; z] of sample k at time t */
+LANES_FN inline void run_reduce(run_t* a, const vd* row, int l, casadi_real t, long k)
+{{
+    const int after = t >= a->settle;
+    int i, inside = 1, saturated = 0, outside = 0;
+    for (i = 0; i < N; ++i) {{
+        const casadi_real e = fabs(row[i][l]), u = row[N + i][l], q = row[2 * N + i][l];
+        const casadi_real z = fabs(row[3 * N + i][l]);
+        a->sum_sq[i] += row[i][l] * row[i][l];
+        inside &= e < a->band[i];
+        if (after) {{
+            a->max_e[i] = e > a->max_e[i] ? e : a->max_e[i];
+            a->max_z[i] = z > a->max_z[i] ? z : a->max_z[i];
+        }}
+        if (k > 0) a->tv[i] += fabs(u - a->u_prev[i]);
+        a->u_prev[i] = u;
+        a->u_min[i] = u < a->u_min[i] ? u : a->u_min[i];
+        a->u_max[i] = u > a->u_max[i] ? u : a->u_max[i];
+        saturated += fabs(u) > a->limit[i];
+        outside |= !(q >= a->lower[i] && q <= a->upper[i]);
+    }}
+    a->o[3 + 5 * N] += saturated;
+    if (outside) a->o[4 + 5 * N] = 0.0;
+    a->o[5 + 6 * N] += after;
+    a->o[2 + 2 * N] += inside;
+}}
 
 /* runs runs of count samples at times t; X0: runs x NX, P: runs x NP, S: runs x NS
-   (settings), out: runs x NO (reduced metrics, layout REDUCED of batch.py). */
-void {name}_batch(long runs, long count, const casadi_real* t, const casadi_real* X0,
-                  const casadi_real* P, const casadi_real* S, casadi_real* out)
+   (settings), out: runs x NO (reduced metrics). Runs go LANES at a time, one per lane of
+   the vectors X, P and row. A lane whose run has stopped (or that has no run) takes a
+   copy of a live lane's X and P, and its numbers are not used. */
+LANES_FN void batch(long runs, long count, const casadi_real* t, const casadi_real* X0,
+                    const casadi_real* P, const casadi_real* S, casadi_real* out)
 {{
-    casadi_real X[NX], X_next[NX], row[4 * N], u_prev[N];
-    casadi_real w[{nw}];
-    casadi_int iw[{niw}];
-    const casadi_real* arg[{narg}];
-    casadi_real* res[{nres}];
-    long r, k;
-    int i;
-    for (r = 0; r < runs; ++r) {{
-        const casadi_real* s = S + r * NS;
-        const casadi_real settle = s[0];
-        const casadi_real* band = s + 1;
-        const casadi_real* lower = s + 1 + N;
-        const casadi_real* upper = s + 1 + 2 * N;
-        const casadi_real* limit = s + 1 + 3 * N;
-        casadi_real* o = out + r * NO;
-        casadi_real* max_e = o + 2;
-        casadi_real* sum_sq = o + 2 + N;
-        casadi_real* tv = o + 3 + 2 * N;
-        casadi_real* u_min = o + 3 + 3 * N;
-        casadi_real* u_max = o + 3 + 4 * N;
-        casadi_real* max_z = o + 5 + 5 * N;
-        memset(o, 0, sizeof(casadi_real) * NO);
-        o[1] = -1.0;
-        o[4 + 5 * N] = 1.0;
-        for (i = 0; i < N; ++i) {{
-            u_min[i] = INFINITY;
-            u_max[i] = -INFINITY;
+    vd X[2][NX], Pv[NP], row[NROW], tv = LANES_ZERO;
+    const vd* arg[3];
+    vd* res[2];
+    casadi_real spare[NO];
+    run_t run[LANES];
+    lanes_trig trig;
+    long g, k;
+    int j, l;
+    lanes_trig_init(&trig);
+    arg[1] = &tv;
+    arg[2] = Pv;
+    res[1] = row;
+    for (g = 0; g < runs; g += LANES) {{
+        int live[LANES], alive = 0;
+        for (l = 0; l < LANES; ++l) {{
+            const long r = g + l < runs ? g + l : g;
+            live[l] = g + l < runs;
+            alive += live[l];
+            run_start(&run[l], S + r * NS, live[l] ? out + r * NO : spare);
+            for (j = 0; j < NX; ++j) X[0][j][l] = X0[r * NX + j];
+            for (j = 0; j < NP; ++j) Pv[j][l] = P[r * NP + j];
         }}
-        memcpy(X, X0 + r * NX, sizeof X);
-        for (k = 0; k < count; ++k) {{
-            int status, inside = 1, finite = 1;
-            arg[0] = X;
-            arg[1] = t + k;
-            arg[2] = P + r * NP;
-            res[0] = X_next;
-            res[1] = row;
-            status = {name}(arg, res, iw, w, 0);
-            if (status != 0) {{
-                o[0] = 2.0;
-                o[1] = (casadi_real)k;
-                break;
-            }}
-            for (i = 0; i < 4 * N; ++i) finite = finite && isfinite(row[i]);
-            for (i = 0; i < NX; ++i) finite = finite && isfinite(X_next[i]);
-            if (!finite) {{
-                o[0] = 1.0;
-                o[1] = (casadi_real)k;
-                break;
-            }}
-            for (i = 0; i < N; ++i) {{
-                const casadi_real e = row[i], u = row[N + i], q = row[2 * N + i];
-                const casadi_real z = row[3 * N + i];
-                sum_sq[i] += e * e;
-                if (!(fabs(e) < band[i])) inside = 0;
-                if (t[k] >= settle) {{
-                    if (fabs(e) > max_e[i]) max_e[i] = fabs(e);
-                    if (fabs(z) > max_z[i]) max_z[i] = fabs(z);
+        for (k = 0; k < count && alive; ++k) {{
+            const int cur = (int)(k & 1);
+            int flags;
+            for (l = 0; l < LANES; ++l) tv[l] = t[k];
+            arg[0] = X[cur];
+            res[0] = X[cur ^ 1];
+            flags = sample_lanes(arg, res, &trig);
+            for (l = 0; l < LANES; ++l) {{
+                if (!live[l]) continue;
+                if (flags & (1 << LANES | 1 << l)) {{
+                    run[l].o[0] = flags & 1 << LANES ? 2.0 : 1.0;
+                    run[l].o[1] = (casadi_real)k;
+                    live[l] = 0;
+                    --alive;
+                    continue;
                 }}
-                if (k > 0) tv[i] += fabs(u - u_prev[i]);
-                u_prev[i] = u;
-                if (u < u_min[i]) u_min[i] = u;
-                if (u > u_max[i]) u_max[i] = u;
-                if (fabs(u) > limit[i]) o[3 + 5 * N] += 1.0;
-                if (!(q >= lower[i] && q <= upper[i])) o[4 + 5 * N] = 0.0;
+                run_reduce(&run[l], row, l, t[k], k);
             }}
-            if (t[k] >= settle) o[5 + 6 * N] += 1.0;
-            o[2 + 2 * N] += inside;
-            memcpy(X, X_next, sizeof X);
+            if (flags && alive) {{  /* stopped lanes follow a live one from here */
+                int source = 0;
+                while (!live[source]) ++source;
+                for (l = 0; l < LANES; ++l) {{
+                    if (live[l]) continue;
+                    for (j = 0; j < NX; ++j) X[cur ^ 1][j][l] = X[cur ^ 1][j][source];
+                    for (j = 0; j < NP; ++j) Pv[j][l] = Pv[j][source];
+                }}
+            }}
         }}
     }}
 }}
+{entry}
 """
+
+_SIGNATURE = ("(long runs, long count, const double* t, const double* X0, const double* P, "
+              "const double* S, double* out)")
+_ARGUMENTS = "(runs, count, t, X0, P, S, out)"
+_UNUSED = "    (void)runs; (void)count; (void)t; (void)X0; (void)P; (void)S; (void)out;\n"
+
+# The entry of a unit compiled for a CPU feature: 1 when the runs were done, 0 (nothing
+# done) where the CPU lacks the feature or the unit is not compiled (not x86-64 with GCC
+# or Clang).
+_FEATURE_ENTRY_C = f"""
+int {{name}}_batch_{{variant}}{_SIGNATURE}
+{{{{
+    if (!__builtin_cpu_supports("{{feature}}")) return 0;
+    batch{_ARGUMENTS};
+    return 1;
+}}}}
+#else
+int {{name}}_batch_{{variant}}{_SIGNATURE}
+{{{{
+{_UNUSED}    return 0;
+}}}}
+#endif
+"""
+_STUB_C = f"""
+int {{name}}_batch_{{variant}}{_SIGNATURE}
+{{{{
+{_UNUSED}    return 0;
+}}}}
+"""
+# Lanes per unit: the generic unit (SSE2 on x86-64, or any other CPU) has two doubles to
+# a vector register, AVX2 four, AVX-512 eight. The feature units have the target
+# attribute of their feature: wider registers and three-operand instructions, no FMA
+# (and FP_CONTRACT off), so the same IEEE operations as the generic unit.
+FEATURE_UNITS = (("avx512", "avx512f", 8), ("avx2", "avx2", 4))  # variant, feature, lanes
+GENERIC_LANES = 2
+_GUARD = ("#if defined(__x86_64__) && defined(__GNUC__)\n"
+          '#define LANES_FN static __attribute__((unused, target("{feature}")))\n')
+
+
+def _generic_entry(name: str) -> str:
+    """The generic unit's entries: its own, and the dispatcher (the widest unit the CPU
+    runs, else this one)."""
+    declarations = "".join(f"int {name}_batch_{v}{_SIGNATURE};\n" for v, _, _ in FEATURE_UNITS)
+    tries = " && ".join(f"!{name}_batch_{v}{_ARGUMENTS}" for v, _, _ in FEATURE_UNITS)
+    return (f"\n{declarations}\nint {name}_batch_generic{_SIGNATURE}\n{{\n"
+            f"    batch{_ARGUMENTS};\n    return 1;\n}}\n\n"
+            f"void {name}_batch{_SIGNATURE}\n{{\n    if ({tries}) batch{_ARGUMENTS};\n}}\n")
+
+
+def batch_sources(fn, sizes: dict, vectorize: bool = True) -> tuple[dict[str, str], bool]:
+    """The C units of the batch loop around ``fn`` (the sample function), by file name,
+    and whether they use the vector C of runtime/lanes.py (else `LaneError` or not
+    ``vectorize``: CasADi's scalar C, one run at a time, and no feature units)."""
+    name = fn.name()
+
+    def unit(variant: str, lanes: int, sample: str, guard: str, entry: str) -> str:
+        return _UNIT_C.format(name=name, variant=variant, guard=guard, prelude=prelude(lanes),
+                              sample=sample, entry=entry, **sizes)
+
+    generic_guard = "#define LANES_FN static __attribute__((unused))\n"
+    if vectorize:
+        try:
+            units = {f"{name}_batch.c": unit(
+                "generic", GENERIC_LANES, lanes_function(fn, "sample_lanes", GENERIC_LANES),
+                generic_guard, _generic_entry(name))}
+            for variant, feature, lanes in FEATURE_UNITS:
+                units[f"{name}_batch_{variant}.c"] = unit(
+                    variant, lanes, lanes_function(fn, "sample_lanes", lanes),
+                    _GUARD.format(feature=feature),
+                    _FEATURE_ENTRY_C.format(name=name, variant=variant, feature=feature))
+            return units, True
+        except LaneError as exc:
+            notice(f"batch loop: {exc}; calling CasADi's scalar C instead")
+    scalar = _SCALAR_LANES_C.format(name=name, nw=max(fn.sz_w(), 1), niw=max(fn.sz_iw(), 1))
+    stubs = "".join(_STUB_C.format(name=name, variant=v) for v, _, _ in FEATURE_UNITS)
+    return {f"{name}_batch.c": unit("generic", 1, scalar, generic_guard,
+                                    stubs + _generic_entry(name))}, False
 
 
 class BatchLoop:
@@ -258,7 +420,7 @@ class BatchLoop:
     call."""
 
     def __init__(self, robot, dt: float, substeps: int = 1, quantize: bool = True,
-                 payload: bool = True):
+                 payload: bool = True, vectorize: bool = True):
         if compiler() is None:
             raise ArtifactError("the batch closed loop needs a C compiler (set $CC)")
         self.robot = robot
@@ -275,20 +437,33 @@ class BatchLoop:
         self.n_out = sum(size for _, size in self.reduced.values())
         self.n_settings = sum(size for _, size in self.settings.values())
         name = fn.name()
-        source = _BATCH_C.format(name=name, n=n, nx=self.state_size, np=self.layout.size,
-                                 ns=self.n_settings, no=self.n_out, nw=max(fn.sz_w(), 1),
-                                 niw=max(fn.sz_iw(), 1), narg=fn.sz_arg(), nres=fn.sz_res())
-        self.compiled = CompiledCasadi(fn, f"{robot.name}_batch", {f"{name}_batch.c": source})
-        self._batch = getattr(self.compiled.library, f"{name}_batch")
-        self._batch.argtypes = (ctypes.c_long, ctypes.c_long) + (ctypes.c_void_p,) * 5
-        self._batch.restype = None
+        sources, self.vectorized = batch_sources(
+            fn, dict(n=n, nx=self.state_size, np=self.layout.size, ns=self.n_settings,
+                     no=self.n_out), vectorize)
+        self.compiled = CompiledCasadi(fn, f"{robot.name}_batch", sources)
+        self._entries = {}
+        for variant in ("auto", "generic") + tuple(v for v, _, _ in FEATURE_UNITS):
+            entry = getattr(self.compiled.library,
+                            f"{name}_batch" + ("" if variant == "auto" else f"_{variant}"))
+            entry.argtypes = (ctypes.c_long, ctypes.c_long) + (ctypes.c_void_p,) * 5
+            entry.restype = None if variant == "auto" else ctypes.c_int
+            self._entries[variant] = entry
+        # the unit "auto" runs: a feature unit reports, on no runs, whether it can run
+        self.unit = "scalar" if not self.vectorized else next(
+            (v for v, _, _ in FEATURE_UNITS
+             if self._entries[v](0, 0, None, None, None, None, None)), "generic")
 
     def pack_settings(self, settle_time: float, band, lower, upper, voltage_limit):
         return np.concatenate([[settle_time], band, lower, upper, voltage_limit]).astype(float)
 
     def run(self, X0: np.ndarray, times: np.ndarray, P: np.ndarray, S: np.ndarray,
-            threads: int = 1) -> np.ndarray:
-        """Reduced metrics (runs, `n_out`) of runs X0[r], P[r], S[r] over ``times``."""
+            threads: int = 1, variant: str = "auto") -> np.ndarray:
+        """Reduced metrics (runs, `n_out`) of runs X0[r], P[r], S[r] over ``times``.
+
+        ``threads`` take groups of `GROUP` runs in turn until none is left (runs cost
+        different times: a run whose joints stick a lot finds more sin/cos in its table).
+        ``variant``: "auto" (the widest unit the CPU runs: `unit`), or one unit,
+        "generic", "avx2" or "avx512" (tests; an `ArtifactError` where it cannot run)."""
         X0, P, S = (np.ascontiguousarray(np.atleast_2d(a), dtype=float) for a in (X0, P, S))
         times = np.ascontiguousarray(times, dtype=float)
         runs = X0.shape[0]
@@ -297,20 +472,35 @@ class BatchLoop:
             raise ValueError(f"batch: X0 {X0.shape}, P {P.shape}, S {S.shape}; expected "
                              f"({runs}, {self.state_size}), ({runs}, {self.layout.size}), "
                              f"({runs}, {self.n_settings})")
+        if variant not in self._entries:
+            raise ValueError(f"batch variant must be one of {', '.join(self._entries)}, "
+                             f"got {variant!r}")
+        entry = self._entries[variant]
         out = np.empty((runs, self.n_out))
-        threads = max(1, min(int(threads), runs))
-        bounds = np.linspace(0, runs, threads + 1).astype(int)
+        if runs == 0:
+            return out
 
         def chunk(lo: int, hi: int) -> None:
-            if hi > lo:
-                self._batch(hi - lo, times.size, times.ctypes.data, X0[lo].ctypes.data,
-                            P[lo].ctypes.data, S[lo].ctypes.data, out[lo].ctypes.data)
+            done = entry(hi - lo, times.size, times.ctypes.data, X0[lo].ctypes.data,
+                         P[lo].ctypes.data, S[lo].ctypes.data, out[lo].ctypes.data)
+            if done == 0:
+                raise ArtifactError(f"batch: no {variant} unit here (a CPU without it, not "
+                                    f"x86-64 with GCC or Clang, or the scalar loop)")
 
+        groups = range(0, runs, GROUP)
+        threads = max(1, min(int(threads), len(groups)))
         if threads == 1:
             chunk(0, runs)
-        else:
-            with ThreadPoolExecutor(threads) as pool:
-                list(pool.map(chunk, bounds[:-1], bounds[1:]))
+            return out
+        turns = iter(groups)  # next() of a range iterator is atomic under the GIL
+
+        def worker() -> None:
+            for lo in turns:
+                chunk(lo, min(lo + GROUP, runs))
+
+        with ThreadPoolExecutor(threads) as pool:
+            for future in [pool.submit(worker) for _ in range(threads)]:
+                future.result()
         return out
 
     def unpack(self, row: np.ndarray, duration: float, count: int,
@@ -352,10 +542,11 @@ _LOCK = threading.Lock()
 
 
 def batch_loop(robot, dt: float, substeps: int = 1, quantize: bool = True,
-               payload: bool = True) -> BatchLoop:
+               payload: bool = True, vectorize: bool = True) -> BatchLoop:
     """`BatchLoop`, built once per process for a structure (the library cached by content)."""
-    key = (robot.artifacts.content, float(dt), int(substeps), bool(quantize), bool(payload))
+    key = (robot.artifacts.content, float(dt), int(substeps), bool(quantize), bool(payload),
+           bool(vectorize))
     with _LOCK:
         if key not in _LOOPS:
-            _LOOPS[key] = BatchLoop(robot, dt, substeps, quantize, payload)
+            _LOOPS[key] = BatchLoop(robot, dt, substeps, quantize, payload, vectorize)
         return _LOOPS[key]
