@@ -31,6 +31,34 @@ def test_pareto_front_against_brute_force():
     assert {3, 7} <= front or not ({3, 7} & front)
 
 
+def test_a_mostly_infeasible_generation_shrinks_the_step_and_restarts_from_the_best():
+    import argparse
+
+    import cma
+
+    from cso_codegen.studies.tune import MAX_RESTARTS, _maybe_restart, shrunk_step
+
+    assert shrunk_step([True] * 3 + [False] * 11, 0.4, 0) == pytest.approx(0.2)  # 3 < 14/4
+    assert shrunk_step([True] * 4 + [False] * 10, 0.4, 0) is None  # 4 >= 14/4: carry on
+    assert shrunk_step([False] * 14, 0.1, MAX_RESTARTS) is None  # restarts used up
+    assert shrunk_step([False] * 14, 0.1, MAX_RESTARTS - 1) == pytest.approx(0.05)
+    with pytest.raises(ValueError, match="empty"):
+        shrunk_step([], 0.4, 0)
+    args = argparse.Namespace(seed=3, popsize=6)
+    es = cma.CMAEvolutionStrategy(np.zeros(4), 0.4, {"seed": 3, "verbose": -9})
+    theta = [0.1, -0.2, 0.3, 0.0]
+    state = {"evaluations": [{"index": 0, "theta": [0.0] * 4, "J": 5.0},
+                             {"index": 1, "theta": theta, "J": 2.0},
+                             {"index": 2, "theta": [1.0] * 4, "J": 1003.0}]}
+    assert _maybe_restart(cma, es, args, state, [True] * 2 + [False] * 4, print) is es
+    again = _maybe_restart(cma, es, args, state, [True] + [False] * 5, print)
+    assert again is not es and again.sigma == pytest.approx(0.5 * es.sigma)
+    np.testing.assert_allclose(again.mean, theta)  # from the best set, not the last
+    assert again.popsize == 6 and len(again.ask()) == 6
+    assert state["restarts"] == [{"evaluations": 3, "from_index": 1, "feasible": 1,
+                                  "population": 6, "sigma": pytest.approx(0.2)}]
+
+
 def _run_metrics(error, share=0.99, tv=(1.0, 2.0), saturation=0, ok=True):
     if not ok:
         return {"ok": False, "reason": "non-finite value at sample 7 (t = 0.007 s)"}
@@ -76,12 +104,12 @@ def test_model_based_first_guess_against_pinocchio(descriptions):
     q_c = np.asarray(experiment.joint_guess)
     H = Reference.from_description(descriptions["rrp_arm"], from_urdf=False).inertia(q_c)
     tpv = np.array([j.torque_per_volt for j in descriptions["rrp_arm"].joints])
-    np.testing.assert_allclose(gains.Kp, 100.0 * np.diag(H) / tpv, rtol=1e-9)
-    # the default pose is inside the middle half of every joint range
+    np.testing.assert_allclose(gains.Kp, 100.0 * np.diag(H) / tpv, rtol=5e-4)  # 4 digits
+    # the default pose is inside the middle 60 % of every joint range
     lower, upper = (np.array([j[k] for j in robot.manifest["plant"]["joints"]])
                     for k in ("lower", "upper"))
-    assert np.all(q_c >= lower + 0.25 * (upper - lower) - 1e-12)
-    assert np.all(q_c <= upper - 0.25 * (upper - lower) + 1e-12)
+    assert np.all(q_c >= lower + 0.2 * (upper - lower) - 1e-12)
+    assert np.all(q_c <= upper - 0.2 * (upper - lower) + 1e-12)
 
 
 @pytest.fixture(scope="module")

@@ -1,11 +1,11 @@
 """What a study runs: the experiment, its trajectories, the scenarios and the first guess.
 
 **Experiment.** An experiment file if one is given. The paper's robot uses the shipped
-paper experiment. Any other robot gets `default_experiment`: a well-conditioned pose
-inside the middle half of every joint range where gravity takes at most 30 % of any
-joint's torque at full voltage (the best conditioned of 256 seeded draws), and a quintic
-x_d(t) to f(q_c + δ), with δ_j = 12 % of joint j's range (at most 0.35). The arm starts
-2 mm / 0.5° off x_d(0), as in the paper. Duration 8 s, t_f = 6 s, 1 kHz.
+paper experiment. Any other robot gets the default experiment of
+`runtime.default_experiment` (the one `experiment init` writes and `simulate --robot`
+runs, so tuned gains are scored on the run a user sees): a well-conditioned start inside
+the joint limits, a 3 s quintic move of 10 % of each joint's range, held 1 s, at 1 kHz,
+from x(0) = x_d(0); errors count after 1 s.
 
 **Trajectories.** From the experiment's x_d (start s, displacement Δ, duration t_f):
 A = the experiment's own; B = s → s − 0.8 Δ in 0.6 t_f; C = s → s + Δ ∘ (0.7, −0.5, 0.6,
@@ -18,48 +18,45 @@ resolution ×2; sample period ×2. The payload defaults to 30 % of the link mass
 the model carries as parameters (θ entries m_i). On the paper's arm that is 1.03 kg.
 
 **First guess** (`seed_gains`). It is the experiment's gain file when it fits the robot
-(the paper's gains on the paper's arm). Otherwise it is built from the model: the only
-place a model enters a study, never the controller. K_p,i = ω H_ii(q_c) / tpv_i, where
-H_ii is the inertia joint i sees at q_c, tpv_i its torque per volt, and ω = 100 rad/s
+(the paper's gains on the paper's arm). Otherwise it is the default experiment's starting
+rule (`runtime.default_experiment.starting_gains`), built from the model: the only
+place a model enters a study, never the controller. K_p,i = κ H_ii(q_c) / tpv_i, where
+H_ii is the inertia joint i sees at q_c, tpv_i its torque per volt, and κ = 100 rad/s
 (the paper's gains give 80 rad/s on the shoulder of its arm). u = K_p J⁻¹ s_o is then a
-velocity loop of bandwidth about ω on each joint. The task-space gains start at the
-paper's values: Λ_x = Λ_z = 25, K_β = 10, K_γ = 0.08, k_d = 30, k = 0.01.
+velocity loop of bandwidth about κ on each joint. The task-space gains start at the
+paper's averages: Λ_x = Λ_z = 24, K_β = 10, K_γ = 0.08, k_d = 30, k = 0.01.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from ..runtime.default_experiment import (
+    KAPPA,
+    SAMPLE_PERIOD,
+    DefaultExperimentError,
+    build_default_experiment,
+    starting_gains,
+)
 from ..runtime.experiment import (
     Experiment,
     ExperimentError,
     load_experiment,
     paper_experiment,
-    task_angle_mask,
 )
 from ..runtime.gains import PAPER_GAINS, Gains, GainsError, load_gains
 from ..runtime.scenarios import Scenario
 from ..runtime.trajectory import QuinticTrajectory
 
 PAPER_ROBOT = "a465_planar"
-SEED_BANDWIDTH = 100.0  # rad/s, the first guess's joint velocity-loop bandwidth
 PAYLOAD_SHARE = 0.3
-GRAVITY_SHARE = 0.3  # of a joint's torque at full voltage, at the default pose
+DEFAULT_SETTLE_TIME = 1.0  # s, as `experiment init` writes it
 TRAJECTORY_B = (-0.8, 0.6)  # displacement factor, duration factor
 TRAJECTORY_C_PATTERN = (0.7, -0.5, 0.6, -0.5)
 TRAJECTORY_C_DURATION = 0.8
-
-
-def _column(robot, key: str) -> np.ndarray:
-    return np.array([float(j[key]) for j in robot.manifest["plant"]["joints"]])
-
-
-def _wrap(a):
-    return (np.asarray(a) + math.pi) % (2 * math.pi) - math.pi
 
 
 def _passes_preflight(robot, trajectory: QuinticTrajectory, guess, threshold=0.05) -> bool:
@@ -82,29 +79,19 @@ def _shrunk(robot, start, delta, t_final, guess) -> QuinticTrajectory:
                           f"passes the singularity pre-flight")
 
 
-def default_experiment(robot, gains_file: Path | None = None) -> Experiment:
-    """An experiment for a robot without one (module docstring)."""
-    lower, upper = _column(robot, "lower"), _column(robot, "upper")
-    span = upper - lower
-    rng = np.random.default_rng(0)
-    candidates = lower + span * rng.uniform(0.25, 0.75, (256, robot.dof))
-    conditioning = robot.conditioning.batch(candidates)[:, 0]
-    capacity = _column(robot, "torque_per_volt") * _column(robot, "voltage_limit")
-    load = np.max(np.abs(robot.gravity.batch(candidates)) / capacity, axis=1)
-    # Where gravity takes at most GRAVITY_SHARE of any joint's torque; else the least loaded.
-    score = np.where(load <= GRAVITY_SHARE, conditioning, -load)
-    q_c = candidates[int(np.argmax(score))]
-    mask = task_angle_mask(robot.manifest)
-    start = robot.fk(q_c)
-    signs = np.array([1.0 if i % 2 == 0 else -1.0 for i in range(robot.dof)])
-    goal = robot.fk(q_c + signs * np.minimum(0.12 * span, 0.35))
-    delta = np.where(mask, _wrap(goal - start), goal - start)
-    trajectory = _shrunk(robot, start, delta, 6.0, q_c)
-    offset = np.where(mask, -math.radians(0.5), 2e-3 * signs)
-    return Experiment(robot=robot.name, gains_file=gains_file or PAPER_GAINS, duration=8.0,
-                      sample_period=1e-3, observer_start="desired",
-                      initial_pose=tuple(start + offset), joint_guess=tuple(q_c),
-                      trajectory=trajectory, source=f"<default experiment of {robot.name}>")
+def default_experiment(robot) -> Experiment:
+    """The default experiment of `runtime.default_experiment` (the one `experiment init`
+    writes and `simulate --robot` runs), as an `Experiment`."""
+    try:
+        default = build_default_experiment(robot)
+    except DefaultExperimentError as exc:
+        raise ExperimentError(str(exc)) from None
+    return Experiment(robot=robot.name, gains_file=PAPER_GAINS, duration=default.duration,
+                      sample_period=SAMPLE_PERIOD, observer_start="desired",
+                      initial_pose=default.trajectory.start,
+                      joint_guess=tuple(float(v) for v in default.q_start),
+                      trajectory=default.trajectory, settle_time=DEFAULT_SETTLE_TIME,
+                      source=f"<default experiment of {robot.name}>")
 
 
 def study_experiment(robot, experiment_file: Path | None) -> Experiment:
@@ -173,13 +160,8 @@ def seed_gains(robot, experiment: Experiment) -> tuple[Gains, str]:
         except GainsError:
             pass
     q_c = np.asarray(experiment.joint_guess)
-    H = np.diag(robot.inertia(q_c))
-    Kp = SEED_BANDWIDTH * H / _column(robot, "torque_per_volt")
-    n = robot.dof
-    gains = Gains(Kp=tuple(Kp), Lambda_x=(25.0,) * n, Lambda_z=(25.0,) * n,
-                  K_beta=(10.0,) * n, K_gamma=(0.08,) * n, k_d=30.0, k=0.01,
-                  source="<model-based first guess>")
-    return gains, (f"model-based: K_p,i = {SEED_BANDWIDTH:g} rad/s * H_ii(q_c) / "
+    gains = Gains(**starting_gains(robot, q_c), source="<model-based first guess>")
+    return gains, (f"model-based: K_p,i = {KAPPA:g} rad/s * H_ii(q_c) / "
                    f"torque_per_volt_i at q_c = {np.round(q_c, 4).tolist()}")
 
 

@@ -12,6 +12,11 @@ friction ×0.5 and ×2; encoder resolution ×2; sample period ×2. One generatio
 population × every scenario) is one call to the engine: local threads, or Dask with
 ``--dask`` / ``--scheduler``.
 
+The step starts at ``--sigma`` (0.4 in log-gain). A generation with fewer than a
+quarter of its sets feasible restarts CMA-ES from the best set so far with half the
+step (`shrunk_step`, at most 4 times), so a robot whose feasible region is narrower than
+the first step still gets tuned without a hand-set ``--sigma``.
+
 Writes into ``--out``:
 - ``gains.toml``: the best feasible gains (`simulate --gains` reads them);
 - ``experiment.toml`` (a robot without an experiment file: the default experiment) and
@@ -50,6 +55,9 @@ from .objective import Weights, objective, pareto_front, scenario_terms
 EXIT_BAD_INPUT = 2
 BOUND = 3.0
 EPS_START = 1e-3
+SHRINK_BELOW = 0.25  # feasible share of a generation under which the step is shrunk
+SHRINK_FACTOR = 0.5
+MAX_RESTARTS = 4  # 0.4 -> 0.025 at most
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -301,14 +309,11 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
         evaluator.tv_ref = np.maximum(
             np.asarray(nominal["input"]["total_variation_per_second"]), 1e-9)
         score, terms = evaluator.score(seed_runs)
-        options = {"bounds": [-BOUND, BOUND], "seed": args.seed, "verbose": -9}
-        if args.popsize:
-            options["popsize"] = args.popsize
-        es = cma.CMAEvolutionStrategy(np.zeros(space.dim), args.sigma, options)
+        es = cma.CMAEvolutionStrategy(np.zeros(space.dim), args.sigma, _cma_options(args, 0))
         state = {"config": config, "tv_ref": evaluator.tv_ref.tolist(), "es": None,
                  "evaluations": [_record(0, np.zeros(space.dim), space.base, score, terms,
                                          seed_runs, scenarios)],
-                 "generations": []}
+                 "generations": [], "restarts": []}
     else:
         es = pickle.loads(state["es"])
         evaluator.tv_ref = np.asarray(state["tv_ref"])
@@ -331,8 +336,11 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
             scores.append(score["J"])
         es.tell(thetas, scores)
         best = min(e["J"] for e in evaluations)
+        generation = evaluations[-len(thetas):]
         state["generations"].append({"evaluations": len(evaluations), "best": best,
-                                     "median": float(np.median(scores))})
+                                     "median": float(np.median(scores)), "sigma": float(es.sigma),
+                                     "feasible": sum(e["feasible"] for e in generation)})
+        es = _maybe_restart(cma, es, args, state, [e["feasible"] for e in generation], say)
         state["es"] = es.pickle_dumps()
         state_file = out / "state.pkl"
         state_file.with_suffix(".tmp").write_bytes(pickle.dumps(state))
@@ -347,6 +355,45 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
         (out / "state.pkl").write_bytes(pickle.dumps(state))
     return _report(args, say, robot, experiment, payload, paths, scenarios, seed_source,
                    space, evaluator, state, out, mask)
+
+
+def _cma_options(args, restarts: int) -> dict:
+    options = {"bounds": [-BOUND, BOUND], "seed": args.seed + restarts, "verbose": -9}
+    if args.popsize:
+        options["popsize"] = args.popsize
+    return options
+
+
+def shrunk_step(feasible: list[bool], sigma: float, restarts: int) -> float | None:
+    """The step of a restart after a generation, or None to carry on.
+
+    A generation with fewer than ``SHRINK_BELOW`` of its gain sets feasible was stepping
+    out of the feasible region (too large a step for this robot: on a UR5, 0.4 put most
+    sets over the input-variation cap or into saturation). Then CMA-ES restarts from the
+    best set so far with the step times ``SHRINK_FACTOR``, at most ``MAX_RESTARTS``
+    times; otherwise CMA-ES's own step control carries on.
+    """
+    if not feasible:
+        raise ValueError("shrunk_step: an empty generation")
+    if restarts >= MAX_RESTARTS or sum(feasible) >= SHRINK_BELOW * len(feasible):
+        return None
+    return sigma * SHRINK_FACTOR
+
+
+def _maybe_restart(cma, es, args, state, feasible: list[bool], say):
+    """`shrunk_step`'s rule applied: a new CMA-ES at the best θ so far, or ``es``."""
+    restarts = state.setdefault("restarts", [])
+    step = shrunk_step(feasible, es.sigma, len(restarts))
+    if step is None:
+        return es
+    best = min(state["evaluations"], key=lambda e: e["J"])
+    restarts.append({"evaluations": len(state["evaluations"]), "from_index": best["index"],
+                     "feasible": sum(feasible), "population": len(feasible),
+                     "sigma": step})
+    say(f"{sum(feasible)} of {len(feasible)} gain sets feasible: restart from evaluation "
+        f"{best['index']} with step {step:.3g} (was {es.sigma:.3g})")
+    return cma.CMAEvolutionStrategy(np.asarray(best["theta"]), step,
+                                    _cma_options(args, len(restarts)))
 
 
 def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source, space,
@@ -393,7 +440,7 @@ def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source
         "scenarios": [repr(s) for s in scenarios],
         "trajectories": {k: repr(v) for k, v in paths.items()},
         "best_index": best["index"], "pareto_indices": [feasible[i]["index"] for i in front],
-        "generations": state["generations"],
+        "generations": state["generations"], "restarts": state.get("restarts", []),
         "validation": summary,
         "evaluations": evaluations,
     }
