@@ -59,6 +59,52 @@ def test_a_mostly_infeasible_generation_shrinks_the_step_and_restarts_from_the_b
                                   "population": 6, "sigma": pytest.approx(0.2)}]
 
 
+def test_goal_verdict_is_the_worst_held_out_plant():
+    from cso_codegen.studies.tune import goal_verdict
+
+    def row(error, share=0.97, saturation=0):
+        return {"max_error_after_settle_mm_deg": error, "share_inside_band": share,
+                "saturation_count": saturation}
+
+    band = [1.0, 0.5]
+    rows = {"payload_0_friction_x1": row([5.0, 5.0]),  # not held out: ignored
+            "holdout_C_payload_0_friction_x0.7": row([0.9, 0.1]),
+            "holdout_C_payload_2_friction_x1.3": row([0.2, 0.45], share=0.9)}
+    verdict = goal_verdict(rows, band)
+    assert verdict["met"] and verdict["plants"] == 2
+    assert verdict["worst_error_mm_deg"] == [0.9, 0.45]
+    assert verdict["least_share_inside_band"] == 0.9
+    rows["holdout_C_payload_2_friction_x1"] = row([1.01, 0.1])  # just outside 1 mm
+    assert not goal_verdict(rows, band)["met"]
+    rows["holdout_C_payload_2_friction_x1"] = row([0.5, 0.1], saturation=1)
+    assert not goal_verdict(rows, band)["met"]
+    rows["holdout_C_payload_2_friction_x1"] = {"failed": "non-finite"}
+    assert goal_verdict(rows, band) == {"met": False,
+                                        "failed": ["holdout_C_payload_2_friction_x1"]}
+
+
+def test_payload_gravity_of_a_robot_derived_from_a_spec_outside_the_shipped_folder(tmp_path):
+    """The direction comes from the wrapper beside the artifacts (a Panda TOML derived from
+    tests/data/urdf has no file in derive/robots); a shipped robot keeps its own."""
+    from types import SimpleNamespace
+
+    from cso_codegen.runtime.loader import load_robot
+    from cso_codegen.runtime.scenarios import gravity_vector
+
+    shipped = load_robot("two_link_planar", backend="serialized")
+    np.testing.assert_array_equal(gravity_vector(shipped), [0.0, -9.81])
+    manifest = json.loads(json.dumps(shipped.manifest))
+    manifest["description"]["file"] = "not_shipped_arm.toml"
+    (tmp_path / "not_shipped_arm_urdf.toml").write_text(
+        '[robot]\nname = "not_shipped_arm"\ngravity_direction = [1, 0, 0]\n')
+    other = SimpleNamespace(name="not_shipped_arm", manifest=manifest,
+                            artifacts=SimpleNamespace(folder=tmp_path))
+    np.testing.assert_array_equal(gravity_vector(other), [9.81, 0.0])
+    (tmp_path / "not_shipped_arm_urdf.toml").unlink()
+    with pytest.raises(Exception, match="no gravity direction"):
+        gravity_vector(other)
+
+
 def _run_metrics(error, share=0.99, tv=(1.0, 2.0), saturation=0, ok=True):
     if not ok:
         return {"ok": False, "reason": "non-finite value at sample 7 (t = 0.007 s)"}

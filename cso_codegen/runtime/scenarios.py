@@ -83,8 +83,10 @@ def gravity_vector(robot) -> np.ndarray:
 
     The manifest carries g's size but not its direction. The direction comes from the
     description file the manifest names (``gravity_direction``, a unit axis of the base
-    frame; a planar chain's positions are its first two axes). A robot read from a URDF
-    without a TOML beside it gets the URDF reader's convention, −z.
+    frame; a planar chain's positions are its first two axes): a shipped robot's in
+    derive/robots, any other's from the wrapper `python -m derive` writes beside its
+    artifacts (``<robot>_urdf.toml``, which copies ``gravity_direction``). A robot read
+    from a URDF without a TOML gets the URDF reader's convention, −z.
     """
     from .batch import position_count
 
@@ -92,7 +94,10 @@ def gravity_vector(robot) -> np.ndarray:
     size = float(robot.manifest["parameters"]["gravity"][0]["value"])
     path = DESCRIPTIONS / robot.manifest["description"]["file"]
     toml = path.with_suffix(".toml")
-    if not toml.is_file() and path.suffix == ".urdf":
+    exported = robot.artifacts.folder / f"{robot.name}_urdf.toml"
+    if not toml.is_file() and exported.is_file():
+        toml = exported
+    elif not toml.is_file() and path.suffix == ".urdf":
         return size * np.array([0.0, 0.0, -1.0])[:k]
     try:
         direction = np.array(tomllib.loads(toml.read_text())["robot"]["gravity_direction"],

@@ -23,7 +23,9 @@ Writes into ``--out``:
   ``experiment_holdout.toml`` (the held-out trajectory C), for `simulate --experiment`;
 - ``evaluations.json``: every evaluation (θ, gains, objective parts, per-scenario
   metrics), the seed, the best, and the validation of best against seed (payload ×
-  friction on the experiment's trajectory and on C);
+  friction on the experiment's trajectory, and payload 0, P/2, P × friction ×0.7, ×1,
+  ×1.3 on C), with the goal's verdict on C (`goal_verdict`: every coordinate within
+  its band after settling, no saturation);
 - ``convergence.png``, ``pareto.png``, ``tuned_vs_start.png``;
 - ``state.pkl``: the optimiser's state. ``--resume`` continues a run to a new
   ``--budget`` (evaluations in all), so a run can be resumed or extended.
@@ -46,7 +48,7 @@ import numpy as np
 from ..runtime.artifacts import ArtifactError
 from ..runtime.experiment import ExperimentError, task_angle_mask
 from ..runtime.gains import MATRIX_GAINS, Gains, GainsError
-from ..runtime.scenarios import Scenario, ScenarioError
+from ..runtime.scenarios import Scenario, ScenarioError, gravity_vector
 from ..runtime.simulate import progress_printer
 from . import plan
 from .engine import EngineError, RunSpec, Study, make_engine
@@ -58,6 +60,8 @@ EPS_START = 1e-3
 SHRINK_BELOW = 0.25  # feasible share of a generation under which the step is shrunk
 SHRINK_FACTOR = 0.5
 MAX_RESTARTS = 4  # 0.4 -> 0.025 at most
+HOLDOUT_PREFIX = "holdout_C_"
+HOLDOUT_FRICTIONS = (0.7, 1.0, 1.3)  # with payload 0, P/2, P: the goal's ±30 %
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -249,6 +253,8 @@ def main(argv: list[str] | None = None) -> int:
         experiment = plan.study_experiment(robot, args.experiment)
         payload = plan.default_payload(robot) if args.payload is None else args.payload
         Scenario(payload=payload)  # checks the value
+        if payload > 0:
+            gravity_vector(robot)  # a payload needs g's direction: before any run
         paths = plan.trajectories(robot, experiment)
         scenarios = plan.tuning_scenarios(experiment, paths, payload)
         seed, seed_source = plan.seed_gains(robot, experiment)
@@ -410,15 +416,17 @@ def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source
         f"(first guess {seed_eval['J']:.4g}), feasible: {best['feasible']}")
     # Validation: payload x friction on the experiment's trajectory and on held-out C.
     validation = (plan.robustness_grid(payload) +
-                  plan.robustness_grid(payload, frictions=(0.7, 1.0, 1.3),
-                                       payloads=(0.0, payload), trajectory=paths["C"],
-                                       prefix="holdout_C_"))
+                  plan.robustness_grid(payload, frictions=HOLDOUT_FRICTIONS,
+                                       trajectory=paths["C"], prefix=HOLDOUT_PREFIX))
     seed_runs, tuned_runs = evaluator.metrics([space.base, best_vector], validation)
     summary = {
         "start": _goal_summary({s.name: m for s, m in zip(validation, seed_runs)}, mask),
         "tuned": _goal_summary({s.name: m for s, m in zip(validation, tuned_runs)}, mask),
     }
     summary["tuned_no_worse"] = _no_worse(summary["start"], summary["tuned"])
+    band = np.where(mask, math.degrees(experiment.orientation_band),
+                    experiment.position_band * 1e3)
+    summary["goal"] = {key: goal_verdict(summary[key], band) for key in ("start", "tuned")}
     header = (f"Gains tuned by `python -m cso_codegen tune --robot {robot.name}` "
               f"(CMA-ES, {len(evaluations)} evaluations,\n{len(scenarios)} scenarios: "
               f"{', '.join(s.name for s in scenarios)}).\nFirst guess: {seed_source}.\n"
@@ -473,7 +481,31 @@ def _no_worse(start: dict, tuned: dict) -> dict[str, bool]:
     return out
 
 
+def goal_verdict(rows: dict, band) -> dict:
+    """The goal on the held-out trajectory C over payload 0…P × friction ×0.7…×1.3: every
+    coordinate's max error after settling inside its band (mm, °), no saturation.
+    Returns the verdict, the worst error per coordinate, the smallest share inside the
+    band and the saturated samples, over the ``HOLDOUT_PREFIX`` rows."""
+    held = {k: r for k, r in rows.items() if k.startswith(HOLDOUT_PREFIX)}
+    if not held:
+        raise ValueError("goal_verdict: no held-out rows")
+    if any("failed" in r or r["max_error_after_settle_mm_deg"] is None for r in held.values()):
+        return {"met": False, "failed": sorted(k for k, r in held.items() if "failed" in r)}
+    worst = np.max([r["max_error_after_settle_mm_deg"] for r in held.values()], axis=0)
+    saturation = int(sum(r["saturation_count"] for r in held.values()))
+    return {"met": bool(np.all(worst <= np.asarray(band)) and saturation == 0),
+            "worst_error_mm_deg": [float(v) for v in worst],
+            "least_share_inside_band": float(min(r["share_inside_band"] for r in held.values())),
+            "saturation_count": saturation, "plants": len(held)}
+
+
 def _print_summary(summary: dict, say) -> None:
+    for key, goal in summary["goal"].items():
+        text = ("failed: " + ", ".join(goal["failed"]) if "failed" in goal else
+                f"worst {' '.join(f'{v:.3f}' for v in goal['worst_error_mm_deg'])} mm/°, "
+                f"least {100 * goal['least_share_inside_band']:.1f}% in band, "
+                f"saturation {goal['saturation_count']}")
+        say(f"goal on held-out C ({key}): {'met' if goal['met'] else 'not met'}: {text}")
     no_worse = summary["tuned_no_worse"]
     say(f"tuned no worse than the first guess on {sum(no_worse.values())} of {len(no_worse)} "
         f"validation scenarios")
