@@ -13,6 +13,7 @@ import pytest
 
 from cso_codegen.runtime.artifacts import find_artifacts
 from cso_codegen.runtime.compiled import compiler
+from cso_codegen.runtime.trajectory import QuinticTrajectory
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
 
@@ -38,18 +39,20 @@ def test_a_mostly_infeasible_generation_shrinks_the_step_and_restarts_from_the_b
 
     from cso_codegen.studies.tune import MAX_RESTARTS, _maybe_restart, shrunk_step
 
-    assert shrunk_step([True] * 3 + [False] * 11, 0.4, 0) == pytest.approx(0.2)  # 3 < 14/4
-    assert shrunk_step([True] * 4 + [False] * 10, 0.4, 0) is None  # 4 >= 14/4: carry on
-    assert shrunk_step([False] * 14, 0.1, MAX_RESTARTS) is None  # restarts used up
-    assert shrunk_step([False] * 14, 0.1, MAX_RESTARTS - 1) == pytest.approx(0.05)
+    assert shrunk_step([True] * 3 + [False] * 11, 0.4, 0, True) == pytest.approx(0.2)
+    assert shrunk_step([True] * 4 + [False] * 10, 0.4, 0, True) is None  # 4 >= 14/4
+    assert shrunk_step([False] * 14, 0.4, 0, False) is None  # nothing feasible found yet
+    assert shrunk_step([False] * 14, 0.1, MAX_RESTARTS, True) is None  # restarts used up
+    assert shrunk_step([False] * 14, 0.1, MAX_RESTARTS - 1, True) == pytest.approx(0.05)
     with pytest.raises(ValueError, match="empty"):
-        shrunk_step([], 0.4, 0)
+        shrunk_step([], 0.4, 0, True)
     args = argparse.Namespace(seed=3, popsize=6)
     es = cma.CMAEvolutionStrategy(np.zeros(4), 0.4, {"seed": 3, "verbose": -9})
     theta = [0.1, -0.2, 0.3, 0.0]
-    state = {"evaluations": [{"index": 0, "theta": [0.0] * 4, "J": 5.0},
-                             {"index": 1, "theta": theta, "J": 2.0},
-                             {"index": 2, "theta": [1.0] * 4, "J": 1003.0}]}
+    state = {"evaluations": [{"index": 0, "theta": [0.0] * 4, "J": 5.0, "feasible": True},
+                             {"index": 1, "theta": theta, "J": 2.0, "feasible": True},
+                             {"index": 2, "theta": [1.0] * 4, "J": 1003.0,
+                              "feasible": False}]}
     assert _maybe_restart(cma, es, args, state, [True] * 2 + [False] * 4, print) is es
     again = _maybe_restart(cma, es, args, state, [True] + [False] * 5, print)
     assert again is not es and again.sigma == pytest.approx(0.5 * es.sigma)
@@ -103,6 +106,53 @@ def test_payload_gravity_of_a_robot_derived_from_a_spec_outside_the_shipped_fold
     (tmp_path / "not_shipped_arm_urdf.toml").unlink()
     with pytest.raises(Exception, match="no gravity direction"):
         gravity_vector(other)
+
+
+def test_actuator_demand_against_pinocchio_and_the_trajectories_fit_it(descriptions):
+    """max |τ|/reach along x_d: Pinocchio's RNEA (armature, a point mass on the tool frame)
+    + D q̇ + f_c sign(q̇) on the IK path, q̇ and q̈ by central differences of it."""
+    import pinocchio as pin
+
+    from cso_codegen.runtime.loader import load_robot
+    from cso_codegen.runtime.preflight import check_trajectory
+    from cso_codegen.studies import plan
+    from tests.pinocchio_reference import Reference
+
+    robot, desc = load_robot("a465"), descriptions["a465"]
+    experiment = plan.default_experiment(robot)
+    mass = 5 * plan.default_payload(robot)  # heavy, so that its terms weigh too
+    # fast, so that the velocity and acceleration terms weigh as much as gravity
+    trajectory = replace(experiment.trajectory, t_final=0.4)
+    t = np.linspace(0.0, trajectory.t_final, 3001)
+    q = check_trajectory(robot, (t, trajectory.sample(t)[0]), 0.0,
+                         q_guess=experiment.joint_guess).q
+    h = t[1] - t[0]
+    qd, qdd = np.gradient(q, h, axis=0), np.gradient(np.gradient(q, h, axis=0), h, axis=0)
+    ref = Reference.from_description(desc)
+    model = ref.model
+    tool = model.frames[ref.tool]
+    model.appendBodyToJoint(tool.parentJoint, pin.Inertia(mass, tool.placement.translation,
+                                                          np.zeros((3, 3))), pin.SE3.Identity())
+    data = model.createData()
+    D = np.array([j.viscous_friction for j in desc.joints])
+    fc = np.array([j.coulomb_friction for j in desc.joints])
+    reach = np.array([j.torque_per_volt * j.voltage_limit for j in desc.joints])
+    inner = slice(30, -30, 10)  # away from the one-sided differences at the ends
+    expected = max(np.max(np.abs(pin.rnea(model, data, a, b, c) + D * b + fc * np.sign(b))
+                          / reach) for a, b, c in zip(q[inner], qd[inner], qdd[inner]))
+    got = plan.actuator_demand(robot, trajectory, q[inner], mass, t[inner])
+    assert got == pytest.approx(expected, rel=1e-4)
+    assert plan.actuator_demand(robot, trajectory, q[inner], 0.0, t[inner]) < got
+    # B and C of the study fit ACTUATOR_SHARE; two_link's B in 0.6 t_f would not
+    two = load_robot("two_link_planar")
+    exp2, m2 = plan.default_experiment(two), plan.default_payload(two)
+    paths = plan.trajectories(two, exp2, m2)
+    for key in ("B", "C"):
+        assert plan._checked(two, paths[key], exp2.joint_guess, m2)[1] <= plan.ACTUATOR_SHARE
+    start = np.asarray(exp2.trajectory.start)
+    fast = QuinticTrajectory(tuple(start), tuple(start - 0.8 * (np.asarray(exp2.trajectory.goal)
+                                                            - start)), 1.8)
+    assert plan._checked(two, fast, exp2.joint_guess, m2)[1] > 1.0
 
 
 def _run_metrics(error, share=0.99, tv=(1.0, 2.0), saturation=0, ok=True):

@@ -29,6 +29,7 @@ paper's averages: Λ_x = Λ_z = 24, K_β = 10, K_γ = 0.08, k_d = 30, k = 0.01.
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -54,27 +55,70 @@ from ..runtime.trajectory import QuinticTrajectory
 PAPER_ROBOT = "a465_planar"
 PAYLOAD_SHARE = 0.3
 DEFAULT_SETTLE_TIME = 1.0  # s, as `experiment init` writes it
-TRAJECTORY_B = (-0.8, 0.6)  # displacement factor, duration factor
+TRAJECTORY_B_DISPLACEMENT = -0.8
+TRAJECTORY_B_DURATIONS = (0.6, 0.8, 1.0)  # of t_f, tried in turn
 TRAJECTORY_C_PATTERN = (0.7, -0.5, 0.6, -0.5)
-TRAJECTORY_C_DURATION = 0.8
+TRAJECTORY_C_DURATIONS = (0.8, 1.0)
+ACTUATOR_SHARE = 0.7  # of each actuator's reach a trajectory B or C may need
 
 
-def _passes_preflight(robot, trajectory: QuinticTrajectory, guess, threshold=0.05) -> bool:
+def actuator_demand(robot, trajectory: QuinticTrajectory, q: np.ndarray, payload: float,
+                    t: np.ndarray | None = None) -> float:
+    """max over samples and joints of |τ_i| / reach_i along x_d(t), reach_i = torque per
+    volt × voltage limit. τ = H q̈ + C q̇ + D q̇ + g (the generated ``inverse_dynamics``)
+    + f_c sign(q̇) + J_pᵀ m (p̈_d − g⃗) (the payload as a point mass at the tool), on
+    the inverse-kinematics path ``q`` (one row per time of ``t``; default evenly from
+    0 to t_f) with q̇ = J⁻¹ ẋ_d, q̈ = J⁻¹ (ẍ_d − J̇ q̇). The model only designs the study
+    here, as in the first guess; the controller never sees it."""
+    from ..runtime.batch import position_count
+    from ..runtime.scenarios import gravity_vector
+
+    joints = robot.manifest["plant"]["joints"]
+    reach = np.array([float(j["torque_per_volt"]) * float(j["voltage_limit"]) for j in joints])
+    coulomb = np.array([float(j["coulomb_friction"]) for j in joints])
+    k = position_count(robot.manifest)
+    g_vec = gravity_vector(robot) if payload > 0 else np.zeros(k)
+    t = np.linspace(0.0, trajectory.t_final, len(q)) if t is None else t
+    _, xd, xdd = trajectory.sample(t)
+    worst = 0.0
+    for qi, vi, ai in zip(q, xd, xdd):
+        J_inv = np.asarray(robot.jacobian_inv(qi))
+        qd = J_inv @ vi
+        qdd = J_inv @ (ai - np.asarray(robot.jacobian_dot(qi, qd)) @ qd)
+        tau = np.asarray(robot.inverse_dynamics(qi, qd, qdd)).ravel() + coulomb * np.sign(qd)
+        if payload > 0:
+            tau = tau + np.asarray(robot.jacobian(qi))[:k].T @ (payload * (ai[:k] - g_vec))
+        worst = max(worst, float(np.max(np.abs(tau) / reach)))
+    return worst
+
+
+def _checked(robot, trajectory: QuinticTrajectory, guess, payload, threshold=0.05):
+    """(passes the pre-flight, actuator demand) of one candidate trajectory."""
     from ..runtime.preflight import check_trajectory
 
     t = np.linspace(0.0, trajectory.t_final, 61)
-    return check_trajectory(robot, (t, trajectory.sample(t)[0]), threshold,
-                            q_guess=guess).ok
+    report = check_trajectory(robot, (t, trajectory.sample(t)[0]), threshold, q_guess=guess)
+    if not report.ok:
+        return False, math.inf
+    return True, actuator_demand(robot, trajectory, np.asarray(report.q), payload)
 
 
-def _shrunk(robot, start, delta, t_final, guess) -> QuinticTrajectory:
-    """s → s + c Δ, with the largest c in 1, 0.7, 0.49, … that passes the pre-flight."""
-    for step in range(8):
-        c = 0.7**step
-        trajectory = QuinticTrajectory(tuple(start), tuple(np.asarray(start) + c * delta),
-                                       t_final)
-        if _passes_preflight(robot, trajectory, guess):
+def _fitted(robot, start, delta, durations, guess, payload) -> QuinticTrajectory:
+    """s → s + c Δ in T: the first of (c = 1, T in ``durations``), then (c = 0.7, 0.49, …,
+    T = the last duration) that passes the pre-flight and needs at most
+    ``ACTUATOR_SHARE`` of every actuator's reach with the payload; if none needs so
+    little, the least demanding one that passes the pre-flight."""
+    candidates = [(1.0, T) for T in durations] + [(0.7**k, durations[-1]) for k in range(1, 8)]
+    passing = []
+    for c, T in candidates:
+        trajectory = QuinticTrajectory(tuple(start), tuple(np.asarray(start) + c * delta), T)
+        ok, demand = _checked(robot, trajectory, guess, payload)
+        if ok and demand <= ACTUATOR_SHARE:
             return trajectory
+        if ok:
+            passing.append((demand, trajectory))
+    if passing:
+        return min(passing, key=lambda item: item[0])[1]
     raise ExperimentError(f"{robot.name}: no trajectory from {np.round(start, 4).tolist()} "
                           f"passes the singularity pre-flight")
 
@@ -102,7 +146,8 @@ def study_experiment(robot, experiment_file: Path | None) -> Experiment:
     return default_experiment(robot)
 
 
-def trajectories(robot, experiment: Experiment) -> dict[str, QuinticTrajectory]:
+def trajectories(robot, experiment: Experiment, payload: float = 0.0
+                 ) -> dict[str, QuinticTrajectory]:
     """A (the experiment's), B (tuned on too) and C (held out); module docstring."""
     base = experiment.trajectory
     start = np.asarray(base.start)
@@ -111,10 +156,10 @@ def trajectories(robot, experiment: Experiment) -> dict[str, QuinticTrajectory]:
     guess = experiment.joint_guess
     return {
         "A": base,
-        "B": _shrunk(robot, start, TRAJECTORY_B[0] * delta, TRAJECTORY_B[1] * base.t_final,
-                     guess),
-        "C": _shrunk(robot, start, pattern * delta, TRAJECTORY_C_DURATION * base.t_final,
-                     guess),
+        "B": _fitted(robot, start, TRAJECTORY_B_DISPLACEMENT * delta,
+                     [f * base.t_final for f in TRAJECTORY_B_DURATIONS], guess, payload),
+        "C": _fitted(robot, start, pattern * delta,
+                     [f * base.t_final for f in TRAJECTORY_C_DURATIONS], guess, payload),
     }
 
 

@@ -12,9 +12,9 @@ friction ×0.5 and ×2; encoder resolution ×2; sample period ×2. One generatio
 population × every scenario) is one call to the engine: local threads, or Dask with
 ``--dask`` / ``--scheduler``.
 
-The step starts at ``--sigma`` (0.4 in log-gain). A generation with fewer than a
-quarter of its sets feasible restarts CMA-ES from the best set so far with half the
-step (`shrunk_step`, at most 4 times), so a robot whose feasible region is narrower than
+The step starts at ``--sigma`` (0.4 in log-gain). Once a feasible set is found, a
+generation with fewer than a quarter of its sets feasible restarts CMA-ES from the best
+set so far with half the step (`shrunk_step`, at most 4 times), so a robot whose feasible region is narrower than
 the first step still gets tuned without a hand-set ``--sigma``.
 
 Writes into ``--out``:
@@ -255,7 +255,7 @@ def main(argv: list[str] | None = None) -> int:
         Scenario(payload=payload)  # checks the value
         if payload > 0:
             gravity_vector(robot)  # a payload needs g's direction: before any run
-        paths = plan.trajectories(robot, experiment)
+        paths = plan.trajectories(robot, experiment, payload)
         scenarios = plan.tuning_scenarios(experiment, paths, payload)
         seed, seed_source = plan.seed_gains(robot, experiment)
         space = Space(robot, seed, args.tune_eps)
@@ -370,18 +370,22 @@ def _cma_options(args, restarts: int) -> dict:
     return options
 
 
-def shrunk_step(feasible: list[bool], sigma: float, restarts: int) -> float | None:
+def shrunk_step(feasible: list[bool], sigma: float, restarts: int, found: bool
+                ) -> float | None:
     """The step of a restart after a generation, or None to carry on.
 
-    A generation with fewer than ``SHRINK_BELOW`` of its gain sets feasible was stepping
-    out of the feasible region (too large a step for this robot: on a UR5, 0.4 put most
-    sets over the input-variation cap or into saturation). Then CMA-ES restarts from the
-    best set so far with the step times ``SHRINK_FACTOR``, at most ``MAX_RESTARTS``
-    times; otherwise CMA-ES's own step control carries on.
+    ``found``: some set so far is feasible. Then a generation with fewer than
+    ``SHRINK_BELOW`` of its sets feasible was stepping out of the feasible region (too
+    large a step for this robot: on a UR5, 0.4 put most sets over the input-variation
+    cap or into saturation), and CMA-ES restarts from the best set so far with the step
+    times ``SHRINK_FACTOR``, at most ``MAX_RESTARTS`` times. Otherwise CMA-ES's own step
+    control carries on: before any feasible set is found, a smaller step would only
+    search less (its ranking of infeasible sets, fewer broken scenarios first, leads).
     """
     if not feasible:
         raise ValueError("shrunk_step: an empty generation")
-    if restarts >= MAX_RESTARTS or sum(feasible) >= SHRINK_BELOW * len(feasible):
+    if (not found or restarts >= MAX_RESTARTS
+            or sum(feasible) >= SHRINK_BELOW * len(feasible)):
         return None
     return sigma * SHRINK_FACTOR
 
@@ -389,10 +393,10 @@ def shrunk_step(feasible: list[bool], sigma: float, restarts: int) -> float | No
 def _maybe_restart(cma, es, args, state, feasible: list[bool], say):
     """`shrunk_step`'s rule applied: a new CMA-ES at the best θ so far, or ``es``."""
     restarts = state.setdefault("restarts", [])
-    step = shrunk_step(feasible, es.sigma, len(restarts))
+    best = min(state["evaluations"], key=lambda e: e["J"])
+    step = shrunk_step(feasible, es.sigma, len(restarts), bool(best["feasible"]))
     if step is None:
         return es
-    best = min(state["evaluations"], key=lambda e: e["J"])
     restarts.append({"evaluations": len(state["evaluations"]), "from_index": best["index"],
                      "feasible": sum(feasible), "population": len(feasible),
                      "sigma": step})
