@@ -14,8 +14,9 @@ population × every scenario) is one call to the engine: local threads, or Dask 
 
 The step starts at ``--sigma`` (0.4 in log-gain). Once a feasible set is found, a
 generation with fewer than a quarter of its sets feasible restarts CMA-ES from the best
-set so far with half the step (`shrunk_step`, at most 4 times), so a robot whose feasible region is narrower than
-the first step still gets tuned without a hand-set ``--sigma``.
+set so far with half the step (`shrunk_step`, at most 4 times), so a robot whose
+feasible region is narrower than the first step still gets tuned without a hand-set
+``--sigma``.
 
 Writes into ``--out``:
 - ``gains.toml``: the best feasible gains (`simulate --gains` reads them);
