@@ -41,6 +41,7 @@ def test_a_mostly_infeasible_generation_shrinks_the_step_and_restarts_from_the_b
 
     assert shrunk_step([True] * 3 + [False] * 11, 0.4, 0, True) == pytest.approx(0.2)
     assert shrunk_step([True] * 4 + [False] * 10, 0.4, 0, True) is None  # 4 >= 14/4
+    assert shrunk_step([True] * 2 + [False] * 6, 0.4, 0, True) is None  # exactly a quarter
     assert shrunk_step([False] * 14, 0.4, 0, False) is None  # nothing feasible found yet
     assert shrunk_step([False] * 14, 0.1, MAX_RESTARTS, True) is None  # restarts used up
     assert shrunk_step([False] * 14, 0.1, MAX_RESTARTS - 1, True) == pytest.approx(0.05)
@@ -53,13 +54,20 @@ def test_a_mostly_infeasible_generation_shrinks_the_step_and_restarts_from_the_b
                              {"index": 1, "theta": theta, "J": 2.0, "feasible": True},
                              {"index": 2, "theta": [1.0] * 4, "J": 1003.0,
                               "feasible": False}]}
-    assert _maybe_restart(cma, es, args, state, [True] * 2 + [False] * 4, print) is es
+    lost = {"evaluations": [{**e, "feasible": False} for e in state["evaluations"]]}
+    assert _maybe_restart(cma, es, args, lost, [False] * 6, print) is es  # none found yet
+    assert not lost.get("calibrated") and lost["restarts"] == []  # the stage stays open
     again = _maybe_restart(cma, es, args, state, [True] + [False] * 5, print)
     assert again is not es and again.sigma == pytest.approx(0.5 * es.sigma)
     np.testing.assert_allclose(again.mean, theta)  # from the best set, not the last
     assert again.popsize == 6 and len(again.ask()) == 6
     assert state["restarts"] == [{"evaluations": 3, "from_index": 1, "feasible": 1,
                                   "population": 6, "sigma": pytest.approx(0.2)}]
+    # the first stage ends at a generation that needs no restart: no restart after it
+    assert _maybe_restart(cma, again, args, state, [True] * 3 + [False] * 3, print) is again
+    assert state["calibrated"]
+    assert _maybe_restart(cma, again, args, state, [False] * 6, print) is again
+    assert len(state["restarts"]) == 1
 
 
 def test_goal_verdict_is_the_worst_held_out_plant():

@@ -12,11 +12,11 @@ friction ×0.5 and ×2; encoder resolution ×2; sample period ×2. One generatio
 population × every scenario) is one call to the engine: local threads, or Dask with
 ``--dask`` / ``--scheduler``.
 
-The step starts at ``--sigma`` (0.4 in log-gain). Once a feasible set is found, a
-generation with fewer than a quarter of its sets feasible restarts CMA-ES from the best
-set so far with half the step (`shrunk_step`, at most 4 times), so a robot whose
-feasible region is narrower than the first step still gets tuned without a hand-set
-``--sigma``.
+The step starts at ``--sigma`` (0.4 in log-gain). In a first stage, once a feasible set
+is found, a generation with fewer than a quarter of its sets feasible restarts CMA-ES
+from the best set so far with half the step (`shrunk_step`, at most 4 times); the stage
+ends at the first generation that needs no restart. So a robot whose feasible region is
+narrower than the first step still gets tuned without a hand-set ``--sigma``.
 
 Writes into ``--out``:
 - ``gains.toml``: the best feasible gains (`simulate --gains` reads them);
@@ -392,11 +392,17 @@ def shrunk_step(feasible: list[bool], sigma: float, restarts: int, found: bool
 
 
 def _maybe_restart(cma, es, args, state, feasible: list[bool], say):
-    """`shrunk_step`'s rule applied: a new CMA-ES at the best θ so far, or ``es``."""
+    """`shrunk_step`'s rule in a first stage: a new CMA-ES at the best θ so far, or
+    ``es``. The stage ends at the first generation after a feasible set is found that
+    needs no restart; from then on CMA-ES's own step control alone runs (near a
+    constrained optimum many sets are infeasible by nature)."""
     restarts = state.setdefault("restarts", [])
+    if state.get("calibrated"):
+        return es
     best = min(state["evaluations"], key=lambda e: e["J"])
     step = shrunk_step(feasible, es.sigma, len(restarts), bool(best["feasible"]))
     if step is None:
+        state["calibrated"] = bool(best["feasible"])
         return es
     restarts.append({"evaluations": len(state["evaluations"]), "from_index": best["index"],
                      "feasible": sum(feasible), "population": len(feasible),
