@@ -193,6 +193,19 @@ def test_objective_terms_and_constraints():
     assert not objective([a, b], Weights(tv_cap=1.5))["feasible"]  # nominal: 2 > cap
     assert objective([b, a], Weights(tv_cap=1.5))["feasible"]  # the cap is on the nominal
     assert objective([a, failed])["J"] < objective([failed, failed])["J"]
+    # infeasible sets: fewer broken constraints first, then less variation over the cap,
+    # then less error, whatever the error
+    bad = scenario_terms(_run_metrics([40e-3, 40e-3], saturation=1), band, ref)
+    one = objective([a, b, bad])  # one broken scenario with a huge error
+    two = objective([a, bad, saturated])  # two broken scenarios
+    assert one["J"] < two["J"]
+    assert one["J"] == pytest.approx(1000 + 10 + 4 * (one["mean_error"] + one["max_error"])
+                                     / (1 + one["mean_error"] + one["max_error"]))
+    little = objective([a, b], Weights(tv_cap=1.9))  # nominal v = 2: 5 % over the cap
+    much = objective([a, b], Weights(tv_cap=1.0))  # 100 % over
+    assert little["J"] == pytest.approx(1000 + 10 + 5 * (2 / 1.9 - 1)
+                                        + 4 * 1.225 / 2.225)
+    assert little["J"] < much["J"] < two["J"]
 
 
 def test_model_based_first_guess_against_pinocchio(descriptions):

@@ -14,9 +14,10 @@ For one gain set, run on every scenario s (`plan.tuning_scenarios`):
 **Hard constraints** on every scenario: the run is finite, never saturates, and keeps
 the joint limits. On the nominal scenario (the first), v ≤ ``tv_cap`` (2: no joint's
 input varies more than twice as much as under the first guess). A gain set that
-breaks one gets J = 1000 + (number of broken scenarios) + its error term. So every
+breaks one gets J = 1000 + 10 b + 5 min(r − 1, 1) + 4 e/(1 + e) (`infeasible_rank`: b
+broken constraints, r the nominal variation over the cap, e the error term). So every
 feasible set ranks above every infeasible one, and among infeasible sets fewer broken
-scenarios rank higher. A failed run (non-finite) is recorded with its reason and never
+constraints rank higher, then less variation over the cap, then less error. A failed run (non-finite) is recorded with its reason and never
 enters a mean.
 
 The Pareto front is over the feasible sets: (mean_s e_s, mean_s v_s), both minimised.
@@ -77,12 +78,25 @@ def objective(terms: list[dict], weights: Weights = Weights()) -> dict:
     if feasible:
         value = error_term + weights.outside * outside + weights.tv * variation
     else:
-        value = INFEASIBLE + count + int(bool(over_cap)) + (
-            min(error_term, INFEASIBLE) if np.isfinite(error_term) else INFEASIBLE)
+        value = infeasible_rank(count + int(bool(over_cap)),
+                                terms[0]["variation"] / weights.tv_cap if over_cap else 1.0,
+                                error_term)
     return {"J": float(value), "feasible": bool(feasible), "mean_error": mean_error,
             "max_error": float(errors.max()) if usable else float("nan"),
             "outside": outside, "variation": variation, "broken_scenarios": count,
             "over_tv_cap": bool(over_cap)}
+
+
+def infeasible_rank(broken: int, tv_ratio: float, error_term: float) -> float:
+    """J of an infeasible set: INFEASIBLE + 10 b + 5 min(r − 1, 1) + 4 e / (1 + e), with b
+    the broken constraints (scenarios, and the cap), r = nominal v / cap (1 when under
+    it) and e the error term. The three parts order the sets lexicographically: fewer
+    broken constraints first, then less input variation over the cap, then less error,
+    so CMA-ES is led back toward feasibility (before, the error term could outweigh a
+    broken scenario and pulled the search toward ever higher gains)."""
+    excess = min(max(tv_ratio - 1.0, 0.0), 1.0)
+    error = error_term / (1.0 + error_term) if np.isfinite(error_term) else 1.0
+    return INFEASIBLE + 10.0 * broken + 5.0 * excess + 4.0 * error
 
 
 def pareto_front(points: np.ndarray) -> np.ndarray:
