@@ -279,6 +279,7 @@ def test_tune_writes_gains_simulate_reads_and_resume_extends(short_experiment, t
     (["--sigma", "-1"], "--sigma"),
     (["--payload", "-2"], "payload"),
     (["--robot", "no_such_robot"], "no_such_robot"),
+    (["--validate", "/no/such/gains.toml"], "/no/such/gains.toml: cannot read"),
 ])
 def test_tune_bad_input_exits_2(argv, needle, capsys):
     from cso_codegen.studies.tune import main as tune

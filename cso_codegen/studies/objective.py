@@ -17,8 +17,8 @@ input varies more than twice as much as under the first guess). A gain set that
 breaks one gets J = 1000 + 10 b + 5 min(r − 1, 1) + 4 e/(1 + e) (`infeasible_rank`: b
 broken constraints, r the nominal variation over the cap, e the error term). So every
 feasible set ranks above every infeasible one, and among infeasible sets fewer broken
-constraints rank higher, then less variation over the cap, then less error. A failed run (non-finite) is recorded with its reason and never
-enters a mean.
+constraints rank higher, then less variation over the cap, then less error. A failed
+run (non-finite) is recorded with its reason and never enters a mean.
 
 The Pareto front is over the feasible sets: (mean_s e_s, mean_s v_s), both minimised.
 """

@@ -48,7 +48,7 @@ import numpy as np
 
 from ..runtime.artifacts import ArtifactError
 from ..runtime.experiment import ExperimentError, task_angle_mask
-from ..runtime.gains import MATRIX_GAINS, Gains, GainsError
+from ..runtime.gains import MATRIX_GAINS, Gains, GainsError, load_gains
 from ..runtime.scenarios import Scenario, ScenarioError, gravity_vector
 from ..runtime.simulate import progress_printer
 from . import plan
@@ -101,6 +101,10 @@ def _parser() -> argparse.ArgumentParser:
                         help="run on an in-process Dask LocalCluster (2 workers)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on the Dask cluster at ADDRESS (e.g. tcp://host:8786)")
+    parser.add_argument("--validate", type=Path, metavar="GAINS",
+                        help="tune nothing: validate the gain file GAINS against the first "
+                             "guess (held-out trajectory, payload x friction; the goal's "
+                             "verdict) and write OUT/validation.json")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -260,6 +264,8 @@ def main(argv: list[str] | None = None) -> int:
         scenarios = plan.tuning_scenarios(experiment, paths, payload)
         seed, seed_source = plan.seed_gains(robot, experiment)
         space = Space(robot, seed, args.tune_eps)
+        given = (None if args.validate is None else
+                 load_gains(args.validate).vector(robot.dof, space.layout))
     except (ArtifactError, ExperimentError, GainsError, ScenarioError) as exc:
         sys.stderr.write(f"error: {exc}\n")
         return EXIT_BAD_INPUT
@@ -288,6 +294,9 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"error: --scheduler: {exc}\n")
         return EXIT_BAD_INPUT
     try:
+        if given is not None:
+            return _validate_file(args, say, robot, experiment, payload, paths, scenarios,
+                                  space, engine, out, given)
         return _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source,
                      space, engine, out, state, config)
     finally:
@@ -425,19 +434,7 @@ def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source
     tuned = space.gains(best_vector, str(out / "gains.toml"))
     say(f"best: evaluation {best['index']} of {len(evaluations)}, J = {best['J']:.4g} "
         f"(first guess {seed_eval['J']:.4g}), feasible: {best['feasible']}")
-    # Validation: payload x friction on the experiment's trajectory and on held-out C.
-    validation = (plan.robustness_grid(payload) +
-                  plan.robustness_grid(payload, frictions=HOLDOUT_FRICTIONS,
-                                       trajectory=paths["C"], prefix=HOLDOUT_PREFIX))
-    seed_runs, tuned_runs = evaluator.metrics([space.base, best_vector], validation)
-    summary = {
-        "start": _goal_summary({s.name: m for s, m in zip(validation, seed_runs)}, mask),
-        "tuned": _goal_summary({s.name: m for s, m in zip(validation, tuned_runs)}, mask),
-    }
-    summary["tuned_no_worse"] = _no_worse(summary["start"], summary["tuned"])
-    band = np.where(mask, math.degrees(experiment.orientation_band),
-                    experiment.position_band * 1e3)
-    summary["goal"] = {key: goal_verdict(summary[key], band) for key in ("start", "tuned")}
+    summary = validate(evaluator, space.base, best_vector, experiment, paths, payload, mask)
     header = (f"Gains tuned by `python -m cso_codegen tune --robot {robot.name}` "
               f"(CMA-ES, {len(evaluations)} evaluations,\n{len(scenarios)} scenarios: "
               f"{', '.join(s.name for s in scenarios)}).\nFirst guess: {seed_source}.\n"
@@ -470,6 +467,41 @@ def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source
                         out / "tuned_vs_start.png")
     _print_summary(summary, say)
     say(f"wrote gains.toml, evaluations.json and the PNGs to {out}")
+    return 0
+
+
+def validate(evaluator, start, tuned, experiment, paths, payload, mask) -> dict:
+    """The first guess ``start`` and ``tuned`` (gain vectors) on payload × friction on
+    the experiment's trajectory and on held-out C (module docstring), per-scenario
+    summaries, tuned no worse than start, and the goal's verdict on C for each."""
+    scenarios = (plan.robustness_grid(payload) +
+                 plan.robustness_grid(payload, frictions=HOLDOUT_FRICTIONS,
+                                      trajectory=paths["C"], prefix=HOLDOUT_PREFIX))
+    seed_runs, tuned_runs = evaluator.metrics([start, tuned], scenarios)
+    summary = {
+        "start": _goal_summary({s.name: m for s, m in zip(scenarios, seed_runs)}, mask),
+        "tuned": _goal_summary({s.name: m for s, m in zip(scenarios, tuned_runs)}, mask),
+    }
+    summary["tuned_no_worse"] = _no_worse(summary["start"], summary["tuned"])
+    band = np.where(mask, math.degrees(experiment.orientation_band),
+                    experiment.position_band * 1e3)
+    summary["goal"] = {key: goal_verdict(summary[key], band) for key in ("start", "tuned")}
+    return summary
+
+
+def _validate_file(args, say, robot, experiment, payload, paths, scenarios, space,
+                   engine, out, vector) -> int:
+    """``--validate FILE``: the validation of a gain file against the first guess."""
+    mask = task_angle_mask(robot.manifest)
+    band = np.where(mask, experiment.orientation_band, experiment.position_band)
+    evaluator = Evaluator(engine, Study(robot.name, experiment), scenarios, band, Weights())
+    summary = validate(evaluator, space.base, vector, experiment, paths, payload, mask)
+    (out / "validation.json").write_text(json.dumps(
+        {"robot": robot.name, "gains": str(args.validate), "payload_kg": payload,
+         "trajectories": {k: repr(v) for k, v in paths.items()}, "validation": summary},
+        indent=1) + "\n")
+    _print_summary(summary, say)
+    say(f"wrote {out / 'validation.json'} (tuned = {args.validate})")
     return 0
 
 
