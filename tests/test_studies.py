@@ -7,6 +7,7 @@ import json
 import os
 import signal
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -408,3 +409,46 @@ def test_shipped_tuned_gains_beat_the_papers_on_its_experiment():
                   <= 2 * np.asarray(paper["input"]["total_variation_per_second"]))
     assert np.all(np.asarray(tuned["tracking_error"]["max_abs_after_settle"])
                   < np.asarray(paper["tracking_error"]["max_abs_after_settle"]))
+
+
+#: published arms whose tuned gains ship too: the description each is derived from
+PUBLISHED_SPECS = {"ur5": "ur5_robot.urdf", "panda_augmented": "panda_augmented.toml"}
+TUNED = sorted(p.name.removesuffix("_tuned_gains.toml")
+               for p in (Path(__file__).parents[1] / "cso_codegen/runtime/data")
+               .glob("*_tuned_gains.toml"))
+
+
+@pytest.fixture(scope="module")
+def published_generated(tmp_path_factory):
+    from cso_codegen.codegen.emit import write_tree
+    from derive.__main__ import _Clock, generate
+
+    specs = [Path(__file__).parent / "data/urdf" / PUBLISHED_SPECS[name]
+             for name in TUNED if name in PUBLISHED_SPECS]
+    out = tmp_path_factory.mktemp("published")
+    if specs:
+        write_tree(out, generate(specs, _Clock(quiet=True)))
+    return out
+
+
+@pytest.mark.parametrize("name", TUNED)
+def test_shipped_tuned_gains_meet_the_goal_on_the_held_out_trajectory(
+        name, published_generated, tmp_path, monkeypatch):
+    """The README table: data/<robot>_tuned_gains.toml on the held-out trajectory C with
+    payload 0…30 % of the link masses × friction ×0.7…×1.3: every coordinate within
+    1 mm / 0.5° after settling, no saturation, and longer inside the band than the
+    starting gains."""
+    from cso_codegen.runtime.gains import DATA
+    from cso_codegen.studies.tune import main as tune
+
+    if name in PUBLISHED_SPECS:
+        monkeypatch.setenv("CSO_GENERATED_DIR", str(published_generated))
+    assert tune(["--robot", name, "--validate", str(DATA / f"{name}_tuned_gains.toml"),
+                 "--out", str(tmp_path), "--threads", "2", "--no-progress"]) == 0
+    goal = json.loads((tmp_path / "validation.json").read_text())["validation"]["goal"]
+    assert goal["tuned"]["met"], goal["tuned"]
+    assert goal["tuned"]["saturation_count"] == 0 and goal["tuned"]["plants"] == 9
+    if "least_share_inside_band" in goal["start"]:
+        assert (goal["tuned"]["least_share_inside_band"]
+                > goal["start"]["least_share_inside_band"])
+
