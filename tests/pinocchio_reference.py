@@ -103,6 +103,15 @@ class Reference:
         model = build_model(desc, from_urdf)
         return cls(model, model.createData(), model.getFrameId(TOOL_FRAME))
 
+    def with_tool_mass(self, mass: float) -> Reference:
+        """The same arm carrying a point mass at the tool frame's origin (a payload)."""
+        model = self.model.copy()
+        tool = model.frames[self.tool]
+        model.appendBodyToJoint(tool.parentJoint,
+                                pin.Inertia(mass, tool.placement.translation, np.zeros((3, 3))),
+                                pin.SE3.Identity())
+        return Reference(model, model.createData(), self.tool)
+
     def inertia(self, q: np.ndarray) -> np.ndarray:
         """H(q) incl. armature; `crba` fills the upper triangle only, so symmetrise."""
         upper = np.triu(pin.crba(self.model, self.data, q))

@@ -137,18 +137,14 @@ def test_actuator_demand_against_pinocchio_and_the_trajectories_fit_it(descripti
                          q_guess=experiment.joint_guess).q
     h = t[1] - t[0]
     qd, qdd = np.gradient(q, h, axis=0), np.gradient(np.gradient(q, h, axis=0), h, axis=0)
-    ref = Reference.from_description(desc)
-    model = ref.model
-    tool = model.frames[ref.tool]
-    model.appendBodyToJoint(tool.parentJoint, pin.Inertia(mass, tool.placement.translation,
-                                                          np.zeros((3, 3))), pin.SE3.Identity())
-    data = model.createData()
+    ref = Reference.from_description(desc).with_tool_mass(mass)
     D = np.array([j.viscous_friction for j in desc.joints])
     fc = np.array([j.coulomb_friction for j in desc.joints])
     reach = np.array([j.torque_per_volt * j.voltage_limit for j in desc.joints])
     inner = slice(30, -30, 10)  # away from the one-sided differences at the ends
-    expected = max(np.max(np.abs(pin.rnea(model, data, a, b, c) + D * b + fc * np.sign(b))
-                          / reach) for a, b, c in zip(q[inner], qd[inner], qdd[inner]))
+    expected = max(np.max(np.abs(pin.rnea(ref.model, ref.data, a, b, c) + D * b
+                                 + fc * np.sign(b)) / reach)
+                   for a, b, c in zip(q[inner], qd[inner], qdd[inner]))
     got = plan.actuator_demand(robot, trajectory, q[inner], mass, t[inner])
     assert got == pytest.approx(expected, rel=1e-4)
     assert plan.actuator_demand(robot, trajectory, q[inner], 0.0, t[inner]) < got
