@@ -9,8 +9,12 @@ from x(0) = x_d(0); errors count after 1 s.
 
 **Trajectories.** From the experiment's x_d (start s, displacement Δ, duration t_f):
 A = the experiment's own; B = s → s − 0.8 Δ in 0.6 t_f; C = s → s + Δ ∘ (0.7, −0.5, 0.6,
-−0.5, …) in 0.8 t_f. A and B are tuned on. C is held out for validation. Each passes the
-singularity pre-flight (Remark 1) or is shrunk toward s until it does.
+−0.5, …) in 0.8 t_f. A and B are tuned on. C is held out for validation. B and C must
+pass the singularity pre-flight (Remark 1) and need at most ``ACTUATOR_SHARE`` (70 %) of
+every actuator's reach with the payload (`actuator_demand`: the inverse dynamics along
+x_d); otherwise they are slowed (B to 0.8 and 1.0 t_f, C to 1.0 t_f), then shrunk toward
+s (0.7, 0.49, … of the displacement) until they do. A trajectory the motors cannot
+follow would saturate with any gains: the two-link arm's B in 0.6 t_f needed 112 %.
 
 **Scenarios** (`tuning_scenarios`): A and B nominal; A with the payload; A with
 friction (Coulomb and viscous) ×0.5 and ×2; payload with friction ×2; encoder

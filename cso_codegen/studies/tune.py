@@ -83,7 +83,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--popsize", type=int, default=None,
                         help="CMA-ES population (default: cma's, 4 + 3 ln(dim))")
     parser.add_argument("--sigma", type=float, default=0.4,
-                        help="CMA-ES initial step in log-gain (default 0.4)")
+                        help="CMA-ES initial step in log-gain (default 0.4; halved in a first "
+                             "stage while most of a generation is infeasible)")
     parser.add_argument("--seed", type=int, default=1, help="CMA-ES random seed")
     parser.add_argument("--payload", type=float, default=None,
                         help="payload of the payload scenarios [kg] (default: 30%% of the "
