@@ -7,12 +7,14 @@ import json
 import os
 import signal
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cso_codegen.runtime.artifacts import find_artifacts
 from cso_codegen.runtime.compiled import compiler
+from cso_codegen.runtime.trajectory import QuinticTrajectory
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
 
@@ -29,6 +31,129 @@ def test_pareto_front_against_brute_force():
                         for q in points)
         assert (i in front) == (not dominated)
     assert {3, 7} <= front or not ({3, 7} & front)
+
+
+def test_a_mostly_infeasible_generation_shrinks_the_step_and_restarts_from_the_best():
+    import argparse
+
+    import cma
+
+    from cso_codegen.studies.tune import MAX_RESTARTS, _maybe_restart, shrunk_step
+
+    assert shrunk_step([True] * 3 + [False] * 11, 0.4, 0, True) == pytest.approx(0.2)
+    assert shrunk_step([True] * 4 + [False] * 10, 0.4, 0, True) is None  # 4 >= 14/4
+    assert shrunk_step([True] * 2 + [False] * 6, 0.4, 0, True) is None  # exactly a quarter
+    assert shrunk_step([False] * 14, 0.4, 0, False) is None  # nothing feasible found yet
+    assert shrunk_step([False] * 14, 0.1, MAX_RESTARTS, True) is None  # restarts used up
+    assert shrunk_step([False] * 14, 0.1, MAX_RESTARTS - 1, True) == pytest.approx(0.05)
+    with pytest.raises(ValueError, match="empty"):
+        shrunk_step([], 0.4, 0, True)
+    args = argparse.Namespace(seed=3, popsize=6)
+    es = cma.CMAEvolutionStrategy(np.zeros(4), 0.4, {"seed": 3, "verbose": -9})
+    theta = [0.1, -0.2, 0.3, 0.0]
+    state = {"evaluations": [{"index": 0, "theta": [0.0] * 4, "J": 5.0, "feasible": True},
+                             {"index": 1, "theta": theta, "J": 2.0, "feasible": True},
+                             {"index": 2, "theta": [1.0] * 4, "J": 1003.0,
+                              "feasible": False}]}
+    lost = {"evaluations": [{**e, "feasible": False} for e in state["evaluations"]]}
+    assert _maybe_restart(cma, es, args, lost, [False] * 6, print) is es  # none found yet
+    assert not lost.get("calibrated") and lost["restarts"] == []  # the stage stays open
+    again = _maybe_restart(cma, es, args, state, [True] + [False] * 5, print)
+    assert again is not es and again.sigma == pytest.approx(0.5 * es.sigma)
+    np.testing.assert_allclose(again.mean, theta)  # from the best set, not the last
+    assert again.popsize == 6 and len(again.ask()) == 6
+    assert state["restarts"] == [{"evaluations": 3, "from_index": 1, "feasible": 1,
+                                  "population": 6, "sigma": pytest.approx(0.2)}]
+    # the first stage ends at a generation that needs no restart: no restart after it
+    assert _maybe_restart(cma, again, args, state, [True] * 3 + [False] * 3, print) is again
+    assert state["calibrated"]
+    assert _maybe_restart(cma, again, args, state, [False] * 6, print) is again
+    assert len(state["restarts"]) == 1
+
+
+def test_goal_verdict_is_the_worst_held_out_plant():
+    from cso_codegen.studies.tune import goal_verdict
+
+    def row(error, share=0.97, saturation=0):
+        return {"max_error_after_settle_mm_deg": error, "share_inside_band": share,
+                "saturation_count": saturation}
+
+    band = [1.0, 0.5]
+    rows = {"payload_0_friction_x1": row([5.0, 5.0]),  # not held out: ignored
+            "holdout_C_payload_0_friction_x0.7": row([0.9, 0.1]),
+            "holdout_C_payload_2_friction_x1.3": row([0.2, 0.45], share=0.9)}
+    verdict = goal_verdict(rows, band)
+    assert verdict["met"] and verdict["plants"] == 2
+    assert verdict["worst_error_mm_deg"] == [0.9, 0.45]
+    assert verdict["least_share_inside_band"] == 0.9
+    rows["holdout_C_payload_2_friction_x1"] = row([1.01, 0.1])  # just outside 1 mm
+    assert not goal_verdict(rows, band)["met"]
+    rows["holdout_C_payload_2_friction_x1"] = row([0.5, 0.1], saturation=1)
+    assert not goal_verdict(rows, band)["met"]
+    rows["holdout_C_payload_2_friction_x1"] = {"failed": "non-finite"}
+    assert goal_verdict(rows, band) == {"met": False,
+                                        "failed": ["holdout_C_payload_2_friction_x1"]}
+
+
+def test_payload_gravity_of_a_robot_derived_from_a_spec_outside_the_shipped_folder():
+    """The direction is the manifest's (a Panda TOML derived from tests/data/urdf has no
+    file in derive/robots, and the runtime reads no description); a shipped robot keeps
+    its own."""
+    from types import SimpleNamespace
+
+    from cso_codegen.runtime.loader import load_robot
+    from cso_codegen.runtime.scenarios import gravity_vector
+
+    shipped = load_robot("two_link_planar", backend="serialized")
+    np.testing.assert_array_equal(gravity_vector(shipped), [0.0, -9.81])
+    manifest = json.loads(json.dumps(shipped.manifest))
+    manifest["description"]["file"] = "not_shipped_arm.toml"
+    manifest["plant"]["gravity_direction"] = [1.0, 0.0, 0.0]
+    other = SimpleNamespace(name="not_shipped_arm", manifest=manifest)
+    np.testing.assert_array_equal(gravity_vector(other), [9.81, 0.0])
+
+
+def test_actuator_demand_against_pinocchio_and_the_trajectories_fit_it(descriptions):
+    """max |τ|/reach along x_d: Pinocchio's RNEA (armature, a point mass on the tool frame)
+    + D q̇ + f_c sign(q̇) on the IK path, q̇ and q̈ by central differences of it."""
+    import pinocchio as pin
+
+    from cso_codegen.runtime.loader import load_robot
+    from cso_codegen.runtime.preflight import check_trajectory
+    from cso_codegen.studies import plan
+    from tests.pinocchio_reference import Reference
+
+    robot, desc = load_robot("a465"), descriptions["a465"]
+    experiment = plan.default_experiment(robot)
+    mass = 5 * plan.default_payload(robot)  # heavy, so that its terms weigh too
+    # fast, so that the velocity and acceleration terms weigh as much as gravity
+    trajectory = replace(experiment.trajectory, t_final=0.4)
+    t = np.linspace(0.0, trajectory.t_final, 3001)
+    q = check_trajectory(robot, (t, trajectory.sample(t)[0]), 0.0,
+                         q_guess=experiment.joint_guess).q
+    h = t[1] - t[0]
+    qd, qdd = np.gradient(q, h, axis=0), np.gradient(np.gradient(q, h, axis=0), h, axis=0)
+    ref = Reference.from_description(desc).with_tool_mass(mass)
+    D = np.array([j.viscous_friction for j in desc.joints])
+    fc = np.array([j.coulomb_friction for j in desc.joints])
+    reach = np.array([j.torque_per_volt * j.voltage_limit for j in desc.joints])
+    inner = slice(30, -30, 10)  # away from the one-sided differences at the ends
+    expected = max(np.max(np.abs(pin.rnea(ref.model, ref.data, a, b, c) + D * b
+                                 + fc * np.sign(b)) / reach)
+                   for a, b, c in zip(q[inner], qd[inner], qdd[inner]))
+    got = plan.actuator_demand(robot, trajectory, q[inner], mass, t[inner])
+    assert got == pytest.approx(expected, rel=1e-4)
+    assert plan.actuator_demand(robot, trajectory, q[inner], 0.0, t[inner]) < got
+    # B and C of the study fit ACTUATOR_SHARE; two_link's B in 0.6 t_f would not
+    two = load_robot("two_link_planar")
+    exp2, m2 = plan.default_experiment(two), plan.default_payload(two)
+    paths = plan.trajectories(two, exp2, m2)
+    for key in ("B", "C"):
+        assert plan._checked(two, paths[key], exp2.joint_guess, m2)[1] <= plan.ACTUATOR_SHARE
+    start = np.asarray(exp2.trajectory.start)
+    fast = QuinticTrajectory(tuple(start), tuple(start - 0.8 * (np.asarray(exp2.trajectory.goal)
+                                                            - start)), 1.8)
+    assert plan._checked(two, fast, exp2.joint_guess, m2)[1] > 1.0
 
 
 def _run_metrics(error, share=0.99, tv=(1.0, 2.0), saturation=0, ok=True):
@@ -61,6 +186,19 @@ def test_objective_terms_and_constraints():
     assert not objective([a, b], Weights(tv_cap=1.5))["feasible"]  # nominal: 2 > cap
     assert objective([b, a], Weights(tv_cap=1.5))["feasible"]  # the cap is on the nominal
     assert objective([a, failed])["J"] < objective([failed, failed])["J"]
+    # infeasible sets: fewer broken constraints first, then less variation over the cap,
+    # then less error, whatever the error
+    bad = scenario_terms(_run_metrics([40e-3, 40e-3], saturation=1), band, ref)
+    one = objective([a, b, bad])  # one broken scenario with a huge error
+    two = objective([a, bad, saturated])  # two broken scenarios
+    assert one["J"] < two["J"]
+    assert one["J"] == pytest.approx(1000 + 10 + 4 * (one["mean_error"] + one["max_error"])
+                                     / (1 + one["mean_error"] + one["max_error"]))
+    little = objective([a, b], Weights(tv_cap=1.9))  # nominal v = 2: 5 % over the cap
+    much = objective([a, b], Weights(tv_cap=1.0))  # 100 % over
+    assert little["J"] == pytest.approx(1000 + 10 + 5 * (2 / 1.9 - 1)
+                                        + 4 * 1.225 / 2.225)
+    assert little["J"] < much["J"] < two["J"]
 
 
 def test_model_based_first_guess_against_pinocchio(descriptions):
@@ -76,12 +214,12 @@ def test_model_based_first_guess_against_pinocchio(descriptions):
     q_c = np.asarray(experiment.joint_guess)
     H = Reference.from_description(descriptions["rrp_arm"], from_urdf=False).inertia(q_c)
     tpv = np.array([j.torque_per_volt for j in descriptions["rrp_arm"].joints])
-    np.testing.assert_allclose(gains.Kp, 100.0 * np.diag(H) / tpv, rtol=1e-9)
-    # the default pose is inside the middle half of every joint range
+    np.testing.assert_allclose(gains.Kp, 100.0 * np.diag(H) / tpv, rtol=5e-4)  # 4 digits
+    # the default pose is inside the middle 60 % of every joint range
     lower, upper = (np.array([j[k] for j in robot.manifest["plant"]["joints"]])
                     for k in ("lower", "upper"))
-    assert np.all(q_c >= lower + 0.25 * (upper - lower) - 1e-12)
-    assert np.all(q_c <= upper - 0.25 * (upper - lower) + 1e-12)
+    assert np.all(q_c >= lower + 0.2 * (upper - lower) - 1e-12)
+    assert np.all(q_c <= upper - 0.2 * (upper - lower) + 1e-12)
 
 
 @pytest.fixture(scope="module")
@@ -134,6 +272,7 @@ def test_tune_writes_gains_simulate_reads_and_resume_extends(short_experiment, t
     (["--sigma", "-1"], "--sigma"),
     (["--payload", "-2"], "payload"),
     (["--robot", "no_such_robot"], "no_such_robot"),
+    (["--validate", "/no/such/gains.toml"], "/no/such/gains.toml: cannot read"),
 ])
 def test_tune_bad_input_exits_2(argv, needle, capsys):
     from cso_codegen.studies.tune import main as tune
@@ -262,3 +401,46 @@ def test_shipped_tuned_gains_beat_the_papers_on_its_experiment():
                   <= 2 * np.asarray(paper["input"]["total_variation_per_second"]))
     assert np.all(np.asarray(tuned["tracking_error"]["max_abs_after_settle"])
                   < np.asarray(paper["tracking_error"]["max_abs_after_settle"]))
+
+
+#: published arms whose tuned gains ship too: the description each is derived from
+PUBLISHED_SPECS = {"ur5": "ur5_robot.urdf", "panda_augmented": "panda_augmented.toml"}
+TUNED = sorted(p.name.removesuffix("_tuned_gains.toml")
+               for p in (Path(__file__).parents[1] / "cso_codegen/runtime/data")
+               .glob("*_tuned_gains.toml"))
+
+
+@pytest.fixture(scope="module")
+def published_generated(tmp_path_factory):
+    from cso_codegen.codegen.emit import write_tree
+    from derive.__main__ import _Clock, generate
+
+    specs = [Path(__file__).parent / "data/urdf" / PUBLISHED_SPECS[name]
+             for name in TUNED if name in PUBLISHED_SPECS]
+    out = tmp_path_factory.mktemp("published")
+    if specs:
+        write_tree(out, generate(specs, _Clock(quiet=True)))
+    return out
+
+
+@pytest.mark.parametrize("name", TUNED)
+def test_shipped_tuned_gains_meet_the_goal_on_the_held_out_trajectory(
+        name, published_generated, tmp_path, monkeypatch):
+    """The README table: data/<robot>_tuned_gains.toml on the held-out trajectory C with
+    payload 0…30 % of the link masses × friction ×0.7…×1.3: every coordinate within
+    1 mm / 0.5° after settling, no saturation, and longer inside the band than the
+    starting gains."""
+    from cso_codegen.runtime.gains import DATA
+    from cso_codegen.studies.tune import main as tune
+
+    if name in PUBLISHED_SPECS:
+        monkeypatch.setenv("CSO_GENERATED_DIR", str(published_generated))
+    assert tune(["--robot", name, "--validate", str(DATA / f"{name}_tuned_gains.toml"),
+                 "--out", str(tmp_path), "--threads", "2", "--no-progress"]) == 0
+    goal = json.loads((tmp_path / "validation.json").read_text())["validation"]["goal"]
+    assert goal["tuned"]["met"], goal["tuned"]
+    assert goal["tuned"]["saturation_count"] == 0 and goal["tuned"]["plants"] == 9
+    if "least_share_inside_band" in goal["start"]:
+        assert (goal["tuned"]["least_share_inside_band"]
+                > goal["start"]["least_share_inside_band"])
+

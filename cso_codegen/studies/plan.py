@@ -1,16 +1,20 @@
 """What a study runs: the experiment, its trajectories, the scenarios and the first guess.
 
 **Experiment.** An experiment file if one is given. The paper's robot uses the shipped
-paper experiment. Any other robot gets `default_experiment`: a well-conditioned pose
-inside the middle half of every joint range where gravity takes at most 30 % of any
-joint's torque at full voltage (the best conditioned of 256 seeded draws), and a quintic
-x_d(t) to f(q_c + δ), with δ_j = 12 % of joint j's range (at most 0.35). The arm starts
-2 mm / 0.5° off x_d(0), as in the paper. Duration 8 s, t_f = 6 s, 1 kHz.
+paper experiment. Any other robot gets the default experiment of
+`runtime.default_experiment` (the one `experiment init` writes and `simulate --robot`
+runs, so tuned gains are scored on the run a user sees): a well-conditioned start inside
+the joint limits, a 3 s quintic move of 10 % of each joint's range, held 1 s, at 1 kHz,
+from x(0) = x_d(0); errors count after 1 s.
 
 **Trajectories.** From the experiment's x_d (start s, displacement Δ, duration t_f):
 A = the experiment's own; B = s → s − 0.8 Δ in 0.6 t_f; C = s → s + Δ ∘ (0.7, −0.5, 0.6,
-−0.5, …) in 0.8 t_f. A and B are tuned on. C is held out for validation. Each passes the
-singularity pre-flight (Remark 1) or is shrunk toward s until it does.
+−0.5, …) in 0.8 t_f. A and B are tuned on. C is held out for validation. B and C must
+pass the singularity pre-flight (Remark 1) and need at most ``ACTUATOR_SHARE`` (70 %) of
+every actuator's reach with the payload (`actuator_demand`: the inverse dynamics along
+x_d); otherwise they are slowed (B to 0.8 and 1.0 t_f, C to 1.0 t_f), then shrunk toward
+s (0.7, 0.49, … of the displacement) until they do. A trajectory the motors cannot
+follow would saturate with any gains: the two-link arm's B in 0.6 t_f needed 112 %.
 
 **Scenarios** (`tuning_scenarios`): A and B nominal; A with the payload; A with
 friction (Coulomb and viscous) ×0.5 and ×2; payload with friction ×2; encoder
@@ -18,12 +22,13 @@ resolution ×2; sample period ×2. The payload defaults to 30 % of the link mass
 the model carries as parameters (θ entries m_i). On the paper's arm that is 1.03 kg.
 
 **First guess** (`seed_gains`). It is the experiment's gain file when it fits the robot
-(the paper's gains on the paper's arm). Otherwise it is built from the model: the only
-place a model enters a study, never the controller. K_p,i = ω H_ii(q_c) / tpv_i, where
-H_ii is the inertia joint i sees at q_c, tpv_i its torque per volt, and ω = 100 rad/s
+(the paper's gains on the paper's arm). Otherwise it is the default experiment's starting
+rule (`runtime.default_experiment.starting_gains`), built from the model: the only
+place a model enters a study, never the controller. K_p,i = κ H_ii(q_c) / tpv_i, where
+H_ii is the inertia joint i sees at q_c, tpv_i its torque per volt, and κ = 100 rad/s
 (the paper's gains give 80 rad/s on the shoulder of its arm). u = K_p J⁻¹ s_o is then a
-velocity loop of bandwidth about ω on each joint. The task-space gains start at the
-paper's values: Λ_x = Λ_z = 25, K_β = 10, K_γ = 0.08, k_d = 30, k = 0.01.
+velocity loop of bandwidth about κ on each joint. The task-space gains start at the
+paper's averages: Λ_x = Λ_z = 24, K_β = 10, K_γ = 0.08, k_d = 30, k = 0.01.
 """
 
 from __future__ import annotations
@@ -34,77 +39,107 @@ from pathlib import Path
 
 import numpy as np
 
+from ..runtime.default_experiment import (
+    KAPPA,
+    SAMPLE_PERIOD,
+    DefaultExperimentError,
+    build_default_experiment,
+    starting_gains,
+)
 from ..runtime.experiment import (
     Experiment,
     ExperimentError,
     load_experiment,
     paper_experiment,
-    task_angle_mask,
 )
 from ..runtime.gains import PAPER_GAINS, Gains, GainsError, load_gains
 from ..runtime.scenarios import Scenario
 from ..runtime.trajectory import QuinticTrajectory
 
 PAPER_ROBOT = "a465_planar"
-SEED_BANDWIDTH = 100.0  # rad/s, the first guess's joint velocity-loop bandwidth
 PAYLOAD_SHARE = 0.3
-GRAVITY_SHARE = 0.3  # of a joint's torque at full voltage, at the default pose
-TRAJECTORY_B = (-0.8, 0.6)  # displacement factor, duration factor
+DEFAULT_SETTLE_TIME = 1.0  # s, as `experiment init` writes it
+TRAJECTORY_B_DISPLACEMENT = -0.8
+TRAJECTORY_B_DURATIONS = (0.6, 0.8, 1.0)  # of t_f, tried in turn
 TRAJECTORY_C_PATTERN = (0.7, -0.5, 0.6, -0.5)
-TRAJECTORY_C_DURATION = 0.8
+TRAJECTORY_C_DURATIONS = (0.8, 1.0)
+ACTUATOR_SHARE = 0.7  # of each actuator's reach a trajectory B or C may need
 
 
-def _column(robot, key: str) -> np.ndarray:
-    return np.array([float(j[key]) for j in robot.manifest["plant"]["joints"]])
+def actuator_demand(robot, trajectory: QuinticTrajectory, q: np.ndarray, payload: float,
+                    t: np.ndarray | None = None) -> float:
+    """max over samples and joints of |τ_i| / reach_i along x_d(t), reach_i = torque per
+    volt × voltage limit. τ = H q̈ + C q̇ + D q̇ + g (the generated ``inverse_dynamics``)
+    + f_c sign(q̇) + J_pᵀ m (p̈_d − g⃗) (the payload as a point mass at the tool), on
+    the inverse-kinematics path ``q`` (one row per time of ``t``; default evenly from
+    0 to t_f) with q̇ = J⁻¹ ẋ_d, q̈ = J⁻¹ (ẍ_d − J̇ q̇). The model only designs the study
+    here, as in the first guess; the controller never sees it."""
+    from ..runtime.batch import position_count
+    from ..runtime.scenarios import gravity_vector
+
+    joints = robot.manifest["plant"]["joints"]
+    reach = np.array([float(j["torque_per_volt"]) * float(j["voltage_limit"]) for j in joints])
+    coulomb = np.array([float(j["coulomb_friction"]) for j in joints])
+    k = position_count(robot.manifest)
+    g_vec = gravity_vector(robot) if payload > 0 else np.zeros(k)
+    t = np.linspace(0.0, trajectory.t_final, len(q)) if t is None else t
+    _, xd, xdd = trajectory.sample(t)
+    worst = 0.0
+    for qi, vi, ai in zip(q, xd, xdd):
+        J_inv = np.asarray(robot.jacobian_inv(qi))
+        qd = J_inv @ vi
+        qdd = J_inv @ (ai - np.asarray(robot.jacobian_dot(qi, qd)) @ qd)
+        tau = np.asarray(robot.inverse_dynamics(qi, qd, qdd)).ravel() + coulomb * np.sign(qd)
+        if payload > 0:
+            tau = tau + np.asarray(robot.jacobian(qi))[:k].T @ (payload * (ai[:k] - g_vec))
+        worst = max(worst, float(np.max(np.abs(tau) / reach)))
+    return worst
 
 
-def _wrap(a):
-    return (np.asarray(a) + math.pi) % (2 * math.pi) - math.pi
-
-
-def _passes_preflight(robot, trajectory: QuinticTrajectory, guess, threshold=0.05) -> bool:
+def _checked(robot, trajectory: QuinticTrajectory, guess, payload, threshold=0.05):
+    """(passes the pre-flight, actuator demand) of one candidate trajectory."""
     from ..runtime.preflight import check_trajectory
 
     t = np.linspace(0.0, trajectory.t_final, 61)
-    return check_trajectory(robot, (t, trajectory.sample(t)[0]), threshold,
-                            q_guess=guess).ok
+    report = check_trajectory(robot, (t, trajectory.sample(t)[0]), threshold, q_guess=guess)
+    if not report.ok:
+        return False, math.inf
+    return True, actuator_demand(robot, trajectory, np.asarray(report.q), payload)
 
 
-def _shrunk(robot, start, delta, t_final, guess) -> QuinticTrajectory:
-    """s → s + c Δ, with the largest c in 1, 0.7, 0.49, … that passes the pre-flight."""
-    for step in range(8):
-        c = 0.7**step
-        trajectory = QuinticTrajectory(tuple(start), tuple(np.asarray(start) + c * delta),
-                                       t_final)
-        if _passes_preflight(robot, trajectory, guess):
+def _fitted(robot, start, delta, durations, guess, payload) -> QuinticTrajectory:
+    """s → s + c Δ in T: the first of (c = 1, T in ``durations``), then (c = 0.7, 0.49, …,
+    T = the last duration) that passes the pre-flight and needs at most
+    ``ACTUATOR_SHARE`` of every actuator's reach with the payload; if none needs so
+    little, the least demanding one that passes the pre-flight."""
+    candidates = [(1.0, T) for T in durations] + [(0.7**k, durations[-1]) for k in range(1, 8)]
+    passing = []
+    for c, T in candidates:
+        trajectory = QuinticTrajectory(tuple(start), tuple(np.asarray(start) + c * delta), T)
+        ok, demand = _checked(robot, trajectory, guess, payload)
+        if ok and demand <= ACTUATOR_SHARE:
             return trajectory
+        if ok:
+            passing.append((demand, trajectory))
+    if passing:
+        return min(passing, key=lambda item: item[0])[1]
     raise ExperimentError(f"{robot.name}: no trajectory from {np.round(start, 4).tolist()} "
                           f"passes the singularity pre-flight")
 
 
-def default_experiment(robot, gains_file: Path | None = None) -> Experiment:
-    """An experiment for a robot without one (module docstring)."""
-    lower, upper = _column(robot, "lower"), _column(robot, "upper")
-    span = upper - lower
-    rng = np.random.default_rng(0)
-    candidates = lower + span * rng.uniform(0.25, 0.75, (256, robot.dof))
-    conditioning = robot.conditioning.batch(candidates)[:, 0]
-    capacity = _column(robot, "torque_per_volt") * _column(robot, "voltage_limit")
-    load = np.max(np.abs(robot.gravity.batch(candidates)) / capacity, axis=1)
-    # Where gravity takes at most GRAVITY_SHARE of any joint's torque; else the least loaded.
-    score = np.where(load <= GRAVITY_SHARE, conditioning, -load)
-    q_c = candidates[int(np.argmax(score))]
-    mask = task_angle_mask(robot.manifest)
-    start = robot.fk(q_c)
-    signs = np.array([1.0 if i % 2 == 0 else -1.0 for i in range(robot.dof)])
-    goal = robot.fk(q_c + signs * np.minimum(0.12 * span, 0.35))
-    delta = np.where(mask, _wrap(goal - start), goal - start)
-    trajectory = _shrunk(robot, start, delta, 6.0, q_c)
-    offset = np.where(mask, -math.radians(0.5), 2e-3 * signs)
-    return Experiment(robot=robot.name, gains_file=gains_file or PAPER_GAINS, duration=8.0,
-                      sample_period=1e-3, observer_start="desired",
-                      initial_pose=tuple(start + offset), joint_guess=tuple(q_c),
-                      trajectory=trajectory, source=f"<default experiment of {robot.name}>")
+def default_experiment(robot) -> Experiment:
+    """The default experiment of `runtime.default_experiment` (the one `experiment init`
+    writes and `simulate --robot` runs), as an `Experiment`."""
+    try:
+        default = build_default_experiment(robot)
+    except DefaultExperimentError as exc:
+        raise ExperimentError(str(exc)) from None
+    return Experiment(robot=robot.name, gains_file=PAPER_GAINS, duration=default.duration,
+                      sample_period=SAMPLE_PERIOD, observer_start="desired",
+                      initial_pose=default.trajectory.start,
+                      joint_guess=tuple(float(v) for v in default.q_start),
+                      trajectory=default.trajectory, settle_time=DEFAULT_SETTLE_TIME,
+                      source=f"<default experiment of {robot.name}>")
 
 
 def study_experiment(robot, experiment_file: Path | None) -> Experiment:
@@ -115,7 +150,8 @@ def study_experiment(robot, experiment_file: Path | None) -> Experiment:
     return default_experiment(robot)
 
 
-def trajectories(robot, experiment: Experiment) -> dict[str, QuinticTrajectory]:
+def trajectories(robot, experiment: Experiment, payload: float = 0.0
+                 ) -> dict[str, QuinticTrajectory]:
     """A (the experiment's), B (tuned on too) and C (held out); module docstring."""
     base = experiment.trajectory
     start = np.asarray(base.start)
@@ -124,10 +160,10 @@ def trajectories(robot, experiment: Experiment) -> dict[str, QuinticTrajectory]:
     guess = experiment.joint_guess
     return {
         "A": base,
-        "B": _shrunk(robot, start, TRAJECTORY_B[0] * delta, TRAJECTORY_B[1] * base.t_final,
-                     guess),
-        "C": _shrunk(robot, start, pattern * delta, TRAJECTORY_C_DURATION * base.t_final,
-                     guess),
+        "B": _fitted(robot, start, TRAJECTORY_B_DISPLACEMENT * delta,
+                     [f * base.t_final for f in TRAJECTORY_B_DURATIONS], guess, payload),
+        "C": _fitted(robot, start, pattern * delta,
+                     [f * base.t_final for f in TRAJECTORY_C_DURATIONS], guess, payload),
     }
 
 
@@ -173,13 +209,8 @@ def seed_gains(robot, experiment: Experiment) -> tuple[Gains, str]:
         except GainsError:
             pass
     q_c = np.asarray(experiment.joint_guess)
-    H = np.diag(robot.inertia(q_c))
-    Kp = SEED_BANDWIDTH * H / _column(robot, "torque_per_volt")
-    n = robot.dof
-    gains = Gains(Kp=tuple(Kp), Lambda_x=(25.0,) * n, Lambda_z=(25.0,) * n,
-                  K_beta=(10.0,) * n, K_gamma=(0.08,) * n, k_d=30.0, k=0.01,
-                  source="<model-based first guess>")
-    return gains, (f"model-based: K_p,i = {SEED_BANDWIDTH:g} rad/s * H_ii(q_c) / "
+    gains = Gains(**starting_gains(robot, q_c), source="<model-based first guess>")
+    return gains, (f"model-based: K_p,i = {KAPPA:g} rad/s * H_ii(q_c) / "
                    f"torque_per_volt_i at q_c = {np.round(q_c, 4).tolist()}")
 
 

@@ -12,13 +12,21 @@ friction ×0.5 and ×2; encoder resolution ×2; sample period ×2. One generatio
 population × every scenario) is one call to the engine: local threads, or Dask with
 ``--dask`` / ``--scheduler``.
 
+The step starts at ``--sigma`` (0.4 in log-gain). In a first stage, once a feasible set
+is found, a generation with fewer than a quarter of its sets feasible restarts CMA-ES
+from the best set so far with half the step (`shrunk_step`, at most 4 times); the stage
+ends at the first generation that needs no restart. So a robot whose feasible region is
+narrower than the first step still gets tuned without a hand-set ``--sigma``.
+
 Writes into ``--out``:
 - ``gains.toml``: the best feasible gains (`simulate --gains` reads them);
 - ``experiment.toml`` (a robot without an experiment file: the default experiment) and
   ``experiment_holdout.toml`` (the held-out trajectory C), for `simulate --experiment`;
 - ``evaluations.json``: every evaluation (θ, gains, objective parts, per-scenario
   metrics), the seed, the best, and the validation of best against seed (payload ×
-  friction on the experiment's trajectory and on C);
+  friction on the experiment's trajectory, and payload 0, P/2, P × friction ×0.7, ×1,
+  ×1.3 on C), with the goal's verdict on C (`goal_verdict`: every coordinate within
+  its band after settling, no saturation);
 - ``convergence.png``, ``pareto.png``, ``tuned_vs_start.png``;
 - ``state.pkl``: the optimiser's state. ``--resume`` continues a run to a new
   ``--budget`` (evaluations in all), so a run can be resumed or extended.
@@ -40,8 +48,8 @@ import numpy as np
 
 from ..runtime.artifacts import ArtifactError
 from ..runtime.experiment import ExperimentError, task_angle_mask
-from ..runtime.gains import MATRIX_GAINS, Gains, GainsError
-from ..runtime.scenarios import Scenario, ScenarioError
+from ..runtime.gains import MATRIX_GAINS, Gains, GainsError, load_gains
+from ..runtime.scenarios import Scenario, ScenarioError, gravity_vector
 from ..runtime.simulate import progress_printer
 from . import plan
 from .engine import EngineError, RunSpec, Study, make_engine
@@ -50,6 +58,11 @@ from .objective import Weights, objective, pareto_front, scenario_terms
 EXIT_BAD_INPUT = 2
 BOUND = 3.0
 EPS_START = 1e-3
+SHRINK_BELOW = 0.25  # feasible share of a generation under which the step is shrunk
+SHRINK_FACTOR = 0.5
+MAX_RESTARTS = 4  # 0.4 -> 0.025 at most
+HOLDOUT_PREFIX = "holdout_C_"
+HOLDOUT_FRICTIONS = (0.7, 1.0, 1.3)  # with payload 0, P/2, P: the goal's ±30 %
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -70,7 +83,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--popsize", type=int, default=None,
                         help="CMA-ES population (default: cma's, 4 + 3 ln(dim))")
     parser.add_argument("--sigma", type=float, default=0.4,
-                        help="CMA-ES initial step in log-gain (default 0.4)")
+                        help="CMA-ES initial step in log-gain (default 0.4; halved in a first "
+                             "stage while most of a generation is infeasible)")
     parser.add_argument("--seed", type=int, default=1, help="CMA-ES random seed")
     parser.add_argument("--payload", type=float, default=None,
                         help="payload of the payload scenarios [kg] (default: 30%% of the "
@@ -88,6 +102,10 @@ def _parser() -> argparse.ArgumentParser:
                         help="run on an in-process Dask LocalCluster (2 workers)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on the Dask cluster at ADDRESS (e.g. tcp://host:8786)")
+    parser.add_argument("--validate", type=Path, metavar="GAINS",
+                        help="tune nothing: validate the gain file GAINS against the first "
+                             "guess (held-out trajectory, payload x friction; the goal's "
+                             "verdict) and write OUT/validation.json")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -241,10 +259,14 @@ def main(argv: list[str] | None = None) -> int:
         experiment = plan.study_experiment(robot, args.experiment)
         payload = plan.default_payload(robot) if args.payload is None else args.payload
         Scenario(payload=payload)  # checks the value
-        paths = plan.trajectories(robot, experiment)
+        if payload > 0:
+            gravity_vector(robot)  # a payload needs g's direction: before any run
+        paths = plan.trajectories(robot, experiment, payload)
         scenarios = plan.tuning_scenarios(experiment, paths, payload)
         seed, seed_source = plan.seed_gains(robot, experiment)
         space = Space(robot, seed, args.tune_eps)
+        given = (None if args.validate is None else
+                 load_gains(args.validate).vector(robot.dof, space.layout))
     except (ArtifactError, ExperimentError, GainsError, ScenarioError) as exc:
         sys.stderr.write(f"error: {exc}\n")
         return EXIT_BAD_INPUT
@@ -273,6 +295,9 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"error: --scheduler: {exc}\n")
         return EXIT_BAD_INPUT
     try:
+        if given is not None:
+            return _validate_file(args, say, robot, experiment, payload, paths, scenarios,
+                                  space, engine, out, given)
         return _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source,
                      space, engine, out, state, config)
     finally:
@@ -301,14 +326,11 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
         evaluator.tv_ref = np.maximum(
             np.asarray(nominal["input"]["total_variation_per_second"]), 1e-9)
         score, terms = evaluator.score(seed_runs)
-        options = {"bounds": [-BOUND, BOUND], "seed": args.seed, "verbose": -9}
-        if args.popsize:
-            options["popsize"] = args.popsize
-        es = cma.CMAEvolutionStrategy(np.zeros(space.dim), args.sigma, options)
+        es = cma.CMAEvolutionStrategy(np.zeros(space.dim), args.sigma, _cma_options(args, 0))
         state = {"config": config, "tv_ref": evaluator.tv_ref.tolist(), "es": None,
                  "evaluations": [_record(0, np.zeros(space.dim), space.base, score, terms,
                                          seed_runs, scenarios)],
-                 "generations": []}
+                 "generations": [], "restarts": []}
     else:
         es = pickle.loads(state["es"])
         evaluator.tv_ref = np.asarray(state["tv_ref"])
@@ -331,8 +353,11 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
             scores.append(score["J"])
         es.tell(thetas, scores)
         best = min(e["J"] for e in evaluations)
+        generation = evaluations[-len(thetas):]
         state["generations"].append({"evaluations": len(evaluations), "best": best,
-                                     "median": float(np.median(scores))})
+                                     "median": float(np.median(scores)), "sigma": float(es.sigma),
+                                     "feasible": sum(e["feasible"] for e in generation)})
+        es = _maybe_restart(cma, es, args, state, [e["feasible"] for e in generation], say)
         state["es"] = es.pickle_dumps()
         state_file = out / "state.pkl"
         state_file.with_suffix(".tmp").write_bytes(pickle.dumps(state))
@@ -349,6 +374,55 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
                    space, evaluator, state, out, mask)
 
 
+def _cma_options(args, restarts: int) -> dict:
+    options = {"bounds": [-BOUND, BOUND], "seed": args.seed + restarts, "verbose": -9}
+    if args.popsize:
+        options["popsize"] = args.popsize
+    return options
+
+
+def shrunk_step(feasible: list[bool], sigma: float, restarts: int, found: bool
+                ) -> float | None:
+    """The step of a restart after a generation, or None to carry on.
+
+    ``found``: some set so far is feasible. Then a generation with fewer than
+    ``SHRINK_BELOW`` of its sets feasible was stepping out of the feasible region (too
+    large a step for this robot: on a UR5, 0.4 put most sets over the input-variation
+    cap or into saturation), and CMA-ES restarts from the best set so far with the step
+    times ``SHRINK_FACTOR``, at most ``MAX_RESTARTS`` times. Otherwise CMA-ES's own step
+    control carries on: before any feasible set is found, a smaller step would only
+    search less (its ranking of infeasible sets, fewer broken scenarios first, leads).
+    """
+    if not feasible:
+        raise ValueError("shrunk_step: an empty generation")
+    if (not found or restarts >= MAX_RESTARTS
+            or sum(feasible) >= SHRINK_BELOW * len(feasible)):
+        return None
+    return sigma * SHRINK_FACTOR
+
+
+def _maybe_restart(cma, es, args, state, feasible: list[bool], say):
+    """`shrunk_step`'s rule in a first stage: a new CMA-ES at the best θ so far, or
+    ``es``. The stage ends at the first generation after a feasible set is found that
+    needs no restart; from then on CMA-ES's own step control alone runs (near a
+    constrained optimum many sets are infeasible by nature)."""
+    restarts = state.setdefault("restarts", [])
+    if state.get("calibrated"):
+        return es
+    best = min(state["evaluations"], key=lambda e: e["J"])
+    step = shrunk_step(feasible, es.sigma, len(restarts), bool(best["feasible"]))
+    if step is None:
+        state["calibrated"] = bool(best["feasible"])
+        return es
+    restarts.append({"evaluations": len(state["evaluations"]), "from_index": best["index"],
+                     "feasible": sum(feasible), "population": len(feasible),
+                     "sigma": step})
+    say(f"{sum(feasible)} of {len(feasible)} gain sets feasible: restart from evaluation "
+        f"{best['index']} with step {step:.3g} (was {es.sigma:.3g})")
+    return cma.CMAEvolutionStrategy(np.asarray(best["theta"]), step,
+                                    _cma_options(args, len(restarts)))
+
+
 def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source, space,
             evaluator, state, out, mask) -> int:
     from .report import convergence_plot, pareto_plot, tuned_vs_start_plot
@@ -361,17 +435,7 @@ def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source
     tuned = space.gains(best_vector, str(out / "gains.toml"))
     say(f"best: evaluation {best['index']} of {len(evaluations)}, J = {best['J']:.4g} "
         f"(first guess {seed_eval['J']:.4g}), feasible: {best['feasible']}")
-    # Validation: payload x friction on the experiment's trajectory and on held-out C.
-    validation = (plan.robustness_grid(payload) +
-                  plan.robustness_grid(payload, frictions=(0.7, 1.0, 1.3),
-                                       payloads=(0.0, payload), trajectory=paths["C"],
-                                       prefix="holdout_C_"))
-    seed_runs, tuned_runs = evaluator.metrics([space.base, best_vector], validation)
-    summary = {
-        "start": _goal_summary({s.name: m for s, m in zip(validation, seed_runs)}, mask),
-        "tuned": _goal_summary({s.name: m for s, m in zip(validation, tuned_runs)}, mask),
-    }
-    summary["tuned_no_worse"] = _no_worse(summary["start"], summary["tuned"])
+    summary = validate(evaluator, space.base, best_vector, experiment, paths, payload, mask)
     header = (f"Gains tuned by `python -m cso_codegen tune --robot {robot.name}` "
               f"(CMA-ES, {len(evaluations)} evaluations,\n{len(scenarios)} scenarios: "
               f"{', '.join(s.name for s in scenarios)}).\nFirst guess: {seed_source}.\n"
@@ -393,7 +457,7 @@ def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source
         "scenarios": [repr(s) for s in scenarios],
         "trajectories": {k: repr(v) for k, v in paths.items()},
         "best_index": best["index"], "pareto_indices": [feasible[i]["index"] for i in front],
-        "generations": state["generations"],
+        "generations": state["generations"], "restarts": state.get("restarts", []),
         "validation": summary,
         "evaluations": evaluations,
     }
@@ -404,6 +468,41 @@ def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source
                         out / "tuned_vs_start.png")
     _print_summary(summary, say)
     say(f"wrote gains.toml, evaluations.json and the PNGs to {out}")
+    return 0
+
+
+def validate(evaluator, start, tuned, experiment, paths, payload, mask) -> dict:
+    """The first guess ``start`` and ``tuned`` (gain vectors) on payload × friction on
+    the experiment's trajectory and on held-out C (module docstring), per-scenario
+    summaries, tuned no worse than start, and the goal's verdict on C for each."""
+    scenarios = (plan.robustness_grid(payload) +
+                 plan.robustness_grid(payload, frictions=HOLDOUT_FRICTIONS,
+                                      trajectory=paths["C"], prefix=HOLDOUT_PREFIX))
+    seed_runs, tuned_runs = evaluator.metrics([start, tuned], scenarios)
+    summary = {
+        "start": _goal_summary({s.name: m for s, m in zip(scenarios, seed_runs)}, mask),
+        "tuned": _goal_summary({s.name: m for s, m in zip(scenarios, tuned_runs)}, mask),
+    }
+    summary["tuned_no_worse"] = _no_worse(summary["start"], summary["tuned"])
+    band = np.where(mask, math.degrees(experiment.orientation_band),
+                    experiment.position_band * 1e3)
+    summary["goal"] = {key: goal_verdict(summary[key], band) for key in ("start", "tuned")}
+    return summary
+
+
+def _validate_file(args, say, robot, experiment, payload, paths, scenarios, space,
+                   engine, out, vector) -> int:
+    """``--validate FILE``: the validation of a gain file against the first guess."""
+    mask = task_angle_mask(robot.manifest)
+    band = np.where(mask, experiment.orientation_band, experiment.position_band)
+    evaluator = Evaluator(engine, Study(robot.name, experiment), scenarios, band, Weights())
+    summary = validate(evaluator, space.base, vector, experiment, paths, payload, mask)
+    (out / "validation.json").write_text(json.dumps(
+        {"robot": robot.name, "gains": str(args.validate), "payload_kg": payload,
+         "trajectories": {k: repr(v) for k, v in paths.items()}, "validation": summary},
+        indent=1) + "\n")
+    _print_summary(summary, say)
+    say(f"wrote {out / 'validation.json'} (tuned = {args.validate})")
     return 0
 
 
@@ -426,7 +525,31 @@ def _no_worse(start: dict, tuned: dict) -> dict[str, bool]:
     return out
 
 
+def goal_verdict(rows: dict, band) -> dict:
+    """The goal on the held-out trajectory C over payload 0…P × friction ×0.7…×1.3: every
+    coordinate's max error after settling inside its band (mm, °), no saturation.
+    Returns the verdict, the worst error per coordinate, the smallest share inside the
+    band and the saturated samples, over the ``HOLDOUT_PREFIX`` rows."""
+    held = {k: r for k, r in rows.items() if k.startswith(HOLDOUT_PREFIX)}
+    if not held:
+        raise ValueError("goal_verdict: no held-out rows")
+    if any("failed" in r or r["max_error_after_settle_mm_deg"] is None for r in held.values()):
+        return {"met": False, "failed": sorted(k for k, r in held.items() if "failed" in r)}
+    worst = np.max([r["max_error_after_settle_mm_deg"] for r in held.values()], axis=0)
+    saturation = int(sum(r["saturation_count"] for r in held.values()))
+    return {"met": bool(np.all(worst <= np.asarray(band)) and saturation == 0),
+            "worst_error_mm_deg": [float(v) for v in worst],
+            "least_share_inside_band": float(min(r["share_inside_band"] for r in held.values())),
+            "saturation_count": saturation, "plants": len(held)}
+
+
 def _print_summary(summary: dict, say) -> None:
+    for key, goal in summary["goal"].items():
+        text = ("failed: " + ", ".join(goal["failed"]) if "failed" in goal else
+                f"worst {' '.join(f'{v:.3f}' for v in goal['worst_error_mm_deg'])} mm/°, "
+                f"least {100 * goal['least_share_inside_band']:.1f}% in band, "
+                f"saturation {goal['saturation_count']}")
+        say(f"goal on held-out C ({key}): {'met' if goal['met'] else 'not met'}: {text}")
     no_worse = summary["tuned_no_worse"]
     say(f"tuned no worse than the first guess on {sum(no_worse.values())} of {len(no_worse)} "
         f"validation scenarios")
