@@ -286,31 +286,7 @@ def main(argv: list[str] | None = None) -> int:
             gains, source = plan.seed_gains(robot, experiment)
         layout = robot.manifest["controller"]["gain_layout"]
         base = gains.vector(robot.dof, layout)
-        axes = [parse_axis(t, "--grid", robot.dof) for t in args.grid]
-        samples = [parse_axis(t, "--sample", robot.dof) for t in args.sample]
-        n_samples = args.samples
-        if args.robustness is not None:
-            if axes or samples:
-                raise SweepError("--robustness samples its own plants: give no --grid or "
-                                 "--sample with it")
-            payload = plan.default_payload(robot)
-            samples = [Axis("payload", low=0.0, high=payload),
-                       Axis("coulomb_scale", low=0.5, high=2.0, log=True),
-                       Axis("viscous_scale", low=0.5, high=2.0, log=True),
-                       Axis("resolution_scale", low=1.0, high=4.0, log=True)]
-            n_samples = args.robustness
-            if n_samples < 1:
-                raise SweepError(f"--robustness: needs at least 1 plant, got {n_samples}")
-        if axes and samples:
-            raise SweepError("give --grid or --sample, not both")
-        if not axes and not samples:
-            raise SweepError("nothing to sweep: give --grid, --sample or --robustness")
-        if samples and (n_samples is None or n_samples < 1):
-            raise SweepError(f"--samples: a budget of at least 1 run is needed, got "
-                             f"{n_samples}")
-        names = [a.name for a in axes + samples]
-        if len(set(names)) != len(names):
-            raise SweepError(f"a parameter is given twice: {names}")
+        axes, samples, n_samples = _axes_of(args, robot)
     except (ArtifactError, ExperimentError, GainsError, SweepError) as exc:
         sys.stderr.write(f"error: {exc}\n")
         return EXIT_BAD_INPUT
@@ -351,14 +327,49 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "report.json").write_text(json.dumps(report, indent=1) + "\n")
     written.append("report.json")
     say(f"wrote {', '.join(written)} to {args.out}")
-    dist = report["distribution"]
+    _print_distribution(report["distribution"])
+    return 0
+
+
+def _axes_of(args, robot) -> tuple[list, list, int | None]:
+    """(grid axes, sampled axes, sample count) of the command line, checked: one kind of
+    sweep, a budget for samples, no parameter twice; ``--robustness N`` samples payload,
+    friction and encoder resolution itself."""
+    axes = [parse_axis(t, "--grid", robot.dof) for t in args.grid]
+    samples = [parse_axis(t, "--sample", robot.dof) for t in args.sample]
+    n_samples = args.samples
+    if args.robustness is not None:
+        if axes or samples:
+            raise SweepError("--robustness samples its own plants: give no --grid or "
+                             "--sample with it")
+        payload = plan.default_payload(robot)
+        samples = [Axis("payload", low=0.0, high=payload),
+                   Axis("coulomb_scale", low=0.5, high=2.0, log=True),
+                   Axis("viscous_scale", low=0.5, high=2.0, log=True),
+                   Axis("resolution_scale", low=1.0, high=4.0, log=True)]
+        n_samples = args.robustness
+        if n_samples < 1:
+            raise SweepError(f"--robustness: needs at least 1 plant, got {n_samples}")
+    if axes and samples:
+        raise SweepError("give --grid or --sample, not both")
+    if not axes and not samples:
+        raise SweepError("nothing to sweep: give --grid, --sample or --robustness")
+    if samples and (n_samples is None or n_samples < 1):
+        raise SweepError(f"--samples: a budget of at least 1 run is needed, got "
+                         f"{n_samples}")
+    names = [a.name for a in axes + samples]
+    if len(set(names)) != len(names):
+        raise SweepError(f"a parameter is given twice: {names}")
+    return axes, samples, n_samples
+
+
+def _print_distribution(dist: dict) -> None:
     print(f"  runs {dist['runs']}, failed {dist['failed']}")
     for metric in METRICS:
         if metric in dist:
             d = dist[metric]
             print(f"  {metric:<20s} median {d['median']:.4g}  p95 {d['p95']:.4g}  "
                   f"max {d['max']:.4g}")
-    return 0
 
 
 def _figures(axes, samples, rows, args, robot) -> list[str]:
