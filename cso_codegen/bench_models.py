@@ -362,13 +362,15 @@ def _op_counts(serialized: Path, robot: str) -> dict[str, int]:
             for name, fn in functions.items()}
 
 
-def goal_robots() -> list[tuple[object, Path]]:
-    """(description, spec file) of every goal robot found on this machine."""
+def goal_robots(missing: list | None = None) -> list[tuple[object, Path]]:
+    """(description, spec file) of every goal robot found on this machine; the names of
+    the others, with why, are appended to ``missing``."""
     import derive
 
     shipped = derive.shipped_descriptions()
     erd = example_robot_data()
     out = []
+    found = set()
     tests = Path(__file__).resolve().parents[1] / "tests"
     for name, where in GOAL_ROBOTS:
         if where is None:
@@ -379,6 +381,11 @@ def goal_robots() -> list[tuple[object, Path]]:
                 out.append((derive.load_description(path), path))
         elif erd is not None and (erd / where).is_file():
             out.append((derive.load_description(erd / where), erd / where))
+        if len(out) > len(found):
+            found.add(name)
+        elif missing is not None:
+            missing.append(f"{name}: not found (example-robot-data robots: "
+                           "pip install example-robot-data)")
     return out
 
 
@@ -387,9 +394,9 @@ def model_goals(states: int = STATES) -> dict:
     `python -m derive`, beside the baseline figures (``BASELINE``) when recorded."""
     if _pinocchio_reference() is None:
         return {"skipped": "Pinocchio or the tests folder is not there"}
-    results = {"states": states, "goals": GOALS, "robots": {}}
+    results = {"states": states, "goals": GOALS, "robots": {}, "missing": []}
     with tempfile.TemporaryDirectory() as tmp:
-        for desc, spec in goal_robots():
+        for desc, spec in goal_robots(results["missing"]):
             _generate(spec, Path(tmp))
             results["robots"][desc.name] = measure_robot(desc, Path(tmp) / desc.name, states)
     if BASELINE.is_file():
@@ -443,4 +450,5 @@ def model_goals_table(r: dict) -> list[str]:
             top = sorted(ops.items(), key=lambda kv: -kv[1])[:4]
             lines.append(f"  {robot:<8s} largest SX functions (ops): "
                          + ", ".join(f"{k} {v}" for k, v in top))
+    lines += [f"  skipped {why}" for why in r.get("missing", [])]
     return lines
