@@ -71,6 +71,35 @@ def test_a_mostly_infeasible_generation_shrinks_the_step_and_restarts_from_the_b
     assert len(state["restarts"]) == 1
 
 
+def test_eps_has_its_own_wider_box_and_cma_keeps_to_it():
+    """--tune-eps: ε = 1e-2 e^θ with θ in ±5 (6.7e-5 … 1.5), the gains in ±3; cma keeps
+    every entry inside its own box and uses ε's wider one."""
+    import argparse
+    from types import SimpleNamespace
+
+    import cma
+
+    from cso_codegen.codegen.law import gain_layout
+    from cso_codegen.runtime.gains import PAPER_GAINS, load_gains
+    from cso_codegen.studies.tune import BOUND, EPS_BOUND, Space, _cma_options
+
+    robot = SimpleNamespace(dof=3, manifest={"controller": {"gain_layout": gain_layout(3)}})
+    space = Space(robot, load_gains(PAPER_GAINS), tune_eps=True)
+    lower, upper = space.bounds()
+    assert space.dim == len(upper) == 18 and upper[:-1] == [BOUND] * 17
+    assert upper[-1] == EPS_BOUND and lower == [-b for b in upper]
+    for theta, eps in ((-EPS_BOUND, 1e-2 * np.exp(-EPS_BOUND)), (EPS_BOUND, 1.484)):
+        vector = space.vector([0.0] * 17 + [theta])
+        assert vector[space.eps_index] == pytest.approx(eps, rel=1e-3)
+        assert vector[:17].tolist() == space.base[:17].tolist()
+    es = cma.CMAEvolutionStrategy(np.zeros(18), 2.0, _cma_options(
+        argparse.Namespace(seed=1, popsize=40), 0, space.bounds()))
+    thetas = np.array(es.ask())
+    assert np.all(thetas >= np.array(lower)) and np.all(thetas <= np.array(upper))
+    assert np.any(np.abs(thetas[:, -1]) > BOUND)  # ε goes where a gain may not
+    assert Space(robot, load_gains(PAPER_GAINS), tune_eps=False).bounds()[1] == [BOUND] * 17
+
+
 def test_goal_verdict_is_the_worst_held_out_plant():
     from cso_codegen.studies.tune import goal_verdict
 

@@ -4,7 +4,7 @@ The tuned gains keep the paper's structure: diagonal K_p, Λ_x, Λ_z, K_β, K_γ
 scalars k_d and k, and, with ``--tune-eps``, the boundary layer ε. Each entry is
 g = g₀ e^θ, with θ ∈ [−3, 3] searched by CMA-ES (the `cma` package) from θ = 0, where g₀
 is the first guess (studies/plan.py: the experiment's gains, or a model-based guess;
-the model never enters the controller). ε starts at 1e-3 when tuned.
+the model never enters the controller). ε = 1e-2 e^θ, θ ∈ [−5, 5], when tuned.
 
 The objective and its hard constraints are in studies/objective.py. It uses the
 scenarios of `plan.tuning_scenarios`: two trajectories; payload; Coulomb and viscous
@@ -57,7 +57,12 @@ from .objective import Weights, objective, pareto_front, scenario_terms
 
 EXIT_BAD_INPUT = 2
 BOUND = 3.0
-EPS_START = 1e-3
+# ε = EPS_START e^θ with θ ∈ [−EPS_BOUND, EPS_BOUND]: 6.7e-5 … 1.5 task units/s. The
+# boundary layer acts on s_1, which holds at mm/s in a hold: on the Panda only ε ≳ 0.1
+# ends the limit cycle of sign(s_1) with the encoder steps (the README's tuning section),
+# far above the 2e-2 that e^±3 around 1e-3 reached.
+EPS_START = 1e-2
+EPS_BOUND = 5.0
 SHRINK_BELOW = 0.25  # feasible share of a generation under which the step is shrunk
 SHRINK_FACTOR = 0.5
 MAX_RESTARTS = 4  # 0.4 -> 0.025 at most
@@ -122,6 +127,11 @@ class Space:
         self.eps_index = next(e["offset"] for e in self.layout if e["name"] == "sign_eps")
         self.tune_eps = tune_eps
         self.dim = len(self.tuned) + int(tune_eps)
+
+    def bounds(self) -> list[list[float]]:
+        """CMA-ES box [lower, upper] of θ: ±BOUND per gain, ±EPS_BOUND for ε."""
+        upper = [BOUND] * len(self.tuned) + [EPS_BOUND] * int(self.tune_eps)
+        return [[-b for b in upper], upper]
 
     def vector(self, theta) -> np.ndarray:
         theta = np.asarray(theta, dtype=float)
@@ -326,7 +336,8 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
         evaluator.tv_ref = np.maximum(
             np.asarray(nominal["input"]["total_variation_per_second"]), 1e-9)
         score, terms = evaluator.score(seed_runs)
-        es = cma.CMAEvolutionStrategy(np.zeros(space.dim), args.sigma, _cma_options(args, 0))
+        es = cma.CMAEvolutionStrategy(np.zeros(space.dim), args.sigma,
+                                      _cma_options(args, 0, space.bounds()))
         state = {"config": config, "tv_ref": evaluator.tv_ref.tolist(), "es": None,
                  "evaluations": [_record(0, np.zeros(space.dim), space.base, score, terms,
                                          seed_runs, scenarios)],
@@ -357,7 +368,8 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
         state["generations"].append({"evaluations": len(evaluations), "best": best,
                                      "median": float(np.median(scores)), "sigma": float(es.sigma),
                                      "feasible": sum(e["feasible"] for e in generation)})
-        es = _maybe_restart(cma, es, args, state, [e["feasible"] for e in generation], say)
+        es = _maybe_restart(cma, es, args, state, [e["feasible"] for e in generation], say,
+                            space.bounds())
         state["es"] = es.pickle_dumps()
         state_file = out / "state.pkl"
         state_file.with_suffix(".tmp").write_bytes(pickle.dumps(state))
@@ -374,8 +386,10 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
                    space, evaluator, state, out, mask)
 
 
-def _cma_options(args, restarts: int) -> dict:
-    options = {"bounds": [-BOUND, BOUND], "seed": args.seed + restarts, "verbose": -9}
+def _cma_options(args, restarts: int, bounds=(-BOUND, BOUND)) -> dict:
+    """cma's options; ``bounds`` = [lower, upper], each a number or one per θ entry."""
+    options = {"bounds": [list(b) if np.ndim(b) else b for b in bounds],
+               "seed": args.seed + restarts, "verbose": -9}
     if args.popsize:
         options["popsize"] = args.popsize
     return options
@@ -401,7 +415,8 @@ def shrunk_step(feasible: list[bool], sigma: float, restarts: int, found: bool
     return sigma * SHRINK_FACTOR
 
 
-def _maybe_restart(cma, es, args, state, feasible: list[bool], say):
+def _maybe_restart(cma, es, args, state, feasible: list[bool], say,
+                   bounds=(-BOUND, BOUND)):
     """`shrunk_step`'s rule in a first stage: a new CMA-ES at the best θ so far, or
     ``es``. The stage ends at the first generation after a feasible set is found that
     needs no restart; from then on CMA-ES's own step control alone runs (near a
@@ -420,7 +435,7 @@ def _maybe_restart(cma, es, args, state, feasible: list[bool], say):
     say(f"{sum(feasible)} of {len(feasible)} gain sets feasible: restart from evaluation "
         f"{best['index']} with step {step:.3g} (was {es.sigma:.3g})")
     return cma.CMAEvolutionStrategy(np.asarray(best["theta"]), step,
-                                    _cma_options(args, len(restarts)))
+                                    _cma_options(args, len(restarts), bounds))
 
 
 def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source, space,
