@@ -296,9 +296,29 @@ def test_tune_writes_gains_simulate_reads_and_resume_extends(short_experiment, t
     assert tune(argv + ["--budget", "16", "--resume", "--tv-cap", "3"]) == 2
 
 
+def test_hold_lengthens_the_tuning_runs_not_the_validation(short_experiment, tmp_path):
+    """--hold S: the tuning runs last S s longer (their metrics differ: more samples, the
+    share inside the band changes); the validation and the goal run the experiment as it
+    is (the same numbers as without --hold)."""
+    from cso_codegen.studies.tune import main as tune
+
+    docs = []
+    for hold in ("0", "0.4"):
+        out = tmp_path / hold
+        assert tune(["--robot", "a465_planar", "--experiment", str(short_experiment),
+                     "--budget", "1", "--hold", hold, "--out", str(out), "--no-progress",
+                     "--threads", "2"]) == 0
+        docs.append(json.loads((out / "evaluations.json").read_text()))
+    plain, held = (d["evaluations"][0]["scenarios"]["nominal"]["metrics"] for d in docs)
+    assert (plain["tracking_error"]["share_all_inside_band"]
+            != held["tracking_error"]["share_all_inside_band"])
+    assert docs[0]["validation"] == docs[1]["validation"]
+
+
 @pytest.mark.parametrize("argv, needle", [
     (["--budget", "0"], "--budget"),
     (["--sigma", "-1"], "--sigma"),
+    (["--hold", "-1"], "--hold"),
     (["--payload", "-2"], "payload"),
     (["--robot", "no_such_robot"], "no_such_robot"),
     (["--validate", "/no/such/gains.toml"], "/no/such/gains.toml: cannot read"),

@@ -42,6 +42,7 @@ import json
 import math
 import pickle
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -97,6 +98,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--tv-cap", type=float, default=2.0,
                         help="hard cap on the input variation relative to the first guess "
                              "(default 2)")
+    parser.add_argument("--hold", type=float, default=0.0, metavar="S",
+                        help="tuning runs hold the goal S s longer than the experiment (a "
+                             "limit cycle in the hold shows); validation keeps the "
+                             "experiment's duration (default 0)")
     parser.add_argument("--tune-eps", action="store_true",
                         help="also tune the boundary layer sign_eps (default: exact sign)")
     parser.add_argument("--resume", action="store_true",
@@ -193,15 +198,15 @@ class Evaluator:
         self.tv_ref: np.ndarray | None = None
         self._next_id = 0
 
-    def metrics(self, vectors: list[np.ndarray], scenarios: list[Scenario] | None = None
-                ) -> list[list[dict]]:
+    def metrics(self, vectors: list[np.ndarray], scenarios: list[Scenario] | None = None,
+                study: Study | None = None) -> list[list[dict]]:
         scenarios = scenarios or self.scenarios
         specs = []
         for vector in vectors:
             for scenario in scenarios:
                 specs.append(RunSpec(self._next_id, tuple(float(v) for v in vector), scenario))
                 self._next_id += 1
-        results = self.engine.evaluate(self.study, specs)
+        results = self.engine.evaluate(study or self.study, specs)
         per_set = [[results[s.id] for s in specs[i:i + len(scenarios)]]
                    for i in range(0, len(specs), len(scenarios))]
         return per_set
@@ -215,7 +220,8 @@ def _config_hash(args, robot, experiment, scenarios, seed_vector) -> str:
     text = json.dumps([robot.name, robot.manifest["description"]["sha256"],
                        repr(experiment), [repr(s) for s in scenarios],
                        seed_vector.tolist(), args.tune_eps, args.tv_cap, args.sigma,
-                       args.seed, args.popsize], sort_keys=True)
+                       args.seed, args.popsize] + ([args.hold] if args.hold else []),
+                      sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -260,6 +266,9 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     if not (math.isfinite(args.sigma) and 0 < args.sigma <= BOUND):
         sys.stderr.write(f"error: --sigma: must be in (0, {BOUND:g}], got {args.sigma}\n")
+        return EXIT_BAD_INPUT
+    if not (math.isfinite(args.hold) and args.hold >= 0):
+        sys.stderr.write(f"error: --hold: must be a number of seconds >= 0, got {args.hold}\n")
         return EXIT_BAD_INPUT
     if not (math.isfinite(args.tv_cap) and args.tv_cap > 0):
         sys.stderr.write(f"error: --tv-cap: must be a number > 0, got {args.tv_cap}\n")
@@ -320,7 +329,8 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
 
     mask = task_angle_mask(robot.manifest)
     band = np.where(mask, experiment.orientation_band, experiment.position_band)
-    study = Study(robot.name, experiment)
+    held = replace(experiment, duration=experiment.duration + args.hold)  # --hold
+    study = Study(robot.name, held)
     evaluator = Evaluator(engine, study, scenarios, band, Weights(tv_cap=args.tv_cap))
     say(f"robot {robot.name}: {space.dim} log-gains, {len(scenarios)} scenarios "
         f"({', '.join(s.name for s in scenarios)}), payload {payload:.3g} kg; engine "
@@ -493,7 +503,8 @@ def validate(evaluator, start, tuned, experiment, paths, payload, mask) -> dict:
     scenarios = (plan.robustness_grid(payload) +
                  plan.robustness_grid(payload, frictions=HOLDOUT_FRICTIONS,
                                       trajectory=paths["C"], prefix=HOLDOUT_PREFIX))
-    seed_runs, tuned_runs = evaluator.metrics([start, tuned], scenarios)
+    seed_runs, tuned_runs = evaluator.metrics([start, tuned], scenarios,
+                                              Study(experiment.robot, experiment))
     summary = {
         "start": _goal_summary({s.name: m for s, m in zip(scenarios, seed_runs)}, mask),
         "tuned": _goal_summary({s.name: m for s, m in zip(scenarios, tuned_runs)}, mask),
