@@ -461,7 +461,10 @@ def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source
     say(f"best: evaluation {best['index']} of {len(evaluations)}, J = {best['J']:.4g} "
         f"(first guess {seed_eval['J']:.4g}), feasible: {best['feasible']}")
     summary = validate(evaluator, space.base, best_vector, experiment, paths, payload, mask)
-    header = (f"Gains tuned by `python -m cso_codegen tune --robot {robot.name}` "
+    options = "".join(f" {flag}" for flag, on in (
+        ("--tune-eps", args.tune_eps), (f"--tv-cap {args.tv_cap:g}", args.tv_cap != 2.0),
+        (f"--hold {args.hold:g}", args.hold)) if on)
+    header = (f"Gains tuned by `python -m cso_codegen tune --robot {robot.name}{options}` "
               f"(CMA-ES, {len(evaluations)} evaluations,\n{len(scenarios)} scenarios: "
               f"{', '.join(s.name for s in scenarios)}).\nFirst guess: {seed_source}.\n"
               f"Objective J = {best['J']:.4g} (first guess {seed_eval['J']:.4g}); "
