@@ -12,6 +12,10 @@ friction ×0.5 and ×2; encoder resolution ×2; sample period ×2. One generatio
 population × every scenario) is one call to the engine: local threads, or Dask with
 ``--dask`` / ``--scheduler``.
 
+With ``--hold S`` every tuning run lasts S s longer than the experiment, the goal held:
+a limit cycle in the hold then enters the objective (on the Panda a 1 s hold hid one of
+1.5 mm, and the tuner kept ε too small). The validation keeps the experiment's length.
+
 The step starts at ``--sigma`` (0.4 in log-gain). In a first stage, once a feasible set
 is found, a generation with fewer than a quarter of its sets feasible restarts CMA-ES
 from the best set so far with half the step (`shrunk_step`, at most 4 times); the stage
