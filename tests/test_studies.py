@@ -320,6 +320,8 @@ def test_hold_lengthens_the_tuning_runs_not_the_validation(short_experiment, tmp
     (["--budget", "0"], "--budget"),
     (["--sigma", "-1"], "--sigma"),
     (["--hold", "-1"], "--hold"),
+    (["--popsize", "1"], "--popsize"),
+    (["--tv-cap", "0"], "--tv-cap"),
     (["--payload", "-2"], "payload"),
     (["--robot", "no_such_robot"], "no_such_robot"),
     (["--validate", "/no/such/gains.toml"], "/no/such/gains.toml: cannot read"),

@@ -256,26 +256,30 @@ def _goal_summary(runs: dict, mask) -> dict:
     return out
 
 
+def _bad_option(args) -> str | None:
+    """The first numeric option out of its range, named with its rule, or None."""
+    checks = (
+        (args.budget >= 1, f"--budget: must be at least 1 evaluation, got {args.budget}"),
+        (args.popsize is None or args.popsize >= 2,
+         f"--popsize: must be at least 2, got {args.popsize}"),
+        (math.isfinite(args.sigma) and 0 < args.sigma <= BOUND,
+         f"--sigma: must be in (0, {BOUND:g}], got {args.sigma}"),
+        (math.isfinite(args.hold) and args.hold >= 0,
+         f"--hold: must be a number of seconds >= 0, got {args.hold}"),
+        (math.isfinite(args.tv_cap) and args.tv_cap > 0,
+         f"--tv-cap: must be a number > 0, got {args.tv_cap}"))
+    return next((message for ok, message in checks if not ok), None)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     say = progress_printer(7)
 
     from ..runtime.loader import load_robot
 
-    if args.budget < 1:
-        sys.stderr.write(f"error: --budget: must be at least 1 evaluation, got {args.budget}\n")
-        return EXIT_BAD_INPUT
-    if args.popsize is not None and args.popsize < 2:
-        sys.stderr.write(f"error: --popsize: must be at least 2, got {args.popsize}\n")
-        return EXIT_BAD_INPUT
-    if not (math.isfinite(args.sigma) and 0 < args.sigma <= BOUND):
-        sys.stderr.write(f"error: --sigma: must be in (0, {BOUND:g}], got {args.sigma}\n")
-        return EXIT_BAD_INPUT
-    if not (math.isfinite(args.hold) and args.hold >= 0):
-        sys.stderr.write(f"error: --hold: must be a number of seconds >= 0, got {args.hold}\n")
-        return EXIT_BAD_INPUT
-    if not (math.isfinite(args.tv_cap) and args.tv_cap > 0):
-        sys.stderr.write(f"error: --tv-cap: must be a number > 0, got {args.tv_cap}\n")
+    problem = _bad_option(args)
+    if problem:
+        sys.stderr.write(f"error: {problem}\n")
         return EXIT_BAD_INPUT
     try:
         robot = load_robot(args.robot, backend="compiled")
