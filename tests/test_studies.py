@@ -71,6 +71,35 @@ def test_a_mostly_infeasible_generation_shrinks_the_step_and_restarts_from_the_b
     assert len(state["restarts"]) == 1
 
 
+def test_eps_has_its_own_wider_box_and_cma_keeps_to_it():
+    """--tune-eps: ε = 1e-2 e^θ with θ in ±5 (6.7e-5 … 1.5), the gains in ±3; cma keeps
+    every entry inside its own box and uses ε's wider one."""
+    import argparse
+    from types import SimpleNamespace
+
+    import cma
+
+    from cso_codegen.codegen.law import gain_layout
+    from cso_codegen.runtime.gains import PAPER_GAINS, load_gains
+    from cso_codegen.studies.tune import BOUND, EPS_BOUND, Space, _cma_options
+
+    robot = SimpleNamespace(dof=3, manifest={"controller": {"gain_layout": gain_layout(3)}})
+    space = Space(robot, load_gains(PAPER_GAINS), tune_eps=True)
+    lower, upper = space.bounds()
+    assert space.dim == len(upper) == 18 and upper[:-1] == [BOUND] * 17
+    assert upper[-1] == EPS_BOUND and lower == [-b for b in upper]
+    for theta, eps in ((-EPS_BOUND, 1e-2 * np.exp(-EPS_BOUND)), (EPS_BOUND, 1.484)):
+        vector = space.vector([0.0] * 17 + [theta])
+        assert vector[space.eps_index] == pytest.approx(eps, rel=1e-3)
+        assert vector[:17].tolist() == space.base[:17].tolist()
+    es = cma.CMAEvolutionStrategy(np.zeros(18), 2.0, _cma_options(
+        argparse.Namespace(seed=1, popsize=40), 0, space.bounds()))
+    thetas = np.array(es.ask())
+    assert np.all(thetas >= np.array(lower)) and np.all(thetas <= np.array(upper))
+    assert np.any(np.abs(thetas[:, -1]) > BOUND)  # ε goes where a gain may not
+    assert Space(robot, load_gains(PAPER_GAINS), tune_eps=False).bounds()[1] == [BOUND] * 17
+
+
 def test_goal_verdict_is_the_worst_held_out_plant():
     from cso_codegen.studies.tune import goal_verdict
 
@@ -267,9 +296,32 @@ def test_tune_writes_gains_simulate_reads_and_resume_extends(short_experiment, t
     assert tune(argv + ["--budget", "16", "--resume", "--tv-cap", "3"]) == 2
 
 
+def test_hold_lengthens_the_tuning_runs_not_the_validation(short_experiment, tmp_path):
+    """--hold S: the tuning runs last S s longer (their metrics differ: more samples, the
+    share inside the band changes); the validation and the goal run the experiment as it
+    is (the same numbers as without --hold)."""
+    from cso_codegen.studies.tune import main as tune
+
+    docs = []
+    for hold in ("0", "0.4"):
+        out = tmp_path / hold
+        assert tune(["--robot", "a465_planar", "--experiment", str(short_experiment),
+                     "--budget", "1", "--hold", hold, "--out", str(out), "--no-progress",
+                     "--threads", "2"]) == 0
+        docs.append(json.loads((out / "evaluations.json").read_text()))
+    plain, held = (d["evaluations"][0]["scenarios"]["nominal"]["metrics"] for d in docs)
+    assert (plain["tracking_error"]["share_all_inside_band"]
+            != held["tracking_error"]["share_all_inside_band"])
+    assert docs[0]["validation"] == docs[1]["validation"]
+    assert "tune --robot a465_planar --hold 0.4`" in (tmp_path / "0.4/gains.toml").read_text()
+
+
 @pytest.mark.parametrize("argv, needle", [
     (["--budget", "0"], "--budget"),
     (["--sigma", "-1"], "--sigma"),
+    (["--hold", "-1"], "--hold"),
+    (["--popsize", "1"], "--popsize"),
+    (["--tv-cap", "0"], "--tv-cap"),
     (["--payload", "-2"], "payload"),
     (["--robot", "no_such_robot"], "no_such_robot"),
     (["--validate", "/no/such/gains.toml"], "/no/such/gains.toml: cannot read"),

@@ -4,13 +4,17 @@ The tuned gains keep the paper's structure: diagonal K_p, Λ_x, Λ_z, K_β, K_γ
 scalars k_d and k, and, with ``--tune-eps``, the boundary layer ε. Each entry is
 g = g₀ e^θ, with θ ∈ [−3, 3] searched by CMA-ES (the `cma` package) from θ = 0, where g₀
 is the first guess (studies/plan.py: the experiment's gains, or a model-based guess;
-the model never enters the controller). ε starts at 1e-3 when tuned.
+the model never enters the controller). ε = 1e-2 e^θ, θ ∈ [−5, 5], when tuned.
 
 The objective and its hard constraints are in studies/objective.py. It uses the
 scenarios of `plan.tuning_scenarios`: two trajectories; payload; Coulomb and viscous
 friction ×0.5 and ×2; encoder resolution ×2; sample period ×2. One generation (the
 population × every scenario) is one call to the engine: local threads, or Dask with
 ``--dask`` / ``--scheduler``.
+
+With ``--hold S`` every tuning run lasts S s longer than the experiment, the goal held:
+a limit cycle in the hold then enters the objective (on the Panda a 1 s hold hid one of
+1.5 mm, and the tuner kept ε too small). The validation keeps the experiment's length.
 
 The step starts at ``--sigma`` (0.4 in log-gain). In a first stage, once a feasible set
 is found, a generation with fewer than a quarter of its sets feasible restarts CMA-ES
@@ -42,6 +46,7 @@ import json
 import math
 import pickle
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -57,7 +62,12 @@ from .objective import Weights, objective, pareto_front, scenario_terms
 
 EXIT_BAD_INPUT = 2
 BOUND = 3.0
-EPS_START = 1e-3
+# ε = EPS_START e^θ with θ ∈ [−EPS_BOUND, EPS_BOUND]: 6.7e-5 … 1.5 task units/s. The
+# boundary layer acts on s_1, which holds at mm/s in a hold: on the Panda only ε ≳ 0.1
+# ends the limit cycle of sign(s_1) with the encoder steps (the README's tuning section),
+# far above the 2e-2 that e^±3 around 1e-3 reached.
+EPS_START = 1e-2
+EPS_BOUND = 5.0
 SHRINK_BELOW = 0.25  # feasible share of a generation under which the step is shrunk
 SHRINK_FACTOR = 0.5
 MAX_RESTARTS = 4  # 0.4 -> 0.025 at most
@@ -92,6 +102,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--tv-cap", type=float, default=2.0,
                         help="hard cap on the input variation relative to the first guess "
                              "(default 2)")
+    parser.add_argument("--hold", type=float, default=0.0, metavar="S",
+                        help="tuning runs hold the goal S s longer than the experiment (a "
+                             "limit cycle in the hold shows); validation keeps the "
+                             "experiment's duration (default 0)")
     parser.add_argument("--tune-eps", action="store_true",
                         help="also tune the boundary layer sign_eps (default: exact sign)")
     parser.add_argument("--resume", action="store_true",
@@ -122,6 +136,11 @@ class Space:
         self.eps_index = next(e["offset"] for e in self.layout if e["name"] == "sign_eps")
         self.tune_eps = tune_eps
         self.dim = len(self.tuned) + int(tune_eps)
+
+    def bounds(self) -> list[list[float]]:
+        """CMA-ES box [lower, upper] of θ: ±BOUND per gain, ±EPS_BOUND for ε."""
+        upper = [BOUND] * len(self.tuned) + [EPS_BOUND] * int(self.tune_eps)
+        return [[-b for b in upper], upper]
 
     def vector(self, theta) -> np.ndarray:
         theta = np.asarray(theta, dtype=float)
@@ -183,15 +202,15 @@ class Evaluator:
         self.tv_ref: np.ndarray | None = None
         self._next_id = 0
 
-    def metrics(self, vectors: list[np.ndarray], scenarios: list[Scenario] | None = None
-                ) -> list[list[dict]]:
+    def metrics(self, vectors: list[np.ndarray], scenarios: list[Scenario] | None = None,
+                study: Study | None = None) -> list[list[dict]]:
         scenarios = scenarios or self.scenarios
         specs = []
         for vector in vectors:
             for scenario in scenarios:
                 specs.append(RunSpec(self._next_id, tuple(float(v) for v in vector), scenario))
                 self._next_id += 1
-        results = self.engine.evaluate(self.study, specs)
+        results = self.engine.evaluate(study or self.study, specs)
         per_set = [[results[s.id] for s in specs[i:i + len(scenarios)]]
                    for i in range(0, len(specs), len(scenarios))]
         return per_set
@@ -205,7 +224,8 @@ def _config_hash(args, robot, experiment, scenarios, seed_vector) -> str:
     text = json.dumps([robot.name, robot.manifest["description"]["sha256"],
                        repr(experiment), [repr(s) for s in scenarios],
                        seed_vector.tolist(), args.tune_eps, args.tv_cap, args.sigma,
-                       args.seed, args.popsize], sort_keys=True)
+                       args.seed, args.popsize] + ([args.hold] if args.hold else []),
+                      sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -236,23 +256,30 @@ def _goal_summary(runs: dict, mask) -> dict:
     return out
 
 
+def _bad_option(args) -> str | None:
+    """The first numeric option out of its range, named with its rule, or None."""
+    checks = (
+        (args.budget >= 1, f"--budget: must be at least 1 evaluation, got {args.budget}"),
+        (args.popsize is None or args.popsize >= 2,
+         f"--popsize: must be at least 2, got {args.popsize}"),
+        (math.isfinite(args.sigma) and 0 < args.sigma <= BOUND,
+         f"--sigma: must be in (0, {BOUND:g}], got {args.sigma}"),
+        (math.isfinite(args.hold) and args.hold >= 0,
+         f"--hold: must be a number of seconds >= 0, got {args.hold}"),
+        (math.isfinite(args.tv_cap) and args.tv_cap > 0,
+         f"--tv-cap: must be a number > 0, got {args.tv_cap}"))
+    return next((message for ok, message in checks if not ok), None)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     say = progress_printer(7)
 
     from ..runtime.loader import load_robot
 
-    if args.budget < 1:
-        sys.stderr.write(f"error: --budget: must be at least 1 evaluation, got {args.budget}\n")
-        return EXIT_BAD_INPUT
-    if args.popsize is not None and args.popsize < 2:
-        sys.stderr.write(f"error: --popsize: must be at least 2, got {args.popsize}\n")
-        return EXIT_BAD_INPUT
-    if not (math.isfinite(args.sigma) and 0 < args.sigma <= BOUND):
-        sys.stderr.write(f"error: --sigma: must be in (0, {BOUND:g}], got {args.sigma}\n")
-        return EXIT_BAD_INPUT
-    if not (math.isfinite(args.tv_cap) and args.tv_cap > 0):
-        sys.stderr.write(f"error: --tv-cap: must be a number > 0, got {args.tv_cap}\n")
+    problem = _bad_option(args)
+    if problem:
+        sys.stderr.write(f"error: {problem}\n")
         return EXIT_BAD_INPUT
     try:
         robot = load_robot(args.robot, backend="compiled")
@@ -310,7 +337,8 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
 
     mask = task_angle_mask(robot.manifest)
     band = np.where(mask, experiment.orientation_band, experiment.position_band)
-    study = Study(robot.name, experiment)
+    held = replace(experiment, duration=experiment.duration + args.hold)  # --hold
+    study = Study(robot.name, held)
     evaluator = Evaluator(engine, study, scenarios, band, Weights(tv_cap=args.tv_cap))
     say(f"robot {robot.name}: {space.dim} log-gains, {len(scenarios)} scenarios "
         f"({', '.join(s.name for s in scenarios)}), payload {payload:.3g} kg; engine "
@@ -326,7 +354,8 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
         evaluator.tv_ref = np.maximum(
             np.asarray(nominal["input"]["total_variation_per_second"]), 1e-9)
         score, terms = evaluator.score(seed_runs)
-        es = cma.CMAEvolutionStrategy(np.zeros(space.dim), args.sigma, _cma_options(args, 0))
+        es = cma.CMAEvolutionStrategy(np.zeros(space.dim), args.sigma,
+                                      _cma_options(args, 0, space.bounds()))
         state = {"config": config, "tv_ref": evaluator.tv_ref.tolist(), "es": None,
                  "evaluations": [_record(0, np.zeros(space.dim), space.base, score, terms,
                                          seed_runs, scenarios)],
@@ -357,7 +386,8 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
         state["generations"].append({"evaluations": len(evaluations), "best": best,
                                      "median": float(np.median(scores)), "sigma": float(es.sigma),
                                      "feasible": sum(e["feasible"] for e in generation)})
-        es = _maybe_restart(cma, es, args, state, [e["feasible"] for e in generation], say)
+        es = _maybe_restart(cma, es, args, state, [e["feasible"] for e in generation], say,
+                            space.bounds())
         state["es"] = es.pickle_dumps()
         state_file = out / "state.pkl"
         state_file.with_suffix(".tmp").write_bytes(pickle.dumps(state))
@@ -374,8 +404,10 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
                    space, evaluator, state, out, mask)
 
 
-def _cma_options(args, restarts: int) -> dict:
-    options = {"bounds": [-BOUND, BOUND], "seed": args.seed + restarts, "verbose": -9}
+def _cma_options(args, restarts: int, bounds=(-BOUND, BOUND)) -> dict:
+    """cma's options; ``bounds`` = [lower, upper], each a number or one per θ entry."""
+    options = {"bounds": [list(b) if np.ndim(b) else b for b in bounds],
+               "seed": args.seed + restarts, "verbose": -9}
     if args.popsize:
         options["popsize"] = args.popsize
     return options
@@ -401,7 +433,8 @@ def shrunk_step(feasible: list[bool], sigma: float, restarts: int, found: bool
     return sigma * SHRINK_FACTOR
 
 
-def _maybe_restart(cma, es, args, state, feasible: list[bool], say):
+def _maybe_restart(cma, es, args, state, feasible: list[bool], say,
+                   bounds=(-BOUND, BOUND)):
     """`shrunk_step`'s rule in a first stage: a new CMA-ES at the best θ so far, or
     ``es``. The stage ends at the first generation after a feasible set is found that
     needs no restart; from then on CMA-ES's own step control alone runs (near a
@@ -420,7 +453,7 @@ def _maybe_restart(cma, es, args, state, feasible: list[bool], say):
     say(f"{sum(feasible)} of {len(feasible)} gain sets feasible: restart from evaluation "
         f"{best['index']} with step {step:.3g} (was {es.sigma:.3g})")
     return cma.CMAEvolutionStrategy(np.asarray(best["theta"]), step,
-                                    _cma_options(args, len(restarts)))
+                                    _cma_options(args, len(restarts), bounds))
 
 
 def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source, space,
@@ -436,7 +469,10 @@ def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source
     say(f"best: evaluation {best['index']} of {len(evaluations)}, J = {best['J']:.4g} "
         f"(first guess {seed_eval['J']:.4g}), feasible: {best['feasible']}")
     summary = validate(evaluator, space.base, best_vector, experiment, paths, payload, mask)
-    header = (f"Gains tuned by `python -m cso_codegen tune --robot {robot.name}` "
+    options = "".join(f" {flag}" for flag, on in (
+        ("--tune-eps", args.tune_eps), (f"--tv-cap {args.tv_cap:g}", args.tv_cap != 2.0),
+        (f"--hold {args.hold:g}", args.hold)) if on)
+    header = (f"Gains tuned by `python -m cso_codegen tune --robot {robot.name}{options}` "
               f"(CMA-ES, {len(evaluations)} evaluations,\n{len(scenarios)} scenarios: "
               f"{', '.join(s.name for s in scenarios)}).\nFirst guess: {seed_source}.\n"
               f"Objective J = {best['J']:.4g} (first guess {seed_eval['J']:.4g}); "
@@ -478,7 +514,8 @@ def validate(evaluator, start, tuned, experiment, paths, payload, mask) -> dict:
     scenarios = (plan.robustness_grid(payload) +
                  plan.robustness_grid(payload, frictions=HOLDOUT_FRICTIONS,
                                       trajectory=paths["C"], prefix=HOLDOUT_PREFIX))
-    seed_runs, tuned_runs = evaluator.metrics([start, tuned], scenarios)
+    seed_runs, tuned_runs = evaluator.metrics([start, tuned], scenarios,
+                                              Study(experiment.robot, experiment))
     summary = {
         "start": _goal_summary({s.name: m for s, m in zip(scenarios, seed_runs)}, mask),
         "tuned": _goal_summary({s.name: m for s, m in zip(scenarios, tuned_runs)}, mask),
