@@ -182,3 +182,22 @@ def test_the_metrics_table_stays_readable_for_absurd_inputs():
     assert "-3.6e+306..3.7e+306" in row and "1.2e+307" in row, row
     assert len(row) < 160, row
     assert " 2.50   3.00" in row  # ordinary values keep their fixed-point form
+
+
+def test_the_metrics_table_names_the_settle_time_and_each_coordinates_unit():
+    """The header says after which time the maxima are taken (the experiment's, 1 s on a
+    default experiment) and mm or ° per task coordinate (six here)."""
+    from types import SimpleNamespace
+
+    from cso_codegen.runtime.simulate import metrics_table
+
+    six = [0.001] * 6
+    metrics = {"tracking_error": {"rms": six, "max_abs_after_settle": six,
+                                  "share_all_inside_band": 1.0},
+               "observation_error": {"max_abs_after_settle": six},
+               "input": {"min": [-1.0] * 6, "max": [1.0] * 6, "saturation_count": 0,
+                         "total_variation_per_second": [1.0] * 6}}
+    head = metrics_table([SimpleNamespace(variant=SimpleNamespace(name="observer"),
+                                          metrics=metrics)],
+                         np.array([False] * 3 + [True] * 3), 1.0).splitlines()[0]
+    assert "max Δx t≥1s [mm mm mm ° ° °]" in head and "t≥2s" not in head, head

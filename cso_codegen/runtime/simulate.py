@@ -115,15 +115,18 @@ def _cell(x: float, width: int, decimals: int) -> str:
     return f"{x:{width}.{decimals}f}" if abs(x) < 1e4 else f"{x:{width}.3g}"
 
 
-def metrics_table(results, mask: np.ndarray) -> str:
-    """One row per variant: the numbers of the paper's claims, in mm, degrees and volts."""
+def metrics_table(results, mask: np.ndarray, settle_time: float = 2.0) -> str:
+    """One row per variant: the numbers of the paper's claims, in mm, degrees and volts
+    (``mask``: which task coordinates are angles; maxima after ``settle_time``)."""
     def triple(v, width=6, decimals=3):
         return " ".join(_cell(x, width, decimals) for x in v)
 
     width = max(len(r.variant.name) for r in results)
-    axes = "[mm mm °]"
-    head = (f"{'variant':<{width}}  {'RMS Δx ' + axes:<20s}  {'max Δx t≥2s ' + axes:<20s}  "
-            f"{'in band':>7s}  {'max z t≥2s ' + axes:<20s}  {'u min..max [V]':>14s}  "
+    axes = "[" + " ".join("°" if angle else "mm" for angle in mask) + "]"
+    after = f"t≥{settle_time:g}s"
+    head = (f"{'variant':<{width}}  {'RMS Δx ' + axes:<20s}  "
+            f"{f'max Δx {after} ' + axes:<20s}  {'in band':>7s}  "
+            f"{f'max z {after} ' + axes:<20s}  {'u min..max [V]':>14s}  "
             f"{'sat':>4s}  {'TV [V/s] per joint':<20s}")
     lines = [head, "-" * len(head)]
     for r in results:
@@ -418,7 +421,8 @@ def main(argv: list[str] | None = None) -> int:
             sys.stderr.write(f"error: {stop.message}\n")
         return stop.code
     print()
-    print(metrics_table(results, task_angle_mask(robot.manifest)))
+    print(metrics_table(results, task_angle_mask(robot.manifest),
+                        results[0].experiment.settle_time))
     return 0
 
 
