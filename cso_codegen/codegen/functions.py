@@ -229,18 +229,15 @@ def coriolis_times_velocity(H: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
 class RecursiveSX:
     """The recursive dynamics (RNEA, CRBA; :mod:`derive.recursion`) as SX of q, q̇, q̈.
 
-    ``torque`` = H q̈ + C q̇ + g (rotors in, friction out), ``nonlinear`` = C q̇ + g,
-    ``velocity_product`` = C q̇, ``gravity`` = g, ``inertia`` = H: one program, with
-    q̈, g or q̇ bound to exact zeros (CasADi drops the terms they multiply).
-    ``torque_theta`` is τ + D q̇ with the θ entries as the SX symbols ``theta``.
-    ``rnea`` is ``torque`` with the gravitational acceleration as the SX symbol
-    ``g0`` (the generated code's one RNEA, which C q̇ + g, C q̇, τ and q̈ call), and
-    ``g0_value`` the description's number for it.
+    ``rnea`` = H q̈ + C q̇ + g (rotors in, friction out) with the gravitational
+    acceleration as the SX symbol ``g0`` (``g0_value`` the description's number): the
+    generated code's one RNEA. ``torque``, ``nonlinear`` = C q̇ + g and
+    ``velocity_product`` = C q̇ are that RNEA with g0 and q̈ filled in (exact zeros, so
+    CasADi drops the terms they multiply). ``gravity`` = g is its own program (q̇ = q̈ = 0
+    bound), ``inertia`` = H the CRBA's. ``torque_theta`` is τ + D q̇ with the θ entries
+    as the SX symbols ``theta``.
     """
 
-    torque: ca.SX
-    nonlinear: ca.SX
-    velocity_product: ca.SX
     gravity: ca.SX
     inertia: ca.SX
     torque_theta: ca.SX
@@ -248,10 +245,28 @@ class RecursiveSX:
     rnea: ca.SX
     g0: ca.SX
     g0_value: float
+    qdd: ca.SX
+
+    def _filled(self, qdd, g) -> ca.SX:
+        return ca.substitute(self.rnea, ca.vertcat(self.qdd, self.g0),
+                             ca.vertcat(qdd, ca.SX(g)))
+
+    @property
+    def torque(self) -> ca.SX:
+        return ca.substitute(self.rnea, self.g0, ca.SX(self.g0_value))
+
+    @property
+    def nonlinear(self) -> ca.SX:
+        return self._filled(ca.SX.zeros(self.qdd.numel()), self.g0_value)
+
+    @property
+    def velocity_product(self) -> ca.SX:
+        return self._filled(ca.SX.zeros(self.qdd.numel()), 0.0)
 
 
 def recursive_sx(model: RobotModel, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> RecursiveSX:
-    """Convert the recursion of ``model`` once per pattern of zero inputs (above)."""
+    """Convert the recursion of ``model``: the RNEA with a symbolic g0, the CRBA with the
+    numbers, g at rest and τ with symbolic θ (one conversion each)."""
     sym, rec = model.symbols, model.recursion
     used = [sym.theta[k] for k in model.dynamics.theta_used]
     theta = ca.SX.sym("theta", len(used))
@@ -273,19 +288,15 @@ def recursive_sx(model: RobotModel, q: ca.SX, qd: ca.SX, qdd: ca.SX) -> Recursiv
         conv.bind(rec.assignments)
         return conv
 
-    full = program()
-    at_rest = list(sym.qd) + list(sym.qdd)
+    shipped = program(symbolic_g=True)
     by_theta = program(symbolic_theta=True)
     return RecursiveSX(
-        torque=full.matrix(rec.torque),
-        nonlinear=program(zero=sym.qdd).matrix(rec.torque),
-        velocity_product=program(zero=list(sym.qdd) + [sym.gravity]).matrix(rec.torque),
-        gravity=program(zero=at_rest).matrix(rec.torque),
-        inertia=full.matrix(rec.inertia),
+        gravity=program(zero=list(sym.qd) + list(sym.qdd)).matrix(rec.torque),
+        inertia=program().matrix(rec.inertia),
         torque_theta=by_theta.matrix(rec.torque)
         + ca.mtimes(by_theta.matrix(model.dynamics.friction), qd),
-        theta=theta, rnea=program(symbolic_g=True).matrix(rec.torque), g0=g0,
-        g0_value=float(numbers[sym.gravity]))
+        theta=theta, rnea=shipped.matrix(rec.torque), g0=g0,
+        g0_value=float(numbers[sym.gravity]), qdd=qdd)
 
 
 def _build_spatial(model: RobotModel, prefix: str) -> dict[str, ca.Function]:
