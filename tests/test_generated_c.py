@@ -76,3 +76,72 @@ def test_exported_symbols_carry_the_robot_prefix():
     assert symbols, "no exported functions found"
     strays = [s for s in symbols if not s.startswith("a465_planar_") and not s.startswith("_")]
     assert strays == []
+
+
+def _raw_call(lib, symbol: str, fn, args, null_in=(), null_out=()):
+    """Call CasADi's evaluation entry ``symbol`` of ``lib`` directly; (status, outputs),
+    the outputs pre-filled with a sentinel so that what was not written shows."""
+    n_in, n_out = fn.n_in(), fn.n_out()
+    dbl_p = ctypes.POINTER(ctypes.c_double)
+    keep = [np.ascontiguousarray(a, dtype=float).ravel(order="F") for a in args]
+    outs = [np.full(fn.nnz_out(i), 7.5) for i in range(n_out)]
+    sz_arg, sz_res, sz_iw, sz_w = fn.sz_arg(), fn.sz_res(), fn.sz_iw(), fn.sz_w()
+    arg = (dbl_p * max(sz_arg, n_in))()
+    res = (dbl_p * max(sz_res, n_out))()
+    for i in range(n_in):
+        arg[i] = None if i in null_in else keep[i].ctypes.data_as(dbl_p)
+    for i in range(n_out):
+        res[i] = None if i in null_out else outs[i].ctypes.data_as(dbl_p)
+    iw = (ctypes.c_longlong * max(sz_iw, 1))()
+    w = (ctypes.c_double * max(sz_w, 1))()
+    status = getattr(lib, symbol)(arg, res, iw, w, 0)
+    return status, outs
+
+
+@needs_compiler
+def test_hoisted_null_tests_keep_casadis_results_and_conventions(tmp_path, rng):
+    """The model unit's hoisted NULL tests (casadi_c.hoist_null_tests) against CasADi's
+    own print of the same functions, both compiled: the same bits for valid pointers, a
+    NULL input reads as zeros, a NULL output is left alone, in every function of the a465
+    (SX functions, MX wrappers and the two-output ``singularity``)."""
+    import subprocess
+
+    import casadi as ca
+
+    from cso_codegen.codegen.casadi_c import casadi_sources
+    from cso_codegen.runtime.compiled import compiler
+
+    art = find_artifacts("a465")
+    fns = {f.name(): f for f in ca.FileDeserializer(str(art.folder / "functions.casadi")).unpack()}
+    model = {e["symbol"]: fns[e["symbol"]] for e in art.manifest["functions"]
+             if e["unit"] == "a465_model"}
+    plain = casadi_sources("plain_model", model)["plain_model.c"]
+    hoisted = (art.folder / "a465_model.c").read_bytes()
+    assert b"]? arg[" not in hoisted and b"]? arg[" in plain
+    libs = []
+    for name, text in (("plain", plain), ("hoisted", hoisted)):
+        (tmp_path / f"{name}.c").write_bytes(text)
+        subprocess.run([compiler(), "-std=c99", "-O1", "-fPIC", "-shared", *STRICT,
+                        "-o", str(tmp_path / f"{name}.so"), str(tmp_path / f"{name}.c"), "-lm"],
+                       check=True)
+        libs.append(ctypes.CDLL(str(tmp_path / f"{name}.so")))
+    for symbol, fn in model.items():
+        for lib in libs:
+            getattr(lib, symbol).restype = ctypes.c_int
+        for trial in range(4):
+            args = [rng.normal(size=fn.size_in(i)) for i in range(fn.n_in())]
+            cases = [((), ())] + [((i,), ()) for i in range(fn.n_in())] + [((), (0,))]
+            for null_in, null_out in cases:
+                (s1, o1), (s2, o2) = (_raw_call(lib, symbol, fn, args, null_in, null_out)
+                                      for lib in libs)
+                assert s1 == s2 == 0, symbol
+                for a, b in zip(o1, o2):
+                    np.testing.assert_array_equal(a, b, err_msg=f"{symbol} {null_in} {null_out}")
+            # and CasADi's own meaning of a NULL input: zeros
+            zeroed = [np.zeros_like(a) if i == 0 else a for i, a in enumerate(args)]
+            _, o_null = _raw_call(libs[1], symbol, fn, args, null_in=(0,))
+            want = [np.array(r).ravel(order="F") for r in fn.call(zeroed)]
+            for a, b in zip(o_null, want):
+                np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12, err_msg=symbol)
+            _, o_skip = _raw_call(libs[1], symbol, fn, args, null_out=(0,))
+            assert np.all(o_skip[0] == 7.5), f"{symbol}: a NULL output was written"

@@ -162,7 +162,8 @@ def render_robot(model: RobotModel, functions: Mapping[str, ca.Function]) -> dic
     }
     files: dict[str, bytes] = {}
     for unit, specs in units:
-        files.update(casadi_sources(unit, {s.name: functions[s.name] for s in specs}))
+        files.update(casadi_sources(unit, {s.name: functions[s.name] for s in specs},
+                                    hoist=unit.endswith("_model")))
     controller = f"{name}_controller.c"   # the firmware's double kernel: no NULL tests
     files[controller] = step_kernel_without_null_tests(files[controller],
                                                        functions["cso_step_kernel"].name())

@@ -8,7 +8,8 @@
 #
 #   a465_controller  CasADi's C of the control-observer law (double)
 #   a465_cso         firmware API a465_cso.h; single precision with
-#                            -DA465_CSO_SINGLE=ON#
+#                            -DA465_CSO_SINGLE=ON
+#
 #   a465             model functions and the flat <name>_eval API (double)
 #   a465_demo        the paper's experiment in C (-DA465_BUILD_DEMO=ON;
 #                            on by default when this folder is the top-level project)

@@ -8,7 +8,8 @@
 #
 #   a465_planar_controller  CasADi's C of the control-observer law (double)
 #   a465_planar_cso         firmware API a465_planar_cso.h; single precision with
-#                            -DA465_PLANAR_CSO_SINGLE=ON#
+#                            -DA465_PLANAR_CSO_SINGLE=ON
+#
 #   a465_planar             model functions and the flat <name>_eval API (double)
 #   a465_planar_demo        the paper's experiment in C (-DA465_PLANAR_BUILD_DEMO=ON;
 #                            on by default when this folder is the top-level project)

@@ -85,16 +85,21 @@ static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {3, 14, 1};
 
 /* a465_planar_fk:(q[3])->(x[3]) */
+static const casadi_real cso_zero_input[3] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
   a00=3.0499999999999999e-01;
-  a01=arg[0]? arg[0][0] : 0;
+  a01=x0[0];
   a02=cos(a01);
   a03=(a00*a02);
   a04=3.3000000000000002e-01;
-  a05=arg[0]? arg[0][1] : 0;
+  a05=x0[1];
   a06=cos(a05);
   a07=(a02*a06);
   a08=sin(a01);
@@ -104,7 +109,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a04*a07);
   a03=(a03+a07);
   a07=7.5999999999999998e-02;
-  a10=arg[0]? arg[0][2] : 0;
+  a10=x0[2];
   a11=cos(a10);
   a12=(a06*a11);
   a13=sin(a10);
@@ -118,7 +123,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=(a14-a13);
   a14=(a07*a14);
   a03=(a03+a14);
-  if (res[0]!=0) res[0][0]=a03;
+  r0[0]=a03;
   a00=(a00*a08);
   a06=(a08*a06);
   a09=(a02*a09);
@@ -130,10 +135,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08+a02);
   a07=(a07*a08);
   a00=(a00+a07);
-  if (res[0]!=0) res[0][1]=a00;
+  r0[1]=a00;
   a01=(a01+a05);
   a01=(a01+a10);
-  if (res[0]!=0) res[0][2]=a01;
+  r0[2]=a01;
   return 0;
 }
 
@@ -212,13 +217,16 @@ CASADI_SYMBOL_EXPORT int a465_planar_fk_work_bytes(casadi_int *sz_arg, casadi_in
 /* a465_planar_jacobian:(q[3])->(J[3x3]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=-3.0499999999999999e-01;
-  a01=arg[0]? arg[0][0] : 0;
+  a01=x0[0];
   a02=sin(a01);
   a00=(a00*a02);
   a03=-3.3000000000000002e-01;
-  a04=arg[0]? arg[0][1] : 0;
+  a04=x0[1];
   a05=cos(a04);
   a06=(a02*a05);
   a01=cos(a01);
@@ -228,7 +236,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03*a06);
   a00=(a00+a03);
   a06=-7.5999999999999998e-02;
-  a07=arg[0]? arg[0][2] : 0;
+  a07=x0[2];
   a08=cos(a07);
   a09=(a05*a08);
   a07=sin(a07);
@@ -242,7 +250,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10+a07);
   a06=(a06*a10);
   a00=(a00+a06);
-  if (res[0]!=0) res[0][0]=a00;
+  r0[0]=a00;
   a00=3.0499999999999999e-01;
   a00=(a00*a01);
   a10=3.3000000000000002e-01;
@@ -257,17 +265,17 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a01-a02);
   a05=(a05*a01);
   a00=(a00+a05);
-  if (res[0]!=0) res[0][1]=a00;
+  r0[1]=a00;
   a00=1.;
-  if (res[0]!=0) res[0][2]=a00;
+  r0[2]=a00;
   a03=(a03+a06);
-  if (res[0]!=0) res[0][3]=a03;
+  r0[3]=a03;
   a10=(a10+a05);
-  if (res[0]!=0) res[0][4]=a10;
-  if (res[0]!=0) res[0][5]=a00;
-  if (res[0]!=0) res[0][6]=a06;
-  if (res[0]!=0) res[0][7]=a05;
-  if (res[0]!=0) res[0][8]=a00;
+  r0[4]=a10;
+  r0[5]=a00;
+  r0[6]=a06;
+  r0[7]=a05;
+  r0[8]=a00;
   return 0;
 }
 
@@ -346,15 +354,19 @@ CASADI_SYMBOL_EXPORT int a465_planar_jacobian_work_bytes(casadi_int *sz_arg, cas
 /* a465_planar_jacobian_dot:(q[3],qd[3])->(J_dot[3x3]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
-  a00=arg[1]? arg[1][0] : 0;
+  a00=x1[0];
   a01=-3.0499999999999999e-01;
-  a02=arg[0]? arg[0][0] : 0;
+  a02=x0[0];
   a03=cos(a02);
   a04=(a01*a03);
   a05=-3.3000000000000002e-01;
-  a06=arg[0]? arg[0][1] : 0;
+  a06=x0[1];
   a07=cos(a06);
   a08=(a03*a07);
   a02=sin(a02);
@@ -364,7 +376,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a05*a08);
   a04=(a04+a08);
   a09=-7.5999999999999998e-02;
-  a10=arg[0]? arg[0][2] : 0;
+  a10=x0[2];
   a11=cos(a10);
   a12=(a07*a11);
   a10=sin(a10);
@@ -379,16 +391,16 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a09*a13);
   a04=(a04+a10);
   a04=(a00*a04);
-  a14=arg[1]? arg[1][1] : 0;
+  a14=x1[1];
   a08=(a08+a10);
   a10=(a14*a08);
   a04=(a04+a10);
   a15=7.5999999999999998e-02;
-  a16=arg[1]? arg[1][2] : 0;
+  a16=x1[2];
   a16=(a15*a16);
   a17=(a16*a13);
   a04=(a04-a17);
-  if (res[0]!=0) res[0][0]=a04;
+  r0[0]=a04;
   a01=(a01*a02);
   a07=(a02*a07);
   a06=(a03*a06);
@@ -406,18 +418,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a01+a09);
   a16=(a16*a02);
   a01=(a01-a16);
-  if (res[0]!=0) res[0][1]=a01;
+  r0[1]=a01;
   a01=0.;
-  if (res[0]!=0) res[0][2]=a01;
+  r0[2]=a01;
   a08=(a00*a08);
   a08=(a08+a10);
   a08=(a08-a17);
-  if (res[0]!=0) res[0][3]=a08;
+  r0[3]=a08;
   a05=(a00*a05);
   a05=(a05+a09);
   a05=(a05-a16);
-  if (res[0]!=0) res[0][4]=a05;
-  if (res[0]!=0) res[0][5]=a01;
+  r0[4]=a05;
+  r0[5]=a01;
   a00=(a15*a00);
   a05=(a00*a13);
   a15=(a15*a14);
@@ -425,14 +437,14 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05+a13);
   a05=(a05+a17);
   a05=(-a05);
-  if (res[0]!=0) res[0][6]=a05;
+  r0[6]=a05;
   a00=(a00*a02);
   a15=(a15*a02);
   a00=(a00+a15);
   a00=(a00+a16);
   a00=(-a00);
-  if (res[0]!=0) res[0][7]=a00;
-  if (res[0]!=0) res[0][8]=a01;
+  r0[7]=a00;
+  r0[8]=a01;
   return 0;
 }
 
@@ -513,12 +525,15 @@ CASADI_SYMBOL_EXPORT int a465_planar_jacobian_dot_work_bytes(casadi_int *sz_arg,
 /* a465_planar_jacobian_inv:(q[3])->(J_inv[3x3]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=3.2786885245901640e+00;
-  a1=arg[0]? arg[0][1] : 0;
+  a1=x0[1];
   a2=sin(a1);
   a0=(a0/a2);
-  a3=arg[0]? arg[0][0] : 0;
+  a3=x0[0];
   a4=cos(a3);
   a1=cos(a1);
   a5=(a4*a1);
@@ -526,7 +541,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a6=(a3*a2);
   a5=(a5-a6);
   a6=(a0*a5);
-  if (res[0]!=0) res[0][0]=a6;
+  r0[0]=a6;
   a6=9.9354197714853463e+00;
   a6=(a6/a2);
   a7=-3.0499999999999999e-01;
@@ -535,29 +550,29 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a5=(a9*a5);
   a8=(a8+a5);
   a8=(a6*a8);
-  if (res[0]!=0) res[0][1]=a8;
+  r0[1]=a8;
   a8=3.0303030303030303e+00;
   a8=(a8/a2);
   a5=(a8*a4);
-  if (res[0]!=0) res[0][2]=a5;
+  r0[2]=a5;
   a5=(a3*a1);
   a4=(a4*a2);
   a5=(a5+a4);
   a0=(a0*a5);
-  if (res[0]!=0) res[0][3]=a0;
+  r0[3]=a0;
   a7=(a7*a3);
   a9=(a9*a5);
   a7=(a7+a9);
   a7=(a6*a7);
-  if (res[0]!=0) res[0][4]=a7;
+  r0[4]=a7;
   a8=(a8*a3);
-  if (res[0]!=0) res[0][5]=a8;
+  r0[5]=a8;
   a8=2.4918032786885247e-01;
   a8=(a8/a2);
-  a3=arg[0]? arg[0][2] : 0;
+  a3=x0[2];
   a7=sin(a3);
   a8=(a8*a7);
-  if (res[0]!=0) res[0][6]=a8;
+  r0[6]=a8;
   a8=-2.3179999999999999e-02;
   a3=cos(a3);
   a3=(a2*a3);
@@ -568,14 +583,14 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a1=(a1*a7);
   a8=(a8+a1);
   a8=(a6*a8);
-  if (res[0]!=0) res[0][7]=a8;
+  r0[7]=a8;
   a8=1.0065000000000000e-01;
   a8=(a8*a2);
   a2=2.3179999999999999e-02;
   a2=(a2*a3);
   a8=(a8+a2);
   a6=(a6*a8);
-  if (res[0]!=0) res[0][8]=a6;
+  r0[8]=a6;
   return 0;
 }
 
@@ -654,18 +669,22 @@ CASADI_SYMBOL_EXPORT int a465_planar_jacobian_inv_work_bytes(casadi_int *sz_arg,
 /* a465_planar_jacobian_inv_dot:(q[3],qd[3])->(J_inv_dot[3x3]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30;
   a00=3.2786885245901640e+00;
-  a01=arg[0]? arg[0][1] : 0;
+  a01=x0[1];
   a02=sin(a01);
   a00=(a00/a02);
   a03=-3.2786885245901640e+00;
   a03=(a03/a02);
-  a04=arg[1]? arg[1][0] : 0;
+  a04=x1[0];
   a05=-3.0499999999999999e-01;
-  a06=arg[0]? arg[0][0] : 0;
+  a06=x0[0];
   a07=cos(a06);
   a08=(a05*a07);
   a09=-3.3000000000000002e-01;
@@ -677,7 +696,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a09*a10);
   a08=(a08+a11);
   a12=-7.5999999999999998e-02;
-  a13=arg[0]? arg[0][2] : 0;
+  a13=x0[2];
   a14=cos(a13);
   a15=(a01*a14);
   a13=sin(a13);
@@ -692,12 +711,12 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a12*a16);
   a18=(a08+a17);
   a18=(a04*a18);
-  a19=arg[1]? arg[1][1] : 0;
+  a19=x1[1];
   a11=(a11+a17);
   a17=(a19*a11);
   a18=(a18+a17);
   a20=7.5999999999999998e-02;
-  a21=arg[1]? arg[1][2] : 0;
+  a21=x1[2];
   a21=(a20*a21);
   a22=(a21*a16);
   a18=(a18-a22);
@@ -761,7 +780,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a22=(a22+a03);
   a03=(a19*a22);
   a26=(a26+a03);
-  if (res[0]!=0) res[0][0]=a26;
+  r0[0]=a26;
   a26=-9.9354197714853463e+00;
   a26=(a26/a02);
   a08=(a26*a08);
@@ -782,7 +801,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08+a26);
   a26=(a19*a08);
   a12=(a12+a26);
-  if (res[0]!=0) res[0][1]=a12;
+  r0[1]=a12;
   a12=-3.0303030303030303e+00;
   a12=(a12/a02);
   a18=(a12*a18);
@@ -807,26 +826,26 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11+a12);
   a19=(a19*a11);
   a10=(a10+a19);
-  if (res[0]!=0) res[0][2]=a10;
+  r0[2]=a10;
   a25=(a25*a01);
   a20=(a20*a06);
   a25=(a25-a20);
   a05=(a15*a05);
   a20=(a05*a22);
   a25=(a25+a20);
-  if (res[0]!=0) res[0][3]=a25;
+  r0[3]=a25;
   a21=(a21*a01);
   a17=(a17*a06);
   a21=(a21-a17);
   a17=(a05*a08);
   a21=(a21+a17);
-  if (res[0]!=0) res[0][4]=a21;
+  r0[4]=a21;
   a00=(a00*a01);
   a27=(a27*a06);
   a00=(a00-a27);
   a05=(a05*a11);
   a00=(a00+a05);
-  if (res[0]!=0) res[0][5]=a00;
+  r0[5]=a00;
   a00=2.4918032786885247e-01;
   a00=(a00/a02);
   a23=(a00*a23);
@@ -847,21 +866,21 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a15*a16);
   a22=(a15*a22);
   a23=(a23+a22);
-  if (res[0]!=0) res[0][6]=a23;
+  r0[6]=a23;
   a03=(a00*a03);
   a03=(a03*a13);
   a09=(a05*a09);
   a03=(a03-a09);
   a08=(a15*a08);
   a03=(a03+a08);
-  if (res[0]!=0) res[0][7]=a03;
+  r0[7]=a03;
   a00=(a00*a18);
   a00=(a00*a13);
   a05=(a05*a29);
   a00=(a00-a05);
   a15=(a15*a11);
   a00=(a00+a15);
-  if (res[0]!=0) res[0][8]=a00;
+  r0[8]=a00;
   return 0;
 }
 
@@ -942,15 +961,18 @@ CASADI_SYMBOL_EXPORT int a465_planar_jacobian_inv_dot_work_bytes(casadi_int *sz_
 /* a465_planar_conditioning:(q[3])->(conditioning) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
   a00=3.;
   a01=-3.0499999999999999e-01;
-  a02=arg[0]? arg[0][0] : 0;
+  a02=x0[0];
   a03=sin(a02);
   a04=(a01*a03);
   a05=-3.3000000000000002e-01;
-  a06=arg[0]? arg[0][1] : 0;
+  a06=x0[1];
   a07=cos(a06);
   a08=(a03*a07);
   a02=cos(a02);
@@ -960,7 +982,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a05*a08);
   a04=(a04+a09);
   a10=-7.5999999999999998e-02;
-  a11=arg[0]? arg[0][2] : 0;
+  a11=x0[2];
   a12=cos(a11);
   a13=(a07*a12);
   a11=sin(a11);
@@ -1055,7 +1077,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=(a14*a17);
   a14=sqrt(a14);
   a00=(a00/a14);
-  if (res[0]!=0) res[0][0]=a00;
+  r0[0]=a00;
   return 0;
 }
 
@@ -1134,15 +1156,18 @@ CASADI_SYMBOL_EXPORT int a465_planar_conditioning_work_bytes(casadi_int *sz_arg,
 /* a465_planar_inertia:(q[3])->(H[3x3]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=6.5561783729000001e-01;
   a1=2.8157661000000000e-01;
-  a2=arg[0]? arg[0][1] : 0;
+  a2=x0[1];
   a3=cos(a2);
   a1=(a1*a3);
   a0=(a0+a1);
   a1=3.7466200000000000e-03;
-  a4=arg[0]? arg[0][2] : 0;
+  a4=x0[2];
   a5=cos(a4);
   a6=(a3*a5);
   a2=sin(a2);
@@ -1157,7 +1182,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=8.3539500000000003e-02;
   a2=(a2*a3);
   a0=(a0+a2);
-  if (res[0]!=0) res[0][0]=a0;
+  r0[0]=a0;
   a0=1.5328935459999998e-01;
   a2=1.4078830500000000e-01;
   a2=(a2*a3);
@@ -1169,23 +1194,23 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a6=4.1769750000000001e-02;
   a6=(a6*a3);
   a0=(a0+a6);
-  if (res[0]!=0) res[0][1]=a0;
+  r0[1]=a0;
   a6=6.7090159999999999e-04;
   a2=(a6+a2);
   a3=2.0268600000000001e-03;
   a3=(a3*a5);
   a2=(a2+a3);
-  if (res[0]!=0) res[0][2]=a2;
-  if (res[0]!=0) res[0][3]=a0;
+  r0[2]=a2;
+  r0[3]=a0;
   a0=2.2828935459999999e-01;
   a0=(a0+a1);
-  if (res[0]!=0) res[0][4]=a0;
+  r0[4]=a0;
   a6=(a6+a3);
-  if (res[0]!=0) res[0][5]=a6;
-  if (res[0]!=0) res[0][6]=a2;
-  if (res[0]!=0) res[0][7]=a6;
+  r0[5]=a6;
+  r0[6]=a2;
+  r0[7]=a6;
   a6=3.6709016000000001e-03;
-  if (res[0]!=0) res[0][8]=a6;
+  r0[8]=a6;
   return 0;
 }
 
@@ -1264,17 +1289,21 @@ CASADI_SYMBOL_EXPORT int a465_planar_inertia_work_bytes(casadi_int *sz_arg, casa
 /* a465_planar_coriolis:(q[3],qd[3])->(C[3x3]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
   a00=-1.4078830500000000e-01;
-  a01=arg[1]? arg[1][1] : 0;
+  a01=x1[1];
   a02=(a00*a01);
-  a03=arg[0]? arg[0][1] : 0;
+  a03=x0[1];
   a04=sin(a03);
   a02=(a02*a04);
   a05=-1.8733100000000000e-03;
   a06=(a05*a01);
-  a07=arg[0]? arg[0][2] : 0;
+  a07=x0[2];
   a08=cos(a07);
   a08=(a04*a08);
   a03=cos(a03);
@@ -1283,7 +1312,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08+a03);
   a06=(a06*a08);
   a03=(a02+a06);
-  a09=arg[1]? arg[1][2] : 0;
+  a09=x1[2];
   a10=(a05*a09);
   a10=(a10*a08);
   a03=(a03+a10);
@@ -1295,9 +1324,9 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a13=(a12*a01);
   a13=(a13*a04);
   a03=(a03-a13);
-  if (res[0]!=0) res[0][0]=a03;
+  r0[0]=a03;
   a03=1.4078830500000000e-01;
-  a14=arg[1]? arg[1][0] : 0;
+  a14=x1[0];
   a03=(a03*a14);
   a03=(a03*a04);
   a15=1.8733100000000000e-03;
@@ -1308,7 +1337,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a12*a14);
   a12=(a12*a04);
   a03=(a03+a12);
-  if (res[0]!=0) res[0][1]=a03;
+  r0[1]=a03;
   a03=2.0268600000000001e-03;
   a16=(a03*a14);
   a16=(a16*a07);
@@ -1316,7 +1345,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03*a01);
   a03=(a03*a07);
   a15=(a15+a03);
-  if (res[0]!=0) res[0][2]=a15;
+  r0[2]=a15;
   a00=(a00*a14);
   a00=(a00*a04);
   a00=(a00+a02);
@@ -1328,10 +1357,10 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a00+a09);
   a00=(a00-a12);
   a00=(a00-a13);
-  if (res[0]!=0) res[0][3]=a00;
-  if (res[0]!=0) res[0][4]=a09;
+  r0[3]=a00;
+  r0[4]=a09;
   a16=(a16+a03);
-  if (res[0]!=0) res[0][5]=a16;
+  r0[5]=a16;
   a14=(a11*a14);
   a14=(a14*a07);
   a05=(a05+a14);
@@ -1341,12 +1370,12 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05+a11);
   a05=(a05+a10);
   a05=(a05+a09);
-  if (res[0]!=0) res[0][6]=a05;
+  r0[6]=a05;
   a14=(a14+a11);
   a14=(a14+a09);
-  if (res[0]!=0) res[0][7]=a14;
+  r0[7]=a14;
   a14=0.;
-  if (res[0]!=0) res[0][8]=a14;
+  r0[8]=a14;
   return 0;
 }
 
@@ -1427,17 +1456,21 @@ CASADI_SYMBOL_EXPORT int a465_planar_coriolis_work_bytes(casadi_int *sz_arg, cas
 /* a465_planar_coriolis_velocity:(q[3],qd[3])->(Cqd[3]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
   a00=-1.4078830500000000e-01;
-  a01=arg[1]? arg[1][1] : 0;
+  a01=x1[1];
   a02=(a00*a01);
-  a03=arg[0]? arg[0][1] : 0;
+  a03=x0[1];
   a04=sin(a03);
   a02=(a02*a04);
   a05=-1.8733100000000000e-03;
   a06=(a05*a01);
-  a07=arg[0]? arg[0][2] : 0;
+  a07=x0[2];
   a08=cos(a07);
   a08=(a04*a08);
   a03=cos(a03);
@@ -1446,7 +1479,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08+a03);
   a06=(a06*a08);
   a03=(a02+a06);
-  a09=arg[1]? arg[1][2] : 0;
+  a09=x1[2];
   a10=(a05*a09);
   a10=(a10*a08);
   a03=(a03+a10);
@@ -1458,7 +1491,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=(a13*a01);
   a14=(a14*a04);
   a03=(a03-a14);
-  a15=arg[1]? arg[1][0] : 0;
+  a15=x1[0];
   a03=(a03*a15);
   a00=(a00*a15);
   a00=(a00*a04);
@@ -1486,7 +1519,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05+a12);
   a05=(a05*a09);
   a03=(a03+a05);
-  if (res[0]!=0) res[0][0]=a03;
+  r0[0]=a03;
   a03=1.4078830500000000e-01;
   a03=(a03*a15);
   a03=(a03*a04);
@@ -1503,7 +1536,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a00+a12);
   a00=(a00*a09);
   a03=(a03+a00);
-  if (res[0]!=0) res[0][1]=a03;
+  r0[1]=a03;
   a03=2.0268600000000001e-03;
   a00=(a03*a15);
   a00=(a00*a07);
@@ -1515,7 +1548,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a00+a03);
   a00=(a00*a01);
   a04=(a04+a00);
-  if (res[0]!=0) res[0][2]=a04;
+  r0[2]=a04;
   return 0;
 }
 
@@ -1596,13 +1629,16 @@ CASADI_SYMBOL_EXPORT int a465_planar_coriolis_velocity_work_bytes(casadi_int *sz
 /* a465_planar_gravity:(q[3])->(g[3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   a00=4.4738122410000001e+00;
-  a01=arg[0]? arg[0][0] : 0;
+  a01=x0[0];
   a02=cos(a01);
   a00=(a00*a02);
   a03=4.5283058100000000e+00;
-  a04=arg[0]? arg[0][1] : 0;
+  a04=x0[1];
   a05=cos(a04);
   a06=(a02*a05);
   a01=sin(a01);
@@ -1612,7 +1648,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03*a06);
   a00=(a00+a03);
   a07=6.0253020000000004e-02;
-  a08=arg[0]? arg[0][2] : 0;
+  a08=x0[2];
   a09=cos(a08);
   a10=(a05*a09);
   a08=sin(a08);
@@ -1635,11 +1671,11 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=1.3434795000000002e+00;
   a10=(a10*a06);
   a00=(a00+a10);
-  if (res[0]!=0) res[0][0]=a00;
+  r0[0]=a00;
   a03=(a03+a07);
   a03=(a03+a10);
-  if (res[0]!=0) res[0][1]=a03;
-  if (res[0]!=0) res[0][2]=a07;
+  r0[1]=a03;
+  r0[2]=a07;
   return 0;
 }
 
@@ -1718,17 +1754,21 @@ CASADI_SYMBOL_EXPORT int a465_planar_gravity_work_bytes(casadi_int *sz_arg, casa
 /* a465_planar_nonlinear_effects:(q[3],qd[3])->(nle[3]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
   a00=-1.4078830500000000e-01;
-  a01=arg[1]? arg[1][1] : 0;
+  a01=x1[1];
   a02=(a00*a01);
-  a03=arg[0]? arg[0][1] : 0;
+  a03=x0[1];
   a04=sin(a03);
   a02=(a02*a04);
   a05=-1.8733100000000000e-03;
   a06=(a05*a01);
-  a07=arg[0]? arg[0][2] : 0;
+  a07=x0[2];
   a08=cos(a07);
   a09=(a04*a08);
   a03=cos(a03);
@@ -1737,7 +1777,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a09=(a09+a10);
   a06=(a06*a09);
   a10=(a02+a06);
-  a11=arg[1]? arg[1][2] : 0;
+  a11=x1[2];
   a12=(a05*a11);
   a12=(a12*a09);
   a10=(a10+a12);
@@ -1749,7 +1789,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a16=(a15*a01);
   a16=(a16*a04);
   a10=(a10-a16);
-  a17=arg[1]? arg[1][0] : 0;
+  a17=x1[0];
   a10=(a10*a17);
   a00=(a00*a17);
   a00=(a00*a04);
@@ -1778,7 +1818,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a05=(a05*a11);
   a10=(a10+a05);
   a05=4.4738122410000001e+00;
-  a12=arg[0]? arg[0][0] : 0;
+  a12=x0[0];
   a06=cos(a12);
   a05=(a05*a06);
   a16=4.5283058100000000e+00;
@@ -1807,7 +1847,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=(a03*a02);
   a05=(a05+a03);
   a10=(a10+a05);
-  if (res[0]!=0) res[0][0]=a10;
+  r0[0]=a10;
   a10=1.4078830500000000e-01;
   a10=(a10*a17);
   a10=(a10*a04);
@@ -1827,7 +1867,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a16=(a16+a18);
   a16=(a16+a03);
   a10=(a10+a16);
-  if (res[0]!=0) res[0][1]=a10;
+  r0[1]=a10;
   a10=2.0268600000000001e-03;
   a16=(a10*a17);
   a16=(a16*a07);
@@ -1840,7 +1880,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a16=(a16*a01);
   a04=(a04+a16);
   a04=(a04+a18);
-  if (res[0]!=0) res[0][2]=a04;
+  r0[2]=a04;
   return 0;
 }
 
@@ -1921,21 +1961,26 @@ CASADI_SYMBOL_EXPORT int a465_planar_nonlinear_effects_work_bytes(casadi_int *sz
 /* a465_planar_inverse_dynamics:(q[3],qd[3],qdd[3])->(tau[3]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  const casadi_real* x2 = arg[2] ? arg[2] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27;
   a00=3.;
-  a01=arg[1]? arg[1][0] : 0;
+  a01=x1[0];
   a00=(a00*a01);
   a02=-1.4078830500000000e-01;
-  a03=arg[1]? arg[1][1] : 0;
+  a03=x1[1];
   a04=(a02*a03);
-  a05=arg[0]? arg[0][1] : 0;
+  a05=x0[1];
   a06=sin(a05);
   a04=(a04*a06);
   a07=-1.8733100000000000e-03;
   a08=(a07*a03);
-  a09=arg[0]? arg[0][2] : 0;
+  a09=x0[2];
   a10=cos(a09);
   a11=(a06*a10);
   a05=cos(a05);
@@ -1944,7 +1989,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11+a12);
   a08=(a08*a11);
   a12=(a04+a08);
-  a13=arg[1]? arg[1][2] : 0;
+  a13=x1[2];
   a14=(a07*a13);
   a14=(a14*a11);
   a12=(a12+a14);
@@ -1984,7 +2029,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a07=(a07+a16);
   a07=(a13*a07);
   a00=(a00+a07);
-  a07=arg[2]? arg[2][0] : 0;
+  a07=x2[0];
   a14=6.5561783729000001e-01;
   a08=2.8157661000000000e-01;
   a08=(a08*a05);
@@ -2003,7 +2048,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14+a12);
   a14=(a07*a14);
   a00=(a00+a14);
-  a14=arg[2]? arg[2][1] : 0;
+  a14=x2[1];
   a12=1.5328935459999998e-01;
   a19=1.4078830500000000e-01;
   a20=(a19*a05);
@@ -2016,7 +2061,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a12+a17);
   a17=(a14*a12);
   a00=(a00+a17);
-  a17=arg[2]? arg[2][2] : 0;
+  a17=x2[2];
   a22=6.7090159999999999e-04;
   a21=(a22+a21);
   a23=2.0268600000000001e-03;
@@ -2025,7 +2070,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a24=(a17*a21);
   a00=(a00+a24);
   a24=4.4738122410000001e+00;
-  a25=arg[0]? arg[0][0] : 0;
+  a25=x0[0];
   a26=cos(a25);
   a24=(a24*a26);
   a00=(a00+a24);
@@ -2051,7 +2096,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a18=1.3434795000000002e+00;
   a18=(a18*a05);
   a00=(a00+a18);
-  if (res[0]!=0) res[0][0]=a00;
+  r0[0]=a00;
   a19=(a19*a01);
   a19=(a19*a06);
   a20=(a20*a01);
@@ -2085,7 +2130,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a18=(a18*a24);
   a18=(a18*a09);
   a19=(a19+a18);
-  if (res[0]!=0) res[0][1]=a19;
+  r0[1]=a19;
   a19=(a23*a01);
   a19=(a19*a09);
   a20=(a20+a19);
@@ -2107,7 +2152,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14*a17);
   a01=(a01+a14);
   a01=(a01+a27);
-  if (res[0]!=0) res[0][2]=a01;
+  r0[2]=a01;
   return 0;
 }
 
@@ -2190,18 +2235,23 @@ CASADI_SYMBOL_EXPORT int a465_planar_inverse_dynamics_work_bytes(casadi_int *sz_
 /* a465_planar_forward_dynamics:(q[3],qd[3],tau[3])->(qdd[3]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  const casadi_real* x2 = arg[2] ? arg[2] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
-  a00=arg[2]? arg[2][0] : 0;
+  a00=x2[0];
   a01=-1.4078830500000000e-01;
-  a02=arg[1]? arg[1][1] : 0;
+  a02=x1[1];
   a03=(a01*a02);
-  a04=arg[0]? arg[0][1] : 0;
+  a04=x0[1];
   a05=sin(a04);
   a03=(a03*a05);
   a06=-1.8733100000000000e-03;
   a07=(a06*a02);
-  a08=arg[0]? arg[0][2] : 0;
+  a08=x0[2];
   a09=cos(a08);
   a10=(a05*a09);
   a04=cos(a04);
@@ -2210,7 +2260,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10+a11);
   a07=(a07*a10);
   a11=(a03+a07);
-  a12=arg[1]? arg[1][2] : 0;
+  a12=x1[2];
   a13=(a06*a12);
   a13=(a13*a10);
   a11=(a11+a13);
@@ -2222,7 +2272,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a17=(a16*a02);
   a17=(a17*a05);
   a11=(a11-a17);
-  a18=arg[1]? arg[1][0] : 0;
+  a18=x1[0];
   a11=(a11*a18);
   a01=(a01*a18);
   a01=(a01*a05);
@@ -2255,7 +2305,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11*a18);
   a00=(a00-a11);
   a11=4.4738122410000001e+00;
-  a06=arg[0]? arg[0][0] : 0;
+  a06=x0[0];
   a13=cos(a06);
   a11=(a11*a13);
   a07=4.5283058100000000e+00;
@@ -2309,7 +2359,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a16=(a16*a04);
   a06=(a06+a16);
   a16=(a06/a11);
-  a04=arg[2]? arg[2][1] : 0;
+  a04=x2[1];
   a22=(a22*a18);
   a22=(a22*a05);
   a23=(a23*a18);
@@ -2346,7 +2396,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a09=(a17*a16);
   a22=(a22-a09);
   a07=(a22/a07);
-  a09=arg[2]? arg[2][2] : 0;
+  a09=x2[2];
   a20=(a21*a18);
   a20=(a20*a08);
   a23=(a23+a20);
@@ -2379,9 +2429,9 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a13=(a13-a16);
   a11=(a11*a09);
   a13=(a13-a11);
-  if (res[0]!=0) res[0][0]=a13;
-  if (res[0]!=0) res[0][1]=a06;
-  if (res[0]!=0) res[0][2]=a09;
+  r0[0]=a13;
+  r0[1]=a06;
+  r0[2]=a09;
   return 0;
 }
 
@@ -2464,37 +2514,42 @@ CASADI_SYMBOL_EXPORT int a465_planar_forward_dynamics_work_bytes(casadi_int *sz_
 /* a465_planar_regressor:(q[3],qd[3],qdd[3])->(Y[3x14]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  const casadi_real* x2 = arg[2] ? arg[2] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26;
   a00=9.8100000000000005e+00;
-  a01=arg[0]? arg[0][0] : 0;
+  a01=x0[0];
   a02=cos(a01);
   a03=(a00*a02);
-  if (res[0]!=0) res[0][0]=a03;
+  r0[0]=a03;
   a03=0.;
-  if (res[0]!=0) res[0][1]=a03;
-  if (res[0]!=0) res[0][2]=a03;
-  a04=arg[2]? arg[2][0] : 0;
-  if (res[0]!=0) res[0][3]=a04;
-  if (res[0]!=0) res[0][4]=a03;
-  if (res[0]!=0) res[0][5]=a03;
-  if (res[0]!=0) res[0][6]=a04;
-  if (res[0]!=0) res[0][7]=a03;
-  if (res[0]!=0) res[0][8]=a03;
-  a05=arg[1]? arg[1][0] : 0;
-  if (res[0]!=0) res[0][9]=a05;
-  if (res[0]!=0) res[0][10]=a03;
-  if (res[0]!=0) res[0][11]=a03;
+  r0[1]=a03;
+  r0[2]=a03;
+  a04=x2[0];
+  r0[3]=a04;
+  r0[4]=a03;
+  r0[5]=a03;
+  r0[6]=a04;
+  r0[7]=a03;
+  r0[8]=a03;
+  a05=x1[0];
+  r0[9]=a05;
+  r0[10]=a03;
+  r0[11]=a03;
   a06=9.3024999999999997e-02;
   a06=(a06*a04);
   a07=2.9920499999999999e+00;
   a07=(a07*a02);
   a06=(a06+a07);
-  if (res[0]!=0) res[0][12]=a06;
-  if (res[0]!=0) res[0][13]=a03;
-  if (res[0]!=0) res[0][14]=a03;
-  a06=arg[0]? arg[0][1] : 0;
+  r0[12]=a06;
+  r0[13]=a03;
+  r0[14]=a03;
+  a06=x0[1];
   a08=cos(a06);
   a09=(a02*a08);
   a01=sin(a01);
@@ -2502,7 +2557,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a01*a06);
   a09=(a09-a10);
   a10=(a00*a09);
-  a11=arg[1]? arg[1][1] : 0;
+  a11=x1[1];
   a12=3.0499999999999999e-01;
   a13=(a12*a05);
   a14=(a13*a06);
@@ -2511,7 +2566,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14+a16);
   a14=(a11*a14);
   a14=(a10-a14);
-  a16=arg[2]? arg[2][1] : 0;
+  a16=x2[1];
   a17=(a12*a16);
   a17=(a17*a08);
   a14=(a14+a17);
@@ -2523,7 +2578,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a19=(a12*a18);
   a19=(a19*a06);
   a14=(a14-a19);
-  if (res[0]!=0) res[0][15]=a14;
+  r0[15]=a14;
   a14=(a12*a04);
   a14=(a14*a08);
   a10=(a10+a14);
@@ -2531,18 +2586,18 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a19=(a12*a14);
   a19=(a19*a06);
   a10=(a10+a19);
-  if (res[0]!=0) res[0][16]=a10;
-  if (res[0]!=0) res[0][17]=a03;
+  r0[16]=a10;
+  r0[17]=a03;
   a10=(a04+a16);
-  if (res[0]!=0) res[0][18]=a10;
-  if (res[0]!=0) res[0][19]=a10;
-  if (res[0]!=0) res[0][20]=a03;
-  if (res[0]!=0) res[0][21]=a03;
-  if (res[0]!=0) res[0][22]=a16;
-  if (res[0]!=0) res[0][23]=a03;
-  if (res[0]!=0) res[0][24]=a03;
-  if (res[0]!=0) res[0][25]=a11;
-  if (res[0]!=0) res[0][26]=a03;
+  r0[18]=a10;
+  r0[19]=a10;
+  r0[20]=a03;
+  r0[21]=a03;
+  r0[22]=a16;
+  r0[23]=a03;
+  r0[24]=a03;
+  r0[25]=a11;
+  r0[26]=a03;
   a19=2.0192500000000002e-01;
   a20=2.0130000000000001e-01;
   a20=(a20*a08);
@@ -2568,7 +2623,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a18=(a20*a18);
   a18=(a18*a06);
   a19=(a19-a18);
-  if (res[0]!=0) res[0][27]=a19;
+  r0[27]=a19;
   a22=(a04*a22);
   a21=(a21*a16);
   a22=(a22+a21);
@@ -2576,9 +2631,9 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=(a20*a14);
   a20=(a20*a06);
   a22=(a22+a20);
-  if (res[0]!=0) res[0][28]=a22;
-  if (res[0]!=0) res[0][29]=a03;
-  a22=arg[0]? arg[0][2] : 0;
+  r0[28]=a22;
+  r0[29]=a03;
+  a22=x0[2];
   a20=cos(a22);
   a14=(a08*a20);
   a22=sin(a22);
@@ -2593,7 +2648,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a08=(a08*a22);
   a06=(a06+a08);
   a15=(a15*a06);
-  a08=arg[1]? arg[1][2] : 0;
+  a08=x1[2];
   a19=(a12*a08);
   a19=(a19*a06);
   a18=(a15+a19);
@@ -2624,7 +2679,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a21=(a12+a21);
   a18=(a16*a21);
   a17=(a17+a18);
-  a18=arg[2]? arg[2][2] : 0;
+  a18=x2[2];
   a15=(a09*a20);
   a12=(a12+a15);
   a15=(a18*a12);
@@ -2634,7 +2689,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a02=(a02-a01);
   a00=(a00*a02);
   a17=(a17+a00);
-  if (res[0]!=0) res[0][30]=a17;
+  r0[30]=a17;
   a13=(a13-a23);
   a13=(a05*a13);
   a24=(a24+a26);
@@ -2654,7 +2709,7 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a07=(a09*a07);
   a07=(a07*a22);
   a13=(a13-a07);
-  if (res[0]!=0) res[0][31]=a13;
+  r0[31]=a13;
   a25=(a25+a26);
   a05=(a05*a25);
   a11=(a11*a24);
@@ -2665,17 +2720,17 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a09=(a09*a16);
   a09=(a09*a20);
   a05=(a05+a09);
-  if (res[0]!=0) res[0][32]=a05;
+  r0[32]=a05;
   a10=(a10+a18);
-  if (res[0]!=0) res[0][33]=a10;
-  if (res[0]!=0) res[0][34]=a10;
-  if (res[0]!=0) res[0][35]=a10;
-  if (res[0]!=0) res[0][36]=a03;
-  if (res[0]!=0) res[0][37]=a03;
-  if (res[0]!=0) res[0][38]=a18;
-  if (res[0]!=0) res[0][39]=a03;
-  if (res[0]!=0) res[0][40]=a03;
-  if (res[0]!=0) res[0][41]=a08;
+  r0[33]=a10;
+  r0[34]=a10;
+  r0[35]=a10;
+  r0[36]=a03;
+  r0[37]=a03;
+  r0[38]=a18;
+  r0[39]=a03;
+  r0[40]=a03;
+  r0[41]=a08;
   return 0;
 }
 
@@ -2758,11 +2813,14 @@ CASADI_SYMBOL_EXPORT int a465_planar_regressor_work_bytes(casadi_int *sz_arg, ca
 /* a465_planar_task_inertia:(q[3])->(H_r[3x3]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31;
   a00=3.2786885245901640e+00;
-  a01=arg[0]? arg[0][1] : 0;
+  a01=x0[1];
   a02=sin(a01);
   a00=(a00/a02);
   a03=6.5561783729000001e-01;
@@ -2771,7 +2829,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=(a04*a01);
   a03=(a03+a04);
   a04=3.7466200000000000e-03;
-  a05=arg[0]? arg[0][2] : 0;
+  a05=x0[2];
   a06=cos(a05);
   a07=(a01*a06);
   a05=sin(a05);
@@ -2786,7 +2844,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a08=(a08*a01);
   a03=(a03+a08);
   a08=(a00*a03);
-  a09=arg[0]? arg[0][0] : 0;
+  a09=x0[0];
   a10=cos(a09);
   a11=(a10*a01);
   a09=sin(a09);
@@ -2850,7 +2908,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a30=(a30+a04);
   a04=(a22*a30);
   a24=(a24+a04);
-  if (res[0]!=0) res[0][0]=a24;
+  r0[0]=a24;
   a24=(a09*a01);
   a04=(a10*a02);
   a24=(a24+a04);
@@ -2880,7 +2938,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a29=(a29+a14);
   a14=(a22*a29);
   a04=(a04+a14);
-  if (res[0]!=0) res[0][1]=a04;
+  r0[1]=a04;
   a04=2.4918032786885247e-01;
   a04=(a04/a02);
   a03=(a04*a03);
@@ -2924,46 +2982,46 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a23=(a23+a31);
   a22=(a22*a23);
   a11=(a11+a22);
-  if (res[0]!=0) res[0][2]=a11;
+  r0[2]=a11;
   a15=(a15*a24);
   a20=(a20*a09);
   a15=(a15+a20);
   a20=(a21*a30);
   a15=(a15+a20);
-  if (res[0]!=0) res[0][3]=a15;
+  r0[3]=a15;
   a17=(a17*a24);
   a19=(a19*a09);
   a17=(a17+a19);
   a19=(a21*a29);
   a17=(a17+a19);
-  if (res[0]!=0) res[0][4]=a17;
+  r0[4]=a17;
   a00=(a00*a24);
   a13=(a13*a09);
   a00=(a00+a13);
   a21=(a21*a23);
   a00=(a00+a21);
-  if (res[0]!=0) res[0][5]=a00;
+  r0[5]=a00;
   a12=(a04*a12);
   a12=(a12*a05);
   a26=(a28*a26);
   a12=(a12+a26);
   a30=(a02*a30);
   a12=(a12+a30);
-  if (res[0]!=0) res[0][6]=a12;
+  r0[6]=a12;
   a08=(a04*a08);
   a08=(a08*a05);
   a25=(a28*a25);
   a08=(a08+a25);
   a29=(a02*a29);
   a08=(a08+a29);
-  if (res[0]!=0) res[0][7]=a08;
+  r0[7]=a08;
   a04=(a04*a03);
   a04=(a04*a05);
   a28=(a28*a07);
   a04=(a04+a28);
   a02=(a02*a23);
   a04=(a04+a02);
-  if (res[0]!=0) res[0][8]=a04;
+  r0[8]=a04;
   return 0;
 }
 
@@ -3042,19 +3100,23 @@ CASADI_SYMBOL_EXPORT int a465_planar_task_inertia_work_bytes(casadi_int *sz_arg,
 /* a465_planar_task_coriolis:(q[3],qd[3])->(C_r[3x3]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58;
   a00=3.2786885245901640e+00;
-  a01=arg[0]? arg[0][1] : 0;
+  a01=x0[1];
   a02=sin(a01);
   a00=(a00/a02);
   a03=6.7090159999999999e-04;
   a04=1.8733100000000000e-03;
   a01=cos(a01);
-  a05=arg[0]? arg[0][2] : 0;
+  a05=x0[2];
   a06=cos(a05);
   a07=(a01*a06);
   a05=sin(a05);
@@ -3067,9 +3129,9 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a09=(a09+a11);
   a12=-3.0303030303030303e+00;
   a12=(a12/a02);
-  a13=arg[1]? arg[1][0] : 0;
+  a13=x1[0];
   a14=-3.0499999999999999e-01;
-  a15=arg[0]? arg[0][0] : 0;
+  a15=x0[0];
   a16=cos(a15);
   a17=(a14*a16);
   a18=-3.3000000000000002e-01;
@@ -3089,12 +3151,12 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a24=(a21*a22);
   a25=(a17+a24);
   a25=(a13*a25);
-  a26=arg[1]? arg[1][1] : 0;
+  a26=x1[1];
   a20=(a20+a24);
   a24=(a26*a20);
   a25=(a25+a24);
   a27=7.5999999999999998e-02;
-  a28=arg[1]? arg[1][2] : 0;
+  a28=x1[2];
   a29=(a27*a28);
   a30=(a29*a22);
   a25=(a25-a30);
@@ -3330,14 +3392,14 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a36=(a36+a17);
   a17=(a40*a36);
   a50=(a50+a17);
-  if (res[0]!=0) res[0][0]=a50;
+  r0[0]=a50;
   a53=(a53*a32);
   a10=(a10*a15);
   a53=(a53+a10);
   a10=(a33*a14);
   a50=(a10*a36);
   a53=(a53+a50);
-  if (res[0]!=0) res[0][1]=a53;
+  r0[1]=a53;
   a53=2.4918032786885247e-01;
   a53=(a53/a02);
   a12=(a53*a12);
@@ -3358,7 +3420,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a33=(a33*a47);
   a36=(a33*a36);
   a12=(a12+a36);
-  if (res[0]!=0) res[0][2]=a12;
+  r0[2]=a12;
   a35=(a35*a32);
   a27=(a27*a15);
   a35=(a35-a27);
@@ -3413,20 +3475,20 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a35=(a35+a14);
   a14=(a40*a35);
   a54=(a54+a14);
-  if (res[0]!=0) res[0][3]=a54;
+  r0[3]=a54;
   a57=(a57*a32);
   a26=(a26*a15);
   a57=(a57+a26);
   a26=(a10*a35);
   a57=(a57+a26);
-  if (res[0]!=0) res[0][4]=a57;
+  r0[4]=a57;
   a27=(a53*a27);
   a27=(a27*a05);
   a38=(a50*a38);
   a27=(a27+a38);
   a35=(a33*a35);
   a27=(a27+a35);
-  if (res[0]!=0) res[0][5]=a27;
+  r0[5]=a27;
   a31=(a53*a31);
   a31=(a31*a05);
   a22=(a50*a22);
@@ -3487,20 +3549,20 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=(a03+a51);
   a40=(a40*a03);
   a19=(a19+a40);
-  if (res[0]!=0) res[0][6]=a19;
+  r0[6]=a19;
   a00=(a00*a32);
   a37=(a37*a15);
   a00=(a00+a37);
   a10=(a10*a03);
   a00=(a00+a10);
-  if (res[0]!=0) res[0][7]=a00;
+  r0[7]=a00;
   a53=(a53*a30);
   a53=(a53*a05);
   a50=(a50*a48);
   a53=(a53+a50);
   a33=(a33*a03);
   a53=(a53+a33);
-  if (res[0]!=0) res[0][8]=a53;
+  r0[8]=a53;
   return 0;
 }
 
@@ -3581,12 +3643,15 @@ CASADI_SYMBOL_EXPORT int a465_planar_task_coriolis_work_bytes(casadi_int *sz_arg
 /* a465_planar_task_friction:(q[3])->(D_r[3x3]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
   a00=3.2249395323837682e+01;
-  a01=arg[0]? arg[0][0] : 0;
+  a01=x0[0];
   a02=cos(a01);
-  a03=arg[0]? arg[0][1] : 0;
+  a03=x0[1];
   a04=cos(a03);
   a05=(a02*a04);
   a01=sin(a01);
@@ -3612,7 +3677,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a13=(a09*a13);
   a13=(a13/a07);
   a06=(a06+a13);
-  if (res[0]!=0) res[0][0]=a06;
+  r0[0]=a06;
   a00=(a00/a07);
   a06=(a00*a05);
   a13=(a01*a04);
@@ -3630,11 +3695,11 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10+a12);
   a12=(a11*a10);
   a06=(a06+a12);
-  if (res[0]!=0) res[0][1]=a06;
+  r0[1]=a06;
   a12=2.4509540446116636e+00;
   a12=(a12/a07);
   a05=(a12*a05);
-  a15=arg[0]? arg[0][2] : 0;
+  a15=x0[2];
   a16=sin(a15);
   a05=(a05*a16);
   a17=-2.3179999999999999e-02;
@@ -3658,8 +3723,8 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11*a04);
   a02=(a11*a02);
   a05=(a05+a02);
-  if (res[0]!=0) res[0][2]=a05;
-  if (res[0]!=0) res[0][3]=a06;
+  r0[2]=a05;
+  r0[3]=a06;
   a06=casadi_sq(a13);
   a00=(a00*a06);
   a06=casadi_sq(a01);
@@ -3670,7 +3735,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a08=(a09*a08);
   a08=(a08/a07);
   a00=(a00+a08);
-  if (res[0]!=0) res[0][4]=a00;
+  r0[4]=a00;
   a12=(a12*a16);
   a12=(a12*a13);
   a14=(a14*a10);
@@ -3678,9 +3743,9 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a12+a14);
   a11=(a11*a01);
   a12=(a12+a11);
-  if (res[0]!=0) res[0][5]=a12;
-  if (res[0]!=0) res[0][6]=a05;
-  if (res[0]!=0) res[0][7]=a12;
+  r0[5]=a12;
+  r0[6]=a05;
+  r0[7]=a12;
   a12=1.8627250739048645e-01;
   a12=(a12/a07);
   a16=casadi_sq(a16);
@@ -3694,7 +3759,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a09=(a09*a04);
   a09=(a09/a07);
   a12=(a12+a09);
-  if (res[0]!=0) res[0][8]=a12;
+  r0[8]=a12;
   return 0;
 }
 
@@ -3773,14 +3838,17 @@ CASADI_SYMBOL_EXPORT int a465_planar_task_friction_work_bytes(casadi_int *sz_arg
 /* a465_planar_task_gravity:(q[3])->(g_r[3]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
   a00=3.2786885245901640e+00;
-  a01=arg[0]? arg[0][1] : 0;
+  a01=x0[1];
   a02=sin(a01);
   a00=(a00/a02);
   a03=4.4738122410000001e+00;
-  a04=arg[0]? arg[0][0] : 0;
+  a04=x0[0];
   a05=cos(a04);
   a03=(a03*a05);
   a06=4.5283058100000000e+00;
@@ -3792,7 +3860,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a06=(a06*a07);
   a03=(a03+a06);
   a08=6.0253020000000004e-02;
-  a09=arg[0]? arg[0][2] : 0;
+  a09=x0[2];
   a10=cos(a09);
   a11=(a01*a10);
   a09=sin(a09);
@@ -3834,7 +3902,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a16*a05);
   a12=(a12*a11);
   a13=(a13+a12);
-  if (res[0]!=0) res[0][0]=a13;
+  r0[0]=a13;
   a01=(a04*a01);
   a05=(a05*a02);
   a01=(a01+a05);
@@ -3848,7 +3916,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a16=(a16*a11);
   a16=(a16*a04);
   a00=(a00+a16);
-  if (res[0]!=0) res[0][1]=a00;
+  r0[1]=a00;
   a00=2.4918032786885247e-01;
   a00=(a00/a02);
   a00=(a00*a03);
@@ -3871,7 +3939,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14*a06);
   a14=(a14*a11);
   a00=(a00+a14);
-  if (res[0]!=0) res[0][2]=a00;
+  r0[2]=a00;
   return 0;
 }
 

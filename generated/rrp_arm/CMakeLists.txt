@@ -8,7 +8,8 @@
 #
 #   rrp_arm_controller  CasADi's C of the control-observer law (double)
 #   rrp_arm_cso         firmware API rrp_arm_cso.h; single precision with
-#                            -DRRP_ARM_CSO_SINGLE=ON#
+#                            -DRRP_ARM_CSO_SINGLE=ON
+#
 #   rrp_arm             model functions and the flat <name>_eval API (double)
 #   rrp_arm_demo        the paper's experiment in C (-DRRP_ARM_BUILD_DEMO=ON;
 #                            on by default when this folder is the top-level project)

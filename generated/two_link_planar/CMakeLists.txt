@@ -8,7 +8,8 @@
 #
 #   two_link_planar_controller  CasADi's C of the control-observer law (double)
 #   two_link_planar_cso         firmware API two_link_planar_cso.h; single precision with
-#                            -DTWO_LINK_PLANAR_CSO_SINGLE=ON#
+#                            -DTWO_LINK_PLANAR_CSO_SINGLE=ON
+#
 #   two_link_planar             model functions and the flat <name>_eval API (double)
 #   two_link_planar_demo        the paper's experiment in C (-DTWO_LINK_PLANAR_BUILD_DEMO=ON;
 #                            on by default when this folder is the top-level project)

@@ -85,13 +85,18 @@ static const casadi_int casadi_s2[3] = {1, 1, 1};
 static const casadi_int casadi_s3[3] = {2, 7, 1};
 
 /* two_link_planar_fk:(q[2])->(x[2]) */
+static const casadi_real cso_zero_input[2] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a0, a1, a2, a3, a4, a5, a6;
-  a0=arg[0]? arg[0][0] : 0;
+  a0=x0[0];
   a1=cos(a0);
   a2=8.0000000000000004e-01;
-  a3=arg[0]? arg[0][1] : 0;
+  a3=x0[1];
   a4=cos(a3);
   a5=(a1*a4);
   a0=sin(a0);
@@ -100,13 +105,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a5=(a5-a6);
   a5=(a2*a5);
   a5=(a1+a5);
-  if (res[0]!=0) res[0][0]=a5;
+  r0[0]=a5;
   a4=(a0*a4);
   a1=(a1*a3);
   a4=(a4+a1);
   a2=(a2*a4);
   a0=(a0+a2);
-  if (res[0]!=0) res[0][1]=a0;
+  r0[1]=a0;
   return 0;
 }
 
@@ -185,11 +190,14 @@ CASADI_SYMBOL_EXPORT int two_link_planar_fk_work_bytes(casadi_int *sz_arg, casad
 /* two_link_planar_jacobian:(q[2])->(J[2x2]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a0, a1, a2, a3, a4, a5, a6;
   a0=-8.0000000000000004e-01;
-  a1=arg[0]? arg[0][0] : 0;
+  a1=x0[0];
   a2=sin(a1);
-  a3=arg[0]? arg[0][1] : 0;
+  a3=x0[1];
   a4=cos(a3);
   a5=(a2*a4);
   a1=cos(a1);
@@ -198,16 +206,16 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a5=(a5+a6);
   a0=(a0*a5);
   a5=(a0-a2);
-  if (res[0]!=0) res[0][0]=a5;
+  r0[0]=a5;
   a5=8.0000000000000004e-01;
   a4=(a1*a4);
   a2=(a2*a3);
   a4=(a4-a2);
   a5=(a5*a4);
   a1=(a1+a5);
-  if (res[0]!=0) res[0][1]=a1;
-  if (res[0]!=0) res[0][2]=a0;
-  if (res[0]!=0) res[0][3]=a5;
+  r0[1]=a1;
+  r0[2]=a0;
+  r0[3]=a5;
   return 0;
 }
 
@@ -286,12 +294,16 @@ CASADI_SYMBOL_EXPORT int two_link_planar_jacobian_work_bytes(casadi_int *sz_arg,
 /* two_link_planar_jacobian_dot:(q[2],qd[2])->(J_dot[2x2]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
-  a00=arg[1]? arg[1][0] : 0;
+  a00=x1[0];
   a01=-8.0000000000000004e-01;
-  a02=arg[0]? arg[0][0] : 0;
+  a02=x0[0];
   a03=cos(a02);
-  a04=arg[0]? arg[0][1] : 0;
+  a04=x0[1];
   a05=cos(a04);
   a06=(a03*a05);
   a02=sin(a02);
@@ -302,11 +314,11 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a07-a03);
   a07=(a00*a07);
   a08=8.0000000000000004e-01;
-  a09=arg[1]? arg[1][1] : 0;
+  a09=x1[1];
   a09=(a08*a09);
   a10=(a09*a06);
   a07=(a07-a10);
-  if (res[0]!=0) res[0][0]=a07;
+  r0[0]=a07;
   a05=(a02*a05);
   a03=(a03*a04);
   a05=(a05+a03);
@@ -315,16 +327,16 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a00*a01);
   a09=(a09*a05);
   a01=(a01-a09);
-  if (res[0]!=0) res[0][1]=a01;
+  r0[1]=a01;
   a08=(a08*a00);
   a06=(a08*a06);
   a06=(a06+a10);
   a06=(-a06);
-  if (res[0]!=0) res[0][2]=a06;
+  r0[2]=a06;
   a08=(a08*a05);
   a08=(a08+a09);
   a08=(-a08);
-  if (res[0]!=0) res[0][3]=a08;
+  r0[3]=a08;
   return 0;
 }
 
@@ -405,10 +417,13 @@ CASADI_SYMBOL_EXPORT int two_link_planar_jacobian_dot_work_bytes(casadi_int *sz_
 /* two_link_planar_jacobian_inv:(q[2])->(J_inv[2x2]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a0, a1, a2, a3, a4, a5, a6;
-  a0=arg[0]? arg[0][0] : 0;
+  a0=x0[0];
   a1=cos(a0);
-  a2=arg[0]? arg[0][1] : 0;
+  a2=x0[1];
   a3=cos(a2);
   a4=(a1*a3);
   a0=sin(a0);
@@ -416,23 +431,23 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a5=(a0*a2);
   a4=(a4-a5);
   a5=(a4/a2);
-  if (res[0]!=0) res[0][0]=a5;
+  r0[0]=a5;
   a5=1.2500000000000000e+00;
   a5=(a5/a2);
   a6=-8.0000000000000004e-01;
   a4=(a6*a4);
   a4=(a4-a1);
   a4=(a5*a4);
-  if (res[0]!=0) res[0][1]=a4;
+  r0[1]=a4;
   a3=(a0*a3);
   a1=(a1*a2);
   a3=(a3+a1);
   a2=(a3/a2);
-  if (res[0]!=0) res[0][2]=a2;
+  r0[2]=a2;
   a6=(a6*a3);
   a6=(a6-a0);
   a5=(a5*a6);
-  if (res[0]!=0) res[0][3]=a5;
+  r0[3]=a5;
   return 0;
 }
 
@@ -511,14 +526,18 @@ CASADI_SYMBOL_EXPORT int two_link_planar_jacobian_inv_work_bytes(casadi_int *sz_
 /* two_link_planar_jacobian_inv_dot:(q[2],qd[2])->(J_inv_dot[2x2]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
   a00=1.2500000000000000e+00;
-  a01=arg[0]? arg[0][1] : 0;
+  a01=x0[1];
   a02=sin(a01);
   a00=(a00/a02);
   a03=-8.0000000000000004e-01;
-  a04=arg[0]? arg[0][0] : 0;
+  a04=x0[0];
   a05=cos(a04);
   a01=cos(a01);
   a06=(a05*a01);
@@ -529,10 +548,10 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a07-a05);
   a08=(a00*a07);
   a09=8.0000000000000004e-01;
-  a10=arg[1]? arg[1][0] : 0;
+  a10=x1[0];
   a11=(a09*a10);
   a12=(a11*a06);
-  a13=arg[1]? arg[1][1] : 0;
+  a13=x1[1];
   a09=(a09*a13);
   a13=(a09*a06);
   a12=(a12+a13);
@@ -562,7 +581,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a13=(a13/a02);
   a09=(a13*a06);
   a05=(a05-a09);
-  if (res[0]!=0) res[0][0]=a05;
+  r0[0]=a05;
   a05=-1.2500000000000000e+00;
   a05=(a05/a02);
   a15=(a05*a15);
@@ -579,16 +598,16 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a07+a05);
   a08=(a08*a07);
   a06=(a06-a08);
-  if (res[0]!=0) res[0][1]=a06;
+  r0[1]=a06;
   a00=(a00*a03);
   a14=(a00*a14);
   a13=(a13*a01);
   a14=(a14-a13);
-  if (res[0]!=0) res[0][2]=a14;
+  r0[2]=a14;
   a15=(a15*a01);
   a00=(a00*a07);
   a15=(a15-a00);
-  if (res[0]!=0) res[0][3]=a15;
+  r0[3]=a15;
   return 0;
 }
 
@@ -669,12 +688,15 @@ CASADI_SYMBOL_EXPORT int two_link_planar_jacobian_inv_dot_work_bytes(casadi_int 
 /* two_link_planar_conditioning:(q[2])->(conditioning) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10;
   a00=2.;
   a01=-8.0000000000000004e-01;
-  a02=arg[0]? arg[0][0] : 0;
+  a02=x0[0];
   a03=sin(a02);
-  a04=arg[0]? arg[0][1] : 0;
+  a04=x0[1];
   a05=cos(a04);
   a06=(a03*a05);
   a02=cos(a02);
@@ -714,7 +736,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09*a10);
   a09=sqrt(a09);
   a00=(a00/a09);
-  if (res[0]!=0) res[0][0]=a00;
+  r0[0]=a00;
   return 0;
 }
 
@@ -793,21 +815,24 @@ CASADI_SYMBOL_EXPORT int two_link_planar_conditioning_work_bytes(casadi_int *sz_
 /* two_link_planar_inertia:(q[2])->(H[2x2]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a0, a1, a2;
   a0=1.3040000000000000e+00;
   a1=6.4000000000000012e-01;
-  a2=arg[0]? arg[0][1] : 0;
+  a2=x0[1];
   a2=cos(a2);
   a1=(a1*a2);
   a0=(a0+a1);
-  if (res[0]!=0) res[0][0]=a0;
+  r0[0]=a0;
   a0=1.7070000000000002e-01;
   a1=3.2000000000000006e-01;
   a1=(a1*a2);
   a1=(a0+a1);
-  if (res[0]!=0) res[0][1]=a1;
-  if (res[0]!=0) res[0][2]=a1;
-  if (res[0]!=0) res[0][3]=a0;
+  r0[1]=a1;
+  r0[2]=a1;
+  r0[3]=a0;
   return 0;
 }
 
@@ -886,25 +911,29 @@ CASADI_SYMBOL_EXPORT int two_link_planar_inertia_work_bytes(casadi_int *sz_arg, 
 /* two_link_planar_coriolis:(q[2],qd[2])->(C[2x2]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a0, a1, a2, a3, a4;
   a0=-3.2000000000000006e-01;
-  a1=arg[1]? arg[1][1] : 0;
+  a1=x1[1];
   a1=(a0*a1);
-  a2=arg[0]? arg[0][1] : 0;
+  a2=x0[1];
   a2=sin(a2);
   a1=(a1*a2);
-  if (res[0]!=0) res[0][0]=a1;
+  r0[0]=a1;
   a3=3.2000000000000006e-01;
-  a4=arg[1]? arg[1][0] : 0;
+  a4=x1[0];
   a3=(a3*a4);
   a3=(a3*a2);
-  if (res[0]!=0) res[0][1]=a3;
+  r0[1]=a3;
   a0=(a0*a4);
   a0=(a0*a2);
   a0=(a0+a1);
-  if (res[0]!=0) res[0][2]=a0;
+  r0[2]=a0;
   a0=0.;
-  if (res[0]!=0) res[0][3]=a0;
+  r0[3]=a0;
   return 0;
 }
 
@@ -985,26 +1014,30 @@ CASADI_SYMBOL_EXPORT int two_link_planar_coriolis_work_bytes(casadi_int *sz_arg,
 /* two_link_planar_coriolis_velocity:(q[2],qd[2])->(Cqd[2]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a0, a1, a2, a3, a4, a5;
   a0=-3.2000000000000006e-01;
-  a1=arg[1]? arg[1][1] : 0;
+  a1=x1[1];
   a2=(a0*a1);
-  a3=arg[0]? arg[0][1] : 0;
+  a3=x0[1];
   a3=sin(a3);
   a2=(a2*a3);
-  a4=arg[1]? arg[1][0] : 0;
+  a4=x1[0];
   a5=(a2*a4);
   a0=(a0*a4);
   a0=(a0*a3);
   a0=(a0+a2);
   a0=(a0*a1);
   a5=(a5+a0);
-  if (res[0]!=0) res[0][0]=a5;
+  r0[0]=a5;
   a5=3.2000000000000006e-01;
   a5=(a5*a4);
   a5=(a5*a3);
   a5=(a5*a4);
-  if (res[0]!=0) res[0][1]=a5;
+  r0[1]=a5;
   return 0;
 }
 
@@ -1085,13 +1118,16 @@ CASADI_SYMBOL_EXPORT int two_link_planar_coriolis_velocity_work_bytes(casadi_int
 /* two_link_planar_gravity:(q[2])->(g[2]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a0, a1, a2, a3, a4, a5;
   a0=4.9050000000000002e+00;
-  a1=arg[0]? arg[0][0] : 0;
+  a1=x0[0];
   a2=cos(a1);
   a0=(a0*a2);
   a3=3.1392000000000007e+00;
-  a4=arg[0]? arg[0][1] : 0;
+  a4=x0[1];
   a5=cos(a4);
   a5=(a2*a5);
   a1=sin(a1);
@@ -1103,8 +1139,8 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a5=7.8480000000000008e+00;
   a5=(a5*a2);
   a0=(a0+a5);
-  if (res[0]!=0) res[0][0]=a0;
-  if (res[0]!=0) res[0][1]=a3;
+  r0[0]=a0;
+  r0[1]=a3;
   return 0;
 }
 
@@ -1183,14 +1219,18 @@ CASADI_SYMBOL_EXPORT int two_link_planar_gravity_work_bytes(casadi_int *sz_arg, 
 /* two_link_planar_nonlinear_effects:(q[2],qd[2])->(nle[2]) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7;
   a0=-3.2000000000000006e-01;
-  a1=arg[1]? arg[1][1] : 0;
+  a1=x1[1];
   a2=(a0*a1);
-  a3=arg[0]? arg[0][1] : 0;
+  a3=x0[1];
   a4=sin(a3);
   a2=(a2*a4);
-  a5=arg[1]? arg[1][0] : 0;
+  a5=x1[0];
   a6=(a2*a5);
   a0=(a0*a5);
   a0=(a0*a4);
@@ -1198,7 +1238,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a0=(a0*a1);
   a6=(a6+a0);
   a0=4.9050000000000002e+00;
-  a1=arg[0]? arg[0][0] : 0;
+  a1=x0[0];
   a2=cos(a1);
   a0=(a0*a2);
   a7=3.1392000000000007e+00;
@@ -1213,13 +1253,13 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a3=(a3*a2);
   a0=(a0+a3);
   a6=(a6+a0);
-  if (res[0]!=0) res[0][0]=a6;
+  r0[0]=a6;
   a6=3.2000000000000006e-01;
   a6=(a6*a5);
   a6=(a6*a4);
   a6=(a6*a5);
   a6=(a6+a7);
-  if (res[0]!=0) res[0][1]=a6;
+  r0[1]=a6;
   return 0;
 }
 
@@ -1300,15 +1340,20 @@ CASADI_SYMBOL_EXPORT int two_link_planar_nonlinear_effects_work_bytes(casadi_int
 /* two_link_planar_inverse_dynamics:(q[2],qd[2],qdd[2])->(tau[2]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  const casadi_real* x2 = arg[2] ? arg[2] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14;
   a00=1.0000000000000001e-01;
-  a01=arg[1]? arg[1][0] : 0;
+  a01=x1[0];
   a02=(a00*a01);
-  a03=arg[1]? arg[1][1] : 0;
+  a03=x1[1];
   a04=-3.2000000000000006e-01;
   a05=(a04*a01);
-  a06=arg[0]? arg[0][1] : 0;
+  a06=x0[1];
   a07=sin(a06);
   a08=(a05*a07);
   a04=(a04*a03);
@@ -1316,7 +1361,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a08=(a08+a04);
   a08=(a03*a08);
   a02=(a02+a08);
-  a08=arg[2]? arg[2][0] : 0;
+  a08=x2[0];
   a04=1.3040000000000000e+00;
   a09=6.4000000000000012e-01;
   a06=cos(a06);
@@ -1324,7 +1369,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=(a04+a09);
   a04=(a08*a04);
   a02=(a02+a04);
-  a04=arg[2]? arg[2][1] : 0;
+  a04=x2[1];
   a09=1.7070000000000002e-01;
   a10=3.2000000000000006e-01;
   a11=(a10*a06);
@@ -1332,7 +1377,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a04*a11);
   a02=(a02+a12);
   a12=4.9050000000000002e+00;
-  a13=arg[0]? arg[0][0] : 0;
+  a13=x0[0];
   a14=cos(a13);
   a12=(a12*a14);
   a02=(a02+a12);
@@ -1349,7 +1394,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a05=(a05*a03);
   a05=(a05*a07);
   a02=(a02+a05);
-  if (res[0]!=0) res[0][0]=a02;
+  r0[0]=a02;
   a09=(a09*a04);
   a00=(a00*a03);
   a09=(a09+a00);
@@ -1360,7 +1405,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a10=(a10*a01);
   a10=(a10*a07);
   a09=(a09+a10);
-  if (res[0]!=0) res[0][1]=a09;
+  r0[1]=a09;
   return 0;
 }
 
@@ -1443,15 +1488,20 @@ CASADI_SYMBOL_EXPORT int two_link_planar_inverse_dynamics_work_bytes(casadi_int 
 /* two_link_planar_forward_dynamics:(q[2],qd[2],tau[2])->(qdd[2]) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  const casadi_real* x2 = arg[2] ? arg[2] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
-  a00=arg[2]? arg[2][0] : 0;
+  a00=x2[0];
   a01=-3.2000000000000006e-01;
-  a02=arg[1]? arg[1][1] : 0;
+  a02=x1[1];
   a03=(a01*a02);
-  a04=arg[0]? arg[0][1] : 0;
+  a04=x0[1];
   a05=sin(a04);
   a03=(a03*a05);
-  a06=arg[1]? arg[1][0] : 0;
+  a06=x1[0];
   a07=(a03*a06);
   a01=(a01*a06);
   a01=(a01*a05);
@@ -1463,7 +1513,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=(a07*a06);
   a00=(a00-a01);
   a01=4.9050000000000002e+00;
-  a03=arg[0]? arg[0][0] : 0;
+  a03=x0[0];
   a08=cos(a03);
   a01=(a01*a08);
   a09=3.1392000000000007e+00;
@@ -1488,7 +1538,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=(a03*a04);
   a04=(a08+a04);
   a01=(a04/a01);
-  a11=arg[2]? arg[2][1] : 0;
+  a11=x2[1];
   a03=(a03*a06);
   a03=(a03*a05);
   a03=(a03*a06);
@@ -1503,8 +1553,8 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11/a08);
   a01=(a01*a11);
   a10=(a10-a01);
-  if (res[0]!=0) res[0][0]=a10;
-  if (res[0]!=0) res[0][1]=a11;
+  r0[0]=a10;
+  r0[1]=a11;
   return 0;
 }
 
@@ -1587,24 +1637,29 @@ CASADI_SYMBOL_EXPORT int two_link_planar_forward_dynamics_work_bytes(casadi_int 
 /* two_link_planar_regressor:(q[2],qd[2],qdd[2])->(Y[2x7]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  const casadi_real* x2 = arg[2] ? arg[2] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=9.8100000000000005e+00;
-  a1=arg[0]? arg[0][0] : 0;
+  a1=x0[0];
   a2=cos(a1);
   a3=(a0*a2);
-  if (res[0]!=0) res[0][0]=a3;
+  r0[0]=a3;
   a4=0.;
-  if (res[0]!=0) res[0][1]=a4;
-  a5=arg[2]? arg[2][0] : 0;
-  if (res[0]!=0) res[0][2]=a5;
-  if (res[0]!=0) res[0][3]=a4;
-  a6=arg[1]? arg[1][0] : 0;
-  if (res[0]!=0) res[0][4]=a6;
-  if (res[0]!=0) res[0][5]=a4;
+  r0[1]=a4;
+  a5=x2[0];
+  r0[2]=a5;
+  r0[3]=a4;
+  a6=x1[0];
+  r0[4]=a6;
+  r0[5]=a4;
   a3=(a5+a3);
-  if (res[0]!=0) res[0][6]=a3;
-  if (res[0]!=0) res[0][7]=a4;
-  a3=arg[0]? arg[0][1] : 0;
+  r0[6]=a3;
+  r0[7]=a4;
+  a3=x0[1];
   a7=cos(a3);
   a2=(a2*a7);
   a1=sin(a1);
@@ -1612,13 +1667,13 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a1=(a1*a3);
   a2=(a2-a1);
   a0=(a0*a2);
-  a2=arg[1]? arg[1][1] : 0;
+  a2=x1[1];
   a1=(a6*a3);
   a8=(a2*a3);
   a1=(a1+a8);
   a1=(a2*a1);
   a1=(a0-a1);
-  a8=arg[2]? arg[2][1] : 0;
+  a8=x2[1];
   a9=(a8*a7);
   a1=(a1+a9);
   a9=(2.*a5);
@@ -1627,18 +1682,18 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a9=(a6*a2);
   a9=(a9*a3);
   a1=(a1-a9);
-  if (res[0]!=0) res[0][8]=a1;
+  r0[8]=a1;
   a7=(a5*a7);
   a0=(a0+a7);
   a6=casadi_sq(a6);
   a6=(a6*a3);
   a0=(a0+a6);
-  if (res[0]!=0) res[0][9]=a0;
+  r0[9]=a0;
   a5=(a5+a8);
-  if (res[0]!=0) res[0][10]=a5;
-  if (res[0]!=0) res[0][11]=a5;
-  if (res[0]!=0) res[0][12]=a4;
-  if (res[0]!=0) res[0][13]=a2;
+  r0[10]=a5;
+  r0[11]=a5;
+  r0[12]=a4;
+  r0[13]=a2;
   return 0;
 }
 
@@ -1721,17 +1776,20 @@ CASADI_SYMBOL_EXPORT int two_link_planar_regressor_work_bytes(casadi_int *sz_arg
 /* two_link_planar_task_inertia:(q[2])->(H_r[2x2]) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
   a00=1.3040000000000000e+00;
   a01=6.4000000000000012e-01;
-  a02=arg[0]? arg[0][1] : 0;
+  a02=x0[1];
   a03=cos(a02);
   a01=(a01*a03);
   a00=(a00+a01);
   a02=sin(a02);
   a00=(a00/a02);
-  a01=arg[0]? arg[0][0] : 0;
+  a01=x0[0];
   a04=cos(a01);
   a05=(a04*a03);
   a01=sin(a01);
@@ -1761,7 +1819,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a14=(a14+a11);
   a11=(a13*a14);
   a12=(a12+a11);
-  if (res[0]!=0) res[0][0]=a12;
+  r0[0]=a12;
   a03=(a01*a03);
   a04=(a04*a02);
   a03=(a03+a04);
@@ -1777,16 +1835,16 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a08=(a08+a15);
   a13=(a13*a08);
   a05=(a05+a13);
-  if (res[0]!=0) res[0][1]=a05;
+  r0[1]=a05;
   a06=(a06*a03);
   a07=(a07*a10);
   a14=(a07*a14);
   a06=(a06+a14);
-  if (res[0]!=0) res[0][2]=a06;
+  r0[2]=a06;
   a00=(a00*a03);
   a07=(a07*a08);
   a00=(a00+a07);
-  if (res[0]!=0) res[0][3]=a00;
+  r0[3]=a00;
   return 0;
 }
 
@@ -1865,20 +1923,24 @@ CASADI_SYMBOL_EXPORT int two_link_planar_task_inertia_work_bytes(casadi_int *sz_
 /* two_link_planar_task_coriolis:(q[2],qd[2])->(C_r[2x2]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  const casadi_real* x1 = arg[1] ? arg[1] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
   a00=1.7070000000000002e-01;
   a01=3.2000000000000006e-01;
-  a02=arg[0]? arg[0][1] : 0;
+  a02=x0[1];
   a03=cos(a02);
   a04=(a01*a03);
   a04=(a00+a04);
   a05=-1.2500000000000000e+00;
   a02=sin(a02);
   a05=(a05/a02);
-  a06=arg[1]? arg[1][0] : 0;
+  a06=x1[0];
   a07=-8.0000000000000004e-01;
-  a08=arg[0]? arg[0][0] : 0;
+  a08=x0[0];
   a09=cos(a08);
   a10=(a09*a03);
   a08=sin(a08);
@@ -1888,7 +1950,7 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11-a09);
   a12=(a06*a11);
   a13=8.0000000000000004e-01;
-  a14=arg[1]? arg[1][1] : 0;
+  a14=x1[1];
   a15=(a13*a14);
   a16=(a15*a10);
   a12=(a12-a16);
@@ -1963,12 +2025,12 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a09=(a09+a06);
   a06=(a20*a09);
   a03=(a03+a06);
-  if (res[0]!=0) res[0][0]=a03;
+  r0[0]=a03;
   a05=(a05*a18);
   a19=(a19*a07);
   a09=(a19*a09);
   a05=(a05+a09);
-  if (res[0]!=0) res[0][1]=a05;
+  r0[1]=a05;
   a17=(a17*a18);
   a11=(a19*a11);
   a17=(a17-a11);
@@ -1991,11 +2053,11 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a00=(a00+a01);
   a20=(a20*a00);
   a10=(a10+a20);
-  if (res[0]!=0) res[0][2]=a10;
+  r0[2]=a10;
   a11=(a11*a18);
   a19=(a19*a00);
   a11=(a11+a19);
-  if (res[0]!=0) res[0][3]=a11;
+  r0[3]=a11;
   return 0;
 }
 
@@ -2076,11 +2138,14 @@ CASADI_SYMBOL_EXPORT int two_link_planar_task_coriolis_work_bytes(casadi_int *sz
 /* two_link_planar_task_friction:(q[2])->(D_r[2x2]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   a00=1.0000000000000001e-01;
-  a01=arg[0]? arg[0][0] : 0;
+  a01=x0[0];
   a02=cos(a01);
-  a03=arg[0]? arg[0][1] : 0;
+  a03=x0[1];
   a04=cos(a03);
   a05=(a02*a04);
   a01=sin(a01);
@@ -2099,7 +2164,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a08*a11);
   a11=(a11/a07);
   a06=(a06+a11);
-  if (res[0]!=0) res[0][0]=a06;
+  r0[0]=a06;
   a00=(a00/a07);
   a05=(a00*a05);
   a04=(a01*a04);
@@ -2112,15 +2177,15 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a09=(a09-a01);
   a02=(a02*a09);
   a05=(a05+a02);
-  if (res[0]!=0) res[0][1]=a05;
-  if (res[0]!=0) res[0][2]=a05;
+  r0[1]=a05;
+  r0[2]=a05;
   a04=casadi_sq(a04);
   a00=(a00*a04);
   a09=casadi_sq(a09);
   a08=(a08*a09);
   a08=(a08/a07);
   a00=(a00+a08);
-  if (res[0]!=0) res[0][3]=a00;
+  r0[3]=a00;
   return 0;
 }
 
@@ -2199,13 +2264,16 @@ CASADI_SYMBOL_EXPORT int two_link_planar_task_friction_work_bytes(casadi_int *sz
 /* two_link_planar_task_gravity:(q[2])->(g_r[2]) */
 static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)arg; (void)res; (void)iw; (void)w; (void)mem;
+  const casadi_real* x0 = arg[0] ? arg[0] : cso_zero_input;
+  casadi_real* r0 = res[0];
+  if (r0 == 0) return 0;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=4.9050000000000002e+00;
-  a1=arg[0]? arg[0][0] : 0;
+  a1=x0[0];
   a2=cos(a1);
   a0=(a0*a2);
   a3=3.1392000000000007e+00;
-  a4=arg[0]? arg[0][1] : 0;
+  a4=x0[1];
   a5=cos(a4);
   a6=(a2*a5);
   a1=sin(a1);
@@ -2227,7 +2295,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a9=(a7*a9);
   a9=(a9*a6);
   a3=(a3+a9);
-  if (res[0]!=0) res[0][0]=a3;
+  r0[0]=a3;
   a5=(a1*a5);
   a2=(a2*a4);
   a5=(a5+a2);
@@ -2237,7 +2305,7 @@ static int casadi_f17(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a7=(a7*a8);
   a7=(a7*a6);
   a0=(a0+a7);
-  if (res[0]!=0) res[0][1]=a0;
+  r0[1]=a0;
   return 0;
 }
 
