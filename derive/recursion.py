@@ -96,10 +96,6 @@ def _cross(a: sp.Matrix, b: sp.Matrix) -> sp.Matrix:
                       a[0] * b[1] - a[1] * b[0]])
 
 
-def _skew(v: sp.Matrix) -> sp.Matrix:
-    return sp.Matrix([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-
-
 def _dot(a: sp.Matrix, b: sp.Matrix) -> sp.Expr:
     return sum((x * y for x, y in zip(a, b) if x != 0 and y != 0), sp.S.Zero)
 
@@ -188,6 +184,31 @@ def _rnea_backward(prog: _Program, frames, sym: ModelSymbols, forces: list) -> l
     return torque
 
 
+def _symmetric(prog: _Program, A: sp.Matrix) -> sp.Matrix:
+    """A symmetric 3×3 matrix named from its upper triangle (six values, not nine)."""
+    out = sp.zeros(3, 3)
+    for a in range(3):
+        for b in range(a, 3):
+            out[a, b] = out[b, a] = prog.let(A[a, b])
+    return out
+
+
+def _moved_inertia(prog: _Program, R, p, m, Rh, inertia) -> sp.Matrix:
+    """R I Rᵀ − S(p) S(Rh) − S(Rh) S(p) − m S(p)² (module doc), upper triangle mirrored.
+
+    R I is named once and R I Rᵀ formed from its rows; S(a) S(b) = b aᵀ − (aᵀb) 1 gives
+    the rest as 2 (pᵀRh) 1 − Rh pᵀ − p Rhᵀ + m (|p|² 1 − p pᵀ).
+    """
+    RI = prog.matrix(R * inertia)
+    diagonal = 2 * _dot(p, Rh) + m * _dot(p, p)
+    out = sp.zeros(3, 3)
+    for a in range(3):
+        for b in range(a, 3):
+            out[a, b] = out[b, a] = (_dot(RI.row(a), R.row(b)) - Rh[a] * p[b] - p[a] * Rh[b]
+                                     - m * p[a] * p[b] + (diagonal if a == b else 0))
+    return out
+
+
 def _crba(prog: _Program, frames, sym: ModelSymbols) -> sp.Matrix:
     """CRBA: composite inertias from the tip down, then the columns of H (module doc)."""
     n, links = len(frames), sym.links
@@ -197,11 +218,9 @@ def _crba(prog: _Program, frames, sym: ModelSymbols) -> sp.Matrix:
         R, p = frames[i][0], frames[i][1]
         m, h, inertia = composite[i]
         Rh = prog.vector(R * h)
-        S_p, S_Rh = _skew(p), _skew(Rh)
-        moved = prog.matrix(R * inertia * R.T - S_p * S_Rh - S_Rh * S_p - m * S_p * S_p)
         pm, ph, pI = composite[i - 1]
         composite[i - 1] = (prog.let(pm + m), prog.vector(ph + m * p + Rh),
-                            prog.matrix(pI + moved))
+                            _symmetric(prog, pI + _moved_inertia(prog, R, p, m, Rh, inertia)))
     H = sp.zeros(n, n)
     for i in range(n):
         m, h, inertia = composite[i]

@@ -149,7 +149,7 @@ int a465_inertia_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[36];
+    casadi_real w[34];
     arg[0] = in + 0;
     res[0] = out + 0;
     return a465_inertia(arg, res, iw, w, 0);
@@ -172,7 +172,7 @@ int a465_coriolis_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[2];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[95];
+    casadi_real w[101];
     arg[0] = in + 0;
     arg[1] = in + 6;
     res[0] = out + 0;
@@ -365,7 +365,7 @@ int a465_task_coriolis_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[5];
     casadi_real *res[2];
     casadi_int iw[1];
-    casadi_real w[359];
+    casadi_real w[365];
     arg[0] = in + 0;
     arg[1] = in + 6;
     res[0] = out + 0;

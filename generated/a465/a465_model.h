@@ -304,7 +304,7 @@ int a465_task_coriolis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi
 #define a465_task_coriolis_SZ_ARG 5
 #define a465_task_coriolis_SZ_RES 2
 #define a465_task_coriolis_SZ_IW 0
-#define a465_task_coriolis_SZ_W 359
+#define a465_task_coriolis_SZ_W 365
 int a465_task_friction(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int a465_task_friction_checkout(void);
 void a465_task_friction_release(int mem);

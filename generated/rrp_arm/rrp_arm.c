@@ -149,7 +149,7 @@ int rrp_arm_inertia_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[1];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[11];
+    casadi_real w[9];
     arg[0] = in + 0;
     res[0] = out + 0;
     return rrp_arm_inertia(arg, res, iw, w, 0);
@@ -172,7 +172,7 @@ int rrp_arm_coriolis_eval(const casadi_real *in, casadi_real *out)
     const casadi_real *arg[2];
     casadi_real *res[1];
     casadi_int iw[1];
-    casadi_real w[12];
+    casadi_real w[11];
     arg[0] = in + 0;
     arg[1] = in + 3;
     res[0] = out + 0;
