@@ -187,9 +187,12 @@ def _generate(spec: Path, out: Path) -> None:
                     str(out)], check=True, capture_output=True, text=True)
 
 
-def _build_seconds(folder: Path, cc: str, repeats: int = 1) -> float:
+def _build_seconds(folder: Path, cc: str, repeats: int = 3) -> float:
     """CPU seconds (user + system of the compiler processes) of one ``cc -O2``
-    shared-library build of every generated .c, median over ``repeats``."""
+    shared-library build of every generated .c, the least of ``repeats`` builds.
+
+    The least, not the median: the work is fixed, and on a shared machine the other
+    processes (and a CPU whose speed drifts over minutes) only ever add to it."""
     import resource
 
     from cso_codegen.runtime.compiled import CFLAGS
@@ -206,7 +209,7 @@ def _build_seconds(folder: Path, cc: str, repeats: int = 1) -> float:
             subprocess.run([cc, *CFLAGS, "-I", str(folder), "-o", os.path.join(tmp, "l.so"),
                             *sources, "-lm"], check=True, capture_output=True)
             times.append(children() - t0)
-    return float(np.median(times))
+    return float(min(times))
 
 
 def snapped_angles(desc):
