@@ -150,7 +150,8 @@ def _actuator(reader: _Reader, raw: dict, where: str, angle: float, revolute: bo
                                       positive=True),
         voltage_limit=reader.number(raw["voltage_limit"], f"{where}.voltage_limit",
                                     positive=True),
-        encoder_counts=reader.counts(raw["encoder_counts"], f"{where}.encoder_counts"),
+        encoder_counts=reader.counts(raw["encoder_counts"], f"{where}.encoder_counts",
+                                     revolute),
     )
 
 

@@ -7,6 +7,7 @@ consumes them. This module imports nothing from the readers, so data flows one w
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from .transforms import Matrix3, Transform, Vector3
@@ -64,6 +65,13 @@ class Joint:
     @property
     def revolute(self) -> bool:
         return self.type != "prismatic"
+
+    @property
+    def encoder_resolution(self) -> float:
+        """One encoder count in joint units: 2π / ``encoder_counts`` rad (counts per
+        revolution) for a revolute joint, 1 / ``encoder_counts`` m (counts per metre)
+        for a prismatic one."""
+        return (2.0 * math.pi if self.revolute else 1.0) / self.encoder_counts
 
 
 @dataclass(frozen=True)

@@ -126,9 +126,11 @@ class FieldReader:
             raise self.fail(field, f"must be one of {', '.join(options)}; got {value!r}")
         return value
 
-    def counts(self, value: Any, field: str) -> int:
+    def counts(self, value: Any, field: str, revolute: bool = True) -> int:
+        """Encoder counts: per revolution (revolute joint) or per metre (prismatic)."""
         if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-            raise self.fail(field, "must be a positive integer (counts/rev)")
+            raise self.fail(field, "must be a positive integer ("
+                            + ("counts/rev)" if revolute else "counts/m for a prismatic joint)"))
         return value
 
     def sources(self, value: Any, field: str, allowed: dict[str, str]) -> tuple:

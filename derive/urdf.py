@@ -39,7 +39,8 @@ non-ASCII joint names, arm joint names outside ``[A-Za-z0-9_.-]``, and missing o
 malformed limits that the TOML does not override.
 
 Not in URDF, from the TOML wrapper's ``[[joints]]`` (or the defaults below): reflected
-rotor inertia, torque per volt, amplifier voltage limit and encoder counts. The TOML may
+rotor inertia, torque per volt, amplifier voltage limit and encoder counts (per
+revolution, default 4096; per metre for a prismatic joint, default 100,000). The TOML may
 also override limits, velocity limit and friction; overrides apply before validation, so
 ``<limit effort="0">`` is fine when ``torque_per_volt`` is given.
 """
@@ -57,7 +58,8 @@ from .rigid_bodies import is_semidefinite, violates_triangle_inequality
 from .transforms import Transform, axis_rotation, combine_bodies
 
 DEFAULT_VOLTAGE_LIMIT = 10.0
-DEFAULT_ENCODER_COUNTS = 4096
+DEFAULT_ENCODER_COUNTS = 4096  # per revolution: 1.53 mrad per count
+DEFAULT_LINEAR_ENCODER_COUNTS = 100_000  # per metre (prismatic joints): 10 µm per count
 MOVING = ("revolute", "continuous", "prismatic")
 SUPPORTED = MOVING + ("fixed",)
 #: a URDF number: ASCII digits, optional sign, point and exponent (what URDF parsers take)
@@ -624,7 +626,8 @@ def _actuator(urdf, joint: UrdfJoint, table: dict, at: str, reader) -> dict:
                 raise urdf.fail(element, f"must be >= 0, got {v!r}")
             friction[key] = v
     extra = {"rotor_inertia": 0.0, "voltage_limit": DEFAULT_VOLTAGE_LIMIT,
-             "encoder_counts": DEFAULT_ENCODER_COUNTS,
+             "encoder_counts": (DEFAULT_LINEAR_ENCODER_COUNTS if joint.type == "prismatic"
+                                else DEFAULT_ENCODER_COUNTS),
              "viscous_friction": friction["damping"], "coulomb_friction": friction["friction"]}
     for key in ("rotor_inertia", "voltage_limit", "viscous_friction", "coulomb_friction"):
         if key in table:
@@ -632,5 +635,6 @@ def _actuator(urdf, joint: UrdfJoint, table: dict, at: str, reader) -> dict:
                                        positive=key == "voltage_limit",
                                        nonnegative=key != "voltage_limit")
     if "encoder_counts" in table:
-        extra["encoder_counts"] = reader.counts(table["encoder_counts"], f"{at}.encoder_counts")
+        extra["encoder_counts"] = reader.counts(table["encoder_counts"], f"{at}.encoder_counts",
+                                                joint.type != "prismatic")
     return extra

@@ -231,7 +231,7 @@ def test_amplifier_saturation(robot):
 def test_encoder_quantisation(robot, rng):
     plant = Plant(robot)
     counts = _column(robot, "encoder_counts")
-    np.testing.assert_allclose(plant.resolution, 2 * np.pi / counts)
+    np.testing.assert_allclose(plant.resolution, 2 * np.pi / counts)  # revolute joints
     assert plant.resolution[0] == pytest.approx(1.5708e-5, rel=1e-4)  # 400,000 counts
     assert plant.resolution[2] == pytest.approx(3.1105e-5, rel=1e-4)  # 202,000 counts
     for _ in range(100):
@@ -244,6 +244,47 @@ def test_encoder_quantisation(robot, rng):
     exact = Plant(robot, quantize=False)
     exact.reset(q)
     np.testing.assert_array_equal(exact.measure(), q)
+
+
+def test_a_prismatic_encoder_counts_per_metre(tmp_path):
+    """rrp_arm's extend joint is prismatic: 100,000 counts are per metre (10 µm), its
+    revolute joints' 8,192 per revolution; the plant quantises q₃ in metres."""
+    from cso_codegen import load_robot
+
+    rrp = load_robot("rrp_arm", backend="serialized")
+    joints = rrp.manifest["plant"]["joints"]
+    assert [j["encoder_counts"] for j in joints] == [8192, 8192, 100000]
+    want = [2 * np.pi / 8192, 2 * np.pi / 8192, 1e-5]
+    np.testing.assert_allclose([j["encoder_resolution"] for j in joints], want, rtol=1e-15)
+    plant = Plant(rrp, quantize=True)
+    np.testing.assert_allclose(plant.resolution, want, rtol=1e-15)
+    plant.reset(np.array([0.3, -0.2, 0.1234567]))
+    assert plant.measure()[2] == pytest.approx(0.12346, abs=1e-12)
+
+
+def test_a_urdf_prismatic_joint_defaults_to_a_linear_encoder():
+    from pathlib import Path
+
+    import derive
+    from derive.urdf import DEFAULT_ENCODER_COUNTS, DEFAULT_LINEAR_ENCODER_COUNTS
+
+    urdf = Path(__file__).resolve().parents[1] / "derive" / "robots" / "rrp_arm.urdf"
+    desc = derive.load_description(urdf)  # the URDF alone: no TOML wrapper
+    assert [j.encoder_counts for j in desc.joints] == [
+        DEFAULT_ENCODER_COUNTS, DEFAULT_ENCODER_COUNTS, DEFAULT_LINEAR_ENCODER_COUNTS]
+    assert desc.joints[2].encoder_resolution == pytest.approx(1e-5, rel=1e-15)
+    assert desc.joints[0].encoder_resolution == pytest.approx(2 * np.pi / 4096, rel=1e-15)
+
+
+def test_bad_encoder_counts_name_the_unit_of_the_joint_type():
+    from derive import DescriptionError
+    from derive.fields import FieldReader
+
+    reader = FieldReader("arm.toml")
+    with pytest.raises(DescriptionError, match=r"joints\[2\]\.encoder_counts.*counts/m"):
+        reader.counts(0, "joints[2].encoder_counts", revolute=False)
+    with pytest.raises(DescriptionError, match=r"counts/rev"):
+        reader.counts(4096.0, "joints[0].encoder_counts")
 
 
 def test_plant_arguments_are_checked(robot):

@@ -114,7 +114,9 @@ def manifest(model: RobotModel, functions: Mapping[str, ca.Function],
                 {"name": j.name, "coulomb_friction": j.coulomb_friction,
                  "viscous_friction": j.viscous_friction, "rotor_inertia": j.rotor_inertia,
                  "torque_per_volt": j.torque_per_volt, "voltage_limit": j.voltage_limit,
-                 "encoder_counts": j.encoder_counts, "lower": j.lower, "upper": j.upper,
+                 "encoder_counts": j.encoder_counts,
+                 "encoder_resolution": j.encoder_resolution,
+                 "lower": j.lower, "upper": j.upper,
                  "velocity_limit": j.velocity_limit}
                 for j in desc.joints
             ],

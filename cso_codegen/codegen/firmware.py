@@ -416,7 +416,7 @@ def demo_context(model: RobotModel, functions: dict[str, ca.Function],
             "voltage_limit": [_c_number(j.voltage_limit) for j in joints],
             "coulomb_friction": [_c_number(j.coulomb_friction if experiment.coulomb else 0.0)
                                  for j in joints],
-            "encoder_counts": [str(j.encoder_counts) for j in joints],
+            "encoder_resolution": [_c_number(j.encoder_resolution) for j in joints],
             "friction_sweeps": FRICTION_SWEEPS,
         },
         "model": {k: {"symbol": functions[k].name(), "work": _work(functions[k])}

@@ -154,7 +154,8 @@ def _comment_lines(robot, default: DefaultExperiment) -> list[str]:
         "# Plant: from the description (defaults a URDF cannot give are the reader's, "
         "see the description's sources):",
         *[f"#   {j['name']}: torque_per_volt {j['torque_per_volt']:g} N m/V, "
-          f"voltage_limit {j['voltage_limit']:g} V, encoder_counts {j['encoder_counts']}, "
+          f"voltage_limit {j['voltage_limit']:g} V, encoder_counts {j['encoder_counts']} "
+          f"({j['encoder_resolution']:.3g} rad or m per count), "
           f"rotor_inertia {j['rotor_inertia']:g} kg m^2, viscous "
           f"{j['viscous_friction']:g} N m s/rad, coulomb {j['coulomb_friction']:g} N m"
           for j in joints],

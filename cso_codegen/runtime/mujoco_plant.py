@@ -117,7 +117,7 @@ class MujocoPlant:
         self.torque_per_volt = column("torque_per_volt")
         self.voltage_limit = column("voltage_limit")
         self.coulomb_friction = model.dof_frictionloss.copy()
-        self.resolution = 2.0 * np.pi / column("encoder_counts")
+        self.resolution = column("encoder_resolution")
         self.lower, self.upper = column("lower"), column("upper")
         self.samples = 0
         self._torques = np.zeros(2 * n)
@@ -157,7 +157,7 @@ class MujocoPlant:
         self.samples += 1
 
     def measure(self) -> np.ndarray:
-        """Encoder reading of q: the nearest multiple of 2π / encoder_counts."""
+        """Encoder reading of q: the nearest multiple of the encoder resolution (rad or m per count)."""
         q = self.data.qpos.copy()
         if not self.quantize:
             return q

@@ -35,7 +35,8 @@ the tool under the torques that hold the arm. Breakaway and sticking, the effect
 integral action has to fight, would be washed out. The implicit step has no stiffness
 limit and sticks exactly; static and kinetic friction are equal (no Stribeck effect).
 
-``measure()`` returns q quantised to the encoder resolution 2π / encoder_counts (nearest
+``measure()`` returns q quantised to the encoder resolution (the manifest's
+``encoder_resolution``: 2π / counts rad, or 1 / counts m for a prismatic joint; nearest
 count, encoder zero at q = 0). The controller sees nothing else.
 
 **Evaluation.** The sample map (all sub-steps) is one CasADi graph built from the
@@ -286,7 +287,7 @@ class Plant:
 
     ``coulomb=False`` switches Coulomb friction off (the rest of the model stays);
     ``quantize=False`` makes ``measure()`` return the exact q. Per-joint numbers
-    (torque_per_volt, voltage_limit, coulomb_friction, encoder_counts) come from the
+    (torque_per_volt, voltage_limit, coulomb_friction, encoder_resolution) come from the
     manifest; ``coulomb_friction`` may be overridden for what-if studies.
 
     ``q``, ``qd`` (the state), ``tau_joint`` (the applied joint torque) and
@@ -319,7 +320,7 @@ class Plant:
             if (nominal < 0).any() or not np.isfinite(nominal).all():
                 raise ValueError("coulomb_friction must be finite and >= 0")
         self.coulomb_friction = nominal
-        self.resolution = 2.0 * np.pi / column("encoder_counts")
+        self.resolution = column("encoder_resolution")
         self.lower, self.upper = column("lower"), column("upper")
         self.friction_sweeps = int(friction_sweeps)
         self._map = sample_map(robot, self.dt, self.substeps, self.friction_sweeps, backend)
@@ -392,7 +393,7 @@ class Plant:
         self.samples += 1
 
     def measure(self) -> np.ndarray:
-        """Encoder reading of q: the nearest multiple of 2π / encoder_counts."""
+        """Encoder reading of q: the nearest multiple of the encoder resolution (rad or m per count)."""
         if not self.quantize:
             return self.q.copy()
         if self._reading is not None:

@@ -140,7 +140,7 @@ def run_inputs(loop, experiment: Experiment, robot, gain_vector: np.ndarray,
     start = np.asarray(trajectory.start)
     pose = np.asarray(experiment.initial_pose) + (start - np.asarray(experiment.trajectory.start))
     q0 = start_joints(robot, pose, experiment.joint_guess)
-    resolution = 2.0 * np.pi / column("encoder_counts") * scenario.resolution_scale
+    resolution = column("encoder_resolution") * scenario.resolution_scale
     if loop.quantize:
         q_measured = q0 / resolution
         np.rint(q_measured, out=q_measured)

@@ -33,11 +33,11 @@
 #define DEMO_N 3
 
 /* The plant: a465_planar description (torque_per_volt [N m/V], voltage_limit [V],
- * coulomb_friction [N m], encoder_counts [1/rev]). */
+ * coulomb_friction [N m], encoder_resolution [rad or m per count]). */
 static const double TORQUE_PER_VOLT[DEMO_N] = { 6.6, 3.95, 0.68 };
 static const double VOLTAGE_LIMIT[DEMO_N] = { 10.0, 10.0, 10.0 };
 static const double COULOMB_FRICTION[DEMO_N] = { 4.95, 2.96, 0.51 };
-static const double ENCODER_COUNTS[DEMO_N] = { 400000.0, 400000.0, 202000.0 };
+static const double ENCODER_RESOLUTION[DEMO_N] = { 1.5707963267948964e-05, 1.5707963267948964e-05, 3.110487775831478e-05 };
 #define DEMO_SUBSTEPS 1
 #define DEMO_FRICTION_SWEEPS 12
 #define DEMO_QUANTIZE 1
@@ -224,13 +224,13 @@ static void plant_sample(double Q[DEMO_N], double V[DEMO_N], const double u[DEMO
     }
 }
 
-/* Encoder reading: the nearest multiple of 2 pi / counts (ties to even, as numpy.round). */
+/* Encoder reading: the nearest multiple of the resolution (ties to even, as numpy.round). */
 static void measure(const double q[DEMO_N], double q_measured[DEMO_N])
 {
     int i;
     for (i = 0; i < DEMO_N; ++i) {
-        const double resolution = 2.0 * 3.141592653589793 / ENCODER_COUNTS[i];
-        q_measured[i] = DEMO_QUANTIZE ? rint(q[i] / resolution) * resolution : q[i];
+        q_measured[i] = DEMO_QUANTIZE ? rint(q[i] / ENCODER_RESOLUTION[i]) * ENCODER_RESOLUTION[i]
+                                      : q[i];
     }
 }
 
