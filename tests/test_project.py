@@ -175,3 +175,17 @@ def test_the_gain_names_of_the_runtime_are_the_layout_of_every_manifest():
     for manifest in sorted((ROOT / "generated").glob("*/manifest.json")):
         doc = json.loads(manifest.read_text())
         assert doc["controller"]["gain_layout"] == gain_layout(int(doc["dof"])), manifest
+
+
+def test_the_description_reference_names_every_field_and_task_kind():
+    """docs/DESCRIPTIONS.md has a row for every key the description readers accept and
+    every named task kind: a field added to a reader without its documentation fails."""
+    from derive import description as d
+    from derive.task import TASK_KINDS
+
+    text = (ROOT / "docs/DESCRIPTIONS.md").read_text()
+    tables = (d._ROBOT_KEYS, d._DH_ROBOT_KEYS, d._URDF_ROBOT_KEYS, d._TOOL_KEYS,
+              d._JOINT_KEYS, d._DH_JOINT_KEYS, d._URDF_JOINT_KEYS)
+    keys = {k for table in tables for k in table} | set(TASK_KINDS) | set(d.CHAIN_KINDS)
+    missing = sorted(k for k in keys if f"`{k}`" not in text and f'"{k}"' not in text)
+    assert not missing, f"docs/DESCRIPTIONS.md does not document {missing}"
