@@ -146,28 +146,15 @@ def six_axis_move(gen):
                              observer_start="measured")
 
 
-LIBM_IN_DOUBLE = Path(__file__).parent / "fixtures" / "libm_in_double.c"
-SIX_AXIS_LIBM_TOL = 0.02   # V; measured 0.0112 V of |tau| up to 11.6 V (glibc vs newlib)
-
-
 def test_six_axis_move_on_the_m4f_is_bit_identical_to_x86(gen, six_axis_move, tmp_path):
-    """The six-axis step calls no libm function (its atan2 is the float math header's
-    own), but its init calls sinf and cosf (x(0) = f(q(0))) and expf, which glibc and
-    newlib round differently in the last bit. With the float functions computed in
-    double and rounded once on both machines (libm_in_double.c), tau is bit-identical at
-    every sample; with each machine's own libm (gcc -O2 on x86-64, -Os on the M4F) it is
-    within SIX_AXIS_LIBM_TOL."""
-    tau = assert_all_equal(replay_everywhere(gen / "a465", six_axis_move, tmp_path / "same",
-                                             (LIBM_IN_DOUBLE,)))
+    """The six-axis float firmware calls libm only beyond its own routines' ranges: the
+    step's atan2 and the init's sin, cos (x(0) = f(q(0))) and exp (the decay factor) are
+    the firmware's own (<robot>_float_math.h, <robot>_cso.c), so with each machine's own
+    libm (glibc on x86-64, newlib on the M4F) tau is bit-identical at every sample of
+    every build. Before those routines, glibc's and newlib's sinf, cosf and expf made tau
+    differ by up to 0.011 V."""
+    tau = assert_all_equal(replay_everywhere(gen / "a465", six_axis_move, tmp_path))
     assert len(tau) == 2001 and len(set(tau)) > 1900
-    runs = replay_everywhere(gen / "a465", six_axis_move, tmp_path / "own",
-                             hosts=HOST_BUILDS[1:2], opts=ARM_OPTS[:1])
-    host, target = (runs[k].tau for k in ("x86-64 gcc -O2", "cortex-m4f -Os"))
-    as_float = [np.array([[int(h, 16) for h in line.split()] for line in lines],
-                         dtype=np.uint32).view(np.float32).astype(float)
-                for lines in (host, target)]
-    difference = np.abs(as_float[0] - as_float[1]).max()
-    assert 0.0 < difference <= SIX_AXIS_LIBM_TOL, difference
 
 
 @pytest.mark.parametrize("clock_start", [2**32 - 40, 30 * 86400 * 1000])

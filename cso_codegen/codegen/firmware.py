@@ -55,7 +55,7 @@ from ..thresholds import SINGULARITY_THRESHOLD
 from .casadi_c import casadi_sources
 from .functions import FunctionSpec
 from .law import GAIN_DOCS, OBSERVER_START, gain_layout, law_specs
-from .trig import atan2_constants, sincos_constants
+from .trig import atan2_constants, exp_constants, sincos_constants
 
 FLOAT_SUFFIX = "_f32"
 REAL_SINGLE = "float"
@@ -86,10 +86,13 @@ _LIBM_ARITY = {"atan2": 2, "pow": 2, "hypot": 2, "fmod": 2, "copysign": 2, "fmin
 # argument gives the other one): an FPU without VMAXNM, the Cortex-M4F's, has no
 # instruction for them and newlib's fmaxf/fminf are calls.
 INLINE_SINGLE = ("fmax", "fmin")
-# Names <robot>_float_math.h maps to its own functions: those two, and atan2 (a
-# polynomial, ≈ 40 instructions against ≈ 110 for newlib's atan2f, which stays the
-# fallback for zero, inf and NaN arguments; cso_codegen/codegen/trig.py).
-OWN_SINGLE = (*INLINE_SINGLE, "atan2")
+# Names <robot>_float_math.h maps to its own functions when the kernels call them: those
+# two; atan2 (a polynomial, ≈ 40 instructions against ≈ 110 for newlib's atan2f, which
+# stays the fallback for zero, inf and NaN arguments); sin, cos and exp (the firmware's
+# own routines, so that the kernels give the same bits on every IEEE-754 float machine:
+# glibc's and newlib's sinf, cosf and expf differ in the last bit; libm remains their
+# fallback beyond the fast range, for inf and NaN). cso_codegen/codegen/trig.py.
+OWN_CALLS = ("atan2", "sin", "cos", "exp")
 # The libm function each op ends up calling (directly or via casadi_fabs/fmin/fmax/…).
 _OP_LIBM = {getattr(ca, f"OP_{op.upper()}"): op for op in (
     "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "asinh",
@@ -379,6 +382,7 @@ def firmware_context(model: RobotModel, functions: dict[str, ca.Function],
         "evolving_size": evolving,
         "trig_joints": trig_joints(functions["cso_step_kernel"]),
         "trig": {p: sincos_constants(p) for p in ("double", "single")},
+        "exp_single": exp_constants(),
         "observer_start": {k: _c_number(v) for k, v in sorted(OBSERVER_START.items())},
         "outputs": outputs,
         "kernels": kernels,
@@ -527,8 +531,9 @@ def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env,
         files[math_header] = env.get_template("firmware_float_math.h.j2").render(
             **context, libm=[(f, _LIBM_ARITY.get(f, 1)) for f in LIBM_NAMES
                              if f not in INLINE_SINGLE],
-            own=OWN_SINGLE if "atan2f" in context["libm_single"] else INLINE_SINGLE,
-            atan=atan2_constants()).encode()
+            own=INLINE_SINGLE + tuple(f for f in OWN_CALLS if f"{f}f" in libm_calls(single)),
+            atan=atan2_constants(), sincos_single=context["trig"]["single"],
+            exp=context["exp_single"]).encode()
         unit = f"{name}_controller{FLOAT_SUFFIX}"
         kernel = casadi_sources(unit, single, real=REAL_SINGLE, include_math=False,
                                 includes=(math_header,))

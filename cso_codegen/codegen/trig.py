@@ -203,3 +203,56 @@ def atan2_constants() -> dict:
     return {"atan": [_literal(v, fmt) for v in coefficients], "pio2": parts[0],
             "pi": parts[1], "max": _literal(float(np.finfo(np.float32).max), fmt),
             "max_ulp": f"{ATAN2_MAX_ULP:.1f}"}
+
+
+# exp (single precision only: the float firmware's exp(−k T) and, through
+# <robot>_float_math.h, any exp of its kernels). x = k·ln 2 + r, k the nearest integer to
+# x/ln 2 (|k| ≤ 126 for |x| ≤ EXP_BOUND, so 2^k is a normal float built from its bits),
+# ln 2 ≈ L1 + L2 + L3 with L1, L2 truncated to 24 − 8 bits (k·L1, k·L2 exact), r the
+# rounded difference and y its error; exp(r + y) ≈ 1 + r + r²·E(r) + y·(1 + r), E minimax
+# in the relative error of the result on |r| ≤ ln 2 / 2 (+ the slack of a k rounded from
+# x/ln 2 computed in float). Beyond EXP_BOUND (overflow, subnormal results), inf and NaN:
+# libm's expf.
+EXP_BOUND = 87.0
+EXP_K_BITS = 8
+EXP_COUNT = 5  # coefficients of E (single): error below 2^-27 on the range
+EXP_MAX_ULP = 0.9  # tests/test_expf.py asserts it; measured 0.82 (glibc's expf: 0.50)
+
+
+@functools.cache
+def fit_exp(count: int = EXP_COUNT) -> tuple[tuple[float, ...], float]:
+    """E of ``count`` float coefficients, lowest degree first, and its largest error in
+    exp(r) = 1 + r + r²·E(r), relative, on the grid."""
+    fmt = FORMATS["single"]
+    with mpmath.workprec(_WORK_BITS):
+        radius = mpmath.log(2) / 2 + mpmath.mpf(2) ** (1 - fmt.bits) * EXP_BOUND
+        r = [radius * mpmath.cos(mpmath.pi * (i + 0.5) / _GRID_POINTS)
+             for i in range(_GRID_POINTS)]  # an even count: r = 0 is not on the grid
+        exact = [(mpmath.exp(ri) - 1 - ri) / ri**2 for ri in r]
+        weight = [ri**2 / mpmath.exp(ri) for ri in r]
+        fixed: list[mpmath.mpf] = []
+        for j in range(count):
+            target = [f - mpmath.polyval(fixed[::-1], ri) for f, ri in zip(exact, r)]
+            coefficients, _ = _remez(r, target, weight, list(range(j, count)))
+            fixed.append(_round(coefficients[0], fmt.bits))
+        error = max(abs(w * (f - mpmath.polyval(fixed[::-1], ri)))
+                    for f, w, ri in zip(exact, weight, r))
+        return tuple(float(c) for c in fixed), float(error)
+
+
+def exp_constants() -> dict:
+    """What ``expf`` in ``_expf.c.j2`` needs: ``E`` lowest degree first, ``ln2``: L1, L2, L3,
+    ``inv_ln2``, ``magic`` = 1.5·2^23, ``bound``, ``one``, ``max_ulp`` (comment above)."""
+    fmt = FORMATS["single"]
+    coefficients, _ = fit_exp()
+    with mpmath.workprec(4 * fmt.bits):
+        ln2 = mpmath.log(2)
+        l1 = _truncate(ln2, fmt.bits - EXP_K_BITS)
+        l2 = _truncate(ln2 - l1, fmt.bits - EXP_K_BITS)
+        l3 = _round(ln2 - l1 - l2, fmt.bits)
+        inv_ln2 = _round(1 / ln2, fmt.bits)
+    return {"E": [_literal(v, fmt) for v in coefficients],
+            "ln2": [_literal(float(v), fmt) for v in (l1, l2, l3)],
+            "inv_ln2": _literal(float(inv_ln2), fmt), "magic": _literal(1.5 * 2.0**23, fmt),
+            "bound": _literal(EXP_BOUND, fmt), "one": _literal(1.0, fmt),
+            "max_ulp": f"{EXP_MAX_ULP:.1f}"}

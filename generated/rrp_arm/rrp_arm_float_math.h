@@ -6,11 +6,14 @@
  * puts this header where <math.h> would be). CasADi prints the C99 double names (sin,
  * exp, fmax, ...); with <math.h> absent from that translation unit those names are not
  * reserved as macros there (C99 7.1.3), so each becomes its float variant, declared
- * here as C99 7.1.4 permits (fmax, fmin: the inline functions below).
+ * here as C99 7.1.4 permits (fmax, fmin, sin, cos: the inline functions below).
  * Do not include this header anywhere else.
  */
 #ifndef RRP_ARM_FLOAT_MATH_H
 #define RRP_ARM_FLOAT_MATH_H
+
+#include <stdint.h>
+#include <string.h>
 
 float sinf(float);
 float cosf(float);
@@ -51,8 +54,74 @@ static inline float rrp_arm_fminf(float x, float y)
     return (x <= y || y != y) ? x : y;
 }
 
-#define sin(x) sinf(x)
-#define cos(x) cosf(x)
+/* rrp_arm_sin_cos: *s = sin x and *c = cos x, max error 0.77 ulp for |x| <= 2.00000000e+02f (measured,
+ * tests/test_trig.py). k = x*2/pi rounded to an integer (by adding and subtracting
+ * 1.25829120e+07f); r + y = x - k*pi/2 with pi/2 in three parts (Cody-Waite, k*P1 and k*P2
+ * exact for |k| < 2^7) and y the rounding error of r; minimax polynomials in r*r on
+ * |r| <= pi/4 (cso_codegen/codegen/trig.py); then +-sin r, +-cos r by k mod 4, from the low
+ * bits of x*2/pi + 1.25829120e+07f. Larger |x|, inf and NaN: libm sinf and cosf. */
+static void rrp_arm_sin_cos(float x, float *s, float *c)
+{
+    if (!(fabsf(x) <= 2.00000000e+02f)) {
+        *s = sinf(x);
+        *c = cosf(x);
+        return;
+    }
+    {
+        const float shifted = x * 6.36619747e-01f + 1.25829120e+07f;
+        const float k = shifted - 1.25829120e+07f;
+        const float t1 = x - k * 1.57078552e+00f; /* exact */
+        const float w = k * 1.08042732e-05f; /* exact */
+        const float t2 = t1 - w;
+        const float v = k * 6.07710063e-11f - ((t1 - t2) - w); /* (t1 - t2) - w: error of t2 */
+        const float r = t2 - v; /* t2 - v, not t2 + -v: r = -0 for x = -0 */
+        const float y = (t2 - r) - v;
+        const float z = r * r;
+        const float zr = z * r;
+        const float hz = 5.00000000e-01f * z;
+        const float h = 1.00000000e+00f - hz;
+        float ps = -1.95182889e-04f;
+        float pc = 2.44323273e-05f;
+        float sn, cs;
+        uint32_t bits;
+        ps = ps * z + 8.33218917e-03f;
+        pc = pc * z + -1.38873095e-03f;
+        pc = pc * z + 4.16666456e-02f;
+        /* sin(r + y) = r + zr*(S0 + z*ps) + y*(1 - z/2); the subtrahend is +0 for r = -0 */
+        sn = r - ((z * (5.00000000e-01f * y - zr * ps) - y) - zr * -1.66666552e-01f);
+        /* cos(r + y) = h + (the rounding error of h) + z*z*pc - r*y */
+        cs = h + (((1.00000000e+00f - h) - hz) + (z * z * pc - r * y));
+        memcpy(&bits, &shifted, sizeof bits);
+        if (bits & 1u) {
+            const float t = sn;
+            sn = cs;
+            cs = -t;
+        }
+        if (bits & 2u) {
+            sn = -sn;
+            cs = -cs;
+        }
+        *s = sn;
+        *c = cs;
+    }
+}
+
+/* sin of one argument from rrp_arm_sin_cos (the same bits on every IEEE-754 machine). */
+static inline float rrp_arm_sinf(float x)
+{
+    float s, c;
+    rrp_arm_sin_cos(x, &s, &c);
+    return s;
+}
+
+/* cos of one argument from rrp_arm_sin_cos (the same bits on every IEEE-754 machine). */
+static inline float rrp_arm_cosf(float x)
+{
+    float s, c;
+    rrp_arm_sin_cos(x, &s, &c);
+    return c;
+}
+
 #define tan(x) tanf(x)
 #define asin(x) asinf(x)
 #define acos(x) acosf(x)
@@ -77,6 +146,8 @@ static inline float rrp_arm_fminf(float x, float y)
 #define fmod(x, y) fmodf(x, y)
 #define fabs(x) fabsf(x)
 #define copysign(x, y) copysignf(x, y)
+#define sin(x) rrp_arm_sinf(x)
+#define cos(x) rrp_arm_cosf(x)
 #define fmax(x, y) rrp_arm_fmaxf(x, y)
 #define fmin(x, y) rrp_arm_fminf(x, y)
 

@@ -23,7 +23,7 @@
 #define TWO_LINK_PLANAR_CSO_KERNEL_STEP two_link_planar_cso_step_kernel_f32
 #define TWO_LINK_PLANAR_CSO_INIT_SZ(what) two_link_planar_cso_law_init_f32_SZ_##what
 #define TWO_LINK_PLANAR_CSO_STEP_SZ(what) two_link_planar_cso_step_kernel_f32_SZ_##what
-#define TWO_LINK_PLANAR_CSO_EXP expf
+#define TWO_LINK_PLANAR_CSO_EXP exp_single
 #define TWO_LINK_PLANAR_CSO_REAL_MIN FLT_MIN
 typedef int32_t two_link_planar_cso_bits;
 #else
@@ -213,6 +213,36 @@ static void sin_cos(two_link_planar_real x, two_link_planar_real *s, two_link_pl
         }
         *s = sn;
         *c = cs;
+    }
+}
+
+/* exp_single(x) = exp(x), max error 0.9 ulp for |x| <= 8.70000000e+01f (measured, tests/test_expf.py);
+ * beyond, inf and NaN: libm expf. The same bits on every IEEE-754 float machine, which libm
+ * expf is not (glibc and newlib round differently in the last bit). k = x/ln2 rounded to
+ * an integer (by adding and subtracting 1.25829120e+07f); r + y = x - k*ln2 with ln2 in three
+ * parts (k*L1 and k*L2 exact) and y the rounding error of r; exp(r + y) = 1 + r + r*r*E(r)
+ * + y*(1 + r), E minimax (cso_codegen/codegen/trig.py); times 2^k, a normal float built
+ * from its bits (|k| <= 126). */
+static float exp_single(float x)
+{
+    if (!(fabsf(x) <= 8.70000000e+01f)) {
+        return expf(x);
+    }
+    {
+        const float k = (x * 1.44269502e+00f + 1.25829120e+07f) - 1.25829120e+07f;
+        const float t1 = x - k * 6.93145752e-01f; /* exact */
+        const float w = k * 1.42859062e-06f; /* exact */
+        const float r = t1 - w;
+        const float y = ((t1 - r) - w) - k * 1.61985095e-11f;
+        const uint32_t bits = (uint32_t)((int32_t)k + 127) << 23;
+        float p = 1.38389063e-03f;
+        float scale;
+        p = p * r + 8.36919248e-03f;
+        p = p * r + 4.16681021e-02f;
+        p = p * r + 1.66665167e-01f;
+        p = p * r + 4.99999940e-01f;
+        memcpy(&scale, &bits, sizeof scale);
+        return (1.00000000e+00f + (r + (r * r * p + (y + y * r)))) * scale;
     }
 }
 #else
