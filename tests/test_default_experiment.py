@@ -63,9 +63,12 @@ def test_init_writes_an_experiment_that_loads(shipped, tmp_path, monkeypatch):
     np.testing.assert_allclose(experiment.joint_guess, default.q_start, rtol=1e-9)
     np.testing.assert_allclose(experiment.trajectory.goal, default.trajectory.goal, rtol=1e-9)
     text = path.read_text()
-    for joint in desc.joints:  # the plant the URDF may not give is stated
-        assert (f"{joint.name}: torque_per_volt {joint.torque_per_volt:g} N m/V" in text
-                and f"encoder_counts {joint.encoder_counts}" in text)
+    for joint in desc.joints:  # the plant the URDF may not give is stated, in its units
+        effort, position = ("N m", "rad") if joint.revolute else ("N", "m")
+        assert f"{joint.name}: torque_per_volt {joint.torque_per_volt:g} {effort}/V" in text
+        assert (f"encoder_counts {joint.encoder_counts} "
+                f"({joint.encoder_resolution:.3g} {position} per count)") in text
+        assert f"viscous {joint.viscous_friction:g} {effort} s/{position}" in text
     assert experiment.gains().diagonal("Kp", robot.dof).tolist() == default.gains["Kp"]
 
 

@@ -111,7 +111,7 @@ def manifest(model: RobotModel, functions: Mapping[str, ca.Function],
         "plant": {
             "gravity_direction": list(desc.gravity_direction),
             "joints": [
-                {"name": j.name, "coulomb_friction": j.coulomb_friction,
+                {"name": j.name, "type": j.type, "coulomb_friction": j.coulomb_friction,
                  "viscous_friction": j.viscous_friction, "rotor_inertia": j.rotor_inertia,
                  "torque_per_volt": j.torque_per_volt, "voltage_limit": j.voltage_limit,
                  "encoder_counts": j.encoder_counts,

@@ -138,6 +138,22 @@ def _gain_value(value) -> str:
     return _numbers(value) if isinstance(value, list) else f"{value:g}"
 
 
+#: units of a joint's plant numbers: (effort, position) for revolute and prismatic joints
+_JOINT_UNITS = {True: ("N m", "rad"), False: ("N", "m")}
+
+
+def _plant_line(j: dict) -> str:
+    """One joint's plant numbers with their units (a prismatic joint's are N and m)."""
+    effort, position = _JOINT_UNITS[j.get("type", "revolute") != "prismatic"]
+    inertia = "kg m^2" if position == "rad" else "kg"
+    return (f"#   {j['name']}: torque_per_volt {j['torque_per_volt']:g} {effort}/V, "
+            f"voltage_limit {j['voltage_limit']:g} V, encoder_counts {j['encoder_counts']} "
+            f"({j['encoder_resolution']:.3g} {position} per count), "
+            f"rotor_inertia {j['rotor_inertia']:g} {inertia}, viscous "
+            f"{j['viscous_friction']:g} {effort} s/{position}, coulomb "
+            f"{j['coulomb_friction']:g} {effort}")
+
+
 def _comment_lines(robot, default: DefaultExperiment) -> list[str]:
     """The experiment file's head: what was chosen, and the plant it runs."""
     joints = robot.manifest["plant"]["joints"]
@@ -153,12 +169,7 @@ def _comment_lines(robot, default: DefaultExperiment) -> list[str]:
         f"{default.score:.3g}).",
         "# Plant: from the description (defaults a URDF cannot give are the reader's, "
         "see the description's sources):",
-        *[f"#   {j['name']}: torque_per_volt {j['torque_per_volt']:g} N m/V, "
-          f"voltage_limit {j['voltage_limit']:g} V, encoder_counts {j['encoder_counts']} "
-          f"({j['encoder_resolution']:.3g} rad or m per count), "
-          f"rotor_inertia {j['rotor_inertia']:g} kg m^2, viscous "
-          f"{j['viscous_friction']:g} N m s/rad, coulomb {j['coulomb_friction']:g} N m"
-          for j in joints],
+        *[_plant_line(j) for j in joints],
         *([f"# warning: rotor_inertia 0 on {', '.join(massless)}: a published URDF has no "
            "motor data, and the starting gains were seen to diverge on such light, "
            "undamped joints (give the reflected rotor inertia in the description)"]
