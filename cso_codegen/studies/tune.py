@@ -344,56 +344,20 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
         f"({', '.join(s.name for s in scenarios)}), payload {payload:.3g} kg; engine "
         f"{engine.name}; first guess: {seed_source}")
     out.mkdir(parents=True, exist_ok=True)
-    if state is None:
-        seed_runs = evaluator.metrics([space.base])[0]
-        nominal = seed_runs[0]
-        if not nominal.get("ok"):
-            sys.stderr.write(f"error: the first guess fails on the nominal plant "
-                             f"({nominal.get('reason')})\n")
-            return 1
-        evaluator.tv_ref = np.maximum(
-            np.asarray(nominal["input"]["total_variation_per_second"]), 1e-9)
-        score, terms = evaluator.score(seed_runs)
-        es = cma.CMAEvolutionStrategy(np.zeros(space.dim), args.sigma,
-                                      _cma_options(args, 0, space.bounds()))
-        state = {"config": config, "tv_ref": evaluator.tv_ref.tolist(), "es": None,
-                 "evaluations": [_record(0, np.zeros(space.dim), space.base, score, terms,
-                                         seed_runs, scenarios)],
-                 "generations": [], "restarts": []}
-    else:
-        es = pickle.loads(state["es"])
-        evaluator.tv_ref = np.asarray(state["tv_ref"])
-        say(f"resuming: {len(state['evaluations'])} evaluations done")
-    evaluations = state["evaluations"]
+    es, state = _start(cma, args, evaluator, space, scenarios, config, state, say)
+    if es is None:
+        return 1
     progress = None
     if not args.no_progress:
         from tqdm import tqdm
 
-        progress = tqdm(total=args.budget, initial=min(len(evaluations), args.budget),
+        progress = tqdm(total=args.budget, initial=min(len(state["evaluations"]), args.budget),
                         desc="tune", unit="gain set", file=sys.stderr)
-    while len(evaluations) < args.budget:
-        thetas = es.ask()
-        vectors = [space.vector(th) for th in thetas]
-        scores = []
-        for theta, vector, runs in zip(thetas, vectors, evaluator.metrics(vectors)):
-            score, terms = evaluator.score(runs)
-            evaluations.append(_record(len(evaluations), theta, vector, score, terms, runs,
-                                       scenarios))
-            scores.append(score["J"])
-        es.tell(thetas, scores)
-        best = min(e["J"] for e in evaluations)
-        generation = evaluations[-len(thetas):]
-        state["generations"].append({"evaluations": len(evaluations), "best": best,
-                                     "median": float(np.median(scores)), "sigma": float(es.sigma),
-                                     "feasible": sum(e["feasible"] for e in generation)})
-        es = _maybe_restart(cma, es, args, state, [e["feasible"] for e in generation], say,
-                            space.bounds())
-        state["es"] = es.pickle_dumps()
-        state_file = out / "state.pkl"
-        state_file.with_suffix(".tmp").write_bytes(pickle.dumps(state))
-        state_file.with_suffix(".tmp").replace(state_file)
+    while len(state["evaluations"]) < args.budget:
+        es, count, best = _generation(cma, es, args, evaluator, space, scenarios, state, say)
+        _save_state(out, state)
         if progress is not None:
-            progress.update(min(len(thetas), args.budget - progress.n))
+            progress.update(min(count, args.budget - progress.n))
             progress.set_postfix(best=f"{best:.4g}")
     if progress is not None:
         progress.close()
@@ -402,6 +366,63 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
         (out / "state.pkl").write_bytes(pickle.dumps(state))
     return _report(args, say, robot, experiment, payload, paths, scenarios, seed_source,
                    space, evaluator, state, out, mask)
+
+
+def _start(cma, args, evaluator, space, scenarios, config, state, say):
+    """(CMA-ES, state): the saved search (``--resume``), or a new one from the first
+    guess, which is evaluated first and sets the variation reference; (None, None) when
+    the first guess fails on the nominal plant."""
+    if state is not None:
+        evaluator.tv_ref = np.asarray(state["tv_ref"])
+        say(f"resuming: {len(state['evaluations'])} evaluations done")
+        return pickle.loads(state["es"]), state
+    seed_runs = evaluator.metrics([space.base])[0]
+    nominal = seed_runs[0]
+    if not nominal.get("ok"):
+        sys.stderr.write(f"error: the first guess fails on the nominal plant "
+                         f"({nominal.get('reason')})\n")
+        return None, None
+    evaluator.tv_ref = np.maximum(
+        np.asarray(nominal["input"]["total_variation_per_second"]), 1e-9)
+    score, terms = evaluator.score(seed_runs)
+    es = cma.CMAEvolutionStrategy(np.zeros(space.dim), args.sigma,
+                                  _cma_options(args, 0, space.bounds()))
+    state = {"config": config, "tv_ref": evaluator.tv_ref.tolist(), "es": None,
+             "evaluations": [_record(0, np.zeros(space.dim), space.base, score, terms,
+                                     seed_runs, scenarios)],
+             "generations": [], "restarts": []}
+    return es, state
+
+
+def _generation(cma, es, args, evaluator, space, scenarios, state, say):
+    """One ask and tell of CMA-ES, recorded in ``state``: (the strategy to go on with,
+    restarted when the generation was mostly infeasible; its size; the best J so far)."""
+    evaluations = state["evaluations"]
+    thetas = es.ask()
+    vectors = [space.vector(th) for th in thetas]
+    scores = []
+    for theta, vector, runs in zip(thetas, vectors, evaluator.metrics(vectors)):
+        score, terms = evaluator.score(runs)
+        evaluations.append(_record(len(evaluations), theta, vector, score, terms, runs,
+                                   scenarios))
+        scores.append(score["J"])
+    es.tell(thetas, scores)
+    best = min(e["J"] for e in evaluations)
+    generation = evaluations[-len(thetas):]
+    state["generations"].append({"evaluations": len(evaluations), "best": best,
+                                 "median": float(np.median(scores)), "sigma": float(es.sigma),
+                                 "feasible": sum(e["feasible"] for e in generation)})
+    es = _maybe_restart(cma, es, args, state, [e["feasible"] for e in generation], say,
+                        space.bounds())
+    state["es"] = es.pickle_dumps()
+    return es, len(thetas), best
+
+
+def _save_state(out: Path, state: dict) -> None:
+    """``state`` to out/state.pkl through a temporary file (a kill leaves the old one)."""
+    state_file = out / "state.pkl"
+    state_file.with_suffix(".tmp").write_bytes(pickle.dumps(state))
+    state_file.with_suffix(".tmp").replace(state_file)
 
 
 def _cma_options(args, restarts: int, bounds=(-BOUND, BOUND)) -> dict:
