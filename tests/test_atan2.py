@@ -14,21 +14,15 @@ NaN), and no double arithmetic on the Cortex-M4F.
 from __future__ import annotations
 
 import math
-import shutil
 import subprocess
 from pathlib import Path
 
-import jinja2
 import mpmath
 import numpy as np
 import pytest
+from float_routines import build, cortex_m4_undefined, render
 
 from cso_codegen.codegen.trig import ATAN2_MAX_ULP, ATAN_COUNT, atan2_constants, fit_polynomial
-
-TEMPLATES = Path(__file__).resolve().parents[1] / "templates"
-CC = shutil.which("cc") or shutil.which("gcc")
-FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wdouble-promotion",
-         "-Wfloat-conversion"]
 
 SOURCE = """\
 #include <math.h>
@@ -63,22 +57,12 @@ int main(int argc, char **argv)
 
 
 def _render(main: bool) -> str:
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)),
-                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
-                             trim_blocks=True, lstrip_blocks=True)
-    return env.from_string(SOURCE).render(c=atan2_constants(), main=main)
+    return render(SOURCE, c=atan2_constants(), main=main)
 
 
 @pytest.fixture(scope="module")
 def program(tmp_path_factory) -> Path:
-    if CC is None:
-        pytest.skip("no C compiler: neither cc nor gcc is on PATH")
-    directory = tmp_path_factory.mktemp("atan2")
-    (directory / "harness.c").write_text(_render(main=True))
-    done = subprocess.run([CC, *FLAGS, "-O2", str(directory / "harness.c"), "-o",
-                           str(directory / "harness"), "-lm"], capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    return directory / "harness"
+    return build(tmp_path_factory.mktemp("atan2"), _render(main=True))
 
 
 def _run(program: Path, y: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -156,14 +140,4 @@ def test_two_part_constants():
 
 
 def test_no_double_arithmetic_cortex_m4(tmp_path):
-    gcc, nm = shutil.which("arm-none-eabi-gcc"), shutil.which("arm-none-eabi-nm")
-    if gcc is None or nm is None:
-        pytest.skip("arm-none-eabi-gcc / arm-none-eabi-nm not installed")
-    (tmp_path / "probe.c").write_text(_render(main=False))
-    done = subprocess.run([gcc, *FLAGS, "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16",
-                           "-mfloat-abi=hard", "-Os", "-c", str(tmp_path / "probe.c"), "-o",
-                           str(tmp_path / "probe.o")], capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    out = subprocess.run([nm, "-u", str(tmp_path / "probe.o")], capture_output=True, text=True,
-                         check=True).stdout
-    assert {line.split()[-1] for line in out.splitlines() if line.strip()} == {"atan2f"}
+    assert cortex_m4_undefined(tmp_path, _render(main=False)) == {"atan2f"}

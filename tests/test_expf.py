@@ -13,21 +13,15 @@ Cortex-M4F.
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 from pathlib import Path
 
-import jinja2
 import mpmath
 import numpy as np
 import pytest
+from float_routines import build, cortex_m4_undefined, render
 
 from cso_codegen.codegen.trig import EXP_COUNT, EXP_MAX_ULP, exp_constants, fit_exp
-
-TEMPLATES = Path(__file__).resolve().parents[1] / "templates"
-CC = shutil.which("cc") or shutil.which("gcc")
-FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wdouble-promotion",
-         "-Wfloat-conversion"]
 
 SOURCE = """\
 #include <math.h>
@@ -64,22 +58,12 @@ int main(int argc, char **argv)
 
 
 def _render(main: bool) -> str:
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES)),
-                             undefined=jinja2.StrictUndefined, keep_trailing_newline=True,
-                             trim_blocks=True, lstrip_blocks=True)
-    return env.from_string(SOURCE).render(c=exp_constants(), main=main)
+    return render(SOURCE, c=exp_constants(), main=main)
 
 
 @pytest.fixture(scope="module")
 def program(tmp_path_factory) -> Path:
-    if CC is None:
-        pytest.skip("no C compiler: neither cc nor gcc is on PATH")
-    directory = tmp_path_factory.mktemp("expf")
-    (directory / "harness.c").write_text(_render(main=True))
-    done = subprocess.run([CC, *FLAGS, "-O2", str(directory / "harness.c"), "-o",
-                           str(directory / "harness"), "-lm"], capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    return directory / "harness"
+    return build(tmp_path_factory.mktemp("expf"), _render(main=True))
 
 
 def _run(program: Path, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -152,14 +136,4 @@ def test_three_part_ln2():
 
 
 def test_no_double_arithmetic_cortex_m4(tmp_path):
-    gcc, nm = shutil.which("arm-none-eabi-gcc"), shutil.which("arm-none-eabi-nm")
-    if gcc is None or nm is None:
-        pytest.skip("arm-none-eabi-gcc / arm-none-eabi-nm not installed")
-    (tmp_path / "probe.c").write_text(_render(main=False))
-    done = subprocess.run([gcc, *FLAGS, "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16",
-                           "-mfloat-abi=hard", "-Os", "-c", str(tmp_path / "probe.c"), "-o",
-                           str(tmp_path / "probe.o")], capture_output=True, text=True)
-    assert done.returncode == 0, done.stderr
-    out = subprocess.run([nm, "-u", str(tmp_path / "probe.o")], capture_output=True, text=True,
-                         check=True).stdout
-    assert {line.split()[-1] for line in out.splitlines() if line.strip()} <= {"expf", "fabsf"}
+    assert cortex_m4_undefined(tmp_path, _render(main=False)) <= {"expf", "fabsf"}

@@ -145,14 +145,22 @@ def fit_polynomial(function: str, precision: str, count: int) -> tuple[tuple[flo
         else:
             exact = [(mpmath.cos(ri) - 1 + zi / 2) / zi**2 for ri, zi in zip(r, z)]
             weight = [zi**2 / mpmath.cos(ri) for ri, zi in zip(r, z)]
-        fixed: list[mpmath.mpf] = []
-        for j in range(count):
-            target = [f - mpmath.polyval(fixed[::-1], zi) for f, zi in zip(exact, z)]
-            coefficients, _ = _remez(z, target, weight, list(range(j, count)))
-            fixed.append(_round(coefficients[0], fmt.bits))
-        error = max(abs(w * (f - mpmath.polyval(fixed[::-1], zi)))
-                    for f, w, zi in zip(exact, weight, z))
-        return tuple(float(c) for c in fixed), float(error)
+        return _fit_rounded(z, exact, weight, count, fmt.bits)
+
+
+def _fit_rounded(grid: list, exact: list, weight: list, count: int, bits: int
+                 ) -> tuple[tuple[float, ...], float]:
+    """Σ c_j t^j fitted to ``exact`` on ``grid`` in ``weight``-ed error, the coefficients
+    rounded to ``bits`` one at a time, lowest first, refitting the rest after each; the
+    coefficients and the largest weighted error left."""
+    fixed: list[mpmath.mpf] = []
+    for j in range(count):
+        target = [f - mpmath.polyval(fixed[::-1], t) for f, t in zip(exact, grid)]
+        coefficients, _ = _remez(grid, target, weight, list(range(j, count)))
+        fixed.append(_round(coefficients[0], bits))
+    error = max(abs(w * (f - mpmath.polyval(fixed[::-1], t)))
+                for f, w, t in zip(exact, weight, grid))
+    return tuple(float(c) for c in fixed), float(error)
 
 
 def _pio2_parts(fmt: Format) -> tuple[float, float, float]:
@@ -230,14 +238,7 @@ def fit_exp(count: int = EXP_COUNT) -> tuple[tuple[float, ...], float]:
              for i in range(_GRID_POINTS)]  # an even count: r = 0 is not on the grid
         exact = [(mpmath.exp(ri) - 1 - ri) / ri**2 for ri in r]
         weight = [ri**2 / mpmath.exp(ri) for ri in r]
-        fixed: list[mpmath.mpf] = []
-        for j in range(count):
-            target = [f - mpmath.polyval(fixed[::-1], ri) for f, ri in zip(exact, r)]
-            coefficients, _ = _remez(r, target, weight, list(range(j, count)))
-            fixed.append(_round(coefficients[0], fmt.bits))
-        error = max(abs(w * (f - mpmath.polyval(fixed[::-1], ri)))
-                    for f, w, ri in zip(exact, weight, r))
-        return tuple(float(c) for c in fixed), float(error)
+        return _fit_rounded(r, exact, weight, count, fmt.bits)
 
 
 def exp_constants() -> dict:
