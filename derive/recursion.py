@@ -197,15 +197,20 @@ def _moved_inertia(prog: _Program, R, p, m, Rh, inertia) -> sp.Matrix:
     """R I Rᵀ − S(p) S(Rh) − S(Rh) S(p) − m S(p)² (module doc), upper triangle mirrored.
 
     R I is named once and R I Rᵀ formed from its rows; S(a) S(b) = b aᵀ − (aᵀb) 1 gives
-    the rest as 2 (pᵀRh) 1 − Rh pᵀ − p Rhᵀ + m (|p|² 1 − p pᵀ).
+    the rest as 2 (pᵀRh) 1 − Rh pᵀ − p Rhᵀ + m (|p|² 1 − p pᵀ), whose diagonal is
+    written without the terms that cancel: 2 Σ_{c≠a} p_c (Rh)_c + m Σ_{c≠a} p_c².
     """
     RI = prog.matrix(R * inertia)
-    diagonal = 2 * _dot(p, Rh) + m * _dot(p, p)
     out = sp.zeros(3, 3)
     for a in range(3):
         for b in range(a, 3):
-            out[a, b] = out[b, a] = (_dot(RI.row(a), R.row(b)) - Rh[a] * p[b] - p[a] * Rh[b]
-                                     - m * p[a] * p[b] + (diagonal if a == b else 0))
+            if a == b:
+                rest = [c for c in range(3) if c != a]
+                moved = (2 * sum((p[c] * Rh[c] for c in rest), sp.S.Zero)
+                         + m * sum((p[c] ** 2 for c in rest), sp.S.Zero))
+            else:
+                moved = -Rh[a] * p[b] - p[a] * Rh[b] - m * p[a] * p[b]
+            out[a, b] = out[b, a] = _dot(RI.row(a), R.row(b)) + moved
     return out
 
 
