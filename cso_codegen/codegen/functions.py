@@ -208,7 +208,7 @@ def christoffel_coriolis(H: ca.SX, q: ca.SX, qd: ca.SX) -> ca.SX:
     c_kj = Σᵢ ½ (∂h_kj/∂qᵢ + ∂h_ki/∂qⱼ − ∂h_ij/∂q_k) q̇ᵢ = ½ (Ḣ + A − Aᵀ)_kj with
     Ḣ = Σᵢ ∂H/∂qᵢ q̇ᵢ and A = [∂H/∂q₁ q̇, …, ∂H/∂qₙ q̇] (H symmetric): one forward
     Jacobian of H. Property 2 (Ḣ − 2C = A − Aᵀ skew) holds by construction. General
-    chains take it of the CRBA's H: measured, that is 1,543 operations for the Kinova
+    chains take it of the CRBA's H: measured, that is 1,542 operations for the Kinova
     (907 for the a465) against 2,337 (1,331) for ½ ∂(C q̇)/∂q̇ of the RNEA.
     """
     n = H.shape[0]
