@@ -523,7 +523,8 @@ def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env,
     single, reason = single_precision_law(model, functions)
     context = dict(base, **firmware_context(model, functions, single))
     context["single_reason"] = reason
-    context["libm_single"] = (sorted(set(libm_calls(single)) | set(WRAPPER_LIBM_SINGLE))
+    kernel_calls = libm_calls(single) if single is not None else []
+    context["libm_single"] = (sorted(set(kernel_calls) | set(WRAPPER_LIBM_SINGLE))
                               if single is not None else [])
     files: dict[str, bytes] = {}
     if single is not None:
@@ -531,7 +532,7 @@ def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env,
         files[math_header] = env.get_template("firmware_float_math.h.j2").render(
             **context, libm=[(f, _LIBM_ARITY.get(f, 1)) for f in LIBM_NAMES
                              if f not in INLINE_SINGLE],
-            own=INLINE_SINGLE + tuple(f for f in OWN_CALLS if f"{f}f" in libm_calls(single)),
+            own=INLINE_SINGLE + tuple(f for f in OWN_CALLS if f"{f}f" in kernel_calls),
             atan=atan2_constants(), sincos_single=context["trig"]["single"],
             exp=context["exp_single"]).encode()
         unit = f"{name}_controller{FLOAT_SUFFIX}"
