@@ -7,16 +7,16 @@ import importlib
 import sys
 
 COMMANDS = {
-    "bench": ("cso_codegen.bench", "time the pipeline and the generated functions"),
-    "simulate": ("cso_codegen.runtime.simulate", "run the paper's experiment in simulation"),
-    "check-trajectory": ("cso_codegen.runtime.preflight",
+    "bench": ("cso_codegen.bench.suite", "time the pipeline and the generated functions"),
+    "simulate": ("cso_codegen.runtime.show.simulate", "run the paper's experiment in simulation"),
+    "check-trajectory": ("cso_codegen.runtime.experiment.preflight",
                          "singularity pre-flight of a desired trajectory (Remark 1)"),
-    "experiment": ("cso_codegen.runtime.default_experiment",
+    "experiment": ("cso_codegen.runtime.experiment.default_experiment",
                    "init: write a default experiment for a robot as editable TOML"),
     "tune": ("cso_codegen.studies.tune", "find gains for a robot (CMA-ES over scenarios)"),
     "sweep": ("cso_codegen.studies.sweep", "grids and Monte-Carlo samples over gains and "
                                            "plant parameters"),
-    "animate": ("cso_codegen.runtime.animate", "animate a simulated run (GIF, MP4)"),
+    "animate": ("cso_codegen.runtime.show.animate", "animate a simulated run (GIF, MP4)"),
 }
 
 

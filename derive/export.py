@@ -43,7 +43,7 @@ are unchanged (tested against the generated functions).
 zero-order hold), and stiff friction loss, ``solreffriction`` = (2·timestep, 1) — the
 stiffest time constant MuJoCo accepts — with ``solimpfriction`` near 1. MuJoCo's
 Coulomb friction is a soft constraint: with its default impedance a stuck joint creeps
-(measured: cso_codegen/runtime/mujoco_plant.py).
+(measured: cso_codegen/runtime/loop/mujoco_plant.py).
 """
 
 from __future__ import annotations

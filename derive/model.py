@@ -60,6 +60,7 @@ class RobotModel:
         return tuple(self.symbols.theta[k] for k in self.dynamics.theta_used)
 
     def numeric(self) -> dict[sp.Symbol, float]:
+        """The description's number for every parameter symbol (for substitution and checks)."""
         return {p.symbol: p.value for p in self.parameters}
 
 

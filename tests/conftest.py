@@ -97,7 +97,7 @@ def random_configurations(rng, count: int, dof: int = 3) -> np.ndarray:
 def planar_experiment_text(duration: float = 0.05, goal: str = "[0.45, 0.35, 45.0]",
                            t_final: float = 15.0) -> str:
     """A short a465_planar experiment file (the paper's gains, x(0) and x_d(0))."""
-    from cso_codegen.runtime.gains import PAPER_GAINS
+    from cso_codegen.runtime.experiment.gains import PAPER_GAINS
 
     return f"""[experiment]
 robot = "a465_planar"

@@ -21,7 +21,7 @@ from generated_robots import load_shipped
 from PIL import Image
 from pinocchio_reference import rotation_of
 
-from cso_codegen.runtime.animate import ArmAnimation, Chain, frame_samples, progress_bar
+from cso_codegen.runtime.show.animate import ArmAnimation, Chain, frame_samples, progress_bar
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -137,7 +137,7 @@ def test_progress_bar_counts_frames():
 
 def test_simulate_animates_and_compares_both_plants(tmp_path):
     pytest.importorskip("mujoco")
-    data = ROOT / "cso_codegen" / "runtime" / "data"
+    data = ROOT / "cso_codegen" / "runtime" / "experiment" / "data"
     text = (data / "paper_experiment.toml").read_text()
     text = text.replace('gains = "paper_gains.toml"', f'gains = "{data / "paper_gains.toml"}"')
     text = text.replace("duration = 16.0", "duration = 0.5")
@@ -198,7 +198,7 @@ def test_a_task_by_coordinate_names_draws_its_position_coordinates(tmp_path):
 
 @pytest.mark.parametrize("content", [b"", b"not an npz\n", b"PK\x03\x04 truncated"])
 def test_a_run_file_that_is_not_an_npz_is_exit_2_naming_it(tmp_path, capsys, content):
-    from cso_codegen.runtime.animate import main
+    from cso_codegen.runtime.show.animate import main
 
     bad = tmp_path / "timeseries.npz"
     bad.write_bytes(content)
@@ -208,7 +208,7 @@ def test_a_run_file_that_is_not_an_npz_is_exit_2_naming_it(tmp_path, capsys, con
 
 
 def test_an_output_that_cannot_be_written_is_exit_2_naming_it(tmp_path, capsys):
-    from cso_codegen.runtime.animate import main
+    from cso_codegen.runtime.show.animate import main
 
     _, robot = load_shipped("a465_planar")
     t = np.linspace(0.0, 0.1, 11)

@@ -1,4 +1,4 @@
-"""The batch closed loop (runtime/batch.py): same metrics as the single compiled run, the
+"""The batch closed loop (runtime/loop/batch.py): same metrics as the single compiled run, the
 payload plant against Pinocchio, non-finite runs reported, threads change nothing."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from cso_codegen.runtime.artifacts import ArtifactError
-from cso_codegen.runtime.compiled import compiler
+from cso_codegen.runtime.load.artifacts import ArtifactError
+from cso_codegen.runtime.load.compiled import compiler
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
 
@@ -20,10 +20,10 @@ GAINS = dict(Kp=(11.0, 6.5, 9.0), Lambda_x=(23.0, 31.0, 17.0), Lambda_z=(27.0, 1
 
 @pytest.fixture(scope="module")
 def setup():
-    from cso_codegen.runtime.batch import batch_loop
-    from cso_codegen.runtime.experiment import paper_experiment
-    from cso_codegen.runtime.gains import Gains
-    from cso_codegen.runtime.loader import load_robot
+    from cso_codegen.runtime.experiment.definition import paper_experiment
+    from cso_codegen.runtime.experiment.gains import Gains
+    from cso_codegen.runtime.load.loader import load_robot
+    from cso_codegen.runtime.loop.batch import batch_loop
 
     experiment = replace(paper_experiment(), duration=1.2, settle_time=0.4)
     robot = load_robot("a465_planar", backend="compiled")
@@ -33,8 +33,8 @@ def setup():
 
 
 def _metrics(loop, experiment, robot, vector, scenario, threads=1):
-    from cso_codegen.runtime.experiment import task_angle_mask
-    from cso_codegen.runtime.scenarios import run_inputs
+    from cso_codegen.runtime.experiment.task import task_angle_mask
+    from cso_codegen.runtime.loop.batch_inputs import run_inputs
 
     ri = run_inputs(loop, experiment, robot, vector, scenario)
     out = loop.run(ri.X0, ri.times, ri.P, ri.S, threads=threads)
@@ -44,8 +44,8 @@ def _metrics(loop, experiment, robot, vector, scenario, threads=1):
 def test_batch_metrics_equal_the_compiled_run(setup):
     """Nominal scenario: the C reduction gives run_closed_loop's metrics (same bits where
     the arithmetic is the same; the RMS sums in another order)."""
-    from cso_codegen.runtime.closed_loop import run_closed_loop
-    from cso_codegen.runtime.scenarios import Scenario
+    from cso_codegen.runtime.experiment.scenarios import Scenario
+    from cso_codegen.runtime.loop.closed_loop import run_closed_loop
 
     experiment, robot, gains, loop = setup
     vector = gains.vector(3, robot.manifest["controller"]["gain_layout"])
@@ -66,7 +66,8 @@ def test_batch_metrics_equal_the_compiled_run(setup):
 
 
 def test_scenarios_change_the_run_and_threads_do_not(setup):
-    from cso_codegen.runtime.scenarios import Scenario, run_inputs
+    from cso_codegen.runtime.experiment.scenarios import Scenario
+    from cso_codegen.runtime.loop.batch_inputs import run_inputs
 
     experiment, robot, gains, loop = setup
     vector = gains.vector(3, robot.manifest["controller"]["gain_layout"])
@@ -80,7 +81,7 @@ def test_scenarios_change_the_run_and_threads_do_not(setup):
     reversed_ = loop.run(X0[::-1], inputs[0].times, P[::-1], S[::-1], threads=2)
     assert np.array_equal(reversed_[::-1], one)
     # the loop without payload terms gives the same bits where the payload is 0
-    from cso_codegen.runtime.batch import batch_loop
+    from cso_codegen.runtime.loop.batch import batch_loop
 
     lean = batch_loop(robot, experiment.sample_period, payload=False)
     keep = [0, 2, 3, 4]
@@ -96,8 +97,9 @@ def test_vector_units_and_scalar_loop_give_the_same_bits(setup):
     """The generic (2-lane), AVX2 (4-lane) and AVX-512 (8-lane) vector units and the loop
     of CasADi's scalar C: equal reduced numbers for perturbed plants and a run that
     stops, any run count."""
-    from cso_codegen.runtime.batch import batch_loop
-    from cso_codegen.runtime.scenarios import Scenario, run_inputs
+    from cso_codegen.runtime.experiment.scenarios import Scenario
+    from cso_codegen.runtime.loop.batch import batch_loop
+    from cso_codegen.runtime.loop.batch_inputs import run_inputs
 
     experiment, robot, gains, loop = setup
     vector = gains.vector(3, robot.manifest["controller"]["gain_layout"])
@@ -130,8 +132,8 @@ def test_batch_units_compile_without_warnings(setup, tmp_path, vectorize):
     """Every C unit of the batch loop (vector or scalar), -Wall -Wextra -Werror."""
     import subprocess
 
-    from cso_codegen.runtime.batch import batch_sources
-    from cso_codegen.runtime.compiled import compiler_command
+    from cso_codegen.runtime.load.compiled import compiler_command
+    from cso_codegen.runtime.loop.batch import batch_sources
 
     _, _, _, loop = setup
     sizes = dict(n=loop.n, nx=loop.state_size, np=loop.layout.size, ns=loop.n_settings,
@@ -148,7 +150,7 @@ def test_batch_units_compile_without_warnings(setup, tmp_path, vectorize):
 
 
 def test_non_finite_run_is_reported_with_its_sample(setup):
-    from cso_codegen.runtime.scenarios import Scenario
+    from cso_codegen.runtime.experiment.scenarios import Scenario
 
     experiment, robot, gains, loop = setup
     vector = gains.vector(3, robot.manifest["controller"]["gain_layout"])
@@ -165,9 +167,10 @@ def test_payload_and_viscous_plant_against_pinocchio(descriptions, name):
     the viscous torque −(D + δ) q̇ passed in the torque."""
     import pinocchio as pin
 
-    from cso_codegen.runtime.batch import perturbed_dynamics, position_count
-    from cso_codegen.runtime.loader import load_robot
-    from cso_codegen.runtime.scenarios import gravity_vector
+    from cso_codegen.runtime.experiment.scenarios import gravity_vector
+    from cso_codegen.runtime.experiment.task import position_count
+    from cso_codegen.runtime.load.loader import load_robot
+    from cso_codegen.runtime.loop.batch import perturbed_dynamics
     from tests.pinocchio_reference import Reference
 
     desc = descriptions[name]

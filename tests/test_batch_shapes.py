@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from toolchain import needs_compiler
 
-from cso_codegen.runtime.loader import InputShapeError, batch_rows, load_robot
+from cso_codegen.runtime.load.loader import InputShapeError, batch_rows, load_robot
 
 BAD = [np.array([0.5]), np.zeros((4, 2)), np.zeros((4, 3, 1)), np.zeros((0, 3)),
        np.zeros((2, 4)), np.zeros(4), np.float64(0.5)]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cso_codegen.bench_models import GOALS, model_goals_table
+from cso_codegen.bench.models import GOALS, model_goals_table
 
 
 def _figures(kB: float, speedup: float) -> dict:

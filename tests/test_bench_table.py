@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cso_codegen.bench import _table
+from cso_codegen.bench.suite import _table
 
 
 def _results(**sections):
@@ -101,11 +101,11 @@ def test_own_arms_section():
 
 def test_bench_studies_alone_takes_options_not_a_bare_output_path(tmp_path, monkeypatch,
                                                                   capsys):
-    """`python -m cso_codegen.bench_studies --help` wrote its results into a file named
+    """`python -m cso_codegen.bench.studies --help` wrote its results into a file named
     --help (argv[1] was the output path); it now prints its help and runs nothing."""
     import pytest
 
-    from cso_codegen import bench_studies
+    from cso_codegen.bench import studies as bench_studies
 
     monkeypatch.chdir(tmp_path)
     monkeypatch.setattr(bench_studies, "run", lambda: pytest.fail("ran the benchmark"))

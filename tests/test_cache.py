@@ -26,8 +26,8 @@ import numpy as np
 import pytest
 
 from cso_codegen import load_robot
-from cso_codegen.runtime import compiled
-from cso_codegen.runtime.artifacts import ArtifactError, find_artifacts
+from cso_codegen.runtime.load import compiled
+from cso_codegen.runtime.load.artifacts import ArtifactError, find_artifacts
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOT = "two_link_planar"
@@ -291,7 +291,7 @@ def _doubled_dynamics(folder: Path) -> None:
 def test_in_process_graphs_follow_the_artifacts_content(tmp_path):
     """plant._GRAPHS was keyed by the description hash: a regeneration in one process
     served the old plant."""
-    from cso_codegen.runtime.plant import Plant
+    from cso_codegen.runtime.loop.plant import Plant
 
     root = copy_robot(tmp_path)
 
@@ -314,7 +314,7 @@ def test_tests_never_use_the_users_cache(tmp_path):
     env.update(HOME=str(tmp_path), XDG_CACHE_HOME=str(tmp_path / ".cache"),
                PYTHONPATH=str(ROOT))
     code = ("import sys; sys.path.insert(0, 'tests'); import conftest\n"
-            "from cso_codegen.runtime.compiled import cache_dir; print(cache_dir())")
+            "from cso_codegen.runtime.load.compiled import cache_dir; print(cache_dir())")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, text=True,
                          capture_output=True, check=True).stdout.strip()
     assert not Path(out).is_relative_to(tmp_path), out
@@ -332,8 +332,8 @@ def test_tests_share_one_compile_cache():
 def test_simulate_without_a_working_compiler(tmp_path, monkeypatch, capsys, fresh_notices):
     """CC=false: the robot falls back to serialized, the Python loop runs; the compiled
     loop cannot be built and says so (exit 2), without a traceback."""
-    from cso_codegen.runtime import closed_loop, plant
-    from cso_codegen.runtime.simulate import main
+    from cso_codegen.runtime.loop import closed_loop, plant
+    from cso_codegen.runtime.show.simulate import main
 
     # A loop another test compiled earlier in this process would be reused (the memo is
     # per process and structure, not per $CC): start from none.

@@ -1,4 +1,4 @@
-"""The compiled closed loop (runtime/closed_loop.py) against the Python loop of
+"""The compiled closed loop (runtime/loop/closed_loop.py) against the Python loop of
 `run_experiment`: same series, same metrics, for the paper's experiment and its variants.
 
 Why 1e-9 is a bitwise requirement here: the loop is very sensitive to tiny differences.
@@ -23,20 +23,16 @@ import numpy as np
 import pytest
 from toolchain import needs_compiler
 
-from cso_codegen.runtime.closed_loop import (
+from cso_codegen.runtime.experiment.definition import Variant, compare_variants, paper_experiment
+from cso_codegen.runtime.experiment.trajectory import QuinticTrajectory
+from cso_codegen.runtime.loop.closed_loop import (
     encoder_reading,
     prepare_closed_loop,
     quintic_reference,
     run_closed_loop,
 )
-from cso_codegen.runtime.experiment import (
-    Variant,
-    compare_variants,
-    paper_experiment,
-    run_experiment,
-)
-from cso_codegen.runtime.plant import Plant
-from cso_codegen.runtime.trajectory import QuinticTrajectory
+from cso_codegen.runtime.loop.plant import Plant
+from cso_codegen.runtime.loop.run import run_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 ATOL = 1e-9
@@ -184,8 +180,8 @@ def test_the_baseline_stays_on_the_python_loop(robot, experiment):
 
 def test_the_compiled_loop_stays_on_the_run_side():
     code = ("import sys; from dataclasses import replace; "
-            "from cso_codegen.runtime.closed_loop import run_closed_loop; "
-            "from cso_codegen.runtime.experiment import paper_experiment; "
+            "from cso_codegen.runtime.loop.closed_loop import run_closed_loop; "
+            "from cso_codegen.runtime.experiment.definition import paper_experiment; "
             "r = run_closed_loop(replace(paper_experiment(), duration=0.01)); "
             "assert 'sympy' not in sys.modules, 'sympy'; "
             "assert not [m for m in sys.modules if m.startswith('cso_codegen.codegen')]; "
@@ -195,11 +191,11 @@ def test_the_compiled_loop_stays_on_the_run_side():
 
 
 def test_simulate_engine_compiled_writes_the_same_metrics(tmp_path):
-    from cso_codegen.runtime.simulate import main
+    from cso_codegen.runtime.show.simulate import main
 
     short = tmp_path / "short.toml"
-    text = (ROOT / "cso_codegen" / "runtime" / "data" / "paper_experiment.toml").read_text()
-    gains = (ROOT / "cso_codegen" / "runtime" / "data" / "paper_gains.toml").as_posix()
+    text = (ROOT / "cso_codegen" / "runtime" / "experiment" / "data" / "paper_experiment.toml").read_text()
+    gains = (ROOT / "cso_codegen" / "runtime" / "experiment" / "data" / "paper_gains.toml").as_posix()
     short.write_text(text.replace("duration = 16.0", "duration = 0.5")
                      .replace('gains = "paper_gains.toml"', f'gains = "{gains}"'))
     docs = {}

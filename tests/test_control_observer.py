@@ -12,9 +12,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from cso_codegen.runtime.control_observer import BackwardDifferenceController, ControlObserver
-from cso_codegen.runtime.gains import PAPER_GAINS, Gains, GainsError, load_gains, paper_gains
-from cso_codegen.runtime.trajectory import QuinticTrajectory
+from cso_codegen.runtime.experiment.gains import (
+    PAPER_GAINS,
+    Gains,
+    GainsError,
+    load_gains,
+    paper_gains,
+)
+from cso_codegen.runtime.experiment.trajectory import QuinticTrajectory
+from cso_codegen.runtime.loop.control_observer import BackwardDifferenceController, ControlObserver
 
 T = 1e-3
 

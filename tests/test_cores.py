@@ -1,4 +1,4 @@
-"""The firmware on every common MCU core, emulated (``cso_codegen/targets.py``).
+"""The firmware on every common MCU core, emulated (``cso_codegen/codegen/targets.py``).
 
 The replay harness of ``test_target.py`` (the Cortex-M4F's) built for a Cortex-M3 (soft
 float, QEMU ``mps2-an385``), a Cortex-M7 (``mps2-an500``, float and double builds), a
@@ -18,7 +18,7 @@ import pytest
 from test_firmware import ROBOT, build_demo, generated_root, manifest, need, run_demo
 from test_target import paper_replay, six_axis_replay
 
-from cso_codegen import targets
+from cso_codegen.codegen import targets
 
 OPTS = ("-Os", "-O2")
 CORES = ("cortex-m3", "cortex-m7", "cortex-m33", "rv32imafc")
@@ -111,8 +111,8 @@ def test_the_m7_double_build_runs_on_its_double_fpu(gen, harnesses):
 
 @pytest.mark.parametrize("robot", [ROBOT, "a465"])
 def test_core_figures_are_within_their_guards(gen, robot):
-    from cso_codegen.bench_firmware import CORE_GUARDS, core_figures
-    from cso_codegen.runtime.artifacts import find_artifacts
+    from cso_codegen.bench.firmware import CORE_GUARDS, core_figures
+    from cso_codegen.runtime.load.artifacts import find_artifacts
 
     art = find_artifacts(robot, gen)
     ran = 0

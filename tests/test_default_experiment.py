@@ -17,13 +17,13 @@ import numpy as np
 import pytest
 from generated_robots import artifacts_root, load_shipped
 
-from cso_codegen.runtime.default_experiment import (
+from cso_codegen.runtime.experiment.default_experiment import (
     PREFLIGHT_THRESHOLD,
     build_default_experiment,
     write_default_experiment,
 )
-from cso_codegen.runtime.experiment import load_experiment
-from cso_codegen.runtime.preflight import joint_limits, singularity_measures
+from cso_codegen.runtime.experiment.definition import load_experiment
+from cso_codegen.runtime.experiment.preflight import joint_limits, singularity_measures
 
 
 @pytest.fixture(scope="module", params=["a465", "rrp_arm"])
@@ -72,8 +72,8 @@ def test_init_writes_an_experiment_that_loads(shipped, tmp_path, monkeypatch):
         source = dict(joint.sources).get("encoder_counts")
         assert source is None or f"per count; {source})" in text
         assert f"viscous {joint.viscous_friction:g} {effort} s/{position}" in text
-    from cso_codegen.runtime.default_experiment import shipped_tuned_gains
-    from cso_codegen.runtime.gains import load_gains
+    from cso_codegen.runtime.experiment.default_experiment import shipped_tuned_gains
+    from cso_codegen.runtime.experiment.gains import load_gains
 
     tuned = shipped_tuned_gains(robot)  # the shipped tuned gains where they fit, else the guess
     expected = (load_gains(tuned).diagonal("Kp", robot.dof).tolist() if tuned is not None
@@ -113,12 +113,12 @@ def test_start_and_move_leave_the_actuators_room_against_gravity():
     """two_link_planar: its best-conditioned poses stretch the arm sideways, where
     gravity takes more than half of the ±30 N m; the default keeps the load at most half
     of it."""
-    from cso_codegen.runtime.default_experiment import MAX_GRAVITY_LOAD, gravity_load
+    from cso_codegen.runtime.experiment.default_experiment import MAX_GRAVITY_LOAD, gravity_load
 
     _, robot = load_shipped("two_link_planar", backend="serialized")
     default = build_default_experiment(robot)
     t = np.linspace(0.0, default.trajectory.t_final, 31)
-    from cso_codegen.runtime.preflight import check_trajectory
+    from cso_codegen.runtime.experiment.preflight import check_trajectory
 
     report = check_trajectory(robot, (t, default.trajectory.sample(t)[0]), 0.02,
                               q_guess=default.q_start)
@@ -127,7 +127,7 @@ def test_start_and_move_leave_the_actuators_room_against_gravity():
 
 
 def test_init_into_a_folder_that_cannot_be_made_is_exit_2_naming_it(tmp_path, capsys):
-    from cso_codegen.runtime.default_experiment import main
+    from cso_codegen.runtime.experiment.default_experiment import main
 
     plain = tmp_path / "a_file"
     plain.write_text("not a folder\n")
@@ -143,7 +143,7 @@ def test_init_takes_the_shipped_tuned_gains_only_for_the_plant_they_were_tuned_o
     the run that tuned it: experiment init (and simulate --robot) copy it and say so; a
     file tuned on another plant, or one that does not fit the gain layout, is passed
     over for the first guess."""
-    from cso_codegen.runtime import default_experiment as de
+    from cso_codegen.runtime.experiment import default_experiment as de
 
     desc, robot = load_shipped("rrp_arm", backend="serialized")
     monkeypatch.setenv("CSO_GENERATED_DIR", str(artifacts_root(desc)))

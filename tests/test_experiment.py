@@ -30,17 +30,17 @@ import pytest
 from conftest import planar_experiment_text
 from toolchain import BACKEND
 
-from cso_codegen.runtime.experiment import (
+from cso_codegen.runtime.experiment.definition import (
     ExperimentError,
     Variant,
     compare_variants,
     initial_joints,
     load_experiment,
     paper_experiment,
-    run_experiment,
 )
-from cso_codegen.runtime.gains import paper_gains
-from cso_codegen.runtime.simulate import main as simulate_main
+from cso_codegen.runtime.experiment.gains import paper_gains
+from cso_codegen.runtime.loop.run import run_experiment
+from cso_codegen.runtime.show.simulate import main as simulate_main
 
 TV_BOUND = 10.0  # V/s per joint, see the module docstring
 BAND = np.array([1e-3, 1e-3, math.radians(0.5)])
@@ -234,7 +234,7 @@ def test_simulate_compare_and_observer_start(experiment_file, tmp_path):
 
 
 def test_simulate_rejects_bad_gains_with_exit_2(experiment_file, tmp_path, capsys):
-    from cso_codegen.runtime.gains import PAPER_GAINS
+    from cso_codegen.runtime.experiment.gains import PAPER_GAINS
 
     bad = tmp_path / "bad.toml"
     bad.write_text(PAPER_GAINS.read_text().replace("Kp = 8.0", "Kp = -8.0"))

@@ -34,7 +34,7 @@ def described(tmp_path: Path, title: str):
 
 @pytest.mark.parametrize("title", TITLES)
 def test_every_title_character_is_inert_in_every_export_sink(tmp_path, title):
-    from cso_codegen.runtime.animate import Chain
+    from cso_codegen.runtime.show.animate import Chain
 
     desc = described(tmp_path, title)
     files = export_files(desc)

@@ -12,9 +12,9 @@ import pytest
 from generated_robots import load_shipped
 from toolchain import needs_compiler
 
-from cso_codegen.runtime import fastcall
-from cso_codegen.runtime.artifacts import Artifacts
-from cso_codegen.runtime.compiled import shared_library
+from cso_codegen.runtime.load import fastcall
+from cso_codegen.runtime.load.artifacts import Artifacts
+from cso_codegen.runtime.load.compiled import shared_library
 
 #: the fast path is a C extension built with the compiler, over the compiled backend
 pytestmark = needs_compiler

@@ -581,7 +581,7 @@ def demo_runs(folder, tmp_path_factory):
 @pytest.fixture(scope="module")
 def python_reference(gen):
     from cso_codegen import load_robot
-    from cso_codegen.runtime.experiment import run_experiment
+    from cso_codegen.runtime.loop.run import run_experiment
 
     return run_experiment(robot=load_robot(ROBOT, backend="compiled", root=gen))
 
@@ -613,7 +613,7 @@ FLOAT_X_TOL = (3e-3, 3e-3, math.radians(0.5))   # closed loop, 16 s (measured 0.
 def test_float_controller_tracks_double_open_loop(folder, demo_runs, tmp_path):
     table = demo_runs["double"]
     qm = columns(table, "q_measured")
-    from cso_codegen.runtime.experiment import paper_experiment
+    from cso_codegen.runtime.experiment.definition import paper_experiment
 
     experiment = paper_experiment()
     layout = manifest(folder)["controller"]["gain_layout"]
@@ -722,7 +722,7 @@ def test_cmake_builds_the_static_libraries_for_add_subdirectory(folder, precisio
 @pytest.fixture(scope="module")
 def bench_results(gen):
     need("cc")
-    from cso_codegen.bench_firmware import run
+    from cso_codegen.bench.firmware import run
 
     return run(ROBOT, root=gen, steps=500, repeats=3, callgrind_steps=200, target=False)
 
@@ -734,7 +734,7 @@ def test_bench_firmware_reports_time(bench_results, gen):
 
 
 def test_bench_firmware_states_why_it_regenerates(tmp_path):
-    from cso_codegen.bench_firmware import _artifacts
+    from cso_codegen.bench.firmware import _artifacts
 
     art, source = _artifacts("two_link_planar", tmp_path / "empty", tmp_path)
     assert "firmware" in art.manifest and art.folder.is_relative_to(tmp_path)
@@ -746,7 +746,7 @@ def test_bench_firmware_counts_instructions_under_callgrind(bench_results):
     for precision in PRECISIONS:
         assert 500 < bench_results[precision]["instructions_per_step"] <= 2000
         assert bench_results[precision]["breakdown"]
-    from cso_codegen.bench_firmware import X86_GUARD
+    from cso_codegen.bench.firmware import X86_GUARD
 
     # the regression guard of the x86-64 double step (measured 979 with gcc 12 -O2)
     assert bench_results["double"]["instructions_per_step"] <= X86_GUARD[

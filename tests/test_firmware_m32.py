@@ -18,11 +18,10 @@ import subprocess
 
 import numpy as np
 import pytest
-from test_firmware import (FLOAT_U_TOL, ROBOT, build_demo, generated_root, manifest, need,
-                           run_demo)
+from test_firmware import FLOAT_U_TOL, ROBOT, build_demo, generated_root, manifest, need, run_demo
 from test_target import paper_replay, six_axis_replay
 
-from cso_codegen import target_m4f
+from cso_codegen.codegen import target_m4f
 
 X87_BUILDS = (("gcc", "-O0"), ("gcc", "-O2"), ("clang", "-O2"))
 PROBE = """#include <float.h>

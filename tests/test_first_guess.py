@@ -1,4 +1,4 @@
-"""The first guess of the gains from the sampled closed loop (runtime/first_guess.py).
+"""The first guess of the gains from the sampled closed loop (runtime/experiment/first_guess.py).
 
 The scalar loop is checked against the paper's equations written here again as a
 continuous-time linear system (SymPy, independent of the module), the encoder's noise
@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from cso_codegen.runtime import first_guess as fg
+from cso_codegen.runtime.experiment import first_guess as fg
 
 
 def _continuous_matrix(kappa, lam_x, lam_z, k_d, k_beta, k_gamma) -> np.ndarray:
@@ -78,7 +78,7 @@ def test_modes_are_the_linearised_task_loop(shipped):
     """With K_p,i = κ H_ii / b_i, the task-space loop gain J H⁻¹ B K_p J⁻¹ has the
     eigenvalues κ eig(diag(H) H⁻¹) (H from Pinocchio: the same numbers from elsewhere)."""
     pin_ref = pytest.importorskip("pinocchio_reference")
-    from cso_codegen.runtime.default_experiment import build_default_experiment
+    from cso_codegen.runtime.experiment.default_experiment import build_default_experiment
 
     desc, robot = shipped
     default = build_default_experiment(robot)
@@ -95,7 +95,7 @@ def test_modes_are_the_linearised_task_loop(shipped):
 
 def test_rule_keeps_its_constraints(shipped):
     """Every constraint of the rule holds, and the binding one is tight."""
-    from cso_codegen.runtime.default_experiment import build_default_experiment
+    from cso_codegen.runtime.experiment.default_experiment import build_default_experiment
 
     desc, robot = shipped
     guess = build_default_experiment(robot).guess

@@ -45,13 +45,13 @@ def closed_loop(name: str, seconds: float):
     """(t, measured q, x_d, ẋ_d, ẍ_d, gain vector, T) of a Python closed-loop run."""
     from generated_robots import load_shipped
 
-    from cso_codegen.runtime.experiment import run_experiment
-    from cso_codegen.runtime.gains import load_gains
+    from cso_codegen.runtime.experiment.gains import load_gains
+    from cso_codegen.runtime.loop.run import run_experiment
     from cso_codegen.studies import plan
 
     _, robot = load_shipped(name)
     experiment = replace(plan.study_experiment(robot, None), duration=seconds)
-    gains = replace(load_gains(ROOT / "cso_codegen" / "runtime" / "data"
+    gains = replace(load_gains(ROOT / "cso_codegen" / "runtime" / "experiment" / "data"
                                / f"{name}_tuned_gains.toml"), sign_eps=EPS)
     result = run_experiment(experiment, robot=robot, gains=gains)
     s = result.series

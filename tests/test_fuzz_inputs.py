@@ -13,8 +13,8 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cso_codegen.runtime.experiment import ExperimentError, load_experiment
-from cso_codegen.runtime.gains import PAPER_GAINS, GainsError, load_gains
+from cso_codegen.runtime.experiment.definition import ExperimentError, load_experiment
+from cso_codegen.runtime.experiment.gains import PAPER_GAINS, GainsError, load_gains
 
 SETTINGS = settings(max_examples=120, deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])

@@ -15,8 +15,8 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cso_codegen.runtime.animate import read_run
-from cso_codegen.runtime.artifacts import ArtifactError
+from cso_codegen.runtime.load.artifacts import ArtifactError
+from cso_codegen.runtime.show.animate import read_run
 from cso_codegen.studies import state as run_state
 from cso_codegen.studies.state import StateError
 from cso_codegen.studies.sweep import SweepError, _axes_of, parse_axis

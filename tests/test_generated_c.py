@@ -10,9 +10,9 @@ import pytest
 from conftest import random_configurations
 from toolchain import needs_compiler
 
-from cso_codegen.runtime.artifacts import find_artifacts
-from cso_codegen.runtime.compiled import shared_library
-from cso_codegen.runtime.loader import CompiledFunction, _Ports
+from cso_codegen.runtime.load.artifacts import find_artifacts
+from cso_codegen.runtime.load.compiled import shared_library
+from cso_codegen.runtime.load.loader import CompiledFunction, _Ports
 
 STRICT = ("-Wall", "-Wextra", "-Wpedantic", "-Werror")
 COMPILERS = [c for c in ("gcc", "clang")]
@@ -109,7 +109,7 @@ def test_hoisted_null_tests_keep_casadis_results_and_conventions(tmp_path, rng):
     import casadi as ca
 
     from cso_codegen.codegen.casadi_c import casadi_sources
-    from cso_codegen.runtime.compiled import compiler
+    from cso_codegen.runtime.load.compiled import compiler
 
     art = find_artifacts("a465")
     fns = {f.name(): f for f in ca.FileDeserializer(str(art.folder / "functions.casadi")).unpack()}

@@ -8,8 +8,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from cso_codegen.runtime.artifacts import ArtifactError
-from cso_codegen.runtime.scenarios import gravity_vector
+from cso_codegen.runtime.experiment.scenarios import gravity_vector
+from cso_codegen.runtime.load.artifacts import ArtifactError
 
 
 def fake_robot(coordinates, direction, g=9.81):

@@ -17,10 +17,10 @@ import numpy as np
 import pytest
 
 from cso_codegen import load_robot
-from cso_codegen.runtime.compiled import compiler
-from cso_codegen.runtime.control_observer import ControlObserver, ControlObserverError
-from cso_codegen.runtime.gains import paper_gains
-from cso_codegen.runtime.trajectory import QuinticTrajectory
+from cso_codegen.runtime.experiment.gains import paper_gains
+from cso_codegen.runtime.experiment.trajectory import QuinticTrajectory
+from cso_codegen.runtime.load.compiled import compiler
+from cso_codegen.runtime.loop.control_observer import ControlObserver, ControlObserverError
 
 ROOT = Path(__file__).resolve().parents[1]
 T = 1e-3
@@ -146,7 +146,7 @@ def test_a_diverged_run_leaves_the_run_up_to_its_last_finite_sample(tmp_path, en
     the samples before it, every one finite."""
     if engine == "compiled" and not compiler():
         pytest.skip("no C compiler")
-    text = (ROOT / "cso_codegen" / "runtime" / "data" / "paper_gains.toml").read_text()
+    text = (ROOT / "cso_codegen" / "runtime" / "experiment" / "data" / "paper_gains.toml").read_text()
     gains = tmp_path / "gains.toml"
     gains.write_text(re.sub(r"(?m)^Lambda_z = .*$", "Lambda_z = [3000.0, 30.0, 24.0]", text))
     out = tmp_path / "out"
@@ -198,7 +198,7 @@ def test_the_metrics_table_stays_readable_for_absurd_inputs():
     commanded input as a 300-digit number: large values are printed in 3 digits."""
     from types import SimpleNamespace
 
-    from cso_codegen.runtime.simulate import metrics_table
+    from cso_codegen.runtime.show.simulate import metrics_table
 
     three = [0.001, 0.002, 0.003]
     metrics = {"tracking_error": {"rms": three, "max_abs_after_settle": three,
@@ -220,7 +220,7 @@ def test_the_metrics_table_names_the_settle_time_and_each_coordinates_unit():
     default experiment) and mm or ° per task coordinate (six here)."""
     from types import SimpleNamespace
 
-    from cso_codegen.runtime.simulate import metrics_table
+    from cso_codegen.runtime.show.simulate import metrics_table
 
     six = [0.001] * 6
     metrics = {"tracking_error": {"rms": six, "max_abs_after_settle": six,

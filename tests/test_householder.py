@@ -12,7 +12,7 @@ from generated_robots import artifacts_root, load_shipped
 
 import derive
 from cso_codegen.codegen.householder import conditioning, householder_qr
-from cso_codegen.runtime.gains import Gains
+from cso_codegen.runtime.experiment.gains import Gains
 
 N = 6
 

@@ -1,4 +1,4 @@
-"""The vector C of runtime/lanes.py against CasADi's own C: every operation it writes, on
+"""The vector C of runtime/load/lanes.py against CasADi's own C: every operation it writes, on
 special and random operands, bit for bit in every lane (2 and 4 lanes, AVX where the CPU
 has it); the non-finite flags; sin and cos through the remembering table."""
 
@@ -11,8 +11,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from cso_codegen.runtime import lanes as L
-from cso_codegen.runtime.compiled import CompiledCasadi, compiler
+from cso_codegen.runtime.load import lanes as L
+from cso_codegen.runtime.load.compiled import CompiledCasadi, compiler
 
 pytestmark = [pytest.mark.compiler,
               pytest.mark.skipif(compiler() is None, reason="no C compiler")]

@@ -12,7 +12,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from cso_codegen.runtime.experiment import compute_metrics, paper_experiment
+from cso_codegen.runtime.experiment.definition import paper_experiment
+from cso_codegen.runtime.loop.run import compute_metrics
 
 MM = 1e-3
 

@@ -20,17 +20,13 @@ import pytest
 from generated_robots import load_shipped
 
 from cso_codegen import load_robot
-from cso_codegen.runtime.experiment import paper_experiment, run_experiment
-from cso_codegen.runtime.plant import Plant
+from cso_codegen.runtime.experiment.definition import paper_experiment
+from cso_codegen.runtime.loop.plant import Plant
+from cso_codegen.runtime.loop.run import run_experiment
 
 pytest.importorskip("mujoco", reason="the second plant needs MuJoCo (pip 'mujoco')")
 
-from cso_codegen.runtime.mujoco_plant import (  # noqa: E402
-    MujocoPlant,
-    creep_speed,
-    mid_range,
-    run_on_mujoco,
-)
+from cso_codegen.runtime.loop.mujoco_plant import MujocoPlant, creep_speed, mid_range, run_on_mujoco
 
 Q0 = np.radians([90.0, -90.0, 0.0])
 
@@ -135,7 +131,7 @@ def test_paper_metrics_agree_on_both_plants_within_the_stated_band(robot):
 def test_a_missing_mjcf_is_a_clear_error(tmp_path, robot):
     import shutil
 
-    from cso_codegen.runtime.artifacts import ArtifactError
+    from cso_codegen.runtime.load.artifacts import ArtifactError
 
     folder = tmp_path / "a465_planar"
     shutil.copytree(robot.artifacts.folder, folder)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from toolchain import needs_compiler
 
-from cso_codegen.runtime.plant import Plant, coulomb_velocity
+from cso_codegen.runtime.loop.plant import Plant, coulomb_velocity
 
 START = np.radians([90.0, -90.0, 0.0])
 
@@ -306,8 +306,8 @@ def test_convergence_study_one_sample_errors_fall_with_sub_steps(robot):
     count grows, and stays below one encoder count already at one sub-step."""
     from dataclasses import replace
 
-    from cso_codegen.plant_convergence import one_sample
-    from cso_codegen.runtime.experiment import paper_experiment
+    from cso_codegen.bench.plant_convergence import one_sample
+    from cso_codegen.runtime.experiment.definition import paper_experiment
 
     experiment = replace(paper_experiment(), duration=0.3)
     rows = one_sample(robot, experiment, reference=8, fine=64, counts=(1, 4, 16))

@@ -15,13 +15,13 @@ import pytest
 from conftest import planar_experiment_text
 from generated_robots import artifacts_root, load_shipped
 
-from cso_codegen.runtime.preflight import (
+from cso_codegen.runtime.experiment.preflight import (
     PreflightError,
     check_trajectory,
     main,
     solve_ik,
 )
-from cso_codegen.runtime.trajectory import QuinticTrajectory
+from cso_codegen.runtime.experiment.trajectory import QuinticTrajectory
 
 WORK_POSE = np.radians([10, 20, -30, 20, -50, 30])  # wrist bent, tool axis tilted
 
@@ -177,7 +177,7 @@ def test_the_default_threshold_refuses_what_a_lower_one_accepts(planar, capsys):
 
 
 def test_simulate_refuses_it_at_its_default_threshold(tmp_path, capsys):
-    from cso_codegen.runtime.simulate import main as simulate
+    from cso_codegen.runtime.show.simulate import main as simulate
 
     experiment = tmp_path / "near_singular.toml"
     experiment.write_text(planar_experiment_text(duration=2.0, goal="[0.6052, 0.35, 0.0]",
@@ -193,7 +193,8 @@ def test_one_default_threshold_for_the_preflight_the_simulation_and_the_c_demo()
     generated demo and bare-metal example refuse a step below it."""
     from pathlib import Path
 
-    from cso_codegen.runtime import preflight, simulate
+    from cso_codegen.runtime.experiment import preflight
+    from cso_codegen.runtime.show import simulate
     from cso_codegen.thresholds import SINGULARITY_THRESHOLD
 
     for parser, option in ((preflight._parser(), "threshold"),

@@ -14,8 +14,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _module_name(path: Path) -> str:
-    """Dotted name of a module of the repository (``cso_codegen/runtime/plant.py`` →
-    ``cso_codegen.runtime.plant``; a package's ``__init__.py`` is the package)."""
+    """Dotted name of a module of the repository (``cso_codegen/runtime/loop/plant.py`` →
+    ``cso_codegen.runtime.loop.plant``; a package's ``__init__.py`` is the package)."""
     parts = list(path.resolve().relative_to(ROOT).with_suffix("").parts)
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
@@ -44,12 +44,54 @@ def _imports(path: Path, source: str | None = None) -> set[str]:
 
 
 def test_imports_resolve_relative_names():
-    runtime = ROOT / "cso_codegen" / "runtime"
-    names = _imports(runtime / "preflight.py")
-    assert "cso_codegen.runtime.loader" in names  # `from .loader import load_robot`
-    names = _imports(runtime / "preflight.py", "from ..codegen import law\nfrom . import plant\n")
+    preflight = ROOT / "cso_codegen" / "runtime" / "experiment" / "preflight.py"
+    names = _imports(preflight)
+    assert "cso_codegen.runtime.load.loader" in names  # `from ..load.loader import load_robot`
+    names = _imports(preflight, "from ...codegen import law\nfrom . import task\n")
     assert {"cso_codegen.codegen", "cso_codegen.codegen.law",
-            "cso_codegen.runtime.plant"} <= names
+            "cso_codegen.runtime.experiment.task"} <= names
+
+
+# The runtime's sub-packages, bottom first: each may import only those before it.
+RUNTIME_LAYERS = ("load", "experiment", "loop", "show")
+
+
+def _runtime_layer(module: str) -> int | None:
+    parts = module.split(".")
+    if parts[:2] == ["cso_codegen", "runtime"] and len(parts) > 2:
+        return RUNTIME_LAYERS.index(parts[2]) if parts[2] in RUNTIME_LAYERS else None
+    return None
+
+
+def test_runtime_folders_import_one_way():
+    """load ← experiment ← loop ← show: no sub-package imports one above it, none is
+    missing from the list, and the runtime's top holds only the package file."""
+    runtime = ROOT / "cso_codegen" / "runtime"
+    assert {p.name for p in runtime.iterdir() if p.is_dir() and p.name != "__pycache__"} \
+        == set(RUNTIME_LAYERS)
+    assert [p.name for p in runtime.glob("*.py")] == ["__init__.py"]
+    against = []
+    for path in runtime.rglob("*.py"):
+        own = _runtime_layer(_module_name(path))
+        if own is None:
+            continue
+        for name in _imports(path):
+            other = _runtime_layer(name)
+            if other is not None and other > own:
+                against.append(f"{path.relative_to(ROOT)} imports {name}")
+    assert not against, "imports against the layers:\n" + "\n".join(sorted(against))
+
+
+def test_the_layer_check_sees_an_upward_import():
+    path = ROOT / "cso_codegen" / "runtime" / "load" / "loader.py"
+    names = _imports(path, "from ..show.plots import plt\n")
+    assert max(_runtime_layer(n) or 0 for n in names) == RUNTIME_LAYERS.index("show")
+
+
+def test_bench_and_targets_have_their_homes():
+    """No bench or target module loose at the top of the package (issue: house)."""
+    top = sorted(p.name for p in (ROOT / "cso_codegen").glob("*.py"))
+    assert top == ["__init__.py", "__main__.py", "thresholds.py"], top
 
 
 def _setup_commands() -> list[str]:
@@ -76,7 +118,7 @@ def test_derive_never_imports_the_codegen_side():
 
 
 def test_runtime_never_imports_sympy_or_the_build_side():
-    for path in (ROOT / "cso_codegen" / "runtime").glob("*.py"):
+    for path in (ROOT / "cso_codegen" / "runtime").rglob("*.py"):
         bad = {m for m in _imports(path)
                if m.split(".")[0] in ("sympy", "derive") or m.startswith("cso_codegen.codegen")}
         assert not bad, f"{path.name} imports {bad}"
@@ -132,7 +174,8 @@ def test_no_file_cites_a_document_the_repository_does_not_contain():
             continue
         text = path.read_text(errors="replace")
         for cited in _cited_documents(text):
-            places = [ROOT / cited, path.parent / cited, ROOT / "generated" / cited]
+            places = [ROOT / cited, path.parent / cited, ROOT / "docs" / cited,
+                      ROOT / "generated" / cited]
             places += [robot / cited for robot in robots]
             if not any(p.is_file() for p in places):
                 missing.append(f"{path.relative_to(ROOT)}: {cited}")
@@ -142,25 +185,60 @@ def test_no_file_cites_a_document_the_repository_does_not_contain():
 def _command_modules() -> list[str]:
     from cso_codegen.__main__ import COMMANDS
 
-    return ["derive.__main__", "cso_codegen.plant_convergence",
+    return ["derive.__main__", "cso_codegen.bench.plant_convergence",
             *(module for module, _ in COMMANDS.values())]
 
 
-@pytest.mark.parametrize("module", _command_modules())
-def test_the_readme_documents_every_option_of_every_command(module, capsys):
-    """Each ``--option`` of a command's --help appears in the README's Commands section
-    (every command of ``python -m cso_codegen``, ``python -m derive`` and the plant study)."""
+def _help_options(module: str, capsys) -> set[str]:
     import importlib
 
     with pytest.raises(SystemExit):
         importlib.import_module(module).main(["--help"])
     options = set(re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", capsys.readouterr().out))
-    options -= {"--help"}
+    return options - {"--help"}
+
+
+@pytest.mark.parametrize("module", _command_modules())
+def test_the_command_reference_documents_every_option_of_every_command(module, capsys):
+    """Each ``--option`` of a command's --help appears in docs/COMMANDS.md (every command
+    of ``python -m cso_codegen``, ``python -m derive`` and the plant study)."""
+    options = _help_options(module, capsys)
     assert options
-    text = (ROOT / "README.md").read_text()
-    section = text[text.index("## Commands"):text.index("\n## ", text.index("## Commands") + 1)]
-    undocumented = {o for o in options if not re.search(rf"(?<![\w-]){o}(?![\w-])", section)}
-    assert not undocumented, f"{module}: README's Commands section lacks {undocumented}"
+    text = (ROOT / "docs" / "COMMANDS.md").read_text()
+    undocumented = {o for o in options if not re.search(rf"(?<![\w-]){o}(?![\w-])", text)}
+    assert not undocumented, f"{module}: docs/COMMANDS.md lacks {undocumented}"
+
+
+def _readme_command_lines() -> list[tuple[str, str]]:
+    """(module, line) of every command line of the README's code blocks."""
+    from cso_codegen.__main__ import COMMANDS
+
+    found = []
+    for line in (ROOT / "README.md").read_text().splitlines():
+        for part in line.split("&&"):
+            match = re.match(r"\s*python -m (derive|cso_codegen) ?([a-z-]*)(.*)$", part)
+            if not match or match[1] == "derive" and match[2]:
+                continue
+            if match[1] == "derive":
+                found.append(("derive.__main__", part))
+            elif match[2] in COMMANDS:
+                found.append((COMMANDS[match[2]][0], part))
+            else:
+                raise AssertionError(f"README names no such command: {part.strip()}")
+    return found
+
+
+def test_the_readme_shows_each_main_command():
+    modules = {module for module, _ in _readme_command_lines()}
+    assert {"derive.__main__", "cso_codegen.runtime.show.simulate",
+            "cso_codegen.studies.tune"} <= modules
+
+
+@pytest.mark.parametrize("module, line", _readme_command_lines())
+def test_every_readme_command_uses_options_its_help_lists(module, line, capsys):
+    used = set(re.findall(r"(?<![\w-])--[a-z][a-z0-9-]*", line.split("#")[0]))
+    unknown = used - _help_options(module, capsys)
+    assert not unknown, f"README: {line.strip()!r} uses {unknown}, not in --help"
 
 
 def test_the_gain_names_of_the_runtime_are_the_layout_of_every_manifest():
@@ -169,7 +247,7 @@ def test_the_gain_names_of_the_runtime_are_the_layout_of_every_manifest():
     import json
 
     from cso_codegen.codegen.law import GAIN_BLOCKS, GAIN_SCALARS, gain_layout
-    from cso_codegen.runtime.gains import MATRIX_GAINS, SCALAR_GAINS
+    from cso_codegen.runtime.experiment.gains import MATRIX_GAINS, SCALAR_GAINS
 
     assert (MATRIX_GAINS, SCALAR_GAINS) == (GAIN_BLOCKS, GAIN_SCALARS)
     for manifest in sorted((ROOT / "generated").glob("*/manifest.json")):

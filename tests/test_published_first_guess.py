@@ -5,14 +5,14 @@ there: source, licence, sha256) with the TOML wrappers that lock their grippers,
 or waists and name their tool links and augmented tasks, and nothing else: no rotor
 inertia, friction or encoder data that is not published (the reader's defaults, stated
 as assumptions in the default experiment). None of them is used to set the constants of
-the rule (runtime/first_guess.py). Each is derived once per module into a temporary
+the rule (runtime/experiment/first_guess.py). Each is derived once per module into a temporary
 folder, then its default experiment (what `simulate --robot NAME` runs) with the first
 guess on the nominal plant must be finite, never saturate, and hold every coordinate
 within 5 mm / 2° after the settle time: the issue's bar for a guess before any tuning.
 The same bar on the shipped robots (the paper's arm a465_planar with the paper's gains).
 
 The published arms tried that do not meet the bar are listed, with their numbers, by
-`python -m cso_codegen.bench_first_guess` (cso_codegen/bench_data/first_guess.json).
+`python -m cso_codegen.bench.first_guess` (cso_codegen/bench/data/first_guess.json).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import math
 import numpy as np
 import pytest
 
-from cso_codegen import bench_first_guess as bench
+from cso_codegen.bench import first_guess as bench
 
 #: the vendored arms that meet the bar (robot name -> description file)
 ARMS = {name: bench.PUBLISHED[name] for name in bench.MEETS_BAR}
@@ -63,7 +63,7 @@ def test_the_arms_are_six_and_seven_axes_never_vendored_before():
 
 @pytest.mark.parametrize("name", sorted(ARMS))
 def test_first_guess_meets_the_bar_on_a_published_arm(name, arms_generated, monkeypatch):
-    from cso_codegen.runtime.artifacts import ENV_GENERATED
+    from cso_codegen.runtime.load.artifacts import ENV_GENERATED
 
     monkeypatch.setenv(ENV_GENERATED, str(arms_generated))
     row = bench.first_guess_run(name, threads=2)

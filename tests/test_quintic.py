@@ -15,7 +15,7 @@ import pytest
 from generated_robots import load_shipped
 from toolchain import needs_compiler
 
-from cso_codegen.runtime.trajectory import QuinticTrajectory
+from cso_codegen.runtime.experiment.trajectory import QuinticTrajectory
 
 pytestmark = needs_compiler
 

@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 from generated_robots import load_shipped
 
-from cso_codegen.runtime.control_observer import ControlObserver
-from cso_codegen.runtime.gains import Gains
-from cso_codegen.runtime.plant import Plant
-from cso_codegen.runtime.preflight import check_trajectory, solve_ik
-from cso_codegen.runtime.trajectory import QuinticTrajectory
+from cso_codegen.runtime.experiment.gains import Gains
+from cso_codegen.runtime.experiment.preflight import check_trajectory, solve_ik
+from cso_codegen.runtime.experiment.trajectory import QuinticTrajectory
+from cso_codegen.runtime.loop.control_observer import ControlObserver
+from cso_codegen.runtime.loop.plant import Plant
 
 WORK_POSE = np.radians([10, 20, -30, 20, -50, 30])  # wrist bent, tool axis tilted
 T = 1e-3
@@ -87,8 +87,8 @@ def test_generated_c_is_strict_c99_and_matches_the_serialization(name, cc, monke
     if shutil.which(cc) is None:
         pytest.skip(f"{cc} is not installed")
     from cso_codegen import load_robot
-    from cso_codegen.runtime.compiled import shared_library
-    from cso_codegen.runtime.loader import CompiledFunction, _Ports
+    from cso_codegen.runtime.load.compiled import shared_library
+    from cso_codegen.runtime.load.loader import CompiledFunction, _Ports
 
     monkeypatch.setenv("CC", cc)
     desc, robot = load_shipped(name)

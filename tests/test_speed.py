@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_compiled_templates_are_kept(tmp_path, monkeypatch):
     """The jinja2 environment keeps compiled templates in the compile cache's ``jinja``
     folder, and the next process's environment loads them from there."""
-    from cso_codegen.runtime import compiled
+    from cso_codegen.runtime.load import compiled
 
     monkeypatch.setattr(compiled, "cache_dir", lambda: tmp_path)
     emit._environment.cache_clear()
@@ -39,7 +39,7 @@ def test_compiled_templates_are_kept(tmp_path, monkeypatch):
 
 
 def test_no_cache_where_the_folder_cannot_be_made(tmp_path, monkeypatch):
-    from cso_codegen.runtime import compiled
+    from cso_codegen.runtime.load import compiled
 
     blocker = tmp_path / "file"
     blocker.write_text("")
@@ -208,7 +208,6 @@ def test_model_functions_take_their_sines(robot):
     serialized backend) the same values to rounding."""
     import casadi as ca
     import numpy as np
-
     from toolchain import HAS_COMPILER, NO_COMPILER
 
     from cso_codegen import load_robot

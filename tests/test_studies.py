@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cso_codegen.runtime.artifacts import find_artifacts
-from cso_codegen.runtime.compiled import compiler
-from cso_codegen.runtime.trajectory import QuinticTrajectory
+from cso_codegen.runtime.experiment.trajectory import QuinticTrajectory
+from cso_codegen.runtime.load.artifacts import find_artifacts
+from cso_codegen.runtime.load.compiled import compiler
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
 
@@ -80,7 +80,7 @@ def test_eps_has_its_own_wider_box_and_cma_keeps_to_it():
     import cma
 
     from cso_codegen.codegen.law import gain_layout
-    from cso_codegen.runtime.gains import PAPER_GAINS, load_gains
+    from cso_codegen.runtime.experiment.gains import PAPER_GAINS, load_gains
     from cso_codegen.studies.tune import BOUND, EPS_BOUND, Space, _cma_options
 
     robot = SimpleNamespace(dof=3, manifest={"controller": {"gain_layout": gain_layout(3)}})
@@ -155,8 +155,8 @@ def test_payload_gravity_of_a_robot_derived_from_a_spec_outside_the_shipped_fold
     its own."""
     from types import SimpleNamespace
 
-    from cso_codegen.runtime.loader import load_robot
-    from cso_codegen.runtime.scenarios import gravity_vector
+    from cso_codegen.runtime.experiment.scenarios import gravity_vector
+    from cso_codegen.runtime.load.loader import load_robot
 
     shipped = load_robot("two_link_planar", backend="serialized")
     np.testing.assert_array_equal(gravity_vector(shipped), [0.0, -9.81])
@@ -172,8 +172,8 @@ def test_actuator_demand_against_pinocchio_and_the_trajectories_fit_it(descripti
     + D q̇ + f_c sign(q̇) on the IK path, q̇ and q̈ by central differences of it."""
     import pinocchio as pin
 
-    from cso_codegen.runtime.loader import load_robot
-    from cso_codegen.runtime.preflight import check_trajectory
+    from cso_codegen.runtime.experiment.preflight import check_trajectory
+    from cso_codegen.runtime.load.loader import load_robot
     from cso_codegen.studies import plan
     from tests.pinocchio_reference import Reference
 
@@ -277,10 +277,10 @@ def test_objective_terms_and_constraints():
 
 
 def test_model_based_first_guess_against_pinocchio(descriptions):
-    """K_p,i = κ H_ii(q_c) / torque_per_volt_i (runtime/first_guess.py), H from
+    """K_p,i = κ H_ii(q_c) / torque_per_volt_i (runtime/experiment/first_guess.py), H from
     Pinocchio's CRBA."""
-    from cso_codegen.runtime.default_experiment import starting_gains
-    from cso_codegen.runtime.loader import load_robot
+    from cso_codegen.runtime.experiment.default_experiment import starting_gains
+    from cso_codegen.runtime.load.loader import load_robot
     from cso_codegen.studies import plan
     from tests.pinocchio_reference import Reference
 
@@ -302,8 +302,8 @@ def test_model_based_first_guess_against_pinocchio(descriptions):
 
 @pytest.fixture(scope="module")
 def short_experiment(tmp_path_factory):
-    from cso_codegen.runtime.experiment import paper_experiment
-    from cso_codegen.runtime.gains import PAPER_GAINS
+    from cso_codegen.runtime.experiment.definition import paper_experiment
+    from cso_codegen.runtime.experiment.gains import PAPER_GAINS
     from cso_codegen.studies.tune import experiment_toml
 
     folder = tmp_path_factory.mktemp("short")
@@ -315,9 +315,9 @@ def short_experiment(tmp_path_factory):
 
 def test_tune_writes_gains_simulate_reads_and_resume_extends(short_experiment, tmp_path,
                                                              capsys):
-    from cso_codegen.runtime.experiment import load_experiment
-    from cso_codegen.runtime.gains import load_gains
-    from cso_codegen.runtime.simulate import main as simulate
+    from cso_codegen.runtime.experiment.definition import load_experiment
+    from cso_codegen.runtime.experiment.gains import load_gains
+    from cso_codegen.runtime.show.simulate import main as simulate
     from cso_codegen.studies.tune import main as tune
 
     out = tmp_path / "tune"
@@ -453,9 +453,9 @@ def test_sweep_grid_writes_a_row_per_run(short_experiment, tmp_path):
 
 def test_dask_equals_local_bit_for_bit_and_a_killed_worker_loses_no_run(short_experiment,
                                                                          tmp_path):
-    from cso_codegen.runtime.experiment import paper_experiment
-    from cso_codegen.runtime.gains import paper_gains
-    from cso_codegen.runtime.scenarios import Scenario
+    from cso_codegen.runtime.experiment.definition import paper_experiment
+    from cso_codegen.runtime.experiment.gains import paper_gains
+    from cso_codegen.runtime.experiment.scenarios import Scenario
     from cso_codegen.studies.engine import DaskEngine, LocalEngine, RunSpec, Study
 
     experiment = replace(paper_experiment(), duration=2.0)
@@ -505,8 +505,8 @@ def test_dask_equals_local_bit_for_bit_and_a_killed_worker_loses_no_run(short_ex
 
 def test_shipped_tuned_gains_beat_the_papers_on_its_experiment():
     """The README row: data/a465_planar_tuned_gains.toml on the paper's 16 s experiment."""
-    from cso_codegen.runtime.closed_loop import run_closed_loop
-    from cso_codegen.runtime.gains import DATA, load_gains
+    from cso_codegen.runtime.experiment.gains import DATA, load_gains
+    from cso_codegen.runtime.loop.closed_loop import run_closed_loop
 
     paper = run_closed_loop().metrics
     tuned = run_closed_loop(gains=load_gains(DATA / "a465_planar_tuned_gains.toml")).metrics
@@ -523,7 +523,7 @@ def test_shipped_tuned_gains_beat_the_papers_on_its_experiment():
 #: published arms whose tuned gains ship too: the description each is derived from
 PUBLISHED_SPECS = {"ur5": "ur5_robot.urdf", "panda_augmented": "panda_augmented.toml"}
 TUNED = sorted(p.name.removesuffix("_tuned_gains.toml")
-               for p in (Path(__file__).parents[1] / "cso_codegen/runtime/data")
+               for p in (Path(__file__).parents[1] / "cso_codegen/runtime/experiment/data")
                .glob("*_tuned_gains.toml"))
 
 
@@ -548,11 +548,13 @@ def test_shipped_tuned_gains_meet_the_goal_on_the_held_out_trajectory(
     1 mm / 0.5° after settling, no saturation, at least 95 % in band (98.5 % on the
     paper's arm), every input's variation at most 30 V/s, and longer inside the band
     than the first guess."""
-    from cso_codegen.runtime.gains import DATA
+    from cso_codegen.runtime.experiment.default_experiment import (
+        FINGERPRINT_LINE,
+        plant_fingerprint,
+    )
+    from cso_codegen.runtime.experiment.gains import DATA
+    from cso_codegen.runtime.load.artifacts import find_artifacts
     from cso_codegen.studies.tune import main as tune
-
-    from cso_codegen.runtime.artifacts import find_artifacts
-    from cso_codegen.runtime.default_experiment import FINGERPRINT_LINE, plant_fingerprint
 
     if name in PUBLISHED_SPECS:
         monkeypatch.setenv("CSO_GENERATED_DIR", str(published_generated))

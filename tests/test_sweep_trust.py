@@ -18,8 +18,8 @@ def strict(path):
 
 @pytest.fixture(scope="module")
 def short(tmp_path_factory):
-    from cso_codegen.runtime.experiment import paper_experiment
-    from cso_codegen.runtime.gains import PAPER_GAINS
+    from cso_codegen.runtime.experiment.definition import paper_experiment
+    from cso_codegen.runtime.experiment.gains import PAPER_GAINS
     from cso_codegen.studies.tune import experiment_toml
 
     path = tmp_path_factory.mktemp("short") / "short.toml"

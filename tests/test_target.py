@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from test_firmware import ROBOT, build_demo, columns, generated_root, manifest, need, run_demo
 
-from cso_codegen import target_m4f
+from cso_codegen.codegen import target_m4f
 from cso_codegen.thresholds import SINGULARITY_THRESHOLD
 
 HOST_BUILDS = (("gcc", "-O0"), ("gcc", "-O2"), ("gcc", "-Os"), ("clang", "-O2"))
@@ -86,7 +86,7 @@ def float_bits(values: np.ndarray) -> list[str]:
 
 
 def paper_replay(demo: np.ndarray, samples: int | None = None, **changes) -> target_m4f.Replay:
-    from cso_codegen.runtime.experiment import paper_experiment
+    from cso_codegen.runtime.experiment.definition import paper_experiment
 
     experiment = paper_experiment()
     layout = manifest(generated_root() / ROBOT)["controller"]["gain_layout"]
@@ -182,8 +182,8 @@ def test_clock_started_late_on_the_m4f_matches_a_start_at_zero(gen, float_demo, 
 
 @pytest.mark.parametrize("robot", ["a465_planar", "a465"])
 def test_target_figures_are_within_their_guards(gen, robot):
-    from cso_codegen.bench_firmware import TARGET_GUARDS, target_figures
-    from cso_codegen.runtime.artifacts import find_artifacts
+    from cso_codegen.bench.firmware import TARGET_GUARDS, target_figures
+    from cso_codegen.runtime.load.artifacts import find_artifacts
 
     figures = target_figures(find_artifacts(robot, gen), steps=100, traced=3)
     guard = TARGET_GUARDS[robot]

@@ -187,11 +187,13 @@ def generated(tmp_path_factory):
 @pytest.mark.parametrize("name", PUBLISHED)
 def test_default_experiment_tracks_in_closed_loop(generated, name, monkeypatch, tmp_path):
     from cso_codegen import load_robot
-    from cso_codegen.runtime.default_experiment import write_default_experiment
-    from cso_codegen.runtime.experiment import load_experiment, run_experiment
-    from cso_codegen.runtime.plant import Plant
-
-    from cso_codegen.runtime.default_experiment import gains_origin
+    from cso_codegen.runtime.experiment.default_experiment import (
+        gains_origin,
+        write_default_experiment,
+    )
+    from cso_codegen.runtime.experiment.definition import load_experiment
+    from cso_codegen.runtime.loop.plant import Plant
+    from cso_codegen.runtime.loop.run import run_experiment
 
     monkeypatch.setenv("CSO_GENERATED_DIR", str(generated))
     robot = load_robot(name, backend="serialized", root=generated)
@@ -235,8 +237,8 @@ def test_preflight_refuses_a_move_through_the_augmented_singularity(generated):
     """x_d from f(q* − 0.2 d) to f(q* + 0.2 d) across a singularity q* of the augmented
     Jacobian: the pre-flight refuses it as a kinematic singularity, near q*."""
     from cso_codegen import load_robot
-    from cso_codegen.runtime.preflight import check_trajectory
-    from cso_codegen.runtime.trajectory import QuinticTrajectory
+    from cso_codegen.runtime.experiment.preflight import check_trajectory
+    from cso_codegen.runtime.experiment.trajectory import QuinticTrajectory
 
     desc = load_description(ARMS["panda_augmented"])
     fns = build_functions(derive_model(desc), desc.name)

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cso_codegen.runtime.trajectory import QuinticTrajectory
+from cso_codegen.runtime.experiment.trajectory import QuinticTrajectory
 
 PAPER = QuinticTrajectory((0.406, 0.305, 0.0), (0.45, 0.35, np.radians(45.0)), 15.0)
 

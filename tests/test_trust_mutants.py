@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from toolchain import needs_compiler
 
-from cso_codegen.runtime import compiled
+from cso_codegen.runtime.load import compiled
 
 ROOT = Path(__file__).resolve().parents[1]
 FRESH = ("a465_planar", "two_link_planar")  # generated afresh here: a mutant of the
@@ -42,7 +42,7 @@ def fresh(tmp_path_factory) -> Path:
     return root
 
 
-# --- runtime/compiled.py ----------------------------------------------------------------
+# --- runtime/load/compiled.py ----------------------------------------------------------------
 
 def test_a_same_size_corrupted_library_fails_its_check(tmp_path):
     """Mutant: `verified` without the sha256 comparison (a library of the recorded size
@@ -78,7 +78,7 @@ def test_a_build_folder_of_a_live_process_is_kept(tmp_path):
     assert not (tmp_path / f".build-libx-key-{dead}").exists()
 
 
-# --- runtime/preflight.py ---------------------------------------------------------------
+# --- runtime/experiment/preflight.py --------------------------------------------------
 
 @pytest.mark.parametrize("past", ["upper", "lower"])
 def test_the_preflight_refuses_a_joint_past_either_limit(past):
@@ -87,8 +87,8 @@ def test_the_preflight_refuses_a_joint_past_either_limit(past):
     the elbow bent (no singularity on the way)."""
     from generated_robots import load_shipped
 
-    from cso_codegen.runtime.preflight import check_trajectory
-    from cso_codegen.runtime.trajectory import QuinticTrajectory
+    from cso_codegen.runtime.experiment.preflight import check_trajectory
+    from cso_codegen.runtime.experiment.trajectory import QuinticTrajectory
 
     _, robot = load_shipped("a465_planar")
     start = np.array([2.8, -1.5, 0.3]) if past == "upper" else np.array([0.4, -1.5, 0.3])
@@ -144,7 +144,7 @@ def test_every_file_written_is_fsynced(tmp_path, monkeypatch):
         assert str((tmp_path / "out" / rel).resolve()) in synced, (rel, synced)
 
 
-# --- runtime/batch.py -------------------------------------------------------------------
+# --- runtime/loop/batch.py -------------------------------------------------------------------
 
 @needs_compiler
 def test_saturation_counts_only_inputs_beyond_the_limit():
@@ -155,10 +155,12 @@ def test_saturation_counts_only_inputs_beyond_the_limit():
 
     from generated_robots import load_shipped
 
-    from cso_codegen.runtime.batch import batch_loop
-    from cso_codegen.runtime.experiment import paper_experiment, task_angle_mask
-    from cso_codegen.runtime.gains import PAPER_GAINS, load_gains
-    from cso_codegen.runtime.scenarios import Scenario, run_inputs
+    from cso_codegen.runtime.experiment.definition import paper_experiment
+    from cso_codegen.runtime.experiment.gains import PAPER_GAINS, load_gains
+    from cso_codegen.runtime.experiment.scenarios import Scenario
+    from cso_codegen.runtime.experiment.task import task_angle_mask
+    from cso_codegen.runtime.loop.batch import batch_loop
+    from cso_codegen.runtime.loop.batch_inputs import run_inputs
 
     _, robot = load_shipped("a465_planar")
     experiment = replace(paper_experiment(), duration=0.3, settle_time=0.1)

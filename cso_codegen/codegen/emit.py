@@ -26,10 +26,10 @@ from derive.task import task_of
 
 from .casadi_c import casadi_sources
 from .firmware import manifest_section, render_firmware, step_kernel_without_null_tests
-from .functions import TRIG_SUFFIX, FunctionSpec, function_specs, trig_variant
+from .functions import FunctionSpec, function_specs, trig_variant
 from .law import OBSERVER_START, gain_layout, law_specs
-from .trig import sincos_constants
 from .tree import diff_tree, write_files, write_tree  # noqa: F401  (re-exported)
+from .trig import sincos_constants
 
 TOOLKIT_VERSION = "0.1.0"
 SERIALIZED_NAME = "functions.casadi"
@@ -48,7 +48,7 @@ def _bytecode_cache() -> jinja2.BytecodeCache | None:
     the runtime's libraries): compiling the templates is a fifth of a three-axis derive.
     jinja2 keys each entry by the template's source, so an edited template is compiled
     afresh. None (compile every time) where that folder cannot be made."""
-    from cso_codegen.runtime.compiled import cache_dir
+    from cso_codegen.runtime.load.compiled import cache_dir
 
     folder = cache_dir() / "jinja"
     try:

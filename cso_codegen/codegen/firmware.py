@@ -12,7 +12,7 @@ What a firmware build takes from ``generated/<robot>/`` (docs/DESIGN.md, artifac
   and ``<robot>_float_math.h``, the libm names CasADi prints mapped to their ``f``
   variants for that one translation unit.
 - ``demo/<robot>_demo.c`` (only for the robot of the paper's experiment): the experiment
-  of Section 4 in pure C, controller plus a plant that mirrors ``runtime/plant.py``;
+  of Section 4 in pure C, controller plus a plant that mirrors ``runtime/loop/plant.py``;
 - ``target/`` (same robot): a bare-metal example for the emulated Cortex-M4F board (MPS2
   AN386): SysTick at the sample period runs the step on fake encoders read from that
   plant, a status other than OK goes to a safe state; startup code, linker script,
@@ -61,10 +61,10 @@ FLOAT_SUFFIX = "_f32"
 REAL_SINGLE = "float"
 
 # Experiment and gains of the paper (Section 4): the C demo runs the same experiment as
-# runtime/experiment.py and reads its numbers from the same files.
-RUNTIME_DATA = Path(__file__).resolve().parents[1] / "runtime" / "data"
+# runtime/experiment/definition.py and reads its numbers from the same files.
+RUNTIME_DATA = Path(__file__).resolve().parents[1] / "runtime" / "experiment" / "data"
 PAPER_EXPERIMENT = RUNTIME_DATA / "paper_experiment.toml"
-FRICTION_SWEEPS = 12  # runtime/plant.py: Plant(friction_sweeps=12)
+FRICTION_SWEEPS = 12  # runtime/loop/plant.py: Plant(friction_sweeps=12)
 
 
 class FirmwareError(ValueError):
@@ -309,8 +309,9 @@ def _diagonal(value, n: int) -> list[float]:
 def paper_experiment(model: RobotModel, path: Path = PAPER_EXPERIMENT) -> DemoExperiment | None:
     """The experiment of ``path`` if it is about this robot, else None.
 
-    The file and its gain file are validated by runtime/experiment.py and runtime/gains.py
-    (their tests); here they are only read. A missing file means no demo.
+    The file and its gain file are validated by runtime/experiment/definition.py and
+    runtime/experiment/gains.py (their tests); here they are only read. A missing file
+    means no demo.
     """
     if not path.is_file():
         return None

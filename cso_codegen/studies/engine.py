@@ -3,7 +3,7 @@
 A study is a list of `RunSpec`s (a gain vector and a `Scenario`) on one `Study` (robot
 name and experiment). Every one of them is plain, picklable data. `evaluate_runs` turns
 runs into metrics in any process. It loads the robot by name and builds or loads the
-compiled batch loop there (runtime/batch.py; the library is cached by a hash of its
+compiled batch loop there (runtime/loop/batch.py; the library is cached by a hash of its
 source, so a worker compiles once and later reuses it). Nothing else crosses the wire.
 
 - `LocalEngine` calls `evaluate_runs` in this process. The batch is split across
@@ -31,8 +31,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..runtime.experiment import Experiment, task_angle_mask
-from ..runtime.scenarios import Scenario, gravity_vector, run_inputs
+from ..runtime.experiment.definition import Experiment
+from ..runtime.experiment.scenarios import Scenario, gravity_vector
+from ..runtime.experiment.task import task_angle_mask
+from ..runtime.loop.batch_inputs import run_inputs
 
 
 class EngineError(RuntimeError):
@@ -115,7 +117,7 @@ _ROBOTS: dict[str, object] = {}
 
 
 def _robot(name: str):
-    from ..runtime.loader import load_robot
+    from ..runtime.load.loader import load_robot
 
     if name not in _ROBOTS:
         _ROBOTS[name] = load_robot(name, backend="compiled")
@@ -126,7 +128,7 @@ def evaluate_runs(study: Study, specs: Sequence[RunSpec], threads: int = 1
                   ) -> list[tuple[int, dict]]:
     """(id, metrics) of every run, in the order given; a failed run has ``ok`` False
     and a ``reason``."""
-    from ..runtime.batch import batch_loop
+    from ..runtime.loop.batch import batch_loop
 
     robot = _robot(study.robot)
     experiment = study.experiment
@@ -165,10 +167,11 @@ class LocalEngine:
         self.threads = threads or os.cpu_count() or 1
 
     def evaluate(self, study: Study, specs: Sequence[RunSpec]) -> dict[int, dict]:
+        """Metrics by run id, on this process's threads."""
         return dict(evaluate_runs(study, specs, self.threads))
 
     def close(self) -> None:
-        pass
+        """Nothing to release: the threads end with each call."""
 
 
 class DaskEngine:
@@ -225,6 +228,7 @@ class DaskEngine:
         return results
 
     def close(self) -> None:
+        """Close the client, and the local cluster if this engine started it."""
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()

@@ -37,21 +37,21 @@ from pathlib import Path
 
 import numpy as np
 
-from ..runtime.default_experiment import (
+from ..runtime.experiment.default_experiment import (
     SAMPLE_PERIOD,
     DefaultExperimentError,
     build_default_experiment,
     starting_gains,
 )
-from ..runtime.experiment import (
+from ..runtime.experiment.definition import (
     Experiment,
     ExperimentError,
     load_experiment,
     paper_experiment,
 )
-from ..runtime.gains import PAPER_GAINS, Gains, GainsError, load_gains
-from ..runtime.scenarios import Scenario
-from ..runtime.trajectory import QuinticTrajectory
+from ..runtime.experiment.gains import PAPER_GAINS, Gains, GainsError, load_gains
+from ..runtime.experiment.scenarios import Scenario
+from ..runtime.experiment.trajectory import QuinticTrajectory
 
 PAPER_ROBOT = "a465_planar"
 PAYLOAD_SHARE = 0.3
@@ -71,8 +71,8 @@ def actuator_demand(robot, trajectory: QuinticTrajectory, q: np.ndarray, payload
     the inverse-kinematics path ``q`` (one row per time of ``t``; default evenly from
     0 to t_f) with q̇ = J⁻¹ ẋ_d, q̈ = J⁻¹ (ẍ_d − J̇ q̇). The model only designs the study
     here, as in the first guess; the controller never sees it."""
-    from ..runtime.batch import position_count
-    from ..runtime.scenarios import gravity_vector
+    from ..runtime.experiment.scenarios import gravity_vector
+    from ..runtime.experiment.task import position_count
 
     joints = robot.manifest["plant"]["joints"]
     reach = np.array([float(j["torque_per_volt"]) * float(j["voltage_limit"]) for j in joints])
@@ -95,7 +95,7 @@ def actuator_demand(robot, trajectory: QuinticTrajectory, q: np.ndarray, payload
 
 def _checked(robot, trajectory: QuinticTrajectory, guess, payload, threshold=0.05):
     """(passes the pre-flight, actuator demand) of one candidate trajectory."""
-    from ..runtime.preflight import check_trajectory
+    from ..runtime.experiment.preflight import check_trajectory
 
     t = np.linspace(0.0, trajectory.t_final, 61)
     report = check_trajectory(robot, (t, trajectory.sample(t)[0]), threshold, q_guess=guess)
@@ -140,6 +140,8 @@ def default_experiment(robot) -> Experiment:
 
 
 def study_experiment(robot, experiment_file: Path | None) -> Experiment:
+    """The experiment a study runs: the file given, else the paper's for its arm, else the
+    robot's default experiment."""
     if experiment_file is not None:
         return load_experiment(experiment_file, robot=robot.name)
     if robot.name == PAPER_ROBOT:
@@ -173,6 +175,8 @@ def default_payload(robot) -> float:
 
 def tuning_scenarios(experiment: Experiment, paths: dict[str, QuinticTrajectory],
                      payload: float) -> list[Scenario]:
+    """The eight tuning scenarios: trajectories A and B, payload, Coulomb and viscous
+    friction ×0.5 and ×2, payload with friction ×2, encoder ×2, sample period ×2."""
     T = experiment.sample_period
     return [
         Scenario("nominal"),
@@ -209,7 +213,7 @@ def seed_gains(robot, experiment: Experiment) -> tuple[Gains, str]:
     guess = starting_gains(robot, q_c, experiment.trajectory, experiment.duration,
                            experiment.sample_period)
     gains = Gains(**guess.gains, source="<model-based first guess>")
-    return gains, (f"model-based (runtime/first_guess.py) at q_c = "
+    return gains, (f"model-based (runtime/experiment/first_guess.py) at q_c = "
                    f"{np.round(q_c, 4).tolist()}: {guess.summary()[0]}")
 
 

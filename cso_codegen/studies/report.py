@@ -65,8 +65,8 @@ def pareto_plot(evaluations, front, feasible, best, path: Path) -> None:
 
 def tuned_vs_start_plot(robot, experiment, start_gains, tuned_gains, path: Path) -> None:
     """Tracking error and input of the nominal run, first guess beside tuned gains."""
-    from ..runtime.closed_loop import run_closed_loop
-    from ..runtime.experiment import task_angle_mask
+    from ..runtime.experiment.task import task_angle_mask
+    from ..runtime.loop.closed_loop import run_closed_loop
 
     plt = _pyplot()
     mask = task_angle_mask(robot.manifest)

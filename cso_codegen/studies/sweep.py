@@ -3,7 +3,7 @@
 Parameters (``NAME``):
 - plant: ``payload`` [kg], ``coulomb_scale``, ``viscous_scale``, ``friction_scale``
   (both frictions), ``resolution_scale`` (encoder), ``sample_period`` [s]
-  (runtime/scenarios.py);
+  (runtime/experiment/scenarios.py);
 - gains: ``Kp``, ``Lambda_x``, ``Lambda_z``, ``K_beta``, ``K_gamma``, ``k_d``, ``k``,
   ``sign_eps``. A matrix gain's value sets every diagonal entry; ``Kp[0]`` sets one
   (0-based).
@@ -50,11 +50,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ..runtime.artifacts import ArtifactError
-from ..runtime.experiment import ExperimentError, task_angle_mask
-from ..runtime.gains import MATRIX_GAINS, SCALAR_GAINS, GainsError, load_gains
-from ..runtime.scenarios import PLANT_PARAMETERS, Scenario, ScenarioError, check_plant_value
-from ..runtime.simulate import progress_printer
+from ..runtime.experiment.definition import ExperimentError
+from ..runtime.experiment.gains import MATRIX_GAINS, SCALAR_GAINS, GainsError, load_gains
+from ..runtime.experiment.scenarios import (
+    PLANT_PARAMETERS,
+    Scenario,
+    ScenarioError,
+    check_plant_value,
+)
+from ..runtime.experiment.task import task_angle_mask
+from ..runtime.load.artifacts import ArtifactError, add_generated_option, use_generated
+from ..runtime.show.simulate import progress_printer
 from . import plan
 from .engine import EngineError, RunSpec, Study, make_engine
 
@@ -301,69 +307,95 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--force", action="store_true",
                         help="replace results in --out that this sweep did not write (a "
                              "file of the same name, or another sweep's)")
+    add_generated_option(parser)
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    say = progress_printer(7)
+@dataclass
+class _Plan:
+    """A sweep checked before any run: what runs, from which gains, into which folder."""
 
-    from ..runtime.loader import load_robot
+    robot: object
+    experiment: object
+    source: str
+    axes: list
+    samples: list
+    points: list
+    specs: list
+    config: dict
+    previous: object
 
-    try:
-        robot = load_robot(args.robot, backend="compiled")
-        experiment = plan.study_experiment(robot, args.experiment)
-        if args.gains:
-            gains, source = load_gains(args.gains), str(args.gains)
-        else:
-            gains, source = plan.seed_gains(robot, experiment)
-        layout = robot.manifest["controller"]["gain_layout"]
-        base = gains.vector(robot.dof, layout)
-        if not 0 <= args.seed <= MAX_SEED:
-            raise SweepError(f"--seed: must be an integer in [0, 2**63 - 1], got {args.seed}")
-        axes, samples, n_samples = _axes_of(args, robot)
-        _check_sample_periods(axes + samples, experiment)
-        config = _config(robot, experiment, source, base, axes + samples, n_samples,
-                         args.seed)
-        previous = check_out(args.out, config, args.force)
-    except (ArtifactError, ExperimentError, GainsError, SweepError) as exc:
-        sys.stderr.write(f"error: {exc}\n")
-        return EXIT_BAD_INPUT
+
+def _plan(args) -> _Plan:
+    """Robot, experiment, gains, the axes and the run list, ``--out`` created; every
+    problem is `SweepError`-like bad input, found before any run."""
+    from ..runtime.load.loader import load_robot
+
+    use_generated(args.generated)
+    robot = load_robot(args.robot, backend="compiled")
+    experiment = plan.study_experiment(robot, args.experiment)
+    if args.gains:
+        gains, source = load_gains(args.gains), str(args.gains)
+    else:
+        gains, source = plan.seed_gains(robot, experiment)
+    layout = robot.manifest["controller"]["gain_layout"]
+    base = gains.vector(robot.dof, layout)
+    if not 0 <= args.seed <= MAX_SEED:
+        raise SweepError(f"--seed: must be an integer in [0, 2**63 - 1], got {args.seed}")
+    axes, samples, n_samples = _axes_of(args, robot)
+    _check_sample_periods(axes + samples, experiment)
+    config = _config(robot, experiment, source, base, axes + samples, n_samples, args.seed)
+    previous = check_out(args.out, config, args.force)
     try:  # before the runs: a --out that cannot hold the results is bad input
         args.out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        sys.stderr.write(f"error: --out {args.out}: {exc.strerror or exc}\n")
-        return EXIT_BAD_INPUT
+        raise SweepError(f"--out {args.out}: {exc.strerror or exc}") from None
     points = points_of(args, axes, samples, n_samples or 0, args.seed)
     specs = []
     for i, point in enumerate(points):
         vector, scenario = apply(point, base, layout)
         specs.append(RunSpec(i, tuple(float(v) for v in vector), scenario))
+    return _Plan(robot, experiment, source, axes, samples, points, specs, config, previous)
+
+
+def _report(args, p: _Plan, results: dict, elapsed: float, engine_name: str):
+    """(rows of runs.csv, report.json's content) of the finished runs."""
+    mask = task_angle_mask(p.robot.manifest)
+    band = np.where(mask, p.experiment.orientation_band, p.experiment.position_band)
+    rows = [row_of(s.id, p.points[s.id], results[s.id], band, mask) for s in p.specs]
+    report = {"tool": TOOL, "config": p.config,
+              "robot": p.robot.name, "experiment": p.experiment.source, "gains": p.source,
+              "parameters": [vars(a) for a in p.axes + p.samples], "seed": args.seed,
+              "runs_per_second": len(p.specs) / elapsed, "engine": engine_name,
+              "distribution": distributions(rows),
+              "failed": [{"run": r["run"], "reason": r["reason"]} for r in rows if not r["ok"]]}
+    return rows, report
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    say = progress_printer(7)
     try:
-        engine = make_engine(args.scheduler, args.dask, args.threads)
-    except EngineError as exc:
-        sys.stderr.write(f"error: --scheduler: {exc}\n")
+        p = _plan(args)
+        try:
+            engine = make_engine(args.scheduler, args.dask, args.threads)
+        except EngineError as exc:
+            raise SweepError(f"--scheduler: {exc}") from None
+    except (ArtifactError, ExperimentError, GainsError, SweepError) as exc:
+        sys.stderr.write(f"error: {exc}\n")
         return EXIT_BAD_INPUT
-    say(f"{robot.name}: {len(specs)} runs of {experiment.duration:g} s, gains {source}, "
-        f"engine {engine.name}")
+    say(f"{p.robot.name}: {len(p.specs)} runs of {p.experiment.duration:g} s, gains "
+        f"{p.source}, engine {engine.name}")
     t0 = time.perf_counter()
     try:
-        results = engine.evaluate(Study(robot.name, experiment), specs)
+        results = engine.evaluate(Study(p.robot.name, p.experiment), p.specs)
     finally:
         engine.close()
     elapsed = max(time.perf_counter() - t0, 1e-9)
-    say(f"{len(specs)} runs in {elapsed:.2f} s ({len(specs) / elapsed:.1f} runs/s)")
-    mask = task_angle_mask(robot.manifest)
-    band = np.where(mask, experiment.orientation_band, experiment.position_band)
-    rows = [row_of(s.id, points[s.id], results[s.id], band, mask) for s in specs]
-    report = {"tool": TOOL, "config": config,
-              "robot": robot.name, "experiment": experiment.source, "gains": source,
-              "parameters": [vars(a) for a in axes + samples], "seed": args.seed,
-              "runs_per_second": len(specs) / elapsed, "engine": engine.name,
-              "distribution": distributions(rows),
-              "failed": [{"run": r["run"], "reason": r["reason"]} for r in rows if not r["ok"]]}
+    say(f"{len(p.specs)} runs in {elapsed:.2f} s ({len(p.specs) / elapsed:.1f} runs/s)")
+    rows, report = _report(args, p, results, elapsed, engine.name)
     try:
-        written = _write_results(args, axes, samples, rows, robot, report, previous)
+        written = _write_results(args, p.axes, p.samples, rows, p.robot, report, p.previous)
     except OSError as exc:
         sys.stderr.write(f"error: --out {args.out}: writing failed ({exc.strerror or exc}); "
                          f"the results there are the earlier ones, whole\n")
@@ -419,7 +451,7 @@ def _axes_of(args, robot) -> tuple[list, list, int | None]:
 def _check_sample_periods(axes: list[Axis], experiment) -> None:
     """Every sample_period of the sweep gives a run of at most MAX_SAMPLES samples (as
     an experiment file's; the series are held in memory) and no more than the run."""
-    from ..runtime.experiment import MAX_SAMPLES
+    from ..runtime.experiment.definition import MAX_SAMPLES
 
     for axis in axes:
         if axis.name != "sample_period":

@@ -53,17 +53,18 @@ import json
 import math
 import os
 import sys
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from ..runtime.artifacts import ArtifactError
-from ..runtime.default_experiment import FINGERPRINT_LINE, plant_fingerprint
-from ..runtime.experiment import ExperimentError, task_angle_mask
-from ..runtime.gains import MATRIX_GAINS, Gains, GainsError, load_gains
-from ..runtime.scenarios import Scenario, ScenarioError, gravity_vector
-from ..runtime.simulate import progress_printer
+from ..runtime.experiment.default_experiment import FINGERPRINT_LINE, plant_fingerprint
+from ..runtime.experiment.definition import ExperimentError
+from ..runtime.experiment.gains import MATRIX_GAINS, Gains, GainsError, load_gains
+from ..runtime.experiment.scenarios import Scenario, ScenarioError, gravity_vector
+from ..runtime.experiment.task import task_angle_mask
+from ..runtime.load.artifacts import ArtifactError, add_generated_option, use_generated
+from ..runtime.show.simulate import progress_printer
 from . import plan
 from . import state as run_state
 from .engine import EngineError, RunSpec, Study, make_engine
@@ -149,6 +150,7 @@ def _parser() -> argparse.ArgumentParser:
                              "guess (held-out trajectory, payload x friction; the goal's "
                              "verdict) and write OUT/validation.json")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_generated_option(parser)
     return parser
 
 
@@ -311,17 +313,32 @@ def _bad_option(args) -> str | None:
     return next((message for ok, message in checks if not ok), None)
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    say = progress_printer(7)
+class _BadInput(Exception):
+    """A command-line problem found before any run: printed as ``error: …``, exit 2."""
 
-    from ..runtime.loader import load_robot
 
-    problem = _bad_option(args)
-    if problem:
-        sys.stderr.write(f"error: {problem}\n")
-        return EXIT_BAD_INPUT
+@dataclass
+class _Setup:
+    """What a run of `main` works on, checked before any closed loop runs."""
+
+    robot: object
+    experiment: object
+    payload: float
+    paths: dict
+    scenarios: list
+    seed_source: str
+    space: Space
+    given: np.ndarray | None  # the gain vector of --validate
+
+
+def _setup(args) -> _Setup:
+    """Robot, experiment, payload, trajectories, scenarios and the search space; the
+    budget the arm sets when ``--budget`` is not given."""
+    from ..runtime.experiment.definition import MAX_SAMPLES
+    from ..runtime.load.loader import load_robot
+
     try:
+        use_generated(args.generated)
         robot = load_robot(args.robot, backend="compiled")
         experiment = plan.study_experiment(robot, args.experiment)
         payload = plan.default_payload(robot) if args.payload is None else args.payload
@@ -332,59 +349,78 @@ def main(argv: list[str] | None = None) -> int:
         scenarios = plan.tuning_scenarios(experiment, paths, payload)
         seed, seed_source = plan.seed_gains(robot, experiment)
         space = Space(robot, seed, args.tune_eps)
-        args.budget_given = args.budget is not None
-        if args.budget is None:  # the arm sets it: a fixed number of sets per tuned gain
-            args.budget = BUDGET_PER_GAIN * space.dim
         given = (None if args.validate is None else
                  load_gains(args.validate).vector(robot.dof, space.layout))
     except (ArtifactError, ExperimentError, GainsError, ScenarioError) as exc:
-        sys.stderr.write(f"error: {exc}\n")
-        return EXIT_BAD_INPUT
-    from ..runtime.experiment import MAX_SAMPLES
+        raise _BadInput(str(exc)) from None
+    args.budget_given = args.budget is not None
+    if args.budget is None:  # the arm sets it: a fixed number of sets per tuned gain
+        args.budget = BUDGET_PER_GAIN * space.dim
+    samples = (experiment.duration + args.hold) / experiment.sample_period
+    if samples > MAX_SAMPLES:
+        raise _BadInput(f"--hold: {args.hold:g} s makes a tuning run of {samples:.3g} "
+                        f"samples; at most {MAX_SAMPLES:,}")
+    return _Setup(robot, experiment, payload, paths, scenarios, seed_source, space, given)
 
-    if (experiment.duration + args.hold) / experiment.sample_period > MAX_SAMPLES:
-        sys.stderr.write(f"error: --hold: {args.hold:g} s makes a tuning run of "
-                         f"{(experiment.duration + args.hold) / experiment.sample_period:.3g} "
-                         f"samples; at most {MAX_SAMPLES:,}\n")
-        return EXIT_BAD_INPUT
+
+def _out_folder(args, robot) -> Path:
+    """``--out`` (default out/tune/<robot>), created; refused when it cannot hold the
+    results or holds another run's (without ``--resume`` or ``--force``)."""
     out = args.out or Path("out/tune") / robot.name
     try:  # before any run: a --out that cannot hold the results is bad input
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        sys.stderr.write(f"error: --out {out}: {exc.strerror or exc}\n")
-        return EXIT_BAD_INPUT
+        raise _BadInput(f"--out {out}: {exc.strerror or exc}") from None
     taken = ([] if args.resume or args.force else
              _results_in(out) if args.validate is None else
              [n for n in ("validation.json",) if (out / n).exists()])
     if taken:
-        sys.stderr.write(f"error: --out {out}: holds the results of a run ({', '.join(taken)}); "
-                         f"--resume extends that run, --force replaces it, or choose another "
-                         f"folder\n")
-        return EXIT_BAD_INPUT
-    config = _config_hash(args, robot, experiment, scenarios, space.base)
-    state = None
-    if args.resume:
-        import cma
+        raise _BadInput(f"--out {out}: holds the results of a run ({', '.join(taken)}); "
+                        f"--resume extends that run, --force replaces it, or choose another "
+                        f"folder")
+    return out
 
-        try:  # read as data, checked, and CMA-ES replayed from it before any run
-            state = run_state.load(out, config, space.dim, space.base.size, robot.dof)
-            state["strategy"] = run_state.rebuild(
-                cma, state, space.dim, args.sigma,
-                lambda k: _cma_options(args, k, space.bounds()), str(out / run_state.STATE_FILE))
-        except run_state.StateError as exc:
-            sys.stderr.write(f"error: --resume: {exc}\n")
-            return EXIT_BAD_INPUT
+
+def _resumed_state(args, out: Path, config: str, space: Space, dof: int) -> dict:
+    """The run to extend, read from ``out`` as data and checked, with CMA-ES rebuilt by
+    replaying its evaluations."""
+    import cma
+
     try:
-        engine = make_engine(args.scheduler, args.dask, args.threads)
-    except EngineError as exc:
-        sys.stderr.write(f"error: --scheduler: {exc}\n")
+        state = run_state.load(out, config, space.dim, space.base.size, dof)
+        state["strategy"] = run_state.rebuild(
+            cma, state, space.dim, args.sigma,
+            lambda k: _cma_options(args, k, space.bounds()), str(out / run_state.STATE_FILE))
+    except run_state.StateError as exc:
+        raise _BadInput(f"--resume: {exc}") from None
+    return state
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    say = progress_printer(7)
+    try:
+        problem = _bad_option(args)
+        if problem:
+            raise _BadInput(problem)
+        s = _setup(args)
+        out = _out_folder(args, s.robot)
+        config = _config_hash(args, s.robot, s.experiment, s.scenarios, s.space.base)
+        state = _resumed_state(args, out, config, s.space, s.robot.dof) if args.resume \
+            else None
+        try:
+            engine = make_engine(args.scheduler, args.dask, args.threads)
+        except EngineError as exc:
+            raise _BadInput(f"--scheduler: {exc}") from None
+    except _BadInput as exc:
+        sys.stderr.write(f"error: {exc}\n")
         return EXIT_BAD_INPUT
     try:
-        if given is not None:
-            return _validate_file(args, say, robot, experiment, payload, paths, scenarios,
-                                  space, engine, out, given)
-        return _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source,
-                     space, engine, out, state, config)
+        if s.given is not None:
+            return _validate_file(args, say, s.robot, s.experiment, s.payload, s.paths,
+                                  s.scenarios, s.space, engine, out, s.given)
+        return _tune(args, say, s.robot, s.experiment, s.payload, s.paths, s.scenarios,
+                     s.seed_source, s.space, engine, out, state, config)
     finally:
         engine.close()
 
@@ -574,7 +610,7 @@ def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source
               f"Objective J = {best['J']:.4g} (first guess {seed_eval['J']:.4g}); "
               f"see cso_codegen/studies/objective.py.\n"
               f"{FINGERPRINT_LINE} {plant_fingerprint(robot.manifest)} (the plant it was "
-              f"tuned on: runtime/default_experiment.py)")
+              f"tuned on: runtime/experiment/default_experiment.py)")
     _write_text(out / "gains.toml", gains_toml(tuned, header))
     if experiment.source.startswith("<default"):
         _write_text(out / "experiment.toml", experiment_toml(experiment, "gains.toml"))

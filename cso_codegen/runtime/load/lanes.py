@@ -1,0 +1,245 @@
+"""C of an SX Function evaluated for several runs at once, one run per lane of a vector.
+
+CasADi's C evaluates one run's sample with scalar instructions. `lanes_function` writes
+the same algorithm (the Function's own instruction list, in its order, on its work
+slots) with GCC/Clang vector extensions: every slot is a ``vd`` of L doubles (L = 2, 4, 8),
+lane l one run. Each lane performs exactly the IEEE operations CasADi's C performs, in
+the same order, so each lane's numbers are bit for bit those of the scalar code:
+
+- + − × ÷, negation, 2x, x², 1/x are IEEE operations, correctly rounded lane by lane;
+- comparisons give 1.0 or 0.0 (CasADi's doubles) from the vector comparison's mask;
+  a condition is "true" when it is not 0, as in C (NaN is true);
+- ``c ? x : 0``, |x|, copysign and sign(x) are selections of bits;
+- fmin and fmax select the smaller (larger) operand where the operands differ and are
+  numbers, which is what every libm returns there, and call libm lane by lane where a
+  lane has a NaN or equal operands (libms differ on fmin(-0, +0));
+- everything else (exp, floor, …) is the same libm call, once per lane;
+- sin and cos go through a table remembering (sin x, cos x) by the bits of x
+  (``lanes_trig``): a pure function's values, so a hit gives what the calls give
+  (glibc's sincos, which GCC makes of the two calls, equals sin and cos bit for bit).
+  In the closed loop many arguments recur: a joint that sticks keeps its q exactly (and
+  the RK4 stages then all sit at that q), and the encoder reading q_m changes only when
+  a count flips.
+
+Inputs and outputs are vectors too (lane l of element j), so a sample reads and writes
+whole registers. The function also returns, per lane, whether an output is not finite
+(bit l: lane l), so the loop around it need not scan the outputs. An operation the
+emitter does not know raises `LaneError`; runtime/loop/batch.py then calls CasADi's
+scalar C instead.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+NAMES = {getattr(ca, k): k[3:] for k in dir(ca) if k.startswith("OP_")}
+
+# IEEE operations written as C operators on vectors: template of the operands
+_OPERATORS = {"ADD": "{0} + {1}", "SUB": "{0} - {1}", "MUL": "{0} * {1}", "DIV": "{0} / {1}",
+              "NEG": "-{0}", "TWICE": "2. * {0}", "SQ": "{0} * {0}", "INV": "1. / {0}"}
+# bit selections (masks of all ones or all zeros per lane)
+_SELECTIONS = {
+    "LT": "LANES_BOOL({0} < {1})", "LE": "LANES_BOOL({0} <= {1})",
+    "EQ": "LANES_BOOL({0} == {1})", "NE": "LANES_BOOL({0} != {1})",
+    "NOT": "LANES_BOOL({0} == LANES_ZERO)",
+    "AND": "LANES_BOOL(LANES_TRUE({0}) & LANES_TRUE({1}))",
+    "OR": "LANES_BOOL(LANES_TRUE({0}) | LANES_TRUE({1}))",
+    "IF_ELSE_ZERO": "(vd)(LANES_TRUE({0}) & (vm){1})",  # c ? x : 0
+    "FABS": "(vd)((vm){0} & LANES_MAGNITUDE)",
+    "COPYSIGN": "(vd)(((vm){0} & LANES_MAGNITUDE) | ((vm){1} & ~LANES_MAGNITUDE))",
+    # x < 0 ? -1 : x > 0 ? 1 : x
+    "SIGN": "LANES_SELECT({0} < LANES_ZERO, LANES_MINUS_ONE, "
+            "LANES_SELECT({0} > LANES_ZERO, LANES_ONE, {0}))",
+    # the smaller (larger) operand where they differ and neither is NaN, which is what
+    # every libm's fmin (fmax) returns; libm itself where a lane has NaN or equal operands
+    # (±0 ties differ between libms)
+    "FMIN": "lanes_fmin({0}, {1})", "FMAX": "lanes_fmax({0}, {1})",
+}
+# one libm call per lane, as CasADi's C calls it: function, number of operands
+_CALLS = {"EXP": ("exp", 1), "LOG": ("log", 1), "SQRT": ("sqrt", 1), "FLOOR": ("floor", 1),
+          "CEIL": ("ceil", 1), "TAN": ("tan", 1), "TANH": ("tanh", 1), "ASIN": ("asin", 1),
+          "ACOS": ("acos", 1), "ATAN": ("atan", 1), "ATAN2": ("atan2", 2),
+          "POW": ("pow", 2), "CONSTPOW": ("pow", 2), "FMOD": ("fmod", 2)}
+
+_PRELUDE = """\
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#define LANES {lanes}
+typedef double vd __attribute__((vector_size({size})));
+typedef int64_t vm __attribute__((vector_size({size})));
+#define LANES_ZERO ((vd){{{zero}}})
+#define LANES_ONE ((vd){{{one}}})
+#define LANES_MINUS_ONE ((vd){{{minus_one}}})
+#define LANES_MAGNITUDE ((vm){{{magnitude}}})
+#define LANES_EXPONENT ((vm){{{exponent}}})
+#define LANES_EXPONENT_ONE ((vm){{{exponent_one}}})
+/* 1.0 where the mask is set, else 0.0 */
+#define LANES_BOOL(m) ((vd)((vm)(m) & (vm)LANES_ONE))
+#define LANES_TRUE(a) ((vm)((a) != LANES_ZERO))
+#define LANES_SELECT(m, x, y) ((vd)(((vm)(m) & (vm)(x)) | (~(vm)(m) & (vm)(y))))
+/* the exponent field is all ones (inf, NaN) exactly when adding 2^52 carries into bit 63 */
+#define LANES_NOT_FINITE(x) (((vm)(x) & LANES_EXPONENT) + LANES_EXPONENT_ONE)
+
+/* (sin x, cos x) remembered by the bits of x: a direct-mapped table of 512 entries
+   (12 kB). On the paper's experiment, 16 runs: 9.6 of the 15 sin/cos pairs of a sample
+   are computed with 128 entries and 4 lanes, 8.8 with 512, 8.4 with 2048. */
+#define LANES_TRIG_BITS 9
+typedef struct {{ uint64_t key; double s, c; }} lanes_trig_entry;
+typedef struct {{ lanes_trig_entry e[1 << LANES_TRIG_BITS]; }} lanes_trig;
+
+LANES_FN void lanes_trig_init(lanes_trig* m)
+{{
+    int i;
+    for (i = 0; i < (1 << LANES_TRIG_BITS); ++i) {{
+        m->e[i].key = 0;  /* the bits of +0.0 */
+        m->e[i].s = sin(0.0);
+        m->e[i].c = cos(0.0);
+    }}
+}}
+
+LANES_FN inline const lanes_trig_entry* lanes_trig_get(lanes_trig* m, double x)
+{{
+    uint64_t bits;
+    lanes_trig_entry* e;
+    memcpy(&bits, &x, sizeof bits);
+    e = &m->e[(bits * UINT64_C(0x9e3779b97f4a7c15)) >> (64 - LANES_TRIG_BITS)];
+    if (e->key != bits) {{
+        e->key = bits;
+        e->s = sin(x);
+        e->c = cos(x);
+    }}
+    return e;
+}}
+
+/* fmin and fmax: a selection where every lane's operands differ and are numbers, else
+   libm lane by lane */
+#define LANES_PLAIN(x, y) (!LANES_ANY((vm)((x) != (x)) | (vm)((y) != (y)) | (vm)((x) == (y))))
+#define LANES_ANY(m) ({any})
+LANES_FN inline vd lanes_fmin(vd x, vd y)
+{{
+    if (LANES_PLAIN(x, y)) return LANES_SELECT(x < y, x, y);
+    return (vd){{{fmin}}};
+}}
+
+LANES_FN inline vd lanes_fmax(vd x, vd y)
+{{
+    if (LANES_PLAIN(x, y)) return LANES_SELECT(x > y, x, y);
+    return (vd){{{fmax}}};
+}}
+
+/* (sin x, cos x) of every lane, lane by lane: each lane's numbers are read before the
+   next look-up, which may take the same entry; the vectors are built from them at once */
+LANES_FN inline void lanes_sincos(lanes_trig* m, vd x, vd* s, vd* c)
+{{
+    const lanes_trig_entry* e;
+{lookups}
+    *s = (vd){{{sines}}};
+    *c = (vd){{{cosines}}};
+}}
+"""
+
+
+def prelude(lanes: int) -> str:
+    """Types, constants and the sin/cos table of `lanes_function`'s C, for ``lanes`` lanes
+    (a power of two). Its functions are declared ``LANES_FN``, a macro the includer
+    defines (``static __attribute__((unused))``, with a target attribute or not)."""
+    if lanes not in (1, 2, 4, 8):
+        raise LaneError(f"lanes must be 1, 2, 4 or 8 (a vector of doubles), got {lanes}")
+    def fill(text: str) -> str:
+        return ", ".join([text] * lanes)
+
+    lookups = "\n".join(f"    double s{l}, c{l};" for l in range(lanes)) + "\n" + "\n".join(
+        f"    e = lanes_trig_get(m, x[{l}]);\n    s{l} = e->s;\n    c{l} = e->c;"
+        for l in range(lanes))
+    return _PRELUDE.format(lanes=lanes, size=8 * lanes, zero=fill("0.0"), one=fill("1.0"),
+                           lookups=lookups, sines=", ".join(f"s{l}" for l in range(lanes)),
+                           any=" | ".join(f"(m)[{l}]" for l in range(lanes)),
+                           fmin=", ".join(f"fmin(x[{l}], y[{l}])" for l in range(lanes)),
+                           fmax=", ".join(f"fmax(x[{l}], y[{l}])" for l in range(lanes)),
+                           cosines=", ".join(f"c{l}" for l in range(lanes)),
+                           minus_one=fill("-1.0"), magnitude=fill("INT64_MAX"),
+                           exponent=fill("INT64_C(0x7ff0000000000000)"),
+                           exponent_one=fill("INT64_C(0x0010000000000000)"))
+
+
+class LaneError(ValueError):
+    """The Function is not one the lane emitter can write."""
+
+
+def _operation(op: str, a: list[str], lanes: int, where: str) -> str:
+    if op in _OPERATORS:
+        return _OPERATORS[op].format(*a)
+    if op in _SELECTIONS:
+        return _SELECTIONS[op].format(*a)
+    if op in _CALLS:
+        name, count = _CALLS[op]
+        calls = [f"{name}({', '.join(f'{x}[{lane}]' for x in a[:count])})"
+                 for lane in range(lanes)]
+        return f"(vd){{{', '.join(calls)}}}"
+    raise LaneError(f"{where} is {op}, which the lane C does not write")
+
+
+def _constant(value: float, lanes: int) -> str:
+    text = repr(float(value)).replace("inf", "INFINITY").replace("nan", "NAN")
+    return f"(vd){{{', '.join([text] * lanes)}}}"
+
+
+def _check(fn: ca.Function) -> None:
+    if not fn.is_a("SXFunction"):
+        raise LaneError(f"{fn.name()}: not an SX Function")
+    for kind, count, sparsity in (("input", fn.n_in(), fn.sparsity_in),
+                                  ("output", fn.n_out(), fn.sparsity_out)):
+        for i in range(count):
+            if not sparsity(i).is_dense():
+                raise LaneError(f"{fn.name()}: {kind} {i} is sparse")
+
+
+def _body(fn: ca.Function, lanes: int) -> tuple[list[str], set[str]]:
+    """The statements (one or two per instruction) and the vector variables they use."""
+    lines, names, trig = [], set(), {}
+    for k in range(fn.n_instructions()):
+        op = NAMES[fn.instruction_id(k)]
+        inputs, outputs = fn.instruction_input(k), fn.instruction_output(k)
+        if op == "OUTPUT":
+            (i, nz), w = outputs, f"w{inputs[0]}"
+            lines.append(f"  res[{i}][{nz}] = {w}; bad |= LANES_NOT_FINITE({w});")
+            continue
+        if op == "INPUT":
+            i, nz = inputs
+            value = f"arg[{i}][{nz}]"
+        elif op == "CONST":
+            value = _constant(fn.instruction_constant(k), lanes)
+        elif op in ("SIN", "COS"):  # one look-up gives both, while the slot holds x
+            if inputs[0] not in trig:
+                trig[inputs[0]] = (f"s{k}", f"c{k}")
+                names.update(trig[inputs[0]])
+                lines.append(f"  lanes_sincos(trig, w{inputs[0]}, &s{k}, &c{k});")
+            value = trig[inputs[0]][op == "COS"]
+        else:
+            value = _operation(op, [f"w{j}" for j in inputs], lanes,
+                               f"{fn.name()}: instruction {k}")
+        lines.append(f"  w{outputs[0]} = {value};")
+        names.add(f"w{outputs[0]}")
+        trig.pop(outputs[0], None)  # the slot holds another value from here on
+    return lines, names
+
+
+def lanes_function(fn: ca.Function, name: str, lanes: int) -> str:
+    """C text (after `prelude` of ``lanes``) of
+
+        LANES_FN int name(const vd* const* arg, vd* const* res, lanes_trig* trig)
+
+    ``fn`` (an SX Function with dense inputs and outputs) for ``lanes`` argument sets at
+    once, as vectors: element j of input i of lane l is arg[i][j][l], of output i
+    res[i][j][l]. Returns bit l set when an output of lane l is not finite."""
+    _check(fn)
+    lines, names = _body(fn, lanes)
+    ordered = sorted(names, key=lambda v: (v[0], int(v[1:])))
+    declarations = [f"  vd {', '.join(ordered[i:i + 10])};" for i in range(0, len(ordered), 10)]
+    return "\n".join([
+        f"LANES_FN int {name}(const vd* const* arg, vd* const* res, lanes_trig* trig)", "{",
+        "  vm bad = {0};", "  int l, flags = 0;", *declarations, *lines,
+        "  for (l = 0; l < LANES; ++l) flags |= (int)((uint64_t)bad[l] >> 63) << l;",
+        "  return flags;", "}", ""])

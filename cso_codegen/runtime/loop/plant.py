@@ -1,0 +1,405 @@
+"""The simulated robot: model (1) plus what model (1) leaves out — amplifiers, Coulomb
+friction, encoders — with every number from ``manifest["plant"]``.
+
+One sample of length T under a held input u (zero-order hold), split into ``substeps``
+sub-steps of h = T / substeps (default 1: h = T). Per sub-step, from (q, q̇):
+
+1. Coulomb friction first, exact stick-slip by time stepping. The friction torque τ_f is
+   constant over the sub-step. It is chosen implicitly from the end velocity
+   v⁺ = v_free + h H⁻¹ τ_f of the friction-free Euler predictor v_free = q̇ + h q̈(τ_u),
+   with τ_u = torque_per_volt · sat(u, ±voltage_limit) and H = H(q):
+   - a joint that slides has τ_f,i = −f_c,i sign(v⁺_i), exactly;
+   - a joint that sticks has v⁺_i = 0 and the holding torque
+     τ_f,i = [H (v⁺ − v_free)]_i / h, with |τ_f,i| ≤ f_c,i.
+
+   That v⁺ is the unique minimiser of ½ (v − v_free)ᵀ H (v − v_free) + h Σ f_c,i |v_i|.
+   It is found by cyclic coordinate descent: soft thresholding, ``friction_sweeps``
+   sweeps; this converges linearly for H ≻ 0.
+2. The smooth dynamics H q̈ + C q̇ + D q̇ + g = τ_u + τ_f advance by one classical RK4
+   step, using the generated ``forward_dynamics`` (links, rotor inertia, Coriolis,
+   gravity, viscous D) with that constant torque.
+3. A joint that sticks ends the sub-step at rest: q̇ = 0 exactly. A joint at rest at
+   both ends keeps its q exactly, so a stuck joint never creeps.
+
+While every joint slides, a sub-step is therefore exactly RK4 of the smooth dynamics
+under a constant Coulomb torque (fourth order; tested). Only the sub-steps where a joint
+sticks or breaks away are first order, as in any time-stepping scheme for friction.
+H(q) at the start of the sub-step is the usual choice (Stewart–Trinkle), and it is
+shared with the first RK4 stage.
+
+**Why not f_c tanh(q̇/v_s).** Explicit RK4 at h = 0.1 ms is stable only for
+v_s ≳ 5e-3 rad/s on this arm. At v_s = 0.01 rad/s the stiffest mode of
+H⁻¹ diag(f_c/v_s), mostly the wrist, is 1.4e4 1/s: h λ = 1.4, of RK4's 2.8. At such
+a v_s a "stuck" joint creeps at v_s · atanh(τ/f_c), which is millimetres per second at
+the tool under the torques that hold the arm. Breakaway and sticking, the effects an
+integral action has to fight, would be washed out. The implicit step has no stiffness
+limit and sticks exactly; static and kinetic friction are equal (no Stribeck effect).
+
+``measure()`` returns q quantised to the encoder resolution (the manifest's
+``encoder_resolution``: 2π / counts rad, or 1 / counts m for a prismatic joint; nearest
+count, encoder zero at q = 0). The controller sees nothing else.
+
+**Evaluation.** The sample map (all sub-steps) is one CasADi graph built from the
+serialized ``forward_dynamics`` and ``inertia`` of ``generated/<robot>/functions.casadi``,
+so a sample costs one call.
+- When the robot runs on its compiled backend (a C compiler is there), CasADi turns the
+  graph into C, compiled once into the same cache as the robot's library.
+- Otherwise CasADi's virtual machine evaluates it. Both give the same numbers.
+- `graph` is the same graph for other engines; runtime/loop/closed_loop.py inlines it into
+  the compiled closed loop.
+
+**Sub-steps: the paper's experiment needs one.** Reproduce with
+``python -m cso_codegen.bench.plant_convergence`` (about a minute).
+
+One sample: each of the 16,001 samples of a 40-sub-step run is restarted from that
+run's state and input, and compared with the same sample at 640 sub-steps. The table
+gives the largest |Δq| in encoder counts, the largest |Δq̇|, and in how many samples
+the encoder reading differs:
+
+    sub-   max |Δq| [counts]         max |Δq̇| [rad/s]              readings
+    steps  q1      q2      q3        q1       q2       q3           off
+     1     0.046   0.19    0.046     9.8e-6   1.5e-4   8.2e-4        2
+     2     0.011   0.048   0.013     3.9e-6   7.9e-5   3.3e-4        2
+     5     0.0024  0.0075  0.0033    6.7e-7   3.1e-5   4.0e-5        0
+    10     5e-4    0.0020  7e-4      3.3e-7   1.5e-5   4.0e-5        0
+
+- Without Coulomb friction, one sub-step against 40 gives at most 1.3e-4 counts and
+  5e-7 rad/s: RK4 at h = 1 ms is not what limits the plant.
+- The largest errors come from the few sub-steps in which a joint sticks or breaks
+  away.
+- The friction-after-RK4 splitting this plant used before (RK4 without friction, then
+  an implicit impulse) had, against the same reference, 175 readings off at 10
+  sub-steps and 1,282 at one. Its error was first order in every sub-step with a
+  sliding joint.
+
+The experiment's metrics at each count are the same to within the loop's own noise.
+Moving x(0) by 1e-12 m already changes the metrics by up to 0.002 mm and 0.05°
+(max after 2 s), and the series by 0.4 mm, because encoder counts flip, joints stick
+or slip, and sign(s₁) switches:
+
+    sub-   max |e| after 2 s   RMS e               in band  TV u
+    steps  [mm   mm    °]      [mm   mm    °]      [%]      [V/s]
+     1     0.401 0.787 0.192   0.405 0.954 0.167   96.706   2.98 3.12 2.60
+     2     0.401 0.779 0.193   0.403 0.950 0.167   96.706   2.94 3.22 2.62
+     5     0.396 0.780 0.216   0.405 0.958 0.173   96.706   2.98 3.18 2.62
+    10     0.394 0.789 0.208   0.402 0.953 0.172   96.706   2.94 3.26 2.62
+    40     0.408 0.784 0.189   0.407 0.962 0.172   96.706   3.02 3.13 2.65
+
+The firmware demo mirrors the same scheme and setting.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..load.artifacts import ArtifactError
+from ..load.compiled import CompiledCasadi
+
+_GRAPHS: dict[tuple, ca.Function] = {}
+_COMPILED: dict[str, CompiledCasadi] = {}
+
+
+def serialized_function(robot, name: str) -> ca.Function:
+    """The CasADi Function ``name`` of ``robot``, from its serialization."""
+    fn = robot.functions[name]
+    if getattr(fn, "backend", "") == "serialized":
+        return fn.function
+    symbol = robot.artifacts.function(name)["symbol"]
+    reader = ca.FileDeserializer(str(robot.artifacts.path("functions.casadi")))
+    for candidate in reader.unpack():
+        if candidate.name() == symbol:
+            return candidate
+    raise ArtifactError(f"{robot.name}: {symbol} not in functions.casadi")
+
+
+def coulomb_velocity(H, v_star, bound, sweeps: int):
+    """End velocity v⁺ = argmin ½ (v − v*)ᵀ H (v − v*) + Σ bound_i |v_i| (bound = h f_c).
+
+    Cyclic coordinate descent from v*; works on CasADi SX (graph building) and on numbers
+    (``casadi.DM`` or numpy, for tests). Each coordinate step is a soft threshold:
+    v_i ← a − clip(a, −bound_i/H_ii, bound_i/H_ii), a = v*_i − Σ_{j≠i} H_ij (v_j − v*_j)/H_ii.
+    """
+    n = v_star.shape[0]
+    v = [v_star[i] for i in range(n)]
+    inverse = [1 / H[i, i] for i in range(n)]
+    threshold = [bound[i] * inverse[i] for i in range(n)]
+    for _ in range(sweeps):
+        for i in range(n):
+            coupling = 0
+            for j in range(n):
+                if j != i:
+                    coupling = coupling + H[i, j] * (v[j] - v_star[j])
+            a = v_star[i] - coupling * inverse[i]
+            v[i] = _soft_threshold(a, threshold[i])
+    return ca.vertcat(*v)
+
+
+def _soft_threshold(a, t):
+    """a − clip(a, −t, t) for t ≥ 0: a − t above t, a + t below −t, else 0 (same bits).
+
+    Written with comparisons rather than fmin/fmax: CasADi's C calls libm for those (a
+    call each), and the comparisons print as inline conditional expressions.
+    """
+    return ca.if_else(a > t, a - t, 0) + ca.if_else(a < -t, a + t, 0)
+
+
+def sample_expressions(forward_dynamics, inertia, x, u, p, dt: float, substeps: int,
+                       sweeps: int):
+    """One sample as SX: (x⁺, [τ_u; mean τ_f]) from x = [q; q̇], u and p = [tpv; u_max; f_c].
+
+    ``forward_dynamics(q, q̇, τ)`` and ``inertia(q)`` are the plant's: the robot's own
+    (`_sample_graph`) or a perturbed plant's (runtime/loop/batch.py: payload, viscous friction).
+    """
+    n = x.shape[0] // 2
+    tpv, u_max, f_c = p[:n], p[n:2 * n], p[2 * n:]
+    tau_u = tpv * ca.fmin(ca.fmax(u, -u_max), u_max)
+    h = dt / substeps
+
+    def rk4(Q, V, tau):
+        def accel(q_, v_):
+            return forward_dynamics(q_, v_, tau)
+        k1q, k1v = V, accel(Q, V)
+        k2q, k2v = V + h / 2 * k1v, accel(Q + h / 2 * k1q, V + h / 2 * k1v)
+        k3q, k3v = V + h / 2 * k2v, accel(Q + h / 2 * k2q, V + h / 2 * k2v)
+        k4q, k4v = V + h * k3v, accel(Q + h * k3q, V + h * k3v)
+        return (Q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q),
+                V + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
+
+    Q, V = x[:n], x[n:]
+    friction_impulse = ca.SX.zeros(n)
+    for _ in range(substeps):
+        # Friction first: stick or slip from the friction-free Euler predictor V_free.
+        H = inertia(Q)
+        V_free = V + h * forward_dynamics(Q, V, tau_u)
+        V_plus = coulomb_velocity(H, V_free, h * f_c, sweeps)
+        sticks = V_plus == 0
+        holding = ca.mtimes(H, V_plus - V_free) / h
+        tau_f = ca.if_else(sticks, holding, -f_c * ca.sign(V_plus))
+        # Then the smooth dynamics under the constant torque τ_u + τ_f.
+        Q_rk, V_rk = rk4(Q, V, tau_u + tau_f)
+        # A joint at rest at both ends of the sub-step stuck throughout: it keeps q.
+        Q = ca.if_else(ca.logic_and(V == 0, sticks), Q, Q_rk)
+        V = ca.if_else(sticks, 0, V_rk)
+        friction_impulse = friction_impulse + h * tau_f
+    return ca.vertcat(Q, V), ca.vertcat(tau_u, friction_impulse / dt)
+
+
+def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
+    """CasADi Function (x = [q; q̇], u, p = [tpv; u_max; f_c]) -> (x⁺, [τ_u; mean τ_f]).
+
+    Inputs and outputs are packed so that a sample costs one call with three arguments.
+    """
+    key = (robot.artifacts.content, dt, substeps, sweeps)  # the artifacts' content
+    if key in _GRAPHS:
+        return _GRAPHS[key]
+    n = robot.dof
+    forward_dynamics = serialized_function(robot, "forward_dynamics")
+    inertia = serialized_function(robot, "inertia")
+    x, u, p = ca.SX.sym("x", 2 * n), ca.SX.sym("u", n), ca.SX.sym("p", 3 * n)
+    x_next, torques = sample_expressions(forward_dynamics, inertia, x, u, p, dt, substeps,
+                                         sweeps)
+    fn = ca.Function(f"{robot.name}_plant_sample", [x, u, p],
+                     [x_next, torques], ["x", "u", "p"], ["x_next", "torques"], {"cse": True})
+    _GRAPHS[key] = fn
+    return fn
+
+
+def encoder_reading(q, resolution):
+    """Q(q) = rint(q / resolution) · resolution, as `Plant.measure`, from floor and copysign.
+
+    With a = |y|, r = ⌊a⌋ and d = a − r (exact for a ≥ 0): a rounds to r + 1 when
+    d > ½, to the even one of r, r + 1 when d = ½ (r odd: r + 1), else to r; copysign
+    restores the sign (rint(−0.3) = −0).
+    """
+    y = q / resolution
+    a = ca.fabs(y)
+    r = ca.floor(a)
+    d = a - r
+    odd = r - 2 * ca.floor(r / 2)
+    return ca.copysign(r + (d > 0.5) + (d == 0.5) * odd, y) * resolution
+
+
+class _VirtualMachineMap:
+    """The sample map evaluated by CasADi's virtual machine."""
+
+    def __init__(self, fn: ca.Function):
+        self.fn = fn
+
+    def __call__(self, x: np.ndarray, u: np.ndarray, p: np.ndarray):
+        x_next, torques = self.fn.call([ca.DM(x), ca.DM(u), ca.DM(p)])
+        return x_next.full().ravel(), torques.full().ravel()
+
+
+def _measuring_graph(fn: ca.Function, n: int) -> ca.Function:
+    """``fn`` with the encoder reading of q⁺ as a third output and the resolution as a
+    fourth input: (x, u, p, resolution) -> (x⁺, torques, Q(q⁺))."""
+    x, u, p = (ca.SX.sym(name, fn.numel_in(k)) for k, name in enumerate("xup"))
+    resolution = ca.SX.sym("resolution", n)
+    x_next, torques = fn(x, u, p)
+    return ca.Function(f"{fn.name()}_measured", [x, u, p, resolution],
+                       [x_next, torques, encoder_reading(x_next[:n], resolution)],
+                       ["x", "u", "p", "resolution"], ["x_next", "torques", "q_measured"],
+                       {"cse": True})
+
+
+class _CompiledMap:
+    """The sample map as CasADi-generated C (`_measuring_graph`), compiled once (cached
+    by content), via ctypes. Each map owns its buffers (`CompiledCasadi.bind`); the
+    library is shared.
+    """
+
+    def __init__(self, compiled: CompiledCasadi):
+        self.call = compiled.bind()
+        self._x_in, self._u_in, self._p_in, self._resolution_in = self.call.inputs
+        self._split = self._x_in.size
+
+    def __call__(self, x: np.ndarray, u: np.ndarray, p: np.ndarray):
+        self._x_in[:] = x
+        self._u_in[:] = u
+        self._p_in[:] = p
+        self.call.call()
+        out = self.call.output.copy()
+        return out[:self._split], out[self._split:2 * self._split]  # x⁺, [τ_u; mean τ_f]
+
+
+def sample_map(robot, dt: float, substeps: int, sweeps: int, backend: str = "auto"):
+    """A callable (x = [q; q̇], u, p = [tpv; u_max; f_c]) -> (x⁺, [τ_u; mean τ_f]).
+
+    ``backend``: "compiled" (CasADi's C of the graph, compiled), "vm" (CasADi's virtual
+    machine) or "auto" (compiled when the robot itself runs compiled).
+    """
+    if backend not in ("auto", "compiled", "vm"):
+        raise ValueError(f"plant backend must be auto, compiled or vm, got {backend!r}")
+    fn = _sample_graph(robot, dt, substeps, sweeps)
+    if backend == "auto":
+        backend = "compiled" if robot.backend == "compiled" else "vm"
+    if backend == "vm":
+        return _VirtualMachineMap(fn)
+    key = fn.serialize()
+    if key not in _COMPILED:
+        _COMPILED[key] = CompiledCasadi(_measuring_graph(fn, robot.dof), f"{robot.name}_plant")
+    return _CompiledMap(_COMPILED[key])
+
+
+class Plant:
+    """The simulated arm, advanced one sample at a time under a held input u.
+
+    ``coulomb=False`` switches Coulomb friction off (the rest of the model stays);
+    ``quantize=False`` makes ``measure()`` return the exact q. Per-joint numbers
+    (torque_per_volt, voltage_limit, coulomb_friction, encoder_resolution) come from the
+    manifest; ``coulomb_friction`` may be overridden for what-if studies.
+
+    ``q``, ``qd`` (the state), ``tau_joint`` (the applied joint torque) and
+    ``tau_friction`` (the mean Coulomb torque over the last sample) are read-only.
+    """
+
+    def __init__(self, robot, coulomb: bool = True, substeps: int = 1, dt: float = 1e-3,
+                 quantize: bool = True, friction_sweeps: int = 12,
+                 coulomb_friction=None, backend: str = "auto"):
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+        joints = robot.manifest["plant"]["joints"]
+        self.robot = robot
+        self.n = n = robot.dof
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        self.coulomb = bool(coulomb)
+        self.quantize = bool(quantize)
+
+        def column(key):
+            return np.array([float(j[key]) for j in joints])
+
+        self.torque_per_volt = column("torque_per_volt")
+        self.voltage_limit = column("voltage_limit")
+        nominal = column("coulomb_friction")
+        if coulomb_friction is not None:
+            nominal = np.broadcast_to(np.asarray(coulomb_friction, dtype=float), (n,)).copy()
+            if (nominal < 0).any() or not np.isfinite(nominal).all():
+                raise ValueError("coulomb_friction must be finite and >= 0")
+        self.coulomb_friction = nominal
+        self.resolution = column("encoder_resolution")
+        self.lower, self.upper = column("lower"), column("upper")
+        self.friction_sweeps = int(friction_sweeps)
+        self._map = sample_map(robot, self.dt, self.substeps, self.friction_sweeps, backend)
+        # Compiled map: step() fills its buffers itself (x, p and the resolution are kept
+        # there by reset() and step(); only u changes per call) and makes one fresh array
+        # per sample, [x⁺; τ_u; mean τ_f; Q(q⁺)], which q, qd, … and measure() read.
+        self._call = self._map.call if isinstance(self._map, _CompiledMap) else None
+        self.reset(np.zeros(n))
+
+    @property
+    def graph(self) -> ca.Function:
+        """The CasADi Function of one sample: (x = [q; q̇], u, p) -> (x⁺, [τ_u; mean τ_f])."""
+        return _sample_graph(self.robot, self.dt, self.substeps, self.friction_sweeps)
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """The ``p`` input of `graph` as set by the last `reset`: [tpv; u_max; f_c]."""
+        return self._p.copy()
+
+    @property
+    def t(self) -> float:
+        """Time since reset: samples taken times dt."""
+        return self.samples * self.dt
+
+    q = property(lambda self: self._x[:self.n])
+    qd = property(lambda self: self._x[self.n:])
+    tau_joint = property(lambda self: self._torques[:self.n])
+    tau_friction = property(lambda self: self._torques[self.n:2 * self.n])
+
+    def reset(self, q0, qd0=None) -> None:
+        """Start again at rest (or at qd0) from q0."""
+        n = self.n
+        q = np.array(q0, dtype=float).reshape(n)
+        qd = np.zeros(n) if qd0 is None else np.array(qd0, dtype=float).reshape(n)
+        self.samples = 0
+        self._torques = np.zeros(2 * n)
+        self._reading = None  # Q(q), when the compiled map has computed it
+        friction = self.coulomb_friction if self.coulomb else np.zeros(n)
+        self._p = np.concatenate([self.torque_per_volt, self.voltage_limit, friction])
+        self._x = np.concatenate([q, qd])
+        if self._call is not None:
+            x_in, _, p_in, resolution_in = self._call.inputs
+            x_in[...] = self._x
+            p_in[...] = self._p
+            resolution_in[...] = self.resolution
+
+    def saturated(self, u) -> np.ndarray:
+        """Per joint: does input u exceed the amplifier's ±voltage_limit?"""
+        return np.abs(u) > self.voltage_limit
+
+    def step(self, u) -> None:
+        """Advance one sample with u held (volts per joint, saturated at ±voltage_limit).
+
+        Afterwards ``tau_joint`` is the applied joint torque and ``tau_friction`` the mean
+        Coulomb torque over the sample.
+        """
+        n = self.n
+        call = self._call
+        if call is None:
+            self._x, self._torques = self._map(self._x, u, self._p)
+        else:
+            x_in, u_in = call.inputs[:2]
+            u_in[...] = u
+            call.call()
+            out = call.output.copy()  # [x⁺; τ_u; mean τ_f; Q(q⁺)]
+            self._x = x = out[:2 * n]
+            self._torques = out[2 * n:4 * n]
+            self._reading = out[4 * n:]
+            x_in[...] = x
+        self.samples += 1
+
+    def measure(self) -> np.ndarray:
+        """Encoder reading of q: the nearest multiple of the encoder resolution (rad or m per count)."""
+        if not self.quantize:
+            return self.q.copy()
+        if self._reading is not None:
+            return self._reading.copy()
+        # np.round with no decimals is np.rint (round half to even); in place: one array
+        counts = self.q / self.resolution
+        np.rint(counts, out=counts)
+        counts *= self.resolution
+        return counts
