@@ -4,6 +4,7 @@ the Dask engine (bit-for-bit equal to the local run; a killed worker loses no ru
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 from dataclasses import replace
@@ -598,3 +599,36 @@ def test_tune_refuses_an_out_holding_a_run_unless_resume_or_force(short_experime
     # 1 + 4 + 4: the last generation runs whole (--help says so)
     assert len(json.loads((out / "evaluations.json").read_text())["evaluations"]) == 9
     assert not [p.name for p in out.iterdir() if ".tmp-" in p.name]  # atomic writes
+
+
+def _evaluation(index, J, feasible, shares, late=None):
+    """An evaluation record as tune keeps it: per scenario, the batch metrics."""
+    late = late or {}
+    return {"index": index, "J": J, "feasible": feasible, "scenarios": {
+        name: {"terms": {}, "metrics": {"ok": True, "tracking_error": {
+            "share_all_inside_band": share,
+            "max_abs_after_settle": late.get(name, [2e-4, 3e-4, 1e-3])}}}
+        for name, share in shares.items()}}
+
+
+def test_the_budget_extends_while_the_best_set_misses_the_goal_on_the_tuning_plants():
+    """`tuning_goal_unmet`: the best feasible set by J (never a better infeasible one), on
+    nominal, trajectory B and payload only (the plants inside the held-out range): its
+    error after settling inside the band and its in-band share at the goal's."""
+    from cso_codegen.studies.tune import tuning_goal_unmet
+
+    band = np.array([1e-3, 1e-3, math.radians(0.5)])
+    good = {"nominal": 0.99, "trajectory_B": 0.97, "payload": 0.96, "friction_x2": 0.5}
+    assert tuning_goal_unmet([], 0.95, band) == ["no feasible gain set yet"]
+    assert tuning_goal_unmet([_evaluation(0, 1.0, False, good)], 0.95, band) \
+        == ["no feasible gain set yet"]
+    assert tuning_goal_unmet([_evaluation(0, 1.0, True, good)], 0.95, band) == []
+    # friction ×2 is outside the held-out range: its 50 % does not count; 98.5 % does
+    assert tuning_goal_unmet([_evaluation(0, 1.0, True, good)], 0.985, band) == [
+        "trajectory_B: 97.0 % in band, under 98.5 %", "payload: 96.0 % in band, under 98.5 %"]
+    sagging = dict(good, payload=0.867)
+    history = [_evaluation(0, 2.0, True, good), _evaluation(1, 1.0, True, sagging),
+               _evaluation(2, 0.5, False, good)]
+    assert tuning_goal_unmet(history, 0.95, band) == ["payload: 86.7 % in band, under 95.0 %"]
+    out = _evaluation(0, 1.0, True, good, late={"nominal": [2e-4, 1.2e-3, 1e-3]})
+    assert tuning_goal_unmet([out], 0.95, band) == ["nominal: coordinate 2 out of the band"]

@@ -13,7 +13,12 @@ variation is held to ``TUNING_TV_SHARE`` (90 %) of the smoothness goal, 3 u_max 
 second per joint, so that the held-out trajectory keeps the whole of it. One generation
 (the population × every scenario) is one call to the engine: local threads, or Dask
 with ``--dask`` / ``--scheduler``. The default budget follows the arm:
-``BUDGET_PER_GAIN`` gain sets per tuned log-gain (5n + 2 of them for n joints).
+``BUDGET_PER_GAIN`` gain sets per tuned log-gain (5n + 2 of them for n joints), then,
+while the best feasible set does not yet meet the goal's error band and in-band share on
+the tuning plants that lie inside the held-out range (`tuning_goal_unmet`: nominal,
+trajectory B, payload), more generations, up to ``EXTEND_PER_GAIN`` per gain. An arm
+whose first guess holds its payload poorly (the Panda) so gets the evaluations it needs
+and the others stop where they did; the held-out plants never steer the search.
 
 With ``--hold S`` every tuning run lasts S s longer than the experiment, the goal held:
 a limit cycle in the hold then enters the objective (on the Panda a 1 s hold hid one of
@@ -73,6 +78,10 @@ from .objective import W_TV, Weights, objective, pareto_front, scenario_terms, t
 EXIT_BAD_INPUT = 2
 BOUND = 3.0
 BUDGET_PER_GAIN = 30  # default budget: gain sets per tuned log-gain
+EXTEND_PER_GAIN = 90  # without --budget, at most this many while the tuning goal is unmet
+# the tuning scenarios whose plants lie inside the held-out range (payload 0…P, friction
+# ×0.7…×1.3): the best set's share inside the band on them decides an extension
+GOAL_SCENARIOS = ("nominal", "trajectory_B", "payload")
 MAX_HOLD = 60.0  # s: --hold at most (a tuning run's series are held in memory)
 #: what a tuning run writes into --out (a folder holding one is refused without
 #: --resume or --force)
@@ -467,17 +476,77 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
 
         progress = tqdm(total=args.budget, initial=min(len(state["evaluations"]), args.budget),
                         desc="tune", unit="gain set", file=sys.stderr)
-    while len(state["evaluations"]) < args.budget:
+    cap = args.budget if args.budget_given else EXTEND_PER_GAIN * space.dim
+    share = goal_share(experiment.robot)
+    announced = False
+    while len(state["evaluations"]) < cap:
+        done = len(state["evaluations"])
+        if done >= args.budget:
+            unmet = tuning_goal_unmet(state["evaluations"], share, band)
+            if not unmet:
+                break
+            if not announced:
+                say(f"{done} evaluations: the best set does not meet the goal on the tuning "
+                    f"plants ({'; '.join(unmet)}); going on, to at most {cap}")
+                announced = True
+                if progress is not None:
+                    progress.total = cap
+                    progress.refresh()
         es, count, best = _generation(cma, es, args, evaluator, space, scenarios, state, say)
         _save_state(out, state)
         if progress is not None:
-            progress.update(min(count, args.budget - progress.n))
+            progress.update(min(count, (progress.total or cap) - progress.n))
             progress.set_postfix(best=f"{best:.4g}")
     if progress is not None:
         progress.close()
+    state["stopped"] = _stop_reason(state, args, share, band)
+    say(state["stopped"])
     _save_state(out, state)
     return _report(args, say, robot, experiment, payload, paths, scenarios, seed_source,
                    space, evaluator, state, out, mask)
+
+
+def tuning_goal_unmet(evaluations: list[dict], share: float, band) -> list[str]:
+    """Why the best feasible set so far does not meet the goal on the tuning plants that
+    lie inside the held-out range (`GOAL_SCENARIOS`): a coordinate out of its band after
+    settling (``band``, SI, per coordinate), or less than ``share`` of the run inside it.
+    Empty when it does; no
+    feasible set yet is a reason too. Saturation and input variation are constraints of
+    every feasible set already."""
+    feasible = [e for e in evaluations if e["feasible"]]
+    if not feasible:
+        return ["no feasible gain set yet"]
+    best = min(feasible, key=lambda e: e["J"])
+    reasons = []
+    for name in GOAL_SCENARIOS:
+        entry = best["scenarios"].get(name)
+        if entry is None:
+            continue
+        te = entry["metrics"].get("tracking_error", {})
+        late = te.get("max_abs_after_settle")
+        if not entry["metrics"].get("ok", True) or late is None or None in late:
+            reasons.append(f"{name}: no error after settling")
+            continue
+        outside = [i + 1 for i, (e, b) in enumerate(zip(late, band)) if e > b]
+        if outside:
+            reasons.append(f"{name}: coordinate {', '.join(map(str, outside))} out of the band")
+        if te["share_all_inside_band"] < share:
+            reasons.append(f"{name}: {100 * te['share_all_inside_band']:.1f} % in band, "
+                           f"under {100 * share:.1f} %")
+    return reasons
+
+
+def _stop_reason(state: dict, args, share: float, band) -> str:
+    done = len(state["evaluations"])
+    if args.budget_given:
+        return f"stopped after {done} evaluations: the budget given (--budget {args.budget})"
+    unmet = tuning_goal_unmet(state["evaluations"], share, band)
+    if not unmet:
+        return (f"stopped after {done} evaluations: the best set meets the goal on the "
+                f"tuning plants ({', '.join(GOAL_SCENARIOS)})")
+    return (f"stopped after {done} evaluations, the most without --budget "
+            f"({EXTEND_PER_GAIN} per gain); still unmet on the tuning plants: "
+            f"{'; '.join(unmet)}")
 
 
 def _start(cma, args, evaluator, space, scenarios, config, state, say):
@@ -621,7 +690,8 @@ def _report(args, say, robot, experiment, payload, paths, scenarios, seed_source
     pareto = _write_pareto(out, space, [feasible[i] for i in front], header)
     doc = {
         "robot": robot.name, "experiment": experiment.source, "seed_gains": seed_source,
-        "payload_kg": payload, "budget": args.budget, "tv_ref": state["tv_ref"],
+        "payload_kg": payload, "budget": args.budget, "stopped": state.get("stopped"),
+        "tv_ref": state["tv_ref"],
         "objective": "cso_codegen/studies/objective.py: J = mean e + max e + 50 mean o "
                      f"+ {W_TV:g} mean v; constraints: finite, no saturation, joint limits, input "
                      "variation <= 3 u_max per second on every joint"
