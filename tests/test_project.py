@@ -267,3 +267,52 @@ def test_the_description_reference_names_every_field_and_task_kind():
     keys = {k for table in tables for k in table} | set(TASK_KINDS) | set(d.CHAIN_KINDS)
     missing = sorted(k for k in keys if f"`{k}`" not in text and f'"{k}"' not in text)
     assert not missing, f"docs/DESCRIPTIONS.md does not document {missing}"
+
+
+def _module_graph(source_of=None) -> dict[str, set[str]]:
+    """Module → the package's modules it imports at module level (lazy imports inside
+    functions excluded: they run after both modules are loaded)."""
+    graph = {}
+    for path in (ROOT / "cso_codegen").rglob("*.py"):
+        text = path.read_text() if source_of is None else source_of(path)
+        top = set()
+        for node in ast.parse(text).body:
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                top |= _imports(path, ast.unparse(node))
+        graph[_module_name(path)] = top
+    return {m: {n for n in deps if n in graph and n != m} for m, deps in graph.items()}
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    state: dict[str, int] = {}
+
+    def visit(node, stack):
+        state[node] = 1
+        stack.append(node)
+        for nxt in sorted(graph[node]):
+            if state.get(nxt) == 1:
+                return stack[stack.index(nxt):] + [nxt]
+            if not state.get(nxt):
+                found = visit(nxt, stack)
+                if found:
+                    return found
+        state[node] = 2
+        stack.pop()
+        return None
+
+    for node in sorted(graph):
+        if not state.get(node):
+            found = visit(node, [])
+            if found:
+                return found
+    return None
+
+
+def test_no_import_circles_in_the_package():
+    cycle = _cycle(_module_graph())
+    assert cycle is None, " -> ".join(cycle)
+    loop = ROOT / "cso_codegen" / "runtime" / "loop" / "run.py"
+    graph = _module_graph(lambda p: p.read_text() + (
+        "\nfrom .run import run_experiment\n" if p.name == "plant.py" and
+        p.parent == loop.parent else ""))
+    assert _cycle(graph) is not None  # the check sees a circle when there is one

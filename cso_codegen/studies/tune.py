@@ -123,7 +123,9 @@ def _parser() -> argparse.ArgumentParser:
                         help="gain sets to evaluate, the first guess included; the last "
                              "generation runs whole, so a run may pass N by less than one "
                              f"population (default {BUDGET_PER_GAIN} per tuned gain: 360 for "
-                             "a two-joint arm, 1,110 for seven joints)")
+                             "a two-joint arm, 1,110 for seven joints, then up to "
+                             f"{EXTEND_PER_GAIN} per gain while the best set misses the goal "
+                             "on the tuning plants)")
     parser.add_argument("--popsize", type=int, default=None,
                         help="CMA-ES population (default: cma's, 4 + 3 ln(dim))")
     parser.add_argument("--sigma", type=float, default=0.4,
