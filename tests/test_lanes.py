@@ -171,3 +171,36 @@ def test_what_the_emitter_refuses():
         L.lanes_function(ca.Function("f", [m := ca.MX.sym("m")], [2 * m]), "g", 2)
     with pytest.raises(L.LaneError, match="lanes must be 1, 2, 4 or 8"):
         L.prelude(3)
+
+
+_TIE_FIRST = """\
+#include <math.h>
+/* a libm that answers a tie with its first operand (C leaves the sign of fmin(-0, +0)
+   open; glibc answers with the second) */
+static double tie_first_fmin(double x, double y) { return x == y ? x : fmin(x, y); }
+static double tie_first_fmax(double x, double y) { return x == y ? x : fmax(x, y); }
+#define LANES_LIBM_FMIN tie_first_fmin
+#define LANES_LIBM_FMAX tie_first_fmax
+"""
+
+
+@pytest.mark.parametrize("lanes", [2, 4])
+def test_fmin_fmax_ties_are_the_libms_whatever_it_answers(lanes):
+    """Equal operands (−0 against +0) are libm's to decide, lane by lane: with a libm that
+    answers ties with the first operand the lanes do too. The selection alone (x < y ?
+    x : y) would answer +0 for fmin(−0, +0)."""
+    x = ca.SX.sym("x", 2)
+    fn = ca.Function("ties", [x], [ca.vertcat(ca.fmin(x[0], x[1]), ca.fmax(x[0], x[1]))])
+    source = _TIE_FIRST + _SHIM.format(
+        guard=_PLAIN, prelude=L.prelude(lanes), function=L.lanes_function(fn, "lane_function",
+                                                                           lanes),
+        tag="t", n_in=2, n_out=2, tail="", check="")
+    compiled = CompiledCasadi(fn, f"lanes_ties_{lanes}", {"lanes_ties.c": source})
+    X = np.array([[-0.0, 0.0], [0.0, -0.0]] * lanes)  # no NaN in any vector: no libm path
+    Y, _ = _lanes(compiled, "t", lanes, X, 2)
+    first_sign = np.signbit(X[:, 0])
+    assert np.array_equal(np.signbit(Y[:, 0]), first_sign)  # fmin: the first operand's zero
+    assert np.array_equal(np.signbit(Y[:, 1]), first_sign)  # fmax too
+    distinct = np.array([[1.0, 2.0], [-3.0, -4.0]] * lanes)
+    Y, _ = _lanes(compiled, "t", lanes, distinct, 2)
+    assert np.array_equal(Y, np.column_stack([distinct.min(axis=1), distinct.max(axis=1)]))

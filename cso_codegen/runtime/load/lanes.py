@@ -114,7 +114,13 @@ LANES_FN inline const lanes_trig_entry* lanes_trig_get(lanes_trig* m, double x)
 }}
 
 /* fmin and fmax: a selection where every lane's operands differ and are numbers, else
-   libm lane by lane */
+   libm lane by lane (LANES_LIBM_FMIN/FMAX: libm's, unless the includer names others) */
+#ifndef LANES_LIBM_FMIN
+#define LANES_LIBM_FMIN fmin
+#endif
+#ifndef LANES_LIBM_FMAX
+#define LANES_LIBM_FMAX fmax
+#endif
 #define LANES_PLAIN(x, y) (!LANES_ANY((vm)((x) != (x)) | (vm)((y) != (y)) | (vm)((x) == (y))))
 #define LANES_ANY(m) ({any})
 LANES_FN inline vd lanes_fmin(vd x, vd y)
@@ -156,8 +162,10 @@ def prelude(lanes: int) -> str:
     return _PRELUDE.format(lanes=lanes, size=8 * lanes, zero=fill("0.0"), one=fill("1.0"),
                            lookups=lookups, sines=", ".join(f"s{l}" for l in range(lanes)),
                            any=" | ".join(f"(m)[{l}]" for l in range(lanes)),
-                           fmin=", ".join(f"fmin(x[{l}], y[{l}])" for l in range(lanes)),
-                           fmax=", ".join(f"fmax(x[{l}], y[{l}])" for l in range(lanes)),
+                           fmin=", ".join(f"LANES_LIBM_FMIN(x[{l}], y[{l}])"
+                                          for l in range(lanes)),
+                           fmax=", ".join(f"LANES_LIBM_FMAX(x[{l}], y[{l}])"
+                                          for l in range(lanes)),
                            cosines=", ".join(f"c{l}" for l in range(lanes)),
                            minus_one=fill("-1.0"), magnitude=fill("INT64_MAX"),
                            exponent=fill("INT64_C(0x7ff0000000000000)"),
