@@ -432,6 +432,11 @@ def main(argv: list[str] | None = None) -> int:
                                   s.scenarios, s.space, engine, out, s.given)
         return _tune(args, say, s.robot, s.experiment, s.payload, s.paths, s.scenarios,
                      s.seed_source, s.space, engine, out, state, config)
+    except OSError as exc:  # a full disk, a folder made read-only meanwhile, …
+        sys.stderr.write(f"error: --out {out}: writing failed ({exc.strerror or exc}); "
+                         f"{out / run_state.STATE_FILE} holds the last generation saved "
+                         f"whole (--resume continues from it)\n")
+        return EXIT_BAD_INPUT
     finally:
         engine.close()
 

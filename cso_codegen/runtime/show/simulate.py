@@ -425,20 +425,25 @@ def _write(args, results, robot, plant, say, diverged: dict | None = None) -> No
     except OSError as exc:
         raise _Stop(EXIT_BAD_INPUT, f"--out: {args.out}: cannot create it ({exc.strerror})"
                     ) from None
-    with tempfile.TemporaryDirectory(dir=args.out, prefix=".simulate-") as tmp:
-        _write_outputs(results, Path(tmp), plant.voltage_limit,
-                       args.compare or args.plant == "both", args.engine, args.plant,
-                       diverged)
-        if args.plant == "both" and diverged is None:
-            from .plots import plant_error_figure
+    try:
+        with tempfile.TemporaryDirectory(dir=args.out, prefix=".simulate-") as tmp:
+            _write_outputs(results, Path(tmp), plant.voltage_limit,
+                           args.compare or args.plant == "both", args.engine, args.plant,
+                           diverged)
+            if args.plant == "both" and diverged is None:
+                from .plots import plant_error_figure
 
-            plant_error_figure(results[0], results[-1], Path(tmp) / "fig_plants.png")
-        if args.animate and diverged is None:
-            from .animate import animate_result
+                plant_error_figure(results[0], results[-1], Path(tmp) / "fig_plants.png")
+            if args.animate and diverged is None:
+                from .animate import animate_result
 
-            for path in animate_result(results[0], robot, Path(tmp) / "animation.gif"):
-                say(f"animation: {path.name}")
-        _move_into(Path(tmp), args.out)
+                for path in animate_result(results[0], robot, Path(tmp) / "animation.gif"):
+                    say(f"animation: {path.name}")
+            _move_into(Path(tmp), args.out)
+    except OSError as exc:  # a full disk, a folder made read-only meanwhile, …
+        raise _Stop(EXIT_BAD_INPUT, f"--out {args.out}: writing failed "
+                                    f"({exc.strerror or exc}); the run's files, written to "
+                                    f"a temporary folder first, were removed") from None
     say(f"wrote metrics.json, timeseries.npz and Figs. 3-5 to {args.out}")
 
 
