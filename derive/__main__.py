@@ -11,7 +11,9 @@ import hashlib
 import json
 import math
 import sys
+import threading
 import time
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -25,24 +27,64 @@ EXIT_BAD_INPUT = 2
 
 
 class _Clock:
-    """Prints each stage's name and elapsed time (indented under its robot)."""
+    """Prints each stage's name and elapsed time (indented under its robot), and, while a
+    stage runs longer than ``HEARTBEAT`` seconds, a line on stderr every ``HEARTBEAT``
+    seconds saying which stage it is and for how long (a long derive is never silent)."""
 
-    def __init__(self, quiet: bool):
+    HEARTBEAT = 5.0
+
+    def __init__(self, quiet: bool, heartbeat: float | None = None):
         self.quiet = quiet
         self.start = time.perf_counter()
+        self.heartbeat = self.HEARTBEAT if heartbeat is None else heartbeat
+        self._current: tuple[str, float] | None = None
+        self._lock = threading.Lock()
+        if not quiet:  # the thread ends once the clock is gone
+            threading.Thread(target=_Clock._watch, args=(weakref.ref(self),), daemon=True,
+                             name="derive-heartbeat").start()
 
     def say(self, text: str) -> None:
         if not self.quiet:
             print(text, flush=True)
 
+    def begin(self, name: str) -> None:
+        with self._lock:
+            self._current = (name, time.perf_counter())
+
     def stage(self, name: str, seconds: float) -> None:
+        with self._lock:
+            self._current = None
         self.say(f"  {name:<52s} {seconds * 1e3:8.1f} ms")
 
     def timed(self, name: str, fn, *args):
+        self.begin(name)
         t0 = time.perf_counter()
         out = fn(*args)
         self.stage(name, time.perf_counter() - t0)
         return out
+
+    @staticmethod
+    def _watch(ref) -> None:
+        told, pause = None, 0.0
+        while True:
+            time.sleep(pause)
+            clock = ref()
+            if clock is None:
+                return
+            pause, beat = min(1.0, clock.heartbeat / 2), clock.heartbeat
+            with clock._lock:
+                current = clock._current
+            del clock
+            if current is None:
+                continue
+            name, began = current
+            elapsed = time.perf_counter() - began
+            last = told[1] if told is not None and told[0] == current else 0.0
+            if elapsed - last >= beat:
+                shown = f"{elapsed:.1f}" if elapsed < 10 else f"{elapsed:.0f}"
+                sys.stderr.write(f"  ... {name}: {shown} s so far\n")
+                sys.stderr.flush()
+                told = (current, elapsed)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -126,7 +168,7 @@ def generate(paths: list[Path], clock: _Clock) -> dict[str, dict[str, bytes]]:
         clock.say(f"{desc.name}:")
         for notice in desc.notices:
             clock.say(f"  {notice}")
-        model = derive_model(desc, clock.stage)
+        model = derive_model(desc, clock.stage, clock.begin)
         functions = clock.timed("CasADi functions (SymPy -> SX, CSE)",
                                 build_functions, model, desc.name)
         clock.timed("J(q) not singular everywhere (32 samples)",

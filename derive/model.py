@@ -65,9 +65,13 @@ class RobotModel:
 
 
 def derive_model(desc: RobotDescription,
-                 progress: Callable[[str, float], None] | None = None) -> RobotModel:
-    """Run the SymPy derivation of ``desc``; ``progress(stage, seconds)`` per stage."""
+                 progress: Callable[[str, float], None] | None = None,
+                 started: Callable[[str], None] | None = None) -> RobotModel:
+    """Run the SymPy derivation of ``desc``; ``started(stage)`` as each stage begins and
+    ``progress(stage, seconds)`` as it ends."""
     def stage(name, fn, *args):
+        if started is not None:
+            started(name)
         start = time.perf_counter()
         out = fn(*args)
         if progress is not None:
