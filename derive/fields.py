@@ -22,12 +22,10 @@ MAX_VOLTAGE = 1e6
 MAX_TORQUE_PER_VOLT = 1e6
 #: robot names that would make a generated ``<name>.h`` shadow a C or POSIX header (or
 #: CasADi's) under ``-I.``; a folder of the same name is the output writer's concern
-RESERVED_NAMES = frozenset({
-    "assert", "complex", "ctype", "errno", "fenv", "float", "inttypes", "iso646", "limits",
-    "locale", "math", "setjmp", "signal", "stdalign", "stdarg", "stdatomic", "stdbool",
-    "stddef", "stdint", "stdio", "stdlib", "stdnoreturn", "string", "tgmath", "threads",
-    "time", "uchar", "wchar", "wctype", "unistd", "fcntl", "pthread", "strings", "alloca",
-    "malloc", "memory", "casadi"})
+#: robot names refused: CasADi's own C helpers are casadi_<name>, so a robot "casadi"
+#: would emit symbols that clash with them. C headers need no list: every generated header
+#: is <robot>_<suffix>.h, a name no system header has (codegen/emit.py, HEADER_SUFFIXES).
+RESERVED_NAMES = frozenset({"casadi"})
 #: characters a title (or a description's file name) may hold: it is pasted into C
 #: comments, Markdown and JSON, where none of them starts or ends anything
 TEXT_CHARACTERS = frozenset(
@@ -119,8 +117,8 @@ class FieldReader:
             raise self.fail(field, f"at most {MAX_ROBOT_NAME} characters (the name prefixes "
                             f"every generated file and C symbol), got {len(value)}")
         if value in RESERVED_NAMES:
-            raise self.fail(field, f"{value!r} is reserved: a generated {value}.h would shadow "
-                            "a C header")
+            raise self.fail(field, f"{value!r} is reserved: CasADi's C helpers are named "
+                            f"{value}_<name>, and the robot's symbols would clash with them")
         return value
 
     def safe_text(self, value: Any, field: str) -> str:

@@ -72,11 +72,11 @@ def test_every_allowed_title_character_is_inert_in_every_sink(tmp_path):
     assert json.loads(files["manifest.json"])["title"] == title
     for name in ("README.md", "MODEL.md"):
         assert any(line.startswith(title + ".") for line in files[name].decode().splitlines())
-    for header in ("twodofs.h", "twodofs_cso.h"):
+    for header in ("twodofs_flat.h", "twodofs_cso.h"):
         assert f" * {title}\n" in files[header].decode()
     for name, content in files.items():
         (tmp_path / name).write_bytes(content)
-    for header in ("twodofs.h", "twodofs_cso.h"):
+    for header in ("twodofs_flat.h", "twodofs_cso.h"):
         subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror",
                         "-fsyntax-only", "-I", str(tmp_path), "-x", "c", str(tmp_path / header)],
                        check=True)

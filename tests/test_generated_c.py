@@ -145,3 +145,68 @@ def test_hoisted_null_tests_keep_casadis_results_and_conventions(tmp_path, rng):
                 np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12, err_msg=symbol)
             _, o_skip = _raw_call(libs[1], symbol, fn, args, null_out=(0,))
             assert np.all(o_skip[0] == 7.5), f"{symbol}: a NULL output was written"
+
+
+def _system_include_dirs(cc: str) -> list[str]:
+    """The folders ``cc`` searches for ``#include <…>``, from its own -v report."""
+    import subprocess
+
+    out = subprocess.run([cc, "-xc", "-E", "-v", "-"], input="", capture_output=True,
+                         text=True).stderr
+    lines = out.split("#include <...> search starts here:")[1].split("End of search list.")[0]
+    return [line.strip() for line in lines.splitlines() if line.strip()]
+
+
+@pytest.mark.parametrize("cc", ["gcc", "clang", "arm-none-eabi-gcc",
+                                "riscv64-unknown-elf-gcc"])
+def test_no_system_header_name_ends_in_a_generated_suffix(cc):
+    """Every generated header is <robot><suffix>.h: with no system header named
+    *<suffix>.h, no robot name can shadow one (a robot "features" once took glibc's
+    <features.h>)."""
+    import os
+
+    from cso_codegen.codegen.emit import HEADER_SUFFIXES
+
+    if shutil.which(cc) is None:
+        pytest.skip(f"{cc} is not installed (.ci/run installs it with apt-get)")
+    clashes = []
+    for folder in _system_include_dirs(cc):
+        for root, _, names in os.walk(folder):
+            clashes += [os.path.join(root, n) for n in names
+                        if n.endswith(".h") and n[:-2].endswith(HEADER_SUFFIXES)]
+    assert not clashes, clashes
+
+
+def test_every_generated_header_carries_a_suffix():
+    from cso_codegen.codegen.emit import HEADER_SUFFIXES
+
+    for folder in sorted(p for p in (find_artifacts("a465").folder.parent).iterdir()
+                         if (p / "manifest.json").is_file()):
+        robot = folder.name
+        for header in folder.rglob("*.h"):
+            if header.parent != folder:  # demo/, target/: the example programs' own
+                continue
+            stem = header.name[:-2]
+            assert stem.startswith(robot) and stem[len(robot):] in HEADER_SUFFIXES, header
+
+
+@needs_compiler
+@pytest.mark.parametrize("name", ["features", "math", "stdio"])
+def test_a_robot_named_like_a_system_header_compiles(name, tmp_path, descriptions):
+    """A robot called features, math or stdio derives and its C builds and loads."""
+    import subprocess
+    import sys
+
+    import derive
+
+    spec = derive.shipped_descriptions()["two_link_planar"].read_text()
+    assert 'name = "two_link_planar"' in spec
+    (tmp_path / f"{name}.toml").write_text(spec.replace('name = "two_link_planar"',
+                                                        f'name = "{name}"'))
+    subprocess.run([sys.executable, "-m", "derive", "--quiet", "--spec",
+                    str(tmp_path / f"{name}.toml"), "--out", str(tmp_path / "gen")],
+                   check=True, capture_output=True)
+    from cso_codegen.runtime.load.loader import load_robot
+
+    robot = load_robot(name, backend="compiled", root=tmp_path / "gen")
+    assert robot.fk(np.zeros(2)).shape == (2,)

@@ -108,7 +108,7 @@ def test_a_light_leaf_is_a_jaw_only_if_it_swings(urdf, jaw):
         load_description(DATA / urdf)
 
 
-@pytest.mark.parametrize("urdf_name, made", [("UF_ROBOT", "uf_robot"), ("math", "math_robot"),
+@pytest.mark.parametrize("urdf_name, made", [("UF_ROBOT", "uf_robot"), ("casadi", "casadi_robot"),
                                              ("7-axis arm", "robot_7_axis_arm")])
 def test_robot_name_is_made_an_identifier_with_a_notice(tmp_path, urdf_name, made):
     path = edited(tmp_path, "ur5_robot.urdf", ('<robot name="ur5"', f'<robot name="{urdf_name}"'))
@@ -196,7 +196,7 @@ def test_symmetric_eigenvalues_match_numpy():
 
 @pytest.mark.parametrize("text, name", [("UF_ROBOT", "uf_robot"), ("ur5", "ur5"),
                                         ("--Panda  Arm--", "panda_arm"), ("7dof", "robot_7dof"),
-                                        ("", "robot"), ("stdio", "stdio_robot"),
+                                        ("", "robot"), ("stdio", "stdio"), ("casadi", "casadi_robot"),
                                         ("Stäubli TX2", "st_ubli_tx2")])
 def test_identifier(text, name):
     from derive.fields import identifier, is_name

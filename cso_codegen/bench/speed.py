@@ -237,7 +237,7 @@ def per_state(folder: Path, names: list[str], count: int = STATES,
             entry = {"shipped_ops": shipped_ops(fn)}
             harness = tmp / f"{name}_shipped.c"
             harness.write_text(_HARNESS.format(
-                header=f"{robot}.h", decl="", iw=1, w=1, n_in=n_in, n_out=n_out,
+                header=f"{robot}_flat.h", decl="", iw=1, w=1, n_in=n_in, n_out=n_out,
                 body=f"    return {symbol}_batch(count, in, out);"))
             exe = tmp / f"{name}_shipped"
             subprocess.run([cc, "-std=c99", "-O2", *cflags, "-I", str(folder), "-o", str(exe),

@@ -32,6 +32,12 @@ from .tree import diff_tree, write_files, write_tree  # noqa: F401  (re-exported
 from .trig import sincos_constants
 
 TOOLKIT_VERSION = "0.1.0"
+# Every generated header is <robot>_<suffix>.h, and no system header's name ends in one of
+# these suffixes (tests/test_generated_c.py scans the compilers' include folders): a
+# robot named "features" or "math" cannot shadow <features.h> or <math.h>.
+FLAT_SUFFIX = "_flat"  # <robot>_flat.h/.c: the flat <name>_eval / <name>_batch API
+HEADER_SUFFIXES = (FLAT_SUFFIX, "_model", "_controller", "_controller_f32", "_cso",
+                   "_float_math")
 SERIALIZED_NAME = "functions.casadi"
 TRIG_CHUNK = 32  # states of a batch whose joint sines the flat API computes together
 
@@ -186,7 +192,7 @@ def render_robot(model: RobotModel, functions: Mapping[str, ca.Function]) -> dic
         "report": model_report(model),
         "description_file": Path(model.description.path).name,
         "description_sha256": model.description.sha256,
-        "sources": [f"{unit}.c" for unit, _ in units] + [f"{name}.c"],
+        "sources": [f"{unit}.c" for unit, _ in units] + [f"{name}{FLAT_SUFFIX}.c"],
         "sincos": sincos_constants("double"),
         "trig_chunk": TRIG_CHUNK,
     }
@@ -202,7 +208,8 @@ def render_robot(model: RobotModel, functions: Mapping[str, ca.Function]) -> dic
     firmware_files, firmware = render_firmware(model, dict(functions), env, context)
     files.update(firmware_files)
     context["firmware"] = firmware
-    for template, target in (("api.h.j2", f"{name}.h"), ("api.c.j2", f"{name}.c"),
+    for template, target in (("api.h.j2", f"{name}{FLAT_SUFFIX}.h"),
+                             ("api.c.j2", f"{name}{FLAT_SUFFIX}.c"),
                              ("CMakeLists.txt.j2", "CMakeLists.txt"),
                              ("MODEL.md.j2", "MODEL.md"), ("README.md.j2", "README.md")):
         files[target] = env.get_template(template).render(**context).encode()

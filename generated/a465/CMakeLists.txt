@@ -52,7 +52,7 @@ a465_c99(a465_cso)
 
 add_library(a465 STATIC
     a465_model.c
-    a465.c
+    a465_flat.c
 )
 target_include_directories(a465 PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(a465 PUBLIC a465_controller)

@@ -58,7 +58,7 @@ a465_planar_c99(a465_planar_cso)
 
 add_library(a465_planar STATIC
     a465_planar_model.c
-    a465_planar.c
+    a465_planar_flat.c
 )
 target_include_directories(a465_planar PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(a465_planar PUBLIC a465_planar_controller)

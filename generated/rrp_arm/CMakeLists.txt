@@ -52,7 +52,7 @@ rrp_arm_c99(rrp_arm_cso)
 
 add_library(rrp_arm STATIC
     rrp_arm_model.c
-    rrp_arm.c
+    rrp_arm_flat.c
 )
 target_include_directories(rrp_arm PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(rrp_arm PUBLIC rrp_arm_controller)

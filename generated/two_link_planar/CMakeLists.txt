@@ -52,7 +52,7 @@ two_link_planar_c99(two_link_planar_cso)
 
 add_library(two_link_planar STATIC
     two_link_planar_model.c
-    two_link_planar.c
+    two_link_planar_flat.c
 )
 target_include_directories(two_link_planar PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(two_link_planar PUBLIC two_link_planar_controller)

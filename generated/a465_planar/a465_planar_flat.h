@@ -11,8 +11,8 @@
  * Return value: 0 on success, nonzero if CasADi's evaluation reported an error.
  * The *_batch variants evaluate `count` independent states laid out back to back.
  */
-#ifndef A465_PLANAR_H
-#define A465_PLANAR_H
+#ifndef A465_PLANAR_FLAT_H
+#define A465_PLANAR_FLAT_H
 
 #include "a465_planar_model.h"
 #include "a465_planar_controller.h"
@@ -270,4 +270,4 @@ int a465_planar_cso_step_kernel_batch(long count, const casadi_real *in, casadi_
 }
 #endif
 
-#endif /* A465_PLANAR_H */
+#endif /* A465_PLANAR_FLAT_H */

@@ -11,8 +11,8 @@
  * Return value: 0 on success, nonzero if CasADi's evaluation reported an error.
  * The *_batch variants evaluate `count` independent states laid out back to back.
  */
-#ifndef RRP_ARM_H
-#define RRP_ARM_H
+#ifndef RRP_ARM_FLAT_H
+#define RRP_ARM_FLAT_H
 
 #include "rrp_arm_model.h"
 #include "rrp_arm_controller.h"
@@ -280,4 +280,4 @@ int rrp_arm_cso_step_kernel_batch(long count, const casadi_real *in, casadi_real
 }
 #endif
 
-#endif /* RRP_ARM_H */
+#endif /* RRP_ARM_FLAT_H */

@@ -11,8 +11,8 @@
  * Return value: 0 on success, nonzero if CasADi's evaluation reported an error.
  * The *_batch variants evaluate `count` independent states laid out back to back.
  */
-#ifndef TWO_LINK_PLANAR_H
-#define TWO_LINK_PLANAR_H
+#ifndef TWO_LINK_PLANAR_FLAT_H
+#define TWO_LINK_PLANAR_FLAT_H
 
 #include "two_link_planar_model.h"
 #include "two_link_planar_controller.h"
@@ -270,4 +270,4 @@ int two_link_planar_cso_step_kernel_batch(long count, const casadi_real *in, cas
 }
 #endif
 
-#endif /* TWO_LINK_PLANAR_H */
+#endif /* TWO_LINK_PLANAR_FLAT_H */

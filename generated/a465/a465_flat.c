@@ -5,7 +5,7 @@
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
-#include "a465.h"
+#include "a465_flat.h"
 
 /* One sin/cos pair per joint and state, shared by every function of a call: the model
  * functions below call their <name>_trig variants, which take sin q and cos q as inputs

@@ -11,8 +11,8 @@
  * Return value: 0 on success, nonzero if CasADi's evaluation reported an error.
  * The *_batch variants evaluate `count` independent states laid out back to back.
  */
-#ifndef A465_H
-#define A465_H
+#ifndef A465_FLAT_H
+#define A465_FLAT_H
 
 #include "a465_model.h"
 #include "a465_controller.h"
@@ -280,4 +280,4 @@ int a465_cso_step_kernel_batch(long count, const casadi_real *in, casadi_real *o
 }
 #endif
 
-#endif /* A465_H */
+#endif /* A465_FLAT_H */
