@@ -299,7 +299,20 @@ def robot_name(path: Path, raw: bytes) -> str:
 
 
 class _Import:
-    """One URDF read into an arm; see the module docstring for the rules."""
+    """One URDF read into an arm; see the module docstring for the rules.
+
+    The tree walks (tool choice, jaws, locks, rigid groups) read the file only through
+    :meth:`body`, :meth:`mass`, :meth:`bounds` and :meth:`axis`, and name things through
+    :meth:`label` and :meth:`tool_hint`: :mod:`derive.mjcf` reuses them on an MJCF body
+    tree by overriding those.
+    """
+
+    #: the element a refusal names for the whole file, and what the arm's joints are
+    ROOT_ELEMENT = "<robot>"
+    MOVING_KINDS = "revolute, continuous or prismatic"
+    #: what the tool is (a link), and the TOML key that names it
+    NOUN = "link"
+    TOOL_KEY = "tool_link"
 
     def __init__(self, path: Path, raw: bytes, reader, lock: dict, angle: float):
         self.urdf, _, self.links, joints = _parse(path, raw)
@@ -320,6 +333,24 @@ class _Import:
                 raise reader.fail(field, f"lock value {value!r} is outside the limits "
                                   f"[{lower!r}, {upper!r}] of joint {name!r}")
             self.lock[name] = value
+
+    # -- what the tree walks read and say -------------------------------------------------
+
+    def body(self, link: str, notices: list):
+        """(mass, COM, inertia about the COM) of ``link`` in its frame; None if massless."""
+        return _body(self.urdf, self.links[link], link, notices)
+
+    def label(self, link: str) -> str:
+        """``link`` as messages name it."""
+        return f"link {link!r}"
+
+    def short(self, link: str) -> str:
+        """``link`` in a list of names."""
+        return link
+
+    def tool_hint(self, link: str) -> str:
+        """The TOML line that makes ``link`` the tool."""
+        return f"robot.tool_link = {link!r}"
 
     # -- paths and the tool -------------------------------------------------------------
 
@@ -367,19 +398,20 @@ class _Import:
             link = branches[0].child
         arm = [j for j in walked if self.free(j)]
         if len(branches) > 1 and any(self.free_count(j) > 1 for j in branches):
-            tips = " or ".join(f"robot.tool_link = {self.tip(j)!r}"
+            tips = " or ".join(self.tool_hint(self.tip(j))
                                for j in sorted(branches, key=lambda j: j.name))
-            raise self.urdf.fail(f"link {link!r}", "branches into "
+            raise self.urdf.fail(self.label(link), "branches into "
                                  f"{sorted(j.name for j in branches)}: not a serial chain "
                                  "(and not a gripper: a branch holds more than one joint); "
-                                 f"name the tool link in a TOML: {tips}")
+                                 f"name the tool {self.NOUN} in a TOML: {tips}")
         if not arm:
-            where = f"link {link!r}"
+            where = self.label(link)
             if len(branches) > 1:
                 raise self.urdf.fail(where, "branches into "
                                      f"{sorted(j.name for j in branches)} before any moving "
-                                     "joint: name the tool link (robot.tool_link in a TOML)")
-            raise self.urdf.fail("<robot>", "has no revolute, continuous or prismatic joint")
+                                     f"joint: name the tool {self.NOUN} (robot."
+                                     f"{self.TOOL_KEY} in a TOML)")
+            raise self.urdf.fail(self.ROOT_ELEMENT, f"has no {self.MOVING_KINDS} joint")
         last = arm[-1]
         reason = self.jaw_reason(last)
         if reason:
@@ -387,25 +419,26 @@ class _Import:
             raise self.urdf.fail(f"joint {last.name!r}", f"the last joint of the chain looks "
                                  f"like a gripper jaw ({reason}), not an arm axis: in a TOML, "
                                  f"lock it (robot.lock = {{ {last.name} = {held!r} }}), or end "
-                                 f"the arm before it (robot.tool_link = {last.parent!r}), or "
-                                 f"keep it as an arm axis (robot.tool_link = {last.child!r})")
+                                 f"the arm before it ({self.tool_hint(last.parent)}), or "
+                                 f"keep it as an arm axis ({self.tool_hint(last.child)})")
         candidates = self.fixed_links(last.child)
         leaves = [c for c in candidates if not self.children[c]]
         named = [c for suffix in TOOL_SUFFIXES for c in candidates
-                 if c.lower().endswith(suffix)]
+                 if self.short(c).lower().endswith(suffix)]
         if named:
-            tool, rule = named[0], ("the link named by the rule *" + ", *".join(TOOL_SUFFIXES)
-                                    + " (in that order)")
+            tool, rule = named[0], (f"the {self.NOUN} named by the rule *"
+                                    + ", *".join(TOOL_SUFFIXES) + " (in that order)")
         elif len(leaves) == 1:
-            tool, rule = leaves[0], f"the only leaf link fixed to joint {last.name!r}"
+            tool, rule = leaves[0], f"the only leaf {self.NOUN} fixed to joint {last.name!r}"
         else:
-            tool, rule = last.child, f"the link of the last arm joint {last.name!r}"
-        ending = (f"the chain branches at link {link!r} into "
+            tool, rule = last.child, f"the {self.NOUN} of the last arm joint {last.name!r}"
+        ending = (f"the chain branches at {self.label(link)} into "
                   f"{', '.join(sorted(j.name for j in branches))}" if branches
                   else "the chain ends")
         others = [c for c in candidates if c != tool]
-        self.notices.append(f"tool frame: link {tool!r} ({rule}; {ending}; no tool_link "
-                            "given); not chosen: " + (", ".join(others) or "none"))
+        self.notices.append(f"tool frame: {self.label(tool)} ({rule}; {ending}; no "
+                            f"{self.TOOL_KEY} given); not chosen: "
+                            + (", ".join(self.short(o) for o in others) or "none"))
         return tool
 
     def jaw_reason(self, joint: UrdfJoint) -> str:
@@ -436,7 +469,7 @@ class _Import:
         """How far the centre of mass of ``joint``'s link lies off the joint's axis [m]: a
         flange or wrist roll turns about its own centre (UR5, iiwa: 0, xArm7 6.8 mm), a
         jaw swings (SO-ARM100 and SO-101 30 mm, Z1 13.7 mm)."""
-        body = _body(self.urdf, self.links[joint.child], joint.child, [])
+        body = self.body(joint.child, [])
         if body is None:
             return 0.0
         com, axis = body[1], self.axis(joint)  # both in the link's frame (the joint's)
@@ -515,7 +548,7 @@ class _Import:
     def rigid_group(self, link: str, frame: Transform, arm: set, locked: dict,
                     out: list) -> None:
         """Bodies of ``link`` and of every link held rigid to it, in the group's frame."""
-        body = _body(self.urdf, self.links[link], link, self.notices)
+        body = self.body(link, self.notices)
         if body is not None:
             mass, com, inertia = body
             out.append((mass, frame.point(com), frame.rotate_inertia(inertia)))
