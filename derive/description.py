@@ -12,7 +12,10 @@ Four ways to write the chain (``[robot] chain``), one description out:
   table, :mod:`derive.dh`;
 - ``urdf``: a URDF file named by the TOML (or given directly), :mod:`derive.urdf`: the
   arm from the root link to ``tool_link``, joints off that path and those of
-  ``lock = {joint = value}`` held fixed, what the import decided in ``notices``.
+  ``lock = {joint = value}`` held fixed, what the import decided in ``notices``;
+- ``mjcf``: an MJCF (MuJoCo) file named by the TOML (or given directly, ``.xml`` or
+  ``.mjcf``), :mod:`derive.mjcf`: the same rules, the tool a site or a body
+  (``tool_site``, ``tool_body``), gravity from ``<option gravity>`` unless the TOML says.
 
 The readers build the types of :mod:`derive.description_types` with the field reader of
 :mod:`derive.fields`; this module validates what they give (task and joint count, names,
@@ -54,12 +57,16 @@ from .fields import (
     is_name,
 )
 from .fields import FieldReader as _Reader
+from .mjcf import mjcf_chain
+from .mjcf import robot_name as mjcf_robot_name
 from .rigid_bodies import mass_matrix_problem
 from .task import parse_task
 from .transforms import Transform
 from .urdf import robot_name, urdf_chain
 
-CHAIN_KINDS = ("planar", "dh", "mdh", "urdf")
+CHAIN_KINDS = ("planar", "dh", "mdh", "urdf", "mjcf")
+#: file suffixes read as a bare MJCF
+MJCF_SUFFIXES = (".xml", ".mjcf")
 JOINT_TYPES = ("revolute", "continuous", "prismatic")
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 
@@ -80,6 +87,9 @@ _ROBOT_KEYS = {
 _DH_ROBOT_KEYS = {**_ROBOT_KEYS, "tool": "optional"}
 _URDF_ROBOT_KEYS = {**_ROBOT_KEYS, "name": "optional", "urdf": "required",
                     "tool_link": "optional", "lock": "optional"}
+_MJCF_ROBOT_KEYS = {**_ROBOT_KEYS, "name": "optional", "mjcf": "required",
+                    "gravity": "optional", "gravity_direction": "optional",
+                    "tool_site": "optional", "tool_body": "optional", "lock": "optional"}
 _TOOL_KEYS = {"xyz": "optional", "rpy": "optional"}
 _ACTUATOR_KEYS = {
     "rotor_inertia": "required",
@@ -247,11 +257,13 @@ def _check_names(reader: _Reader, joints: tuple) -> None:
 
 
 def parse_description(data: dict, source: str, sha256: str = "", *,
-                      urdf_raw: bytes | None = None, bare: bool = False) -> RobotDescription:
+                      urdf_raw: bytes | None = None, bare: bool = False,
+                      mjcf_raw: bytes | None = None) -> RobotDescription:
     """Validate parsed TOML ``data``; ``source`` names the file in error messages.
 
-    ``urdf_raw``: the bytes of the URDF that ``robot.urdf`` names, when already read;
-    ``bare``: the data stand for a bare URDF file (no ``task``: chosen by joint count).
+    ``urdf_raw`` (``mjcf_raw``): the bytes of the URDF (MJCF) that ``robot.urdf``
+    (``robot.mjcf``) names, when already read; ``bare``: the data stand for a bare URDF or
+    MJCF file (no ``task``: chosen by joint count).
     """
     reader = _Reader(source)
     reader.keys(data, {"robot": "required", "joints": "optional"}, "<top level>")
@@ -262,23 +274,19 @@ def parse_description(data: dict, source: str, sha256: str = "", *,
         raise reader.fail("robot.chain", "missing required key")
     chain = reader.choice(robot["chain"], "robot.chain", CHAIN_KINDS)
     spec = {"planar": _ROBOT_KEYS, "dh": _DH_ROBOT_KEYS, "mdh": _DH_ROBOT_KEYS,
-            "urdf": _URDF_ROBOT_KEYS}[chain]
+            "urdf": _URDF_ROBOT_KEYS, "mjcf": _MJCF_ROBOT_KEYS}[chain]
     reader.keys(robot, dict(spec, task="optional") if bare else spec, "robot")
     angle = _angle_factor(reader, robot)
-    direction = _gravity_direction(reader, robot["gravity_direction"])
-    if chain == "planar" and direction[2] != 0:
-        raise reader.fail("robot.gravity_direction",
-                          "a planar chain moves in the base x-y plane: gravity must lie in it")
     joints_raw = data.get("joints", [])
-    if chain != "urdf" and (not isinstance(joints_raw, list) or not joints_raw):
+    if chain not in ("urdf", "mjcf") and (not isinstance(joints_raw, list) or not joints_raw):
         raise reader.fail("joints", "must be a non-empty array of tables ([[joints]])")
-    urdf_path, tool_link, locked, notices = "", "", (), []
+    urdf_path, mjcf_path, tool_link, locked, notices = "", "", "", (), []
     name = robot.get("name")
     if chain == "planar":
         joints, tool = _planar_chain(reader, joints_raw, angle)
     elif chain in ("dh", "mdh"):
         joints, tool = _dh_chain(reader, robot, joints_raw, angle, chain == "mdh")
-    else:
+    elif chain == "urdf":
         path = Path(source).parent / reader.text(robot["urdf"], "robot.urdf")
         urdf_path = str(path)
         arm, urdf_raw = _urdf_arm(reader, robot, joints_raw, path, urdf_raw, angle)
@@ -286,12 +294,26 @@ def parse_description(data: dict, source: str, sha256: str = "", *,
         tool_link, locked, notices = arm.tool_link, arm.locked, list(arm.notices)
         if name is None:
             name = _urdf_robot_name(reader, robot_name(path, urdf_raw), notices)
+    else:
+        path = Path(source).parent / reader.text(robot["mjcf"], "robot.mjcf")
+        mjcf_path = str(path)
+        arm, mjcf_raw = _mjcf_arm(reader, robot, joints_raw, path, mjcf_raw, angle)
+        joints, tool = arm.joints, (arm.tool_xyz, arm.tool_rpy)
+        tool_link, locked, notices = arm.tool_link, arm.locked, list(arm.notices)
+        if name is None:
+            name = _urdf_robot_name(reader, mjcf_robot_name(path, mjcf_raw), notices,
+                                    "the MJCF's <mujoco model>")
+        robot = _mjcf_gravity(reader, robot, arm.gravity, notices)
+    direction = _gravity_direction(reader, robot["gravity_direction"])
+    if chain == "planar" and direction[2] != 0:
+        raise reader.fail("robot.gravity_direction",
+                          "a planar chain moves in the base x-y plane: gravity must lie in it")
     if len(joints) > MAX_JOINTS:
         raise reader.fail("joints", f"at most {MAX_JOINTS} joints, got {len(joints)}")
     _check_names(reader, joints)
     _check_actuators(reader, joints)
-    _check_mass_matrix(reader, joints, chain == "urdf")
-    raw_task = _bare_task(source, len(joints)) if bare else robot["task"]
+    _check_mass_matrix(reader, joints, chain in ("urdf", "mjcf"))
+    raw_task = (_bare_task(source, len(joints), chain.upper()) if bare else robot["task"])
     task = _check_task(reader, raw_task, joints, chain)
     return RobotDescription(
         name=reader.robot_name(name, "robot.name"),
@@ -307,6 +329,7 @@ def parse_description(data: dict, source: str, sha256: str = "", *,
         path=source,
         sha256=sha256,
         urdf_path=urdf_path,
+        mjcf_path=mjcf_path,
         tool_link=tool_link,
         locked=locked,
         notices=tuple(notices),
@@ -337,22 +360,78 @@ def _urdf_arm(reader: _Reader, robot: dict, joints_raw, path: Path,
     return urdf_chain(path, tool_link, overrides, reader, urdf_raw, lock, angle), urdf_raw
 
 
-def _bare_task(source: str, joint_count: int):
-    """The task of a bare URDF, chosen by its count of moving joints."""
+def _mjcf_arm(reader: _Reader, robot: dict, joints_raw, path: Path,
+              mjcf_raw: bytes | None, angle: float):
+    """(arm, MJCF bytes) of a ``chain = "mjcf"`` description, read as :func:`_urdf_arm`
+    reads a URDF's, then :func:`derive.mjcf.mjcf_chain`."""
+    if not isinstance(joints_raw, list):
+        raise reader.fail("joints", "must be an array of tables ([[joints]])")
+    overrides = {}
+    for i, raw in enumerate(joints_raw):
+        reader.keys(raw, _URDF_JOINT_KEYS, f"joints[{i}]")
+        overrides[reader.text(raw["name"], f"joints[{i}].name")] = (i, raw)
+    if mjcf_raw is None:
+        mjcf_raw = read_bounded(path)
+    lock = robot.get("lock", {})
+    if not isinstance(lock, dict):
+        raise reader.fail("robot.lock", "must be a table of joint = value")
+    lock = {key: (f"robot.lock.{key}", reader.number(value, f"robot.lock.{key}"))
+            for key, value in lock.items()}
+    if "tool_site" in robot and "tool_body" in robot:
+        raise reader.fail("robot.tool_site", "give tool_site or tool_body, not both")
+    tool = None
+    if "tool_site" in robot:
+        tool = ("robot.tool_site", "site:" + reader.text(robot["tool_site"], "robot.tool_site"))
+    elif "tool_body" in robot:
+        tool = ("robot.tool_body", reader.text(robot["tool_body"], "robot.tool_body"))
+    return mjcf_chain(path, tool, overrides, reader, mjcf_raw, lock, angle), mjcf_raw
+
+
+def _mjcf_gravity(reader: _Reader, robot: dict, gravity, notices: list) -> dict:
+    """``robot`` with ``gravity`` and ``gravity_direction`` from the MJCF's ``<option
+    gravity>`` where the TOML does not give them (it must then lie along a base axis)."""
+    given = [k for k in ("gravity", "gravity_direction") if k in robot]
+    axes = [k for k, v in enumerate(gravity) if v != 0.0]
+    magnitude = math.sqrt(sum(v * v for v in gravity))
+    direction = [0, 0, -1]
+    if len(axes) == 1:
+        direction = [int(math.copysign(1, gravity[k])) if k == axes[0] else 0
+                     for k in range(3)]
+    said = " ".join(f"{v:g}" for v in gravity)
+    if len(given) == 2:
+        if robot["gravity"] != magnitude or robot["gravity_direction"] != direction:
+            notices.append(f"gravity: the TOML's {robot['gravity']} along "
+                           f"{robot['gravity_direction']} is used; the MJCF's <option "
+                           f"gravity> is {said}")
+        return robot
+    if given:
+        raise reader.fail(f"robot.{given[0]}", "give gravity and gravity_direction together, "
+                          "or neither (then the MJCF's <option gravity> is used)")
+    if len(axes) > 1:
+        raise reader.fail("robot.gravity_direction", f"the MJCF's <option gravity> {said} "
+                          "does not lie along a base axis: give gravity and "
+                          "gravity_direction in a TOML wrapper")
+    return {**robot, "gravity": magnitude, "gravity_direction": direction}
+
+
+def _bare_task(source: str, joint_count: int, kind: str = "URDF"):
+    """The task of a bare URDF (or MJCF), chosen by its count of moving joints."""
     if joint_count not in BARE_TASKS:
-        raise DescriptionError(source, "<robot>", f"{joint_count} moving joints: a bare "
-                               "URDF needs 3 (task spatial_position) or 6 (spatial_rpy); "
+        raise DescriptionError(source, "<robot>" if kind == "URDF" else "<mujoco>",
+                               f"{joint_count} moving joints: a bare "
+                               f"{kind} needs 3 (task spatial_position) or 6 (spatial_rpy); "
                                "wrap it in a TOML description to choose the task, or "
                                "to lock joints (robot.lock)")
     return BARE_TASKS[joint_count]
 
 
-def _urdf_robot_name(reader: _Reader, name: str, notices: list) -> str:
+def _urdf_robot_name(reader: _Reader, name: str, notices: list,
+                     what: str = "the URDF's <robot name>") -> str:
     """The URDF's ``<robot name>``, made an identifier (with a notice) when it is none."""
     if is_name(name) and name not in RESERVED_NAMES and len(name) <= MAX_ROBOT_NAME:
         return name
     made = identifier(name)
-    notices.append(f"robot name: the URDF's <robot name> {name!r} is not a lower-case, "
+    notices.append(f"robot name: {what} {name!r} is not a lower-case, "
                    f"unreserved identifier; using {made!r} (set robot.name to choose)")
     return made
 
@@ -426,6 +505,18 @@ def _bare_urdf(path: Path, raw: bytes) -> RobotDescription:
                              urdf_raw=raw, bare=True)
 
 
+def _bare_mjcf(path: Path, raw: bytes) -> RobotDescription:
+    """A bare MJCF: task by joint count, gravity from its ``<option gravity>``, the
+    defaults for what MJCF lacks."""
+    title = f"imported from {path.name}"
+    if not set(title) <= TEXT_CHARACTERS:
+        title = "imported from a bare MJCF file"
+    robot = {"title": title, "chain": "mjcf", "mjcf": path.name,
+             "sources": {"task": "default for a bare MJCF"}}
+    return parse_description({"robot": robot}, str(path), hashlib.sha256(raw).hexdigest(),
+                             mjcf_raw=raw, bare=True)
+
+
 def load_description(path: str | Path) -> RobotDescription:
     """Read and validate a TOML robot description file, or a bare URDF file.
 
@@ -441,6 +532,8 @@ def load_description(path: str | Path) -> RobotDescription:
         raise DescriptionError(source, "<file name>", f"{TEXT_RULE}; got {''.join(bad)!r}")
     if path.suffix.lower() == ".urdf":
         return _bare_urdf(path, raw)
+    if path.suffix.lower() in MJCF_SUFFIXES:
+        return _bare_mjcf(path, raw)
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:
@@ -460,7 +553,15 @@ def load_description(path: str | Path) -> RobotDescription:
         if urdf.exists():
             urdf_raw = read_bounded(urdf)
             digest.update(b"\0" + urdf_raw)
-    return parse_description(data, source, digest.hexdigest(), urdf_raw=urdf_raw)
+    mjcf_raw = None
+    if isinstance(robot, dict) and robot.get("chain") == "mjcf" and isinstance(
+            robot.get("mjcf"), str):
+        mjcf = path.parent / robot["mjcf"]  # hashed with the TOML, as a URDF is
+        if mjcf.exists():
+            mjcf_raw = read_bounded(mjcf)
+            digest.update(b"\0" + mjcf_raw)
+    return parse_description(data, source, digest.hexdigest(), urdf_raw=urdf_raw,
+                             mjcf_raw=mjcf_raw)
 
 
 def shipped_descriptions() -> dict[str, Path]:

@@ -98,6 +98,7 @@ class RobotDescription:
     path: str
     sha256: str
     urdf_path: str = ""  # URDF imports: the file and the link whose frame is the tool
+    mjcf_path: str = ""  # MJCF imports: the file (tool_link: the body, or site:<name>)
     tool_link: str = ""
     locked: tuple[tuple[str, float], ...] = ()
     notices: tuple[str, ...] = ()
