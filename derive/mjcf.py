@@ -471,20 +471,28 @@ class _Model:
         return joint
 
     def link_frame(self, body: str) -> Transform:
-        """The joint frame of ``body`` in its body frame: at the joint's ``pos``, turned
-        back by its ``ref`` (so that q is MuJoCo's qpos); identity without a joint."""
+        """The joint frame of ``body`` in its body frame, at the joint's ``pos``
+        (identity without a joint): what the body holds is given in it."""
         joint = self.joint_of.get(body)
         if joint is None:
             return Transform()
-        mj, where = self.mj, f"joint {joint.name!r}"
-        pos = mj.numbers(joint.attrs.get("pos"), 3, f"{where} pos", (0.0, 0.0, 0.0))
-        (ref,) = mj.numbers(joint.attrs.get("ref"), 1, f"{where} ref", (0.0,))
-        frame = Transform(translation=tuple(float(v) for v in pos))
+        pos = self.mj.numbers(joint.attrs.get("pos"), 3, f"joint {joint.name!r} pos",
+                              (0.0, 0.0, 0.0))
+        return Transform(translation=tuple(float(v) for v in pos))
+
+    def ref_motion(self, body: str) -> Transform:
+        """The joint's motion by −``ref``: MuJoCo's body frame is as written at qpos =
+        ref, so the joint's origin is turned back by it (and q is MuJoCo's qpos)."""
+        joint = self.joint_of.get(body)
+        if joint is None:
+            return Transform()
+        (ref,) = self.mj.numbers(joint.attrs.get("ref"), 1, f"joint {joint.name!r} ref",
+                                 (0.0,))
         if ref == 0.0:
-            return frame
+            return Transform()
         if joint.kind == "hinge":
-            return frame @ Transform(rotation=axis_rotation(joint.axis, -ref * self.angle))
-        return frame @ Transform(translation=tuple(-ref * a for a in joint.axis))
+            return Transform(rotation=axis_rotation(joint.axis, -ref * self.angle))
+        return Transform(translation=tuple(-ref * a for a in joint.axis))
 
     # -- actuators --------------------------------------------------------------------
 
@@ -571,7 +579,7 @@ class _MjcfImport(_Import):
                 continue
             self.links[key] = model.bodies[key]
             parent, joint = model.parent[key], model.joint_of[key]
-            inner = model.link_frame(key)
+            inner = model.link_frame(key) @ model.ref_motion(key)
             outer = _inverse(model.link_frame(parent))
             exact = model.exact[key]
             if (exact is not None and inner == Transform() and outer == Transform()):

@@ -1,0 +1,442 @@
+"""The MJCF reader (derive/mjcf.py) against MuJoCo and Pinocchio on the same files.
+
+Each arm of tests/data/mjcf/ (see its NOTICE: published MuJoCo Menagerie and robosuite
+files as published, and one hand-written file that uses every frame and default rule)
+is derived into a temporary folder with `python -m derive --spec`, loaded with
+`cso_codegen.load_robot`, and compared at random configurations with
+
+- MuJoCo on the same file: H(q) with ``mj_fullM``, g(q) and C(q, q̇) q̇ + g(q) with
+  ``qfrc_bias`` (at zero and at random velocity), the tool's pose with ``site_xpos`` /
+  ``site_xmat`` (``xpos`` / ``xmat`` for a tool body);
+- Pinocchio's MJCF reader (``buildModelFromMJCF``): ``crba`` (armature included),
+  ``computeGeneralizedGravity``, ``nonLinearEffects`` and the tool frame's placement;
+
+all to 1e-9. Locked joints (fingers) are held at their lock values in the referees'
+models, whose arm-joint block is then the locked arm's. The published files reference
+meshes that are not vendored: the referees load them with mesh geoms and assets taken
+out (:func:`without_meshes`); every body the arm carries has an ``<inertial>``, so its
+dynamics are unchanged (the reader itself reads the files as published).
+
+Also: the project's own MJCF exports read back into the same description and export
+byte-identically; broken files are refused naming the element and the rule, with
+nothing written; and the referees catch a flipped axis or sign.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import derive
+from derive import DescriptionError, load_description
+from derive.__main__ import main
+from derive.export import mjcf_text
+
+mujoco = pytest.importorskip("mujoco")
+
+DATA = Path(__file__).parent / "data" / "mjcf"
+BAD = DATA / "bad"
+#: arm id -> (the description derived, the MJCF file the referees load)
+ARMS = {
+    "menagerie_ur5e": ("menagerie_ur5e.xml", "menagerie_ur5e.xml"),
+    "robosuite_iiwa": ("robosuite_iiwa.toml", "robosuite_iiwa.xml"),
+    "robosuite_panda": ("robosuite_panda.toml", "robosuite_panda.xml"),
+    "robosuite_jaco": ("robosuite_jaco.toml", "robosuite_jaco.xml"),
+    "robosuite_xarm7": ("robosuite_xarm7.toml", "robosuite_xarm7.xml"),
+    "robosuite_kinova3": ("robosuite_kinova3.toml", "robosuite_kinova3.xml"),
+    "robosuite_sawyer": ("robosuite_sawyer.toml", "robosuite_sawyer.xml"),
+    "features_arm": ("features_arm.toml", "features_arm.xml"),
+}
+TOLERANCE = 1e-9
+SAMPLES = 12
+
+
+def without_meshes(text: str) -> str:
+    """The MJCF without ``<asset>``, mesh geoms and materials (files not vendored)."""
+    root = ET.fromstring(text)
+    for parent in list(root.iter()):
+        for child in list(parent):
+            if child.tag == "asset" or (child.tag == "geom" and (
+                    child.get("mesh") or child.get("type") in ("mesh", "hfield", "sdf"))):
+                parent.remove(child)
+    for node in root.iter():
+        for key in ("material", "meshdir", "texturedir", "assetdir"):
+            node.attrib.pop(key, None)
+    return ET.tostring(root, encoding="unicode")
+
+
+def rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
+    """Rz(y) Ry(p) Rx(r)."""
+    cr, sr, cp, sp, cy, sy = (math.cos(r), math.sin(r), math.cos(p), math.sin(p),
+                              math.cos(y), math.sin(y))
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+_DERIVED: dict[str, tuple] = {}
+
+
+def derived(arm: str, tmp_path_factory):
+    """(description, robot) of ``arm``, derived once per session through the CLI."""
+    if arm not in _DERIVED:
+        from cso_codegen import load_robot
+
+        spec = DATA / ARMS[arm][0]
+        desc = load_description(spec)
+        out = tmp_path_factory.mktemp(f"mjcf-{arm}")
+        assert main(["--spec", str(spec), "--out", str(out), "--quiet"]) == 0
+        _DERIVED[arm] = desc, load_robot(desc.name, root=out)
+    return _DERIVED[arm]
+
+
+def samples(desc, count: int = SAMPLES, seed: int = 2006):
+    rng = np.random.default_rng(seed)
+    lower = np.array([j.lower if math.isfinite(j.lower) else -math.pi for j in desc.joints])
+    upper = np.array([j.upper if math.isfinite(j.upper) else math.pi for j in desc.joints])
+    for _ in range(count):
+        yield rng.uniform(lower, upper), rng.uniform(-1.5, 1.5, desc.dof)
+
+
+def derived_values(robot, desc, q, qd) -> dict:
+    n = desc.dof
+    x = np.array(robot.fk(q), dtype=float).ravel()
+    return {"H": np.array(robot.inertia(q), dtype=float).reshape(n, n),
+            "g": np.array(robot.gravity(q), dtype=float).ravel(),
+            "bias": np.array(robot.nonlinear_effects(q, qd), dtype=float).ravel(),
+            "p": x[:3], "R": rpy_matrix(*x[3:6]) if desc.task.startswith(
+                "px,py,pz,roll,pitch,yaw") or desc.task == "spatial_rpy" else None}
+
+
+class MujocoReferee:
+    """MuJoCo on the same file: the arm's block of M, qfrc_bias and the tool's pose."""
+
+    def __init__(self, desc, mjcf: Path):
+        self.desc = desc
+        self.m = mujoco.MjModel.from_xml_string(without_meshes(mjcf.read_text()))
+        self.d = mujoco.MjData(self.m)
+        ids = [self.id("JOINT", j.name) for j in desc.joints]
+        self.qadr = [self.m.jnt_qposadr[i] for i in ids]
+        self.dadr = [self.m.jnt_dofadr[i] for i in ids]
+
+    def id(self, kind: str, name: str) -> int:
+        i = mujoco.mj_name2id(self.m, getattr(mujoco.mjtObj, f"mjOBJ_{kind}"), name)
+        assert i >= 0, f"MuJoCo has no {kind.lower()} {name!r}"
+        return i
+
+    def values(self, q, qd) -> dict:
+        m, d = self.m, self.d
+        d.qpos[:] = m.qpos0
+        d.qvel[:] = 0.0
+        for name, value in self.desc.locked:
+            d.qpos[m.jnt_qposadr[self.id("JOINT", name)]] = value
+        d.qpos[self.qadr] = q
+        mujoco.mj_forward(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        out = {"H": M[np.ix_(self.dadr, self.dadr)], "g": d.qfrc_bias[self.dadr].copy()}
+        tool = self.desc.tool_link
+        if tool.startswith("site:"):
+            i = self.id("SITE", tool[5:])
+            out["p"], out["R"] = d.site_xpos[i].copy(), d.site_xmat[i].reshape(3, 3).copy()
+        else:
+            i = self.id("BODY", tool)
+            out["p"], out["R"] = d.xpos[i].copy(), d.xmat[i].reshape(3, 3).copy()
+        d.qvel[self.dadr] = qd
+        mujoco.mj_forward(m, d)
+        out["bias"] = d.qfrc_bias[self.dadr].copy()
+        return out
+
+
+class PinocchioReferee:
+    """Pinocchio's MJCF reader on the same file (meshes out, as for MuJoCo).
+
+    Pinocchio 4.1's reader places the top body of the tree at the world's origin: it
+    drops that body's ``pos`` and ``quat`` (the UR5e's base is turned by
+    ``quat="0 0 0 -1"``; checked on a two-body file). Its poses are therefore taken back
+    into the world through that fixed body's placement as MuJoCo computes it."""
+
+    def __init__(self, desc, mjcf: Path, folder: Path):
+        import pinocchio as pin
+
+        self.pin, self.desc = pin, desc
+        mj = MujocoReferee(desc, mjcf)
+        body = (mj.m.site_bodyid[mj.id("SITE", desc.tool_link[5:])]
+                if desc.tool_link.startswith("site:") else mj.id("BODY", desc.tool_link))
+        while mj.m.body_parentid[body] != 0:
+            body = mj.m.body_parentid[body]
+        assert mj.m.body_jntnum[body] == 0, "the top body moves: no fixed placement"
+        mujoco.mj_forward(mj.m, mj.d)
+        self.top = mj.d.xpos[body].copy(), mj.d.xmat[body].reshape(3, 3).copy()
+        path = folder / mjcf.name
+        path.write_text(without_meshes(mjcf.read_text()))
+        self.model = pin.buildModelFromMJCF(str(path))
+        self.data = self.model.createData()
+        names = list(self.model.names)
+        self.index = {name: self.model.joints[names.index(name)].idx_q for name in names[1:]}
+        self.vindex = {name: self.model.joints[names.index(name)].idx_v for name in names[1:]}
+        assert self.model.nq == self.model.nv
+        tool = desc.tool_link[5:] if desc.tool_link.startswith("site:") else desc.tool_link
+        self.frame = self.model.getFrameId(tool)
+        assert self.frame < len(self.model.frames), f"Pinocchio has no frame {tool!r}"
+
+    def values(self, q, qd) -> dict:
+        pin, model, data = self.pin, self.model, self.data
+        full_q, full_v = np.zeros(model.nq), np.zeros(model.nv)
+        for name, value in self.desc.locked:
+            full_q[self.index[name]] = value
+        arm = [self.vindex[j.name] for j in self.desc.joints]
+        full_q[[self.index[j.name] for j in self.desc.joints]] = q
+        full_v[arm] = qd
+        H = pin.crba(model, data, full_q)
+        H = np.triu(H) + np.triu(H, 1).T  # crba fills the upper triangle, armature in
+        g = pin.computeGeneralizedGravity(model, data, full_q)
+        bias = pin.nonLinearEffects(model, data, full_q, full_v)
+        pin.framesForwardKinematics(model, data, full_q)
+        placement = data.oMf[self.frame]
+        p0, R0 = self.top
+        return {"H": H[np.ix_(arm, arm)], "g": g[arm], "bias": bias[arm],
+                "p": p0 + R0 @ placement.translation, "R": R0 @ placement.rotation}
+
+
+def disagreement(desc, robot, referee) -> dict:
+    """Largest |difference| of H, g, C q̇ + g and the pose over the samples."""
+    worst = {"H": 0.0, "g": 0.0, "bias": 0.0, "pose": 0.0}
+    for q, qd in samples(desc):
+        mine, theirs = derived_values(robot, desc, q, qd), referee.values(q, qd)
+        for key in ("H", "g", "bias"):
+            worst[key] = max(worst[key], float(np.abs(mine[key] - theirs[key]).max()))
+        pose = float(np.abs(mine["p"] - theirs["p"]).max())
+        if mine["R"] is not None:
+            pose = max(pose, float(np.abs(mine["R"] - theirs["R"]).max()))
+        worst["pose"] = max(worst["pose"], pose)
+    return worst
+
+
+@pytest.mark.parametrize("arm", sorted(ARMS))
+def test_agrees_with_mujoco(arm, tmp_path_factory):
+    desc, robot = derived(arm, tmp_path_factory)
+    worst = disagreement(desc, robot, MujocoReferee(desc, DATA / ARMS[arm][1]))
+    print(f"{arm} vs MuJoCo: {worst}")
+    assert max(worst.values()) < TOLERANCE, worst
+
+
+@pytest.mark.parametrize("arm", sorted(ARMS))
+def test_agrees_with_pinocchio(arm, tmp_path_factory, tmp_path):
+    pytest.importorskip("pinocchio")
+    desc, robot = derived(arm, tmp_path_factory)
+    try:
+        referee = PinocchioReferee(desc, DATA / ARMS[arm][1], tmp_path)
+    except (RuntimeError, ValueError) as exc:  # pragma: no cover - reader limits
+        pytest.skip(f"Pinocchio's MJCF reader does not load {arm}: {exc}")
+    worst = disagreement(desc, robot, referee)
+    print(f"{arm} vs Pinocchio: {worst}")
+    assert max(worst.values()) < TOLERANCE, worst
+
+
+def test_the_referees_see_a_flipped_axis_and_a_flipped_sign(tmp_path):
+    """A wrong reading would not pass: the UR5e read with one joint axis flipped, or
+    with one body's quaternion turned the other way, disagrees with MuJoCo at once."""
+    from cso_codegen import load_robot
+
+    original = (DATA / "menagerie_ur5e.xml").read_text()
+    mutants = {
+        "axis": original.replace('<joint name="wrist_2_joint" axis="0 0 1"',
+                                 '<joint name="wrist_2_joint" axis="0 0 -1"'),
+        "quat": original.replace('<body name="wrist_1_link" pos="0 0 0.392" quat="1 0 1 0">',
+                                 '<body name="wrist_1_link" pos="0 0 0.392" quat="1 0 -1 0">'),
+        "com": original.replace('pos="0 0 0.196"', 'pos="0 0 -0.196"'),
+    }
+    for what, text in mutants.items():
+        assert text != original, what
+        folder = tmp_path / what
+        folder.mkdir()
+        (folder / "ur5e.xml").write_text(text)
+        desc = load_description(folder / "ur5e.xml")
+        out = folder / "out"
+        assert main(["--spec", str(folder / "ur5e.xml"), "--out", str(out), "--quiet"]) == 0
+        robot = load_robot(desc.name, root=out)
+        referee = MujocoReferee(desc, DATA / "menagerie_ur5e.xml")
+        worst = disagreement(desc, robot, referee)
+        assert max(worst.values()) > 1e-3, (what, worst)
+
+
+# -- the project's own exports ---------------------------------------------------------
+
+
+@pytest.mark.parametrize("robot", sorted(derive.shipped_descriptions()))
+def test_export_reads_back_and_exports_identically(robot, tmp_path):
+    """MJCF → description → MJCF is byte-identical for the shipped robots (title, name
+    and task, which MJCF does not hold, come from a wrapper), and the description read
+    back has the exported numbers: geometry, body, limits, rotor, friction, actuator."""
+    original = load_description(derive.shipped_descriptions()[robot])
+    text = mjcf_text(original)
+    (tmp_path / "arm.mjcf.xml").write_text(text)
+    task = original.task if "," not in original.task else original.task.split(",")
+    (tmp_path / "arm.toml").write_text(
+        f'[robot]\nname = "{original.name}"\ntitle = {json.dumps(original.title)}\n'
+        f'chain = "mjcf"\nmjcf = "arm.mjcf.xml"\ntask = {json.dumps(task)}\n')
+    back = load_description(tmp_path / "arm.toml")
+    assert mjcf_text(back) == text
+    assert (back.gravity, back.gravity_direction) == (original.gravity,
+                                                      original.gravity_direction)
+    assert back.tool_link == "site:tool"
+    assert (back.tool_xyz, back.tool_rpy) == (original.tool_xyz, original.tool_rpy)
+    for a, b in zip(original.joints, back.joints):
+        for key in ("name", "type", "origin_xyz", "origin_rpy", "axis", "mass", "com",
+                    "lower", "upper", "rotor_inertia", "viscous_friction",
+                    "coulomb_friction", "torque_per_volt", "voltage_limit"):
+            assert getattr(a, key) == getattr(b, key), (robot, a.name, key)
+        if original.chain != "planar":  # a planar link is exported as a lamina
+            assert a.inertia == b.inertia
+
+
+# -- the reader's rules ----------------------------------------------------------------
+
+
+def test_tool_choice_rules_and_locks_are_reported():
+    desc = load_description(DATA / "features_arm.toml")
+    assert desc.tool_link == "site:hand_tcp"
+    assert desc.locked == (("finger_left_joint", 0.0), ("finger_right_joint", 0.0))
+    assert any(n.startswith("tool frame: site 'hand_tcp' (the body or site named by the "
+                            "rule *tool0, *_tcp, *flange") for n in desc.notices)
+    assert "locked joint 'finger_right_joint' at 0 (mimics 'finger_left_joint': 1·q + 0)" \
+        in desc.notices
+    j1, j2, j3, j4 = desc.joints
+    assert (j1.torque_per_volt, j1.voltage_limit) == (100.0, 12.0)  # motor gear, ctrlrange
+    assert (j3.torque_per_volt, j3.voltage_limit) == (40.0, 24.0)  # general: gear x gain
+    assert (j3.lower, j3.upper) == (math.radians(-120), math.radians(135))  # degrees
+    assert (j1.rotor_inertia, j1.coulomb_friction, j1.viscous_friction) == (0.2, 1.5, 0.5)
+    assert (j4.type, j4.viscous_friction, j4.coulomb_friction) == ("prismatic", 3.0, 2.0)
+    assert dict(j4.sources)["encoder_counts"].startswith("assumed (MJCF has no encoder")
+    assert j4.encoder_counts == 100_000 and j1.encoder_counts == 2**18
+
+
+def write(folder: Path, name: str, text: str) -> Path:
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
+ARM_TEMPLATE = """<mujoco model="t">
+  <compiler angle="radian"/>
+  <worldbody>
+    <body name="l1" pos="0 0 0.1">
+      <joint name="a" axis="0 0 1" range="-3 3"/>
+      <inertial pos="0.1 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+      <body name="l2" pos="0.3 0 0">
+        <joint name="b" axis="0 1 0" range="-3 3"/>
+        <inertial pos="0.1 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+        <body name="l3" pos="0.3 0 0">
+          <joint name="c" axis="0 1 0" range="-3 3"/>
+          <inertial pos="0.1 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>
+          {tip}
+        </body>
+      </body>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor joint="a" gear="50" ctrlrange="-10 10"/>
+    <motor joint="b" gear="50" ctrlrange="-10 10"/>
+    <motor joint="c" gear="50" ctrlrange="-10 10"/>
+  </actuator>
+</mujoco>
+"""
+
+
+@pytest.mark.parametrize("tip, tool", [
+    ('<site name="s1" pos="0.2 0 0"/>', "site:s1"),  # the only leaf
+    ('<site name="s1"/><body name="plate" pos="0.2 0 0"/>', "l3"),  # two leaves
+    ('<site name="s1"/><body name="my_flange" pos="0.2 0 0"/>', "my_flange"),  # named
+    ('<body name="x"><site name="ur_tool0"/></body><site name="a_tcp"/>', "site:ur_tool0"),
+    ("", "l3"),  # nothing fixed to it: the last joint's body
+])
+def test_tool_rule(tmp_path, tip, tool):
+    desc = load_description(write(tmp_path, "t.xml", ARM_TEMPLATE.format(tip=tip)))
+    assert desc.tool_link == tool
+    assert desc.task == "spatial_position" and desc.dof == 3
+
+
+def test_wrapper_names_the_tool_and_locks(tmp_path):
+    write(tmp_path, "t.xml", ARM_TEMPLATE.format(tip='<site name="s1" pos="0.2 0 0"/>'))
+    wrapper = write(tmp_path, "w.toml", '[robot]\ntitle = "t"\nchain = "mjcf"\n'
+                    'mjcf = "t.xml"\ntask = "planar_position"\ntool_body = "l3"\n'
+                    'lock = { a = 0.5 }\ngravity = 9.81\ngravity_direction = [0, 0, -1]\n')
+    # a locked, b and c about y: a planar arm in the x-z plane (planar_position refused)
+    with pytest.raises(DescriptionError):
+        load_description(wrapper)
+    wrapper.write_text(wrapper.read_text().replace('"planar_position"', '["px", "pz"]'))
+    desc = load_description(wrapper)
+    assert [j.name for j in desc.joints] == ["b", "c"]
+    assert desc.locked == (("a", 0.5),) and desc.tool_link == "l3"
+    wrapper.write_text(wrapper.read_text().replace('tool_body = "l3"', 'tool_site = "nope"'))
+    with pytest.raises(DescriptionError, match=r"robot.tool_site: names no site of t.xml: "
+                                               r"'nope'"):
+        load_description(wrapper)
+
+
+def test_gripper_jaw_as_last_joint_is_refused_with_the_ways_on(tmp_path):
+    tip = ('<body name="jaw" pos="0.1 0 0"><joint name="jaw" axis="0 0 1" range="0 1"/>'
+           '<inertial pos="0.03 0.02 0" mass="0.02" diaginertia="1e-5 1e-5 1e-5"/></body>')
+    with pytest.raises(DescriptionError, match=r"joint 'jaw': the last joint of the chain "
+                       r"looks like a gripper jaw .*robot.lock = \{ jaw = 0.0 \}.*"
+                       r"robot.tool_body = 'l3'.*robot.tool_body = 'jaw'"):
+        load_description(write(tmp_path, "t.xml", ARM_TEMPLATE.format(tip=tip)))
+
+
+#: broken MJCF files of tests/data/mjcf/bad/: the element and the rule each is refused with
+BAD_CASES = {
+    "unknown_joint_type": "joint 'b' type='spherical': unknown joint type (supported: "
+                          "hinge, slide)",
+    "ball_joint_in_arm": "joint 'b' type='ball': in body 'l2': a ball joint has no single "
+                         "coordinate",
+    "negative_mass": "body 'l2' <inertial mass>: must be >= 0, got -1.0",
+    "slide_without_range": "joint 'c' range: missing: a slide joint needs limits",
+    "bad_number": "body 'l2' pos: must be 3 finite numbers (ASCII digits, optional sign, "
+                  "point and exponent), got '0.3 0 0,1'",
+    "zero_quat": "body 'l2' quat: must not be the zero vector, got (0.0, 0.0, 0.0, 0.0)",
+    "include": "<include file='other.xml'>: is not supported",
+    "equality_on_arm": "<equality><joint>: couples arm joint 'c'",
+    "two_joints_one_body": "body 'l2': has 2 joints ('b', 'b2'): one joint per body",
+    "missing_inertial": "body 'l2' <inertial>: missing, and its geoms ('#0') would give it "
+                        "mass",
+    "unknown_compiler": "<compiler fitmesh>: is an unknown compiler setting here",
+    "settotalmass": "<compiler settotalmass>: rescales the file's masses",
+    "negative_inertia": "body 'l2' <inertial>: inertia about the COM must be positive "
+                        "semi-definite",
+    "servo_without_effort": "joint 'c': its actuator 'p' is a <position> actuator (a servo, "
+                            "not a torque source), and neither a forcerange nor "
+                            "actuatorfrcrange gives its effort",
+    "stiffness_in_arm": "joint 'b' stiffness: is 5.0: a joint spring is not in the model",
+    "not_mujoco": "<file>: the root element must be <mujoco>, got <robot>",
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_CASES))
+def test_broken_file_is_refused_naming_element_and_rule(case, tmp_path, capsys):
+    spec = BAD / f"{case}.xml"
+    out = tmp_path / "out"
+    status = main(["--spec", str(spec), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    assert status == 2, err
+    assert err.startswith(f"error: {spec}: {BAD_CASES[case]}"), err
+    assert "Traceback" not in err and not out.exists()
+
+
+def test_every_broken_file_has_its_case():
+    assert {p.stem for p in BAD.glob("*.xml")} == set(BAD_CASES)
+
+
+def test_description_hash_covers_the_mjcf(tmp_path):
+    for name in ("features_arm.xml", "features_arm.toml"):
+        shutil.copy(DATA / name, tmp_path)
+    before = load_description(tmp_path / "features_arm.toml").sha256
+    xml = tmp_path / "features_arm.xml"
+    xml.write_text(xml.read_text().replace('mass="0.8"', 'mass="0.9"'))
+    assert load_description(tmp_path / "features_arm.toml").sha256 != before
