@@ -440,3 +440,54 @@ def test_description_hash_covers_the_mjcf(tmp_path):
     xml = tmp_path / "features_arm.xml"
     xml.write_text(xml.read_text().replace('mass="0.8"', 'mass="0.9"'))
     assert load_description(tmp_path / "features_arm.toml").sha256 != before
+
+
+def test_bare_mjcf_suffix_gravity_and_wrapper_gravity(tmp_path):
+    text = ARM_TEMPLATE.format(tip='<site name="s1" pos="0.2 0 0"/>')
+    sideways = text.replace('<compiler angle="radian"/>',
+                            '<compiler angle="radian"/>\n  <option gravity="0 -3.7 0"/>')
+    desc = load_description(write(tmp_path, "t.mjcf", sideways))
+    assert (desc.gravity, desc.gravity_direction) == (3.7, (0, -1, 0))
+    assert desc.chain == "mjcf" and desc.name == "t" and desc.mjcf_path.endswith("t.mjcf")
+    tilted = text.replace('<compiler angle="radian"/>',
+                          '<compiler angle="radian"/>\n  <option gravity="0 -3 -4"/>')
+    with pytest.raises(DescriptionError, match=r"robot.gravity_direction: the MJCF's <option "
+                                               r"gravity> 0 -3 -4 does not lie along"):
+        load_description(write(tmp_path, "tilted.xml", tilted))
+    wrapper = write(tmp_path, "w.toml", '[robot]\ntitle = "t"\nchain = "mjcf"\n'
+                    'mjcf = "tilted.xml"\ntask = "spatial_position"\ngravity = 9.81\n'
+                    'gravity_direction = [0, 0, -1]\n')
+    desc = load_description(wrapper)
+    assert (desc.gravity, desc.gravity_direction) == (9.81, (0, 0, -1))
+    assert any(n.startswith("gravity: the TOML's 9.81 along [0, 0, -1] is used") for n in
+               desc.notices)
+    wrapper.write_text(wrapper.read_text() + 'tool_site = "s1"\ntool_body = "l3"\n')
+    with pytest.raises(DescriptionError, match="give tool_site or tool_body, not both"):
+        load_description(wrapper)
+
+
+def test_free_object_is_skipped_and_a_weld_across_the_arm_refused(tmp_path):
+    free = ('<body name="box" pos="1 0 0"><freejoint/><inertial pos="0 0 0" mass="1" '
+            'diaginertia="1 1 1"/></body>\n  </worldbody>')
+    text = ARM_TEMPLATE.format(tip='<site name="s1" pos="0.2 0 0"/>').replace(
+        "</worldbody>", free, 1)
+    desc = load_description(write(tmp_path, "t.xml", text))
+    assert desc.dof == 3 and any(n.startswith("skipped body 'box': a free body at the top")
+                                 for n in desc.notices)
+    welded = text.replace("<actuator>", '<equality><weld body1="l1" body2="l3"/></equality>\n'
+                          "  <actuator>")
+    with pytest.raises(DescriptionError, match=r"<equality><weld>: ties l1, l3 across the "
+                                               r"arm's links"):
+        load_description(write(tmp_path, "w.xml", welded))
+
+
+def test_servo_with_forcerange_takes_it_as_the_effort(tmp_path):
+    text = ARM_TEMPLATE.format(tip='<site name="s1" pos="0.2 0 0"/>').replace(
+        '<motor joint="c" gear="50" ctrlrange="-10 10"/>',
+        '<position name="p" joint="c" kp="100" ctrlrange="-3 3" forcerange="-30 30"/>')
+    desc = load_description(write(tmp_path, "t.xml", text))
+    c = desc.joints[2]
+    assert (c.torque_per_volt, c.voltage_limit) == (3.0, 10.0)
+    assert dict(c.sources)["torque_per_volt"] == "default: the MJCF's effort 30 over +-10 V"
+    assert any(n.startswith("actuator 'p' on joint 'c': ignored, a <position> actuator")
+               for n in desc.notices)

@@ -27,7 +27,7 @@
         <inertial pos="0.01 0.02 0.1" quat="0.9 0.1 0.2 0.3" mass="3" diaginertia="0.03 0.02 0.015"/>
         <geom type="capsule" size="0.05" fromto="0 0 0 0 0 0.3"/>
         <body name="link2" pos="0 0.05 0.3" axisangle="1 0 0 -90">
-          <joint name="j2" axis="0 0 1" pos="0 0 0.02" ref="10"/>
+          <joint name="j2" axis="0 0 1" pos="0.02 0.01 0.02" ref="10"/>
           <inertial pos="0.2 0 0.01" mass="2.5" fullinertia="0.01 0.08 0.08 0.001 -0.002 0.0005"/>
           <body name="link3" pos="0.4 0 0" xyaxes="0 1 0 -1 0 0">
             <joint name="j3" class="big" axis="0 0 1" range="-120 135" damping="0.8"/>
