@@ -228,6 +228,31 @@ def test_agrees_with_mujoco(arm, tmp_path_factory):
 
 
 @pytest.mark.parametrize("arm", sorted(ARMS))
+def test_joint_fields_agree_with_mujoco(arm):
+    """What H and the bias do not show: limits, rotor inertia, friction, and the motor's
+    gear x gain and ctrl range as MuJoCo compiled them."""
+    desc = load_description(DATA / ARMS[arm][0])
+    referee = MujocoReferee(desc, DATA / ARMS[arm][1])
+    m = referee.m
+    for joint, dof in zip(desc.joints, referee.dadr):
+        i = referee.id("JOINT", joint.name)
+        if m.jnt_limited[i]:
+            assert (joint.lower, joint.upper) == pytest.approx(tuple(m.jnt_range[i]), abs=1e-15)
+        else:
+            assert joint.type == "continuous" and joint.lower == -math.inf
+        assert joint.rotor_inertia == m.dof_armature[dof]
+        assert joint.viscous_friction == m.dof_damping[dof]
+        assert joint.coulomb_friction == m.dof_frictionloss[dof]
+        motors = [a for a in range(m.nu) if m.actuator_trnid[a, 0] == i
+                  and m.actuator_biastype[a] == 0 and m.actuator_dyntype[a] == 0
+                  and m.actuator_gaintype[a] == 0]
+        if motors and "torque_per_volt" not in dict(joint.sources):
+            (a,) = motors
+            assert joint.torque_per_volt == m.actuator_gear[a, 0] * m.actuator_gainprm[a, 0]
+            assert joint.voltage_limit == m.actuator_ctrlrange[a, 1]
+
+
+@pytest.mark.parametrize("arm", sorted(ARMS))
 def test_agrees_with_pinocchio(arm, tmp_path_factory, tmp_path):
     pytest.importorskip("pinocchio")
     desc, robot = derived(arm, tmp_path_factory)
