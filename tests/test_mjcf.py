@@ -440,6 +440,9 @@ BAD_CASES = {
                             "actuatorfrcrange gives its effort",
     "stiffness_in_arm": "joint 'b' stiffness: is 5.0: a joint spring is not in the model",
     "not_mujoco": "<file>: the root element must be <mujoco>, got <robot>",
+    "tendon_on_arm": "<tendon><fixed name='couple'>: runs over the arm",
+    "gravcomp_on_arm": "body 'l3' gravcomp: MuJoCo's gravity compensation changes the plant",
+    "frame_element": "<frame> in body 'l3': is not supported",
 }
 
 
@@ -541,3 +544,16 @@ def test_autolimits_false_needs_limited(tmp_path):
         'ctrlrange="-10 10"', 'ctrllimited="true" ctrlrange="-10 10"')
     desc = load_description(write(tmp_path, "t.xml", text))
     assert [(j.lower, j.upper, j.voltage_limit) for j in desc.joints] == [(-3, 3, 10)] * 3
+
+
+def test_wrapper_override_of_a_joint_off_the_arm_is_refused(tmp_path):
+    write(tmp_path, "t.xml", ARM_TEMPLATE.format(tip='<site name="s1" pos="0.2 0 0"/>'))
+    wrapper = write(tmp_path, "w.toml", '[robot]\ntitle = "t"\nchain = "mjcf"\n'
+                    'mjcf = "t.xml"\ntask = "spatial_position"\n\n[[joints]]\n'
+                    'name = "z"\ntorque_per_volt = 2.0\n')
+    with pytest.raises(DescriptionError, match=r"joints\[0\].name: names no moving joint of "
+                                               r"the arm in t.xml: 'z' \(arm: a, b, c\)"):
+        load_description(wrapper)
+    wrapper.write_text(wrapper.read_text().replace('"z"', '"b"'))
+    b = load_description(wrapper).joints[1]
+    assert (b.torque_per_volt, b.voltage_limit) == (2.0, 10.0)

@@ -33,7 +33,7 @@
             <joint name="j3" class="big" axis="0 0 1" range="-120 135" damping="0.8"/>
             <inertial pos="0.15 0 0" euler="0 20 10" mass="1.5" diaginertia="0.002 0.02 0.021"/>
             <body name="link4" pos="0.3 0 0" zaxis="1 0 0">
-              <joint name="j4" type="slide" axis="0 0 1" range="-0.05 0.1" damping="3" frictionloss="2"/>
+              <joint name="j4" type="slide" axis="0 0 1" range="-0.05 0.1" ref="0.02" damping="3" frictionloss="2"/>
               <inertial pos="0 0 0.05" mass="0.8" diaginertia="0.002 0.002 0.001"/>
               <site name="camera_mount" pos="0.05 0 0"/>
               <body name="hand" pos="0 0 0.12" quat="0 0 0 1">
