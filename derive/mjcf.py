@@ -61,6 +61,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .description_types import DescriptionError, Joint, Vector3
+from .mjcf_schema import ACTUATOR_TAGS, SCHEMA
 from .rigid_bodies import is_semidefinite, violates_triangle_inequality
 from .transforms import (
     Matrix3,
@@ -95,8 +96,6 @@ ENCODER_ASSUMPTION = ("assumed (MJCF has no encoder data): set encoder_counts in
 VELOCITY_ASSUMPTION = ("assumed (MJCF has no velocity limit): set velocity_limit in the TOML "
                        "wrapper's [[joints]]")
 ORIENTATIONS = ("quat", "axisangle", "euler", "xyaxes", "zaxis")
-ACTUATOR_TAGS = ("motor", "general", "position", "velocity", "intvelocity", "damper",
-                 "cylinder", "muscle", "adhesion", "plugin")
 #: compiler settings that do not change the arm's kinematics or dynamics as read here
 #: (mesh and texture handling, threading, visual geoms, static-body fusion)
 HARMLESS_COMPILER = ("meshdir", "texturedir", "assetdir", "strippath", "discardvisual",
@@ -136,6 +135,10 @@ class _Actuator:
     tag: str
     attrs: dict
     torque_per_volt: float | None = None  # a torque source: gear x gain
+    gear: float = 1.0
+    armature: float = 0.0  # MuJoCo adds gear² x these to the joint's
+    damping: float = 0.0
+    delay: float = 0.0
     ctrlrange: tuple | None = None
     forcerange: tuple | None = None
     why: str = ""  # a servo or other: what it is
@@ -143,6 +146,13 @@ class _Actuator:
 
 class _Mjcf(_Urdf):
     """Element lookups that fail with a DescriptionError naming the element."""
+
+    def known(self, node: ET.Element, key: str, where: str) -> None:
+        """Refuse an attribute MuJoCo does not accept on the element (mjcf_schema)."""
+        unknown = sorted(set(node.attrib) - SCHEMA[key])
+        if unknown:
+            raise self.fail(f"{where} {unknown[0]}", f"is no attribute of <{node.tag}> "
+                            "(MuJoCo's schema): refused rather than read past")
 
     def floats(self, text: str | None, element: str, most: int, default: tuple) -> tuple:
         """1 to ``most`` numbers (MuJoCo's vector attributes may be given short)."""
@@ -216,6 +226,7 @@ class _Model:
         self.exact: dict[str, tuple | None] = {}  # (xyz, rpy) as written, when they are
         self.joint_of: dict[str, MjcfJoint | None] = {}
         self.sites: dict[str, tuple[str, Transform, tuple | None]] = {}  # key -> (body, ...)
+        self.site_names: set[str] = set()
         self.order: list[str] = []
         self.joints: dict[str, MjcfJoint] = {}
         world = root.find("worldbody")
@@ -289,6 +300,9 @@ class _Model:
             raise self.mj.fail(f"<default class={name!r}>", "defined twice")
         own = {tag: dict(attrs) for tag, attrs in inherited.items()}
         for child in node:
+            if f"default/{child.tag}" in SCHEMA:
+                self.mj.known(child, f"default/{child.tag}",
+                              f"<default class={name!r}><{child.tag}>")
             if child.tag in ("joint", "geom", "site"):
                 own[child.tag] = {**own.get(child.tag, {}), **child.attrib}
             elif child.tag in ACTUATOR_TAGS:
@@ -385,7 +399,9 @@ class _Model:
 
     def _site(self, node, body: str, cls: str):
         n = len(self.sites)
-        name = self._name(node, "site", {k[len(SITE):] for k in self.sites}, f"#{n}")
+        name = self._name(node, "site", self.site_names, f"#{n}")
+        self.site_names.add(name)
+        self.mj.known(node, "site", f"site {name!r}")
         attrs = self.attrs(node, "site", cls)
         frame, exact = self.frame(attrs, f"site {name!r}")
         key = SITE + name
@@ -404,6 +420,12 @@ class _Model:
             raise self.mj.fail(f"body {name!r} childclass", f"names no <default> class: "
                                f"{own_cls!r}")
         where = f"body {name!r}"
+        self.mj.known(node, "body", where)
+        for child in node:
+            if child.tag in ("inertial", "geom", "joint", "freejoint"):
+                label = child.get("name")
+                self.mj.known(child, child.tag, f"{where} <{child.tag}"
+                              + (f" name={label!r}>" if label else ">"))
         joints = [c for c in node if c.tag in ("joint", "freejoint")]
         kinds = []
         for j in joints:
@@ -504,8 +526,9 @@ class _Model:
                 if node.tag not in ACTUATOR_TAGS:
                     continue
                 name = node.get("name") or f"#{k}"
-                attrs = self.attrs(node, "actuator", "main")
                 where = f"<{node.tag} name={name!r}>"
+                mj.known(node, node.tag, where)
+                attrs = self.attrs(node, "actuator", "main")
                 target = attrs.get("joint") or attrs.get("jointinparent")
                 if target is None:
                     kind = next((t for t in ("tendon", "site", "body") if t in attrs), "?")
@@ -523,6 +546,12 @@ class _Model:
         mj = self.mj
         act = _Actuator(name, tag, attrs)
         gear = mj.floats(attrs.get("gear"), f"{where} gear", 6, (1.0,))
+        act.gear = gear[0]
+        for key in ("armature", "damping", "delay"):
+            (value,) = mj.numbers(attrs.get(key), 1, f"{where} {key}", (0.0,))
+            if value < 0.0:
+                raise mj.fail(f"{where} {key}", f"must be >= 0, got {value!r}")
+            setattr(act, key, value)
         for key in ("ctrl", "force"):
             limited = mj.flag(attrs.get(f"{key}limited"), f"{where} {key}limited", "auto",
                               ("true", "false", "auto"))
@@ -631,12 +660,16 @@ class _MjcfImport(_Import):
             for node in section:
                 where = f"<equality><{node.tag}" + (f" name={node.get('name')!r}>"
                                                     if node.get("name") else ">")
+                if f"equality/{node.tag}" in SCHEMA:
+                    mj.known(node, f"equality/{node.tag}", where)
                 if mj.flag(node.get("active"), f"{where} active", "true") == "false":
                     continue
                 out.append((where, node.tag, node.attrib))
                 if node.tag != "joint":
                     continue
                 j1, j2 = node.get("joint1"), node.get("joint2")
+                if j1 is None:
+                    raise mj.fail(where, "needs a joint1 attribute")
                 for j in (j1, j2):
                     if j is not None and j not in model.joints:
                         raise mj.fail(where, f"names no hinge or slide joint: {j!r}")
@@ -791,6 +824,10 @@ class _MjcfImport(_Import):
                 raise mj.fail(f"{where} actuatorgravcomp", "MuJoCo's gravity compensation "
                               "through the actuator changes the plant: not supported")
             acts = model.actuators.get(name, [])
+            for act in acts:
+                if act.delay > 0.0:
+                    raise mj.fail(f"<{act.tag} name={act.name!r}> delay", "an input delay is "
+                                  "not in the plant: remove it")
             if len(acts) > 1:
                 raise mj.fail(f"{where}", f"is driven by {len(acts)} actuators "
                               f"({', '.join(a.name for a in acts)}): one per arm joint")
@@ -974,6 +1011,8 @@ def _limits(imp: _MjcfImport, joint: UrdfJoint, override, reader, angle: float) 
         velocity = DEFAULT_VELOCITY["prismatic" if prismatic else "revolute"]
         sources.append(("velocity_limit", VELOCITY_ASSUMPTION))
 
+    acts = model.actuators.get(joint.name, [])
+    act = acts[0] if acts else None
     values = {}
     for key, attr in (("rotor_inertia", "armature"), ("viscous_friction", "damping"),
                       ("coulomb_friction", "frictionloss")):
@@ -981,14 +1020,15 @@ def _limits(imp: _MjcfImport, joint: UrdfJoint, override, reader, angle: float) 
             values[key] = reader.number(table[key], f"{at}.{key}", nonnegative=True)
         else:
             (values[key],) = mj.numbers(info.attrs.get(attr), 1, f"{where} {attr}", (0.0,))
+            if act is not None and attr != "frictionloss" and getattr(act, attr):
+                # MuJoCo adds the actuator's armature (damping) through its gear: gear² x it
+                values[key] += act.gear ** 2 * getattr(act, attr)
     if "encoder_counts" in table:
         counts = reader.counts(table["encoder_counts"], f"{at}.encoder_counts", not prismatic)
     else:
         counts = DEFAULT_LINEAR_ENCODER_COUNTS if prismatic else DEFAULT_ENCODER_COUNTS
         sources.append(("encoder_counts", ENCODER_ASSUMPTION))
 
-    acts = model.actuators.get(joint.name, [])
-    act = acts[0] if acts else None
     torque_source = act is not None and act.torque_per_volt is not None
     if act is not None and not torque_source:
         imp.notices.append(f"actuator {act.name!r} on joint {joint.name!r}: ignored, "

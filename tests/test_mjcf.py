@@ -160,7 +160,9 @@ class PinocchioReferee:
     Pinocchio 4.1's reader places the top body of the tree at the world's origin: it
     drops that body's ``pos`` and ``quat`` (the UR5e's base is turned by
     ``quat="0 0 0 -1"``; checked on a two-body file). Its poses are therefore taken back
-    into the world through that fixed body's placement as MuJoCo computes it."""
+    into the world through that fixed body's placement as MuJoCo computes it. Nor does it
+    read an actuator's own ``armature`` (MuJoCo adds gear² times it to the joint's): that
+    term, as MuJoCo compiles it, is added to Pinocchio's H."""
 
     def __init__(self, desc, mjcf: Path, folder: Path):
         import pinocchio as pin
@@ -174,6 +176,11 @@ class PinocchioReferee:
         assert mj.m.body_jntnum[body] == 0, "the top body moves: no fixed placement"
         mujoco.mj_forward(mj.m, mj.d)
         self.top = mj.d.xpos[body].copy(), mj.d.xmat[body].reshape(3, 3).copy()
+        m = mj.m
+        self.rotors = np.array([sum(m.actuator_gear[a, 0] ** 2 * m.actuator_armature[a]
+                                    for a in range(m.nu)
+                                    if m.actuator_trnid[a, 0] == mj.id("JOINT", j.name))
+                                for j in desc.joints])
         path = folder / mjcf.name
         path.write_text(without_meshes(mjcf.read_text()))
         self.model = pin.buildModelFromMJCF(str(path))
@@ -201,7 +208,7 @@ class PinocchioReferee:
         pin.framesForwardKinematics(model, data, full_q)
         placement = data.oMf[self.frame]
         p0, R0 = self.top
-        return {"H": H[np.ix_(arm, arm)], "g": g[arm], "bias": bias[arm],
+        return {"H": H[np.ix_(arm, arm)] + np.diag(self.rotors), "g": g[arm], "bias": bias[arm],
                 "p": p0 + R0 @ placement.translation, "R": R0 @ placement.rotation}
 
 
@@ -240,8 +247,12 @@ def test_joint_fields_agree_with_mujoco(arm):
             assert (joint.lower, joint.upper) == pytest.approx(tuple(m.jnt_range[i]), abs=1e-15)
         else:
             assert joint.type == "continuous" and joint.lower == -math.inf
-        assert joint.rotor_inertia == m.dof_armature[dof]
-        assert joint.viscous_friction == m.dof_damping[dof]
+        mine = [a for a in range(m.nu) if m.actuator_trnid[a, 0] == i]
+        gear2 = [m.actuator_gear[a, 0] ** 2 for a in mine]  # MuJoCo adds gear² x these
+        assert joint.rotor_inertia == pytest.approx(m.dof_armature[dof] + sum(
+            g * m.actuator_armature[a] for g, a in zip(gear2, mine)), rel=1e-15)
+        assert joint.viscous_friction == pytest.approx(m.dof_damping[dof] + sum(
+            g * m.actuator_damping[a] for g, a in zip(gear2, mine)), rel=1e-15)
         assert joint.coulomb_friction == m.dof_frictionloss[dof]
         motors = [a for a in range(m.nu) if m.actuator_trnid[a, 0] == i
                   and m.actuator_biastype[a] == 0 and m.actuator_dyntype[a] == 0
@@ -337,8 +348,12 @@ def test_tool_choice_rules_and_locks_are_reported():
     assert (j1.torque_per_volt, j1.voltage_limit) == (100.0, 12.0)  # motor gear, ctrlrange
     assert (j3.torque_per_volt, j3.voltage_limit) == (40.0, 24.0)  # general: gear x gain
     assert (j3.lower, j3.upper) == (math.radians(-120), math.radians(135))  # degrees
-    assert (j1.rotor_inertia, j1.coulomb_friction, j1.viscous_friction) == (0.2, 1.5, 0.5)
-    assert (j4.type, j4.viscous_friction, j4.coulomb_friction) == ("prismatic", 3.0, 2.0)
+    # joint armature, plus the motor's armature through its gear: 0.2 + 100² x 1e-5
+    assert j1.rotor_inertia == pytest.approx(0.3, rel=1e-15)
+    assert (j1.coulomb_friction, j1.viscous_friction) == (1.5, 0.5)
+    assert (j2.rotor_inertia, j3.rotor_inertia, j4.rotor_inertia) == (0.2, 0.2, 0.2)
+    assert (j4.type, j4.coulomb_friction) == ("prismatic", 2.0)
+    assert j4.viscous_friction == pytest.approx(3.0 + 400**2 * 1e-5, rel=1e-15)
     assert dict(j4.sources)["encoder_counts"].startswith("assumed (MJCF has no encoder")
     assert j4.encoder_counts == 100_000 and j1.encoder_counts == 2**18
 
@@ -443,6 +458,8 @@ BAD_CASES = {
     "tendon_on_arm": "<tendon><fixed name='couple'>: runs over the arm",
     "gravcomp_on_arm": "body 'l3' gravcomp: MuJoCo's gravity compensation changes the plant",
     "frame_element": "<frame> in body 'l3': is not supported",
+    "unknown_attribute": "body 'l3' class: is no attribute of <body> (MuJoCo's schema)",
+    "actuator_delay": "<motor name='ma'> delay: an input delay is not in the plant",
 }
 
 
@@ -557,3 +574,39 @@ def test_wrapper_override_of_a_joint_off_the_arm_is_refused(tmp_path):
     wrapper.write_text(wrapper.read_text().replace('"z"', '"b"'))
     b = load_description(wrapper).joints[1]
     assert (b.torque_per_volt, b.voltage_limit) == (2.0, 10.0)
+
+
+def test_mutated_files_load_or_are_refused_never_crash(tmp_path):
+    """Random edits of the feature arm (numbers made bad or extreme, attributes dropped,
+    tags renamed): each file is read or refused with a DescriptionError, nothing else."""
+    import random
+
+    original = (DATA / "features_arm.xml").read_text()
+    values = ["", "nan", "inf", "1e400", "-1", "0", "0 0 0 0", "x", "1 2", "-1e-300",
+              "1e30", "true", "auto", "ball", "free", "main", "nope", "-170 170"]
+    tags = ["joint", "body", "site", "geom", "inertial", "freejoint", "frame", "motor",
+            "position", "default", "equality", "include", "tendon"]
+    rng = random.Random(20061)
+    attributes = list(ET.fromstring(original).iter())
+    refused = 0
+    for k in range(150):
+        root = ET.fromstring(original)
+        nodes = list(root.iter())
+        for _ in range(rng.randint(1, 3)):
+            node = rng.choice(nodes)
+            action = rng.random()
+            if action < 0.6 and node.attrib:
+                node.set(rng.choice(sorted(node.attrib)), rng.choice(values))
+            elif action < 0.8 and node.attrib:
+                del node.attrib[rng.choice(sorted(node.attrib))]
+            elif node is not root:
+                node.tag = rng.choice(tags)
+        path = tmp_path / f"m{k}.xml"
+        path.write_text(ET.tostring(root, encoding="unicode"))
+        wrapper = write(tmp_path, f"m{k}.toml", (DATA / "features_arm.toml").read_text()
+                        .replace('"features_arm.xml"', f'"m{k}.xml"'))
+        try:
+            load_description(wrapper)
+        except DescriptionError:
+            refused += 1
+    assert attributes and 30 < refused < 150

@@ -4,7 +4,8 @@
      intrinsic sequence zyx; default classes with childclass and class; joints with pos
      off the body origin, a ref, armature, damping, frictionloss; inertials by quat +
      diaginertia, by fullinertia, by euler; frames by quat, axisangle, xyaxes and zaxis;
-     a massive body fixed to the last link; a two-finger gripper (slide joints coupled by
+     motors with their own armature and damping (MuJoCo adds gear² times them to the
+     joint's); a massive body fixed to the last link; a two-finger gripper (slide joints coupled by
      an equality) that is locked; a tool site named *_tcp among other sites. -->
 <mujoco model="features_arm">
   <compiler eulerseq="zyx"/>
@@ -58,10 +59,10 @@
     <joint joint1="finger_right_joint" joint2="finger_left_joint" polycoef="0 1 0 0 0"/>
   </equality>
   <actuator>
-    <motor name="m1" joint="j1" gear="100" ctrlrange="-12 12"/>
+    <motor name="m1" joint="j1" gear="100" ctrlrange="-12 12" armature="1e-5"/>
     <motor name="m2" joint="j2" gear="80" ctrlrange="-12 12"/>
     <general name="m3" joint="j3" gear="20" gainprm="2" ctrlrange="-24 24"/>
-    <motor name="m4" joint="j4" gear="400" ctrllimited="true" ctrlrange="-10 10"/>
+    <motor name="m4" joint="j4" gear="400" ctrllimited="true" ctrlrange="-10 10" damping="1e-5"/>
     <position name="grip" joint="finger_left_joint" kp="100" ctrlrange="0 0.04"/>
   </actuator>
 </mujoco>
