@@ -208,6 +208,12 @@ class _Model:
         if root.tag != "mujoco":
             raise mj.fail("<file>", f"the root element must be <mujoco>, got <{root.tag}>")
         self.root = root
+        for node, allowed in ((root, {"model"}), *((n, {"class"}) for n in root.iter("default")),
+                              *((n, set()) for n in root.iter("worldbody"))):
+            unknown = sorted(set(node.attrib) - allowed)
+            if unknown:
+                raise mj.fail(f"<{node.tag} {unknown[0]}>", f"is no attribute of <{node.tag}> "
+                              "(MuJoCo's schema): refused rather than read past")
         for node in root.iter("include"):
             raise mj.fail(f"<include file={node.get('file')!r}>", "is not supported: give "
                           "one self-contained MJCF file (MuJoCo's compiled model can be "
@@ -379,6 +385,8 @@ class _Model:
                                    "can be saved as one file with mujoco.mj_saveLastXML)")
             if child.tag == "site":
                 self._site(child, parent, cls)
+            elif child.tag == "geom" and parent == WORLD:
+                self.mj.known(child, "geom", f"{self.label(parent)} <geom>")
             elif child.tag == "body":
                 self._body(child, parent, cls, depth)
 

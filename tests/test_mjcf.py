@@ -610,3 +610,55 @@ def test_mutated_files_load_or_are_refused_never_crash(tmp_path):
         except DescriptionError:
             refused += 1
     assert attributes and 30 < refused < 150
+
+
+def test_mutated_files_both_readers_accept_agree(tmp_path):
+    """Differential: frames, axes, limits, inertials, classes and compiler settings of the
+    feature arm and the UR5e changed at random; wherever both this reader and MuJoCo take
+    the file, H(q) (plain floats, derive.rigid_bodies) and the tool pose agree with
+    MuJoCo's to 1e-9 (over 40 of the 300 files are taken by both)."""
+    import random
+
+    from derive.rigid_bodies import joint_space_inertia
+    from derive.transforms import Transform, axis_rotation
+
+    values = ["-1", "0", "0.3", "2", "0 0 1", "1 0 0", "0 1 1", "0.1 0.2 0.3", "1 0 0 0",
+              "0.5 0.5 0.5 0.5", "0.2 -0.3 0.4 0.1", "true", "false", "auto", "hinge",
+              "slide", "-170 170", "-1 2", "45", "30 20 10", "1 0 0 0 1 0", "0 1 0 -1 0 0",
+              "big", "finger", "main", "xyz", "ZYX", "XYZ", "degree", "radian",
+              "0.01 0.02 0.03 0.001 0.002 0.003"]
+    keys = ["pos", "quat", "euler", "axisangle", "xyaxes", "zaxis", "axis", "ref", "range",
+            "limited", "armature", "class", "childclass", "mass", "diaginertia",
+            "fullinertia", "type", "angle", "eulerseq"]
+    rng = random.Random(2006)
+    compared = 0
+    for source in ("features_arm", "menagerie_ur5e"):
+        original = (DATA / f"{source}.xml").read_text()
+        for k in range(150):
+            root = ET.fromstring(original)
+            rng.choice(list(root.iter())).set(rng.choice(keys), rng.choice(values))
+            path = write(tmp_path, f"{source}_{k}.xml", ET.tostring(root, encoding="unicode"))
+            spec = path
+            if source == "features_arm":
+                spec = write(tmp_path, f"{source}_{k}.toml", (DATA / "features_arm.toml")
+                             .read_text().replace('"features_arm.xml"', f'"{path.name}"'))
+            try:
+                desc = load_description(spec)
+                referee = MujocoReferee(desc, path)
+            except (DescriptionError, ValueError):
+                continue
+            compared += 1
+            for q, _ in samples(desc, 2, seed=k):
+                theirs = referee.values(q, np.zeros(desc.dof))
+                frame = Transform()
+                for joint, value in zip(desc.joints, q):
+                    motion = (Transform(rotation=axis_rotation(joint.axis, value))
+                              if joint.revolute else
+                              Transform(translation=tuple(value * a for a in joint.axis)))
+                    frame = frame @ joint.origin @ motion
+                frame = frame @ desc.tool
+                H = np.array(joint_space_inertia(desc.joints, q))
+                assert np.abs(H - theirs["H"]).max() < TOLERANCE, path
+                assert np.abs(np.array(frame.translation) - theirs["p"]).max() < TOLERANCE
+                assert np.abs(np.array(frame.rotation) - theirs["R"]).max() < TOLERANCE
+    assert compared > 40, compared
