@@ -22,13 +22,14 @@ Read: ``<compiler angle eulerseq autolimits inertiafromgeom inertiagrouprange>``
 defaults: degrees, ``xyz``, true, auto); frames from ``pos`` and one of ``quat``,
 ``axisangle``, ``euler``, ``xyaxes``, ``zaxis``; ``<default>`` classes (nested,
 ``childclass``, ``class``) for ``joint``, ``geom``, ``site`` and the actuators; per joint
-``type`` (``hinge``, ``slide``), ``pos``, ``axis``, ``range``, ``limited``, ``ref`` (folded
-into the frame: q is MuJoCo's qpos), ``armature`` (rotor inertia), ``damping`` (viscous
-friction), ``frictionloss`` (Coulomb friction); per body ``<inertial pos (orientation)
-mass diaginertia|fullinertia>``; ``<option gravity>``; ``<actuator><motor>`` (and a
-``<general>`` that is one: no dynamics, fixed gain, no bias): torque = gear·gain·ctrl, so
-torque per volt = gear·gain and the voltage limit is the ``ctrlrange`` bound (symmetric).
-A hinge without limits is ``continuous``.
+``type`` (``hinge``, ``slide``), ``pos``, ``axis``, ``range``, ``limited``, ``ref``
+(folded into the frame: q is MuJoCo's qpos), ``armature`` (rotor inertia), ``damping``
+(viscous friction), ``frictionloss`` (Coulomb friction), each actuator's ``armature`` and
+``damping`` added through its gear (gear² times them, as MuJoCo compiles them); per body
+``<inertial pos (orientation) mass diaginertia|fullinertia>``; ``<option gravity>``;
+``<actuator><motor>`` (and a ``<general>`` that is one: no dynamics, fixed gain, no bias):
+torque = gear·gain·ctrl, so torque per volt = gear·gain and the voltage limit is the
+``ctrlrange`` bound (symmetric). A hinge without limits is ``continuous``.
 
 Not in MJCF, from the TOML wrapper's ``[[joints]]`` or the defaults: encoder counts (2^18
 per revolution, 100,000 per metre, as for URDF), velocity limits (:data:`DEFAULT_VELOCITY`,
@@ -38,20 +39,22 @@ per volt from the TOML, else from the servo's ``forcerange`` or the joint's
 ``actuatorfrcrange`` over the default 10 V (as a URDF effort), else it is refused.
 
 Refused, with a :class:`~derive.description_types.DescriptionError` naming the element and
-the rule: ``<include>`` (and ``<frame>``, ``<replicate>``, ``<attach>``, ``<composite>``,
-``<flexcomp>`` in the body tree), compiler settings that change masses or frames
-(``coordinate``, ``boundmass``, ``boundinertia``, ``settotalmass``, ``balanceinertia``, an
-unknown one), ``ball`` joints and ``free`` joints (except a free body at the top of the
-tree, a separate object, which is skipped with a notice), two joints on one body, an
-unknown joint type, an arm joint with ``stiffness``, ``springdamper`` or
-``actuatorgravcomp``, ``gravcomp`` on a body the arm carries, equality constraints and
-tendons that touch arm joints (or weld bodies the arm carries to others), actuators on arm
-joints through tendons or sites, a body the arm carries without ``<inertial>`` whose geoms
-would give it mass (MuJoCo's ``inertiafromgeom``: not computed here), a negative mass, an
-inertia with a negative eigenvalue, ``fullinertia`` with an orientation, malformed numbers
+the rule: an attribute outside MuJoCo's schema for the element
+(:mod:`derive.mjcf_schema`), ``<include>`` (and ``<frame>``, ``<replicate>``,
+``<attach>``, ``<composite>``, ``<flexcomp>`` in the body tree), compiler settings that
+change masses or frames (``coordinate``, ``boundmass``, ``boundinertia``,
+``settotalmass``, ``balanceinertia``, an unknown one), ``ball`` joints and ``free`` joints
+(except a free body at the top of the tree, a separate object, which is skipped with a
+notice), two joints on one body, an unknown joint type, an arm joint with ``stiffness``,
+``springdamper`` or ``actuatorgravcomp``, ``gravcomp`` on a body the arm carries, equality
+constraints and tendons that touch arm joints (or weld bodies the arm carries to others),
+actuators on arm joints through tendons or sites or with an input ``delay``, a body the
+arm carries without ``<inertial>`` whose geoms would give it mass (MuJoCo's
+``inertiafromgeom``: not computed here), a negative mass, an inertia with a negative
+eigenvalue, ``fullinertia`` with an orientation, malformed numbers
 (:data:`derive.urdf.NUMBER`), a zero quaternion or axis, a slide joint without limits that
-the TOML does not give, a ``range`` without ``limited="true"`` under ``autolimits="false"``.
-"""
+the TOML does not give, a ``range`` without ``limited="true"`` under
+``autolimits="false"``."""
 
 from __future__ import annotations
 
