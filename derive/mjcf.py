@@ -686,8 +686,9 @@ class _MjcfImport(_Import):
                         raise mj.fail(where, f"names no hinge or slide joint: {j!r}")
                 if j2 is None:
                     continue
-                c = mj.floats(node.get("polycoef"), f"{where} polycoef", 5,
-                              (0.0, 1.0, 0.0, 0.0, 0.0)) + (0.0,) * 5
+                default = (0.0, 1.0, 0.0, 0.0, 0.0)  # MuJoCo keeps the default's tail
+                c = mj.floats(node.get("polycoef"), f"{where} polycoef", 5, default)
+                c = c + default[len(c):]
                 if any(c[2:5]):
                     raise mj.fail(f"{where} polycoef", "a nonlinear coupling is not "
                                   "supported (only q1 = c0 + c1 q2)")
