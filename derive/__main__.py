@@ -57,7 +57,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--robot", action="append", default=[], metavar="NAME",
                         help="a shipped robot to regenerate (repeatable)")
     parser.add_argument("--spec", action="append", default=[], metavar="FILE", type=Path,
-                        help="a robot description TOML file to generate from (repeatable)")
+                        help="a robot description to generate from: TOML, or a bare URDF or "
+                             "MJCF file (repeatable)")
     parser.add_argument("--out", type=Path, default=Path("generated"), metavar="DIR",
                         help="output root (default: ./generated)")
     parser.add_argument("--check", action="store_true",

@@ -241,7 +241,7 @@ def _parser() -> argparse.ArgumentParser:
                         help=f"a shipped robot ({', '.join(shipped_descriptions())}); "
                              "repeatable")
     parser.add_argument("--spec", action="append", default=[], type=Path, metavar="FILE",
-                        help="a description file (TOML or URDF); repeatable")
+                        help="a description file (TOML, URDF or MJCF); repeatable")
     parser.add_argument("--out", type=Path, default=Path("out/export"), metavar="DIR",
                         help="output folder (default: ./out/export)")
     parser.add_argument("--force", action="store_true",
