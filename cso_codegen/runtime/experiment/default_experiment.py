@@ -175,8 +175,8 @@ def _comment_lines(robot, default: DefaultExperiment) -> list[str]:
     massless = [j["name"] for j in joints if float(j["rotor_inertia"]) == 0.0]
     return [
         f"# Default experiment for {robot.name}, built from the robot itself",
-        "# (python -m cso_codegen experiment init; rules: cso_codegen/runtime/"
-        "default_experiment.py).",
+        "# (python -m cso_codegen experiment init; rules: "
+        "cso_codegen/runtime/experiment/default_experiment.py).",
         f"# Task x = [{', '.join(task_names(robot.manifest))}]; SI units (m, rad).",
         f"# Start q0 inside the joint limits, best singularity measure; move: q1 = q0 + "
         f"{MOVE_SHARE:.0%} of each joint's range (alternating signs),",
