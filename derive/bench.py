@@ -8,9 +8,11 @@ the wall and CPU seconds of each stage of ``python -m derive`` (load, the SymPy
 derivation, the CasADi functions, the law, the emission of C and MODEL.md, the
 exports), as ``derive.__main__.generate`` runs them, without writing.
 
-    python -m derive.bench                 # 2..12 joints and the published arms
+    python -m derive.bench                 # 2..12 joints, the published and vendored arms
     python -m derive.bench --joints 7 12   # only these chain lengths
-    python -m derive.bench --published     # only the published arms
+    python -m derive.bench --published     # only example-robot-data's arms
+    python -m derive.bench --vendored      # only the 6- and 7-axis wrappers of tests/data
+    python -m derive.bench --json FILE     # also write the rows as JSON
 """
 
 from __future__ import annotations
@@ -147,10 +149,32 @@ def published_arms() -> list[tuple[str, Path, str]]:
     return out
 
 
-def _report(name: str, dof: int | str, rows) -> None:
+def vendored_arms() -> list[Path]:
+    """The published URDF and MJCF arms vendored in tests/data, as TOML wrappers or as
+    files that derive bare, whose arm has 6 or 7 joints (the source tree only)."""
+    from .description import DescriptionError, load_description
+
+    data = Path(__file__).resolve().parents[1] / "tests" / "data"
+    out = []
+    files = [*data.glob("urdf/*.toml"), *data.glob("mjcf/*.toml"), *data.glob("urdf/*.urdf"),
+             *data.glob("mjcf/*.xml")]  # wrappers, and files that derive bare
+    for spec in sorted(files):
+        try:
+            if load_description(spec).dof in (6, 7):
+                out.append(spec)
+        except DescriptionError:
+            continue
+    return out
+
+
+def _report(name: str, dof: int | str, rows, table: list | None = None) -> None:
+    if table is not None:
+        table.append({"robot": name, "joints": dof,
+                      "stages": [{"stage": r[0], "wall_s": r[1], "cpu_s": r[2]} for r in rows],
+                      "wall_s": sum(r[1] for r in rows), "cpu_s": sum(r[2] for r in rows)})
     wall, cpu = sum(r[1] for r in rows), sum(r[2] for r in rows)
     kin = next((r for r in rows if r[0].startswith("kinematics")), ("", 0.0, 0.0))
-    print(f"{name:<16s} {dof!s:>3s} {wall:8.2f} {cpu:8.2f} {kin[1]:8.2f} {kin[2]:8.2f}   "
+    print(f"{name:<24s} {dof!s:>3s} {wall:8.2f} {cpu:8.2f} {kin[1]:8.2f} {kin[2]:8.2f}   "
           + ", ".join(f"{r[0].split(':')[0]} {r[1]:.2f}" for r in rows if r[1] >= 0.05),
           flush=True)
 
@@ -162,28 +186,47 @@ def main(argv: list[str] | None = None) -> int:
                         help="chain lengths of the general arms (default 2..12)")
     parser.add_argument("--published", action="store_true",
                         help="only example-robot-data's arms")
+    parser.add_argument("--vendored", action="store_true",
+                        help="only the 6- and 7-axis arms vendored in tests/data")
+    parser.add_argument("--json", type=Path, metavar="FILE", help="also write the rows here")
     args = parser.parse_args(argv)
-    print(f"{'robot':<16s} {'n':>3s} {'wall s':>8s} {'cpu s':>8s} {'kin wall':>8s} "
+    everything = args.joints is None and not (args.published or args.vendored)
+    rows: list = []
+    print(f"{'robot':<24s} {'n':>3s} {'wall s':>8s} {'cpu s':>8s} {'kin wall':>8s} "
           f"{'kin cpu':>8s}   stages >= 0.05 s (wall)")
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        if not args.published:
+        if everything or args.joints is not None:
             for n in args.joints if args.joints else range(2, 13):
                 urdf, toml = general_arm(n)
                 (folder / f"general{n}.urdf").write_text(urdf)
                 spec = folder / f"general{n}.toml"
                 spec.write_text(toml)
-                _report(f"general{n}", n, derive_stages(spec))
-        if args.joints is None or args.published:
+                _report(f"general{n}", n, derive_stages(spec), rows)
+        if everything or args.published:
             for name, _, toml in published_arms():
                 spec = folder / f"{name}.toml"
                 spec.write_text(toml)
                 from .description import DescriptionError, load_description
                 try:
                     dof = load_description(spec).dof
-                    _report(name, dof, derive_stages(spec))
+                    _report(name, dof, derive_stages(spec), rows)
                 except DescriptionError as exc:
-                    print(f"{name:<16s}   -  refused: {exc}", flush=True)
+                    print(f"{name:<24s}   -  refused: {exc}", flush=True)
+        if everything or args.vendored:
+            from .description import load_description
+
+            for spec in vendored_arms():
+                name = f"{spec.parent.name}/{spec.stem}"
+                _report(name, load_description(spec).dof, derive_stages(spec), rows)
+    if args.json:
+        import json
+        import os
+
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"load_average": os.getloadavg()[0], "rows": rows},
+                                        indent=1) + "\n")
+        print(f"wrote {args.json}")
     return 0
 
 
