@@ -90,6 +90,9 @@ class _Stages:
     def say(self, text: str) -> None:
         pass
 
+    def begin(self, name: str) -> None:
+        """A stage starts (the heartbeat of `derive.__main__._Clock`; silent here)."""
+
     def stage(self, name: str, seconds: float) -> None:
         now = time.process_time()
         self.rows.append((name, seconds, now - self.cpu))
