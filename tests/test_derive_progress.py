@@ -36,3 +36,17 @@ def test_the_derivation_reports_each_stage_as_it_begins():
     desc = load_description(derive.shipped_descriptions()["two_link_planar"])
     derive_model(desc, lambda name, seconds: ended.append(name), began.append)
     assert began == ended and began[0] == "symbols" and len(began) >= 4
+
+
+def test_the_derive_benchmark_runs_every_stage(tmp_path, capsys):
+    """derive.bench's own stage clock keeps up with generate's (it once lacked begin)."""
+    import json
+
+    from derive import bench
+
+    assert bench.main(["--joints", "2", "--json", str(tmp_path / "rows.json")]) == 0
+    rows = json.loads((tmp_path / "rows.json").read_text())["rows"]
+    assert [r["robot"] for r in rows] == ["general2"]
+    stages = [s["stage"] for s in rows[0]["stages"]]
+    assert stages[0].startswith("load + validate") and len(stages) >= 8
+    assert "general2" in capsys.readouterr().out
