@@ -40,6 +40,7 @@ import math
 import os
 import stat
 import tomllib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -256,6 +257,51 @@ def _check_names(reader: _Reader, joints: tuple) -> None:
             raise reader.fail(f"joints[{i}].name", f"duplicate joint name {name!r}")
 
 
+@dataclass
+class _Chain:
+    """The joints and tool of a description's chain, and what a file-based chain adds."""
+
+    robot: dict  # the robot table (an MJCF may supply its gravity)
+    joints: tuple
+    tool: tuple  # (xyz, rpy)
+    name: str | None
+    notices: list
+    urdf_path: str = ""
+    mjcf_path: str = ""
+    tool_link: str = ""
+    locked: tuple = ()
+
+
+def _chain(reader: _Reader, chain: str, robot: dict, joints_raw, angle: float, source: str,
+           urdf_raw: bytes | None, mjcf_raw: bytes | None) -> _Chain:
+    """Read the chain of kind ``chain``: planar or DH tables from the TOML, or the arm of
+    the URDF or MJCF file it names (its tool, locks and notices)."""
+    name = robot.get("name")
+    if chain == "planar":
+        return _Chain(robot, *_planar_chain(reader, joints_raw, angle), name, [])
+    if chain in ("dh", "mdh"):
+        return _Chain(robot, *_dh_chain(reader, robot, joints_raw, angle, chain == "mdh"),
+                      name, [])
+    key = chain  # "urdf" or "mjcf": robot.urdf / robot.mjcf names the file
+    path = Path(source).parent / reader.text(robot[key], f"robot.{key}")
+    if chain == "urdf":
+        arm, urdf_raw = _urdf_arm(reader, robot, joints_raw, path, urdf_raw, angle)
+    else:
+        arm, mjcf_raw = _mjcf_arm(reader, robot, joints_raw, path, mjcf_raw, angle)
+    notices = list(arm.notices)
+    if name is None and chain == "urdf":
+        name = _urdf_robot_name(reader, robot_name(path, urdf_raw), notices)
+    elif name is None:
+        name = _urdf_robot_name(reader, mjcf_robot_name(path, mjcf_raw), notices,
+                                "the MJCF's <mujoco model>")
+    if chain == "mjcf":
+        robot = _mjcf_gravity(reader, robot, arm.gravity, notices)
+    return _Chain(robot, arm.joints, (arm.tool_xyz, arm.tool_rpy), name, notices,
+                  urdf_path=str(path) if chain == "urdf" else "",
+                  mjcf_path=str(path) if chain == "mjcf" else "",
+                  tool_link=arm.tool_link, locked=arm.locked)
+
+
 def parse_description(data: dict, source: str, sha256: str = "", *,
                       urdf_raw: bytes | None = None, bare: bool = False,
                       mjcf_raw: bytes | None = None) -> RobotDescription:
@@ -280,30 +326,8 @@ def parse_description(data: dict, source: str, sha256: str = "", *,
     joints_raw = data.get("joints", [])
     if chain not in ("urdf", "mjcf") and (not isinstance(joints_raw, list) or not joints_raw):
         raise reader.fail("joints", "must be a non-empty array of tables ([[joints]])")
-    urdf_path, mjcf_path, tool_link, locked, notices = "", "", "", (), []
-    name = robot.get("name")
-    if chain == "planar":
-        joints, tool = _planar_chain(reader, joints_raw, angle)
-    elif chain in ("dh", "mdh"):
-        joints, tool = _dh_chain(reader, robot, joints_raw, angle, chain == "mdh")
-    elif chain == "urdf":
-        path = Path(source).parent / reader.text(robot["urdf"], "robot.urdf")
-        urdf_path = str(path)
-        arm, urdf_raw = _urdf_arm(reader, robot, joints_raw, path, urdf_raw, angle)
-        joints, tool = arm.joints, (arm.tool_xyz, arm.tool_rpy)
-        tool_link, locked, notices = arm.tool_link, arm.locked, list(arm.notices)
-        if name is None:
-            name = _urdf_robot_name(reader, robot_name(path, urdf_raw), notices)
-    else:
-        path = Path(source).parent / reader.text(robot["mjcf"], "robot.mjcf")
-        mjcf_path = str(path)
-        arm, mjcf_raw = _mjcf_arm(reader, robot, joints_raw, path, mjcf_raw, angle)
-        joints, tool = arm.joints, (arm.tool_xyz, arm.tool_rpy)
-        tool_link, locked, notices = arm.tool_link, arm.locked, list(arm.notices)
-        if name is None:
-            name = _urdf_robot_name(reader, mjcf_robot_name(path, mjcf_raw), notices,
-                                    "the MJCF's <mujoco model>")
-        robot = _mjcf_gravity(reader, robot, arm.gravity, notices)
+    c = _chain(reader, chain, robot, joints_raw, angle, source, urdf_raw, mjcf_raw)
+    robot, joints, tool, name, notices = c.robot, c.joints, c.tool, c.name, c.notices
     direction = _gravity_direction(reader, robot["gravity_direction"])
     if chain == "planar" and direction[2] != 0:
         raise reader.fail("robot.gravity_direction",
@@ -328,10 +352,10 @@ def parse_description(data: dict, source: str, sha256: str = "", *,
         sources=reader.sources(robot.get("sources", {}), "robot.sources", spec),
         path=source,
         sha256=sha256,
-        urdf_path=urdf_path,
-        mjcf_path=mjcf_path,
-        tool_link=tool_link,
-        locked=locked,
+        urdf_path=c.urdf_path,
+        mjcf_path=c.mjcf_path,
+        tool_link=c.tool_link,
+        locked=c.locked,
         notices=tuple(notices),
     )
 
