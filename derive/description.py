@@ -333,7 +333,10 @@ def parse_description(data: dict, source: str, sha256: str = "", *,
         raise reader.fail("robot.gravity_direction",
                           "a planar chain moves in the base x-y plane: gravity must lie in it")
     if len(joints) > MAX_JOINTS:
-        raise reader.fail("joints", f"at most {MAX_JOINTS} joints, got {len(joints)}")
+        raise reader.fail("joints", f"at most {MAX_JOINTS} joints, got {len(joints)}: the "
+                          "derivation's time grows about as the square of the joints (a "
+                          "24-joint general chain takes about a minute of CPU), and a "
+                          "square task Jacobian needs a task coordinate per joint")
     _check_names(reader, joints)
     _check_actuators(reader, joints)
     _check_mass_matrix(reader, joints, chain in ("urdf", "mjcf"))
