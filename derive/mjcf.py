@@ -990,19 +990,57 @@ def mjcf_chain(path: Path, tool: tuple[str, str] | None, overrides: dict, reader
                      tuple(imp.notices), imp.model.gravity)
 
 
+@dataclass
+class _JointSite:
+    """Where a joint's numbers come from: its MJCF element, its TOML table (if any) and
+    how a message points at them."""
+
+    imp: _MjcfImport
+    joint: UrdfJoint
+    info: MjcfJoint
+    table: dict
+    at: str        # "joints[i]": the TOML table's name in messages
+    where: str     # "joint 'name'": the MJCF element's
+    example: str   # where a user would give a missing number
+    reader: object
+
+
 def _limits(imp: _MjcfImport, joint: UrdfJoint, override, reader, angle: float) -> dict:
     """Limits, friction and actuator data of an arm joint: the TOML's values first, then
     the MJCF's, then the defaults (each default named in the joint's sources)."""
-    model, mj = imp.model, imp.urdf
-    info = model.joints[joint.name]
-    where = f"joint {joint.name!r}"
     index, table = override if override is not None else (None, {})
-    at = f"joints[{index}]"
+    site = _JointSite(imp, joint, imp.model.joints[joint.name], table, f"joints[{index}]",
+                      f"joint {joint.name!r}",
+                      f"[[joints]] name = \"{joint.name}\"" if index is None
+                      else f"its table joints[{index}]", reader)
     prismatic = joint.type == "prismatic"
-    scale = 1.0 if prismatic else angle
-    sources = []
-    example = (f"[[joints]] name = \"{joint.name}\"" if index is None
-               else f"its table {at}")
+    sources: list = []
+    lower, upper, velocity = _range_and_speed(site, 1.0 if prismatic else angle, sources)
+    acts = imp.model.actuators.get(joint.name, [])
+    act = acts[0] if acts else None
+    values = _passive(site, act)
+    if "encoder_counts" in table:
+        counts = reader.counts(table["encoder_counts"], f"{site.at}.encoder_counts",
+                               not prismatic)
+    else:
+        counts = DEFAULT_LINEAR_ENCODER_COUNTS if prismatic else DEFAULT_ENCODER_COUNTS
+        sources.append(("encoder_counts", ENCODER_ASSUMPTION))
+    torque_per_volt, voltage = _actuation(site, act, sources)
+    if override is not None:
+        given = reader.sources(table.get("sources", {}), f"{site.at}.sources", SOURCE_FIELDS)
+        sources = [s for s in sources if s[0] not in dict(given) and s[0] not in table]
+        sources += list(given)
+    return dict(lower=lower, upper=upper, velocity_limit=velocity,
+                torque_per_volt=torque_per_volt, voltage_limit=voltage,
+                encoder_counts=counts, sources=tuple(sorted(sources)), **values)
+
+
+def _range_and_speed(site: _JointSite, scale: float, sources: list
+                     ) -> tuple[float, float, float]:
+    """(lower, upper, velocity limit): the TOML's, else the MJCF's range (a hinge
+    without one is unlimited, a slide needs one), else the stated default speed."""
+    table, reader, at, info = site.table, site.reader, site.at, site.info
+    prismatic = site.joint.type == "prismatic"
     if "limits" in table:
         lower, upper = (v * scale for v in reader.vector(table["limits"], f"{at}.limits", 2))
         if not lower < upper:
@@ -1011,9 +1049,9 @@ def _limits(imp: _MjcfImport, joint: UrdfJoint, override, reader, angle: float) 
     elif info.limited:
         lower, upper = info.lower, info.upper
     elif prismatic:
-        raise mj.fail(f"{where} range", "missing: a slide joint needs limits (give range and "
-                      f"limited=\"true\", or limits = [lower, upper] in {example} of a TOML "
-                      "wrapper)")
+        raise site.imp.urdf.fail(f"{site.where} range", "missing: a slide joint needs limits "
+                                 "(give range and limited=\"true\", or limits = [lower, "
+                                 f"upper] in {site.example} of a TOML wrapper)")
     else:
         lower, upper = -math.inf, math.inf
     if "velocity_limit" in table:
@@ -1022,29 +1060,37 @@ def _limits(imp: _MjcfImport, joint: UrdfJoint, override, reader, angle: float) 
     else:
         velocity = DEFAULT_VELOCITY["prismatic" if prismatic else "revolute"]
         sources.append(("velocity_limit", VELOCITY_ASSUMPTION))
+    return lower, upper, velocity
 
-    acts = model.actuators.get(joint.name, [])
-    act = acts[0] if acts else None
+
+def _passive(site: _JointSite, act: _Actuator | None) -> dict:
+    """Rotor inertia, viscous and Coulomb friction: the TOML's, else the joint's
+    armature, damping and frictionloss, plus an actuator's own armature and damping
+    through its gear (gear² × each, as MuJoCo adds them)."""
     values = {}
     for key, attr in (("rotor_inertia", "armature"), ("viscous_friction", "damping"),
                       ("coulomb_friction", "frictionloss")):
-        if key in table:
-            values[key] = reader.number(table[key], f"{at}.{key}", nonnegative=True)
+        if key in site.table:
+            values[key] = site.reader.number(site.table[key], f"{site.at}.{key}",
+                                             nonnegative=True)
         else:
-            (values[key],) = mj.numbers(info.attrs.get(attr), 1, f"{where} {attr}", (0.0,))
+            (values[key],) = site.imp.urdf.numbers(site.info.attrs.get(attr), 1,
+                                                   f"{site.where} {attr}", (0.0,))
             if act is not None and attr != "frictionloss" and getattr(act, attr):
-                # MuJoCo adds the actuator's armature (damping) through its gear: gear² x it
                 values[key] += act.gear ** 2 * getattr(act, attr)
-    if "encoder_counts" in table:
-        counts = reader.counts(table["encoder_counts"], f"{at}.encoder_counts", not prismatic)
-    else:
-        counts = DEFAULT_LINEAR_ENCODER_COUNTS if prismatic else DEFAULT_ENCODER_COUNTS
-        sources.append(("encoder_counts", ENCODER_ASSUMPTION))
+    return values
 
+
+def _actuation(site: _JointSite, act: _Actuator | None, sources: list
+               ) -> tuple[float, float]:
+    """(torque per volt, voltage limit): the TOML's, else a torque actuator's gear × gain
+    and symmetric ctrlrange, else an effort bound over the default amplifier limit."""
+    mj, table, reader, at, example = site.imp.urdf, site.table, site.reader, site.at, \
+        site.example
     torque_source = act is not None and act.torque_per_volt is not None
     if act is not None and not torque_source:
-        imp.notices.append(f"actuator {act.name!r} on joint {joint.name!r}: ignored, "
-                           f"{act.why}; the plant's input is a torque")
+        site.imp.notices.append(f"actuator {act.name!r} on joint {site.joint.name!r}: "
+                                f"ignored, {act.why}; the plant's input is a torque")
     voltage = None
     if "voltage_limit" in table:
         voltage = reader.number(table["voltage_limit"], f"{at}.voltage_limit", positive=True)
@@ -1064,20 +1110,20 @@ def _limits(imp: _MjcfImport, joint: UrdfJoint, override, reader, angle: float) 
             raise mj.fail(f"<{act.tag} name={act.name!r}> gear", f"gear x gain must be > 0 "
                           f"(the torque per volt), got {torque_per_volt!r}")
         if voltage is None:
-            effort = _effort(mj, act, info)
+            effort = _effort(mj, act, site.info)
             if effort is None:
                 raise mj.fail(f"<{act.tag} name={act.name!r}>", "has no ctrlrange (nor "
                               "forcerange): the amplifier's limit is needed; give "
                               f"ctrlrange, or voltage_limit in {example}")
             voltage = effort / torque_per_volt
     else:
-        effort = _effort(mj, act, info)
+        effort = _effort(mj, act, site.info)
         if effort is None:
             what = (f"its actuator {act.name!r} is {act.why}" if act is not None else
                     "no actuator drives it")
-            raise mj.fail(where, f"{what}, and neither a forcerange nor actuatorfrcrange "
-                          "gives its effort: give torque_per_volt (and voltage_limit) in "
-                          f"{example}, or drive it with a <motor>")
+            raise mj.fail(site.where, f"{what}, and neither a forcerange nor "
+                          "actuatorfrcrange gives its effort: give torque_per_volt (and "
+                          f"voltage_limit) in {example}, or drive it with a <motor>")
         if voltage is None:
             voltage = DEFAULT_VOLTAGE_LIMIT
         torque_per_volt = effort / voltage
@@ -1088,16 +1134,10 @@ def _limits(imp: _MjcfImport, joint: UrdfJoint, override, reader, angle: float) 
     if torque_source and act.forcerange is not None and "torque_per_volt" not in table:
         bound = min(abs(v) for v in act.forcerange)
         if bound < torque_per_volt * voltage * (1 - 1e-12):
-            imp.notices.append(f"actuator {act.name!r}: forcerange clamps its torque at "
-                               f"{bound:g}, below gear x ctrl {torque_per_volt * voltage:g}: "
-                               "the plant does not clamp")
-    if override is not None:
-        given = reader.sources(table.get("sources", {}), f"{at}.sources", SOURCE_FIELDS)
-        sources = [s for s in sources if s[0] not in dict(given) and s[0] not in table]
-        sources += list(given)
-    return dict(lower=lower, upper=upper, velocity_limit=velocity,
-                torque_per_volt=torque_per_volt, voltage_limit=voltage,
-                encoder_counts=counts, sources=tuple(sorted(sources)), **values)
+            site.imp.notices.append(f"actuator {act.name!r}: forcerange clamps its torque at "
+                                    f"{bound:g}, below gear x ctrl "
+                                    f"{torque_per_volt * voltage:g}: the plant does not clamp")
+    return torque_per_volt, voltage
 
 
 def _effort(mj: _Mjcf, act: _Actuator | None, info: MjcfJoint) -> float | None:
