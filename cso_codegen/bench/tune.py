@@ -43,6 +43,7 @@ def tune_once(robot: str, out: Path, extra: list[str]) -> dict:
         return row
     doc = json.loads((out / "evaluations.json").read_text())
     row["evaluations"] = len(doc["evaluations"])
+    row["stopped"] = doc.get("stopped")  # where the default budget ended, and why
     row["goal"] = doc["validation"]["goal"]
     return row
 
@@ -78,6 +79,8 @@ def main(argv: list[str] | None = None) -> int:
             print(head, flush=True)
             print(f"    first guess  {_verdict(row['goal']['start'])}")
             print(f"    tuned        {_verdict(row['goal']['tuned'])}", flush=True)
+            if row.get("stopped"):
+                print(f"    {row['stopped']}", flush=True)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({"load_average": os.getloadavg(), "rows": rows},
                                     indent=1) + "\n")
