@@ -3,12 +3,19 @@ energy, exact stick-slip, amplifier saturation and encoder quantisation."""
 
 from __future__ import annotations
 
+import itertools
+
 import casadi as ca
 import numpy as np
 import pytest
 from toolchain import needs_compiler
 
-from cso_codegen.runtime.plant import Plant, coulomb_velocity
+from cso_codegen.runtime.plant import (
+    Plant,
+    coulomb_velocity,
+    sample_expressions,
+    stiff_damping,
+)
 
 START = np.radians([90.0, -90.0, 0.0])
 
@@ -216,6 +223,128 @@ def test_coulomb_step_satisfies_the_friction_cone(robot, rng):
         np.testing.assert_allclose(tau_f[sliding], -fc[sliding] * np.sign(v[sliding]),
                                    rtol=1e-6, atol=1e-9)
         assert np.all(np.abs(tau_f[~sliding]) <= fc[~sliding] * (1 + 1e-6))
+
+
+def _lcp_enumeration(H, v_star, bound, damping):
+    """The implicit step's v⁺ by enumeration, independent of the coordinate descent:
+    every joint sticks (v_i = 0, |τ_i| ≤ bound_i) or slides with a sign s_i
+    (τ_i = −bound_i s_i, sign(v_i) = s_i), where H (v − v*) + damping ∘ v = τ. The
+    problem is strictly convex, so exactly one of the 3ⁿ patterns is consistent."""
+    n = len(v_star)
+    found = []
+    for pattern in itertools.product((0, 1, -1), repeat=n):
+        s = np.array(pattern, dtype=float)
+        slide = s != 0
+        # unknowns: v_i (sliding joints), τ_i (sticking joints)
+        A = np.where(slide, (H + np.diag(damping)), 0.0)
+        A[:, ~slide] = -np.eye(n)[:, ~slide]
+        x = np.linalg.solve(A, H @ v_star - bound * s)
+        v, tau = np.where(slide, x, 0.0), np.where(slide, -bound * s, x)
+        if (np.all(np.sign(v[slide]) == s[slide])
+                and np.all(np.abs(tau[~slide]) <= bound[~slide] * (1 + 1e-12))):
+            found.append(v)
+    assert len(found) == 1
+    return found[0]
+
+
+#: a wrist-like inertia: the xArm6's last joint, 8e-5 kg m², on a 0.4 kg m² joint
+#: (condition number 5e4), coupled
+ILL_H = np.array([[0.4, 0.004, 0.001], [0.004, 8.3e-3, 5e-5], [0.001, 5e-5, 8e-5]])
+
+
+def test_implicit_step_matches_the_enumeration_on_an_ill_conditioned_inertia(rng):
+    """coulomb_velocity (with and without implicit damping) against `_lcp_enumeration`
+    on the ill-conditioned ILL_H, predictions around breakaway (sticking, sliding and
+    mixed patterns all occur)."""
+    h, fc = 1e-3, np.array([1.0, 1.0, 1.0])
+    seen = set()
+    for trial in range(200):
+        v_star = np.linalg.solve(ILL_H, h * fc * rng.uniform(-2.5, 2.5, size=3))
+        damping = h * np.array([0.0, 0.0, 1.0]) if trial % 2 else np.zeros(3)
+        want = _lcp_enumeration(ILL_H, v_star, h * fc, damping)
+        got = np.asarray(coulomb_velocity(ca.DM(ILL_H), ca.DM(v_star), ca.DM(h * fc), 40,
+                                          ca.DM(damping))).ravel()
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(v_star).max())
+        np.testing.assert_array_equal(got == 0, want == 0)
+        seen.add(tuple(want == 0))
+    assert len(seen) >= 4
+
+
+def _constant_inertia_sample(H, D, dt, viscous):
+    """The plant's sample (`sample_expressions`, one sub-step) for a constant inertia H,
+    viscous friction D and no gravity or Coriolis terms: H q̈ = τ − D q̇."""
+    n = len(D)
+    q, v, tau = ca.SX.sym("q", n), ca.SX.sym("v", n), ca.SX.sym("tau", n)
+    forward_dynamics = ca.Function("fd", [q, v, tau], [ca.solve(ca.DM(H), tau - D * v)])
+    inertia = ca.Function("H", [q], [ca.SX(ca.DM(H))])
+    x, u, p = ca.SX.sym("x", 2 * n), ca.SX.sym("u", n), ca.SX.sym("p", 3 * n)
+    x_next, _ = sample_expressions(forward_dynamics, inertia, x, u, p, dt, 1, 12,
+                                   None if viscous is None else ca.DM(viscous))
+    return ca.Function("sample", [x, u, p], [x_next])
+
+
+def test_a_stiff_viscous_joint_is_damped_implicitly():
+    """The xArm6's divergence: a joint whose viscous time constant (8e-5 kg m² over
+    1 N m s/rad: 80 µs) is far below the sample (1 ms). Explicit RK4 multiplies that
+    mode by R(−12.5) ≈ 785 per sample (the old plant: a breakaway of the wrist, then
+    overflow); with the stiff joint damped implicitly the sliding arm follows the exact
+    solution v(t) = v∞ + exp(−H⁻¹D t)(v₀ − v∞), v∞ = D⁻¹(τ − f_c): within 3 % of the
+    change while the stiff mode decays (backward Euler is first order on it: 1/(1 + hρ)
+    for exp(−hρ)), within 1e-6 after 0.1 s, and at v∞ exactly."""
+    H, D, fc, dt = ILL_H[1:, 1:], np.array([1.0, 1.0]), np.array([0.2, 0.2]), 1e-3
+    tau = np.array([1.2, 0.7])  # torque per volt 1: u = τ
+    p = np.concatenate([np.ones(2), 100 * np.ones(2), fc])
+    v_inf = (tau - fc) / D
+    v0 = np.array([0.3, 0.2])
+    S = np.sqrt(D)[:, None] * np.linalg.inv(H) * np.sqrt(D)[None, :]  # D^½ H⁻¹ D^½
+    rho, U = np.linalg.eigh(S)
+    assert dt * rho.max() > 10  # stiff
+    np.testing.assert_array_equal(np.asarray(stiff_damping(H, ca.DM(D), dt)).ravel(), [0, 1])
+
+    def exact(t):  # exp(−H⁻¹D t) = D^-½ U exp(−Λ t) Uᵀ D^½
+        decay = (U * np.exp(-rho * t)) @ U.T
+        return v_inf + (decay * np.sqrt(D)[None, :] / np.sqrt(D)[:, None]) @ (v0 - v_inf)
+
+    for viscous in (None, D):
+        step = _constant_inertia_sample(H, D, dt, viscous)
+        x = np.concatenate([np.zeros(2), v0])
+        errors = []
+        for k in range(1, 301):
+            x = np.asarray(step(x, tau, p)).ravel()
+            want = exact(k * dt)
+            assert np.all(want > 0)  # both joints slide throughout: the solution holds
+            errors.append(np.abs(x[2:] - want).max())
+        if viscous is None:
+            assert not max(errors) < 1.0  # RK4 alone: the stiff mode grows without bound
+        else:
+            assert max(errors) < 0.03 * np.abs(v_inf - v0).max()
+            assert max(errors[100:]) < 1e-6
+            np.testing.assert_allclose(x[2:], v_inf, rtol=1e-12)
+
+
+def test_a_joint_without_stiff_damping_keeps_the_bits_of_rk4(robot, rng):
+    """On the A465 no joint is stiff at 1 ms: the sample with the implicit-damping
+    branch gives the same bits as the sample without it."""
+    from cso_codegen.runtime.plant import serialized_function
+
+    forward_dynamics = serialized_function(robot, "forward_dynamics")
+    inertia = serialized_function(robot, "inertia")
+    n = robot.dof
+    x, u, p = ca.SX.sym("x", 2 * n), ca.SX.sym("u", n), ca.SX.sym("p", 3 * n)
+    viscous = ca.DM(_column(robot, "viscous_friction"))
+    with_branch, without = (
+        ca.Function("s", [x, u, p], [sample_expressions(forward_dynamics, inertia, x, u, p,
+                                                        1e-3, 1, 12, d)[0]])
+        for d in (viscous, None))
+    params = np.concatenate([_column(robot, "torque_per_volt"),
+                             _column(robot, "voltage_limit"),
+                             _column(robot, "coulomb_friction")])
+    for _ in range(50):
+        state = np.concatenate([START + rng.normal(size=n) * 0.3,
+                                rng.normal(size=n) * rng.choice([0.0, 1e-3, 0.5])])
+        volts = rng.normal(size=n) * 3
+        np.testing.assert_array_equal(np.asarray(with_branch(state, volts, params)),
+                                      np.asarray(without(state, volts, params)))
 
 
 def test_amplifier_saturation(robot):

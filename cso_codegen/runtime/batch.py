@@ -133,8 +133,10 @@ def batch_sample_function(robot, dt: float, substeps: int, quantize: bool,
                                                                      n, quantize)
     forward_dynamics, inertia = perturbed_dynamics(robot, k, p["payload"],
                                                    p["viscous_delta"], p["gravity"], payload)
+    viscous = ca.DM([float(j["viscous_friction"]) for j in robot.manifest["plant"]["joints"]])
     x_next, _ = sample_expressions(forward_dynamics, inertia, ca.vertcat(q, qd), tau,
-                                   p["plant"], dt, substeps, FRICTION_SWEEPS)
+                                   p["plant"], dt, substeps, FRICTION_SWEEPS,
+                                   viscous + p["viscous_delta"])
     row = ca.vertcat(fk(q) - x_d, tau, q, z)
     name = f"{robot.name}_batch_sample" + ("" if payload else "_no_payload")
     return ca.Function(name, [X, t, P],

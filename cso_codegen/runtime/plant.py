@@ -21,6 +21,16 @@ sub-steps of h = T / substeps (default 1: h = T). Per sub-step, from (q, q̇):
 3. A joint that sticks ends the sub-step at rest: q̇ = 0 exactly. A joint at rest at
    both ends keeps its q exactly, so a stuck joint never creeps.
 
+**Stiff viscous friction.** Explicit RK4 is stable only for h ρ < 2.785, ρ the modes of
+H⁻¹ D. The xArm6's last joint, 8e-5 kg m² under the URDF's 1 N m s/rad, has
+h ρ = 12.5 at h = 1 ms: RK4 multiplies that mode by R(−12.5) ≈ 785 per sample, and
+the first breakaway of the wrist overflowed to NaN within four samples. A joint whose
+Gershgorin row of D^½ H⁻¹ D^½ exceeds 2 / h (`stiff_damping`) therefore has its viscous
+torque taken implicitly: −D_i v⁺_i, held over the sub-step, with v⁺ the minimiser of the
+objective above plus ½ h Σ D_i v_i² over those joints (backward Euler, L-stable; the
+same coordinate descent). RK4 keeps the rest (h ρ ≤ 2 there). On an arm without such
+a joint (every shipped robot) the numbers are bit for bit those without the branch.
+
 While every joint slides, a sub-step is therefore exactly RK4 of the smooth dynamics
 under a constant Coulomb torque (fourth order; tested). Only the sub-steps where a joint
 sticks or breaks away are first order, as in any time-stepping scheme for friction.
@@ -113,17 +123,21 @@ def serialized_function(robot, name: str) -> ca.Function:
     raise ArtifactError(f"{robot.name}: {symbol} not in functions.casadi")
 
 
-def coulomb_velocity(H, v_star, bound, sweeps: int):
-    """End velocity v⁺ = argmin ½ (v − v*)ᵀ H (v − v*) + Σ bound_i |v_i| (bound = h f_c).
+def coulomb_velocity(H, v_star, bound, sweeps: int, damping=None):
+    """End velocity v⁺ = argmin ½ (v − v*)ᵀ H (v − v*) + ½ Σ damping_i v_i² + Σ bound_i |v_i|
+    (bound = h f_c; damping = h D_s, the viscous friction taken implicitly, or none).
 
     Cyclic coordinate descent from v*; works on CasADi SX (graph building) and on numbers
     (``casadi.DM`` or numpy, for tests). Each coordinate step is a soft threshold:
-    v_i ← a − clip(a, −bound_i/H_ii, bound_i/H_ii), a = v*_i − Σ_{j≠i} H_ij (v_j − v*_j)/H_ii.
+    v_i ← (a − clip(a, −bound_i/H_ii, bound_i/H_ii)) H_ii / (H_ii + damping_i),
+    a = v*_i − Σ_{j≠i} H_ij (v_j − v*_j)/H_ii. With damping_i = 0 the factor is
+    H_ii / H_ii = 1 exactly, so the numbers are those without the damping term.
     """
     n = v_star.shape[0]
     v = [v_star[i] for i in range(n)]
     inverse = [1 / H[i, i] for i in range(n)]
     threshold = [bound[i] * inverse[i] for i in range(n)]
+    shrink = None if damping is None else [H[i, i] / (H[i, i] + damping[i]) for i in range(n)]
     for _ in range(sweeps):
         for i in range(n):
             coupling = 0
@@ -132,6 +146,8 @@ def coulomb_velocity(H, v_star, bound, sweeps: int):
                     coupling = coupling + H[i, j] * (v[j] - v_star[j])
             a = v_star[i] - coupling * inverse[i]
             v[i] = _soft_threshold(a, threshold[i])
+            if shrink is not None:
+                v[i] = v[i] * shrink[i]
     return ca.vertcat(*v)
 
 
@@ -145,20 +161,27 @@ def _soft_threshold(a, t):
 
 
 def sample_expressions(forward_dynamics, inertia, x, u, p, dt: float, substeps: int,
-                       sweeps: int):
+                       sweeps: int, viscous=None):
     """One sample as SX: (x⁺, [τ_u; mean τ_f]) from x = [q; q̇], u and p = [tpv; u_max; f_c].
 
     ``forward_dynamics(q, q̇, τ)`` and ``inertia(q)`` are the plant's: the robot's own
     (`_sample_graph`) or a perturbed plant's (runtime/batch.py: payload, viscous friction).
+    ``viscous``: the diagonal D of the viscous friction inside ``forward_dynamics``; with
+    it, a joint whose damping explicit RK4 cannot resolve is damped implicitly
+    (`stiff_damping`); without it, every viscous term stays in RK4.
     """
     n = x.shape[0] // 2
     tpv, u_max, f_c = p[:n], p[n:2 * n], p[2 * n:]
     tau_u = tpv * ca.fmin(ca.fmax(u, -u_max), u_max)
     h = dt / substeps
 
-    def rk4(Q, V, tau):
+    def rk4(Q, V, tau, D_s, V_plus):
         def accel(q_, v_):
-            return forward_dynamics(q_, v_, tau)
+            if D_s is None:
+                return forward_dynamics(q_, v_, tau)
+            # D_s ∘ v_ cancels the stiff joints' own damping in forward_dynamics; their
+            # viscous torque is the implicit −D_s ∘ v⁺, held over the sub-step
+            return forward_dynamics(q_, v_, tau + D_s * (v_ - V_plus))
         k1q, k1v = V, accel(Q, V)
         k2q, k2v = V + h / 2 * k1v, accel(Q + h / 2 * k1q, V + h / 2 * k1v)
         k3q, k3v = V + h / 2 * k2v, accel(Q + h / 2 * k2q, V + h / 2 * k2v)
@@ -171,18 +194,45 @@ def sample_expressions(forward_dynamics, inertia, x, u, p, dt: float, substeps: 
     for _ in range(substeps):
         # Friction first: stick or slip from the friction-free Euler predictor V_free.
         H = inertia(Q)
-        V_free = V + h * forward_dynamics(Q, V, tau_u)
-        V_plus = coulomb_velocity(H, V_free, h * f_c, sweeps)
+        if viscous is None:
+            D_s, tau_pred, damping = None, tau_u, None
+        else:
+            D_s = stiff_damping(H, viscous, h)
+            tau_pred, damping = tau_u + D_s * V, h * D_s
+        V_free = V + h * forward_dynamics(Q, V, tau_pred)
+        V_plus = coulomb_velocity(H, V_free, h * f_c, sweeps, damping)
         sticks = V_plus == 0
         holding = ca.mtimes(H, V_plus - V_free) / h
         tau_f = ca.if_else(sticks, holding, -f_c * ca.sign(V_plus))
         # Then the smooth dynamics under the constant torque τ_u + τ_f.
-        Q_rk, V_rk = rk4(Q, V, tau_u + tau_f)
+        Q_rk, V_rk = rk4(Q, V, tau_u + tau_f, D_s, V_plus)
         # A joint at rest at both ends of the sub-step stuck throughout: it keeps q.
         Q = ca.if_else(ca.logic_and(V == 0, sticks), Q, Q_rk)
         V = ca.if_else(sticks, 0, V_rk)
         friction_impulse = friction_impulse + h * tau_f
     return ca.vertcat(Q, V), ca.vertcat(tau_u, friction_impulse / dt)
+
+
+#: h ρ above which a joint's viscous friction is taken implicitly: RK4's decay factor
+#: R(−hρ) = 1 − hρ + (hρ)²/2 − (hρ)³/6 + (hρ)⁴/24 equals backward Euler's 1/(1 + hρ) at
+#: hρ = 2 (both 1/3) and is the worse of the two beyond, up to RK4's limit 2.785
+STIFF_STEP = 2.0
+
+
+def stiff_damping(H, viscous, h: float):
+    """D_s: the viscous friction D of the joints that explicit RK4 cannot resolve, 0 for
+    the others (SX or numbers).
+
+    The viscous modes are the eigenvalues ρ of H⁻¹ D, those of the symmetric
+    S = D^½ H⁻¹ D^½. Joint i is stiff when its Gershgorin row h Σ_j |S_ij| exceeds
+    ``STIFF_STEP``; the joints left in RK4 then have h ρ ≤ 2 (Gershgorin on the principal
+    block of S that they form), so RK4 stays stable and no worse than implicit damping.
+    """
+    n = H.shape[0]
+    H_inv = ca.solve(H, ca.SX.eye(n)) if isinstance(H, ca.SX) else ca.inv(ca.DM(H))
+    root = ca.sqrt(viscous)
+    row = h * ca.mtimes(ca.fabs(H_inv * ca.mtimes(root, root.T)), ca.DM.ones(n, 1))
+    return ca.if_else(row > STIFF_STEP, viscous, 0)
 
 
 def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
@@ -197,8 +247,9 @@ def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
     forward_dynamics = serialized_function(robot, "forward_dynamics")
     inertia = serialized_function(robot, "inertia")
     x, u, p = ca.SX.sym("x", 2 * n), ca.SX.sym("u", n), ca.SX.sym("p", 3 * n)
+    viscous = ca.DM([float(j["viscous_friction"]) for j in robot.manifest["plant"]["joints"]])
     x_next, torques = sample_expressions(forward_dynamics, inertia, x, u, p, dt, substeps,
-                                         sweeps)
+                                         sweeps, viscous)
     fn = ca.Function(f"{robot.name}_plant_sample", [x, u, p],
                      [x_next, torques], ["x", "u", "p"], ["x_next", "torques"], {"cse": True})
     _GRAPHS[key] = fn
