@@ -45,15 +45,17 @@ PUBLISHED = {
     "centauro_arm": "centauro_arm.toml",
     "romeo_left_arm": "romeo_left_arm.toml",
     "simple_humanoid_left_arm": "simple_humanoid_left_arm.toml",
+    "g1_left_arm": "g1_left_arm.toml",
     # tried, and the first guess does not meet the bar on them (kept to show it)
     "z1": "z1.toml",
     "xarm6": "xarm6_robot.urdf",
     "xarm7": "xarm7.toml",
     "kuka_iiwa": "kuka_iiwa.toml",
+    "baxter_left_arm": "baxter_left_arm.toml",
 }
 #: the arms on which the first guess meets the bar (tests/test_published_first_guess.py)
 MEETS_BAR = ("ur3", "ur10", "kinova", "talos_left_arm", "centauro_arm", "romeo_left_arm",
-             "simple_humanoid_left_arm")
+             "simple_humanoid_left_arm", "g1_left_arm")
 #: shipped robots (generated/); a465_planar runs the paper's gains
 SHIPPED = ("a465", "rrp_arm", "two_link_planar", "a465_planar")
 #: the bar for a first guess, after the settle time

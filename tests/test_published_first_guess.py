@@ -1,6 +1,6 @@
 """The first guess on published arms it was not made on, before any tuning.
 
-Seven published arms of six and seven axes, vendored unedited in tests/data/urdf/ (NOTICE
+Eight published arms of six and seven axes, vendored unedited in tests/data/urdf/ (NOTICE
 there: source, licence, sha256) with the TOML wrappers that lock their grippers, torsos
 or waists and name their tool links and augmented tasks, and nothing else: no rotor
 inertia, friction or encoder data that is not published (the reader's defaults, stated
@@ -55,7 +55,7 @@ def _check(row: dict) -> None:
 
 
 def test_the_arms_are_six_and_seven_axes_never_vendored_before():
-    assert len(ARMS) >= 7
+    assert len(ARMS) >= 8
     assert not set(ARMS) & {"ur5", "panda_augmented", "panda_locked", "so100", "twodofs"}
     for spec in ARMS.values():
         assert (bench.DATA / spec).is_file()

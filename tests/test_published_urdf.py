@@ -8,8 +8,10 @@ At random states within the limits, H, C q̇ + g, g, the tool pose and the Jacob
 the derived model must agree with it to 1e-9. Robots: UR5 (tool0 by the rule), the Panda
 with its gripper as seven axes (augmented task [pose; q3]) and with joint 3 locked, the
 five-axis SO-ARM100 (px, py, pz, roll, pitch; the jaw locked) and as three axes, a
-two-joint arm, and a made-up seven-joint chain with general geometry (general7.urdf:
-arbitrary rpy and axes, the case of the straight-line kinematics).
+two-joint arm, the Unitree G1's left arm (pelvis fixed, waist, legs and the other arm
+locked; augmented task [pose; q3]), and a made-up seven-joint chain with general
+geometry (general7.urdf: arbitrary rpy and axes, the case of the straight-line
+kinematics).
 """
 
 from __future__ import annotations
@@ -47,6 +49,14 @@ ROBOTS = {
     "so100_position": ("so100_position.toml", 3, "gripper",
                        ("gripper", "wrist_flex", "wrist_roll")),
     "twodofs": ("twodofs.toml", 2, "Tip", ()),
+    # the G1 humanoid's left arm, pelvis fixed, the waist locked (augmented task); the
+    # legs and the right arm are off the path, locked at 0 by the reader
+    "g1_left_arm": ("g1_left_arm.toml", 7, "left_rubber_hand", tuple(sorted(
+        [f"{side}_{j}_joint" for side in ("left", "right")
+         for j in ("hip_pitch", "hip_roll", "hip_yaw", "knee", "ankle_pitch", "ankle_roll")]
+        + [f"right_{j}_joint" for j in ("shoulder_pitch", "shoulder_roll", "shoulder_yaw",
+                                        "elbow", "wrist_roll", "wrist_pitch", "wrist_yaw")]
+        + [f"waist_{j}_joint" for j in ("yaw", "roll", "pitch")]))),
     # made up (derive.bench.general_arm): arbitrary rpy, axes and inertias, 7 joints
     "general7": ("general7.toml", 7, "tool0", ()),
 }
