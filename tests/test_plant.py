@@ -15,6 +15,7 @@ from cso_codegen.runtime.plant import (
     coulomb_velocity,
     sample_expressions,
     stiff_damping,
+    stiff_viscous,
 )
 
 START = np.radians([90.0, -90.0, 0.0])
@@ -324,7 +325,9 @@ def test_a_stiff_viscous_joint_is_damped_implicitly():
 
 def test_a_joint_without_stiff_damping_keeps_the_bits_of_rk4(robot, rng):
     """On the A465 no joint is stiff at 1 ms: the sample with the implicit-damping
-    branch gives the same bits as the sample without it."""
+    branch gives the same bits as the sample without it, and the plant's own graph
+    leaves the branch out (`stiff_viscous`)."""
+    assert stiff_viscous(robot, 1e-3) is None
     from cso_codegen.runtime.plant import serialized_function
 
     forward_dynamics = serialized_function(robot, "forward_dynamics")

@@ -29,7 +29,8 @@ Gershgorin row of D^½ H⁻¹ D^½ exceeds 2 / h (`stiff_damping`) therefore has
 torque taken implicitly: −D_i v⁺_i, held over the sub-step, with v⁺ the minimiser of the
 objective above plus ½ h Σ D_i v_i² over those joints (backward Euler, L-stable; the
 same coordinate descent). RK4 keeps the rest (h ρ ≤ 2 there). On an arm without such
-a joint (every shipped robot) the numbers are bit for bit those without the branch.
+a joint the numbers are bit for bit those without the branch, and on an arm where it
+cannot fire (`stiff_viscous`: every shipped robot) the branch is left out of the graph.
 
 While every joint slides, a sub-step is therefore exactly RK4 of the smooth dynamics
 under a constant Coulomb torque (fourth order; tested). Only the sub-steps where a joint
@@ -235,6 +236,30 @@ def stiff_damping(H, viscous, h: float):
     return ca.if_else(row > STIFF_STEP, viscous, 0)
 
 
+def stiff_viscous(robot, h: float, margin: float = 4.0, poses: int = 64):
+    """The robot's viscous friction D (``casadi.DM``) when the implicit-damping branch of
+    `sample_expressions` may ever fire at sub-step h, else None (leave it out: the same
+    numbers, a smaller graph).
+
+    It may fire when, at one of ``poses`` configurations drawn in the joint limits (fixed
+    seed), some Gershgorin row of `stiff_damping` comes within ``margin`` of
+    ``STIFF_STEP``: 4 covers the batch's friction ×2 (D doubled) with another factor 2
+    for the poses not drawn. On every shipped robot the largest row is below 0.3.
+    """
+    D = np.array([float(j["viscous_friction"]) for j in robot.manifest["plant"]["joints"]])
+    if not D.any():
+        return None
+    joints = robot.manifest["plant"]["joints"]
+    low = np.clip([float(j["lower"]) for j in joints], -np.pi, np.pi)
+    high = np.clip([float(j["upper"]) for j in joints], -np.pi, np.pi)
+    root = np.sqrt(np.outer(D, D))
+    for q in np.random.default_rng(0).uniform(low, high, (poses, D.size)):
+        H_inv = np.linalg.inv(np.asarray(robot.inertia(q), dtype=float))
+        if h * (np.abs(H_inv) * root).sum(axis=1).max() > STIFF_STEP / margin:
+            return ca.DM(D)
+    return None
+
+
 def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
     """CasADi Function (x = [q; q̇], u, p = [tpv; u_max; f_c]) -> (x⁺, [τ_u; mean τ_f]).
 
@@ -247,9 +272,8 @@ def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
     forward_dynamics = serialized_function(robot, "forward_dynamics")
     inertia = serialized_function(robot, "inertia")
     x, u, p = ca.SX.sym("x", 2 * n), ca.SX.sym("u", n), ca.SX.sym("p", 3 * n)
-    viscous = ca.DM([float(j["viscous_friction"]) for j in robot.manifest["plant"]["joints"]])
     x_next, torques = sample_expressions(forward_dynamics, inertia, x, u, p, dt, substeps,
-                                         sweeps, viscous)
+                                         sweeps, stiff_viscous(robot, dt / substeps))
     fn = ca.Function(f"{robot.name}_plant_sample", [x, u, p],
                      [x_next, torques], ["x", "u", "p"], ["x_next", "torques"], {"cse": True})
     _GRAPHS[key] = fn
