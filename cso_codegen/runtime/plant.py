@@ -96,7 +96,8 @@ or slip, and sign(s₁) switches:
     10     0.394 0.789 0.208   0.402 0.953 0.172   96.706   2.94 3.26 2.62
     40     0.408 0.784 0.189   0.407 0.962 0.172   96.706   3.02 3.13 2.65
 
-The firmware demo mirrors the same scheme and setting.
+The firmware demo (the paper's arm's, templates/firmware_plant.c.j2) mirrors the same
+scheme and setting; it has no implicit-damping branch, which cannot fire on that arm.
 """
 
 from __future__ import annotations
