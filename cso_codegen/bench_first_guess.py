@@ -3,7 +3,8 @@
 For each published arm vendored in tests/data/urdf/ (unedited URDFs and their TOML
 wrappers; NOTICE there names source and licence) and for the shipped robots: the derive
 time (`derive.__main__.generate` in this process, then `write_tree` into a temporary
-folder; one arm after another in one process, so the first also pays the imports), the first guess of `runtime/first_guess.py` (λ, the rule that bound it, κ,
+folder; one arm after another in one process, so the first also pays the imports),
+the first guess of `runtime/first_guess.py` (λ, the rule that bound it, κ,
 the mode spread of diag(H) H⁻¹), and its default experiment (`runtime.default_experiment`,
 what `simulate --robot NAME` runs) on the nominal plant through the batch loop: the
 largest error after the settle time per task coordinate (mm, °), the share of samples

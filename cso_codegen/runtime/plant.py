@@ -469,7 +469,8 @@ class Plant:
         self.samples += 1
 
     def measure(self) -> np.ndarray:
-        """Encoder reading of q: the nearest multiple of the encoder resolution (rad or m per count)."""
+        """Encoder reading of q: the nearest multiple of the encoder resolution (rad or m
+        per count)."""
         if not self.quantize:
             return self.q.copy()
         if self._reading is not None:
