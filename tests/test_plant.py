@@ -13,6 +13,7 @@ from toolchain import needs_compiler
 from cso_codegen.runtime.plant import (
     Plant,
     coulomb_velocity,
+    friction_polish,
     sample_expressions,
     stiff_damping,
     stiff_viscous,
@@ -253,22 +254,60 @@ def _lcp_enumeration(H, v_star, bound, damping):
 ILL_H = np.array([[0.4, 0.004, 0.001], [0.004, 8.3e-3, 5e-5], [0.001, 5e-5, 8e-5]])
 
 
+#: strongly coupled and ill-conditioned: the correlations 0.8–0.95 of C on inertias
+#: 0.4, 8e-3, 8e-5 kg m²; coordinate descent contracts by 0.94 per sweep here (the Z1's
+#: worst pose: 0.95)
+COUPLED_H = (np.array([[1, 0.9, 0.8], [0.9, 1, 0.95], [0.8, 0.95, 1]])
+             * np.sqrt(np.outer([0.4, 8e-3, 8e-5], [0.4, 8e-3, 8e-5])))
+
+
+def _predictions(rng, H, fc, h, count):
+    """(v*, damping) around breakaway: impulses up to 2.5 h f_c, every other one with
+    the last joint's viscous friction (1 N m s/rad) taken implicitly."""
+    for trial in range(count):
+        v_star = np.linalg.solve(H, h * fc * rng.uniform(-2.5, 2.5, size=len(fc)))
+        yield v_star, (h * np.array([0.0, 0.0, 1.0]) if trial % 2 else np.zeros(3))
+
+
 def test_implicit_step_matches_the_enumeration_on_an_ill_conditioned_inertia(rng):
-    """coulomb_velocity (with and without implicit damping) against `_lcp_enumeration`
-    on the ill-conditioned ILL_H, predictions around breakaway (sticking, sliding and
-    mixed patterns all occur)."""
+    """coulomb_velocity (with and without implicit damping, polished or not) against
+    `_lcp_enumeration` on the ill-conditioned but weakly coupled ILL_H, predictions around
+    breakaway (sticking, sliding and mixed patterns all occur)."""
     h, fc = 1e-3, np.array([1.0, 1.0, 1.0])
     seen = set()
-    for trial in range(200):
-        v_star = np.linalg.solve(ILL_H, h * fc * rng.uniform(-2.5, 2.5, size=3))
-        damping = h * np.array([0.0, 0.0, 1.0]) if trial % 2 else np.zeros(3)
+    for v_star, damping in _predictions(rng, ILL_H, fc, h, 200):
         want = _lcp_enumeration(ILL_H, v_star, h * fc, damping)
-        got = np.asarray(coulomb_velocity(ca.DM(ILL_H), ca.DM(v_star), ca.DM(h * fc), 40,
-                                          ca.DM(damping))).ravel()
-        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(v_star).max())
-        np.testing.assert_array_equal(got == 0, want == 0)
+        for sweeps, polish in ((40, False), (12, True)):
+            got = np.asarray(coulomb_velocity(ca.DM(ILL_H), ca.DM(v_star), ca.DM(h * fc),
+                                              sweeps, ca.DM(damping), polish)).ravel()
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9 * np.abs(v_star).max())
+            np.testing.assert_array_equal(got == 0, want == 0)
         seen.add(tuple(want == 0))
     assert len(seen) >= 4
+
+
+def test_polished_step_is_exact_where_the_sweeps_are_not(rng):
+    """On COUPLED_H twelve sweeps of coordinate descent miss the minimiser (by more than
+    1e-9 of |v*|) in most predictions around breakaway, often with the wrong stick-slip
+    pattern; the polished step (`_polished`: block pivoting from the sweeps' pattern)
+    is `_lcp_enumeration`'s to rounding in all but a few, and returns the sweeps' own
+    result in those."""
+    h, fc = 1e-3, np.array([1.0, 1.0, 1.0])
+    H, bound = ca.DM(COUPLED_H), ca.DM(h * fc)
+    swept_off = wrong_pattern = polished_off = 0
+    for v_star, damping in _predictions(rng, COUPLED_H, fc, h, 200):
+        want = _lcp_enumeration(COUPLED_H, v_star, h * fc, damping)
+        tol = 1e-9 * np.abs(v_star).max()
+        swept, polished = (np.asarray(coulomb_velocity(H, ca.DM(v_star), bound, 12,
+                                                       ca.DM(damping), polish)).ravel()
+                           for polish in (False, True))
+        swept_off += np.abs(swept - want).max() > tol
+        wrong_pattern += np.any((swept == 0) != (want == 0))
+        if np.abs(polished - want).max() > tol:
+            polished_off += 1
+            np.testing.assert_array_equal(polished, swept)
+    assert swept_off >= 150 and wrong_pattern >= 20
+    assert polished_off <= 5
 
 
 def _constant_inertia_sample(H, D, dt, viscous):
@@ -326,8 +365,10 @@ def test_a_stiff_viscous_joint_is_damped_implicitly():
 def test_a_joint_without_stiff_damping_keeps_the_bits_of_rk4(robot, rng):
     """On the A465 no joint is stiff at 1 ms: the sample with the implicit-damping
     branch gives the same bits as the sample without it, and the plant's own graph
-    leaves the branch out (`stiff_viscous`)."""
+    leaves the branch out (`stiff_viscous`), as it leaves out the polished Coulomb step:
+    twelve sweeps converge on the A465 (`friction_polish`)."""
     assert stiff_viscous(robot, 1e-3) is None
+    assert not friction_polish(robot, 12)
     from cso_codegen.runtime.plant import serialized_function
 
     forward_dynamics = serialized_function(robot, "forward_dynamics")

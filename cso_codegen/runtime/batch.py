@@ -48,7 +48,7 @@ from .artifacts import ArtifactError
 from .closed_loop import ParameterLayout, controller_sample
 from .compiled import CompiledCasadi, compiler, notice
 from .lanes import LaneError, lanes_function, prelude
-from .plant import sample_expressions, serialized_function, stiff_viscous
+from .plant import friction_polish, sample_expressions, serialized_function, stiff_viscous
 
 FRICTION_SWEEPS = 12  # as Plant's default
 GROUP = 8  # runs a thread takes at a time (a multiple of the lanes of every unit)
@@ -136,7 +136,8 @@ def batch_sample_function(robot, dt: float, substeps: int, quantize: bool,
     viscous = stiff_viscous(robot, dt / substeps)  # None: the branch cannot fire
     x_next, _ = sample_expressions(forward_dynamics, inertia, ca.vertcat(q, qd), tau,
                                    p["plant"], dt, substeps, FRICTION_SWEEPS,
-                                   None if viscous is None else viscous + p["viscous_delta"])
+                                   None if viscous is None else viscous + p["viscous_delta"],
+                                   friction_polish(robot, FRICTION_SWEEPS))
     row = ca.vertcat(fk(q) - x_d, tau, q, z)
     name = f"{robot.name}_batch_sample" + ("" if payload else "_no_payload")
     return ca.Function(name, [X, t, P],

@@ -14,7 +14,13 @@ sub-steps of h = T / substeps (default 1: h = T). Per sub-step, from (q, q̇):
 
    That v⁺ is the unique minimiser of ½ (v − v_free)ᵀ H (v − v_free) + h Σ f_c,i |v_i|.
    It is found by cyclic coordinate descent: soft thresholding, ``friction_sweeps``
-   sweeps; this converges linearly for H ≻ 0.
+   sweeps; this converges linearly for H ≻ 0, but slowly where the joints are coupled
+   and the wrist is light: by 0.9–0.98 per sweep on the Z1, the xArms and TALOS, where
+   twelve sweeps gave the wrong stick-slip pattern in one breakaway in seven. On such
+   an arm (`friction_polish`) the sweeps' pattern is then made exact: the linear solve
+   of the optimality conditions for it, and up to four more patterns by block pivoting
+   (`_polished`; exact to rounding in 1,200 of 1,200 breakaways drawn on those arms,
+   the sweeps' own v⁺ where it is not).
 2. The smooth dynamics H q̈ + C q̇ + D q̇ + g = τ_u + τ_f advance by one classical RK4
    step, using the generated ``forward_dynamics`` (links, rotor inertia, Coriolis,
    gravity, viscous D) with that constant torque.
@@ -125,9 +131,15 @@ def serialized_function(robot, name: str) -> ca.Function:
     raise ArtifactError(f"{robot.name}: {symbol} not in functions.casadi")
 
 
-def coulomb_velocity(H, v_star, bound, sweeps: int, damping=None):
+#: block-pivoting rounds of `_polished`: patterns tried after the sweeps'
+POLISH_ROUNDS = 5
+
+
+def coulomb_velocity(H, v_star, bound, sweeps: int, damping=None, polish: bool = False):
     """End velocity v⁺ = argmin ½ (v − v*)ᵀ H (v − v*) + ½ Σ damping_i v_i² + Σ bound_i |v_i|
     (bound = h f_c; damping = h D_s, the viscous friction taken implicitly, or none).
+    ``polish``: then solve exactly for the stick-slip pattern the sweeps found
+    (`_polished`).
 
     Cyclic coordinate descent from v*; works on CasADi SX (graph building) and on numbers
     (``casadi.DM`` or numpy, for tests). Each coordinate step is a soft threshold:
@@ -150,7 +162,47 @@ def coulomb_velocity(H, v_star, bound, sweeps: int, damping=None):
             v[i] = _soft_threshold(a, threshold[i])
             if shrink is not None:
                 v[i] = v[i] * shrink[i]
-    return ca.vertcat(*v)
+    v = ca.vertcat(*v)
+    return _polished(H, v_star, bound, damping, v) if polish else v
+
+
+def _polished(H, v_star, bound, damping, v, rounds: int = POLISH_ROUNDS):
+    """The exact minimiser, from the stick-slip pattern of the sweeps' v by block
+    pivoting; v itself where ``rounds`` patterns do not give it.
+
+    A pattern (s_i = 0 sticks, ±1 slides) makes the optimality conditions linear: on the
+    sliding rows [H (x − v*)]_i + damping_i x_i = −bound_i s_i, and x_i = 0 on
+    the sticking ones: one solve with A = P (H + diag damping) P + (I − P),
+    P = diag(s ≠ 0). x is the minimiser exactly when its pattern is s (sign x_i = s_i
+    where sliding) and each sticking joint's holding impulse f_i = [H (v* − x)]_i stays
+    within ±bound_i. Otherwise the next pattern sticks the sliding joints whose x_i
+    has the wrong sign and slides the sticking joints whose |f_i| is over the bound, in
+    the direction of f_i. Coordinate descent contracts per sweep by the spectral radius
+    of its iteration matrix, 0.9–0.98 on the published arms with light wrists
+    (`friction_polish`): twelve sweeps leave errors of a few per cent there, and the
+    wrong pattern in one breakaway in seven; the pattern comes long before the numbers.
+    """
+    n = v.shape[0]
+    M = H if damping is None else H + ca.diag(damping)
+    s = ca.sign(v)
+    tried = []
+    for _ in range(rounds):
+        slide = ca.fabs(s)
+        A = M * ca.mtimes(slide, slide.T) + ca.diag(1 - slide)
+        x = slide * ca.solve(A, slide * (ca.mtimes(H, v_star) - bound * s))
+        holding = ca.mtimes(H, v_star - x)
+        over = ca.fabs(holding) > bound * (1 + 1e-9)
+        ok = ca.if_else(slide, ca.sign(x) == s, 1 - over)
+        consistent = ok[0]
+        for i in range(1, n):
+            consistent = ca.logic_and(consistent, ok[i])
+        tried.append((consistent, x))
+        s = ca.if_else(slide, ca.if_else(ca.sign(x) == s, s, 0),
+                       ca.if_else(over, ca.sign(holding), 0))
+    result = v
+    for consistent, x in reversed(tried):
+        result = ca.if_else(consistent, x, result)
+    return result
 
 
 def _soft_threshold(a, t):
@@ -163,14 +215,15 @@ def _soft_threshold(a, t):
 
 
 def sample_expressions(forward_dynamics, inertia, x, u, p, dt: float, substeps: int,
-                       sweeps: int, viscous=None):
+                       sweeps: int, viscous=None, polish: bool = False):
     """One sample as SX: (x⁺, [τ_u; mean τ_f]) from x = [q; q̇], u and p = [tpv; u_max; f_c].
 
     ``forward_dynamics(q, q̇, τ)`` and ``inertia(q)`` are the plant's: the robot's own
     (`_sample_graph`) or a perturbed plant's (runtime/batch.py: payload, viscous friction).
     ``viscous``: the diagonal D of the viscous friction inside ``forward_dynamics``; with
     it, a joint whose damping explicit RK4 cannot resolve is damped implicitly
-    (`stiff_damping`); without it, every viscous term stays in RK4.
+    (`stiff_damping`); without it, every viscous term stays in RK4. ``polish``: the
+    Coulomb step is solved exactly after its sweeps (`_polished`, `friction_polish`).
     """
     n = x.shape[0] // 2
     tpv, u_max, f_c = p[:n], p[n:2 * n], p[2 * n:]
@@ -202,7 +255,7 @@ def sample_expressions(forward_dynamics, inertia, x, u, p, dt: float, substeps: 
             D_s = stiff_damping(H, viscous, h)
             tau_pred, damping = tau_u + D_s * V, h * D_s
         V_free = V + h * forward_dynamics(Q, V, tau_pred)
-        V_plus = coulomb_velocity(H, V_free, h * f_c, sweeps, damping)
+        V_plus = coulomb_velocity(H, V_free, h * f_c, sweeps, damping, polish)
         sticks = V_plus == 0
         holding = ca.mtimes(H, V_plus - V_free) / h
         tau_f = ca.if_else(sticks, holding, -f_c * ca.sign(V_plus))
@@ -261,6 +314,36 @@ def stiff_viscous(robot, h: float, margin: float = 4.0, poses: int = 64):
     return None
 
 
+#: the share of the first step's error that coordinate descent may leave after its
+#: sweeps before the plant polishes the Coulomb step (`friction_polish`)
+SWEEP_RESIDUAL = 1e-3
+
+
+def friction_polish(robot, sweeps: int, poses: int = 64) -> bool:
+    """Does ``robot`` need the exact Coulomb step (`_polished`) after ``sweeps`` sweeps?
+
+    Yes when the manifest gives it Coulomb friction and, at one of ``poses``
+    configurations in the joint limits (fixed seed), coordinate descent's contraction
+    per sweep (the spectral radius of −(L + D)⁻¹ U, H = L + D + U) raised to ``sweeps``
+    exceeds ``SWEEP_RESIDUAL``. The A465's 0.49 gives 1.8e-4 at twelve sweeps (no: its
+    graph and numbers stay as they were); the Z1's 0.95, the xArms' 0.90 and 0.98 and
+    TALOS's 0.91 leave a third to three quarters of the error (yes). A friction
+    override (`Plant(coulomb_friction=...)`) on an arm whose manifest has none keeps the
+    sweeps alone.
+    """
+    joints = robot.manifest["plant"]["joints"]
+    if not any(float(j["coulomb_friction"]) > 0 for j in joints):
+        return False
+    low = np.clip([float(j["lower"]) for j in joints], -np.pi, np.pi)
+    high = np.clip([float(j["upper"]) for j in joints], -np.pi, np.pi)
+    for q in np.random.default_rng(0).uniform(low, high, (poses, len(joints))):
+        H = np.asarray(robot.inertia(q), dtype=float)
+        rate = np.abs(np.linalg.eigvals(np.linalg.solve(np.tril(H), np.triu(H, 1)))).max()
+        if rate ** sweeps > SWEEP_RESIDUAL:
+            return True
+    return False
+
+
 def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
     """CasADi Function (x = [q; q̇], u, p = [tpv; u_max; f_c]) -> (x⁺, [τ_u; mean τ_f]).
 
@@ -274,7 +357,8 @@ def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
     inertia = serialized_function(robot, "inertia")
     x, u, p = ca.SX.sym("x", 2 * n), ca.SX.sym("u", n), ca.SX.sym("p", 3 * n)
     x_next, torques = sample_expressions(forward_dynamics, inertia, x, u, p, dt, substeps,
-                                         sweeps, stiff_viscous(robot, dt / substeps))
+                                         sweeps, stiff_viscous(robot, dt / substeps),
+                                         friction_polish(robot, sweeps))
     fn = ca.Function(f"{robot.name}_plant_sample", [x, u, p],
                      [x_next, torques], ["x", "u", "p"], ["x_next", "torques"], {"cse": True})
     _GRAPHS[key] = fn
