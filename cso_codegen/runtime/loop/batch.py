@@ -49,7 +49,7 @@ from ..load.artifacts import ArtifactError
 from ..load.compiled import CompiledCasadi, compiler, notice
 from ..load.lanes import LaneError, lanes_function, prelude
 from .closed_loop import ParameterLayout, controller_sample
-from .plant import sample_expressions, serialized_function
+from .plant import friction_polish, sample_expressions, serialized_function, stiff_viscous
 
 FRICTION_SWEEPS = 12  # as Plant's default
 GROUP = 8  # runs a thread takes at a time (a multiple of the lanes of every unit)
@@ -122,8 +122,11 @@ def batch_sample_function(robot, dt: float, substeps: int, quantize: bool,
                                                                      n, quantize)
     forward_dynamics, inertia = perturbed_dynamics(robot, k, p["payload"],
                                                    p["viscous_delta"], p["gravity"], payload)
+    viscous = stiff_viscous(robot, dt / substeps)  # None: the branch cannot fire
     x_next, _ = sample_expressions(forward_dynamics, inertia, ca.vertcat(q, qd), tau,
-                                   p["plant"], dt, substeps, FRICTION_SWEEPS)
+                                   p["plant"], dt, substeps, FRICTION_SWEEPS,
+                                   None if viscous is None else viscous + p["viscous_delta"],
+                                   friction_polish(robot, FRICTION_SWEEPS))
     row = ca.vertcat(fk(q) - x_d, tau, q, z)
     name = f"{robot.name}_batch_sample" + ("" if payload else "_no_payload")
     return ca.Function(name, [X, t, P],

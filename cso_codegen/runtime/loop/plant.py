@@ -14,12 +14,29 @@ sub-steps of h = T / substeps (default 1: h = T). Per sub-step, from (q, q̇):
 
    That v⁺ is the unique minimiser of ½ (v − v_free)ᵀ H (v − v_free) + h Σ f_c,i |v_i|.
    It is found by cyclic coordinate descent: soft thresholding, ``friction_sweeps``
-   sweeps; this converges linearly for H ≻ 0.
+   sweeps; this converges linearly for H ≻ 0, but slowly where the joints are coupled
+   and the wrist is light: by 0.9–0.98 per sweep on the Z1, the xArms and TALOS, where
+   twelve sweeps gave the wrong stick-slip pattern in one breakaway in seven. On such
+   an arm (`friction_polish`) the sweeps' pattern is then made exact: the linear solve
+   of the optimality conditions for it, and up to four more patterns by block pivoting
+   (`_polished`; exact to rounding in 1,200 of 1,200 breakaways drawn on those arms,
+   the sweeps' own v⁺ where it is not).
 2. The smooth dynamics H q̈ + C q̇ + D q̇ + g = τ_u + τ_f advance by one classical RK4
    step, using the generated ``forward_dynamics`` (links, rotor inertia, Coriolis,
    gravity, viscous D) with that constant torque.
 3. A joint that sticks ends the sub-step at rest: q̇ = 0 exactly. A joint at rest at
    both ends keeps its q exactly, so a stuck joint never creeps.
+
+**Stiff viscous friction.** Explicit RK4 is stable only for h ρ < 2.785, ρ the modes of
+H⁻¹ D. The xArm6's last joint, 8e-5 kg m² under the URDF's 1 N m s/rad, has
+h ρ = 12.5 at h = 1 ms: RK4 multiplies that mode by R(−12.5) ≈ 785 per sample, and
+the first breakaway of the wrist overflowed to NaN within four samples. A joint whose
+Gershgorin row of D^½ H⁻¹ D^½ exceeds 2 / h (`stiff_damping`) therefore has its viscous
+torque taken implicitly: −D_i v⁺_i, held over the sub-step, with v⁺ the minimiser of the
+objective above plus ½ h Σ D_i v_i² over those joints (backward Euler, L-stable; the
+same coordinate descent). RK4 keeps the rest (h ρ ≤ 2 there). On an arm without such
+a joint the numbers are bit for bit those without the branch, and on an arm where it
+cannot fire (`stiff_viscous`: every shipped robot) the branch is left out of the graph.
 
 While every joint slides, a sub-step is therefore exactly RK4 of the smooth dynamics
 under a constant Coulomb torque (fourth order; tested). Only the sub-steps where a joint
@@ -85,7 +102,8 @@ or slip, and sign(s₁) switches:
     10     0.394 0.789 0.208   0.402 0.953 0.172   96.706   2.94 3.26 2.62
     40     0.408 0.784 0.189   0.407 0.962 0.172   96.706   3.02 3.13 2.65
 
-The firmware demo mirrors the same scheme and setting.
+The firmware demo (the paper's arm's, templates/firmware_plant.c.j2) mirrors the same
+scheme and setting; it has no implicit-damping branch, which cannot fire on that arm.
 """
 
 from __future__ import annotations
@@ -113,17 +131,27 @@ def serialized_function(robot, name: str) -> ca.Function:
     raise ArtifactError(f"{robot.name}: {symbol} not in functions.casadi")
 
 
-def coulomb_velocity(H, v_star, bound, sweeps: int):
-    """End velocity v⁺ = argmin ½ (v − v*)ᵀ H (v − v*) + Σ bound_i |v_i| (bound = h f_c).
+#: block-pivoting rounds of `_polished`: patterns tried after the sweeps'
+POLISH_ROUNDS = 5
+
+
+def coulomb_velocity(H, v_star, bound, sweeps: int, damping=None, polish: bool = False):
+    """End velocity v⁺ = argmin ½ (v − v*)ᵀ H (v − v*) + ½ Σ damping_i v_i² + Σ bound_i |v_i|
+    (bound = h f_c; damping = h D_s, the viscous friction taken implicitly, or none).
+    ``polish``: then solve exactly for the stick-slip pattern the sweeps found
+    (`_polished`).
 
     Cyclic coordinate descent from v*; works on CasADi SX (graph building) and on numbers
     (``casadi.DM`` or numpy, for tests). Each coordinate step is a soft threshold:
-    v_i ← a − clip(a, −bound_i/H_ii, bound_i/H_ii), a = v*_i − Σ_{j≠i} H_ij (v_j − v*_j)/H_ii.
+    v_i ← (a − clip(a, −bound_i/H_ii, bound_i/H_ii)) H_ii / (H_ii + damping_i),
+    a = v*_i − Σ_{j≠i} H_ij (v_j − v*_j)/H_ii. With damping_i = 0 the factor is
+    H_ii / H_ii = 1 exactly, so the numbers are those without the damping term.
     """
     n = v_star.shape[0]
     v = [v_star[i] for i in range(n)]
     inverse = [1 / H[i, i] for i in range(n)]
     threshold = [bound[i] * inverse[i] for i in range(n)]
+    shrink = None if damping is None else [H[i, i] / (H[i, i] + damping[i]) for i in range(n)]
     for _ in range(sweeps):
         for i in range(n):
             coupling = 0
@@ -132,7 +160,49 @@ def coulomb_velocity(H, v_star, bound, sweeps: int):
                     coupling = coupling + H[i, j] * (v[j] - v_star[j])
             a = v_star[i] - coupling * inverse[i]
             v[i] = _soft_threshold(a, threshold[i])
-    return ca.vertcat(*v)
+            if shrink is not None:
+                v[i] = v[i] * shrink[i]
+    v = ca.vertcat(*v)
+    return _polished(H, v_star, bound, damping, v) if polish else v
+
+
+def _polished(H, v_star, bound, damping, v, rounds: int = POLISH_ROUNDS):
+    """The exact minimiser, from the stick-slip pattern of the sweeps' v by block
+    pivoting; v itself where ``rounds`` patterns do not give it.
+
+    A pattern (s_i = 0 sticks, ±1 slides) makes the optimality conditions linear: on the
+    sliding rows [H (x − v*)]_i + damping_i x_i = −bound_i s_i, and x_i = 0 on
+    the sticking ones: one solve with A = P (H + diag damping) P + (I − P),
+    P = diag(s ≠ 0). x is the minimiser exactly when its pattern is s (sign x_i = s_i
+    where sliding) and each sticking joint's holding impulse f_i = [H (v* − x)]_i stays
+    within ±bound_i. Otherwise the next pattern sticks the sliding joints whose x_i
+    has the wrong sign and slides the sticking joints whose |f_i| is over the bound, in
+    the direction of f_i. Coordinate descent contracts per sweep by the spectral radius
+    of its iteration matrix, 0.9–0.98 on the published arms with light wrists
+    (`friction_polish`): twelve sweeps leave errors of a few per cent there, and the
+    wrong pattern in one breakaway in seven; the pattern comes long before the numbers.
+    """
+    n = v.shape[0]
+    M = H if damping is None else H + ca.diag(damping)
+    s = ca.sign(v)
+    tried = []
+    for _ in range(rounds):
+        slide = ca.fabs(s)
+        A = M * ca.mtimes(slide, slide.T) + ca.diag(1 - slide)
+        x = slide * ca.solve(A, slide * (ca.mtimes(H, v_star) - bound * s))
+        holding = ca.mtimes(H, v_star - x)
+        over = ca.fabs(holding) > bound * (1 + 1e-9)
+        ok = ca.if_else(slide, ca.sign(x) == s, 1 - over)
+        consistent = ok[0]
+        for i in range(1, n):
+            consistent = ca.logic_and(consistent, ok[i])
+        tried.append((consistent, x))
+        s = ca.if_else(slide, ca.if_else(ca.sign(x) == s, s, 0),
+                       ca.if_else(over, ca.sign(holding), 0))
+    result = v
+    for consistent, x in reversed(tried):
+        result = ca.if_else(consistent, x, result)
+    return result
 
 
 def _soft_threshold(a, t):
@@ -145,20 +215,28 @@ def _soft_threshold(a, t):
 
 
 def sample_expressions(forward_dynamics, inertia, x, u, p, dt: float, substeps: int,
-                       sweeps: int):
+                       sweeps: int, viscous=None, polish: bool = False):
     """One sample as SX: (x⁺, [τ_u; mean τ_f]) from x = [q; q̇], u and p = [tpv; u_max; f_c].
 
     ``forward_dynamics(q, q̇, τ)`` and ``inertia(q)`` are the plant's: the robot's own
     (`_sample_graph`) or a perturbed plant's (runtime/loop/batch.py: payload, viscous friction).
+    ``viscous``: the diagonal D of the viscous friction inside ``forward_dynamics``; with
+    it, a joint whose damping explicit RK4 cannot resolve is damped implicitly
+    (`stiff_damping`); without it, every viscous term stays in RK4. ``polish``: the
+    Coulomb step is solved exactly after its sweeps (`_polished`, `friction_polish`).
     """
     n = x.shape[0] // 2
     tpv, u_max, f_c = p[:n], p[n:2 * n], p[2 * n:]
     tau_u = tpv * ca.fmin(ca.fmax(u, -u_max), u_max)
     h = dt / substeps
 
-    def rk4(Q, V, tau):
+    def rk4(Q, V, tau, D_s, V_plus):
         def accel(q_, v_):
-            return forward_dynamics(q_, v_, tau)
+            if D_s is None:
+                return forward_dynamics(q_, v_, tau)
+            # D_s ∘ v_ cancels the stiff joints' own damping in forward_dynamics; their
+            # viscous torque is the implicit −D_s ∘ v⁺, held over the sub-step
+            return forward_dynamics(q_, v_, tau + D_s * (v_ - V_plus))
         k1q, k1v = V, accel(Q, V)
         k2q, k2v = V + h / 2 * k1v, accel(Q + h / 2 * k1q, V + h / 2 * k1v)
         k3q, k3v = V + h / 2 * k2v, accel(Q + h / 2 * k2q, V + h / 2 * k2v)
@@ -171,18 +249,99 @@ def sample_expressions(forward_dynamics, inertia, x, u, p, dt: float, substeps: 
     for _ in range(substeps):
         # Friction first: stick or slip from the friction-free Euler predictor V_free.
         H = inertia(Q)
-        V_free = V + h * forward_dynamics(Q, V, tau_u)
-        V_plus = coulomb_velocity(H, V_free, h * f_c, sweeps)
+        if viscous is None:
+            D_s, tau_pred, damping = None, tau_u, None
+        else:
+            D_s = stiff_damping(H, viscous, h)
+            tau_pred, damping = tau_u + D_s * V, h * D_s
+        V_free = V + h * forward_dynamics(Q, V, tau_pred)
+        V_plus = coulomb_velocity(H, V_free, h * f_c, sweeps, damping, polish)
         sticks = V_plus == 0
         holding = ca.mtimes(H, V_plus - V_free) / h
         tau_f = ca.if_else(sticks, holding, -f_c * ca.sign(V_plus))
         # Then the smooth dynamics under the constant torque τ_u + τ_f.
-        Q_rk, V_rk = rk4(Q, V, tau_u + tau_f)
+        Q_rk, V_rk = rk4(Q, V, tau_u + tau_f, D_s, V_plus)
         # A joint at rest at both ends of the sub-step stuck throughout: it keeps q.
         Q = ca.if_else(ca.logic_and(V == 0, sticks), Q, Q_rk)
         V = ca.if_else(sticks, 0, V_rk)
         friction_impulse = friction_impulse + h * tau_f
     return ca.vertcat(Q, V), ca.vertcat(tau_u, friction_impulse / dt)
+
+
+#: h ρ above which a joint's viscous friction is taken implicitly: RK4's decay factor
+#: R(−hρ) = 1 − hρ + (hρ)²/2 − (hρ)³/6 + (hρ)⁴/24 equals backward Euler's 1/(1 + hρ) at
+#: hρ = 2 (both 1/3) and is the worse of the two beyond, up to RK4's limit 2.785
+STIFF_STEP = 2.0
+
+
+def stiff_damping(H, viscous, h: float):
+    """D_s: the viscous friction D of the joints that explicit RK4 cannot resolve, 0 for
+    the others (SX or numbers).
+
+    The viscous modes are the eigenvalues ρ of H⁻¹ D, those of the symmetric
+    S = D^½ H⁻¹ D^½. Joint i is stiff when its Gershgorin row h Σ_j |S_ij| exceeds
+    ``STIFF_STEP``; the joints left in RK4 then have h ρ ≤ 2 (Gershgorin on the principal
+    block of S that they form), so RK4 stays stable and no worse than implicit damping.
+    """
+    n = H.shape[0]
+    H_inv = ca.solve(H, ca.SX.eye(n)) if isinstance(H, ca.SX) else ca.inv(ca.DM(H))
+    root = ca.sqrt(viscous)
+    row = h * ca.mtimes(ca.fabs(H_inv * ca.mtimes(root, root.T)), ca.DM.ones(n, 1))
+    return ca.if_else(row > STIFF_STEP, viscous, 0)
+
+
+def stiff_viscous(robot, h: float, margin: float = 4.0, poses: int = 64):
+    """The robot's viscous friction D (``casadi.DM``) when the implicit-damping branch of
+    `sample_expressions` may ever fire at sub-step h, else None (leave it out: the same
+    numbers, a smaller graph).
+
+    It may fire when, at one of ``poses`` configurations drawn in the joint limits (fixed
+    seed), some Gershgorin row of `stiff_damping` comes within ``margin`` of
+    ``STIFF_STEP``: 4 covers the batch's friction ×2 (D doubled) with another factor 2
+    for the poses not drawn. On every shipped robot the largest row is below 0.3.
+    """
+    D = np.array([float(j["viscous_friction"]) for j in robot.manifest["plant"]["joints"]])
+    if not D.any():
+        return None
+    joints = robot.manifest["plant"]["joints"]
+    low = np.clip([float(j["lower"]) for j in joints], -np.pi, np.pi)
+    high = np.clip([float(j["upper"]) for j in joints], -np.pi, np.pi)
+    root = np.sqrt(np.outer(D, D))
+    for q in np.random.default_rng(0).uniform(low, high, (poses, D.size)):
+        H_inv = np.linalg.inv(np.asarray(robot.inertia(q), dtype=float))
+        if h * (np.abs(H_inv) * root).sum(axis=1).max() > STIFF_STEP / margin:
+            return ca.DM(D)
+    return None
+
+
+#: the share of the first step's error that coordinate descent may leave after its
+#: sweeps before the plant polishes the Coulomb step (`friction_polish`)
+SWEEP_RESIDUAL = 1e-3
+
+
+def friction_polish(robot, sweeps: int, poses: int = 64) -> bool:
+    """Does ``robot`` need the exact Coulomb step (`_polished`) after ``sweeps`` sweeps?
+
+    Yes when the manifest gives it Coulomb friction and, at one of ``poses``
+    configurations in the joint limits (fixed seed), coordinate descent's contraction
+    per sweep (the spectral radius of −(L + D)⁻¹ U, H = L + D + U) raised to ``sweeps``
+    exceeds ``SWEEP_RESIDUAL``. The A465's 0.49 gives 1.8e-4 at twelve sweeps (no: its
+    graph and numbers stay as they were); the Z1's 0.95, the xArms' 0.90 and 0.98 and
+    TALOS's 0.91 leave a third to three quarters of the error (yes). A friction
+    override (`Plant(coulomb_friction=...)`) on an arm whose manifest has none keeps the
+    sweeps alone.
+    """
+    joints = robot.manifest["plant"]["joints"]
+    if not any(float(j["coulomb_friction"]) > 0 for j in joints):
+        return False
+    low = np.clip([float(j["lower"]) for j in joints], -np.pi, np.pi)
+    high = np.clip([float(j["upper"]) for j in joints], -np.pi, np.pi)
+    for q in np.random.default_rng(0).uniform(low, high, (poses, len(joints))):
+        H = np.asarray(robot.inertia(q), dtype=float)
+        rate = np.abs(np.linalg.eigvals(np.linalg.solve(np.tril(H), np.triu(H, 1)))).max()
+        if rate ** sweeps > SWEEP_RESIDUAL:
+            return True
+    return False
 
 
 def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
@@ -198,7 +357,8 @@ def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
     inertia = serialized_function(robot, "inertia")
     x, u, p = ca.SX.sym("x", 2 * n), ca.SX.sym("u", n), ca.SX.sym("p", 3 * n)
     x_next, torques = sample_expressions(forward_dynamics, inertia, x, u, p, dt, substeps,
-                                         sweeps)
+                                         sweeps, stiff_viscous(robot, dt / substeps),
+                                         friction_polish(robot, sweeps))
     fn = ca.Function(f"{robot.name}_plant_sample", [x, u, p],
                      [x_next, torques], ["x", "u", "p"], ["x_next", "torques"], {"cse": True})
     _GRAPHS[key] = fn
@@ -393,7 +553,8 @@ class Plant:
         self.samples += 1
 
     def measure(self) -> np.ndarray:
-        """Encoder reading of q: the nearest multiple of the encoder resolution (rad or m per count)."""
+        """Encoder reading of q: the nearest multiple of the encoder resolution (rad or m
+        per count)."""
         if not self.quantize:
             return self.q.copy()
         if self._reading is not None:
