@@ -9,7 +9,14 @@ source, so a worker compiles once and later reuses it). Nothing else crosses the
 - `LocalEngine` calls `evaluate_runs` in this process. The batch is split across
   ``threads`` cores.
 - `DaskEngine` sends chunks of runs to a dask.distributed cluster. That is an existing
-  one at ``address``, or an in-process `LocalCluster` of ``workers`` processes. An
+  one at ``address``, or an in-process `LocalCluster` of ``workers`` processes. Each
+  worker loads the robot and builds the batch loops of a study once, when the study's
+  `WorkerPlugin` is registered (a worker that joins later, e.g. one restarted after a
+  crash, runs it on joining), never in a task. A chunk is `chunk_size` runs: a few
+  chunks per worker thread, a multiple of `GROUP` (the lanes of every unit), so that
+  scheduling costs little beside a chunk's runs. A LocalCluster it starts has quieter
+  clocks (`LOCAL_CLUSTER_CONFIG`: no statistical profiler, slower monitors), which cost
+  CPU every wall-clock second, busy or not. An
   address is ``tcp://HOST:PORT`` (an empty one, tls:// and ucx:// are refused), probed
   first with a deadline (`probe_scheduler`: a socket that never answers, a server that
   is not a scheduler), and a scheduler without a worker after WORKER_WAIT_S is refused:
@@ -23,9 +30,15 @@ reduced on its own, from its own inputs, by the same compiled code.
 
 from __future__ import annotations
 
+import asyncio
+import hashlib
+import math
 import os
+import pickle
 import socket
 import struct
+import time
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -114,6 +127,14 @@ class RunSpec:
 
 
 _ROBOTS: dict[str, object] = {}
+_LOOPS: dict[tuple, object] = {}
+LOADS: Counter = Counter()  # ("robot", name) and ("loop", name, T, payload) built here
+
+
+def load_counts() -> dict:
+    """How many times this process loaded a robot or built a batch loop, by what (tests:
+    a Dask worker does each once, however many tasks and evaluate calls it serves)."""
+    return dict(LOADS)
 
 
 def _robot(name: str):
@@ -121,29 +142,49 @@ def _robot(name: str):
 
     if name not in _ROBOTS:
         _ROBOTS[name] = load_robot(name, backend="compiled")
+        LOADS["robot", name] += 1
     return _ROBOTS[name]
+
+
+def _loop(robot, experiment: Experiment, T: float, payload: bool):
+    from ..runtime.loop.batch import batch_loop
+
+    key = (robot.name, float(T), experiment.substeps, experiment.quantize, bool(payload))
+    if key not in _LOOPS:
+        _LOOPS[key] = batch_loop(robot, T, experiment.substeps, experiment.quantize, payload)
+        LOADS[("loop",) + key[:2] + key[4:]] += 1
+    return _LOOPS[key]
+
+
+def _structures(study: Study, specs: Sequence[RunSpec]) -> dict[tuple[float, bool], list[int]]:
+    """Indices of the runs by batch loop: (sample period, payload terms or not)."""
+    groups: dict[tuple[float, bool], list[int]] = {}
+    for index, spec in enumerate(specs):
+        T = spec.scenario.sample_period or study.experiment.sample_period
+        groups.setdefault((T, spec.scenario.payload > 0), []).append(index)
+    return groups
+
+
+def prepare(study: Study, structures: Sequence[tuple[float, bool]]) -> None:
+    """Load the robot and build the batch loops of ``structures`` in this process, once."""
+    robot = _robot(study.robot)
+    for T, payload in structures:
+        _loop(robot, study.experiment, T, payload)
 
 
 def evaluate_runs(study: Study, specs: Sequence[RunSpec], threads: int = 1
                   ) -> list[tuple[int, dict]]:
     """(id, metrics) of every run, in the order given; a failed run has ``ok`` False
     and a ``reason``."""
-    from ..runtime.loop.batch import batch_loop
-
     robot = _robot(study.robot)
     experiment = study.experiment
     mask = task_angle_mask(robot.manifest)
-    gravity = None
     # One loop per sample period, with the payload terms only where a run has a payload.
-    groups: dict[tuple[float, bool], list[int]] = {}
-    for index, spec in enumerate(specs):
-        T = spec.scenario.sample_period or experiment.sample_period
-        groups.setdefault((T, spec.scenario.payload > 0), []).append(index)
-        if spec.scenario.payload > 0 and gravity is None:
-            gravity = gravity_vector(robot)
+    groups = _structures(study, specs)
+    gravity = gravity_vector(robot) if any(payload for _, payload in groups) else None
     results: list[tuple[int, dict] | None] = [None] * len(specs)
     for (T, payload), members in groups.items():
-        loop = batch_loop(robot, T, experiment.substeps, experiment.quantize, payload)
+        loop = _loop(robot, experiment, T, payload)
         inputs = [run_inputs(loop, experiment, robot, np.asarray(specs[i].gains),
                              specs[i].scenario,
                              gravity if gravity is not None else np.zeros(loop.layout.k))
@@ -156,6 +197,70 @@ def evaluate_runs(study: Study, specs: Sequence[RunSpec], threads: int = 1
         for i, row in zip(members, out):
             results[i] = (specs[i].id, loop.unpack(row, duration, times.size, mask))
     return results  # type: ignore[return-value]
+
+
+def evaluate_chunk(study: Study, specs: Sequence[RunSpec]) -> tuple[list[tuple[int, dict]],
+                                                                   float]:
+    """A Dask task: `evaluate_runs` on one thread, and the CPU seconds that thread spent."""
+    start = time.thread_time()
+    results = evaluate_runs(study, specs, 1)
+    return results, time.thread_time() - start
+
+
+def chunk_size(runs: int, slots: int, per_slot: int = 2, lanes: int | None = None) -> int:
+    """Runs per Dask task: ``runs`` over ``per_slot`` tasks per worker thread (a slack
+    for uneven runs and a lost worker), rounded up to a multiple of ``lanes`` (`GROUP`:
+    a lane group is never split), and never below one group."""
+    if lanes is None:
+        from ..runtime.loop.batch import GROUP as lanes
+    size = math.ceil(max(runs, 1) / max(1, slots * per_slot))
+    return max(lanes, math.ceil(size / lanes) * lanes)
+
+
+def split(specs: Sequence[RunSpec], size: int) -> list[list[RunSpec]]:
+    """``specs`` in consecutive chunks of ``size`` (the last may be shorter)."""
+    size = max(1, int(size))
+    return [list(specs[i:i + size]) for i in range(0, len(specs), size)]
+
+
+def _study_key(study: Study, structures) -> str:
+    return hashlib.sha256(pickle.dumps((study, sorted(structures)))).hexdigest()[:16]
+
+
+_PLUGIN_CLASS = None
+
+
+def _plugin(study: Study, structures) -> object:
+    """A `WorkerPlugin` that runs `prepare` on every worker, now and on joining, off the
+    worker's event loop (a first build compiles C)."""
+    global _PLUGIN_CLASS
+    if _PLUGIN_CLASS is None:
+        from distributed.diagnostics.plugin import WorkerPlugin
+
+        class StudyPlugin(WorkerPlugin):
+            def __init__(self, study, structures):
+                self.study, self.structures = study, tuple(structures)
+                self.name = f"cso-study-{_study_key(study, structures)}"
+
+            async def setup(self, worker):
+                await asyncio.get_running_loop().run_in_executor(
+                    None, prepare, self.study, self.structures)
+
+        _PLUGIN_CLASS = StudyPlugin
+    return _PLUGIN_CLASS(study, structures)
+
+
+# The clocks of a LocalCluster this engine starts: each costs CPU every wall-clock second,
+# busy or not (measured idle, 2 workers: 70 ms/s in this process and 45 ms/s per worker
+# with distributed's defaults, 13 and 5 with these).
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,  # a stack sample every 10 ms
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.scheduler.work-stealing-interval": "1s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 
 class LocalEngine:
@@ -177,20 +282,26 @@ class LocalEngine:
 class DaskEngine:
     """Runs on dask.distributed: the cluster at ``address``, else a LocalCluster.
 
-    ``chunk``: runs per task (a task is one batch call on one worker thread).
+    ``chunk``: runs per task (a task is one batch call on one worker thread); None:
+    `chunk_size` of the runs and the cluster's worker threads at each call.
+    ``task_cpu_s``: CPU seconds the tasks' threads spent, summed over every call.
     """
 
     name = "dask"
 
-    def __init__(self, address: str | None = None, workers: int = 2, chunk: int = 8,
-                 timeout: float = 3.0):
+    def __init__(self, address: str | None = None, workers: int = 2,
+                 chunk: int | None = None, timeout: float = 3.0):
+        import dask
         from distributed import Client, LocalCluster
 
-        self.chunk = max(1, int(chunk))
+        self.chunk = None if chunk is None else max(1, int(chunk))
         self.cluster = None
+        self.task_cpu_s = 0.0
+        self._prepared: set[str] = set()
         if address is None:
-            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                        processes=True, dashboard_address=None)
+            with dask.config.set(LOCAL_CLUSTER_CONFIG):
+                self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                            processes=True, dashboard_address=None)
             self.client = Client(self.cluster)
         else:
             probe_scheduler(address, timeout)
@@ -213,12 +324,15 @@ class DaskEngine:
         """Metrics by run id; ``on_chunk(engine, done)`` is called after each chunk."""
         from distributed import as_completed
 
-        chunks = [list(specs[i:i + self.chunk]) for i in range(0, len(specs), self.chunk)]
-        futures = [self.client.submit(evaluate_runs, study, chunk, 1, pure=False)
-                   for chunk in chunks]
+        self.prepare(study, specs)
+        size = self.chunk or chunk_size(len(specs), self.slots())
+        futures = [self.client.submit(evaluate_chunk, study, chunk, pure=False)
+                   for chunk in split(specs, size)]
         results: dict[int, dict] = {}
         for future in as_completed(futures):
-            for run_id, metrics in future.result():
+            chunk_results, cpu = future.result()
+            self.task_cpu_s += cpu
+            for run_id, metrics in chunk_results:
                 results.setdefault(run_id, metrics)
             if on_chunk is not None:
                 on_chunk(self, len(results))
@@ -226,6 +340,20 @@ class DaskEngine:
         if missing:
             raise EngineError(f"runs lost on the cluster: {missing[:10]}")
         return results
+
+    def slots(self) -> int:
+        """Worker threads of the cluster now (at least 1)."""
+        workers = self.client.scheduler_info()["workers"].values()
+        return max(1, sum(w.get("nthreads", 1) for w in workers))
+
+    def prepare(self, study: Study, specs: Sequence[RunSpec]) -> None:
+        """Have every worker load the robot and build the loops of these runs, once per
+        study and structure (a `WorkerPlugin`: workers that join later run it too)."""
+        structures = sorted(_structures(study, specs))
+        key = _study_key(study, structures)
+        if key not in self._prepared:
+            self.client.register_plugin(_plugin(study, structures))
+            self._prepared.add(key)
 
     def close(self) -> None:
         """Close the client, and the local cluster if this engine started it."""
