@@ -12,11 +12,29 @@ more work per sample). Timed four ways:
   reset, P) and the metrics. The sample function runs as vector C, eight runs at a time
   with AVX-512, four with AVX2, two without (``batch_unit``: "avx512", "avx2",
   "generic", or "scalar" where the vector C could not be written);
-- ``dask_2_workers``: the same runs on an in-process 2-worker LocalCluster, 8 runs per
-  task. The cluster is started and warmed first, and that is not counted.
+- ``dask_2_workers``: the same runs on an in-process 2-worker LocalCluster, the
+  engine's own chunks (`chunk_size`: 32 runs per task for 64 runs on 2 workers). The
+  cluster is started and the study prepared on it first (robot loaded, loops built), and
+  that is not counted.
 
 ``batch_runs_per_cpu_second`` is the 1-core batch rate per CPU-second of this process,
 not per wall-clock second. It is what one core does when nobody else uses it.
+
+``runs_per_cpu_second`` compares the local 2-thread path and Dask by CPU, not wall
+clock (a shared machine stretches the wall clock, not the CPU seconds much). Measured
+in turn, local then Dask, ``repeats`` times, medians:
+
+- ``batch_2_cores``: the CPU seconds of this process (every thread) over one
+  `LocalEngine(2).evaluate`;
+- ``dask_2_workers``: the CPU seconds, over one `DaskEngine.evaluate`, of both worker
+  processes (every thread: the task, the worker's event loop, its heartbeats) plus
+  this process's (the client, and the scheduler and the nannies, which a LocalCluster
+  runs in this process's event loop). Everything the cluster spent on the call;
+- ``dask_tasks_only``: the CPU seconds of the tasks' own threads (`evaluate_chunk`),
+  i.e. without anything Dask does around them.
+
+``dask_cpu_ratio`` is ``dask_2_workers`` over ``batch_2_cores``; the goal is
+``dask_cpu_goal`` (0.85). ``dask_cpu_s`` splits the Dask CPU seconds (medians).
 
 Medians of ``repeats``. Since the machine may be shared, ``load_average`` is recorded
 beside the numbers. ``python -m cso_codegen.bench.studies [--json FILE]`` runs this section alone.
@@ -35,6 +53,47 @@ from pathlib import Path
 from ..runtime.load.compiled import compiler
 
 GOAL_RUNS_PER_S = 200.0
+DASK_CPU_GOAL = 0.85  # Dask runs per CPU-second over the local 2-thread path's
+
+
+def _process_cpu() -> float:
+    """CPU seconds (user + system, every thread) of the process that calls it."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
+def cpu_rates(study, specs, engine, repeats: int) -> dict:
+    """Runs per CPU-second of `LocalEngine(2)` and of ``engine`` (a `DaskEngine` on a
+    LocalCluster), measured in turn (module docstring); the CPU seconds of Dask split."""
+    from ..studies.engine import LocalEngine
+
+    local, dask, tasks, workers, here = [], [], [], [], []
+    for _ in range(repeats):
+        t0 = _process_cpu()
+        LocalEngine(2).evaluate(study, specs)
+        local.append(_process_cpu() - t0)
+        before = engine.client.run(_process_cpu)
+        task0, t0 = getattr(engine, "task_cpu_s", 0.0), _process_cpu()
+        engine.evaluate(study, specs)
+        here.append(_process_cpu() - t0)
+        tasks.append(getattr(engine, "task_cpu_s", 0.0) - task0)
+        after = engine.client.run(_process_cpu)
+        workers.append(sum(after[w] - before[w] for w in after if w in before))
+        dask.append(workers[-1] + here[-1])
+    runs = len(specs)
+    rates = {"batch_2_cores": runs / statistics.median(local),
+             "dask_2_workers": runs / statistics.median(dask),
+             "dask_tasks_only": (runs / statistics.median(tasks)
+                                 if statistics.median(tasks) > 0 else None)}
+    return {"runs_per_cpu_second": rates,
+            "dask_cpu_s": {"worker_processes": statistics.median(workers),
+                           "of_which_tasks": statistics.median(tasks),
+                           "client_scheduler_nannies": statistics.median(here),
+                           "local_2_threads": statistics.median(local)},
+            "dask_cpu_ratio": rates["dask_2_workers"] / rates["batch_2_cores"],
+            "dask_cpu_goal": DASK_CPU_GOAL}
 
 
 def _specs(count: int):
@@ -71,7 +130,7 @@ def run(repeats: int = 3, runs: int = 64) -> dict:
     from ..runtime.load.loader import load_robot
     from ..runtime.loop.batch import batch_loop
     from ..runtime.loop.closed_loop import run_closed_loop
-    from ..studies.engine import DaskEngine, LocalEngine, Study
+    from ..studies.engine import DaskEngine, LocalEngine, Study, chunk_size
 
     experiment = paper_experiment()
     study = Study(experiment.robot, experiment)
@@ -88,10 +147,13 @@ def run(repeats: int = 3, runs: int = 64) -> dict:
     # Runs per CPU-second of this process: what one core does when it is not shared.
     cpu = _rate(lambda: LocalEngine(1).evaluate(study, specs), runs, repeats,
                 time.process_time)
-    engine = DaskEngine(None, workers=2, chunk=8)
+    engine = DaskEngine(None, workers=2)
     try:
-        engine.evaluate(study, specs[:16])  # workers load the loop from the cache
+        engine.prepare(study, specs)  # workers load the robot and the loop, once
+        engine.evaluate(study, specs[:16])
         dask = _rate(lambda: engine.evaluate(study, specs), runs, repeats)
+        by_cpu = cpu_rates(study, specs, engine, repeats)
+        dask_chunk = engine.chunk or chunk_size(runs, engine.slots())
     finally:
         engine.close()
     rates = {"python_api": python_api, "batch_1_core": one, "batch_2_cores": two,
@@ -103,6 +165,9 @@ def run(repeats: int = 3, runs: int = 64) -> dict:
         "runs_per_s": rates,
         "ms_per_run": {k: 1e3 / v for k, v in rates.items()},
         "batch_runs_per_cpu_second": cpu,
+        **by_cpu,
+        "meets_dask_cpu_goal": by_cpu["dask_cpu_ratio"] >= DASK_CPU_GOAL,
+        "dask_runs_per_task": dask_chunk,
         "batch_unit": batch_loop(robot, experiment.sample_period, experiment.substeps,
                                  experiment.quantize, payload=False).unit,
         "goal_runs_per_s": GOAL_RUNS_PER_S,
@@ -125,6 +190,20 @@ def table(r: dict) -> list[str]:
                  f"shared machine)")
     lines.append(f"  goal >= {r['goal_runs_per_s']:g} runs/s on 2 cores: "
                  f"{'met' if r['meets_goal'] else 'NOT met'}")
+    if "runs_per_cpu_second" in r:
+        cpu, split = r["runs_per_cpu_second"], r["dask_cpu_s"]
+        lines.append(f"  runs per CPU-second (every thread of the processes involved, "
+                     f"median of {r['repeats']}, local and Dask in turn):")
+        for name, rate in cpu.items():
+            lines.append(f"  {name:<16s} {rate:8.1f}" if rate is not None
+                         else f"  {name:<16s}        -")
+        lines.append(f"  Dask CPU per call: workers {split['worker_processes']:.3f} s "
+                     f"(tasks {split['of_which_tasks']:.3f} s) + client, scheduler and "
+                     f"nannies {split['client_scheduler_nannies']:.3f} s; "
+                     f"{r.get('dask_runs_per_task', '?')} runs per task")
+        lines.append(f"  Dask / local runs per CPU-second: {r['dask_cpu_ratio']:.2f}, goal >= "
+                     f"{r['dask_cpu_goal']:g}: "
+                     f"{'met' if r['meets_dask_cpu_goal'] else 'NOT met'}")
     return lines
 
 

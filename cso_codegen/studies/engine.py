@@ -12,9 +12,10 @@ source, so a worker compiles once and later reuses it). Nothing else crosses the
   one at ``address``, or an in-process `LocalCluster` of ``workers`` processes. Each
   worker loads the robot and builds the batch loops of a study once, when the study's
   `WorkerPlugin` is registered (a worker that joins later, e.g. one restarted after a
-  crash, runs it on joining), never in a task. A chunk is `chunk_size` runs: a few
-  chunks per worker thread, a multiple of `GROUP` (the lanes of every unit), so that
-  scheduling costs little beside a chunk's runs. A LocalCluster it starts has quieter
+  crash, runs it on joining), never in a task. A chunk is `chunk_size` runs: one
+  chunk per worker thread up to `MAX_CHUNK` runs, a multiple of `GROUP` (the lanes of
+  every unit), so that Dask's cost per task (about 5 ms of CPU) is small beside a
+  chunk's runs (about 8 ms each). A LocalCluster it starts has quieter
   clocks (`LOCAL_CLUSTER_CONFIG`: no statistical profiler, slower monitors), which cost
   CPU every wall-clock second, busy or not. An
   address is ``tcp://HOST:PORT`` (an empty one, tls:// and ucx:// are refused), probed
@@ -207,13 +208,19 @@ def evaluate_chunk(study: Study, specs: Sequence[RunSpec]) -> tuple[list[tuple[i
     return results, time.thread_time() - start
 
 
-def chunk_size(runs: int, slots: int, per_slot: int = 2, lanes: int | None = None) -> int:
-    """Runs per Dask task: ``runs`` over ``per_slot`` tasks per worker thread (a slack
-    for uneven runs and a lost worker), rounded up to a multiple of ``lanes`` (`GROUP`:
-    a lane group is never split), and never below one group."""
+MAX_CHUNK = 64  # runs per Dask task at most: about 0.5 CPU-s, so progress is reported
+
+
+def chunk_size(runs: int, slots: int, lanes: int | None = None,
+               largest: int = MAX_CHUNK) -> int:
+    """Runs per Dask task: the runs shared over the ``slots`` worker threads, one task
+    each, but at most ``largest`` runs, rounded up to a multiple of ``lanes`` (`GROUP`: a
+    lane group is never split), and never below one group. A task costs about 5 ms of
+    CPU in Dask itself (measured, 2 local workers: 2 ms on the worker, 3 in the client and
+    scheduler), 1 % of a 64-run task, 7 % of an 8-run one."""
     if lanes is None:
         from ..runtime.loop.batch import GROUP as lanes
-    size = math.ceil(max(runs, 1) / max(1, slots * per_slot))
+    size = min(math.ceil(max(runs, 1) / max(1, slots)), max(largest, lanes))
     return max(lanes, math.ceil(size / lanes) * lanes)
 
 
@@ -343,8 +350,7 @@ class DaskEngine:
 
     def slots(self) -> int:
         """Worker threads of the cluster now (at least 1)."""
-        workers = self.client.scheduler_info()["workers"].values()
-        return max(1, sum(w.get("nthreads", 1) for w in workers))
+        return max(1, sum(self.client.nthreads().values()))
 
     def prepare(self, study: Study, specs: Sequence[RunSpec]) -> None:
         """Have every worker load the robot and build the loops of these runs, once per
