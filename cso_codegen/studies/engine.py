@@ -38,6 +38,7 @@ import os
 import pickle
 import socket
 import struct
+import threading
 import time
 from collections import Counter
 from collections.abc import Sequence
@@ -130,6 +131,7 @@ class RunSpec:
 _ROBOTS: dict[str, object] = {}
 _LOOPS: dict[tuple, object] = {}
 LOADS: Counter = Counter()  # ("robot", name) and ("loop", name, T, payload) built here
+_BUILD = threading.RLock()  # a worker with several threads builds each once
 
 
 def load_counts() -> dict:
@@ -141,20 +143,23 @@ def load_counts() -> dict:
 def _robot(name: str):
     from ..runtime.load.loader import load_robot
 
-    if name not in _ROBOTS:
-        _ROBOTS[name] = load_robot(name, backend="compiled")
-        LOADS["robot", name] += 1
-    return _ROBOTS[name]
+    with _BUILD:
+        if name not in _ROBOTS:
+            _ROBOTS[name] = load_robot(name, backend="compiled")
+            LOADS["robot", name] += 1
+        return _ROBOTS[name]
 
 
 def _loop(robot, experiment: Experiment, T: float, payload: bool):
     from ..runtime.loop.batch import batch_loop
 
     key = (robot.name, float(T), experiment.substeps, experiment.quantize, bool(payload))
-    if key not in _LOOPS:
-        _LOOPS[key] = batch_loop(robot, T, experiment.substeps, experiment.quantize, payload)
-        LOADS[("loop",) + key[:2] + key[4:]] += 1
-    return _LOOPS[key]
+    with _BUILD:
+        if key not in _LOOPS:
+            _LOOPS[key] = batch_loop(robot, T, experiment.substeps, experiment.quantize,
+                                     payload)
+            LOADS[("loop",) + key[:2] + key[4:]] += 1
+        return _LOOPS[key]
 
 
 def _structures(study: Study, specs: Sequence[RunSpec]) -> dict[tuple[float, bool], list[int]]:
@@ -304,7 +309,7 @@ class DaskEngine:
         self.chunk = None if chunk is None else max(1, int(chunk))
         self.cluster = None
         self.task_cpu_s = 0.0
-        self._prepared: set[str] = set()
+        self._prepared: dict[str, str] = {}  # study key: its plugin's name
         if address is None:
             with dask.config.set(LOCAL_CLUSTER_CONFIG):
                 self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
@@ -358,11 +363,20 @@ class DaskEngine:
         structures = sorted(_structures(study, specs))
         key = _study_key(study, structures)
         if key not in self._prepared:
-            self.client.register_plugin(_plugin(study, structures))
-            self._prepared.add(key)
+            plugin = _plugin(study, structures)
+            self.client.register_plugin(plugin)
+            self._prepared[key] = plugin.name
 
     def close(self) -> None:
-        """Close the client, and the local cluster if this engine started it."""
+        """Close the client, and the local cluster if this engine started it. The study
+        plugins are taken off a cluster that outlives this engine (so its later workers
+        do not load this engine's robots)."""
+        if self.cluster is None:
+            for name in self._prepared.values():
+                try:
+                    self.client.unregister_worker_plugin(name)
+                except Exception:  # noqa: BLE001, S110 - a cluster already gone is fine
+                    pass
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
