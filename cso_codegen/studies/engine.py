@@ -263,14 +263,13 @@ def _plugin(study: Study, structures) -> object:
 
 
 # The clocks of a LocalCluster this engine starts: each costs CPU every wall-clock second,
-# busy or not (measured idle, 2 workers: 70 ms/s in this process and 45 ms/s per worker
-# with distributed's defaults, 13 and 5 with these).
+# busy or not (measured idle, 2 workers, a loaded 2-core machine: 35-50 ms/s in this
+# process and 30-45 ms/s per worker with distributed's defaults, 9 and 4 with these).
 LOCAL_CLUSTER_CONFIG = {
     "distributed.worker.profile.enabled": False,  # a stack sample every 10 ms
     "distributed.admin.tick.interval": "1s",
     "distributed.admin.system-monitor.interval": "2s",
     "distributed.admin.system-monitor.gil.enabled": False,
-    "distributed.scheduler.work-stealing-interval": "1s",
     "distributed.worker.memory.monitor-interval": "1s",
 }
 
