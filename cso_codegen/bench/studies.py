@@ -22,7 +22,7 @@ not per wall-clock second. It is what one core does when nobody else uses it.
 
 ``runs_per_cpu_second`` compares the local 2-thread path and Dask by CPU, not wall
 clock (a shared machine stretches the wall clock, not the CPU seconds much). Measured
-in turn, local then Dask, ``repeats`` times, medians:
+in turn, local then Dask, ``cpu_repeats`` times (at least 5), medians:
 
 - ``batch_2_cores``: the CPU seconds of this process (every thread) over one
   `LocalEngine(2).evaluate`;
@@ -152,7 +152,7 @@ def run(repeats: int = 3, runs: int = 64) -> dict:
         engine.prepare(study, specs)  # workers load the robot and the loop, once
         engine.evaluate(study, specs[:16])
         dask = _rate(lambda: engine.evaluate(study, specs), runs, repeats)
-        by_cpu = cpu_rates(study, specs, engine, repeats)
+        by_cpu = cpu_rates(study, specs, engine, max(repeats, 5))
         dask_chunk = engine.chunk or chunk_size(runs, engine.slots())
     finally:
         engine.close()
@@ -166,6 +166,7 @@ def run(repeats: int = 3, runs: int = 64) -> dict:
         "ms_per_run": {k: 1e3 / v for k, v in rates.items()},
         "batch_runs_per_cpu_second": cpu,
         **by_cpu,
+        "cpu_repeats": max(repeats, 5),
         "meets_dask_cpu_goal": by_cpu["dask_cpu_ratio"] >= DASK_CPU_GOAL,
         "dask_runs_per_task": dask_chunk,
         "batch_unit": batch_loop(robot, experiment.sample_period, experiment.substeps,
@@ -193,7 +194,8 @@ def table(r: dict) -> list[str]:
     if "runs_per_cpu_second" in r:
         cpu, split = r["runs_per_cpu_second"], r["dask_cpu_s"]
         lines.append(f"  runs per CPU-second (every thread of the processes involved, "
-                     f"median of {r['repeats']}, local and Dask in turn):")
+                     f"median of {r.get('cpu_repeats', r['repeats'])}, local and Dask in "
+                     f"turn):")
         for name, rate in cpu.items():
             lines.append(f"  {name:<16s} {rate:8.1f}" if rate is not None
                          else f"  {name:<16s}        -")
