@@ -9,7 +9,15 @@ source, so a worker compiles once and later reuses it). Nothing else crosses the
 - `LocalEngine` calls `evaluate_runs` in this process. The batch is split across
   ``threads`` cores.
 - `DaskEngine` sends chunks of runs to a dask.distributed cluster. That is an existing
-  one at ``address``, or an in-process `LocalCluster` of ``workers`` processes. An
+  one at ``address``, or an in-process `LocalCluster` of ``workers`` processes. Each
+  worker loads the robot and builds the batch loops of a study once, when the study's
+  `WorkerPlugin` is registered (a worker that joins later, e.g. one restarted after a
+  crash, runs it on joining), never in a task. A chunk is `chunk_size` runs: one
+  chunk per worker thread up to `MAX_CHUNK` runs, a multiple of `GROUP` (the lanes of
+  every unit), so that Dask's cost per task (about 5 ms of CPU) is small beside a
+  chunk's runs (about 8 ms each). A LocalCluster it starts has quieter
+  clocks (`LOCAL_CLUSTER_CONFIG`: no statistical profiler, slower monitors), which cost
+  CPU every wall-clock second, busy or not. An
   address is ``tcp://HOST:PORT`` (an empty one, tls:// and ucx:// are refused), probed
   first with a deadline (`probe_scheduler`: a socket that never answers, a server that
   is not a scheduler), and a scheduler without a worker after WORKER_WAIT_S is refused:
@@ -23,9 +31,16 @@ reduced on its own, from its own inputs, by the same compiled code.
 
 from __future__ import annotations
 
+import asyncio
+import hashlib
+import math
 import os
+import pickle
 import socket
 import struct
+import threading
+import time
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -114,36 +129,68 @@ class RunSpec:
 
 
 _ROBOTS: dict[str, object] = {}
+_LOOPS: dict[tuple, object] = {}
+LOADS: Counter = Counter()  # ("robot", name) and ("loop", name, T, payload) built here
+_BUILD = threading.RLock()  # a worker with several threads builds each once
+
+
+def load_counts() -> dict:
+    """How many times this process loaded a robot or built a batch loop, by what (tests:
+    a Dask worker does each once, however many tasks and evaluate calls it serves)."""
+    return dict(LOADS)
 
 
 def _robot(name: str):
     from ..runtime.load.loader import load_robot
 
-    if name not in _ROBOTS:
-        _ROBOTS[name] = load_robot(name, backend="compiled")
-    return _ROBOTS[name]
+    with _BUILD:
+        if name not in _ROBOTS:
+            _ROBOTS[name] = load_robot(name, backend="compiled")
+            LOADS["robot", name] += 1
+        return _ROBOTS[name]
+
+
+def _loop(robot, experiment: Experiment, T: float, payload: bool):
+    from ..runtime.loop.batch import batch_loop
+
+    key = (robot.name, float(T), experiment.substeps, experiment.quantize, bool(payload))
+    with _BUILD:
+        if key not in _LOOPS:
+            _LOOPS[key] = batch_loop(robot, T, experiment.substeps, experiment.quantize,
+                                     payload)
+            LOADS[("loop",) + key[:2] + key[4:]] += 1
+        return _LOOPS[key]
+
+
+def _structures(study: Study, specs: Sequence[RunSpec]) -> dict[tuple[float, bool], list[int]]:
+    """Indices of the runs by batch loop: (sample period, payload terms or not)."""
+    groups: dict[tuple[float, bool], list[int]] = {}
+    for index, spec in enumerate(specs):
+        T = spec.scenario.sample_period or study.experiment.sample_period
+        groups.setdefault((T, spec.scenario.payload > 0), []).append(index)
+    return groups
+
+
+def prepare(study: Study, structures: Sequence[tuple[float, bool]]) -> None:
+    """Load the robot and build the batch loops of ``structures`` in this process, once."""
+    robot = _robot(study.robot)
+    for T, payload in structures:
+        _loop(robot, study.experiment, T, payload)
 
 
 def evaluate_runs(study: Study, specs: Sequence[RunSpec], threads: int = 1
                   ) -> list[tuple[int, dict]]:
     """(id, metrics) of every run, in the order given; a failed run has ``ok`` False
     and a ``reason``."""
-    from ..runtime.loop.batch import batch_loop
-
     robot = _robot(study.robot)
     experiment = study.experiment
     mask = task_angle_mask(robot.manifest)
-    gravity = None
     # One loop per sample period, with the payload terms only where a run has a payload.
-    groups: dict[tuple[float, bool], list[int]] = {}
-    for index, spec in enumerate(specs):
-        T = spec.scenario.sample_period or experiment.sample_period
-        groups.setdefault((T, spec.scenario.payload > 0), []).append(index)
-        if spec.scenario.payload > 0 and gravity is None:
-            gravity = gravity_vector(robot)
+    groups = _structures(study, specs)
+    gravity = gravity_vector(robot) if any(payload for _, payload in groups) else None
     results: list[tuple[int, dict] | None] = [None] * len(specs)
     for (T, payload), members in groups.items():
-        loop = batch_loop(robot, T, experiment.substeps, experiment.quantize, payload)
+        loop = _loop(robot, experiment, T, payload)
         inputs = [run_inputs(loop, experiment, robot, np.asarray(specs[i].gains),
                              specs[i].scenario,
                              gravity if gravity is not None else np.zeros(loop.layout.k))
@@ -156,6 +203,75 @@ def evaluate_runs(study: Study, specs: Sequence[RunSpec], threads: int = 1
         for i, row in zip(members, out):
             results[i] = (specs[i].id, loop.unpack(row, duration, times.size, mask))
     return results  # type: ignore[return-value]
+
+
+def evaluate_chunk(study: Study, specs: Sequence[RunSpec]) -> tuple[list[tuple[int, dict]],
+                                                                   float]:
+    """A Dask task: `evaluate_runs` on one thread, and the CPU seconds that thread spent."""
+    start = time.thread_time()
+    results = evaluate_runs(study, specs, 1)
+    return results, time.thread_time() - start
+
+
+MAX_CHUNK = 64  # runs per Dask task at most: about 0.5 CPU-s, so progress is reported
+
+
+def chunk_size(runs: int, slots: int, lanes: int | None = None,
+               largest: int = MAX_CHUNK) -> int:
+    """Runs per Dask task: the runs shared over the ``slots`` worker threads, one task
+    each, but at most ``largest`` runs, rounded up to a multiple of ``lanes`` (`GROUP`: a
+    lane group is never split), and never below one group. A task costs about 5 ms of
+    CPU in Dask itself (measured, 2 local workers: 2 ms on the worker, 3 in the client and
+    scheduler), 1 % of a 64-run task, 7 % of an 8-run one."""
+    if lanes is None:
+        from ..runtime.loop.batch import GROUP as lanes
+    size = min(math.ceil(max(runs, 1) / max(1, slots)), max(largest, lanes))
+    return max(lanes, math.ceil(size / lanes) * lanes)
+
+
+def split(specs: Sequence[RunSpec], size: int) -> list[list[RunSpec]]:
+    """``specs`` in consecutive chunks of ``size`` (the last may be shorter)."""
+    size = max(1, int(size))
+    return [list(specs[i:i + size]) for i in range(0, len(specs), size)]
+
+
+def _study_key(study: Study, structures) -> str:
+    return hashlib.sha256(pickle.dumps((study, sorted(structures)))).hexdigest()[:16]
+
+
+_PLUGIN_CLASS = None
+
+
+def _plugin(study: Study, structures) -> object:
+    """A `WorkerPlugin` that runs `prepare` on every worker, now and on joining, off the
+    worker's event loop (a first build compiles C)."""
+    global _PLUGIN_CLASS
+    if _PLUGIN_CLASS is None:
+        from distributed.diagnostics.plugin import WorkerPlugin
+
+        class StudyPlugin(WorkerPlugin):
+            def __init__(self, study, structures):
+                self.study, self.structures = study, tuple(structures)
+                self.name = f"cso-study-{_study_key(study, structures)}"
+
+            async def setup(self, worker):
+                await asyncio.get_running_loop().run_in_executor(
+                    None, prepare, self.study, self.structures)
+
+        _PLUGIN_CLASS = StudyPlugin
+    return _PLUGIN_CLASS(study, structures)
+
+
+# The clocks of a LocalCluster this engine starts: each costs CPU every wall-clock second,
+# busy or not (measured idle, 2 workers, a loaded 2-core machine: 35-50 ms/s in this
+# process and 30-45 ms/s per worker with distributed's defaults, 9 and 4 with these).
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,  # a stack sample every 10 ms
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.admin.system-monitor.gil.enabled": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 
 class LocalEngine:
@@ -177,20 +293,26 @@ class LocalEngine:
 class DaskEngine:
     """Runs on dask.distributed: the cluster at ``address``, else a LocalCluster.
 
-    ``chunk``: runs per task (a task is one batch call on one worker thread).
+    ``chunk``: runs per task (a task is one batch call on one worker thread); None:
+    `chunk_size` of the runs and the cluster's worker threads at each call.
+    ``task_cpu_s``: CPU seconds the tasks' threads spent, summed over every call.
     """
 
     name = "dask"
 
-    def __init__(self, address: str | None = None, workers: int = 2, chunk: int = 8,
-                 timeout: float = 3.0):
+    def __init__(self, address: str | None = None, workers: int = 2,
+                 chunk: int | None = None, timeout: float = 3.0):
+        import dask
         from distributed import Client, LocalCluster
 
-        self.chunk = max(1, int(chunk))
+        self.chunk = None if chunk is None else max(1, int(chunk))
         self.cluster = None
+        self.task_cpu_s = 0.0
+        self._prepared: dict[str, str] = {}  # study key: its plugin's name
         if address is None:
-            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                        processes=True, dashboard_address=None)
+            with dask.config.set(LOCAL_CLUSTER_CONFIG):
+                self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                            processes=True, dashboard_address=None)
             self.client = Client(self.cluster)
         else:
             probe_scheduler(address, timeout)
@@ -213,12 +335,15 @@ class DaskEngine:
         """Metrics by run id; ``on_chunk(engine, done)`` is called after each chunk."""
         from distributed import as_completed
 
-        chunks = [list(specs[i:i + self.chunk]) for i in range(0, len(specs), self.chunk)]
-        futures = [self.client.submit(evaluate_runs, study, chunk, 1, pure=False)
-                   for chunk in chunks]
+        self.prepare(study, specs)
+        size = self.chunk or chunk_size(len(specs), self.slots())
+        futures = [self.client.submit(evaluate_chunk, study, chunk, pure=False)
+                   for chunk in split(specs, size)]
         results: dict[int, dict] = {}
         for future in as_completed(futures):
-            for run_id, metrics in future.result():
+            chunk_results, cpu = future.result()
+            self.task_cpu_s += cpu
+            for run_id, metrics in chunk_results:
                 results.setdefault(run_id, metrics)
             if on_chunk is not None:
                 on_chunk(self, len(results))
@@ -227,8 +352,30 @@ class DaskEngine:
             raise EngineError(f"runs lost on the cluster: {missing[:10]}")
         return results
 
+    def slots(self) -> int:
+        """Worker threads of the cluster now (at least 1)."""
+        return max(1, sum(self.client.nthreads().values()))
+
+    def prepare(self, study: Study, specs: Sequence[RunSpec]) -> None:
+        """Have every worker load the robot and build the loops of these runs, once per
+        study and structure (a `WorkerPlugin`: workers that join later run it too)."""
+        structures = sorted(_structures(study, specs))
+        key = _study_key(study, structures)
+        if key not in self._prepared:
+            plugin = _plugin(study, structures)
+            self.client.register_plugin(plugin)
+            self._prepared[key] = plugin.name
+
     def close(self) -> None:
-        """Close the client, and the local cluster if this engine started it."""
+        """Close the client, and the local cluster if this engine started it. The study
+        plugins are taken off a cluster that outlives this engine (so its later workers
+        do not load this engine's robots)."""
+        if self.cluster is None:
+            for name in self._prepared.values():
+                try:
+                    self.client.unregister_worker_plugin(name)
+                except Exception:  # noqa: BLE001, S110 - a cluster already gone is fine
+                    pass
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
