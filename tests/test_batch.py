@@ -197,3 +197,83 @@ def test_payload_and_viscous_plant_against_pinocchio(descriptions, name):
         expected = pin.aba(model, data, qs, vs, taus - (D + delta) * vs)
         np.testing.assert_allclose(np.asarray(ours(qs, vs, taus)).ravel(), expected,
                                    rtol=1e-9, atol=1e-9)
+
+
+_TRACE = """
+/* test harness: the last state of every lane of every group */
+#define CSO_TRACE_RUNS 8
+static double trace_x[CSO_TRACE_RUNS][NX];
+static int trace_live[CSO_TRACE_RUNS];
+static void trace_group(long g, const vd* x, const int* live)
+{
+    int l, j;
+    for (l = 0; l < LANES && g + l < CSO_TRACE_RUNS; ++l) {
+        for (j = 0; j < NX; ++j) trace_x[g + l][j] = x[j][l];
+        trace_live[g + l] = live[l];
+    }
+}
+int trace_read(double* x, int* live, long runs)
+{
+    long r;
+    int j;
+    for (r = 0; r < runs && r < CSO_TRACE_RUNS; ++r) {
+        for (j = 0; j < NX; ++j) x[r * NX + j] = trace_x[r][j];
+        live[r] = trace_live[r];
+    }
+    return 1;
+}
+#define CSO_BATCH_TRACE(g, x, live) trace_group(g, x, live)
+"""
+
+
+def test_a_stopped_lane_follows_a_live_one():
+    """A lane whose run diverged takes a live lane's state each time a sample flags it, so
+    it never goes on computing from exploding numbers (sin and cos of 1e300 are slow);
+    its numbers are never reported, so only this trace of the group's last states sees
+    it. Lane 1's run (torque per volt 1e300: the plant's speed overflows at once) stops
+    early; lane 0's runs to the end."""
+    import ctypes
+    from dataclasses import replace
+
+    from cso_codegen.runtime.experiment.definition import paper_experiment
+    from cso_codegen.runtime.experiment.gains import paper_gains
+    from cso_codegen.runtime.experiment.scenarios import Scenario
+    from cso_codegen.runtime.load.compiled import CompiledCasadi
+    from cso_codegen.runtime.load.loader import load_robot
+    from cso_codegen.runtime.loop.batch import batch_loop, batch_sources
+    from cso_codegen.runtime.loop.batch_inputs import run_inputs
+
+    robot = load_robot("a465_planar")
+    experiment = replace(paper_experiment(), duration=0.3, settle_time=0.1)
+    loop = batch_loop(robot, experiment.sample_period, payload=False)
+    sizes = dict(n=robot.dof, nx=loop.state_size, np=loop.layout.size, ns=loop.n_settings,
+                 no=loop.n_out)
+    sources, vectorized = batch_sources(loop.sample, sizes)
+    if not vectorized:
+        pytest.skip("the lanes emitter refused this sample function")
+    name = loop.sample.name()
+    unit = sources[f"{name}_batch.c"]
+    sources[f"{name}_batch.c"] = unit.replace("LANES_FN void batch(", _TRACE
+                                              + "LANES_FN void batch(", 1)
+    compiled = CompiledCasadi(loop.sample, f"{robot.name}_batch_traced", sources)
+    layout = robot.manifest["controller"]["gain_layout"]
+    gains = paper_gains().vector(robot.dof, layout)
+    inputs = [run_inputs(loop, experiment, robot, gains, Scenario()) for _ in range(2)]
+    X0, P, S = (np.ascontiguousarray(np.stack([getattr(i, k) for i in inputs]))
+                for k in ("X0", "P", "S"))
+    loop.layout.split(P[1])["plant"][:robot.dof] = 1e300  # torque per volt
+    times = np.ascontiguousarray(inputs[0].times)
+    out = np.empty((2, loop.n_out))
+    entry = getattr(compiled.library, f"{name}_batch_generic")
+    entry.argtypes = (ctypes.c_long, ctypes.c_long) + (ctypes.c_void_p,) * 5
+    assert entry(2, times.size, times.ctypes.data, X0.ctypes.data, P.ctypes.data,
+                 S.ctypes.data, out.ctypes.data) == 1
+    status = out[:, loop.reduced["status"][0]]
+    assert status[0] == 0.0 and status[1] != 0.0  # lane 1 stopped, lane 0 ran through
+    x = np.empty((2, loop.state_size))
+    live = np.empty(2, dtype=np.intc)
+    compiled.library.trace_read(ctypes.c_void_p(x.ctypes.data),
+                                ctypes.c_void_p(live.ctypes.data), ctypes.c_long(2))
+    assert live.tolist() == [1, 0]
+    assert np.isfinite(x[1]).all()
+    assert np.array_equal(x[1], x[0])  # a copy of the live lane's, then the same steps

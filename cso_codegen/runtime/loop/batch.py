@@ -323,6 +323,9 @@ LANES_FN void batch(long runs, long count, const casadi_real* t, const casadi_re
                 }}
             }}
         }}
+#ifdef CSO_BATCH_TRACE  /* tests only: every lane's last state X[k & 1] of the group */
+        CSO_BATCH_TRACE(g, (const vd*)X[k & 1], live);
+#endif
     }}
 }}
 {entry}
