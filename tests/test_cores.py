@@ -4,10 +4,12 @@ The replay harness of ``test_target.py`` (the Cortex-M4F's) built for a Cortex-M
 float, QEMU ``mps2-an385``), a Cortex-M7 (``mps2-an500``, float and double builds), a
 Cortex-M33 (``mps2-an505``) and an RV32IMAFC (``virt``, picolibc): at -Os and -O2, tau
 of every sample of the paper's experiment (a465_planar, 16,001 samples) and of the
-six-axis move (a465, 2,001 samples) is the x86-64 float build's, bit for bit. The
-double build on the M7 links no soft-float helper; the float builds of the RV32, the M3,
-the M33 link no soft-float double helper. The bench's per-core figures stay within
-their guards. Everything skips, saying why, where a cross-compiler or QEMU is absent.
+six-axis move (a465, 2,001 samples) is the x86-64 float build's, bit for bit; the M7's
+double build's is the x86-64 double build's, bit for bit, for both robots (its atan2,
+sin, cos and exp are the firmware's own), and links no soft-float helper; the float
+builds of the RV32, the M3, the M33 link no soft-float double helper. The bench's
+per-core figures stay within their guards. Everything skips, saying why, where a
+cross-compiler or QEMU is absent.
 """
 
 from __future__ import annotations
@@ -92,21 +94,28 @@ def test_the_whole_replay_on_the_core_is_bit_identical_to_x86(gen, harnesses, na
             assert "__aeabi_fmul" in helpers["float"]   # soft float: the helpers do the work
 
 
-def test_the_m7_double_build_runs_on_its_double_fpu(gen, harnesses):
-    """No soft-float helper linked; the paper's experiment in double is the x86-64 double
-    build's, bit for bit. (The a465's double step calls libm's atan2, whose newlib build
-    for the M7 rounds differently from glibc: its steps run, its tau is not compared.)"""
+@pytest.mark.parametrize("robot", [ROBOT, "a465"])
+def test_the_m7_double_build_runs_on_its_double_fpu(gen, harnesses, robot):
+    """No soft-float helper linked; the paper's experiment and the six-axis move in double
+    are the x86-64 double build's, bit for bit: the double kernel's atan2 (the a465's
+    Euler angles), sin and cos (the init's) and the wrapper's exp are the firmware's own
+    (<robot>_double_math.h with <ROBOT>_CSO_OWN_MATH, which the harness defines), not
+    newlib's and glibc's, which differ in the last bit."""
     core = core_or_skip("cortex-m7")
-    for robot in (ROBOT, "a465"):
-        for opt in OPTS:
-            elf, run, host = run_core(core, gen, robot, harnesses, opt, "double")
-            assert targets.soft_float_helpers(core, elf) == {"double": [], "float": []}
-            assert len(run.tau) == len(host)
-            if robot == ROBOT:
-                assert run.tau == host, opt
-            text = subprocess.run([core.prefix + "objdump", "-d", str(elf)],
-                                  capture_output=True, text=True, check=True).stdout
-            assert ".f64" in text
+    for opt in OPTS:
+        elf, run, host = run_core(core, gen, robot, harnesses, opt, "double")
+        assert targets.soft_float_helpers(core, elf) == {"double": [], "float": []}
+        assert len(run.tau) == len(host)
+        differ = [k for k, (a, b) in enumerate(zip(run.tau, host)) if a != b]
+        assert not differ, f"{robot} {opt}: {len(differ)} samples differ, first {differ[:1]}"
+        assert len(set(run.tau)) > 0.9 * len(host)
+        libm = {n for n in subprocess.run([core.prefix + "nm", str(elf)], capture_output=True,
+                                          text=True, check=True).stdout.split()
+                if n in ("atan2", "exp", "sin", "cos")}
+        assert libm <= {"sin", "cos"}, libm   # sin_cos's fallback beyond 4e5 only
+        text = subprocess.run([core.prefix + "objdump", "-d", str(elf)],
+                              capture_output=True, text=True, check=True).stdout
+        assert ".f64" in text
 
 
 @pytest.mark.parametrize("robot", [ROBOT, "a465"])

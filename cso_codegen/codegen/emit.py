@@ -25,7 +25,12 @@ from derive.report import model_report
 from derive.task import task_of
 
 from .casadi_c import casadi_sources
-from .firmware import manifest_section, render_firmware, step_kernel_without_null_tests
+from .firmware import (
+    manifest_section,
+    own_math_routes,
+    render_firmware,
+    step_kernel_without_null_tests,
+)
 from .functions import FunctionSpec, function_specs, trig_variant
 from .law import OBSERVER_START, gain_layout, law_specs
 from .tree import diff_tree, write_files, write_tree  # noqa: F401  (re-exported)
@@ -37,7 +42,7 @@ TOOLKIT_VERSION = "0.1.0"
 # robot named "features" or "math" cannot shadow <features.h> or <math.h>.
 FLAT_SUFFIX = "_flat"  # <robot>_flat.h/.c: the flat <name>_eval / <name>_batch API
 HEADER_SUFFIXES = (FLAT_SUFFIX, "_model", "_controller", "_controller_f32", "_cso",
-                   "_float_math")
+                   "_float_math", "_double_math")
 SERIALIZED_NAME = "functions.casadi"
 TRIG_CHUNK = 32  # states of a batch whose joint sines the flat API computes together
 
@@ -205,6 +210,7 @@ def render_robot(model: RobotModel, functions: Mapping[str, ca.Function]) -> dic
     controller = f"{name}_controller.c"   # the firmware's double kernel: no NULL tests
     files[controller] = step_kernel_without_null_tests(files[controller],
                                                        functions["cso_step_kernel"].name())
+    files[controller], context["own_double"] = own_math_routes(files[controller], name)
     firmware_files, firmware = render_firmware(model, dict(functions), env, context)
     files.update(firmware_files)
     context["firmware"] = firmware

@@ -55,7 +55,13 @@ from ..thresholds import SINGULARITY_THRESHOLD
 from .casadi_c import casadi_sources
 from .functions import FunctionSpec
 from .law import GAIN_DOCS, OBSERVER_START, gain_layout, law_specs
-from .trig import atan2_constants, exp_constants, sincos_constants
+from .trig import (
+    atan2_constants,
+    atan2_double_constants,
+    exp_constants,
+    exp_double_constants,
+    sincos_constants,
+)
 
 FLOAT_SUFFIX = "_f32"
 REAL_SINGLE = "float"
@@ -384,6 +390,7 @@ def firmware_context(model: RobotModel, functions: dict[str, ca.Function],
         "trig_joints": trig_joints(functions["cso_step_kernel"]),
         "trig": {p: sincos_constants(p) for p in ("double", "single")},
         "exp_single": exp_constants(),
+        "exp_double_c": exp_double_constants(),
         "observer_start": {k: _c_number(v) for k, v in sorted(OBSERVER_START.items())},
         "outputs": outputs,
         "kernels": kernels,
@@ -396,7 +403,8 @@ def firmware_context(model: RobotModel, functions: dict[str, ca.Function],
         "files": {"header": f"{name}_cso.h", "source": f"{name}_cso.c",
                   "kernel_double": f"{name}_controller.c",
                   "kernel_single": f"{name}_controller{FLOAT_SUFFIX}.c" if single else None,
-                  "float_math": f"{name}_float_math.h" if single else None},
+                  "float_math": f"{name}_float_math.h" if single else None,
+                  "double_math": f"{name}_double_math.h"},
     }
     return context
 
@@ -483,6 +491,49 @@ def step_kernel_without_null_tests(c_source: bytes, symbol: str) -> bytes:
     return (text[:start] + note + body + text[end:]).encode()
 
 
+# The libm calls of the double <robot>_controller.c that <robot>_double_math.h replaces
+# when <ROBOT>_CSO_OWN_MATH is defined (the firmware's double build): glibc's and newlib's
+# atan2, sin, cos and exp differ in the last bit, so with libm the double firmware's tau
+# was not the same on the Cortex-M7 as on x86-64 (the a465's Euler angles). The rest
+# (sqrt, fabs, copysign, fmax) is exact in IEEE arithmetic. cso_codegen/codegen/trig.py.
+OWN_DOUBLE = ("atan2", "sin", "cos", "exp")
+_OWN_DOUBLE_CALL = re.compile(r"(?<![\w.])(" + "|".join(OWN_DOUBLE) + r")\(")
+
+
+def own_math_routes(c_source: bytes, robot: str) -> tuple[bytes, list[str]]:
+    """The double controller unit with its calls of :data:`OWN_DOUBLE` (outside comments)
+    made through ``<ROBOT>_CONTROLLER_<NAME>`` macros, which are the routines of
+    ``<robot>_double_math.h`` with ``<ROBOT>_CSO_OWN_MATH`` defined and libm's without (the
+    Python runtime's library: the same code as CasADi printed); and the names routed."""
+    text = c_source.decode()
+    upper = robot.upper()
+    used: set[str] = set()
+
+    def route(match: re.Match) -> str:
+        used.add(match.group(1))
+        return f"{upper}_CONTROLLER_{match.group(1).upper()}("
+
+    lines = [line if line.lstrip().startswith("/*") else _OWN_DOUBLE_CALL.sub(route, line)
+             for line in text.split("\n")]
+    names = [n for n in OWN_DOUBLE if n in used]
+    include = "#include <math.h>\n"
+    if include not in text:
+        raise FirmwareError(f"{robot}_controller.c: no {include.strip()} to route libm after")
+    block = [f"/* cso_codegen (firmware.py): the kernels' {', '.join(names)} are called through "
+             "these macros:",
+             f" * with {upper}_CSO_OWN_MATH defined (the firmware's double build), the routines "
+             f"of {robot}_double_math.h",
+             " * (no libm: the same bits on every IEEE-754 machine); without it (the Python "
+             "runtime's",
+             " * library), libm's, as CasADi printed them. */",
+             f"#ifdef {upper}_CSO_OWN_MATH", f'#include "{robot}_double_math.h"',
+             *(f"#define {upper}_CONTROLLER_{n.upper()} {robot}_{n}" for n in names),
+             "#else", *(f"#define {upper}_CONTROLLER_{n.upper()} {n}" for n in names),
+             "#endif", ""]
+    text = "\n".join(lines).replace(include, include + "\n" + "\n".join(block), 1)
+    return text.encode(), names
+
+
 # What <robot>_cso.c itself calls in a float build: exp(-k t) (only when s(0) != 0) and
 # the libm fallback of its sin/cos outside the polynomial's range.
 WRAPPER_LIBM_SINGLE = ("cosf", "expf", "fabsf", "sinf")
@@ -528,6 +579,12 @@ def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env,
     context["libm_single"] = (sorted(set(kernel_calls) | set(WRAPPER_LIBM_SINGLE))
                               if single is not None else [])
     files: dict[str, bytes] = {}
+    own = base.get("own_double", [])
+    files[context["files"]["double_math"]] = env.get_template(
+        "firmware_double_math.h.j2").render(
+            **context, own=own, own_names=[f"{name}_{f}" for f in own],
+            atan2_double_c=atan2_double_constants(), sincos_double=context["trig"]["double"],
+            ).encode()
     if single is not None:
         math_header = context["files"]["float_math"]
         files[math_header] = env.get_template("firmware_float_math.h.j2").render(
@@ -568,6 +625,10 @@ def manifest_section(context: dict) -> dict:
                                if context["single"] else None)},
         "single_precision": context["single"] or context["single_reason"],
         "libm_single": context["libm_single"],
+        # defined for the double kernel in a firmware build: atan2, sin, cos and exp from
+        # <robot>_double_math.h, not libm (own_math_routes)
+        "double_define": f"{context['robot'].upper()}_CSO_OWN_MATH",
+        "double_math": context["files"]["double_math"],
         "kernels": {precision: {k: {"symbol": v["symbol"], "work": v["work"]}
                                 for k, v in kernel.items()}
                     for precision, kernel in context["kernels"].items()},

@@ -78,6 +78,26 @@ EXP_K_BITS = 8
 EXP_COUNT = 5  # coefficients of E (single): error below 2^-27 on the range
 EXP_MAX_ULP = 0.9  # tests/test_expf.py asserts it; measured 0.82 (glibc's expf: 0.50)
 
+# The double firmware's own atan2 and exp (templates/_atan2.c.j2 atan2_double,
+# templates/_exp.c.j2): IEEE operations only, no libm, so the double build gives the same
+# bits on every IEEE-754 machine (glibc's and newlib's atan2 and exp differ in the last
+# bit). atan2: t = min/max of |x|, |y| with its division error tl (an exact product,
+# Dekker's, from a Veltkamp split), t > 1/2 reduced to u = (t - 1)/(t + 1) (atan t =
+# pi/4 + atan u, |u| <= 1/3, u again with its error), atan = t + (tl/(1 + z) + t*z*A(z)),
+# z = t^2, A minimax on t in [0, 1/2]; the constant (0, pi/4, pi/2, 3pi/4, pi as hi + lo)
+# added as a double-double, one rounding at the end. exp: x = k ln 2 + r as for the float
+# one (ln 2 in three parts, L1 and L2 truncated to 53 - 11 bits), exp r = 1 + r + z/2 +
+# z^2*C(z) + r*z*S(z), z = r^2, S and C minimax for sinh and cosh (a fit of E in r as
+# the float one has does not converge in double: the exchange cycles), 1 + r as an exact
+# sum; 2^k in two factors where it is not a normal double (overflow to inf, subnormal
+# results rounded once).
+ATAN_DOUBLE_COUNT = 12  # coefficients of A (double): error 2^-57.8 on [0, 1/2]
+ATAN2_DOUBLE_MAX_ULP = 0.75  # tests/test_atan2_double.py asserts it; measured 0.73 (glibc: 0.52)
+EXP_DOUBLE_LOW, EXP_DOUBLE_HIGH = -746.0, 710.0  # beyond: +0 and inf (as exp rounds)
+EXP_DOUBLE_K_BITS = 11  # |k| <= 1077 < 2^11
+EXP_DOUBLE_COUNTS = (5, 4)  # coefficients of S and C: errors 2^-61.7 and 2^-57.4
+EXP_DOUBLE_MAX_ULP = 0.75  # tests/test_exp_double.py asserts it; measured 0.73 (glibc: 0.50)
+
 
 @dataclass(frozen=True)
 class Format:
@@ -151,8 +171,13 @@ def _fit_inputs(function: str, precision: str) -> dict:
     whose inputs are no longer these is not used."""
     fmt = FORMATS[precision]
     if function == "atan":
-        return {"domain": "z = t^2, t in [0, 1]", "points": _ATAN_GRID_POINTS,
+        return {"domain": "z = t^2, t in [0, 1/2]" if precision == "double"
+                else "z = t^2, t in [0, 1]", "points": _ATAN_GRID_POINTS,
                 "work_bits": _WORK_BITS, "bits": fmt.bits}
+    if function in ("sinh", "cosh"):
+        return {"domain": "z = r^2, |r| <= ln(2)/2 + 2^(1-bits)*bound",
+                "bound": -EXP_DOUBLE_LOW, "points": _GRID_POINTS, "work_bits": _WORK_BITS,
+                "bits": fmt.bits}
     if function == "exp":
         return {"domain": "r in [-R, R], R = ln(2)/2 + 2^(1-bits)*bound",
                 "bound": EXP_BOUND, "points": _GRID_POINTS, "work_bits": _WORK_BITS,
@@ -165,8 +190,9 @@ def refit(function: str, precision: str, count: int) -> tuple[tuple[float, ...],
     """The fit itself (mpmath, about a second each): ``count`` coefficients rounded to
     ``precision``, lowest degree first, and the largest weighted error on the grid.
 
-    ``function``: "sin" (S), "cos" (C), "atan" (A) or "exp" (E, exp(r) = 1 + r + r²·E(r));
-    errors relative to sin r, cos r, atan t, exp r."""
+    ``function``: "sin" (S), "cos" (C), "atan" (A), "exp" (E, exp(r) = 1 + r + r²·E(r)),
+    "sinh" (sinh r = r + r·z·S(z)) or "cosh" (cosh r = 1 + z/2 + z²·C(z)); errors relative
+    to sin r, cos r, atan t, exp r, sinh r, cosh r."""
     inputs = _fit_inputs(function, precision)
     bits, points = inputs["bits"], inputs["points"]
     with mpmath.workprec(inputs["work_bits"]):
@@ -177,8 +203,12 @@ def refit(function: str, precision: str, count: int) -> tuple[tuple[float, ...],
             exact = [(mpmath.exp(ri) - 1 - ri) / ri**2 for ri in r]
             weight = [ri**2 / mpmath.exp(ri) for ri in r]
             return _fit_rounded(r, exact, weight, count, bits)
-        radius = (mpmath.mpf(1) if function == "atan"
-                  else mpmath.pi / 4 + inputs["bound"] * mpmath.mpf(2) ** (1 - bits))
+        if function == "atan":
+            radius = mpmath.mpf(1) / (2 if precision == "double" else 1)
+        elif function in ("sinh", "cosh"):
+            radius = mpmath.log(2) / 2 + mpmath.mpf(2) ** (1 - bits) * inputs["bound"]
+        else:
+            radius = mpmath.pi / 4 + inputs["bound"] * mpmath.mpf(2) ** (1 - bits)
         z = [radius**2 * (1 - mpmath.cos(mpmath.pi * (i + 0.5) / points)) / 2
              for i in range(points)]
         r = [mpmath.sqrt(zi) for zi in z]
@@ -188,6 +218,12 @@ def refit(function: str, precision: str, count: int) -> tuple[tuple[float, ...],
         elif function == "atan":
             exact = [(mpmath.atan(ri) - ri) / (ri * zi) for ri, zi in zip(r, z)]
             weight = [ri * zi / mpmath.atan(ri) for ri, zi in zip(r, z)]
+        elif function == "sinh":
+            exact = [(mpmath.sinh(ri) - ri) / (ri * zi) for ri, zi in zip(r, z)]
+            weight = [ri * zi / mpmath.sinh(ri) for ri, zi in zip(r, z)]
+        elif function == "cosh":
+            exact = [(mpmath.cosh(ri) - 1 - zi / 2) / zi**2 for ri, zi in zip(r, z)]
+            weight = [zi**2 / mpmath.cosh(ri) for ri, zi in zip(r, z)]
         else:
             exact = [(mpmath.cos(ri) - 1 + zi / 2) / zi**2 for ri, zi in zip(r, z)]
             weight = [zi**2 / mpmath.cos(ri) for ri, zi in zip(r, z)]
@@ -200,7 +236,10 @@ SHIPPED_FITS = (("sin", "double", FORMATS["double"].counts[0]),
                 ("sin", "single", FORMATS["single"].counts[0]),
                 ("cos", "single", FORMATS["single"].counts[1]),
                 ("atan", "single", ATAN_COUNT),
-                ("exp", "single", EXP_COUNT))
+                ("exp", "single", EXP_COUNT),
+                ("atan", "double", ATAN_DOUBLE_COUNT),
+                ("sinh", "double", EXP_DOUBLE_COUNTS[0]),
+                ("cosh", "double", EXP_DOUBLE_COUNTS[1]))
 #: Their coefficients and errors with the inputs that produced them, as exact hex floats:
 #: written by ``python -m cso_codegen.codegen.trig --refit``, compared bit for bit with a
 #: fresh fit by ``--check`` (tests/test_trig.py runs it).
@@ -222,9 +261,9 @@ def _stored() -> dict[tuple[str, str, int], dict]:
 
 @functools.cache
 def fit_polynomial(function: str, precision: str, count: int) -> tuple[tuple[float, ...], float]:
-    """S (``function`` "sin"), C ("cos"), A ("atan") or E ("exp") with ``count``
-    coefficients rounded to ``precision``, lowest degree first, and its maximum weighted
-    error on the grid: the stored fit (``FITS_FILE``) when its inputs are those of
+    """S (``function`` "sin"), C ("cos"), A ("atan"), E ("exp"), S ("sinh") or C ("cosh")
+    with ``count`` coefficients rounded to ``precision``, lowest degree first, and its
+    maximum weighted error on the grid: the stored fit (``FITS_FILE``) when its inputs are those of
     today's :func:`_fit_inputs`, else :func:`refit`."""
     entry = _stored().get((function, precision, count))
     if entry is None or any(entry[k] != v for k, v in _fit_inputs(function, precision).items()):
@@ -335,6 +374,55 @@ def exp_constants() -> dict:
             "inv_ln2": _literal(float(inv_ln2), fmt), "magic": _literal(1.5 * 2.0**23, fmt),
             "bound": _literal(EXP_BOUND, fmt), "one": _literal(1.0, fmt),
             "max_ulp": f"{EXP_MAX_ULP:.1f}"}
+
+
+def _hi_lo(value: mpmath.mpf, fmt: Format) -> list[str]:
+    """C literals of (hi, lo): hi the ``fmt`` number nearest ``value``, lo the one nearest
+    the rest."""
+    with mpmath.workprec(_WORK_BITS):
+        hi = _round(value, fmt.bits)
+        return [_literal(float(hi), fmt), _literal(float(_round(value - hi, fmt.bits)), fmt)]
+
+
+def atan2_double_constants() -> dict:
+    """What ``atan2_double`` in ``_atan2.c.j2`` needs: ``atan``: A lowest degree first;
+    ``pieces``: (hi, lo) of 0, pi/4, pi/2, pi/4, pi, 3pi/4, pi/2, 3pi/4 (the constant the
+    result adds to +-atan, by 1 (reduced) + 2 (|y| > |x|) + 4 (x < 0)); ``pi``, ``pio2``,
+    ``pio4``, ``pi3o4``: the doubles nearest (the cases with zeros and infinities);
+    ``max_ulp`` (the comment above ATAN_DOUBLE_COUNT)."""
+    fmt = FORMATS["double"]
+    coefficients, _ = fit_polynomial("atan", "double", ATAN_DOUBLE_COUNT)
+    with mpmath.workprec(_WORK_BITS):
+        pi = mpmath.pi
+        values = {"zero": mpmath.mpf(0), "pio4": pi / 4, "pio2": pi / 2, "pi3o4": 3 * pi / 4,
+                  "pi": pi}
+        parts = {k: _hi_lo(v, fmt) for k, v in values.items()}
+    order = ("zero", "pio4", "pio2", "pio4", "pi", "pi3o4", "pio2", "pi3o4")
+    return {"atan": [_literal(v, fmt) for v in coefficients],
+            "pieces": [parts[k] for k in order],
+            **{k: parts[k][0] for k in ("pi", "pio2", "pio4", "pi3o4")},
+            "max": _literal(float(np.finfo(np.float64).max), fmt),
+            "max_ulp": f"{ATAN2_DOUBLE_MAX_ULP:.2f}"}
+
+
+def exp_double_constants() -> dict:
+    """What ``exp_double`` in ``_exp.c.j2`` needs: ``S`` and ``C`` lowest degree first,
+    ``ln2``: L1, L2, L3, ``inv_ln2``, ``magic`` = 1.5·2^52, ``low``, ``high``,
+    ``max_ulp`` (the comment above ATAN_DOUBLE_COUNT)."""
+    fmt = FORMATS["double"]
+    sinh = fit_polynomial("sinh", "double", EXP_DOUBLE_COUNTS[0])[0]
+    cosh = fit_polynomial("cosh", "double", EXP_DOUBLE_COUNTS[1])[0]
+    with mpmath.workprec(4 * fmt.bits):
+        ln2 = mpmath.log(2)
+        l1 = _truncate(ln2, fmt.bits - EXP_DOUBLE_K_BITS)
+        l2 = _truncate(ln2 - l1, fmt.bits - EXP_DOUBLE_K_BITS)
+        l3 = _round(ln2 - l1 - l2, fmt.bits)
+        inv_ln2 = _round(1 / ln2, fmt.bits)
+    return {"S": [_literal(v, fmt) for v in sinh], "C": [_literal(v, fmt) for v in cosh],
+            "ln2": [_literal(float(v), fmt) for v in (l1, l2, l3)],
+            "inv_ln2": _literal(float(inv_ln2), fmt),
+            "magic": _literal(1.5 * 2.0**52, fmt), "low": _literal(EXP_DOUBLE_LOW, fmt),
+            "high": _literal(EXP_DOUBLE_HIGH, fmt), "max_ulp": f"{EXP_DOUBLE_MAX_ULP:.2f}"}
 
 
 def main(argv: list[str] | None = None) -> int:

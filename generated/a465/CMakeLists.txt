@@ -6,7 +6,9 @@
 #   target_link_libraries(your_firmware PRIVATE a465_cso)   # the controller only
 #   target_link_libraries(your_tool PRIVATE a465)           # model + flat API
 #
-#   a465_controller  CasADi's C of the control-observer law (double)
+#   a465_controller  CasADi's C of the control-observer law (double; its atan2, sin,
+#                            cos and exp from a465_double_math.h, the same bits on every
+#                            machine, unless -DA465_CSO_OWN_MATH=OFF: then libm's)
 #   a465_cso         firmware API a465_cso.h; single precision with
 #                            -DA465_CSO_SINGLE=ON
 #
@@ -17,6 +19,7 @@ cmake_minimum_required(VERSION 3.13)
 project(a465 LANGUAGES C)
 
 option(A465_CSO_SINGLE "build a465_cso in single precision (float, no double arithmetic)" OFF)
+option(A465_CSO_OWN_MATH "the double controller's atan2, sin, cos and exp from a465_double_math.h, not libm (the same bits on every IEEE-754 machine)" ON)
 
 find_library(A465_LIBM m)
 
@@ -32,6 +35,10 @@ endfunction()
 
 add_library(a465_controller STATIC a465_controller.c)
 target_include_directories(a465_controller PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+if(A465_CSO_OWN_MATH)
+    # atan2, sin, cos and exp of a465_double_math.h: the same bits on every machine
+    target_compile_definitions(a465_controller PRIVATE A465_CSO_OWN_MATH)
+endif()
 a465_c99(a465_controller)
 
 if(A465_CSO_SINGLE)

@@ -20,6 +20,23 @@ extern "C" {
 
 #include <math.h>
 
+/* cso_codegen (firmware.py): the kernels' atan2, sin, cos, exp are called through these macros:
+ * with A465_CSO_OWN_MATH defined (the firmware's double build), the routines of a465_double_math.h
+ * (no libm: the same bits on every IEEE-754 machine); without it (the Python runtime's
+ * library), libm's, as CasADi printed them. */
+#ifdef A465_CSO_OWN_MATH
+#include "a465_double_math.h"
+#define A465_CONTROLLER_ATAN2 a465_atan2
+#define A465_CONTROLLER_SIN a465_sin
+#define A465_CONTROLLER_COS a465_cos
+#define A465_CONTROLLER_EXP a465_exp
+#else
+#define A465_CONTROLLER_ATAN2 atan2
+#define A465_CONTROLLER_SIN sin
+#define A465_CONTROLLER_COS cos
+#define A465_CONTROLLER_EXP exp
+#endif
+
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -123,37 +140,37 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a03-a00);
   a05=3.0480000000000002e-01;
   a06=arg[0]? arg[0][0] : 0;
-  a07=cos(a06);
+  a07=A465_CONTROLLER_COS(a06);
   a08=arg[0]? arg[0][1] : 0;
-  a09=sin(a08);
+  a09=A465_CONTROLLER_SIN(a08);
   a10=(a07*a09);
   a11=(a05*a10);
   a12=3.3019999999999999e-01;
   a13=arg[0]? arg[0][2] : 0;
-  a14=sin(a13);
+  a14=A465_CONTROLLER_SIN(a13);
   a15=(a10*a14);
-  a08=cos(a08);
+  a08=A465_CONTROLLER_COS(a08);
   a16=(a07*a08);
-  a13=cos(a13);
+  a13=A465_CONTROLLER_COS(a13);
   a17=(a16*a13);
   a15=(a15-a17);
   a17=(a12*a15);
   a11=(a11+a17);
   a17=7.6200000000000004e-02;
   a18=arg[0]? arg[0][4] : 0;
-  a19=cos(a18);
+  a19=A465_CONTROLLER_COS(a18);
   a20=(a15*a19);
-  a06=sin(a06);
+  a06=A465_CONTROLLER_SIN(a06);
   a21=arg[0]? arg[0][3] : 0;
-  a22=sin(a21);
+  a22=A465_CONTROLLER_SIN(a21);
   a23=(a06*a22);
   a10=(a10*a13);
   a16=(a16*a14);
   a10=(a10+a16);
-  a21=cos(a21);
+  a21=A465_CONTROLLER_COS(a21);
   a16=(a10*a21);
   a23=(a23-a16);
-  a18=sin(a18);
+  a18=A465_CONTROLLER_SIN(a18);
   a16=(a23*a18);
   a20=(a20-a16);
   a16=(a17*a20);
@@ -210,12 +227,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10*a22);
   a06=(a06+a10);
   a10=arg[0]? arg[0][5] : 0;
-  a13=cos(a10);
+  a13=A465_CONTROLLER_COS(a10);
   a06=(a06*a13);
   a15=(a15*a18);
   a23=(a23*a19);
   a15=(a15+a23);
-  a10=sin(a10);
+  a10=A465_CONTROLLER_SIN(a10);
   a15=(a15*a10);
   a06=(a06-a15);
   a15=-9.9999999999999998e-17;
@@ -243,7 +260,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a25=(a25*a03);
   a20=(a20+a25);
   a20=(-a20);
-  a06=atan2(a06,a20);
+  a06=A465_CONTROLLER_ATAN2(a06,a20);
   a20=(a04*a06);
   a25=arg[1]? arg[1][3] : 0;
   a03=(a00*a25);
@@ -251,7 +268,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[0]!=0) res[0][3]=a20;
   a23=(a23+a31);
   a23=sqrt(a23);
-  a23=atan2(a23,a12);
+  a23=A465_CONTROLLER_ATAN2(a23,a12);
   a12=(a04*a23);
   a31=arg[1]? arg[1][4] : 0;
   a03=(a00*a31);
@@ -267,7 +284,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09*a13);
   a08=(a08*a10);
   a09=(a09-a08);
-  a22=atan2(a22,a09);
+  a22=A465_CONTROLLER_ATAN2(a22,a09);
   a22=(a22*a15);
   a04=(a04*a22);
   a15=arg[1]? arg[1][5] : 0;
@@ -563,11 +580,11 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a43=(a43*a40);
   a41=(a41+a43);
   a41=(-a41);
-  a34=atan2(a34,a41);
+  a34=A465_CONTROLLER_ATAN2(a34,a41);
   if (res[0]!=0) res[0][3]=a34;
   a38=(a38+a39);
   a39=sqrt(a38);
-  a41=atan2(a39,a29);
+  a41=A465_CONTROLLER_ATAN2(a39,a29);
   if (res[0]!=0) res[0][4]=a41;
   a43=(a30*a15);
   a40=(a43*a33);
@@ -579,7 +596,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a33=(a31*a33);
   a16=(a43*a16);
   a33=(a33-a16);
-  a40=atan2(a40,a33);
+  a40=A465_CONTROLLER_ATAN2(a40,a33);
   a40=(a40*a37);
   if (res[0]!=0) res[0][5]=a40;
   a37=arg[4][0];
@@ -1436,9 +1453,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #0: @0 = input[0][0] */
   casadi_copy(arg[0], 6, w00);
   /* #1: @1 = sin(@0) */
-  for (i=0, rr=w01, cs=w00; i<6; ++i) *rr++ = sin( *cs++ );
+  for (i=0, rr=w01, cs=w00; i<6; ++i) *rr++ = A465_CONTROLLER_SIN( *cs++ );
   /* #2: @2 = cos(@0) */
-  for (i=0, rr=w02, cs=w00; i<6; ++i) *rr++ = cos( *cs++ );
+  for (i=0, rr=w02, cs=w00; i<6; ++i) *rr++ = A465_CONTROLLER_COS( *cs++ );
   /* #3: @3 = input[6][0] */
   wr03 = arg[6] ? arg[6] : casadi_zeros;
   /* #4: @4 = @3[31] */
@@ -1450,7 +1467,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #7: @5 = (-@5) */
   w05 = (- w05 );
   /* #8: @5 = exp(@5) */
-  w05 = exp( w05 );
+  w05 = A465_CONTROLLER_EXP( w05 );
   /* #9: @6 = input[2][0] */
   wr06 = arg[2] ? arg[2] : casadi_zeros;
   /* #10: @7 = input[3][0] */

@@ -32,7 +32,7 @@ typedef int32_t a465_cso_bits;
 #define A465_CSO_KERNEL_STEP a465_cso_step_kernel
 #define A465_CSO_INIT_SZ(what) a465_cso_law_init_SZ_##what
 #define A465_CSO_STEP_SZ(what) a465_cso_step_kernel_SZ_##what
-#define A465_CSO_EXP exp
+#define A465_CSO_EXP exp_double
 #define A465_CSO_REAL_MIN DBL_MIN
 typedef int64_t a465_cso_bits;
 #endif
@@ -229,6 +229,9 @@ static a465_cso_status classify_inputs(const a465_real q[6],
  * bits of x*2/pi + 1.25829120e+07f. Larger |x|, inf and NaN: libm sinf and cosf. */
 static void sin_cos(a465_real x, a465_real *s, a465_real *c)
 {
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF /* the same bits with and without FMA */
+#endif
     if (!(fabsf(x) <= 2.00000000e+02f)) {
         *s = sinf(x);
         *c = cosf(x);
@@ -289,6 +292,9 @@ static void sin_cos(a465_real x, a465_real *s, a465_real *c)
  * from its bits (|k| <= 126). */
 static float exp_single(float x)
 {
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF /* the same bits with and without FMA */
+#endif
     if (!(fabsf(x) <= 8.70000000e+01f)) {
         return expf(x);
     }
@@ -325,6 +331,9 @@ static float exp_single(float x)
  * bits of x*2/pi + 6.755399441055744e+15. Larger |x|, inf and NaN: libm sin and cos. */
 static void sin_cos(a465_real x, a465_real *s, a465_real *c)
 {
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF /* the same bits with and without FMA */
+#endif
     if (!(fabs(x) <= 4.0e+05)) {
         *s = sin(x);
         *c = cos(x);
@@ -379,6 +388,73 @@ static void sin_cos(a465_real x, a465_real *s, a465_real *c)
         }
         *s = sn;
         *c = cs;
+    }
+}
+
+/* exp_double(x) = exp(x), max error 0.75 ulp (measured against mpmath, tests/test_exp_double.py);
+ * x > 7.1e+02: inf, x < -7.46e+02: +0, NaN: NaN; no libm. k = x/ln2 rounded to an integer
+ * (by adding and subtracting 6.755399441055744e+15); r + y = x - k*ln2 with ln2 in three parts
+ * (k*L1 and k*L2 exact) and y the rounding error of r; exp(r + y) = (1 + r) + z/2 +
+ * z*z*C(z) + r*z*S(z) + y*(1 + r), z = r*r, S and C minimax for sinh and cosh
+ * (cso_codegen/codegen/trig.py), 1 + r an exact sum; times 2^k, built from its bits, in
+ * two factors where 2^k is not a normal double (one rounding into the subnormals). */
+static double exp_double(double x)
+{
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF /* the same bits with and without FMA */
+#endif
+    if (!(x >= -7.46e+02 && x <= 7.1e+02)) {
+        if (x != x) {
+            return x + x;
+        }
+        return x > 0.0 ? DBL_MAX * 2.0 : 0.0;
+    }
+    {
+#if defined(FLT_EVAL_METHOD) && FLT_EVAL_METHOD != 0 && FLT_EVAL_METHOD != 1
+        /* Excess precision (the x87): the sum must be rounded to double for k to be an
+         * integer, and a compiler need not round a value it keeps in a register. */
+        volatile double shifted = x * 1.4426950408889634e+00 + 6.755399441055744e+15;
+        const double k = shifted - 6.755399441055744e+15;
+#else
+        const double k = (x * 1.4426950408889634e+00 + 6.755399441055744e+15) - 6.755399441055744e+15;
+#endif
+        const double t1 = x - k * 6.931471805598903e-01; /* exact */
+        const double w = k * 5.49792301870721e-14; /* exact */
+        const double r = t1 - w;
+        const double y = ((t1 - r) - w) - k * 1.1612227229362532e-26;
+        const double z = r * r;
+        const double h = 1.0 + r;
+        const double hl = (1.0 - h) + r; /* 1 + r = h + hl: |r| < 1 */
+        const int32_t n = (int32_t)k;
+        double ps = 2.51093549501744e-08;
+        double pc = 2.7625242894994567e-07;
+        double even, odd, result, scale;
+        uint64_t bits;
+        ps = ps * z + 2.7557243376579496e-06;
+        ps = ps * z + 1.9841269886867145e-04;
+        ps = ps * z + 8.333333333321376e-03;
+        ps = ps * z + 1.6666666666666677e-01;
+        pc = pc * z + 2.4801508540998e-05;
+        pc = pc * z + 1.3888888926907573e-03;
+        pc = pc * z + 4.1666666666603694e-02;
+        even = z * z;
+        even = even * pc;
+        even = 0.5 * z + even;
+        odd = r * z;
+        odd = odd * ps;
+        result = y * h;
+        result = h + (hl + ((even + odd) + result));
+        if (n >= -1022 && n <= 1023) {
+            bits = (uint64_t)(n + 1023) << 52;
+            memcpy(&scale, &bits, sizeof scale);
+            return result * scale;
+        }
+        bits = (uint64_t)(n / 2 + 1023) << 52; /* 2^k = 2^(n/2) 2^(n - n/2): normal factors */
+        memcpy(&scale, &bits, sizeof scale);
+        result = result * scale; /* exact */
+        bits = (uint64_t)(n - n / 2 + 1023) << 52;
+        memcpy(&scale, &bits, sizeof scale);
+        return result * scale;
     }
 }
 #endif

@@ -61,6 +61,9 @@ static inline float a465_fminf(float x, float y)
  * pi/2 - a where |y| > |x|, pi - that where x < 0 (pi/2 and pi as hi + lo), the sign of y. */
 static inline float a465_atan2f(float y, float x)
 {
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF /* the same bits with and without FMA */
+#endif
     const float ax = fabsf(x);
     const float ay = fabsf(y);
     const int swap = ay > ax;
@@ -99,6 +102,9 @@ static inline float a465_atan2f(float y, float x)
  * bits of x*2/pi + 1.25829120e+07f. Larger |x|, inf and NaN: libm sinf and cosf. */
 static void a465_sin_cos(float x, float *s, float *c)
 {
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF /* the same bits with and without FMA */
+#endif
     if (!(fabsf(x) <= 2.00000000e+02f)) {
         *s = sinf(x);
         *c = cosf(x);

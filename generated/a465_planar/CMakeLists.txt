@@ -6,7 +6,9 @@
 #   target_link_libraries(your_firmware PRIVATE a465_planar_cso)   # the controller only
 #   target_link_libraries(your_tool PRIVATE a465_planar)           # model + flat API
 #
-#   a465_planar_controller  CasADi's C of the control-observer law (double)
+#   a465_planar_controller  CasADi's C of the control-observer law (double; its atan2, sin,
+#                            cos and exp from a465_planar_double_math.h, the same bits on every
+#                            machine, unless -DA465_PLANAR_CSO_OWN_MATH=OFF: then libm's)
 #   a465_planar_cso         firmware API a465_planar_cso.h; single precision with
 #                            -DA465_PLANAR_CSO_SINGLE=ON
 #
@@ -17,6 +19,7 @@ cmake_minimum_required(VERSION 3.13)
 project(a465_planar LANGUAGES C)
 
 option(A465_PLANAR_CSO_SINGLE "build a465_planar_cso in single precision (float, no double arithmetic)" OFF)
+option(A465_PLANAR_CSO_OWN_MATH "the double controller's atan2, sin, cos and exp from a465_planar_double_math.h, not libm (the same bits on every IEEE-754 machine)" ON)
 if(CMAKE_SOURCE_DIR STREQUAL CMAKE_CURRENT_SOURCE_DIR)
     set(A465_PLANAR_DEMO_DEFAULT ON)
 else()
@@ -38,6 +41,10 @@ endfunction()
 
 add_library(a465_planar_controller STATIC a465_planar_controller.c)
 target_include_directories(a465_planar_controller PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+if(A465_PLANAR_CSO_OWN_MATH)
+    # atan2, sin, cos and exp of a465_planar_double_math.h: the same bits on every machine
+    target_compile_definitions(a465_planar_controller PRIVATE A465_PLANAR_CSO_OWN_MATH)
+endif()
 a465_planar_c99(a465_planar_controller)
 
 if(A465_PLANAR_CSO_SINGLE)

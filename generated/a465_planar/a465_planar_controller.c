@@ -20,6 +20,21 @@ extern "C" {
 
 #include <math.h>
 
+/* cso_codegen (firmware.py): the kernels' sin, cos, exp are called through these macros:
+ * with A465_PLANAR_CSO_OWN_MATH defined (the firmware's double build), the routines of a465_planar_double_math.h
+ * (no libm: the same bits on every IEEE-754 machine); without it (the Python runtime's
+ * library), libm's, as CasADi printed them. */
+#ifdef A465_PLANAR_CSO_OWN_MATH
+#include "a465_planar_double_math.h"
+#define A465_PLANAR_CONTROLLER_SIN a465_planar_sin
+#define A465_PLANAR_CONTROLLER_COS a465_planar_cos
+#define A465_PLANAR_CONTROLLER_EXP a465_planar_exp
+#else
+#define A465_PLANAR_CONTROLLER_SIN sin
+#define A465_PLANAR_CONTROLLER_COS cos
+#define A465_PLANAR_CONTROLLER_EXP exp
+#endif
+
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -107,23 +122,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a00-a01);
   a02=3.0499999999999999e-01;
   a03=arg[0]? arg[0][0] : 0;
-  a04=cos(a03);
+  a04=A465_PLANAR_CONTROLLER_COS(a03);
   a05=(a02*a04);
   a06=3.3000000000000002e-01;
   a07=arg[0]? arg[0][1] : 0;
-  a08=cos(a07);
+  a08=A465_PLANAR_CONTROLLER_COS(a07);
   a09=(a04*a08);
-  a10=sin(a03);
-  a11=sin(a07);
+  a10=A465_PLANAR_CONTROLLER_SIN(a03);
+  a11=A465_PLANAR_CONTROLLER_SIN(a07);
   a12=(a10*a11);
   a09=(a09-a12);
   a09=(a06*a09);
   a05=(a05+a09);
   a09=7.5999999999999998e-02;
   a12=arg[0]? arg[0][2] : 0;
-  a13=cos(a12);
+  a13=A465_PLANAR_CONTROLLER_COS(a12);
   a14=(a08*a13);
-  a15=sin(a12);
+  a15=A465_PLANAR_CONTROLLER_SIN(a12);
   a16=(a11*a15);
   a14=(a14-a16);
   a16=(a04*a14);
@@ -633,9 +648,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #0: @0 = input[0][0] */
   casadi_copy(arg[0], 3, w00);
   /* #1: @1 = sin(@0) */
-  for (i=0, rr=w01, cs=w00; i<3; ++i) *rr++ = sin( *cs++ );
+  for (i=0, rr=w01, cs=w00; i<3; ++i) *rr++ = A465_PLANAR_CONTROLLER_SIN( *cs++ );
   /* #2: @2 = cos(@0) */
-  for (i=0, rr=w02, cs=w00; i<3; ++i) *rr++ = cos( *cs++ );
+  for (i=0, rr=w02, cs=w00; i<3; ++i) *rr++ = A465_PLANAR_CONTROLLER_COS( *cs++ );
   /* #3: @3 = input[6][0] */
   wr03 = arg[6] ? arg[6] : casadi_zeros;
   /* #4: @4 = @3[16] */
@@ -647,7 +662,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #7: @5 = (-@5) */
   w05 = (- w05 );
   /* #8: @5 = exp(@5) */
-  w05 = exp( w05 );
+  w05 = A465_PLANAR_CONTROLLER_EXP( w05 );
   /* #9: @6 = input[2][0] */
   wr06 = arg[2] ? arg[2] : casadi_zeros;
   /* #10: @7 = input[3][0] */

@@ -18,6 +18,9 @@
  * bits of x*2/pi + 6.755399441055744e+15. Larger |x|, inf and NaN: libm sin and cos. */
 static void a465_planar_sincos(double x, double *s, double *c)
 {
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF /* the same bits with and without FMA */
+#endif
     if (!(fabs(x) <= 4.0e+05)) {
         *s = sin(x);
         *c = cos(x);

@@ -6,7 +6,9 @@
 #   target_link_libraries(your_firmware PRIVATE rrp_arm_cso)   # the controller only
 #   target_link_libraries(your_tool PRIVATE rrp_arm)           # model + flat API
 #
-#   rrp_arm_controller  CasADi's C of the control-observer law (double)
+#   rrp_arm_controller  CasADi's C of the control-observer law (double; its atan2, sin,
+#                            cos and exp from rrp_arm_double_math.h, the same bits on every
+#                            machine, unless -DRRP_ARM_CSO_OWN_MATH=OFF: then libm's)
 #   rrp_arm_cso         firmware API rrp_arm_cso.h; single precision with
 #                            -DRRP_ARM_CSO_SINGLE=ON
 #
@@ -17,6 +19,7 @@ cmake_minimum_required(VERSION 3.13)
 project(rrp_arm LANGUAGES C)
 
 option(RRP_ARM_CSO_SINGLE "build rrp_arm_cso in single precision (float, no double arithmetic)" OFF)
+option(RRP_ARM_CSO_OWN_MATH "the double controller's atan2, sin, cos and exp from rrp_arm_double_math.h, not libm (the same bits on every IEEE-754 machine)" ON)
 
 find_library(RRP_ARM_LIBM m)
 
@@ -32,6 +35,10 @@ endfunction()
 
 add_library(rrp_arm_controller STATIC rrp_arm_controller.c)
 target_include_directories(rrp_arm_controller PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+if(RRP_ARM_CSO_OWN_MATH)
+    # atan2, sin, cos and exp of rrp_arm_double_math.h: the same bits on every machine
+    target_compile_definitions(rrp_arm_controller PRIVATE RRP_ARM_CSO_OWN_MATH)
+endif()
 rrp_arm_c99(rrp_arm_controller)
 
 if(RRP_ARM_CSO_SINGLE)

@@ -20,6 +20,21 @@ extern "C" {
 
 #include <math.h>
 
+/* cso_codegen (firmware.py): the kernels' sin, cos, exp are called through these macros:
+ * with RRP_ARM_CSO_OWN_MATH defined (the firmware's double build), the routines of rrp_arm_double_math.h
+ * (no libm: the same bits on every IEEE-754 machine); without it (the Python runtime's
+ * library), libm's, as CasADi printed them. */
+#ifdef RRP_ARM_CSO_OWN_MATH
+#include "rrp_arm_double_math.h"
+#define RRP_ARM_CONTROLLER_SIN rrp_arm_sin
+#define RRP_ARM_CONTROLLER_COS rrp_arm_cos
+#define RRP_ARM_CONTROLLER_EXP rrp_arm_exp
+#else
+#define RRP_ARM_CONTROLLER_SIN sin
+#define RRP_ARM_CONTROLLER_COS cos
+#define RRP_ARM_CONTROLLER_EXP exp
+#endif
+
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -117,9 +132,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a00-a01);
   a02=2.0000000000000001e-01;
   a03=arg[0]? arg[0][0] : 0;
-  a04=cos(a03);
+  a04=RRP_ARM_CONTROLLER_COS(a03);
   a05=arg[0]? arg[0][1] : 0;
-  a06=cos(a05);
+  a06=RRP_ARM_CONTROLLER_COS(a05);
   a04=(a04*a06);
   a07=(a02*a04);
   a08=arg[0]? arg[0][2] : 0;
@@ -133,7 +148,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a01*a10);
   a04=(a04+a11);
   if (res[0]!=0) res[0][0]=a04;
-  a03=sin(a03);
+  a03=RRP_ARM_CONTROLLER_SIN(a03);
   a06=(a06*a03);
   a03=(a02*a06);
   a11=(a06*a08);
@@ -146,7 +161,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06+a12);
   if (res[0]!=0) res[0][1]=a06;
   a12=4.5000000000000007e-01;
-  a05=sin(a05);
+  a05=RRP_ARM_CONTROLLER_SIN(a05);
   a02=(a02*a05);
   a12=(a12+a02);
   a08=(a08*a05);
@@ -639,9 +654,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #0: @0 = input[0][0] */
   casadi_copy(arg[0], 3, w00);
   /* #1: @1 = sin(@0) */
-  for (i=0, rr=w01, cs=w00; i<3; ++i) *rr++ = sin( *cs++ );
+  for (i=0, rr=w01, cs=w00; i<3; ++i) *rr++ = RRP_ARM_CONTROLLER_SIN( *cs++ );
   /* #2: @2 = cos(@0) */
-  for (i=0, rr=w02, cs=w00; i<3; ++i) *rr++ = cos( *cs++ );
+  for (i=0, rr=w02, cs=w00; i<3; ++i) *rr++ = RRP_ARM_CONTROLLER_COS( *cs++ );
   /* #3: @3 = input[6][0] */
   wr03 = arg[6] ? arg[6] : casadi_zeros;
   /* #4: @4 = @3[16] */
@@ -653,7 +668,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #7: @5 = (-@5) */
   w05 = (- w05 );
   /* #8: @5 = exp(@5) */
-  w05 = exp( w05 );
+  w05 = RRP_ARM_CONTROLLER_EXP( w05 );
   /* #9: @6 = input[2][0] */
   wr06 = arg[2] ? arg[2] : casadi_zeros;
   /* #10: @7 = input[3][0] */

@@ -6,7 +6,9 @@
 #   target_link_libraries(your_firmware PRIVATE two_link_planar_cso)   # the controller only
 #   target_link_libraries(your_tool PRIVATE two_link_planar)           # model + flat API
 #
-#   two_link_planar_controller  CasADi's C of the control-observer law (double)
+#   two_link_planar_controller  CasADi's C of the control-observer law (double; its atan2, sin,
+#                            cos and exp from two_link_planar_double_math.h, the same bits on every
+#                            machine, unless -DTWO_LINK_PLANAR_CSO_OWN_MATH=OFF: then libm's)
 #   two_link_planar_cso         firmware API two_link_planar_cso.h; single precision with
 #                            -DTWO_LINK_PLANAR_CSO_SINGLE=ON
 #
@@ -17,6 +19,7 @@ cmake_minimum_required(VERSION 3.13)
 project(two_link_planar LANGUAGES C)
 
 option(TWO_LINK_PLANAR_CSO_SINGLE "build two_link_planar_cso in single precision (float, no double arithmetic)" OFF)
+option(TWO_LINK_PLANAR_CSO_OWN_MATH "the double controller's atan2, sin, cos and exp from two_link_planar_double_math.h, not libm (the same bits on every IEEE-754 machine)" ON)
 
 find_library(TWO_LINK_PLANAR_LIBM m)
 
@@ -32,6 +35,10 @@ endfunction()
 
 add_library(two_link_planar_controller STATIC two_link_planar_controller.c)
 target_include_directories(two_link_planar_controller PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+if(TWO_LINK_PLANAR_CSO_OWN_MATH)
+    # atan2, sin, cos and exp of two_link_planar_double_math.h: the same bits on every machine
+    target_compile_definitions(two_link_planar_controller PRIVATE TWO_LINK_PLANAR_CSO_OWN_MATH)
+endif()
 two_link_planar_c99(two_link_planar_controller)
 
 if(TWO_LINK_PLANAR_CSO_SINGLE)

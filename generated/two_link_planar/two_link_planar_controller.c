@@ -20,6 +20,21 @@ extern "C" {
 
 #include <math.h>
 
+/* cso_codegen (firmware.py): the kernels' sin, cos, exp are called through these macros:
+ * with TWO_LINK_PLANAR_CSO_OWN_MATH defined (the firmware's double build), the routines of two_link_planar_double_math.h
+ * (no libm: the same bits on every IEEE-754 machine); without it (the Python runtime's
+ * library), libm's, as CasADi printed them. */
+#ifdef TWO_LINK_PLANAR_CSO_OWN_MATH
+#include "two_link_planar_double_math.h"
+#define TWO_LINK_PLANAR_CONTROLLER_SIN two_link_planar_sin
+#define TWO_LINK_PLANAR_CONTROLLER_COS two_link_planar_cos
+#define TWO_LINK_PLANAR_CONTROLLER_EXP two_link_planar_exp
+#else
+#define TWO_LINK_PLANAR_CONTROLLER_SIN sin
+#define TWO_LINK_PLANAR_CONTROLLER_COS cos
+#define TWO_LINK_PLANAR_CONTROLLER_EXP exp
+#endif
+
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -105,13 +120,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=arg[4]? arg[4][0] : 0;
   a00=(a00-a01);
   a02=arg[0]? arg[0][0] : 0;
-  a03=cos(a02);
+  a03=TWO_LINK_PLANAR_CONTROLLER_COS(a02);
   a04=8.0000000000000004e-01;
   a05=arg[0]? arg[0][1] : 0;
-  a06=cos(a05);
+  a06=TWO_LINK_PLANAR_CONTROLLER_COS(a05);
   a07=(a03*a06);
-  a02=sin(a02);
-  a05=sin(a05);
+  a02=TWO_LINK_PLANAR_CONTROLLER_SIN(a02);
+  a05=TWO_LINK_PLANAR_CONTROLLER_SIN(a05);
   a08=(a02*a05);
   a07=(a07-a08);
   a07=(a04*a07);
@@ -444,9 +459,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #0: @0 = input[0][0] */
   casadi_copy(arg[0], 2, w00);
   /* #1: @1 = sin(@0) */
-  for (i=0, rr=w01, cs=w00; i<2; ++i) *rr++ = sin( *cs++ );
+  for (i=0, rr=w01, cs=w00; i<2; ++i) *rr++ = TWO_LINK_PLANAR_CONTROLLER_SIN( *cs++ );
   /* #2: @2 = cos(@0) */
-  for (i=0, rr=w02, cs=w00; i<2; ++i) *rr++ = cos( *cs++ );
+  for (i=0, rr=w02, cs=w00; i<2; ++i) *rr++ = TWO_LINK_PLANAR_CONTROLLER_COS( *cs++ );
   /* #3: @3 = input[6][0] */
   wr03 = arg[6] ? arg[6] : casadi_zeros;
   /* #4: @4 = @3[11] */
@@ -458,7 +473,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   /* #7: @5 = (-@5) */
   w05 = (- w05 );
   /* #8: @5 = exp(@5) */
-  w05 = exp( w05 );
+  w05 = TWO_LINK_PLANAR_CONTROLLER_EXP( w05 );
   /* #9: @6 = input[2][0] */
   wr06 = arg[2] ? arg[2] : casadi_zeros;
   /* #10: @7 = input[3][0] */

@@ -63,6 +63,9 @@ static inline float two_link_planar_fminf(float x, float y)
  * bits of x*2/pi + 1.25829120e+07f. Larger |x|, inf and NaN: libm sinf and cosf. */
 static void two_link_planar_sin_cos(float x, float *s, float *c)
 {
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF /* the same bits with and without FMA */
+#endif
     if (!(fabsf(x) <= 2.00000000e+02f)) {
         *s = sinf(x);
         *c = cosf(x);
