@@ -139,10 +139,12 @@ def firmware_sources(art_folder: Path, manifest: dict, precision: str) -> list[P
 def _define(manifest: dict, precision: str) -> list[str]:
     """The firmware build's macros: <ROBOT>_CSO_SINGLE, or for double the one that puts
     <robot>_double_math.h's atan2, sin, cos and exp in place of libm's (the same bits on
-    every core; the manifest's ``firmware.double_define``)."""
+    every core; the manifest's ``firmware.double_define``, absent from robots generated
+    before it: their double build calls libm)."""
     if precision == "single":
         return [f"-D{manifest['robot'].upper()}_CSO_SINGLE"]
-    return [f"-D{manifest['firmware']['double_define']}"]
+    define = manifest["firmware"].get("double_define")
+    return [f"-D{define}"] if define else []
 
 
 def build_image(core: Core, folder: Path, art_folder: Path, manifest: dict, harness: Path,
