@@ -7,7 +7,7 @@ of every sample of the paper's experiment (a465_planar, 16,001 samples) and of t
 six-axis move (a465, 2,001 samples) is the x86-64 float build's, bit for bit; the M7's
 double build's is the x86-64 double build's, bit for bit, for both robots (its atan2,
 sin, cos and exp are the firmware's own), and links no soft-float helper; the float
-builds of the RV32, the M3, the M33 link no soft-float double helper. The bench's
+builds of every core (the M7's too) link no soft-float double helper. The bench's
 per-core figures stay within their guards. Everything skips, saying why, where a
 cross-compiler or QEMU is absent.
 """
@@ -86,8 +86,9 @@ def test_the_whole_replay_on_the_core_is_bit_identical_to_x86(gen, harnesses, na
             f"{name} {opt}: {len(differ)} samples differ, first {differ[:1]}")
         assert len(set(run.tau)) > 0.9 * len(host)
         helpers = targets.soft_float_helpers(core, elf)
-        if name != "cortex-m7":   # the M7's newlib cosf (beyond sin_cos's range) calls __aeabi_l2d
-            assert helpers["double"] == [], (name, opt, helpers["double"])
+        # every core, the M7 too: sin_cos has no libm fallback beyond its range any more
+        # (newlib's cosf of the M7 multilib pulled in __aeabi_l2d)
+        assert helpers["double"] == [], (name, opt, helpers["double"])
         if core.fpu:
             assert helpers["float"] == [], (name, opt, helpers["float"])
         else:

@@ -757,5 +757,5 @@ def test_bench_firmware_reports_cortex_m4f_sizes(bench_results):
     need("arm-none-eabi-gcc")
     need("arm-none-eabi-size")
     sizes = bench_results["cortex_m4f"]
-    assert 0 < sizes["total"]["text"] <= sizes["guard"]["text"] == 8192
+    assert 0 < sizes["total"]["text"] <= sizes["guard"]["text"] == 9216
     assert sizes["total"]["data"] == sizes["total"]["bss"] == 0

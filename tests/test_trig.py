@@ -1,8 +1,11 @@
 """The emitted sin+cos (templates/_sincos.c.j2, constants from cso_codegen/codegen/trig.py).
 
 Compiled with the host C compiler: the fast path against a wider reference (x86-64 long
-double for double, float64 for single) on ~200,000 points, libm's own results beyond the
-bound, and no double arithmetic in the single rendering (x86-64 and Cortex-M4 objects).
+double for double, float64 for single) on ~200,000 points; beyond the bound libm's own
+results for double, and for single the routine's own reduction (Payne-Hanek in integer
+arithmetic) held to the same bound up to FLT_MAX (measured 0.72 ulp on ~30,000 points,
+the floats nearest multiples of pi/2 among them; glibc's sinf/cosf 0.56); no double
+arithmetic and no libm call in the single rendering (x86-64 and Cortex-M4 objects).
 Then the constants themselves: polynomial error, Cody–Waite parts, the worst-case reduction.
 
 Error in ulp: |computed − reference| / ulp(RN(reference)), ulp(y) = np.spacing(|y|) in the
@@ -179,19 +182,57 @@ def test_fast_path_accuracy(program, rng):
     assert np.all(sin[zero] == 0) and np.all(cos[zero] == 1)
 
 
-def test_slow_path_is_libm(program, rng):
-    precision, path = program
-    dtype, bound = DTYPES[precision], FORMATS[precision].bound
+def _large(dtype, bound, rng) -> np.ndarray:
+    """|x| > B: up to 2^40 B, the floats nearest multiples of pi/2 up to 2^127 (where the
+    rest cancels most), the largest float."""
     finfo = np.finfo(dtype)
+    k = np.unique(np.concatenate([rng.integers(1, 2**62, 3000, dtype=np.uint64).astype(float)
+                                  * 2.0 ** rng.integers(0, 64, 3000),
+                                  2.0 ** np.arange(8, 127)]))
+    with mpmath.workprec(300):
+        multiples = np.array([float(mpmath.mpf(float(v)) * mpmath.pi / 2) for v in k])
+    multiples = multiples[multiples < float(finfo.max)].astype(dtype)
+    near = [multiples, np.nextafter(multiples, dtype(np.inf)),
+            np.nextafter(multiples, dtype(0))]
     large = np.concatenate([
         bound * 2.0 ** rng.uniform(0.0, 40.0, 2000),
-        [np.nextafter(dtype(bound), dtype(np.inf)), 1e30, float(finfo.max)],
+        2.0 ** rng.uniform(np.log2(bound), 127.9, 4000),
+        [np.nextafter(dtype(bound), dtype(np.inf)), 1e30, float(finfo.max)], *near,
     ]).astype(dtype)
-    sin, cos, libm_sin, libm_cos = _run(path, np.concatenate([large, -large]))
-    assert np.array_equal(sin.view(f"u{sin.itemsize}"), libm_sin.view(f"u{sin.itemsize}"))
-    assert np.array_equal(cos.view(f"u{cos.itemsize}"), libm_cos.view(f"u{cos.itemsize}"))
+    large = large[large > bound]
+    return np.concatenate([large, -large])
+
+
+def test_slow_path(program, rng):
+    """Beyond B: double calls libm (the same bits); single reduces x itself (Payne-Hanek,
+    the routine's _large) and meets the fast path's bound, no libm call; inf and NaN give
+    NaN."""
+    precision, path = program
+    dtype, bound = DTYPES[precision], FORMATS[precision].bound
+    large = _large(dtype, bound, rng)
+    sin, cos, libm_sin, libm_cos = _run(path, large)
+    if precision == "double":
+        assert np.array_equal(sin.view(f"u{sin.itemsize}"), libm_sin.view(f"u{sin.itemsize}"))
+        assert np.array_equal(cos.view(f"u{cos.itemsize}"), libm_cos.view(f"u{cos.itemsize}"))
+    else:
+        limit = FORMATS[precision].max_ulp
+        sin_error = _errors_mpmath_single(large, sin, "sin")
+        cos_error = _errors_mpmath_single(large, cos, "cos")
+        assert max(sin_error.max(), cos_error.max()) <= limit, (sin_error.max(),
+                                                                cos_error.max())
+        assert np.any(sin != libm_sin)  # the routine is what was measured
     sin, cos, _, _ = _run(path, np.array([np.inf, -np.inf, np.nan, -np.nan], dtype=dtype))
     assert np.all(np.isnan(sin)) and np.all(np.isnan(cos))
+
+
+def _errors_mpmath_single(x: np.ndarray, values: np.ndarray, function: str) -> np.ndarray:
+    """Error in float ulp of the float nearest function(x), against mpmath at 100 bits
+    (x up to 2^128: float64's sin of such an x is exact enough, but slow to trust)."""
+    with mpmath.workprec(100):
+        exact = [getattr(mpmath, function)(mpmath.mpf(float(v))) for v in x]
+        spacing = np.spacing(np.abs(np.array([float(e) for e in exact]).astype(np.float32)))
+        return np.array([float(abs(mpmath.mpf(float(v)) - e) / mpmath.mpf(float(u)))
+                         for v, e, u in zip(values, exact, spacing)])
 
 
 def _undefined_symbols(nm: str, obj: Path) -> set[str]:
@@ -199,8 +240,8 @@ def _undefined_symbols(nm: str, obj: Path) -> set[str]:
     return {line.split()[-1] for line in out.stdout.splitlines() if line.strip()}
 
 
-# GCC merges the slow path's sinf and cosf into one sincosf call.
-FLOAT_LIBM = {"sinf", "cosf", "sincosf"}
+# The single routine calls no libm (its slow path reduces x itself).
+FLOAT_LIBM: set[str] = set()
 
 
 def test_single_has_no_double_arithmetic_x86(tmp_path):
@@ -228,7 +269,7 @@ def test_single_has_no_double_arithmetic_cortex_m4(tmp_path):
     flags = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-Os", "-c"]
     _compile(gcc, source, tmp_path / "probe.o", WARNINGS + SINGLE_WARNINGS + flags)
     undefined = _undefined_symbols(nm, tmp_path / "probe.o")
-    assert undefined <= FLOAT_LIBM, undefined  # no __aeabi_d*, sin, cos, fabs, memcpy
+    assert undefined <= FLOAT_LIBM, undefined  # no __aeabi_*, sinf, cosf, fabsf, memcpy
 
 
 def _value(text: str) -> float:

@@ -43,8 +43,9 @@ X86_GUARD = {"instructions_per_step": 1040}
 TARGET_ROBOTS = ("a465_planar", "a465")
 # Measured (QEMU trace, -Os / -O2): a465_planar 741 / 791 instructions, 360 / 336 B of
 # stack, 5,629 / 6,799 B of .text; a465 1,943 / 2,145, 584 / 592 B, 9,989 / 13,191 B.
-TARGET_GUARDS = {"a465_planar": {"instructions": 850, "stack": 768, "text": 8192},
-                 "a465": {"instructions": 2250, "stack": 1024, "text": 15360}}
+# text: +1 KiB for sin_cos's own reduction beyond its range (no libm sinf/cosf), 2 copies
+TARGET_GUARDS = {"a465_planar": {"instructions": 850, "stack": 768, "text": 9216},
+                 "a465": {"instructions": 2250, "stack": 1024, "text": 16384}}
 TARGET_OPTS = ("-Os", "-O2")
 ARM_FLAGS = (*target_m4f.ARM_CFLAGS, "-Os")
 _ANNOTATE_LINE = re.compile(r"^\s*([\d,]+)\s+\(\s*[\d.]+%\)\s+(.+?)\s*$")
@@ -296,20 +297,22 @@ def target_section(root) -> dict:
 CORE_ROWS = ("cortex-m3", "cortex-m4f", "cortex-m7", "cortex-m7 double", "cortex-m33",
              "rv32imafc")
 # Regression guards of the per-core figures (instructions per step, bytes of stack and of
-# .text), above the figures measured at -Os and -O2 (README, "On every core").
+# .text), above the figures measured at -Os and -O2 (README, "On every core"); the text
+# guards of the float rows +1 KiB for sin_cos's own large-argument reduction, the M7
+# double's for the double firmware's own atan2 and exp (issue 23).
 CORE_GUARDS = {
-    "cortex-m3": {"a465_planar": {"instructions": 15500, "stack": 768, "text": 10240},
-                  "a465": {"instructions": 60000, "stack": 1024, "text": 20480}},
-    "cortex-m4f": {"a465_planar": {"instructions": 850, "stack": 768, "text": 8192},
-                   "a465": {"instructions": 2250, "stack": 1024, "text": 15360}},
-    "cortex-m7": {"a465_planar": {"instructions": 850, "stack": 768, "text": 8192},
-                  "a465": {"instructions": 2250, "stack": 1024, "text": 15360}},
-    "cortex-m7 double": {"a465_planar": {"instructions": 1150, "stack": 1024, "text": 10240},
+    "cortex-m3": {"a465_planar": {"instructions": 15500, "stack": 768, "text": 11264},
+                  "a465": {"instructions": 60000, "stack": 1024, "text": 21504}},
+    "cortex-m4f": {"a465_planar": {"instructions": 850, "stack": 768, "text": 9216},
+                   "a465": {"instructions": 2250, "stack": 1024, "text": 16384}},
+    "cortex-m7": {"a465_planar": {"instructions": 850, "stack": 768, "text": 9216},
+                  "a465": {"instructions": 2250, "stack": 1024, "text": 16384}},
+    "cortex-m7 double": {"a465_planar": {"instructions": 1150, "stack": 1024, "text": 12288},
                          "a465": {"instructions": 3100, "stack": 1536, "text": 20480}},
-    "cortex-m33": {"a465_planar": {"instructions": 850, "stack": 768, "text": 8192},
-                   "a465": {"instructions": 2250, "stack": 1024, "text": 15360}},
-    "rv32imafc": {"a465_planar": {"instructions": 1300, "stack": 768, "text": 10240},
-                  "a465": {"instructions": 3100, "stack": 1024, "text": 18432}},
+    "cortex-m33": {"a465_planar": {"instructions": 850, "stack": 768, "text": 9216},
+                   "a465": {"instructions": 2250, "stack": 1024, "text": 16384}},
+    "rv32imafc": {"a465_planar": {"instructions": 1300, "stack": 768, "text": 11264},
+                  "a465": {"instructions": 3100, "stack": 1024, "text": 19456}},
 }
 
 

@@ -96,8 +96,8 @@ INLINE_SINGLE = ("fmax", "fmin")
 # two; atan2 (a polynomial, ≈ 40 instructions against ≈ 110 for newlib's atan2f, which
 # stays the fallback for zero, inf and NaN arguments); sin, cos and exp (the firmware's
 # own routines, so that the kernels give the same bits on every IEEE-754 float machine:
-# glibc's and newlib's sinf, cosf and expf differ in the last bit; libm remains their
-# fallback beyond the fast range, for inf and NaN). cso_codegen/codegen/trig.py.
+# glibc's and newlib's sinf, cosf and expf differ in the last bit; libm remains exp's
+# fallback beyond its range, sin and cos have none). cso_codegen/codegen/trig.py.
 OWN_CALLS = ("atan2", "sin", "cos", "exp")
 # The libm function each op ends up calling (directly or via casadi_fabs/fmin/fmax/…).
 _OP_LIBM = {getattr(ca, f"OP_{op.upper()}"): op for op in (
@@ -534,9 +534,13 @@ def own_math_routes(c_source: bytes, robot: str) -> tuple[bytes, list[str]]:
     return text.encode(), names
 
 
-# What <robot>_cso.c itself calls in a float build: exp(-k t) (only when s(0) != 0) and
-# the libm fallback of its sin/cos outside the polynomial's range.
-WRAPPER_LIBM_SINGLE = ("cosf", "expf", "fabsf", "sinf")
+# What <robot>_cso.c itself calls in a float build: the libm fallback of exp(-k t) beyond
+# its range (only when s(0) != 0). Its sin/cos, and the kernels', have none: beyond the
+# polynomial's range the float sin_cos reduces the argument itself (Payne-Hanek, in
+# integer arithmetic), so no float build links newlib's sinf/cosf, whose M7 multilib
+# pulls in __aeabi_l2d.
+WRAPPER_LIBM_SINGLE = ("expf", "fabsf")
+NO_FALLBACK_SINGLE = ("cosf", "sinf")
 
 
 def libm_calls(functions) -> list[str]:
@@ -576,7 +580,8 @@ def render_firmware(model: RobotModel, functions: dict[str, ca.Function], env,
     context = dict(base, **firmware_context(model, functions, single))
     context["single_reason"] = reason
     kernel_calls = libm_calls(single) if single is not None else []
-    context["libm_single"] = (sorted(set(kernel_calls) | set(WRAPPER_LIBM_SINGLE))
+    context["libm_single"] = (sorted((set(kernel_calls) - set(NO_FALLBACK_SINGLE))
+                                     | set(WRAPPER_LIBM_SINGLE))
                               if single is not None else [])
     files: dict[str, bytes] = {}
     own = base.get("own_double", [])

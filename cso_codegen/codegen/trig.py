@@ -317,7 +317,7 @@ def sincos_constants(precision: str) -> dict:
     with mpmath.workprec(_WORK_BITS):
         two_over_pi = float(_round(2 / mpmath.pi, fmt.bits))
     sin, cos = (fit_polynomial(f, precision, n)[0] for f, n in zip(("sin", "cos"), fmt.counts))
-    return {
+    out = {
         "sin": [_literal(v, fmt) for v in sin],
         "cos": [_literal(v, fmt) for v in cos],
         "pio2": [_literal(v, fmt) for v in _pio2_parts(fmt)],
@@ -331,6 +331,28 @@ def sincos_constants(precision: str) -> dict:
         "k_bits": str(fmt.k_bits),
         "max_ulp": f"{fmt.max_ulp:.2f}",
     }
+    if precision == "single":
+        out["large"] = large_reduction_constants()
+    return out
+
+
+LARGE_BITS = 224  # bits of 2/pi the single routine's large-argument reduction reads
+
+
+def large_reduction_constants() -> dict:
+    """What ``{name}_large`` in ``_sincos.c.j2`` needs (single precision, |x| > B):
+    ``words``: floor(2/pi * 2^LARGE_BITS) as 32-bit words, lowest first, and one zero word
+    above; ``pio2``: (hi, lo) floats of pi/2; ``pio2_split``: hi as its top 12 bits and the
+    rest (Dekker's product); ``bits`` = LARGE_BITS."""
+    fmt = FORMATS["single"]
+    with mpmath.workprec(LARGE_BITS + 64):
+        value = int(mpmath.floor(2 / mpmath.pi * mpmath.mpf(2) ** LARGE_BITS))
+    words = [(value >> (32 * i)) & 0xFFFFFFFF for i in range(LARGE_BITS // 32)] + [0]
+    pio2 = _hi_lo(mpmath.pi / 2, fmt)
+    hi = float(np.float32(pio2[0][:-1]))
+    top = float(_truncate(mpmath.mpf(hi), 12))
+    return {"bits": LARGE_BITS, "words": [f"0x{w:08x}u" for w in words], "pio2": pio2,
+            "pio2_split": [_literal(top, fmt), _literal(hi - top, fmt)]}
 
 
 def atan2_constants() -> dict:

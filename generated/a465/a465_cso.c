@@ -221,20 +221,122 @@ static a465_cso_status classify_inputs(const a465_real q[6],
 }
 
 #ifdef A465_CSO_SINGLE
+/* sin_cos_bits: bits p .. p + 31 of floor(2/pi * 2^224) (0 <= p <= 192; bit 0 the last). */
+static uint32_t sin_cos_bits(int p)
+{
+    static const uint32_t words[8] = { 0xfe5163abu, 0x3c439041u, 0xdb629599u, 0xf534ddc0u, 0xfc2757d1u, 0x4e441529u, 0xa2f9836eu, 0x00000000u };
+    const int o = p % 32;
+    const uint32_t low = words[p / 32] >> o;
+    return o ? low | words[p / 32 + 1] << (32 - o) : low;
+}
+
+/* sin_cos_large: *s = sin x, *c = cos x for 2.00000000e+02f < |x| <= FLT_MAX, in integer
+ * arithmetic (Payne-Hanek; no double, no libm): r + y = x - k*pi/2 and k mod 4, then sin
+ * and cos as sin_cos takes them. |x| = m*2^e (m the 24-bit significand); m times the 96
+ * bits of 2/pi around 2^-e (the bits above give multiples of 4, those below less than
+ * 2^-70 of a quarter turn) is |x|*2/pi mod 4 in 62 fraction bits; k is it rounded, the
+ * rest (at most half a quarter turn; tests/test_trig.py takes the floats nearest
+ * multiples of pi/2 up to 2^127) normalized, taken as two exact floats and multiplied by
+ * pi/2 (hi + lo, Dekker's product) into r + y. */
+static void sin_cos_large(float x, float *s, float *c)
+{
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF /* the same bits with and without FMA */
+#endif
+    uint32_t xi, m, n, hi24, lo24, scale_bits;
+    uint64_t res, mag;
+    int count = 0;
+    int shift;
+    float qh, ql, scale, split, ah, at, ph, pe, lo, rr, yy;
+    memcpy(&xi, &x, sizeof xi);
+    m = (xi & 0x7fffffu) | 0x800000u;
+    shift = 312 - (int)((xi >> 23) & 0xffu); /* bits of 2/pi at 2^-(e + 62) */
+    res = ((uint64_t)(m * sin_cos_bits(shift + 32)) << 32)
+        + (uint64_t)m * sin_cos_bits(shift) + (((uint64_t)m * sin_cos_bits(shift - 32)) >> 32);
+    n = (uint32_t)((res + (UINT64_C(1) << 61)) >> 62);
+    res -= (uint64_t)n << 62; /* the rest: a signed 2-bit integer, 62 fraction bits */
+    mag = (res >> 63) ? ~res + 1u : res;
+    while (count < 62 && !(mag & (UINT64_C(1) << 61))) {
+        mag <<= 1;
+        ++count;
+    }
+    hi24 = (uint32_t)(mag >> 38);
+    lo24 = (uint32_t)(mag >> 14) & 0xffffffu;
+    scale_bits = (uint32_t)(127 - 24 - count) << 23;
+    memcpy(&scale, &scale_bits, sizeof scale);
+    qh = (float)hi24 * scale; /* exact: the rest in quarter turns is qh + ql */
+    scale_bits = (uint32_t)(127 - 48 - count) << 23;
+    memcpy(&scale, &scale_bits, sizeof scale);
+    ql = (float)lo24 * scale;
+    split = 4097.0f * qh; /* ph + pe = qh * P1 exactly (Veltkamp's split in 12 + 12 bits) */
+    ah = split - (split - qh);
+    at = qh - ah;
+    ph = qh * 1.57079637e+00f;
+    pe = ah * 1.57031250e+00f;
+    pe = pe - ph;
+    pe = pe + ah * 4.83870506e-04f;
+    pe = pe + at * 1.57031250e+00f;
+    pe = pe + at * 4.83870506e-04f;
+    lo = qh * -4.37113883e-08f;
+    lo = lo + ql * 1.57079637e+00f;
+    lo = pe + lo;
+    rr = ph + lo;
+    yy = (ph - rr) + lo;
+    if ((res >> 63) != (xi >> 31)) { /* the rest negative, or x (not both) */
+        rr = -rr;
+        yy = -yy;
+    }
+    {
+        const float r = rr;
+        const float y = yy;
+        const uint32_t bits = (xi >> 31) ? (0u - n) & 3u : n;
+        const a465_real z = r * r;
+        const a465_real zr = z * r;
+        const a465_real hz = 5.00000000e-01f * z;
+        const a465_real h = 1.00000000e+00f - hz;
+        a465_real ps = -1.95182889e-04f;
+        a465_real pc = 2.44323273e-05f;
+        a465_real sn, cs;
+        ps = ps * z + 8.33218917e-03f;
+        pc = pc * z + -1.38873095e-03f;
+        pc = pc * z + 4.16666456e-02f;
+        /* sin(r + y) = r + zr*(S0 + z*ps) + y*(1 - z/2); the subtrahend is +0 for r = -0 */
+        sn = r - ((z * (5.00000000e-01f * y - zr * ps) - y) - zr * -1.66666552e-01f);
+        /* cos(r + y) = h + (the rounding error of h) + z*z*pc - r*y */
+        cs = h + (((1.00000000e+00f - h) - hz) + (z * z * pc - r * y));
+        if (bits & 1u) {
+            const a465_real t = sn;
+            sn = cs;
+            cs = -t;
+        }
+        if (bits & 2u) {
+            sn = -sn;
+            cs = -cs;
+        }
+        *s = sn;
+        *c = cs;
+    }
+}
+
 /* sin_cos: *s = sin x and *c = cos x, max error 0.77 ulp for |x| <= 2.00000000e+02f (measured,
  * tests/test_trig.py). k = x*2/pi rounded to an integer (by adding and subtracting
  * 1.25829120e+07f); r + y = x - k*pi/2 with pi/2 in three parts (Cody-Waite, k*P1 and k*P2
  * exact for |k| < 2^7) and y the rounding error of r; minimax polynomials in r*r on
  * |r| <= pi/4 (cso_codegen/codegen/trig.py); then +-sin r, +-cos r by k mod 4, from the low
- * bits of x*2/pi + 1.25829120e+07f. Larger |x|, inf and NaN: libm sinf and cosf. */
+ * bits of x*2/pi + 1.25829120e+07f. Larger |x|: sin_cos_large (the same bound); inf and NaN:
+ * NaN. No libm call. */
 static void sin_cos(a465_real x, a465_real *s, a465_real *c)
 {
 #ifdef __clang__
 #pragma STDC FP_CONTRACT OFF /* the same bits with and without FMA */
 #endif
     if (!(fabsf(x) <= 2.00000000e+02f)) {
-        *s = sinf(x);
-        *c = cosf(x);
+        if (!(x - x == 0.0f)) { /* inf, NaN */
+            *s = x - x;
+            *c = x - x;
+        } else {
+            sin_cos_large(x, s, c);
+        }
         return;
     }
     {
