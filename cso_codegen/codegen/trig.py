@@ -1,5 +1,7 @@
-"""Constants of the emitted sin+cos routine (``templates/_sincos.c.j2``) and of the float
-kernels' atan2 (``templates/_atan2.c.j2``), computed here.
+"""Constants of the emitted sin+cos routine (``templates/_sincos.c.j2``), of the float
+kernels' atan2 (``templates/_atan2.c.j2``) and exp (``templates/_expf.c.j2``), and of the
+double firmware's atan2 and exp (``atan2_double``, ``templates/_exp.c.j2``; the comment
+above ATAN_DOUBLE_COUNT), computed here.
 
 The routine reduces x to r + y = x − k·π/2 (k the nearest integer to x·2/π, |r| ≤ π/4,
 y the rounding error of r) and evaluates
@@ -29,7 +31,10 @@ floating-point numbers nearest a multiple of π/2, where r cancels down to 2^−
 k = 29) or 2^−27.8 (single, k = 161). Over all of them with |k| < 2^K the reduction error
 stays below 0.03 ulp of r for K = 18 (double) and K = 7 (single); K = 19 reaches 7 ulp,
 K = 8 (single) 1.1 ulp. B is a tidy value below (2^K − 1/2)·π/2: 4e5 for double, 200 for
-single; beyond it the routine calls libm.
+single; beyond it the double routine calls libm, and the single one reduces x itself
+(Payne–Hanek in integer arithmetic with LARGE_BITS bits of 2/π, ``{name}_large``; no
+libm, so no float build links newlib's sinf/cosf and the soft-float double helpers the
+M7's pulls in): 0.72 ulp up to FLT_MAX (tests/test_trig.py).
 
 Measured (tests/test_trig.py, ~205,000 points each): at most 0.77 ulp for double and for
 single; glibc 2.36's sin and cos reach 0.56 ulp on the same points. Cost of the double
@@ -37,7 +42,7 @@ function on x86-64 (gcc 12 -O2, callgrind, 1,000 calls on [−3, 3]): 92.5 instr
 call, against 122 for glibc's sincos (140 with the call through the PLT). The quadrant is
 picked by two ifs; a switch took 93.3, selects 94.5, integer sign masks 109.
 
-atan2 (single precision only; the float kernel's atan2 of the Euler angles): t = min/max
+atan2 (single precision; the float kernel's atan2 of the Euler angles): t = min/max
 of |x|, |y| in [0, 1] (one division), atan t = t + t·z·A(z) with z = t², A minimax in
 relative error on the same kind of grid (1,000 points) with 9 coefficients: 0.044·2^−24,
 below an eighth of an ulp. Then π/2 − a where |y| > |x|, π − that where x < 0, π/2 and π
