@@ -6,10 +6,10 @@ Cortex-M33 (``mps2-an505``) and an RV32IMAFC (``virt``, picolibc): at -Os and -O
 of every sample of the paper's experiment (a465_planar, 16,001 samples) and of the
 six-axis move (a465, 2,001 samples) is the x86-64 float build's, bit for bit; the M7's
 double build's is the x86-64 double build's, bit for bit, for both robots (its atan2,
-sin, cos and exp are the firmware's own), and links no soft-float helper; the float
-builds of every core (the M7's too) link no soft-float double helper. The bench's
-per-core figures stay within their guards. Everything skips, saying why, where a
-cross-compiler or QEMU is absent.
+sin, cos and exp are the firmware's own), and links no soft-float helper, and so is an
+RV32IMAFDC's (ilp32d, picolibc); the float builds of every core (the M7's too) link
+no soft-float double helper. The bench's per-core figures stay within their guards.
+Everything skips, saying why, where a cross-compiler or QEMU is absent.
 """
 
 from __future__ import annotations
@@ -96,13 +96,15 @@ def test_the_whole_replay_on_the_core_is_bit_identical_to_x86(gen, harnesses, na
 
 
 @pytest.mark.parametrize("robot", [ROBOT, "a465"])
-def test_the_m7_double_build_runs_on_its_double_fpu(gen, harnesses, robot):
-    """No soft-float helper linked; the paper's experiment and the six-axis move in double
-    are the x86-64 double build's, bit for bit: the double kernel's atan2 (the a465's
-    Euler angles), sin and cos (the init's) and the wrapper's exp are the firmware's own
-    (<robot>_double_math.h with <ROBOT>_CSO_OWN_MATH, which the harness defines), not
-    newlib's and glibc's, which differ in the last bit."""
-    core = core_or_skip("cortex-m7")
+@pytest.mark.parametrize("name", ["cortex-m7", "rv32imafdc"])
+def test_the_double_build_runs_on_a_double_fpu(gen, harnesses, robot, name):
+    """The M7 (newlib) and an RV32 with the D extension (picolibc): no soft-float helper
+    linked; the paper's experiment and the six-axis move in double are the x86-64 double
+    build's, bit for bit: the double kernel's atan2 (the a465's Euler angles), sin and
+    cos (the init's) and the wrapper's exp are the firmware's own (<robot>_double_math.h
+    with <ROBOT>_CSO_OWN_MATH, which the harness defines), not the C libraries', which
+    differ in the last bit (with newlib's, every one of the a465's samples differed)."""
+    core = core_or_skip(name)
     for opt in OPTS:
         elf, run, host = run_core(core, gen, robot, harnesses, opt, "double")
         assert targets.soft_float_helpers(core, elf) == {"double": [], "float": []}
@@ -116,7 +118,7 @@ def test_the_m7_double_build_runs_on_its_double_fpu(gen, harnesses, robot):
         assert libm <= {"sin", "cos"}, libm   # sin_cos's fallback beyond 4e5 only
         text = subprocess.run([core.prefix + "objdump", "-d", str(elf)],
                               capture_output=True, text=True, check=True).stdout
-        assert ".f64" in text
+        assert (".f64" if core.arch == "arm" else "fmul.d") in text
 
 
 @pytest.mark.parametrize("robot", [ROBOT, "a465"])
@@ -126,7 +128,7 @@ def test_core_figures_are_within_their_guards(gen, robot):
 
     art = find_artifacts(robot, gen)
     ran = 0
-    for name in (*CORES, "cortex-m7 double"):   # the M4F: test_target.py
+    for name in (*CORES, "cortex-m7 double", "rv32imafdc double"):   # the M4F: test_target.py
         core = targets.CORES[name.split()[0]]
         if targets.missing_tools(core):
             continue

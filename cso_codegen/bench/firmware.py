@@ -295,7 +295,7 @@ def target_section(root) -> dict:
 # --- every core (cso_codegen/codegen/targets.py) ----------------------------------------
 
 CORE_ROWS = ("cortex-m3", "cortex-m4f", "cortex-m7", "cortex-m7 double", "cortex-m33",
-             "rv32imafc")
+             "rv32imafc", "rv32imafdc double")
 # Regression guards of the per-core figures (instructions per step, bytes of stack and of
 # .text), above the figures measured at -Os and -O2 (README, "On every core"); the text
 # guards of the float rows +1 KiB for sin_cos's own large-argument reduction, the M7
@@ -313,6 +313,9 @@ CORE_GUARDS = {
                    "a465": {"instructions": 2250, "stack": 1024, "text": 16384}},
     "rv32imafc": {"a465_planar": {"instructions": 1300, "stack": 768, "text": 11264},
                   "a465": {"instructions": 3100, "stack": 1024, "text": 19456}},
+    # measured 1,366 / 3,599 instructions at -Os, 1,451 / 3,797 at -O2
+    "rv32imafdc double": {"a465_planar": {"instructions": 1600, "stack": 768, "text": 12288},
+                          "a465": {"instructions": 4200, "stack": 1536, "text": 20480}},
 }
 
 

@@ -8,7 +8,8 @@ under QEMU, so tau can be compared byte for byte with the x86-64 build.
   build, which must link no soft-float helper;
 - Cortex-M33 (``mps2-an505``, FPv5-SP, secure state);
 - RV32IMAFC (``qemu-system-riscv32 -M virt -bios none``, picolibc, ilp32f): machine
-  mode, semihosting, ``minstret`` for the instructions of a step.
+  mode, semihosting, ``minstret`` for the instructions of a step; RV32IMAFDC (ilp32d)
+  on the same machine for the double build.
 
 Instructions per step: on the Arm cores, SysTick under ``-icount shift=0`` calibrated
 against a loop of known length (``target_m4f``); on RV32, ``minstret``, which QEMU counts
@@ -71,6 +72,12 @@ CORES = {
                       ("-M", "virt", "-bios", "none", "-nographic", "-monitor", "none",
                        "-serial", "none", "-semihosting-config", "enable=on,target=native"),
                       fpu="single"),
+    # The same machine with the D extension (QEMU's rv32 has it), for the double build.
+    "rv32imafdc": Core("rv32imafdc", "riscv", ("-march=rv32imafdc", "-mabi=ilp32d",
+                                               "-mcmodel=medany", "--specs=picolibc.specs"),
+                       ("-M", "virt", "-bios", "none", "-nographic", "-monitor", "none",
+                        "-serial", "none", "-semihosting-config", "enable=on,target=native"),
+                       precisions=("double",), fpu="double"),
 }
 PACKAGES = {"arm": "gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm",
             "riscv": "gcc-riscv64-unknown-elf picolibc-riscv64-unknown-elf qemu-system-misc"}
