@@ -8,7 +8,8 @@ under QEMU, so tau can be compared byte for byte with the x86-64 build.
   build, which must link no soft-float helper;
 - Cortex-M33 (``mps2-an505``, FPv5-SP, secure state);
 - RV32IMAFC (``qemu-system-riscv32 -M virt -bios none``, picolibc, ilp32f): machine
-  mode, semihosting, ``minstret`` for the instructions of a step.
+  mode, semihosting, ``minstret`` for the instructions of a step; RV32IMAFDC (ilp32d)
+  on the same machine for the double build.
 
 Instructions per step: on the Arm cores, SysTick under ``-icount shift=0`` calibrated
 against a loop of known length (``target_m4f``); on RV32, ``minstret``, which QEMU counts
@@ -71,6 +72,12 @@ CORES = {
                       ("-M", "virt", "-bios", "none", "-nographic", "-monitor", "none",
                        "-serial", "none", "-semihosting-config", "enable=on,target=native"),
                       fpu="single"),
+    # The same machine with the D extension (QEMU's rv32 has it), for the double build.
+    "rv32imafdc": Core("rv32imafdc", "riscv", ("-march=rv32imafdc", "-mabi=ilp32d",
+                                               "-mcmodel=medany", "--specs=picolibc.specs"),
+                       ("-M", "virt", "-bios", "none", "-nographic", "-monitor", "none",
+                        "-serial", "none", "-semihosting-config", "enable=on,target=native"),
+                       precisions=("double",), fpu="double"),
 }
 PACKAGES = {"arm": "gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm",
             "riscv": "gcc-riscv64-unknown-elf picolibc-riscv64-unknown-elf qemu-system-misc"}
@@ -137,7 +144,14 @@ def firmware_sources(art_folder: Path, manifest: dict, precision: str) -> list[P
 
 
 def _define(manifest: dict, precision: str) -> list[str]:
-    return [f"-D{manifest['robot'].upper()}_CSO_SINGLE"] if precision == "single" else []
+    """The firmware build's macros: <ROBOT>_CSO_SINGLE, or for double the one that puts
+    <robot>_double_math.h's atan2, sin, cos and exp in place of libm's (the same bits on
+    every core; the manifest's ``firmware.double_define``, absent from robots generated
+    before it: their double build calls libm)."""
+    if precision == "single":
+        return [f"-D{manifest['robot'].upper()}_CSO_SINGLE"]
+    define = manifest["firmware"].get("double_define")
+    return [f"-D{define}"] if define else []
 
 
 def build_image(core: Core, folder: Path, art_folder: Path, manifest: dict, harness: Path,

@@ -32,7 +32,7 @@ typedef int32_t rrp_arm_cso_bits;
 #define RRP_ARM_CSO_KERNEL_STEP rrp_arm_cso_step_kernel
 #define RRP_ARM_CSO_INIT_SZ(what) rrp_arm_cso_law_init_SZ_##what
 #define RRP_ARM_CSO_STEP_SZ(what) rrp_arm_cso_step_kernel_SZ_##what
-#define RRP_ARM_CSO_EXP exp
+#define RRP_ARM_CSO_EXP exp_double
 #define RRP_ARM_CSO_REAL_MIN DBL_MIN
 typedef int64_t rrp_arm_cso_bits;
 #endif
@@ -191,17 +191,122 @@ static rrp_arm_cso_status classify_inputs(const rrp_arm_real q[3],
 }
 
 #ifdef RRP_ARM_CSO_SINGLE
+/* sin_cos_bits: bits p .. p + 31 of floor(2/pi * 2^224) (0 <= p <= 192; bit 0 the last). */
+static uint32_t sin_cos_bits(int p)
+{
+    static const uint32_t words[8] = { 0xfe5163abu, 0x3c439041u, 0xdb629599u, 0xf534ddc0u, 0xfc2757d1u, 0x4e441529u, 0xa2f9836eu, 0x00000000u };
+    const int o = p % 32;
+    const uint32_t low = words[p / 32] >> o;
+    return o ? low | words[p / 32 + 1] << (32 - o) : low;
+}
+
+/* sin_cos_large: *s = sin x, *c = cos x for 2.00000000e+02f < |x| <= FLT_MAX, in integer
+ * arithmetic (Payne-Hanek; no double, no libm): r + y = x - k*pi/2 and k mod 4, then sin
+ * and cos as sin_cos takes them. |x| = m*2^e (m the 24-bit significand); m times the 96
+ * bits of 2/pi around 2^-e (the bits above give multiples of 4, those below less than
+ * 2^-70 of a quarter turn) is |x|*2/pi mod 4 in 62 fraction bits; k is it rounded, the
+ * rest (at most half a quarter turn; tests/test_trig.py takes the floats nearest
+ * multiples of pi/2 up to 2^127) normalized, taken as two exact floats and multiplied by
+ * pi/2 (hi + lo, Dekker's product) into r + y. */
+static void sin_cos_large(float x, float *s, float *c)
+{
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF /* the same bits with and without FMA */
+#endif
+    uint32_t xi, m, n, hi24, lo24, scale_bits;
+    uint64_t res, mag;
+    int count = 0;
+    int shift;
+    float qh, ql, scale, split, ah, at, ph, pe, lo, rr, yy;
+    memcpy(&xi, &x, sizeof xi);
+    m = (xi & 0x7fffffu) | 0x800000u;
+    shift = 312 - (int)((xi >> 23) & 0xffu); /* bits of 2/pi at 2^-(e + 62) */
+    res = ((uint64_t)(m * sin_cos_bits(shift + 32)) << 32)
+        + (uint64_t)m * sin_cos_bits(shift) + (((uint64_t)m * sin_cos_bits(shift - 32)) >> 32);
+    n = (uint32_t)((res + (UINT64_C(1) << 61)) >> 62);
+    res -= (uint64_t)n << 62; /* the rest: a signed 2-bit integer, 62 fraction bits */
+    mag = (res >> 63) ? ~res + 1u : res;
+    while (count < 62 && !(mag & (UINT64_C(1) << 61))) {
+        mag <<= 1;
+        ++count;
+    }
+    hi24 = (uint32_t)(mag >> 38);
+    lo24 = (uint32_t)(mag >> 14) & 0xffffffu;
+    scale_bits = (uint32_t)(127 - 24 - count) << 23;
+    memcpy(&scale, &scale_bits, sizeof scale);
+    qh = (float)hi24 * scale; /* exact: the rest in quarter turns is qh + ql */
+    scale_bits = (uint32_t)(127 - 48 - count) << 23;
+    memcpy(&scale, &scale_bits, sizeof scale);
+    ql = (float)lo24 * scale;
+    split = 4097.0f * qh; /* ph + pe = qh * P1 exactly (Veltkamp's split in 12 + 12 bits) */
+    ah = split - (split - qh);
+    at = qh - ah;
+    ph = qh * 1.57079637e+00f;
+    pe = ah * 1.57031250e+00f;
+    pe = pe - ph;
+    pe = pe + ah * 4.83870506e-04f;
+    pe = pe + at * 1.57031250e+00f;
+    pe = pe + at * 4.83870506e-04f;
+    lo = qh * -4.37113883e-08f;
+    lo = lo + ql * 1.57079637e+00f;
+    lo = pe + lo;
+    rr = ph + lo;
+    yy = (ph - rr) + lo;
+    if ((res >> 63) != (xi >> 31)) { /* the rest negative, or x (not both) */
+        rr = -rr;
+        yy = -yy;
+    }
+    {
+        const float r = rr;
+        const float y = yy;
+        const uint32_t bits = (xi >> 31) ? (0u - n) & 3u : n;
+        const rrp_arm_real z = r * r;
+        const rrp_arm_real zr = z * r;
+        const rrp_arm_real hz = 5.00000000e-01f * z;
+        const rrp_arm_real h = 1.00000000e+00f - hz;
+        rrp_arm_real ps = -1.95182889e-04f;
+        rrp_arm_real pc = 2.44323273e-05f;
+        rrp_arm_real sn, cs;
+        ps = ps * z + 8.33218917e-03f;
+        pc = pc * z + -1.38873095e-03f;
+        pc = pc * z + 4.16666456e-02f;
+        /* sin(r + y) = r + zr*(S0 + z*ps) + y*(1 - z/2); the subtrahend is +0 for r = -0 */
+        sn = r - ((z * (5.00000000e-01f * y - zr * ps) - y) - zr * -1.66666552e-01f);
+        /* cos(r + y) = h + (the rounding error of h) + z*z*pc - r*y */
+        cs = h + (((1.00000000e+00f - h) - hz) + (z * z * pc - r * y));
+        if (bits & 1u) {
+            const rrp_arm_real t = sn;
+            sn = cs;
+            cs = -t;
+        }
+        if (bits & 2u) {
+            sn = -sn;
+            cs = -cs;
+        }
+        *s = sn;
+        *c = cs;
+    }
+}
+
 /* sin_cos: *s = sin x and *c = cos x, max error 0.77 ulp for |x| <= 2.00000000e+02f (measured,
  * tests/test_trig.py). k = x*2/pi rounded to an integer (by adding and subtracting
  * 1.25829120e+07f); r + y = x - k*pi/2 with pi/2 in three parts (Cody-Waite, k*P1 and k*P2
  * exact for |k| < 2^7) and y the rounding error of r; minimax polynomials in r*r on
  * |r| <= pi/4 (cso_codegen/codegen/trig.py); then +-sin r, +-cos r by k mod 4, from the low
- * bits of x*2/pi + 1.25829120e+07f. Larger |x|, inf and NaN: libm sinf and cosf. */
+ * bits of x*2/pi + 1.25829120e+07f. Larger |x|: sin_cos_large (the same bound); inf and NaN:
+ * NaN. No libm call. */
 static void sin_cos(rrp_arm_real x, rrp_arm_real *s, rrp_arm_real *c)
 {
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF /* the same bits with and without FMA */
+#endif
     if (!(fabsf(x) <= 2.00000000e+02f)) {
-        *s = sinf(x);
-        *c = cosf(x);
+        if (!(x - x == 0.0f)) { /* inf, NaN */
+            *s = x - x;
+            *c = x - x;
+        } else {
+            sin_cos_large(x, s, c);
+        }
         return;
     }
     {
@@ -259,6 +364,9 @@ static void sin_cos(rrp_arm_real x, rrp_arm_real *s, rrp_arm_real *c)
  * from its bits (|k| <= 126). */
 static float exp_single(float x)
 {
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF /* the same bits with and without FMA */
+#endif
     if (!(fabsf(x) <= 8.70000000e+01f)) {
         return expf(x);
     }
@@ -295,6 +403,9 @@ static float exp_single(float x)
  * bits of x*2/pi + 6.755399441055744e+15. Larger |x|, inf and NaN: libm sin and cos. */
 static void sin_cos(rrp_arm_real x, rrp_arm_real *s, rrp_arm_real *c)
 {
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF /* the same bits with and without FMA */
+#endif
     if (!(fabs(x) <= 4.0e+05)) {
         *s = sin(x);
         *c = cos(x);
@@ -349,6 +460,73 @@ static void sin_cos(rrp_arm_real x, rrp_arm_real *s, rrp_arm_real *c)
         }
         *s = sn;
         *c = cs;
+    }
+}
+
+/* exp_double(x) = exp(x), max error 0.75 ulp (measured against mpmath, tests/test_exp_double.py);
+ * x > 7.1e+02: inf, x < -7.46e+02: +0, NaN: NaN; no libm. k = x/ln2 rounded to an integer
+ * (by adding and subtracting 6.755399441055744e+15); r + y = x - k*ln2 with ln2 in three parts
+ * (k*L1 and k*L2 exact) and y the rounding error of r; exp(r + y) = (1 + r) + z/2 +
+ * z*z*C(z) + r*z*S(z) + y*(1 + r), z = r*r, S and C minimax for sinh and cosh
+ * (cso_codegen/codegen/trig.py), 1 + r an exact sum; times 2^k, built from its bits, in
+ * two factors where 2^k is not a normal double (one rounding into the subnormals). */
+static double exp_double(double x)
+{
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF /* the same bits with and without FMA */
+#endif
+    if (!(x >= -7.46e+02 && x <= 7.1e+02)) {
+        if (x != x) {
+            return x + x;
+        }
+        return x > 0.0 ? DBL_MAX * 2.0 : 0.0;
+    }
+    {
+#if defined(FLT_EVAL_METHOD) && FLT_EVAL_METHOD != 0 && FLT_EVAL_METHOD != 1
+        /* Excess precision (the x87): the sum must be rounded to double for k to be an
+         * integer, and a compiler need not round a value it keeps in a register. */
+        volatile double shifted = x * 1.4426950408889634e+00 + 6.755399441055744e+15;
+        const double k = shifted - 6.755399441055744e+15;
+#else
+        const double k = (x * 1.4426950408889634e+00 + 6.755399441055744e+15) - 6.755399441055744e+15;
+#endif
+        const double t1 = x - k * 6.931471805598903e-01; /* exact */
+        const double w = k * 5.49792301870721e-14; /* exact */
+        const double r = t1 - w;
+        const double y = ((t1 - r) - w) - k * 1.1612227229362532e-26;
+        const double z = r * r;
+        const double h = 1.0 + r;
+        const double hl = (1.0 - h) + r; /* 1 + r = h + hl: |r| < 1 */
+        const int32_t n = (int32_t)k;
+        double ps = 2.51093549501744e-08;
+        double pc = 2.7625242894994567e-07;
+        double even, odd, result, scale;
+        uint64_t bits;
+        ps = ps * z + 2.7557243376579496e-06;
+        ps = ps * z + 1.9841269886867145e-04;
+        ps = ps * z + 8.333333333321376e-03;
+        ps = ps * z + 1.6666666666666677e-01;
+        pc = pc * z + 2.4801508540998e-05;
+        pc = pc * z + 1.3888888926907573e-03;
+        pc = pc * z + 4.1666666666603694e-02;
+        even = z * z;
+        even = even * pc;
+        even = 0.5 * z + even;
+        odd = r * z;
+        odd = odd * ps;
+        result = y * h;
+        result = h + (hl + ((even + odd) + result));
+        if (n >= -1022 && n <= 1023) {
+            bits = (uint64_t)(n + 1023) << 52;
+            memcpy(&scale, &bits, sizeof scale);
+            return result * scale;
+        }
+        bits = (uint64_t)(n / 2 + 1023) << 52; /* 2^k = 2^(n/2) 2^(n - n/2): normal factors */
+        memcpy(&scale, &bits, sizeof scale);
+        result = result * scale; /* exact */
+        bits = (uint64_t)(n - n / 2 + 1023) << 52;
+        memcpy(&scale, &bits, sizeof scale);
+        return result * scale;
     }
 }
 #endif
