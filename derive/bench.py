@@ -152,9 +152,10 @@ def published_arms() -> list[tuple[str, Path, str]]:
     return out
 
 
-def vendored_arms() -> list[Path]:
-    """The published URDF and MJCF arms vendored in tests/data, as TOML wrappers or as
-    files that derive bare, whose arm has 6 or 7 joints (the source tree only)."""
+def vendored_arms() -> list[tuple[Path, int]]:
+    """(file, joints) of the published URDF and MJCF arms vendored in tests/data, as TOML
+    wrappers or as files that derive bare, whose arm has 6 or 7 joints (the source tree
+    only)."""
     from .description import DescriptionError, load_description
 
     data = Path(__file__).resolve().parents[1] / "tests" / "data"
@@ -163,10 +164,11 @@ def vendored_arms() -> list[Path]:
              *data.glob("mjcf/*.xml")]  # wrappers, and files that derive bare
     for spec in sorted(files):
         try:
-            if load_description(spec).dof in (6, 7):
-                out.append(spec)
+            dof = load_description(spec).dof
         except DescriptionError:
             continue
+        if dof in (6, 7):
+            out.append((spec, dof))
     return out
 
 
@@ -217,11 +219,8 @@ def main(argv: list[str] | None = None) -> int:
                 except DescriptionError as exc:
                     print(f"{name:<24s}   -  refused: {exc}", flush=True)
         if everything or args.vendored:
-            from .description import load_description
-
-            for spec in vendored_arms():
-                name = f"{spec.parent.name}/{spec.stem}"
-                _report(name, load_description(spec).dof, derive_stages(spec), rows)
+            for spec, dof in vendored_arms():
+                _report(f"{spec.parent.name}/{spec.stem}", dof, derive_stages(spec), rows)
     if args.json:
         import json
         import os

@@ -129,15 +129,17 @@ class RunSpec:
 
 
 _ROBOTS: dict[str, object] = {}
-_LOOPS: dict[tuple, object] = {}
-LOADS: Counter = Counter()  # ("robot", name) and ("loop", name, T, payload) built here
-_BUILD = threading.RLock()  # a worker with several threads builds each once
+LOADS: Counter = Counter()  # ("robot", name): robots loaded here
+_BUILD = threading.Lock()  # a worker with several threads loads each robot once
 
 
 def load_counts() -> dict:
     """How many times this process loaded a robot or built a batch loop, by what (tests:
-    a Dask worker does each once, however many tasks and evaluate calls it serves)."""
-    return dict(LOADS)
+    a Dask worker does each once, however many tasks and evaluate calls it serves); the
+    loops are counted where they are cached, `runtime.loop.batch.batch_loop`."""
+    from ..runtime.loop.batch import BUILT
+
+    return dict(LOADS) | {("loop",) + key: count for key, count in BUILT.items()}
 
 
 def _robot(name: str):
@@ -151,15 +153,10 @@ def _robot(name: str):
 
 
 def _loop(robot, experiment: Experiment, T: float, payload: bool):
+    """The batch loop of a structure (`batch_loop` builds it once per process)."""
     from ..runtime.loop.batch import batch_loop
 
-    key = (robot.name, float(T), experiment.substeps, experiment.quantize, bool(payload))
-    with _BUILD:
-        if key not in _LOOPS:
-            _LOOPS[key] = batch_loop(robot, T, experiment.substeps, experiment.quantize,
-                                     payload)
-            LOADS[("loop",) + key[:2] + key[4:]] += 1
-        return _LOOPS[key]
+    return batch_loop(robot, T, experiment.substeps, experiment.quantize, payload)
 
 
 def _structures(study: Study, specs: Sequence[RunSpec]) -> dict[tuple[float, bool], list[int]]:

@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import ctypes
 import threading
+from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -535,6 +536,9 @@ class BatchLoop:
 
 _LOOPS: dict[tuple, BatchLoop] = {}
 _LOCK = threading.Lock()
+#: (robot, sample period, payload terms) -> BatchLoops this process built (tests: a Dask
+#: worker builds each structure once, however many tasks it serves)
+BUILT: Counter = Counter()
 
 
 def batch_loop(robot, dt: float, substeps: int = 1, quantize: bool = True,
@@ -545,4 +549,5 @@ def batch_loop(robot, dt: float, substeps: int = 1, quantize: bool = True,
     with _LOCK:
         if key not in _LOOPS:
             _LOOPS[key] = BatchLoop(robot, dt, substeps, quantize, payload, vectorize)
+            BUILT[robot.name, float(dt), bool(payload)] += 1
         return _LOOPS[key]
