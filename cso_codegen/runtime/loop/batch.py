@@ -208,63 +208,83 @@ _UNIT_C = """\
 
 {prelude}
 {sample}
-/* One run's reduction: its settings (layout SETTINGS) and its numbers (layout REDUCED). */
+/* The reduction of LANES runs at once, lane l run l: its settings (layout SETTINGS) and
+   its numbers (layout REDUCED) as vectors, updated with whole-vector operations (the
+   same IEEE operations, selections and counts per lane as one run alone); a run's numbers
+   go to its row of `out` when it stops or when its group ends. */
 typedef struct {{
-    const casadi_real *band, *lower, *upper, *limit;
-    casadi_real settle;
-    casadi_real *o, *max_e, *sum_sq, *tv, *u_min, *u_max, *max_z;
-    casadi_real u_prev[N];
-}} run_t;
+    vd settle, band[N], lower[N], upper[N], limit[N];
+    vd max_e[N], sum_sq[N], tv[N], u_min[N], u_max[N], max_z[N], u_prev[N];
+    vd inside, saturated, within, after;
+}} runs_t;
 
-LANES_FN void run_start(run_t* a, const casadi_real* s, casadi_real* o)
+LANES_FN void runs_start(runs_t* a, const casadi_real* const* s)
 {{
-    int i;
-    a->settle = s[0];
-    a->band = s + 1;
-    a->lower = s + 1 + N;
-    a->upper = s + 1 + 2 * N;
-    a->limit = s + 1 + 3 * N;
-    a->o = o;
-    a->max_e = o + 2;
-    a->sum_sq = o + 2 + N;
-    a->tv = o + 3 + 2 * N;
-    a->u_min = o + 3 + 3 * N;
-    a->u_max = o + 3 + 4 * N;
-    a->max_z = o + 5 + 5 * N;
-    memset(o, 0, sizeof(casadi_real) * NO);
-    o[1] = -1.0;
-    o[4 + 5 * N] = 1.0;
-    for (i = 0; i < N; ++i) {{
-        a->u_min[i] = INFINITY;
-        a->u_max[i] = -INFINITY;
+    int i, l;
+    for (l = 0; l < LANES; ++l) {{
+        a->settle[l] = s[l][0];
+        for (i = 0; i < N; ++i) {{
+            a->band[i][l] = s[l][1 + i];
+            a->lower[i][l] = s[l][1 + N + i];
+            a->upper[i][l] = s[l][1 + 2 * N + i];
+            a->limit[i][l] = s[l][1 + 3 * N + i];
+        }}
     }}
+    for (i = 0; i < N; ++i) {{
+        a->max_e[i] = a->sum_sq[i] = a->tv[i] = a->max_z[i] = a->u_prev[i] = LANES_ZERO;
+        a->u_min[i] = LANES_ZERO + INFINITY;
+        a->u_max[i] = LANES_ZERO - INFINITY;
+    }}
+    a->inside = a->saturated = a->after = LANES_ZERO;
+    a->within = LANES_ONE;
 }}
 
-/* lane l of row = [f(q) - x_d; u; q; z] of sample k at time t */
-LANES_FN inline void run_reduce(run_t* a, const vd* row, int l, casadi_real t, long k)
+/* row = [f(q) - x_d; u; q; z] of sample k at time t */
+LANES_FN inline void runs_reduce(runs_t* a, const vd* row, vd t, long k)
 {{
-    const int after = t >= a->settle;
-    int i, inside = 1, saturated = 0, outside = 0;
+    const vm after = (vm)(t >= a->settle);
+    vm inside = ~(vm)LANES_ZERO, outside = (vm)LANES_ZERO;
+    vd saturated = LANES_ZERO;
+    int i;
     for (i = 0; i < N; ++i) {{
-        const casadi_real e = fabs(row[i][l]), u = row[N + i][l], q = row[2 * N + i][l];
-        const casadi_real z = fabs(row[3 * N + i][l]);
-        a->sum_sq[i] += row[i][l] * row[i][l];
-        inside &= e < a->band[i];
-        if (after) {{
-            a->max_e[i] = e > a->max_e[i] ? e : a->max_e[i];
-            a->max_z[i] = z > a->max_z[i] ? z : a->max_z[i];
-        }}
-        if (k > 0) a->tv[i] += fabs(u - a->u_prev[i]);
+        const vd e = (vd)((vm)row[i] & LANES_MAGNITUDE), u = row[N + i], q = row[2 * N + i];
+        const vd z = (vd)((vm)row[3 * N + i] & LANES_MAGNITUDE);
+        a->sum_sq[i] += row[i] * row[i];
+        inside &= (vm)(e < a->band[i]);
+        a->max_e[i] = LANES_SELECT(after & (vm)(e > a->max_e[i]), e, a->max_e[i]);
+        a->max_z[i] = LANES_SELECT(after & (vm)(z > a->max_z[i]), z, a->max_z[i]);
+        if (k > 0) a->tv[i] += (vd)((vm)(u - a->u_prev[i]) & LANES_MAGNITUDE);
         a->u_prev[i] = u;
-        a->u_min[i] = u < a->u_min[i] ? u : a->u_min[i];
-        a->u_max[i] = u > a->u_max[i] ? u : a->u_max[i];
-        saturated += fabs(u) > a->limit[i];
-        outside |= !(q >= a->lower[i] && q <= a->upper[i]);
+        a->u_min[i] = LANES_SELECT(u < a->u_min[i], u, a->u_min[i]);
+        a->u_max[i] = LANES_SELECT(u > a->u_max[i], u, a->u_max[i]);
+        saturated += LANES_BOOL((vd)((vm)u & LANES_MAGNITUDE) > a->limit[i]);
+        outside |= ~((vm)(q >= a->lower[i]) & (vm)(q <= a->upper[i]));
     }}
-    a->o[3 + 5 * N] += saturated;
-    if (outside) a->o[4 + 5 * N] = 0.0;
-    a->o[5 + 6 * N] += after;
-    a->o[2 + 2 * N] += inside;
+    a->saturated += saturated;  /* whole numbers: the sum of the per-joint counts exactly */
+    a->within = (vd)(~outside & (vm)a->within);
+    a->after += LANES_BOOL(after);
+    a->inside += LANES_BOOL(inside);
+}}
+
+/* lane l's numbers into o (NO numbers), its status and the sample it stopped at */
+LANES_FN void runs_write(const runs_t* a, int l, casadi_real status, casadi_real at,
+                         casadi_real* o)
+{{
+    int i;
+    o[0] = status;
+    o[1] = at;
+    for (i = 0; i < N; ++i) {{
+        o[2 + i] = a->max_e[i][l];
+        o[2 + N + i] = a->sum_sq[i][l];
+        o[3 + 2 * N + i] = a->tv[i][l];
+        o[3 + 3 * N + i] = a->u_min[i][l];
+        o[3 + 4 * N + i] = a->u_max[i][l];
+        o[5 + 5 * N + i] = a->max_z[i][l];
+    }}
+    o[2 + 2 * N] = a->inside[l];
+    o[3 + 5 * N] = a->saturated[l];
+    o[4 + 5 * N] = a->within[l];
+    o[5 + 6 * N] = a->after[l];
 }}
 
 /* runs runs of count samples at times t; X0: runs x NX, P: runs x NP, S: runs x NS
@@ -277,8 +297,7 @@ LANES_FN void batch(long runs, long count, const casadi_real* t, const casadi_re
     vd X[2][NX], Pv[NP], row[NROW], tv = LANES_ZERO;
     const vd* arg[3];
     vd* res[2];
-    casadi_real spare[NO];
-    run_t run[LANES];
+    runs_t acc;
     lanes_trig trig;
     long g, k;
     int j, l;
@@ -288,14 +307,16 @@ LANES_FN void batch(long runs, long count, const casadi_real* t, const casadi_re
     res[1] = row;
     for (g = 0; g < runs; g += LANES) {{
         int live[LANES], alive = 0;
+        const casadi_real* settings[LANES];
         for (l = 0; l < LANES; ++l) {{
             const long r = g + l < runs ? g + l : g;
             live[l] = g + l < runs;
             alive += live[l];
-            run_start(&run[l], S + r * NS, live[l] ? out + r * NO : spare);
+            settings[l] = S + r * NS;
             for (j = 0; j < NX; ++j) X[0][j][l] = X0[r * NX + j];
             for (j = 0; j < NP; ++j) Pv[j][l] = P[r * NP + j];
         }}
+        runs_start(&acc, settings);
         for (k = 0; k < count && alive; ++k) {{
             const int cur = (int)(k & 1);
             int flags;
@@ -303,17 +324,16 @@ LANES_FN void batch(long runs, long count, const casadi_real* t, const casadi_re
             arg[0] = X[cur];
             res[0] = X[cur ^ 1];
             flags = sample_lanes(arg, res, &trig);
-            for (l = 0; l < LANES; ++l) {{
-                if (!live[l]) continue;
-                if (flags & (1 << LANES | 1 << l)) {{
-                    run[l].o[0] = flags & 1 << LANES ? 2.0 : 1.0;
-                    run[l].o[1] = (casadi_real)k;
+            if (flags) {{
+                for (l = 0; l < LANES; ++l) {{
+                    if (!live[l] || !(flags & (1 << LANES | 1 << l))) continue;
+                    runs_write(&acc, l, flags & 1 << LANES ? 2.0 : 1.0, (casadi_real)k,
+                               out + (g + l) * NO);
                     live[l] = 0;
                     --alive;
-                    continue;
                 }}
-                run_reduce(&run[l], row, l, t[k], k);
             }}
+            runs_reduce(&acc, row, tv, k);  /* stopped lanes: numbers never written */
             if (flags && alive) {{  /* stopped lanes follow a live one from here */
                 int source = 0;
                 while (!live[source]) ++source;
@@ -324,6 +344,8 @@ LANES_FN void batch(long runs, long count, const casadi_real* t, const casadi_re
                 }}
             }}
         }}
+        for (l = 0; l < LANES; ++l)
+            if (live[l]) runs_write(&acc, l, 0.0, -1.0, out + (g + l) * NO);
 #ifdef CSO_BATCH_TRACE  /* tests only: every lane's last state X[k & 1] of the group */
         CSO_BATCH_TRACE(g, (const vd*)X[k & 1], live);
 #endif
