@@ -38,14 +38,33 @@ in turn, local then Dask, ``cpu_repeats`` times (at least 5), medians:
 
 Medians of ``repeats``. Since the machine may be shared, ``load_average`` is recorded
 beside the numbers. ``python -m cso_codegen.bench.studies [--json FILE]`` runs this section alone.
+
+``lanes()`` (``python -m cso_codegen.bench.studies --lanes [--before CHECKOUT]``, and the
+``lanes`` section of ``python -m cso_codegen bench``) measures the batch's vector units
+themselves, on the paper's experiment with ``LANE_RUNS`` of these runs:
+
+- ``instructions_per_run_sample``: x86 instructions per run and sample, exact
+  (``valgrind --tool=callgrind``, collection on inside the unit's entry only: the sample
+  function over the lanes, the sin/cos table, libm, the reduction), for every unit this
+  CPU runs: ``generic`` (two lanes, SSE2) and ``avx2`` (four); ``avx512`` (eight) only
+  where the CPU has AVX-512F, and said where it has not. ``breakdown`` splits the
+  count by function (libm's sincos and exp, the unit itself);
+- ``runs_per_s``: the 64 runs above through `LocalEngine` on 1 and 2 threads (wall
+  clock, setup and metrics included), and per CPU-second of one thread.
+
+With ``before`` (another checkout of this project, e.g. a git worktree of main), the same
+numbers of that checkout's code, measured by this code in the same run, in turns.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -53,6 +72,9 @@ from pathlib import Path
 from ..runtime.load.compiled import compiler
 
 GOAL_RUNS_PER_S = 200.0
+LANE_RUNS = 16  # runs of `_specs` counted by callgrind (each unit: 16 x 16,001 samples)
+LANE_GOALS = {"instructions_per_run_sample": 1500.0, "runs_per_s_2_cores": 300.0}
+LANES_JSON = Path(__file__).resolve().parent / "data" / "lanes.json"
 DASK_CPU_GOAL = 0.85  # Dask runs per CPU-second over the local 2-thread path's
 
 
@@ -177,6 +199,252 @@ def run(repeats: int = 3, runs: int = 64) -> dict:
     }
 
 
+
+# Run in a checkout (this one or ``before``) by `lanes`: its own batch C of the paper's
+# experiment and the inputs of the runs, written into a folder; or its runs per second.
+_DUMP = """
+import json, sys
+from pathlib import Path
+import casadi as ca
+import numpy as np
+from cso_codegen.bench.studies import _specs
+from cso_codegen.runtime.experiment.definition import paper_experiment
+from cso_codegen.runtime.load.loader import load_robot
+from cso_codegen.runtime.loop.batch import batch_loop, batch_sources
+from cso_codegen.runtime.loop.batch_inputs import run_inputs
+out, runs = Path(sys.argv[1]), int(sys.argv[2])
+experiment = paper_experiment()
+robot = load_robot(experiment.robot, backend="compiled")
+loop = batch_loop(robot, experiment.sample_period, experiment.substeps, experiment.quantize,
+                  payload=False)
+inputs = [run_inputs(loop, experiment, robot, np.array(s.gains), s.scenario)
+          for s in _specs(runs)]
+for key in ("X0", "P", "S"):
+    np.stack([getattr(i, key) for i in inputs]).astype(float).tofile(out / (key + ".bin"))
+inputs[0].times.astype(float).tofile(out / "t.bin")
+sizes = dict(n=loop.n, nx=loop.state_size, np=loop.layout.size, ns=loop.n_settings,
+             no=loop.n_out)
+sources, vectorized = batch_sources(loop.sample, sizes)
+for name, text in sources.items():
+    (out / name).write_text(text)
+fn = loop.sample
+generator = ca.CodeGenerator(fn.name() + ".c", {"with_header": False})
+generator.add(fn)
+generator.generate(str(out) + "/")
+import cso_codegen
+json.dump(dict(source=str(Path(cso_codegen.__file__).parent), name=fn.name(),
+               runs=runs, count=int(inputs[0].times.size),
+               vectorized=vectorized, unit=loop.unit, sample_ops=fn.n_instructions(),
+               **sizes), open(out / "meta.json", "w"))
+"""
+_RATES = """
+import json, sys, time
+from cso_codegen.bench.studies import _specs
+from cso_codegen.runtime.experiment.definition import paper_experiment
+from cso_codegen.studies.engine import LocalEngine, Study
+experiment = paper_experiment()
+study, specs = Study(experiment.robot, experiment), _specs(int(sys.argv[1]))
+LocalEngine(1).evaluate(study, specs[:2])  # the loop built (or loaded) first
+out = {}
+for threads in (1, 2):
+    t0, c0 = time.perf_counter(), time.process_time()
+    LocalEngine(threads).evaluate(study, specs)
+    out[threads] = (time.perf_counter() - t0, time.process_time() - c0)
+print(json.dumps(out))
+"""
+# The harness: the inputs from the folder, one call of a unit's entry over every run.
+_HARNESS_C = """
+#include <stdio.h>
+#include <stdlib.h>
+int {name}_batch_{variant}(long, long, const double*, const double*, const double*,
+                           const double*, double*);
+static double* load(const char* dir, const char* file, long count)
+{{
+    char path[4096];
+    FILE* f;
+    double* data = malloc(sizeof(double) * (size_t)count);
+    snprintf(path, sizeof path, "%s/%s", dir, file);
+    f = fopen(path, "rb");
+    if (!f || !data || fread(data, sizeof(double), (size_t)count, f) != (size_t)count) exit(2);
+    fclose(f);
+    return data;
+}}
+int main(int argc, char** argv)
+{{
+    const long runs = {runs}, count = {count};
+    double *t, *X0, *P, *S, *out;
+    (void)argc;
+    t = load(argv[1], "t.bin", count);
+    X0 = load(argv[1], "X0.bin", runs * {nx});
+    P = load(argv[1], "P.bin", runs * {np});
+    S = load(argv[1], "S.bin", runs * {ns});
+    out = malloc(sizeof(double) * runs * {no});
+    if (!{name}_batch_{variant}(runs, count, t, X0, P, S, out)) return 3;  /* not here */
+    fwrite(out, sizeof(double), (size_t)(runs * {no}), stdout);
+    return 0;
+}}
+"""
+_UNITS = (("generic", 2), ("avx2", 4), ("avx512", 8))
+
+
+def _checkout_python(tree: str | None, script: str, *args: str) -> str:
+    """Run ``script`` with this interpreter on checkout ``tree`` (None: this one)."""
+    env = dict(os.environ)
+    if tree is not None:
+        env["PYTHONPATH"] = os.pathsep.join([tree, env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    cwd = tree or str(Path(__file__).resolve().parents[2])
+    return subprocess.run([sys.executable, "-c", script, *args], env=env, cwd=cwd,
+                          capture_output=True, text=True, check=True).stdout
+
+
+def _callgrind_units(folder: Path) -> dict:
+    """Instructions per run-sample of every unit of the batch C in ``folder``."""
+    from ..runtime.load.compiled import compiler_command
+
+    meta = json.loads((folder / "meta.json").read_text())
+    name, samples = meta["name"], meta["runs"] * meta["count"]
+    sources = [str(folder / f"{name}.c")] + sorted(str(p) for p in folder.glob(f"{name}_batch*.c"))
+    units, reference = {}, None
+    for variant, lanes in _UNITS:
+        main = folder / f"harness_{variant}.c"
+        main.write_text(_HARNESS_C.format(variant=variant, **meta))
+        exe = folder / f"harness_{variant}"
+        subprocess.run([*compiler_command(), "-std=c99", "-O2", "-o", str(exe), str(main),
+                        *sources, "-lm"], check=True, capture_output=True)
+        plain = subprocess.run([str(exe), str(folder)], capture_output=True)
+        if plain.returncode == 3:
+            units[variant] = {"lanes": lanes, "measured": False,
+                              "reason": f"this CPU has no {variant.upper()} "
+                                        f"(the unit is compiled, not run)"}
+            continue
+        plain.check_returncode()
+        reference = plain.stdout if reference is None else reference
+        out = folder / f"callgrind.{variant}"
+        entry = f"{name}_batch_{variant}"
+        subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
+                        f"--toggle-collect={entry}", str(exe), str(folder)],
+                       check=True, capture_output=True)
+        total, breakdown = _callgrind_split(out)
+        units[variant] = {"lanes": lanes, "measured": True,
+                          "instructions_per_run_sample": total / samples,
+                          "breakdown": {k: v / samples for k, v in breakdown.items()},
+                          "same_numbers_as_generic": plain.stdout == reference}
+    return {"source": meta["source"], "runs": meta["runs"], "samples": meta["count"],
+            "units": units,
+            "sample_function_instructions": meta["sample_ops"], "unit": meta["unit"]}
+
+
+def _callgrind_split(out: Path) -> tuple[int, dict]:
+    """Total instructions of a callgrind file and their split: libm's sincos, its exp,
+    the rest (the unit: sample function, table, reduction, loop)."""
+    total = None
+    for line in out.read_text().splitlines():
+        if line.startswith(("totals:", "summary:")):
+            total = int(line.split()[1])
+    annotate = shutil.which("callgrind_annotate")
+    split = {"sincos (libm)": 0, "exp (libm)": 0, "other": 0}
+    if annotate and total:
+        text = subprocess.run([annotate, "--threshold=100", "--auto=no", str(out)],
+                              capture_output=True, text=True).stdout
+        text = text.split("file:function", 1)[-1]  # the self cost of each function
+        for line in text.splitlines():
+            fields = line.split()
+            if len(fields) < 2 or not fields[0].replace(",", "").isdigit() or "TOTALS" in line:
+                continue
+            count = int(fields[0].replace(",", ""))
+            where = line.split(None, 2)[-1] if "(" in fields[1] else line.split(None, 1)[-1]
+            function = where.split(":")[-1].split()[0] if ":" in where else where
+            key = ("sincos (libm)" if "sincos" in function or function in ("sin", "cos")
+                   else "exp (libm)" if "exp" in function else "other")
+            split[key] += count
+        del split["other"]
+        split["batch unit (sample function, table, reduction)"] = (
+            total - split["sincos (libm)"] - split["exp (libm)"])
+    return total, split
+
+
+def lanes(before: str | None = None, rounds: int = 3) -> dict:
+    """Instructions per run-sample of each vector unit (callgrind) and runs/s on 1 and 2
+    threads, of this checkout and (``before``) another, in the same run (module doc)."""
+    if compiler() is None:
+        return {"skipped": "no C compiler"}
+    if shutil.which("valgrind") is None:
+        return {"skipped": "no valgrind"}
+    trees = {"now": None, **({"before": str(Path(before).resolve())} if before else {})}
+    result: dict = {"experiment": "paper (16 s, 16,001 samples)", "runs_timed": 64,
+                    "rounds": rounds, "goals": LANE_GOALS, "cpus": os.cpu_count(),
+                    "load_average_start": list(os.getloadavg()), "trees": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, tree in trees.items():
+            folder = Path(tmp) / label
+            folder.mkdir()
+            _checkout_python(tree, _DUMP, str(folder), str(LANE_RUNS))
+            result["trees"][label] = {"checkout": tree or "this one",
+                                      **_callgrind_units(folder)}
+    timings: dict = {label: {1: [], 2: []} for label in trees}
+    for _ in range(rounds):  # in turns: a busy spell of the machine hits both
+        for label, tree in trees.items():
+            got = json.loads(_checkout_python(tree, _RATES, "64"))
+            for threads, pair in got.items():
+                timings[label][int(threads)].append(pair)
+    for label in trees:
+        wall1 = statistics.median(w for w, _ in timings[label][1])
+        wall2 = statistics.median(w for w, _ in timings[label][2])
+        cpu1 = statistics.median(c for _, c in timings[label][1])
+        result["trees"][label]["runs_per_s"] = {"1_core": 64 / wall1, "2_cores": 64 / wall2,
+                                                "per_cpu_second_1_thread": 64 / cpu1}
+    result["load_average_end"] = list(os.getloadavg())
+    from ..runtime.load.compiled import compiler_command
+
+    result["compiler"] = " ".join(compiler_command())
+    avx512 = result["trees"]["now"]["units"].get("avx512", {})
+    result["avx512_measured"] = bool(avx512.get("measured"))
+    return result
+
+
+def lanes_table(r: dict) -> list[str]:
+    if "skipped" in r:
+        return [f"lanes: skipped ({r['skipped']})"]
+    now = r["trees"]["now"]
+    lines = [f"lanes: the batch's vector units on the paper's experiment; callgrind over "
+             f"{now['runs']} runs x {now['samples']} samples, runs/s over "
+             f"{r['runs_timed']} runs (median of {r['rounds']}, trees in turn); load "
+             f"average {r['load_average_start'][0]:.1f} -> {r['load_average_end'][0]:.1f} "
+             f"on {r['cpus']} cores",
+             f"  {'tree':<7s} {'unit':<8s} {'lanes':>5s} {'instr/run-sample':>17s}  "
+             f"{'sincos':>7s} {'exp':>5s} {'unit':>6s}"]
+    for label, tree in r["trees"].items():
+        for variant, unit in tree["units"].items():
+            if not unit["measured"]:
+                lines.append(f"  {label:<7s} {variant:<8s} {unit['lanes']:5d}  not measured: "
+                             f"{unit['reason']}")
+                continue
+            b = unit["breakdown"]
+            lines.append(f"  {label:<7s} {variant:<8s} {unit['lanes']:5d} "
+                         f"{unit['instructions_per_run_sample']:17.1f}  "
+                         f"{b.get('sincos (libm)', 0):7.1f} {b.get('exp (libm)', 0):5.1f} "
+                         f"{b.get('batch unit (sample function, table, reduction)', 0):6.1f}"
+                         + ("" if unit["same_numbers_as_generic"] else "  NOT the same bits"))
+    lines.append(f"  {'tree':<7s} {'runs/s 1 core':>14s} {'2 cores':>8s} "
+                 f"{'per CPU-s':>10s}")
+    for label, tree in r["trees"].items():
+        rate = tree["runs_per_s"]
+        lines.append(f"  {label:<7s} {rate['1_core']:14.1f} {rate['2_cores']:8.1f} "
+                     f"{rate['per_cpu_second_1_thread']:10.1f}")
+    goals, best = r["goals"], now["units"].get(now["unit"], {})
+    if best.get("measured"):
+        instr = best["instructions_per_run_sample"]
+        two = now["runs_per_s"]["2_cores"]
+        lines.append(f"  goals: <= {goals['instructions_per_run_sample']:g} instructions per "
+                     f"run-sample ({now['unit']}: {instr:.0f}, "
+                     f"{'met' if instr <= goals['instructions_per_run_sample'] else 'NOT met'}); "
+                     f">= {goals['runs_per_s_2_cores']:g} runs/s on 2 cores "
+                     f"({two:.0f}, {'met' if two >= goals['runs_per_s_2_cores'] else 'NOT met'})")
+    if not r["avx512_measured"]:
+        lines.append("  AVX-512 is not measured on this machine: its CPU has no AVX-512F "
+                     "(the 8-lane unit is compiled, and its test skips)")
+    return lines
+
 def table(r: dict) -> list[str]:
     e = r["experiment"]
     lines = [f"studies: runs/s of the paper's experiment ({e['duration_s']:g} s, "
@@ -217,7 +485,19 @@ def main(argv: list[str] | None = None) -> int:
                                      description="Closed-loop runs per second of the "
                                                  "studies (one section of the bench).")
     parser.add_argument("--json", type=Path, metavar="FILE", help="also write the results")
+    parser.add_argument("--lanes", action="store_true",
+                        help="the vector units instead: instructions per run-sample "
+                             "(callgrind) and runs/s; JSON into " + str(LANES_JSON.name))
+    parser.add_argument("--before", metavar="CHECKOUT",
+                        help="with --lanes: another checkout measured beside this one")
     args = parser.parse_args(argv)
+    if args.lanes:
+        result = lanes(args.before)
+        print("\n".join(lanes_table(result)))
+        path = args.json or LANES_JSON
+        path.write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
+        print(f"wrote {path}")
+        return 0
     result = run()
     print("\n".join(table(result)) if "skipped" not in result else result)
     if args.json is not None:

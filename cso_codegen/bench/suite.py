@@ -174,6 +174,7 @@ def _table(results: dict) -> str:
                         ("models_vs_pinocchio", _models_table),
                         ("first_load", _first_load_table), ("own_arms", _own_arms_table),
                         ("model_goals", model_goals_table), ("studies", _studies_table),
+                        ("lanes", _lanes_table),
                         ("speed", _speed_table)):
         section = results.get(key)
         if section:
@@ -274,6 +275,23 @@ def _speed_table(r: dict) -> list[str]:
     return table(r)
 
 
+def _lanes_section(before: str | None) -> dict:
+    """The batch's vector units (cso_codegen/bench/studies.py `lanes`), also written to
+    cso_codegen/bench/data/lanes.json."""
+    from .studies import LANES_JSON, lanes
+
+    result = lanes(before)
+    if "skipped" not in result:
+        LANES_JSON.write_text(json.dumps(result, indent=2, sort_keys=True) + "\n")
+    return result
+
+
+def _lanes_table(r: dict) -> list[str]:
+    from .studies import lanes_table
+
+    return lanes_table(r)
+
+
 def _studies_table(r: dict) -> list[str]:
     from .studies import table
 
@@ -308,8 +326,13 @@ def main(argv: list[str] | None = None) -> int:
                         choices=("derive", "forward_dynamics", "trigonometry", "growth"),
                         help="with --speed: only this section (repeatable)")
     parser.add_argument("--before", metavar="CHECKOUT",
-                        help="with --speed: another checkout of this project (e.g. a git "
+                        help="with --speed or --lanes (and the lanes section of the whole "
+                             "bench): another checkout of this project (e.g. a git "
                              "worktree of main) run beside this one in the same rounds")
+    parser.add_argument("--lanes", action="store_true",
+                        help="only the batch's vector units: instructions per run-sample "
+                             "(callgrind) and runs/s (cso_codegen/bench/studies.py; JSON "
+                             "also into cso_codegen/bench/data/lanes.json)")
     parser.add_argument("--baseline", action="store_true",
                         help="with --models: record the figures as the 'before' baseline")
     args = parser.parse_args(argv)
@@ -317,6 +340,11 @@ def main(argv: list[str] | None = None) -> int:
         return _models(args)
     if args.speed:
         return _speed(args)
+    if args.lanes:
+        lanes = _lanes_section(args.before)
+        print("\n".join(_lanes_table(lanes)))
+        _write_json(args.json, {"lanes": lanes})
+        return 0
     repeats = 1 if args.quick else 3
     results = {
         "robot": args.robot,
@@ -332,6 +360,7 @@ def main(argv: list[str] | None = None) -> int:
         "own_arms": _optional("own_arm"),
         "model_goals": _optional_goals(),
         "studies": _optional("studies"),
+        "lanes": _lanes_section(args.before),
         "speed": _optional("speed"),
     }
     print(_table(results))
