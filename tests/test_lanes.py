@@ -1,6 +1,6 @@
 """The vector C of runtime/load/lanes.py against CasADi's own C: every operation it writes, on
 special and random operands, bit for bit in every lane (2 and 4 lanes, AVX where the CPU
-has it); the non-finite flags; sin and cos through the remembering table."""
+has it); the non-finite flags; sin and cos through the memory of each site."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ pytestmark = [pytest.mark.compiler,
               pytest.mark.skipif(compiler() is None, reason="no C compiler")]
 
 # one shim per unit: groups of LANES input sets through the lane function (as vectors: lane
-# l of element j), the table kept from call to call
+# l of element j), the sin/cos memory kept from call to call
 _SHIM = """
 {guard}
 {prelude}
@@ -96,8 +96,14 @@ def _operands(rng) -> np.ndarray:
     conditions = np.resize([0.0, 1.0, np.nan, -0.0, 2.0], len(pairs))
     grid = np.column_stack([pairs, conditions])
     random = rng.normal(scale=3.0, size=(240, 3)) * rng.choice([1e-3, 1.0, 1e3], (240, 3))
-    operands = np.vstack([grid, random, random])  # the second copy: sin/cos from the table
-    return operands[:len(operands) // 4 * 4]
+    operands = np.vstack([grid, random, random])
+    operands = operands[:len(operands) // 8 * 8]
+    # each group of 8 rows again at once: every lane finds its x at every site (2, 4, 8
+    # lanes), then the same with every other row moved: some lanes find theirs, some not
+    again = operands.reshape(-1, 8, 3)
+    moved = again.copy()
+    moved[:, ::2] = np.nextafter(moved[:, ::2], np.inf)
+    return np.concatenate([again, again, moved], axis=1).reshape(-1, 3)
 
 
 def _scalar(fn, compiled, X) -> np.ndarray:
@@ -152,12 +158,35 @@ def test_lanes_equal_casadi_c_bit_for_bit(every, tag, lanes):
     assert np.array_equal(flags, expected)
 
 
-def test_table_collisions_keep_the_values(every):
-    """More distinct arguments than table entries, in an order that reuses each entry."""
+def test_a_site_tells_minus_zero_from_plus_zero(every):
+    """The memory of a site compares bits: sin(-0.0) is -0.0, right after sin(+0.0) in the
+    same lane (an x == comparison would give +0.0), and back."""
     fn, compiled = every
+    X = np.array([[s * 0.0, s * 0.0, s * 0.0] for s in (1, -1, -1, 1, 1, -1)
+                  for _ in range(8)])
+    reference = _scalar(fn, compiled, X)
+    assert np.signbit(reference[8:24, -4]).all() and not np.signbit(reference[:8, -4]).any()
+    for tag, lanes, *_ in UNITS:
+        Y, _ = _lanes(compiled, tag, lanes, X, fn.numel_out(0))
+        if Y is not None:
+            assert _same_bits(Y, reference).all(), tag
+
+
+def test_sites_beyond_the_memories_share_them(every):
+    """More sin/cos sites than LANES_TRIG_SITES: sites share memories, values unchanged."""
+    x = ca.SX.sym("x")
+    sites = 300
+    fn = ca.Function("many_sites", [x], [ca.vertcat(*[ca.sin(x + 0.01 * i) * ca.cos(x - i)
+                                                      for i in range(1, sites + 1)])])
+    assert L.lanes_function(fn, "lane_function", 2).count("lanes_sincos(") == 2 * sites
+    source = _SHIM.format(guard=_PLAIN, prelude=L.prelude(2),
+                          function=L.lanes_function(fn, "lane_function", 2), tag="m",
+                          n_in=1, n_out=sites, tail="", check="")
+    compiled = CompiledCasadi(fn, "lanes_many_sites", {"lanes_many.c": source})
     rng = np.random.default_rng(11)
-    X = np.repeat(rng.uniform(-4, 4, size=(600, 3)), 2, axis=0)[::-1].copy()
-    Y, _ = _lanes(compiled, "2", 2, X, fn.numel_out(0))
+    X = np.repeat(rng.uniform(-4, 4, size=(40, 1)), 2, axis=0)[::-1].copy()
+    X = np.vstack([X, X])
+    Y, _ = _lanes(compiled, "m", 2, X, sites)
     assert _same_bits(Y, _scalar(fn, compiled, X)).all()
 
 

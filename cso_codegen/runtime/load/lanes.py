@@ -14,12 +14,14 @@ the same order, so each lane's numbers are bit for bit those of the scalar code:
   numbers, which is what every libm returns there, and call libm lane by lane where a
   lane has a NaN or equal operands (libms differ on fmin(-0, +0));
 - everything else (exp, floor, …) is the same libm call, once per lane;
-- sin and cos go through a table remembering (sin x, cos x) by the bits of x
-  (``lanes_trig``): a pure function's values, so a hit gives what the calls give
-  (glibc's sincos, which GCC makes of the two calls, equals sin and cos bit for bit).
-  In the closed loop many arguments recur: a joint that sticks keeps its q exactly (and
-  the RK4 stages then all sit at that q), and the encoder reading q_m changes only when
-  a count flips.
+- sin and cos go through a memory per site (each sin or cos of the graph, sin and cos of
+  one slot being one site) and lane: the last x there and its (sin x, cos x)
+  (``lanes_trig``), compared by bits. A pure function's values, so a lane that finds its
+  x there gets what the calls give (glibc's sincos, which GCC makes of the two calls,
+  equals sin and cos bit for bit); the lanes that do not call libm. In the closed loop
+  many arguments recur at their site from one sample to the next: a joint that sticks
+  keeps its q exactly (and the RK4 stages then all sit at that q), and the encoder
+  reading q_m changes only when a count flips.
 
 Inputs and outputs are vectors too (lane l of element j), so a sample reads and writes
 whole registers. The function also returns, per lane, whether an output is not finite
@@ -82,35 +84,24 @@ typedef int64_t vm __attribute__((vector_size({size})));
 /* the exponent field is all ones (inf, NaN) exactly when adding 2^52 carries into bit 63 */
 #define LANES_NOT_FINITE(x) (((vm)(x) & LANES_EXPONENT) + LANES_EXPONENT_ONE)
 
-/* (sin x, cos x) remembered by the bits of x: a direct-mapped table of 512 entries
-   (12 kB). On the paper's experiment, 16 runs: 9.6 of the 15 sin/cos pairs of a sample
-   are computed with 128 entries and 4 lanes, 8.8 with 512, 8.4 with 2048. */
-#define LANES_TRIG_BITS 9
-typedef struct {{ uint64_t key; double s, c; }} lanes_trig_entry;
-typedef struct {{ lanes_trig_entry e[1 << LANES_TRIG_BITS]; }} lanes_trig;
+/* (sin x, cos x) remembered per site (a sin or cos of the graph, `lanes_function`) and
+   lane: the last x there and its sine and cosine. On the paper's experiment (16 runs, 4
+   lanes) 30 % of the look-ups find their x there: a joint that sticks, an encoder
+   reading that did not change; a table by the bits of x over every site and lane found
+   2.8 % more, and cost a hash and a probe on each look-up. Sites beyond
+   LANES_TRIG_SITES share memories (fewer hits, the same numbers). */
+#define LANES_TRIG_SITES 256
+typedef struct {{ vd x, s, c; }} lanes_trig_site;
+typedef struct {{ lanes_trig_site site[LANES_TRIG_SITES]; }} lanes_trig;
 
 LANES_FN void lanes_trig_init(lanes_trig* m)
 {{
     int i;
-    for (i = 0; i < (1 << LANES_TRIG_BITS); ++i) {{
-        m->e[i].key = 0;  /* the bits of +0.0 */
-        m->e[i].s = sin(0.0);
-        m->e[i].c = cos(0.0);
+    for (i = 0; i < LANES_TRIG_SITES; ++i) {{
+        m->site[i].x = LANES_ZERO;  /* the bits of +0.0 */
+        m->site[i].s = LANES_ZERO + sin(0.0);
+        m->site[i].c = LANES_ZERO + cos(0.0);
     }}
-}}
-
-LANES_FN inline const lanes_trig_entry* lanes_trig_get(lanes_trig* m, double x)
-{{
-    uint64_t bits;
-    lanes_trig_entry* e;
-    memcpy(&bits, &x, sizeof bits);
-    e = &m->e[(bits * UINT64_C(0x9e3779b97f4a7c15)) >> (64 - LANES_TRIG_BITS)];
-    if (e->key != bits) {{
-        e->key = bits;
-        e->s = sin(x);
-        e->c = cos(x);
-    }}
-    return e;
 }}
 
 /* fmin and fmax: a selection where every lane's operands differ and are numbers, else
@@ -121,6 +112,11 @@ LANES_FN inline const lanes_trig_entry* lanes_trig_get(lanes_trig* m, double x)
 #ifndef LANES_LIBM_FMAX
 #define LANES_LIBM_FMAX fmax
 #endif
+/* called through pointers the compiler cannot see through: GCC and Clang may expand a
+   call of fmin or fmax themselves where they know enough about its operands, and their
+   expansion answers a tie of -0 and +0 with the other operand than glibc's */
+static double (*volatile const lanes_libm_fmin)(double, double) = LANES_LIBM_FMIN;
+static double (*volatile const lanes_libm_fmax)(double, double) = LANES_LIBM_FMAX;
 #define LANES_PLAIN(x, y) (!LANES_ANY((vm)((x) != (x)) | (vm)((y) != (y)) | (vm)((x) == (y))))
 #define LANES_ANY(m) ({any})
 LANES_FN inline vd lanes_fmin(vd x, vd y)
@@ -135,14 +131,30 @@ LANES_FN inline vd lanes_fmax(vd x, vd y)
     return (vd){{{fmax}}};
 }}
 
-/* (sin x, cos x) of every lane, lane by lane: each lane's numbers are read before the
-   next look-up, which may take the same entry; the vectors are built from them at once */
-LANES_FN inline void lanes_sincos(lanes_trig* m, vd x, vd* s, vd* c)
+/* (sin x, cos x) of every lane at a site: libm's sin and cos (one sincos call) for the
+   lanes whose x is not the site's last one, bit for bit (-0.0 is not +0.0) */
+LANES_FN inline void lanes_sincos(lanes_trig* m, int site, vd x, vd* s, vd* c)
 {{
-    const lanes_trig_entry* e;
-{lookups}
-    *s = (vd){{{sines}}};
-    *c = (vd){{{cosines}}};
+    lanes_trig_site* p = &m->site[site & (LANES_TRIG_SITES - 1)];
+    const vm differs = (vm)x ^ (vm)p->x;
+    if (LANES_ANY(differs)) {{
+        double xs[LANES], ss[LANES], cs[LANES];
+        int l;
+        memcpy(xs, &x, sizeof xs);
+        memcpy(ss, &p->s, sizeof ss);
+        memcpy(cs, &p->c, sizeof cs);
+        for (l = 0; l < LANES; ++l) {{
+            if (differs[l]) {{
+                ss[l] = sin(xs[l]);
+                cs[l] = cos(xs[l]);
+            }}
+        }}
+        p->x = x;
+        memcpy(&p->s, ss, sizeof ss);
+        memcpy(&p->c, cs, sizeof cs);
+    }}
+    *s = p->s;
+    *c = p->c;
 }}
 """
 
@@ -156,17 +168,12 @@ def prelude(lanes: int) -> str:
     def fill(text: str) -> str:
         return ", ".join([text] * lanes)
 
-    lookups = "\n".join(f"    double s{l}, c{l};" for l in range(lanes)) + "\n" + "\n".join(
-        f"    e = lanes_trig_get(m, x[{l}]);\n    s{l} = e->s;\n    c{l} = e->c;"
-        for l in range(lanes))
     return _PRELUDE.format(lanes=lanes, size=8 * lanes, zero=fill("0.0"), one=fill("1.0"),
-                           lookups=lookups, sines=", ".join(f"s{l}" for l in range(lanes)),
                            any=" | ".join(f"(m)[{l}]" for l in range(lanes)),
-                           fmin=", ".join(f"LANES_LIBM_FMIN(x[{l}], y[{l}])"
+                           fmin=", ".join(f"lanes_libm_fmin(x[{l}], y[{l}])"
                                           for l in range(lanes)),
-                           fmax=", ".join(f"LANES_LIBM_FMAX(x[{l}], y[{l}])"
+                           fmax=", ".join(f"lanes_libm_fmax(x[{l}], y[{l}])"
                                           for l in range(lanes)),
-                           cosines=", ".join(f"c{l}" for l in range(lanes)),
                            minus_one=fill("-1.0"), magnitude=fill("INT64_MAX"),
                            exponent=fill("INT64_C(0x7ff0000000000000)"),
                            exponent_one=fill("INT64_C(0x0010000000000000)"))
@@ -206,7 +213,7 @@ def _check(fn: ca.Function) -> None:
 
 def _body(fn: ca.Function, lanes: int) -> tuple[list[str], set[str]]:
     """The statements (one or two per instruction) and the vector variables they use."""
-    lines, names, trig = [], set(), {}
+    lines, names, trig, sites = [], set(), {}, 0
     for k in range(fn.n_instructions()):
         op = NAMES[fn.instruction_id(k)]
         inputs, outputs = fn.instruction_input(k), fn.instruction_output(k)
@@ -223,7 +230,8 @@ def _body(fn: ca.Function, lanes: int) -> tuple[list[str], set[str]]:
             if inputs[0] not in trig:
                 trig[inputs[0]] = (f"s{k}", f"c{k}")
                 names.update(trig[inputs[0]])
-                lines.append(f"  lanes_sincos(trig, w{inputs[0]}, &s{k}, &c{k});")
+                lines.append(f"  lanes_sincos(trig, {sites}, w{inputs[0]}, &s{k}, &c{k});")
+                sites += 1
             value = trig[inputs[0]][op == "COS"]
         else:
             value = _operation(op, [f"w{j}" for j in inputs], lanes,
