@@ -138,20 +138,15 @@ LANES_FN inline void lanes_sincos(lanes_trig* m, int site, vd x, vd* s, vd* c)
     lanes_trig_site* p = &m->site[site & (LANES_TRIG_SITES - 1)];
     const vm differs = (vm)x ^ (vm)p->x;
     if (LANES_ANY(differs)) {{
-        double xs[LANES], ss[LANES], cs[LANES];
         int l;
-        memcpy(xs, &x, sizeof xs);
-        memcpy(ss, &p->s, sizeof ss);
-        memcpy(cs, &p->c, sizeof cs);
         for (l = 0; l < LANES; ++l) {{
             if (differs[l]) {{
-                ss[l] = sin(xs[l]);
-                cs[l] = cos(xs[l]);
+                const double xl = x[l];
+                p->s[l] = sin(xl);
+                p->c[l] = cos(xl);
             }}
         }}
         p->x = x;
-        memcpy(&p->s, ss, sizeof ss);
-        memcpy(&p->c, cs, sizeof cs);
     }}
     *s = p->s;
     *c = p->c;
