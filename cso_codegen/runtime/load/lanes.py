@@ -118,7 +118,9 @@ LANES_FN void lanes_trig_init(lanes_trig* m)
 static double (*volatile const lanes_libm_fmin)(double, double) = LANES_LIBM_FMIN;
 static double (*volatile const lanes_libm_fmax)(double, double) = LANES_LIBM_FMAX;
 #define LANES_PLAIN(x, y) (!LANES_ANY((vm)((x) != (x)) | (vm)((y) != (y)) | (vm)((x) == (y))))
+#ifndef LANES_ANY  /* any lane of a mask vector not 0 (an includer may name a faster test) */
 #define LANES_ANY(m) ({any})
+#endif
 LANES_FN inline vd lanes_fmin(vd x, vd y)
 {{
     if (LANES_PLAIN(x, y)) return LANES_SELECT(x < y, x, y);

@@ -389,7 +389,12 @@ int {{name}}_batch_{{variant}}{_SIGNATURE}
 FEATURE_UNITS = (("avx512", "avx512f", 8), ("avx2", "avx2", 4))  # variant, feature, lanes
 GENERIC_LANES = 2
 _GUARD = ("#if defined(__x86_64__) && defined(__GNUC__)\n"
-          '#define LANES_FN static __attribute__((unused, target("{feature}")))\n')
+          '#define LANES_FN static __attribute__((unused, target("{feature}")))\n{extra}')
+# Per feature unit: C before the prelude. AVX2: the "any lane not 0" of a mask in one
+# vptest instead of four extractions and three ORs (runtime/load/lanes.py LANES_ANY).
+_FEATURE_EXTRA = {"avx2": ("typedef long long lanes_v4di __attribute__((vector_size(32)));\n"
+                           "#define LANES_ANY(m) (!__builtin_ia32_ptestz256((lanes_v4di)(m), "
+                           "(lanes_v4di)(m)))\n")}
 
 
 def _generic_entry(name: str) -> str:
@@ -421,7 +426,7 @@ def batch_sources(fn, sizes: dict, vectorize: bool = True) -> tuple[dict[str, st
             for variant, feature, lanes in FEATURE_UNITS:
                 units[f"{name}_batch_{variant}.c"] = unit(
                     variant, lanes, lanes_function(fn, "sample_lanes", lanes),
-                    _GUARD.format(feature=feature),
+                    _GUARD.format(feature=feature, extra=_FEATURE_EXTRA.get(variant, "")),
                     _FEATURE_ENTRY_C.format(name=name, variant=variant, feature=feature))
             return units, True
         except LaneError as exc:
