@@ -39,7 +39,8 @@ NAMES = {getattr(ca, k): k[3:] for k in dir(ca) if k.startswith("OP_")}
 # IEEE operations written as C operators on vectors: template of the operands
 _OPERATORS = {"ADD": "{0} + {1}", "SUB": "{0} - {1}", "MUL": "{0} * {1}", "DIV": "{0} / {1}",
               "NEG": "-{0}", "TWICE": "2. * {0}", "SQ": "{0} * {0}", "INV": "1. / {0}"}
-# bit selections (masks of all ones or all zeros per lane)
+# bit selections (masks of all ones or all zeros per lane); `_body` writes the comparisons,
+# the logic and IF_ELSE_ZERO on masks (`_MASKS`), with these semantics
 _SELECTIONS = {
     "LT": "LANES_BOOL({0} < {1})", "LE": "LANES_BOOL({0} <= {1})",
     "EQ": "LANES_BOOL({0} == {1})", "NE": "LANES_BOOL({0} != {1})",
@@ -208,12 +209,25 @@ def _check(fn: ca.Function) -> None:
                 raise LaneError(f"{fn.name()}: {kind} {i} is sparse")
 
 
+# Comparisons and logic as masks (all ones or all zeros per lane, ``vm``): the 0.0/1.0
+# the instruction gives is LANES_BOOL of the mask. A condition whose slot still holds
+# such a value is tested through its mask: LANES_TRUE(LANES_BOOL(m)) is m, bit for bit.
+_MASKS = {"LT": "(vm)({0} < {1})", "LE": "(vm)({0} <= {1})", "EQ": "(vm)({0} == {1})",
+          "NE": "(vm)({0} != {1})"}
+
+
 def _body(fn: ca.Function, lanes: int) -> tuple[list[str], set[str]]:
-    """The statements (one or two per instruction) and the vector variables they use."""
-    lines, names, trig, sites = [], set(), {}, 0
+    """The statements (one or two per instruction) and the variables they use (``w``,
+    ``s`` and ``c`` vectors of doubles, ``m`` masks)."""
+    lines, names, trig, sites, masks = [], set(), {}, 0, {}
+
+    def truth(j: int) -> str:  # the mask "slot j is not 0"
+        return masks.get(j, f"LANES_TRUE(w{j})")
+
     for k in range(fn.n_instructions()):
         op = NAMES[fn.instruction_id(k)]
         inputs, outputs = fn.instruction_input(k), fn.instruction_output(k)
+        mask = None
         if op == "OUTPUT":
             (i, nz), w = outputs, f"w{inputs[0]}"
             lines.append(f"  res[{i}][{nz}] = {w}; bad |= LANES_NOT_FINITE({w});")
@@ -230,12 +244,26 @@ def _body(fn: ca.Function, lanes: int) -> tuple[list[str], set[str]]:
                 lines.append(f"  lanes_sincos(trig, {sites}, w{inputs[0]}, &s{k}, &c{k});")
                 sites += 1
             value = trig[inputs[0]][op == "COS"]
+        elif op in _MASKS or op in ("AND", "OR", "NOT"):
+            mask = f"m{k}"
+            expression = (_MASKS[op].format(*[f"w{j}" for j in inputs]) if op in _MASKS
+                          else f"~{truth(inputs[0])}" if op == "NOT"
+                          else f"{truth(inputs[0])} {'&' if op == 'AND' else '|'} "
+                               f"{truth(inputs[1])}")
+            lines.append(f"  {mask} = {expression};")
+            names.add(mask)
+            value = f"LANES_BOOL({mask})"
+        elif op == "IF_ELSE_ZERO":  # c ? x : 0
+            value = f"(vd)({truth(inputs[0])} & (vm)w{inputs[1]})"
         else:
             value = _operation(op, [f"w{j}" for j in inputs], lanes,
                                f"{fn.name()}: instruction {k}")
         lines.append(f"  w{outputs[0]} = {value};")
         names.add(f"w{outputs[0]}")
         trig.pop(outputs[0], None)  # the slot holds another value from here on
+        masks.pop(outputs[0], None)
+        if mask is not None:
+            masks[outputs[0]] = mask
     return lines, names
 
 
@@ -249,8 +277,11 @@ def lanes_function(fn: ca.Function, name: str, lanes: int) -> str:
     res[i][j][l]. Returns bit l set when an output of lane l is not finite."""
     _check(fn)
     lines, names = _body(fn, lanes)
-    ordered = sorted(names, key=lambda v: (v[0], int(v[1:])))
-    declarations = [f"  vd {', '.join(ordered[i:i + 10])};" for i in range(0, len(ordered), 10)]
+    declarations = []
+    for kind, letters in (("vd", "csw"), ("vm", "m")):
+        ordered = sorted((v for v in names if v[0] in letters), key=lambda v: (v[0], int(v[1:])))
+        declarations += [f"  {kind} {', '.join(ordered[i:i + 10])};"
+                         for i in range(0, len(ordered), 10)]
     return "\n".join([
         f"LANES_FN int {name}(const vd* const* arg, vd* const* res, lanes_trig* trig)", "{",
         "  vm bad = {0};", "  int l, flags = 0;", *declarations, *lines,
