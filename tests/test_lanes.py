@@ -13,6 +13,7 @@ import pytest
 
 from cso_codegen.runtime.load import lanes as L
 from cso_codegen.runtime.load.compiled import CompiledCasadi, compiler
+from cso_codegen.runtime.loop.batch import _FEATURE_EXTRA
 
 pytestmark = [pytest.mark.compiler,
               pytest.mark.skipif(compiler() is None, reason="no C compiler")]
@@ -56,8 +57,10 @@ _FEATURE = ("#if defined(__x86_64__) && defined(__GNUC__)\n"
 _NO_FEATURE = ("#else\nint shim_{tag}(long groups, const double* x, double* y, int* flags)\n"
                "{{ (void)groups; (void)x; (void)y; (void)flags; return 0; }}\n#endif")
 _PLAIN = "#define LANES_FN static __attribute__((unused))"
+# "4avx2batch": the AVX2 unit as runtime/loop/batch.py writes it (its vptest and vroundpd)
 UNITS = (("2", 2, _PLAIN, ""), ("4", 4, _PLAIN, ""),
          ("4avx2", 4, _FEATURE.format("avx2"), _NO_FEATURE),
+         ("4avx2batch", 4, _FEATURE.format("avx2") + _FEATURE_EXTRA["avx2"], _NO_FEATURE),
          ("8avx512", 8, _FEATURE.format("avx512f"), _NO_FEATURE))
 
 

@@ -57,10 +57,11 @@ _SELECTIONS = {
     # every libm's fmin (fmax) returns; libm itself where a lane has NaN or equal operands
     # (±0 ties differ between libms)
     "FMIN": "lanes_fmin({0}, {1})", "FMAX": "lanes_fmax({0}, {1})",
+    # floor: exact in vector operations (lanes_floor), or the includer's instruction
+    "FLOOR": "LANES_FLOOR({0})",
 }
 # one libm call per lane, as CasADi's C calls it: function, number of operands
-_CALLS = {"EXP": ("exp", 1), "LOG": ("log", 1), "SQRT": ("sqrt", 1), "FLOOR": ("floor", 1),
-          "CEIL": ("ceil", 1), "TAN": ("tan", 1), "TANH": ("tanh", 1), "ASIN": ("asin", 1),
+_CALLS = {"EXP": ("exp", 1), "LOG": ("log", 1), "SQRT": ("sqrt", 1), "CEIL": ("ceil", 1), "TAN": ("tan", 1), "TANH": ("tanh", 1), "ASIN": ("asin", 1),
           "ACOS": ("acos", 1), "ATAN": ("atan", 1), "ATAN2": ("atan2", 2),
           "POW": ("pow", 2), "CONSTPOW": ("pow", 2), "FMOD": ("fmod", 2)}
 
@@ -133,6 +134,23 @@ LANES_FN inline vd lanes_fmax(vd x, vd y)
     if (LANES_PLAIN(x, y)) return LANES_SELECT(x > y, x, y);
     return (vd){{{fmax}}};
 }}
+
+/* floor(x), exactly, in the default rounding (to nearest, ties to even): |x| < 2^52
+   rounds to the integer r by adding and taking away 2^52; floor(x) is r or r - 1 for
+   x >= 0, -(r or r + 1) for x < 0 (so floor(-0.0) = -0.0). Larger |x|, infinities and
+   NaN are their own floor (x + 0.0: a signalling NaN quietened as libm's floor does).
+   An includer may name a vector instruction instead (LANES_FLOOR). */
+LANES_FN inline vd lanes_floor(vd x)
+{{
+    const vd big = LANES_ZERO + 4503599627370496.0, a = (vd)((vm)x & LANES_MAGNITUDE);
+    const vd r = (a + big) - big;
+    const vd up = r - LANES_BOOL(r > a), down = r + LANES_BOOL(r < a);
+    const vd f = LANES_SELECT((vm)x < 0, -down, up);
+    return LANES_SELECT(a < big, f, x + 0.0);
+}}
+#ifndef LANES_FLOOR
+#define LANES_FLOOR lanes_floor
+#endif
 
 /* (sin x, cos x) of every lane at a site: libm's sin and cos (one sincos call) for the
    lanes whose x is not the site's last one, bit for bit (-0.0 is not +0.0) */

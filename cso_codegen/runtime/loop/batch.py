@@ -391,10 +391,12 @@ GENERIC_LANES = 2
 _GUARD = ("#if defined(__x86_64__) && defined(__GNUC__)\n"
           '#define LANES_FN static __attribute__((unused, target("{feature}")))\n{extra}')
 # Per feature unit: C before the prelude. AVX2: the "any lane not 0" of a mask in one
-# vptest instead of four extractions and three ORs (runtime/load/lanes.py LANES_ANY).
+# vptest instead of four extractions and three ORs (runtime/load/lanes.py LANES_ANY), and
+# floor in one vroundpd (toward -inf, no inexact exception: libm's floor, every double).
 _FEATURE_EXTRA = {"avx2": ("typedef long long lanes_v4di __attribute__((vector_size(32)));\n"
                            "#define LANES_ANY(m) (!__builtin_ia32_ptestz256((lanes_v4di)(m), "
-                           "(lanes_v4di)(m)))\n")}
+                           "(lanes_v4di)(m)))\n"
+                           "#define LANES_FLOOR(x) __builtin_ia32_roundpd256((x), 0x9)\n")}
 
 
 def _generic_entry(name: str) -> str:
