@@ -61,7 +61,8 @@ _SELECTIONS = {
     "FLOOR": "LANES_FLOOR({0})",
 }
 # one libm call per lane, as CasADi's C calls it: function, number of operands
-_CALLS = {"EXP": ("exp", 1), "LOG": ("log", 1), "SQRT": ("sqrt", 1), "CEIL": ("ceil", 1), "TAN": ("tan", 1), "TANH": ("tanh", 1), "ASIN": ("asin", 1),
+_CALLS = {"EXP": ("exp", 1), "LOG": ("log", 1), "SQRT": ("sqrt", 1), "CEIL": ("ceil", 1),
+          "TAN": ("tan", 1), "TANH": ("tanh", 1), "ASIN": ("asin", 1),
           "ACOS": ("acos", 1), "ATAN": ("atan", 1), "ATAN2": ("atan2", 2),
           "POW": ("pow", 2), "CONSTPOW": ("pow", 2), "FMOD": ("fmod", 2)}
 
