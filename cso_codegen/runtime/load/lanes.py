@@ -78,14 +78,10 @@ typedef int64_t vm __attribute__((vector_size({size})));
 #define LANES_ONE ((vd){{{one}}})
 #define LANES_MINUS_ONE ((vd){{{minus_one}}})
 #define LANES_MAGNITUDE ((vm){{{magnitude}}})
-#define LANES_EXPONENT ((vm){{{exponent}}})
-#define LANES_EXPONENT_ONE ((vm){{{exponent_one}}})
 /* 1.0 where the mask is set, else 0.0 */
 #define LANES_BOOL(m) ((vd)((vm)(m) & (vm)LANES_ONE))
 #define LANES_TRUE(a) ((vm)((a) != LANES_ZERO))
 #define LANES_SELECT(m, x, y) ((vd)(((vm)(m) & (vm)(x)) | (~(vm)(m) & (vm)(y))))
-/* the exponent field is all ones (inf, NaN) exactly when adding 2^52 carries into bit 63 */
-#define LANES_NOT_FINITE(x) (((vm)(x) & LANES_EXPONENT) + LANES_EXPONENT_ONE)
 
 /* (sin x, cos x) remembered per site (a sin or cos of the graph, `lanes_function`) and
    lane: the last x there and its sine and cosine. On the paper's experiment (16 runs, 4
@@ -191,9 +187,7 @@ def prelude(lanes: int) -> str:
                                           for l in range(lanes)),
                            fmax=", ".join(f"lanes_libm_fmax(x[{l}], y[{l}])"
                                           for l in range(lanes)),
-                           minus_one=fill("-1.0"), magnitude=fill("INT64_MAX"),
-                           exponent=fill("INT64_C(0x7ff0000000000000)"),
-                           exponent_one=fill("INT64_C(0x0010000000000000)"))
+                           minus_one=fill("-1.0"), magnitude=fill("INT64_MAX"))
 
 
 class LaneError(ValueError):
@@ -249,7 +243,8 @@ def _body(fn: ca.Function, lanes: int) -> tuple[list[str], set[str]]:
         mask = None
         if op == "OUTPUT":
             (i, nz), w = outputs, f"w{inputs[0]}"
-            lines.append(f"  res[{i}][{nz}] = {w}; bad |= LANES_NOT_FINITE({w});")
+            # x - x: 0 where x is finite, NaN where not; their sum is NaN where one is
+            lines.append(f"  res[{i}][{nz}] = {w}; finite += {w} - {w};")
             continue
         if op == "INPUT":
             i, nz = inputs
@@ -303,6 +298,7 @@ def lanes_function(fn: ca.Function, name: str, lanes: int) -> str:
                          for i in range(0, len(ordered), 10)]
     return "\n".join([
         f"LANES_FN int {name}(const vd* const* arg, vd* const* res, lanes_trig* trig)", "{",
-        "  vm bad = {0};", "  int l, flags = 0;", *declarations, *lines,
+        "  vd finite = LANES_ZERO;", "  vm bad;", "  int l, flags = 0;", *declarations, *lines,
+        "  bad = (vm)(finite != finite);",
         "  for (l = 0; l < LANES; ++l) flags |= (int)((uint64_t)bad[l] >> 63) << l;",
         "  return flags;", "}", ""])
