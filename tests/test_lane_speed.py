@@ -45,7 +45,7 @@ def _result(avx512: bool, instructions: float, two_cores: float) -> dict:
             return {"lanes": lanes, "measured": False, "reason": "this CPU has no AVX512"}
         return {"lanes": lanes, "measured": True, "instructions_per_run_sample": value,
                 "breakdown": {"sincos (libm)": value / 2, "exp (libm)": 10.0,
-                              "batch unit (sample function, table, reduction)":
+                              "batch unit (sample function, sin/cos memory, reduction)":
                                   value / 2 - 10.0},
                 "same_numbers_as_generic": True}
 

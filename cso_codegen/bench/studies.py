@@ -45,7 +45,7 @@ themselves, on the paper's experiment with ``LANE_RUNS`` of these runs:
 
 - ``instructions_per_run_sample``: x86 instructions per run and sample, exact
   (``valgrind --tool=callgrind``, collection on inside the unit's entry only: the sample
-  function over the lanes, the sin/cos table, libm, the reduction), for every unit this
+  function over the lanes, the sin/cos memory, libm, the reduction), for every unit this
   CPU runs: ``generic`` (two lanes, SSE2) and ``avx2`` (four); ``avx512`` (eight) only
   where the CPU has AVX-512F, and said where it has not. ``breakdown`` splits the
   count by function (libm's sincos and exp, the unit itself);
@@ -285,6 +285,7 @@ int main(int argc, char** argv)
 }}
 """
 _UNITS = (("generic", 2), ("avx2", 4), ("avx512", 8))
+_UNIT_KEY = "batch unit (sample function, sin/cos memory, reduction)"
 
 
 def _checkout_python(tree: str | None, script: str, *args: str) -> str:
@@ -336,7 +337,7 @@ def _callgrind_units(folder: Path) -> dict:
 
 def _callgrind_split(out: Path) -> tuple[int, dict]:
     """Total instructions of a callgrind file and their split: libm's sincos, its exp,
-    the rest (the unit: sample function, table, reduction, loop)."""
+    the rest (the unit: sample function, sin/cos memory, reduction, loop)."""
     total = None
     for line in out.read_text().splitlines():
         if line.startswith(("totals:", "summary:")):
@@ -358,7 +359,7 @@ def _callgrind_split(out: Path) -> tuple[int, dict]:
                    else "exp (libm)" if "exp" in function else "other")
             split[key] += count
         del split["other"]
-        split["batch unit (sample function, table, reduction)"] = (
+        split[_UNIT_KEY] = (
             total - split["sincos (libm)"] - split["exp (libm)"])
     return total, split
 
@@ -420,10 +421,11 @@ def lanes_table(r: dict) -> list[str]:
                              f"{unit['reason']}")
                 continue
             b = unit["breakdown"]
+            own = b.get(_UNIT_KEY, 0)
             lines.append(f"  {label:<7s} {variant:<8s} {unit['lanes']:5d} "
                          f"{unit['instructions_per_run_sample']:17.1f}  "
                          f"{b.get('sincos (libm)', 0):7.1f} {b.get('exp (libm)', 0):5.1f} "
-                         f"{b.get('batch unit (sample function, table, reduction)', 0):6.1f}"
+                         f"{own:6.1f}"
                          + ("" if unit["same_numbers_as_generic"] else "  NOT the same bits"))
     lines.append(f"  {'tree':<7s} {'runs/s 1 core':>14s} {'2 cores':>8s} "
                  f"{'per CPU-s':>10s}")

@@ -173,7 +173,7 @@ LANES_FN inline void lanes_sincos(lanes_trig* m, int site, vd x, vd* s, vd* c)
 
 
 def prelude(lanes: int) -> str:
-    """Types, constants and the sin/cos table of `lanes_function`'s C, for ``lanes`` lanes
+    """Types, constants and the sin/cos memory of `lanes_function`'s C, for ``lanes`` lanes
     (a power of two). Its functions are declared ``LANES_FN``, a macro the includer
     defines (``static __attribute__((unused))``, with a target attribute or not)."""
     if lanes not in (1, 2, 4, 8):

@@ -487,7 +487,7 @@ class BatchLoop:
         """Reduced metrics (runs, `n_out`) of runs X0[r], P[r], S[r] over ``times``.
 
         ``threads`` take groups of `GROUP` runs in turn until none is left (runs cost
-        different times: a run whose joints stick a lot finds more sin/cos in its table).
+        different times: a run whose joints stick a lot finds more sin/cos in its memory).
         ``variant``: "auto" (the widest unit the CPU runs: `unit`), or one unit,
         "generic", "avx2" or "avx512" (tests; an `ArtifactError` where it cannot run)."""
         X0, P, S = (np.ascontiguousarray(np.atleast_2d(a), dtype=float) for a in (X0, P, S))
