@@ -13,12 +13,14 @@ the same order, so each lane's numbers are bit for bit those of the scalar code:
 - fmin and fmax select the smaller (larger) operand where the operands differ and are
   numbers, which is what every libm returns there, and call libm lane by lane where a
   lane has a NaN or equal operands (libms differ on fmin(-0, +0));
-- everything else (exp, floor, …) is the same libm call, once per lane;
+- floor is exact in vector operations (``lanes_floor``, in the default rounding), or an
+  includer's instruction (``LANES_FLOOR``: vroundpd in the batch's AVX2 unit);
+- everything else (exp, ceil, …) is the same libm call, once per lane;
 - sin and cos go through a memory per site (each sin or cos of the graph, sin and cos of
   one slot being one site) and lane: the last x there and its (sin x, cos x)
   (``lanes_trig``), compared by bits. A pure function's values, so a lane that finds its
   x there gets what the calls give (glibc's sincos, which GCC makes of the two calls,
-  equals sin and cos bit for bit); the lanes that do not call libm. In the closed loop
+  equals sin and cos bit for bit); a lane that does not calls libm. In the closed loop
   many arguments recur at their site from one sample to the next: a joint that sticks
   keeps its q exactly (and the RK4 stages then all sit at that q), and the encoder
   reading q_m changes only when a count flips.
@@ -111,9 +113,9 @@ LANES_FN void lanes_trig_init(lanes_trig* m)
 #ifndef LANES_LIBM_FMAX
 #define LANES_LIBM_FMAX fmax
 #endif
-/* called through pointers the compiler cannot see through: GCC and Clang may expand a
-   call of fmin or fmax themselves where they know enough about its operands, and their
-   expansion answers a tie of -0 and +0 with the other operand than glibc's */
+/* called through pointers the compiler cannot see through, so that the call is libm's:
+   with calls written out, GCC and Clang both gave fmin(+0, -0) = +0 in some units of
+   tests/test_lanes.py, where glibc's fmin gives -0 */
 static double (*volatile const lanes_libm_fmin)(double, double) = LANES_LIBM_FMIN;
 static double (*volatile const lanes_libm_fmax)(double, double) = LANES_LIBM_FMAX;
 #define LANES_PLAIN(x, y) (!LANES_ANY((vm)((x) != (x)) | (vm)((y) != (y)) | (vm)((x) == (y))))

@@ -21,8 +21,10 @@ trajectory, as in `ParameterLayout`. Three blocks are added for a perturbed plan
 The controller never sees any of this. It is the same model-free law.
 
 The per-sample row [e = f(q) − x_d; u; q; z] is reduced in C into the metrics of
-`compute_metrics` (experiment.py). The row is never stored. A sample with a non-finite
-value stops its run: ``status`` 1 and the sample index, reported, never averaged in.
+`compute_metrics` (experiment.py), for all lanes at once in vector operations (per lane
+the operations, selections and counts of one run alone). The row is never stored. A
+sample with a non-finite value stops its run: ``status`` 1 and the sample index,
+reported, never averaged in.
 
 The sample function runs as the vector C of runtime/load/lanes.py: runs go 2, 4 or 8 at a
 time, one per lane, each lane bit for bit CasADi's scalar C (so a run's numbers do not
