@@ -34,6 +34,8 @@ scalar C instead.
 
 from __future__ import annotations
 
+import re
+
 import casadi as ca
 
 NAMES = {getattr(ca, k): k[3:] for k in dir(ca) if k.startswith("OP_")}
@@ -232,21 +234,33 @@ _MASKS = {"LT": "(vm)({0} < {1})", "LE": "(vm)({0} <= {1})", "EQ": "(vm)({0} == 
 
 
 def _body(fn: ca.Function, lanes: int) -> tuple[list[str], set[str]]:
-    """The statements (one or two per instruction) and the variables they use (``w``,
-    ``s`` and ``c`` vectors of doubles, ``m`` masks)."""
-    lines, names, trig, sites, masks = [], set(), {}, 0, {}
+    """The statements and the variables they use (``t`` and sin/cos ``s``, ``c`` vectors of
+    doubles, ``m`` masks).
+
+    Every value gets a name of its own (the instruction's index; the Function reuses its
+    work slots) and is computed just before its first use (`_order`): the same
+    operations on the same operands, so the same bits, with shorter lives of the values
+    between, so fewer of them spilled to memory."""
+    statements, trig, sites, masks, current = [], {}, 0, {}, {}
+
+    def ref(j: int) -> str:  # the name of the value slot j holds
+        return current[j]
 
     def truth(j: int) -> str:  # the mask "slot j is not 0"
-        return masks.get(j, f"LANES_TRUE(w{j})")
+        return masks.get(j, f"LANES_TRUE({ref(j)})")
+
+    def define(defined: tuple[str, ...], text: str, effect: bool = False) -> None:
+        used = tuple(v for v in _NAME.findall(text) if v not in defined)
+        statements.append((defined, used, text, effect))
 
     for k in range(fn.n_instructions()):
         op = NAMES[fn.instruction_id(k)]
         inputs, outputs = fn.instruction_input(k), fn.instruction_output(k)
         mask = None
         if op == "OUTPUT":
-            (i, nz), w = outputs, f"w{inputs[0]}"
+            (i, nz), w = outputs, ref(inputs[0])
             # x - x: 0 where x is finite, NaN where not; their sum is NaN where one is
-            lines.append(f"  res[{i}][{nz}] = {w}; finite += {w} - {w};")
+            define((), f"  res[{i}][{nz}] = {w}; finite += {w} - {w};", effect=True)
             continue
         if op == "INPUT":
             i, nz = inputs
@@ -256,31 +270,79 @@ def _body(fn: ca.Function, lanes: int) -> tuple[list[str], set[str]]:
         elif op in ("SIN", "COS"):  # one look-up gives both, while the slot holds x
             if inputs[0] not in trig:
                 trig[inputs[0]] = (f"s{k}", f"c{k}")
-                names.update(trig[inputs[0]])
-                lines.append(f"  lanes_sincos(trig, {sites}, w{inputs[0]}, &s{k}, &c{k});")
+                define(trig[inputs[0]],
+                       f"  lanes_sincos(trig, {sites}, {ref(inputs[0])}, &s{k}, &c{k});",
+                       effect=True)
                 sites += 1
             value = trig[inputs[0]][op == "COS"]
         elif op in _MASKS or op in ("AND", "OR", "NOT"):
             mask = f"m{k}"
-            expression = (_MASKS[op].format(*[f"w{j}" for j in inputs]) if op in _MASKS
+            expression = (_MASKS[op].format(*[ref(j) for j in inputs]) if op in _MASKS
                           else f"~{truth(inputs[0])}" if op == "NOT"
                           else f"{truth(inputs[0])} {'&' if op == 'AND' else '|'} "
                                f"{truth(inputs[1])}")
-            lines.append(f"  {mask} = {expression};")
-            names.add(mask)
+            define((mask,), f"  {mask} = {expression};")
             value = f"LANES_BOOL({mask})"
         elif op == "IF_ELSE_ZERO":  # c ? x : 0
-            value = f"(vd)({truth(inputs[0])} & (vm)w{inputs[1]})"
+            value = f"(vd)({truth(inputs[0])} & (vm){ref(inputs[1])})"
         else:
-            value = _operation(op, [f"w{j}" for j in inputs], lanes,
+            value = _operation(op, [ref(j) for j in inputs], lanes,
                                f"{fn.name()}: instruction {k}")
-        lines.append(f"  w{outputs[0]} = {value};")
-        names.add(f"w{outputs[0]}")
+        define((f"t{k}",), f"  t{k} = {value};")
+        current[outputs[0]] = f"t{k}"
         trig.pop(outputs[0], None)  # the slot holds another value from here on
         masks.pop(outputs[0], None)
         if mask is not None:
             masks[outputs[0]] = mask
-    return lines, names
+    lines = _order(statements)
+    return lines, {v for line in lines for v in _NAME.findall(line)}
+
+
+_NAME = re.compile(r"\b[tscm][0-9]+\b")
+
+
+def _order(statements) -> list[str]:
+    """The statements' text: the effects (the outputs) in their order, each after the
+    values it needs, each value after its own, the operand that needs more values first
+    (a Sethi-Ullman order, which keeps fewer values alive at once)."""
+    defined_by = {name: s for s in statements for name in s[0]}
+    weight: dict[str, int] = {}
+
+    def weight_of(name: str) -> int:  # values under it (shared ones counted per use, capped)
+        stack = [name]
+        while stack:
+            top = stack[-1]
+            pending = [v for v in defined_by[top][1] if v not in weight]
+            if pending:
+                stack.extend(pending)
+                continue
+            stack.pop()
+            weight[top] = min(1 + sum(weight[v] for v in set(defined_by[top][1])), 1 << 40)
+        return weight[name]
+
+    done: set[str] = set()
+    out: list[str] = []
+
+    def emit(statement) -> None:
+        # iterative depth-first: a statement goes out after every value it uses
+        stack = [(statement, False)]
+        while stack:
+            current, expanded = stack.pop()
+            if current[0] and current[0][0] in done:
+                continue
+            if expanded:
+                out.append(current[2])
+                done.update(current[0])
+                continue
+            stack.append((current, True))
+            needed = [v for v in dict.fromkeys(current[1]) if v not in done]
+            for v in sorted(needed, key=weight_of):  # popped heaviest first
+                stack.append((defined_by[v], False))
+
+    for statement in statements:
+        if statement[3]:
+            emit(statement)
+    return out
 
 
 def lanes_function(fn: ca.Function, name: str, lanes: int) -> str:
@@ -294,7 +356,7 @@ def lanes_function(fn: ca.Function, name: str, lanes: int) -> str:
     _check(fn)
     lines, names = _body(fn, lanes)
     declarations = []
-    for kind, letters in (("vd", "csw"), ("vm", "m")):
+    for kind, letters in (("vd", "cst"), ("vm", "m")):
         ordered = sorted((v for v in names if v[0] in letters), key=lambda v: (v[0], int(v[1:])))
         declarations += [f"  {kind} {', '.join(ordered[i:i + 10])};"
                          for i in range(0, len(ordered), 10)]
