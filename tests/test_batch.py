@@ -41,17 +41,21 @@ def _metrics(loop, experiment, robot, vector, scenario, threads=1):
     return loop.unpack(out[0], ri.times[-1], ri.times.size, task_angle_mask(robot.manifest))
 
 
-def test_batch_metrics_equal_the_compiled_run(setup):
+@pytest.mark.parametrize("kp_scale", [1.0, 20.0])
+def test_batch_metrics_equal_the_compiled_run(setup, kp_scale):
     """Nominal scenario: the C reduction gives run_closed_loop's metrics (same bits where
-    the arithmetic is the same; the RMS sums in another order)."""
+    the arithmetic is the same; the RMS sums in another order). K_p x 20 saturates the
+    amplifiers in about a thousand samples, so the count is checked on numbers, not 0."""
     from cso_codegen.runtime.experiment.scenarios import Scenario
     from cso_codegen.runtime.loop.closed_loop import run_closed_loop
 
     experiment, robot, gains, loop = setup
+    gains = replace(gains, Kp=tuple(kp_scale * k for k in gains.Kp))
     vector = gains.vector(3, robot.manifest["controller"]["gain_layout"])
     ours = _metrics(loop, experiment, robot, vector, Scenario())
     ref = run_closed_loop(experiment, robot=robot, gains=gains).metrics
     assert ours["ok"]
+    assert (ref["input"]["saturation_count"] > 100) == (kp_scale > 1)
     te, rte = ours["tracking_error"], ref["tracking_error"]
     assert te["max_abs_after_settle"] == rte["max_abs_after_settle"]
     assert te["share_all_inside_band"] == rte["share_all_inside_band"]
