@@ -51,8 +51,9 @@ def test_starting_gains_follow_the_rule(shipped):
     default = build_default_experiment(robot)
     H = pin_ref.Reference.from_description(desc).inertia(default.q_start)
     tpv = np.array([j.torque_per_volt for j in desc.joints])
-    np.testing.assert_allclose(default.gains["Kp"], default.guess.kappa * np.diag(H) / tpv,
-                               rtol=1e-3)
+    m = np.asarray(default.guess.scaling) * np.diag(H)  # K_p,i = κ m_i / b_i, m_i = s_i H_ii
+    np.testing.assert_allclose(default.gains["Kp"], default.guess.kappa * m / tpv, rtol=1e-3)
+    assert len(default.guess.scaling) == robot.dof and min(default.guess.scaling) > 0
 
 
 def test_init_writes_an_experiment_that_loads(shipped, tmp_path, monkeypatch):

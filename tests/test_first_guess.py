@@ -45,7 +45,7 @@ def test_loop_matrix_is_the_sampled_paper_loop(gains):
 
 def test_sampled_loop_stability_limit():
     """The velocity loop's step κT: stable below 2, unstable above (the plant's Euler
-    velocity update v(1 − κT)); the rule keeps the fastest mode at 0.5."""
+    velocity update v(1 − κT)); the rule keeps the fastest mode at FAST_MODE_STEP."""
     lam, T = 24.0, 1e-3
     args = (lam, lam, 3 * lam, lam, 0.25)
     assert fg.spectral_radius(fg.loop_matrix(1.5 / T, *args, T)) < 1.0
@@ -75,22 +75,104 @@ def shipped(request):
 
 
 def test_modes_are_the_linearised_task_loop(shipped):
-    """With K_p,i = κ H_ii / b_i, the task-space loop gain J H⁻¹ B K_p J⁻¹ has the
-    eigenvalues κ eig(diag(H) H⁻¹) (H from Pinocchio: the same numbers from elsewhere)."""
+    """With K_p,i = κ m_i / b_i, the task-space loop gain J H⁻¹ B K_p J⁻¹ has the
+    eigenvalues κ eig(M H⁻¹), with and without the payload at the tool (H from
+    Pinocchio, the payload's H + m J_pᵀ J_p from its Jacobian: the same numbers from
+    elsewhere); the guess's e_min is the smallest of them over its poses."""
     pin_ref = pytest.importorskip("pinocchio_reference")
     from cso_codegen.runtime.experiment.default_experiment import build_default_experiment
+    from cso_codegen.runtime.experiment.scenarios import default_payload
+    from cso_codegen.runtime.experiment.task import position_count
 
     desc, robot = shipped
     default = build_default_experiment(robot)
+    guess = default.guess
     q0 = default.q_start
-    H = pin_ref.Reference.from_description(desc).inertia(q0)
+    ref = pin_ref.Reference.from_description(desc)
+    H = ref.inertia(q0)
+    k = position_count(robot.manifest)
+    J_p = np.asarray(robot.jacobian(q0))[:k]
+    m = default_payload(robot)
+    assert guess.payload == pytest.approx(m) and m > 0
     b = np.array([j.torque_per_volt for j in desc.joints])
     kp = np.asarray(default.gains["Kp"])
+    M = np.asarray(guess.scaling) * np.diag(H)
     J = np.asarray(robot.jacobian(q0))
-    loop = J @ np.linalg.solve(H, np.diag(b * kp)) @ np.linalg.inv(J)
-    modes = np.sort(np.linalg.eigvals(loop).real)
-    e_min, _ = fg.mode_spread(robot, q0[None, :])
-    assert modes[0] == pytest.approx(default.guess.kappa * e_min, rel=2e-3)
+    slowest = []
+    for plant in (H, H + m * J_p.T @ J_p):
+        loop = J @ np.linalg.solve(plant, np.diag(b * kp)) @ np.linalg.inv(J)
+        modes = np.sort(np.linalg.eigvals(loop).real)
+        expected = np.sort(np.linalg.eigvals(np.linalg.solve(plant, np.diag(M))).real)
+        assert modes == pytest.approx(guess.kappa * expected, rel=2e-3)  # Kp to 4 digits
+        slowest.append(modes[0])
+    assert guess.kappa * guess.mode_spread[0] <= min(slowest) * (1 + 2e-3)
+
+
+def _spread(m, inertias):
+    """e_max / e_min of eig(diag(m) H⁻¹) over ``inertias``, by generalised eigenvalues
+    (numpy's eig of H⁻¹ M, not the module's symmetric form)."""
+    e = np.concatenate([np.linalg.eigvals(np.linalg.solve(H, np.diag(m))).real
+                        for H in inertias])
+    return e.max() / e.min()
+
+
+def _spd(rng, n, coupling):
+    A = rng.normal(size=(n, n))
+    d = np.exp(rng.uniform(-3, 1, n))
+    H = np.diag(d) + coupling * (A @ A.T) * np.sqrt(np.outer(d, d)) / n
+    return H
+
+
+def test_joint_scaling_two_joints_is_the_diagonal():
+    """For one 2 × 2 plant, equal diagonals of M^-½ H M^-½ minimise its condition
+    number (closed form: the eigenvalues are (1 ± |c|/√(ad)) a/m₁ then), so the
+    scaling is diag H itself, up to scale."""
+    H = np.array([[2.0, 0.9], [0.9, 0.7]])
+    m = fg.joint_scaling([H], np.array([1.0, 1.0]))
+    assert m[0] / m[1] == pytest.approx(H[0, 0] / H[1, 1], rel=2e-3)
+    c = 0.9 / np.sqrt(2.0 * 0.7)
+    assert _spread(m, [H]) == pytest.approx((1 + c) / (1 - c), rel=1e-5)
+    assert np.prod(m) == pytest.approx(1.0)  # the geometric mean of m / start is 1
+
+
+def test_joint_scaling_against_a_grid_search():
+    """Three joints, a plant and a heavier one (a payload's rank-3 term): the coordinate
+    descent reaches the grid search's minimum over the two free log-ratios (0.02 steps),
+    and is never worse than diag H; a diagonal plant needs no scaling at all."""
+    rng = np.random.default_rng(7)
+    for trial in range(3):
+        H = _spd(rng, 3, 2.0)
+        P = rng.normal(size=(3, 3)) * 0.5
+        inertias = [H, H + P.T @ P]
+        m = fg.joint_scaling(inertias, np.diag(H))
+        r = np.arange(-3.0, 3.0, 0.02)
+        a, c = (g.ravel() for g in np.meshgrid(r, r))
+        grid = np.diag(H) * np.exp(np.column_stack([np.zeros_like(a), a, c]))  # (N, 3)
+        e = np.concatenate([np.linalg.eigvals(np.linalg.inv(X)[None] * grid[:, None, :]).real
+                            for X in inertias], axis=1)  # eig(H⁻¹ M) for every grid M
+        best = float(np.min(e.max(axis=1) / e.min(axis=1)))
+        assert _spread(m, inertias) <= best * (1 + 2e-3)
+        assert _spread(m, inertias) <= _spread(np.diag(H), inertias) * (1 + 1e-12)
+    D = np.diag([3.0, 0.2, 0.05])
+    assert _spread(fg.joint_scaling([D], np.ones(3)), [D]) <= np.exp(2e-3)  # the tolerance
+
+
+def test_joint_scaling_narrows_a_coupled_seven_axis_plant():
+    """A strongly coupled seven-axis plant with a payload: the scaling narrows the modes
+    (on the Panda, 110 → 70), and no single coordinate moved by twice the tolerance
+    narrows them further (a local minimum)."""
+    rng = np.random.default_rng(3)
+    H = _spd(rng, 7, 4.0)
+    P = rng.normal(size=(3, 7)) * 0.4
+    inertias = [H, H + P.T @ P]
+    m = fg.joint_scaling(inertias, np.diag(H))
+    spread = _spread(m, inertias)
+    assert spread < 0.9 * _spread(np.diag(H), inertias)
+    for i in range(7):
+        for step in (2e-3, -2e-3):
+            y = m.copy()
+            y[i] *= np.exp(step)
+            assert _spread(y, inertias) >= spread * (1 - 1e-9)
 
 
 def test_rule_keeps_its_constraints(shipped):

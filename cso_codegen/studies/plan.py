@@ -50,11 +50,11 @@ from ..runtime.experiment.definition import (
     paper_experiment,
 )
 from ..runtime.experiment.gains import PAPER_GAINS, Gains, GainsError, load_gains
-from ..runtime.experiment.scenarios import Scenario
+from ..runtime.experiment import scenarios
+from ..runtime.experiment.scenarios import PAYLOAD_SHARE, Scenario  # noqa: F401 (re-exported)
 from ..runtime.experiment.trajectory import QuinticTrajectory
 
 PAPER_ROBOT = "a465_planar"
-PAYLOAD_SHARE = 0.3
 DEFAULT_SETTLE_TIME = 1.0  # s, as `experiment init` writes it
 TRAJECTORY_B_DISPLACEMENT = -0.8
 TRAJECTORY_B_DURATIONS = (0.6, 0.8, 1.0)  # of t_f, tried in turn
@@ -167,10 +167,9 @@ def trajectories(robot, experiment: Experiment, payload: float = 0.0
 
 
 def default_payload(robot) -> float:
-    """30 % of the link masses the model carries as parameters (θ entries m_i) [kg]."""
-    masses = [float(p["value"]) for p in robot.manifest["parameters"]["theta"]
-              if p["symbol"][:1] == "m" and p["symbol"][1:].isdigit()]
-    return PAYLOAD_SHARE * sum(masses)
+    """30 % of the link masses the model carries as parameters (θ entries m_i) [kg]
+    (`runtime.experiment.scenarios.default_payload`)."""
+    return scenarios.default_payload(robot)
 
 
 def tuning_scenarios(experiment: Experiment, paths: dict[str, QuinticTrajectory],

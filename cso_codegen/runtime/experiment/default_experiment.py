@@ -41,6 +41,7 @@ import numpy as np
 from .first_guess import FirstGuess, first_guess, joint_path
 from .gains import DATA, GainsError, load_gains
 from .preflight import check_trajectory, joint_limits, singularity_measures, wrap
+from .scenarios import default_payload
 from .task import task_names, wrapping_angles
 from .trajectory import QuinticTrajectory
 
@@ -112,7 +113,7 @@ def starting_gains(robot, q0: np.ndarray, trajectory: QuinticTrajectory, duratio
     if q_path is None:
         q_path = check_trajectory(robot, (t, trajectory.sample(t)[0]), 0.0, q_guess=q0).q
     path = joint_path(np.asarray(q_path), t, sample_period, duration)
-    return first_guess(robot, q0, path, sample_period, duration)
+    return first_guess(robot, q0, path, sample_period, duration, payload=default_payload(robot))
 
 
 def build_default_experiment(robot) -> DefaultExperiment:

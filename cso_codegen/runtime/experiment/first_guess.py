@@ -8,17 +8,21 @@ controller), the torque per volt b_i, the voltage limit u_max,i, the encoder res
 numbers it rests on, is in docs/FIRST_GUESS.md; in short:
 
 1. **Modes.** With scalar task gains (Λ_x = Λ_z = λI, K_β, K_γ, k_d) and
-   K_p,i = κ H_ii(q₀) / b_i, the law (18) linearised at q₀ (J, H constant, no friction,
+   K_p,i = κ m_i / b_i, the law (18) linearised at q₀ (J, H constant, no friction,
    no gravity) gives ẍ = −J H⁻¹ B K_p J⁻¹ s_o. That matrix has the eigenvalues
-   κ e_j, e_j = eig(D H⁻¹) with D = diag H (real, positive: D H⁻¹ is similar to the
-   symmetric D^½ H⁻¹ D^½). In its eigenbasis the loop splits into scalar loops, one
-   per mode, each the law on a unit mass with gain κ e_j (`loop_matrix`).
+   κ e_j, e_j = eig(H⁻¹ M) with M = diag(m) (real, positive: H⁻¹ M is similar to the
+   symmetric M^½ H⁻¹ M^½). In its eigenbasis the loop splits into scalar loops, one
+   per mode, each the law on a unit mass with gain κ e_j (`loop_matrix`). The modes
+   are read over every plant the goal covers (`plant_inertias`): H at q₀ and at the
+   end of the move, each also with the default payload at the tool (H + m J_pᵀ J_p).
+1'. **Joint scaling.** m narrows the modes over those plants: the local minimum of
+   log(e_max / e_min) by coordinate descent on log m from diag H(q₀)
+   (`joint_scaling`), scaled so that the fastest mode stays where diag H(q₀) puts it.
 2. **Sampled stability.** Each scalar loop is sampled exactly as the generated step
    runs it (forward Euler at T, zero-order hold on the plant), a 5 × 5 map. Its
    spectral radius is below 1 for κ e T < 2 and, with k_d = 3λ and the integral of
-   rule 5, for κ e ≥ 0.6λ. The rule keeps κ e_max T ≤ ``FAST_MODE_STEP`` (1: the
-   fastest mode's velocity error gone in one sample, half the stability limit) and
-   κ e_min ≥ λ.
+   rule 5, for κ e ≥ 0.6λ. The rule keeps κ e_max T ≤ ``FAST_MODE_STEP`` (0.8: at
+   twice the sample period, a tuning scenario, 1.6) and κ e_min ≥ λ.
 3. **Encoder noise.** The reading q̃ = q + n, n the quantisation error, reaches the
    input through one direct path: u = −K_p J⁻¹ s_o and s_o contains k_d z, so a
    count moves u_i by K_p,i k_d δ_i at once and the input's variation per second
@@ -47,10 +51,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .task import position_count
+
 BANDWIDTH_CAP = 24.0  # 1/s: the paper's average Λ_x; the loop needs no more
 KAPPA_PER_LAMBDA = 4.0  # κ = 4λ (velocity loop over position loop)
 KD_PER_LAMBDA = 3.0  # k_d = 3λ (observer over position loop)
-FAST_MODE_STEP = 1.0  # κ e_max T: the fastest mode's step (deadbeat), half the limit 2
+FAST_MODE_STEP = 0.8  # κ e_max T: the fastest mode's step; at 2T it is 1.6, under the limit 2
 NOISE_SHARE = 0.5  # of the smoothness goal TV ≤ 3 u_max per second, for encoder noise
 COUNT_SHARE = 0.05  # of u_max: the input step one encoder count may cause
 TV_GOAL_PER_U_MAX = 3.0  # the smoothness goal: TV ≤ 3 u_max per second
@@ -73,6 +79,8 @@ class FirstGuess:
     noise_tv: tuple[float, ...]  # K_p,i k_d ν_i [V/s]: expected variation from the encoder
     spectral_radius: float  # of the sampled scalar loop, largest over the modes
     sample_period: float  # T [s]
+    scaling: tuple[float, ...] = ()  # m_i / H_ii(q₀): rule 1's joint scaling
+    payload: float = 0.0  # [kg] the tool mass whose plant joined the modes
 
     def summary(self) -> list[str]:
         """The derivation in a few lines (for the experiment file and the tuner)."""
@@ -81,7 +89,9 @@ class FirstGuess:
             f"first guess from the sampled loop at q0 (docs/FIRST_GUESS.md): "
             f"lambda = {self.bandwidth:.3g} 1/s (bound by {self.bound_by}), "
             f"kappa = {self.kappa:.3g} 1/s, k_d = {KD_PER_LAMBDA:g} lambda",
-            f"modes of diag(H) H^-1: {e_min:.3g} ... {e_max:.3g}; fastest step "
+            f"modes of M H^-1 (M = diag(m), m/H_ii = "
+            + ", ".join(f"{v:.3g}" for v in self.scaling)
+            + f"; payload {self.payload:.3g} kg): {e_min:.3g} ... {e_max:.3g}; fastest step "
             f"kappa e T = {self.kappa * e_max * self.sample_period:.3g}; spectral radius "
             f"{self.spectral_radius:.6f}",
             "one encoder count moves u by " + ", ".join(f"{v:.3g}" for v in self.count_step)
@@ -119,15 +129,74 @@ def spectral_radius(A: np.ndarray) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(A))))
 
 
-def mode_spread(robot, poses: np.ndarray) -> tuple[float, float]:
-    """(e_min, e_max) of eig(diag(H) H⁻¹) over the joint configurations ``poses``."""
-    lows, highs = [], []
+def plant_inertias(robot, poses: np.ndarray, payload: float = 0.0) -> list[np.ndarray]:
+    """H(q) at every pose of ``poses`` and, for ``payload`` > 0, H(q) + m J_pᵀ J_p too: a
+    point mass m at the tool (J_p: the position rows of the analytical Jacobian), the
+    heaviest plant the goal's payload range covers."""
+    k = position_count(robot.manifest)
+    out = []
     for q in np.atleast_2d(poses):
         H = np.asarray(robot.inertia(q), dtype=float)
-        d = np.sqrt(np.diag(H))
-        e = 1.0 / np.linalg.eigvalsh(H / np.outer(d, d))  # eig(D H⁻¹) = 1 / eig(D^-½ H D^-½)
+        out.append(H)
+        if payload > 0:
+            J_p = np.asarray(robot.jacobian(q), dtype=float)[:k]
+            out.append(H + payload * J_p.T @ J_p)
+    return out
+
+
+def _modes(m: np.ndarray, inertias: list[np.ndarray]) -> tuple[float, float]:
+    """(smallest, largest) eigenvalue of M H⁻¹ over ``inertias``, M = diag(m)."""
+    lows, highs = [], []
+    for H in inertias:
+        r = 1.0 / np.sqrt(m)
+        e = 1.0 / np.linalg.eigvalsh(H * np.outer(r, r))  # eig(M H⁻¹) = 1/eig(M^-½ H M^-½)
         lows.append(e.min())
         highs.append(e.max())
+    return float(min(lows)), float(max(highs))
+
+
+def joint_scaling(inertias: list[np.ndarray], start: np.ndarray,
+                  tolerance: float = 1e-3) -> np.ndarray:
+    """The diagonal M = diag(m) that narrows the modes of M H⁻¹ over ``inertias`` (rule 1'):
+    m minimises log(e_max / e_min), found by coordinate descent on log m from ``start``
+    (diag H(q₀)), each coordinate moved by ±step while that lowers the spread, the step
+    halved from 1 down to ``tolerance``. Deterministic; a local minimum of a non-convex
+    function, never worse than ``start``. Scaled so that the geometric mean of m / start
+    is 1 (the spread does not depend on the scale)."""
+    x = np.log(np.asarray(start, dtype=float))
+
+    def spread(y: np.ndarray) -> float:
+        low, high = _modes(np.exp(y), inertias)
+        return math.log(high / low)
+
+    best, step = spread(x), 1.0
+    while step >= tolerance:
+        moved = False
+        for i in range(x.size):
+            for sign in (1.0, -1.0):
+                y = x.copy()
+                y[i] += sign * step
+                value = spread(y)
+                if value < best - 1e-12:
+                    x, best, moved = y, value, True
+        if not moved:
+            step /= 2
+    x -= np.mean(x - np.log(start))
+    return np.exp(x)
+
+
+def mode_spread(robot, poses: np.ndarray, payload: float = 0.0,
+                scaling: np.ndarray | None = None) -> tuple[float, float]:
+    """(e_min, e_max) of eig(M H⁻¹) over the joint configurations ``poses``, with and
+    without ``payload`` at the tool (`plant_inertias`); M = diag(``scaling``), default
+    diag H(q) at each pose (then eig(diag(H) H⁻¹))."""
+    lows, highs = [], []
+    for q in np.atleast_2d(poses):
+        inertias = plant_inertias(robot, q[None, :], payload)
+        m = np.diag(inertias[0]) if scaling is None else np.asarray(scaling, dtype=float)
+        low, high = _modes(m, inertias)
+        lows.append(low)
+        highs.append(high)
     return float(min(lows)), float(max(highs))
 
 
@@ -150,20 +219,24 @@ def joint_path(q_samples: np.ndarray, t_samples: np.ndarray, T: float, duration:
 
 
 def first_guess(robot, q0: np.ndarray, q_path: np.ndarray, T: float, duration: float,
-                poses: np.ndarray | None = None) -> FirstGuess:
+                poses: np.ndarray | None = None, payload: float = 0.0) -> FirstGuess:
     """The first-guess gains (module docstring) for ``robot`` at ``q0``.
 
     ``q_path``: the move's joint path at the sample period (rows), for the encoder's
     noise rate; ``poses``: joint configurations whose modes must stay inside the rules
-    (default: q₀ and the path's last row)."""
+    (default: q₀ and the path's last row); ``payload`` [kg]: the heaviest point mass at
+    the tool the gains must hold (its plant joins the modes of rules 1 and 2)."""
     joints = robot.manifest["plant"]["joints"]
     b = np.array([float(j["torque_per_volt"]) for j in joints])
     u_max = np.array([float(j["voltage_limit"]) for j in joints])
     delta = np.array([float(j["encoder_resolution"]) for j in joints])
     q0 = np.asarray(q0, dtype=float)
-    m = np.diag(np.asarray(robot.inertia(q0), dtype=float))
     poses = np.vstack([q0, q_path[-1]]) if poses is None else poses
-    e_min, e_max = mode_spread(robot, poses)
+    inertias = plant_inertias(robot, poses, payload)
+    diagonal = np.diag(np.asarray(robot.inertia(q0), dtype=float))
+    m = joint_scaling(inertias, diagonal)
+    m *= _modes(diagonal, inertias)[1] / _modes(m, inertias)[1]  # the fastest mode stays
+    e_min, e_max = _modes(m, inertias)
     ratio = max(KAPPA_PER_LAMBDA, 1.0 / e_min)  # κ / λ: the slowest mode keeps κ e ≥ λ
     nu = encoder_noise_rate(q_path, delta, duration)
     # K_p,i k_d = (κ m_i / b_i) (3λ) = 3 ratio λ² m_i / b_i, bounded per joint by
@@ -190,7 +263,8 @@ def first_guess(robot, q0: np.ndarray, q_path: np.ndarray, T: float, duration: f
              "k_d": float(f"{k_d:.4g}"), "k": DECAY, "sign_eps": 0.0}
     guess = FirstGuess(gains, lam, kappa, (e_min, e_max), bound_by,
                        tuple(float(v) for v in nu), tuple(float(v) for v in kp * k_d * delta),
-                       tuple(float(v) for v in kp * k_d * nu), radius, float(T))
+                       tuple(float(v) for v in kp * k_d * nu), radius, float(T),
+                       tuple(float(v) for v in m / np.diag(inertias[0])), float(payload))
     if not math.isfinite(lam) or lam <= 0:
         raise ValueError(f"{robot.name}: first guess: no positive bandwidth "
                          f"({', '.join(f'{k} {v:.3g}' for k, v in candidates.items())})")

@@ -24,6 +24,18 @@ from .definition import Experiment
 from .task import position_count
 from .trajectory import QuinticTrajectory
 
+PAYLOAD_SHARE = 0.3  # the default payload: this share of the model's link masses
+
+
+def default_payload(robot) -> float:
+    """30 % of the link masses the model carries as parameters (θ entries m_i) [kg]: the
+    payload of the tuning scenarios and of the goal's held-out plants, and the heaviest
+    tool mass the first guess holds."""
+    masses = [float(p["value"]) for p in robot.manifest["parameters"]["theta"]
+              if p["symbol"][:1] == "m" and p["symbol"][1:].isdigit()]
+    return PAYLOAD_SHARE * sum(masses)
+
+
 # name -> (lowest allowed, lowest is allowed itself): the rule a value must keep.
 PLANT_PARAMETERS = {
     "payload": (0.0, True),
