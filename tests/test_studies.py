@@ -278,8 +278,8 @@ def test_objective_terms_and_constraints():
 
 
 def test_model_based_first_guess_against_pinocchio(descriptions):
-    """K_p,i = κ H_ii(q_c) / torque_per_volt_i (runtime/experiment/first_guess.py), H from
-    Pinocchio's CRBA."""
+    """K_p,i = κ s_i H_ii(q_c) / torque_per_volt_i (runtime/experiment/first_guess.py, s the
+    joint scaling), H from Pinocchio's CRBA."""
     from cso_codegen.runtime.experiment.default_experiment import starting_gains
     from cso_codegen.runtime.load.loader import load_robot
     from cso_codegen.studies import plan
@@ -292,8 +292,9 @@ def test_model_based_first_guess_against_pinocchio(descriptions):
     q_c = np.asarray(experiment.joint_guess)
     H = Reference.from_description(descriptions["rrp_arm"], from_urdf=False).inertia(q_c)
     tpv = np.array([j.torque_per_volt for j in descriptions["rrp_arm"].joints])
-    kappa = starting_gains(robot, q_c, experiment.trajectory, experiment.duration).kappa
-    np.testing.assert_allclose(gains.Kp, kappa * np.diag(H) / tpv, rtol=5e-4)  # 4 digits
+    guess = starting_gains(robot, q_c, experiment.trajectory, experiment.duration)
+    np.testing.assert_allclose(gains.Kp, guess.kappa * np.asarray(guess.scaling) * np.diag(H)
+                               / tpv, rtol=5e-4)  # 4 digits
     # the default pose is inside the middle 60 % of every joint range
     lower, upper = (np.array([j[k] for j in robot.manifest["plant"]["joints"]])
                     for k in ("lower", "upper"))
@@ -632,3 +633,43 @@ def test_the_budget_extends_while_the_best_set_misses_the_goal_on_the_tuning_pla
     assert tuning_goal_unmet(history, 0.95, band) == ["payload: 86.7 % in band, under 95.0 %"]
     out = _evaluation(0, 1.0, True, good, late={"nominal": [2e-4, 1.2e-3, 1e-3]})
     assert tuning_goal_unmet([out], 0.95, band) == ["nominal: coordinate 2 out of the band"]
+
+
+def test_the_search_stops_early_only_with_a_margin_over_the_goal():
+    """The extension asks the tuning plants for more than the goal: a fifth of the
+    out-of-band allowance is kept for the held-out trajectory, so a set at 95.5 % on the
+    payload plant does not stop the search (the Panda's held-out share was 0.3 points
+    under its tuning share)."""
+    from cso_codegen.studies.tune import early_stop_share, goal_share, tuning_goal_unmet
+
+    assert goal_share("panda_augmented") == 0.95 and goal_share("a465_planar") == 0.985
+    assert early_stop_share("panda_augmented") == pytest.approx(0.96)
+    assert early_stop_share("a465_planar") == pytest.approx(0.988)
+    band = np.array([1e-3, 1e-3, math.radians(0.5)])
+    close = {"nominal": 0.99, "trajectory_B": 0.97, "payload": 0.955}
+    best = [_evaluation(0, 1.0, True, close)]
+    assert tuning_goal_unmet(best, goal_share("ur5"), band) == []
+    assert tuning_goal_unmet(best, early_stop_share("ur5"), band) == [
+        "payload: 95.5 % in band, under 96.0 %"]
+
+
+def test_the_search_is_separable_cma_es():
+    """CMA-ES runs with a diagonal covariance (cma's CMA_diagonal): it samples without
+    correlations and adapts one step per log-gain, shortest where the objective is
+    steepest (weights 1, 10, 100 on three of six log-gains)."""
+    import argparse
+
+    import cma
+
+    from cso_codegen.studies.tune import _cma_options
+
+    options = _cma_options(argparse.Namespace(seed=3, popsize=None), 0, (-3.0, 3.0))
+    assert options["CMA_diagonal"] is True
+    es = cma.CMAEvolutionStrategy(np.zeros(6), 0.4, options)
+    weights = np.array([1.0, 10.0, 100.0, 1.0, 1.0, 1.0])
+    for _ in range(30):
+        thetas = es.ask()
+        es.tell(thetas, [float(np.sum(weights * (np.asarray(t) - 0.3) ** 2)) for t in thetas])
+    assert type(es.sm).__name__ != "GaussFullSampler" and np.ndim(es.C) == 0
+    steps = np.asarray(es.stds)
+    assert steps[2] < steps[1] < min(steps[[0, 3, 4, 5]])

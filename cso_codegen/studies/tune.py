@@ -16,9 +16,12 @@ with ``--dask`` / ``--scheduler``. The default budget follows the arm:
 ``BUDGET_PER_GAIN`` gain sets per tuned log-gain (5n + 2 of them for n joints), then,
 while the best feasible set does not yet meet the goal's error band and in-band share on
 the tuning plants that lie inside the held-out range (`tuning_goal_unmet`: nominal,
-trajectory B, payload), more generations, up to ``EXTEND_PER_GAIN`` per gain. An arm
-whose first guess holds its payload poorly (the Panda) so gets the evaluations it needs
-and the others stop where they did; the held-out plants never steer the search.
+trajectory B, payload), more generations, up to ``EXTEND_PER_GAIN`` per gain. "Meet"
+keeps a margin here (`early_stop_share`: a fifth of the out-of-band allowance kept for
+the held-out trajectory). An arm whose gains need more (the Panda's payload) so gets the
+evaluations it needs and the others stop where they did; the held-out plants never
+steer the search. CMA-ES is separable (``SEPARABLE``: a diagonal covariance, one step
+per log-gain), which adapts in fewer generations on the 5n + 2 log-gains of an arm.
 
 With ``--hold S`` every tuning run lasts S s longer than the experiment, the goal held:
 a limit cycle in the hold then enters the objective (on the Panda a 1 s hold hid one of
@@ -105,6 +108,16 @@ HOLDOUT_PREFIX = "holdout_C_"
 HOLDOUT_FRICTIONS = (0.7, 1.0, 1.3)  # with payload 0, P/2, P: the goal's ±30 %
 GOAL_SHARE = 0.95  # of the run inside the band on every held-out plant
 PAPER_SHARE = 0.985  # on the paper's arm
+# Before the search stops early, the best set keeps this share of the goal's out-of-band
+# allowance in hand on the tuning plants (95 % in band → 96 %, 98.5 % → 98.8 %): the
+# held-out trajectory is harder (on the Panda, 95.1 % on the tuning payload plant was
+# 94.8 % on the held-out one)
+GOAL_MARGIN = 0.2
+# CMA-ES with a diagonal covariance (separable CMA-ES, cma's ``CMA_diagonal``): it learns
+# n step sizes instead of n² / 2 covariances, so it adapts in fewer generations on the 37
+# log-gains of a seven-axis arm (Panda, default budget: 94.8 % in band on the held-out
+# plants after 2,171 sets, where the full covariance had 93.2 % after 3,330)
+SEPARABLE = True
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -484,7 +497,7 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
         progress = tqdm(total=args.budget, initial=min(len(state["evaluations"]), args.budget),
                         desc="tune", unit="gain set", file=sys.stderr)
     cap = args.budget if args.budget_given else EXTEND_PER_GAIN * space.dim
-    share = goal_share(experiment.robot)
+    share = early_stop_share(experiment.robot)
     announced = False
     while len(state["evaluations"]) < cap:
         done = len(state["evaluations"])
@@ -613,7 +626,8 @@ def _save_state(out: Path, state: dict) -> None:
 def _cma_options(args, restarts: int, bounds=(-BOUND, BOUND)) -> dict:
     """cma's options; ``bounds`` = [lower, upper], each a number or one per θ entry."""
     options = {"bounds": [list(b) if np.ndim(b) else b for b in bounds],
-               "seed": args.seed + restarts, "verbose": -9}
+               "seed": args.seed + restarts, "verbose": -9,
+               "CMA_diagonal": SEPARABLE}
     if args.popsize:
         options["popsize"] = args.popsize
     return options
@@ -825,6 +839,13 @@ def _no_worse(start: dict, tuned: dict) -> dict[str, bool]:
                 and b["share_inside_band"] >= a["share_inside_band"]
                 and b["saturation_count"] <= a["saturation_count"])
     return out
+
+
+def early_stop_share(robot_name: str) -> float:
+    """The in-band share the best set needs on the tuning plants before the search stops
+    short of its cap: the goal's, with ``GOAL_MARGIN`` of its out-of-band allowance kept
+    for the held-out trajectory (0.95 → 0.96; 0.985 → 0.988 on the paper's arm)."""
+    return 1.0 - (1.0 - GOAL_MARGIN) * (1.0 - goal_share(robot_name))
 
 
 def goal_share(robot_name: str) -> float:
