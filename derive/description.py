@@ -58,12 +58,9 @@ from .fields import (
     is_name,
 )
 from .fields import FieldReader as _Reader
-from .mjcf import mjcf_chain
-from .mjcf import robot_name as mjcf_robot_name
 from .rigid_bodies import mass_matrix_problem
 from .task import parse_task
 from .transforms import Transform
-from .urdf import robot_name, urdf_chain
 
 CHAIN_KINDS = ("planar", "dh", "mdh", "urdf", "mjcf")
 #: file suffixes read as a bare MJCF
@@ -290,8 +287,12 @@ def _chain(reader: _Reader, chain: str, robot: dict, joints_raw, angle: float, s
         arm, mjcf_raw = _mjcf_arm(reader, robot, joints_raw, path, mjcf_raw, angle)
     notices = list(arm.notices)
     if name is None and chain == "urdf":
+        from .urdf import robot_name
+
         name = _urdf_robot_name(reader, robot_name(path, urdf_raw), notices)
     elif name is None:
+        from .mjcf import robot_name as mjcf_robot_name
+
         name = _urdf_robot_name(reader, mjcf_robot_name(path, mjcf_raw), notices,
                                 "the MJCF's <mujoco model>")
     if chain == "mjcf":
@@ -384,6 +385,8 @@ def _urdf_arm(reader: _Reader, robot: dict, joints_raw, path: Path,
     tool_link = robot.get("tool_link")
     if tool_link is not None:
         tool_link = reader.text(tool_link, "robot.tool_link")
+    from .urdf import urdf_chain
+
     return urdf_chain(path, tool_link, overrides, reader, urdf_raw, lock, angle), urdf_raw
 
 
@@ -411,6 +414,8 @@ def _mjcf_arm(reader: _Reader, robot: dict, joints_raw, path: Path,
         tool = ("robot.tool_site", "site:" + reader.text(robot["tool_site"], "robot.tool_site"))
     elif "tool_body" in robot:
         tool = ("robot.tool_body", reader.text(robot["tool_body"], "robot.tool_body"))
+    from .mjcf import mjcf_chain
+
     return mjcf_chain(path, tool, overrides, reader, mjcf_raw, lock, angle), mjcf_raw
 
 

@@ -97,13 +97,20 @@ class Kinematics:
     assignments = ()  # written out: no program symbols (SpatialKinematics has some)
 
 
+def _product_to_sum(expr: sp.Expr) -> sp.Expr:
+    """expand, Fu's TR8 (products of sin/cos to sums), expand: derive.dynamics's normal form."""
+    return sp.expand(TR8(sp.expand(expr)))
+
+
 def derive_kinematics(desc: RobotDescription, sym: ModelSymbols) -> Kinematics:
     """x(q), J, J̇, J⁻¹ = adj(J)/det(J) and J̇⁻¹ = −J⁻¹ J̇ J⁻¹ (Sec. 2 and App. B)."""
     x = task_coordinates(desc, sym)
     jac = x.jacobian(sym.q)
     jac_dot = time_derivative(jac, sym.q, sym.qd)
-    det = sp.trigsimp(jac.det(method="berkowitz"))
-    adjugate = jac.adjugate().applyfunc(lambda e: sp.expand(TR8(sp.expand(e))))
+    # trigsimp of the product-to-sum form: the same det (every planar task of one to
+    # three joints gives it node for node) in a fraction of trigsimp's time on the raw one
+    det = sp.trigsimp(_product_to_sum(jac.det(method="berkowitz")))
+    adjugate = jac.adjugate().applyfunc(_product_to_sum)
     jac_inv = adjugate / det
     jac_inv_dot = -jac_inv * jac_dot * jac_inv
     return Kinematics(x, jac, jac_dot, det, jac_inv, jac_inv_dot)
