@@ -17,7 +17,7 @@ import sympy as sp
 from sympy.simplify.fu import TR8
 
 from .description import RobotDescription
-from .kinematics import link_frames
+from .kinematics import _diff, link_frames
 from .symbols import ModelSymbols
 
 
@@ -61,7 +61,7 @@ def _inertia_from_jacobians(links, sym: ModelSymbols) -> sp.Matrix:
 def coriolis_matrix(H: sp.Matrix, q: sp.Matrix, qd: sp.Matrix) -> sp.Matrix:
     """c_kj = Σᵢ ½ (∂h_kj/∂q_i + ∂h_ki/∂q_j − ∂h_ij/∂q_k) q̇_i (Property 2 holds)."""
     n = H.shape[0]
-    dH = [H.diff(qi) for qi in q]
+    dH = [_diff(H, qi) for qi in q]
     C = sp.zeros(n, n)
     for k in range(n):
         for j in range(n):
@@ -89,9 +89,17 @@ def product_to_sum(expr: sp.Matrix) -> sp.Matrix:
 
     Expanding, rewriting products as sums (Fu's TR8) and expanding again turns
     l1 m2 (cos q1 cos(q1+q2) + sin q1 sin(q1+q2)) into l1 m2 cos q2 in milliseconds,
-    where `trigsimp` needs seconds (docs/DESIGN.md, pitfalls).
+    where `trigsimp` needs seconds (docs/DESIGN.md, pitfalls). Equal entries (H is
+    symmetric) are rewritten once.
     """
-    return expr.applyfunc(lambda e: sp.expand(TR8(sp.expand(e))))
+    done: dict[sp.Expr, sp.Expr] = {}
+
+    def one(e: sp.Expr) -> sp.Expr:
+        if e not in done:
+            done[e] = sp.expand(TR8(sp.expand(e)))
+        return done[e]
+
+    return expr.applyfunc(one)
 
 
 def derive_dynamics(desc: RobotDescription, sym: ModelSymbols) -> Dynamics:

@@ -82,8 +82,14 @@ def time_derivative(expr: sp.Matrix, q: sp.Matrix, qd: sp.Matrix) -> sp.Matrix:
     """d/dt of a matrix that depends on q only: Σᵢ ∂expr/∂qᵢ q̇ᵢ."""
     out = sp.zeros(*expr.shape)
     for qi, qdi in zip(q, qd):
-        out += expr.diff(qi) * qdi
+        out += _diff(expr, qi) * qdi
     return out
+
+
+def _diff(matrix: sp.Matrix, variable: sp.Symbol) -> sp.Matrix:
+    """∂matrix/∂variable entry by entry: what ``matrix.diff(variable)`` gives, without
+    SymPy's array-derivative machinery (its imports and dispatch) around it."""
+    return matrix.applyfunc(lambda e: e.diff(variable))
 
 
 @dataclass(frozen=True)

@@ -18,14 +18,37 @@ os.environ.setdefault("CSO_CACHE_DIR", str(TEST_CACHE))
 
 from toolchain import BACKEND, NO_COMPILER  # noqa: E402  (after the environment is set)
 
+# Files whose tests share an expensive per-process or per-module fixture run in one
+# pytest-xdist worker (`--dist loadgroup` in pyproject.toml), so it is built once: the
+# firmware files share test_firmware.generated_root() (every shipped robot derived
+# afresh) and the cross builds; the published-arm files derive six- and seven-axis arms
+# in module fixtures. Every other test goes to whichever worker is free.
+XDIST_GROUPS = {
+    "test_firmware.py": "firmware",
+    "test_firmware_fuzz.py": "firmware",
+    "test_firmware_m32.py": "firmware",
+    "test_target.py": "firmware",
+    "test_cores.py": "firmware",
+    "test_published_first_guess.py": "published_first_guess",
+    "test_published_urdf.py": "published_urdf",
+    "test_task_coordinates.py": "task_coordinates",
+}
+
 
 def pytest_configure(config):
     config.addinivalue_line("markers", "compiler: needs a C compiler; skipped without one")
+    config.addinivalue_line("markers", "xdist_group(name): run in the worker of that group")
 
 
+@pytest.hookimpl(tryfirst=True)  # before pytest-xdist reads the groups
 def pytest_collection_modifyitems(config, items):
     """Without a C compiler the tests marked ``compiler`` are skipped, with the reason;
-    the others run on the serialized backend (the fixtures below take `BACKEND`)."""
+    the others run on the serialized backend (the fixtures below take `BACKEND`). The
+    files of XDIST_GROUPS get their group."""
+    for item in items:
+        group = XDIST_GROUPS.get(item.path.name)
+        if group is not None:
+            item.add_marker(pytest.mark.xdist_group(group))
     if NO_COMPILER:
         skip = pytest.mark.skip(reason=NO_COMPILER)
         for item in items:
