@@ -82,8 +82,14 @@ def time_derivative(expr: sp.Matrix, q: sp.Matrix, qd: sp.Matrix) -> sp.Matrix:
     """d/dt of a matrix that depends on q only: Σᵢ ∂expr/∂qᵢ q̇ᵢ."""
     out = sp.zeros(*expr.shape)
     for qi, qdi in zip(q, qd):
-        out += expr.diff(qi) * qdi
+        out += _diff(expr, qi) * qdi
     return out
+
+
+def _diff(matrix: sp.Matrix, variable: sp.Symbol) -> sp.Matrix:
+    """∂matrix/∂variable entry by entry: what ``matrix.diff(variable)`` gives, without
+    SymPy's array-derivative machinery (its imports and dispatch) around it."""
+    return matrix.applyfunc(lambda e: e.diff(variable))
 
 
 @dataclass(frozen=True)
@@ -97,13 +103,20 @@ class Kinematics:
     assignments = ()  # written out: no program symbols (SpatialKinematics has some)
 
 
+def _product_to_sum(expr: sp.Expr) -> sp.Expr:
+    """expand, Fu's TR8 (products of sin/cos to sums), expand: derive.dynamics's normal form."""
+    return sp.expand(TR8(sp.expand(expr)))
+
+
 def derive_kinematics(desc: RobotDescription, sym: ModelSymbols) -> Kinematics:
     """x(q), J, J̇, J⁻¹ = adj(J)/det(J) and J̇⁻¹ = −J⁻¹ J̇ J⁻¹ (Sec. 2 and App. B)."""
     x = task_coordinates(desc, sym)
     jac = x.jacobian(sym.q)
     jac_dot = time_derivative(jac, sym.q, sym.qd)
-    det = sp.trigsimp(jac.det(method="berkowitz"))
-    adjugate = jac.adjugate().applyfunc(lambda e: sp.expand(TR8(sp.expand(e))))
+    # trigsimp of the product-to-sum form: the same det (every planar task of one to
+    # three joints gives it node for node) in a fraction of trigsimp's time on the raw one
+    det = sp.trigsimp(_product_to_sum(jac.det(method="berkowitz")))
+    adjugate = jac.adjugate().applyfunc(_product_to_sum)
     jac_inv = adjugate / det
     jac_inv_dot = -jac_inv * jac_dot * jac_inv
     return Kinematics(x, jac, jac_dot, det, jac_inv, jac_inv_dot)
