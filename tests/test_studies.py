@@ -236,7 +236,9 @@ def test_objective_terms_and_constraints():
     assert "relative_variation" not in b and b["variation"] == 0.5
     value = objective([a, b])
     assert value["feasible"]
-    assert value["J"] == pytest.approx(np.mean([0.75, 0.2]) + 0.75 + 50 * 0.01 + 0.5 * 0.5)
+    # the in-band share enters as mean and worst: 50 (0.01 + 0.02)
+    assert value["J"] == pytest.approx(np.mean([0.75, 0.2]) + 0.75 + 50 * 0.03 + 0.5 * 0.5)
+    assert value["max_outside"] == pytest.approx(0.02)
     failed = scenario_terms(_run_metrics(None, ok=False), band, limit)
     assert failed["broken"] == ["failed: non-finite value at sample 7 (t = 0.007 s)"]
     with_failure = objective([a, b, failed])
@@ -623,6 +625,12 @@ def test_the_budget_extends_while_the_best_set_misses_the_goal_on_the_tuning_pla
     assert tuning_goal_unmet([], 0.95, band) == ["no feasible gain set yet"]
     assert tuning_goal_unmet([_evaluation(0, 1.0, False, good)], 0.95, band) \
         == ["no feasible gain set yet"]
+    # with none feasible, the reason names what the best-ranked set breaks, per scenario
+    worse, best = _evaluation(0, 1020.0, False, good), _evaluation(1, 1010.0, False, good)
+    worse["scenarios"]["nominal"]["terms"]["broken"] = ["left the joint limits"]
+    best["scenarios"]["payload"]["terms"]["broken"] = ["saturated in 3 joint samples"]
+    assert tuning_goal_unmet([worse, best], 0.95, band) == [
+        "no feasible gain set yet (the best set breaks payload: saturated in 3 joint samples)"]
     assert tuning_goal_unmet([_evaluation(0, 1.0, True, good)], 0.95, band) == []
     # friction ×2 is outside the held-out range: its 50 % does not count; 98.5 % does
     assert tuning_goal_unmet([_evaluation(0, 1.0, True, good)], 0.985, band) == [

@@ -9,7 +9,13 @@ For one gain set, run on every scenario s (`plan.tuning_scenarios`):
   (chattering) of the worst joint, as a share of the smoothness goal's limit
   L_i = 3 u_max,i per second (30 V/s for a ±10 V amplifier; `tv_limit`).
 
-    J = mean_s e_s + max_s e_s + 50 · mean_s o_s + w_tv · mean_s v_s      (w_tv = 0.5)
+    J = mean_s e_s + max_s e_s + 50 · (mean_s o_s + max_s o_s) + w_tv · mean_s v_s
+                                                                          (w_tv = 0.5)
+
+The worst scenario enters beside the mean, for the in-band share as for the error: the
+goal asks its share of every held-out plant, and with the mean alone one plant (the
+Panda's payload) could stay out of the band for 6 % of the run while seven others
+stayed in.
 
 w_tv prefers, among sets of about the same accuracy, the smoother one: on the paper's
 arm 0.05 chose a set at 75 % of the variation limit where one at 43 % was 0.01 band
@@ -96,16 +102,18 @@ def objective(terms: list[dict], weights: Weights = Weights()) -> dict:
         errors = np.array([t["error"] for t in usable])
         error_term = float(errors.mean() + errors.max())
         mean_error = float(errors.mean())
-        outside = float(np.mean([t["outside"] for t in usable]))
+        outsides = np.array([t["outside"] for t in usable])
+        outside = float(outsides.mean())
+        outside_term = float(outsides.mean() + outsides.max())
         variation = float(np.mean([t["variation"] for t in usable]))
     else:
-        error_term = mean_error = outside = variation = float("nan")
+        error_term = mean_error = outside = outside_term = variation = float("nan")
     relative = terms[0].get("relative_variation")
     over_cap = (weights.tv_cap is not None and relative is not None
                 and relative > weights.tv_cap)
     feasible = count == 0 and not over_cap
     if feasible:
-        value = error_term + weights.outside * outside + weights.tv * variation
+        value = error_term + weights.outside * outside_term + weights.tv * variation
     else:
         over = [t["variation"] / weights.tv_hold for t in usable
                 if t["variation"] > weights.tv_hold]
@@ -115,7 +123,8 @@ def objective(terms: list[dict], weights: Weights = Weights()) -> dict:
                                 error_term)
     return {"J": float(value), "feasible": bool(feasible), "mean_error": mean_error,
             "max_error": float(errors.max()) if usable else float("nan"),
-            "outside": outside, "variation": variation, "broken_scenarios": count,
+            "outside": outside, "max_outside": float(outsides.max()) if usable else float("nan"),
+            "variation": variation, "broken_scenarios": count,
             "over_tv_cap": bool(over_cap)}
 
 

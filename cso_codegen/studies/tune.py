@@ -526,6 +526,18 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
                    space, evaluator, state, out, mask)
 
 
+def _least_broken(evaluations: list[dict]) -> str:
+    """', the best set breaks: <scenario>: <constraint>; …' for the lowest-J set (the
+    infeasible ranking puts the one with fewest broken constraints first), or ''."""
+    if not evaluations:
+        return ""
+    best = min(evaluations, key=lambda e: e["J"])
+    broken = [f"{name}: {', '.join(run['terms']['broken'])}"
+              for name, run in best.get("scenarios", {}).items()
+              if run.get("terms", {}).get("broken")]
+    return f" (the best set breaks {'; '.join(broken)})" if broken else ""
+
+
 def tuning_goal_unmet(evaluations: list[dict], share: float, band) -> list[str]:
     """Why the best feasible set so far does not meet the goal on the tuning plants that
     lie inside the held-out range (`GOAL_SCENARIOS`): a coordinate out of its band after
@@ -535,7 +547,7 @@ def tuning_goal_unmet(evaluations: list[dict], share: float, band) -> list[str]:
     every feasible set already."""
     feasible = [e for e in evaluations if e["feasible"]]
     if not feasible:
-        return ["no feasible gain set yet"]
+        return ["no feasible gain set yet" + _least_broken(evaluations)]
     best = min(feasible, key=lambda e: e["J"])
     reasons = []
     for name in GOAL_SCENARIOS:
