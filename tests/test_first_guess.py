@@ -140,7 +140,7 @@ def test_joint_scaling_against_a_grid_search():
     descent reaches the grid search's minimum over the two free log-ratios (0.02 steps),
     and is never worse than diag H; a diagonal plant needs no scaling at all."""
     rng = np.random.default_rng(7)
-    for trial in range(3):
+    for _ in range(3):
         H = _spd(rng, 3, 2.0)
         P = rng.normal(size=(3, 3)) * 0.5
         inertias = [H, H + P.T @ P]

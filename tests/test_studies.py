@@ -199,6 +199,27 @@ def test_actuator_demand_against_pinocchio_and_the_trajectories_fit_it(descripti
     got = plan.actuator_demand(robot, trajectory, q[inner], mass, t[inner])
     assert got == pytest.approx(expected, rel=1e-4)
     assert plan.actuator_demand(robot, trajectory, q[inner], 0.0, t[inner]) < got
+    # a scenario's friction: f_c and D scaled, each joint's own maximum
+    expected_joints = np.max([np.abs(pin.rnea(ref.model, ref.data, a, b, c) + 1.5 * D * b
+                                     + 3.0 * fc * np.sign(b)) / reach
+                              for a, b, c in zip(q[inner], qd[inner], qdd[inner])], axis=0)
+    joints = plan.actuator_demand(robot, trajectory, q[inner], mass, t[inner],
+                                  coulomb_scale=3.0, viscous_scale=1.5, per_joint=True)
+    assert joints == pytest.approx(expected_joints, rel=1e-4)
+    # the scenarios tune warns of: each one's share and joint, inverse to the reach
+    m1 = plan.default_payload(robot)
+    scenarios = plan.tuning_scenarios(experiment, plan.trajectories(robot, experiment, m1), m1)
+    demands = {n: (share, joint)
+               for n, share, joint in plan.scenario_demands(robot, experiment, scenarios)}
+    assert set(demands) == {"payload", "friction_x0.5", "friction_x2", "payload_friction_x2"}
+    assert all(share < plan.ACTUATOR_SHARE for share, _ in demands.values())
+    weak = load_robot("a465")
+    for j in weak.manifest["plant"]["joints"]:
+        j["torque_per_volt"] = float(j["torque_per_volt"]) / 10
+    weak_demands = {n: (share, joint)
+                    for n, share, joint in plan.scenario_demands(weak, experiment, scenarios)}
+    for name, (share, joint) in demands.items():
+        assert weak_demands[name] == (pytest.approx(10 * share), joint)
     # B and C of the study fit ACTUATOR_SHARE; two_link's B in 0.6 t_f would not
     two = load_robot("two_link_planar")
     exp2, m2 = plan.default_experiment(two), plan.default_payload(two)

@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..runtime.experiment import scenarios
 from ..runtime.experiment.default_experiment import (
     SAMPLE_PERIOD,
     DefaultExperimentError,
@@ -50,7 +51,6 @@ from ..runtime.experiment.definition import (
     paper_experiment,
 )
 from ..runtime.experiment.gains import PAPER_GAINS, Gains, GainsError, load_gains
-from ..runtime.experiment import scenarios
 from ..runtime.experiment.scenarios import PAYLOAD_SHARE, Scenario  # noqa: F401 (re-exported)
 from ..runtime.experiment.trajectory import QuinticTrajectory
 
@@ -64,33 +64,65 @@ ACTUATOR_SHARE = 0.7  # of each actuator's reach a trajectory B or C may need
 
 
 def actuator_demand(robot, trajectory: QuinticTrajectory, q: np.ndarray, payload: float,
-                    t: np.ndarray | None = None) -> float:
+                    t: np.ndarray | None = None, coulomb_scale: float = 1.0,
+                    viscous_scale: float = 1.0, per_joint: bool = False):
     """max over samples and joints of |τ_i| / reach_i along x_d(t), reach_i = torque per
     volt × voltage limit. τ = H q̈ + C q̇ + D q̇ + g (the generated ``inverse_dynamics``)
     + f_c sign(q̇) + J_pᵀ m (p̈_d − g⃗) (the payload as a point mass at the tool), on
     the inverse-kinematics path ``q`` (one row per time of ``t``; default evenly from
-    0 to t_f) with q̇ = J⁻¹ ẋ_d, q̈ = J⁻¹ (ẍ_d − J̇ q̇). The model only designs the study
-    here, as in the first guess; the controller never sees it."""
+    0 to t_f) with q̇ = J⁻¹ ẋ_d, q̈ = J⁻¹ (ẍ_d − J̇ q̇); f_c and D scaled by
+    ``coulomb_scale`` and ``viscous_scale`` (a scenario's). ``per_joint``: the maximum
+    of each joint instead. The model only designs the study here, as in the first
+    guess; the controller never sees it."""
     from ..runtime.experiment.scenarios import gravity_vector
     from ..runtime.experiment.task import position_count
 
     joints = robot.manifest["plant"]["joints"]
     reach = np.array([float(j["torque_per_volt"]) * float(j["voltage_limit"]) for j in joints])
-    coulomb = np.array([float(j["coulomb_friction"]) for j in joints])
+    coulomb = coulomb_scale * np.array([float(j["coulomb_friction"]) for j in joints])
+    extra_viscous = (viscous_scale - 1.0) * np.array([float(j["viscous_friction"])
+                                                      for j in joints])
     k = position_count(robot.manifest)
     g_vec = gravity_vector(robot) if payload > 0 else np.zeros(k)
     t = np.linspace(0.0, trajectory.t_final, len(q)) if t is None else t
     _, xd, xdd = trajectory.sample(t)
-    worst = 0.0
+    worst = np.zeros(len(joints))
     for qi, vi, ai in zip(q, xd, xdd):
         J_inv = np.asarray(robot.jacobian_inv(qi))
         qd = J_inv @ vi
         qdd = J_inv @ (ai - np.asarray(robot.jacobian_dot(qi, qd)) @ qd)
-        tau = np.asarray(robot.inverse_dynamics(qi, qd, qdd)).ravel() + coulomb * np.sign(qd)
+        tau = (np.asarray(robot.inverse_dynamics(qi, qd, qdd)).ravel() + coulomb * np.sign(qd)
+               + extra_viscous * qd)
         if payload > 0:
             tau = tau + np.asarray(robot.jacobian(qi))[:k].T @ (payload * (ai[:k] - g_vec))
-        worst = max(worst, float(np.max(np.abs(tau) / reach)))
-    return worst
+        worst = np.maximum(worst, np.abs(tau) / reach)
+    return worst if per_joint else float(np.max(worst))
+
+
+def scenario_demands(robot, experiment: Experiment, scenarios) -> list[tuple[str, float, str]]:
+    """(scenario, share, joint) for each tuning scenario on the experiment's trajectory
+    that changes the payload or the friction: the largest |τ_i| / reach_i along the move
+    with perfect tracking (`actuator_demand`), and the joint that needs it. Over
+    ``ACTUATOR_SHARE``, saturation there may leave no gain set feasible; `tune` warns."""
+    from ..runtime.experiment.preflight import check_trajectory
+
+    changed = [s for s in scenarios if s.trajectory is None and (
+        s.payload > 0 or s.coulomb_scale != 1.0 or s.viscous_scale != 1.0)]
+    if not changed:
+        return []
+    base = experiment.trajectory
+    t = np.linspace(0.0, base.t_final, 61)
+    report = check_trajectory(robot, (t, base.sample(t)[0]), 0.0, q_guess=experiment.joint_guess)
+    if not report.ok:
+        return []
+    names = [j["name"] for j in robot.manifest["plant"]["joints"]]
+    out = []
+    for s in changed:
+        shares = actuator_demand(robot, base, np.asarray(report.q), s.payload, t,
+                                 s.coulomb_scale, s.viscous_scale, per_joint=True)
+        i = int(np.argmax(shares))
+        out.append((s.name, float(shares[i]), names[i]))
+    return out
 
 
 def _checked(robot, trajectory: QuinticTrajectory, guess, payload, threshold=0.05):

@@ -486,6 +486,12 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
     say(f"robot {robot.name}: {space.dim} log-gains, {len(scenarios)} scenarios "
         f"({', '.join(s.name for s in scenarios)}), payload {payload:.3g} kg; engine "
         f"{engine.name}; first guess: {seed_source}")
+    for name, share, joint in plan.scenario_demands(robot, experiment, scenarios):
+        if share > plan.ACTUATOR_SHARE:
+            say(f"warning: scenario {name} needs {100 * share:.0f} % of {joint}'s reach along "
+                f"the move even with perfect tracking (over {100 * plan.ACTUATOR_SHARE:.0f} "
+                f"%): its saturation may leave no gain set feasible; check that joint's "
+                f"effort limit and friction in the description")
     out.mkdir(parents=True, exist_ok=True)
     es, state = _start(cma, args, evaluator, space, scenarios, config, state, say)
     if es is None:

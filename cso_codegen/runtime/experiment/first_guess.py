@@ -89,7 +89,7 @@ class FirstGuess:
             f"first guess from the sampled loop at q0 (docs/FIRST_GUESS.md): "
             f"lambda = {self.bandwidth:.3g} 1/s (bound by {self.bound_by}), "
             f"kappa = {self.kappa:.3g} 1/s, k_d = {KD_PER_LAMBDA:g} lambda",
-            f"modes of M H^-1 (M = diag(m), m/H_ii = "
+            "modes of M H^-1 (M = diag(m), m/H_ii = "
             + ", ".join(f"{v:.3g}" for v in self.scaling)
             + f"; payload {self.payload:.3g} kg): {e_min:.3g} ... {e_max:.3g}; fastest step "
             f"kappa e T = {self.kappa * e_max * self.sample_period:.3g}; spectral radius "
