@@ -104,36 +104,40 @@ def scenario_demands(robot, experiment: Experiment, scenarios) -> list[tuple[str
     that changes the payload or the friction: the largest |τ_i| / reach_i along the move
     with perfect tracking (`actuator_demand`), and the joint that needs it. Over
     ``ACTUATOR_SHARE``, saturation there may leave no gain set feasible; `tune` warns."""
-    from ..runtime.experiment.preflight import check_trajectory
-
     changed = [s for s in scenarios if s.trajectory is None and (
         s.payload > 0 or s.coulomb_scale != 1.0 or s.viscous_scale != 1.0)]
     if not changed:
         return []
     base = experiment.trajectory
-    t = np.linspace(0.0, base.t_final, 61)
-    report = check_trajectory(robot, (t, base.sample(t)[0]), 0.0, q_guess=experiment.joint_guess)
-    if not report.ok:
+    q = _ik_path(robot, base, experiment.joint_guess, 0.0)
+    if q is None:
         return []
     names = [j["name"] for j in robot.manifest["plant"]["joints"]]
     out = []
     for s in changed:
-        shares = actuator_demand(robot, base, np.asarray(report.q), s.payload, t,
+        shares = actuator_demand(robot, base, q, s.payload, None,
                                  s.coulomb_scale, s.viscous_scale, per_joint=True)
         i = int(np.argmax(shares))
         out.append((s.name, float(shares[i]), names[i]))
     return out
 
 
-def _checked(robot, trajectory: QuinticTrajectory, guess, payload, threshold=0.05):
-    """(passes the pre-flight, actuator demand) of one candidate trajectory."""
+def _ik_path(robot, trajectory: QuinticTrajectory, guess, threshold: float):
+    """The pre-flight's joint path of ``trajectory`` at 61 even times from 0 to t_f, or
+    None where it does not pass."""
     from ..runtime.experiment.preflight import check_trajectory
 
     t = np.linspace(0.0, trajectory.t_final, 61)
     report = check_trajectory(robot, (t, trajectory.sample(t)[0]), threshold, q_guess=guess)
-    if not report.ok:
+    return np.asarray(report.q) if report.ok else None
+
+
+def _checked(robot, trajectory: QuinticTrajectory, guess, payload, threshold=0.05):
+    """(passes the pre-flight, actuator demand) of one candidate trajectory."""
+    q = _ik_path(robot, trajectory, guess, threshold)
+    if q is None:
         return False, math.inf
-    return True, actuator_demand(robot, trajectory, np.asarray(report.q), payload)
+    return True, actuator_demand(robot, trajectory, q, payload)
 
 
 def _fitted(robot, start, delta, durations, guess, payload) -> QuinticTrajectory:

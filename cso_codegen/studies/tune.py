@@ -533,7 +533,7 @@ def _tune(args, say, robot, experiment, payload, paths, scenarios, seed_source, 
 
 
 def _least_broken(evaluations: list[dict]) -> str:
-    """', the best set breaks: <scenario>: <constraint>; …' for the lowest-J set (the
+    """' (the best set breaks <scenario>: <constraint>; …)' for the lowest-J set (the
     infeasible ranking puts the one with fewest broken constraints first), or ''."""
     if not evaluations:
         return ""

@@ -72,7 +72,7 @@ class FirstGuess:
     gains: dict  # a [gains] table: Kp (per joint), the task gains, k_d, k, sign_eps
     bandwidth: float  # λ [1/s]
     kappa: float  # κ [1/s]
-    mode_spread: tuple[float, float]  # (e_min, e_max) of D H⁻¹ over the poses checked
+    mode_spread: tuple[float, float]  # (e_min, e_max) of M H⁻¹ over the plants checked
     bound_by: str  # "encoder", "sampling" or "cap": the rule that set λ
     noise_rate: tuple[float, ...]  # ν_i [rad/s or m/s]
     count_step: tuple[float, ...]  # K_p,i k_d δ_i [V]: the input step of one count
@@ -147,9 +147,10 @@ def plant_inertias(robot, poses: np.ndarray, payload: float = 0.0) -> list[np.nd
 def _modes(m: np.ndarray, inertias: list[np.ndarray]) -> tuple[float, float]:
     """(smallest, largest) eigenvalue of M H⁻¹ over ``inertias``, M = diag(m)."""
     lows, highs = [], []
+    r = 1.0 / np.sqrt(m)
+    scale = np.outer(r, r)
     for H in inertias:
-        r = 1.0 / np.sqrt(m)
-        e = 1.0 / np.linalg.eigvalsh(H * np.outer(r, r))  # eig(M H⁻¹) = 1/eig(M^-½ H M^-½)
+        e = 1.0 / np.linalg.eigvalsh(H * scale)  # eig(M H⁻¹) = 1/eig(M^-½ H M^-½)
         lows.append(e.min())
         highs.append(e.max())
     return float(min(lows)), float(max(highs))
@@ -183,21 +184,6 @@ def joint_scaling(inertias: list[np.ndarray], start: np.ndarray,
             step /= 2
     x -= np.mean(x - np.log(start))
     return np.exp(x)
-
-
-def mode_spread(robot, poses: np.ndarray, payload: float = 0.0,
-                scaling: np.ndarray | None = None) -> tuple[float, float]:
-    """(e_min, e_max) of eig(M H⁻¹) over the joint configurations ``poses``, with and
-    without ``payload`` at the tool (`plant_inertias`); M = diag(``scaling``), default
-    diag H(q) at each pose (then eig(diag(H) H⁻¹))."""
-    lows, highs = [], []
-    for q in np.atleast_2d(poses):
-        inertias = plant_inertias(robot, q[None, :], payload)
-        m = np.diag(inertias[0]) if scaling is None else np.asarray(scaling, dtype=float)
-        low, high = _modes(m, inertias)
-        lows.append(low)
-        highs.append(high)
-    return float(min(lows)), float(max(highs))
 
 
 def encoder_noise_rate(q_path: np.ndarray, resolution: np.ndarray, duration: float
@@ -235,8 +221,10 @@ def first_guess(robot, q0: np.ndarray, q_path: np.ndarray, T: float, duration: f
     inertias = plant_inertias(robot, poses, payload)
     diagonal = np.diag(np.asarray(robot.inertia(q0), dtype=float))
     m = joint_scaling(inertias, diagonal)
-    m *= _modes(diagonal, inertias)[1] / _modes(m, inertias)[1]  # the fastest mode stays
-    e_min, e_max = _modes(m, inertias)
+    low, high = _modes(m, inertias)
+    e_max = _modes(diagonal, inertias)[1]  # the fastest mode stays where diag H puts it:
+    m *= e_max / high  # the modes scale with m
+    e_min = low * e_max / high
     ratio = max(KAPPA_PER_LAMBDA, 1.0 / e_min)  # κ / λ: the slowest mode keeps κ e ≥ λ
     nu = encoder_noise_rate(q_path, delta, duration)
     # K_p,i k_d = (κ m_i / b_i) (3λ) = 3 ratio λ² m_i / b_i, bounded per joint by
