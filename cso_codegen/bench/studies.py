@@ -50,7 +50,10 @@ themselves, on the paper's experiment with ``LANE_RUNS`` of these runs:
   where the CPU has AVX-512F, and said where it has not. ``breakdown`` splits the
   count by function (libm's sincos and exp, the unit itself);
 - ``runs_per_s``: the 64 runs above through `LocalEngine` on 1 and 2 threads (wall
-  clock, setup and metrics included), and per CPU-second of one thread.
+  clock, setup and metrics included), and per CPU-second of one thread;
+- per unit, ``runs_per_cpu_second``: the same 64 runs through that unit alone, one
+  thread, CPU seconds of the batch call only (what the count does not tell: how fast the
+  instructions go).
 
 With ``before`` (another checkout of this project, e.g. a git worktree of main), the same
 numbers of that checkout's code, measured by this code in the same run, in turns.
@@ -250,6 +253,25 @@ for threads in (1, 2):
     t0, c0 = time.perf_counter(), time.process_time()
     LocalEngine(threads).evaluate(study, specs)
     out[threads] = (time.perf_counter() - t0, time.process_time() - c0)
+# each vector unit alone, one thread: CPU seconds of the batch call over the same runs
+import numpy as np
+from cso_codegen.runtime.load.artifacts import ArtifactError
+from cso_codegen.runtime.load.loader import load_robot
+from cso_codegen.runtime.loop.batch import batch_loop
+from cso_codegen.runtime.loop.batch_inputs import run_inputs
+robot = load_robot(experiment.robot, backend="compiled")
+loop = batch_loop(robot, experiment.sample_period, experiment.substeps, experiment.quantize,
+                  payload=False)
+inputs = [run_inputs(loop, experiment, robot, np.array(s.gains), s.scenario) for s in specs]
+X0, P, S = (np.stack([getattr(i, key) for i in inputs]) for key in ("X0", "P", "S"))
+out["units"] = {}
+for variant in ("generic", "avx2", "avx512"):
+    try:
+        c0 = time.process_time()
+        loop.run(X0, inputs[0].times, P, S, threads=1, variant=variant)
+        out["units"][variant] = time.process_time() - c0
+    except ArtifactError:
+        pass
 print(json.dumps(out))
 """
 # The harness: the inputs from the folder, one call of a unit's entry over every run.
@@ -383,9 +405,12 @@ def lanes(before: str | None = None, rounds: int = 3) -> dict:
             result["trees"][label] = {"checkout": tree or "this one",
                                       **_callgrind_units(folder)}
     timings: dict = {label: {1: [], 2: []} for label in trees}
+    unit_cpu: dict = {label: {} for label in trees}
     for _ in range(rounds):  # in turns: a busy spell of the machine hits both
         for label, tree in trees.items():
             got = json.loads(_checkout_python(tree, _RATES, "64"))
+            for variant, cpu in got.pop("units", {}).items():
+                unit_cpu[label].setdefault(variant, []).append(cpu)
             for threads, pair in got.items():
                 timings[label][int(threads)].append(pair)
     for label in trees:
@@ -394,6 +419,10 @@ def lanes(before: str | None = None, rounds: int = 3) -> dict:
         cpu1 = statistics.median(c for _, c in timings[label][1])
         result["trees"][label]["runs_per_s"] = {"1_core": 64 / wall1, "2_cores": 64 / wall2,
                                                 "per_cpu_second_1_thread": 64 / cpu1}
+        for variant, cpus in unit_cpu[label].items():  # the unit alone, one thread
+            unit = result["trees"][label]["units"].get(variant, {})
+            if unit.get("measured"):
+                unit["runs_per_cpu_second"] = 64 / statistics.median(cpus)
     result["load_average_end"] = list(os.getloadavg())
     from ..runtime.load.compiled import compiler_command
 
@@ -413,7 +442,7 @@ def lanes_table(r: dict) -> list[str]:
              f"average {r['load_average_start'][0]:.1f} -> {r['load_average_end'][0]:.1f} "
              f"on {r['cpus']} cores",
              f"  {'tree':<7s} {'unit':<8s} {'lanes':>5s} {'instr/run-sample':>17s}  "
-             f"{'sincos':>7s} {'exp':>5s} {'unit':>6s}"]
+             f"{'sincos':>7s} {'exp':>5s} {'unit':>6s} {'runs/CPU-s':>11s}"]
     for label, tree in r["trees"].items():
         for variant, unit in tree["units"].items():
             if not unit["measured"]:
@@ -425,7 +454,7 @@ def lanes_table(r: dict) -> list[str]:
             lines.append(f"  {label:<7s} {variant:<8s} {unit['lanes']:5d} "
                          f"{unit['instructions_per_run_sample']:17.1f}  "
                          f"{b.get('sincos (libm)', 0):7.1f} {b.get('exp (libm)', 0):5.1f} "
-                         f"{own:6.1f}"
+                         f"{own:6.1f} {unit.get('runs_per_cpu_second', float('nan')):11.1f}"
                          + ("" if unit["same_numbers_as_generic"] else "  NOT the same bits"))
     lines.append(f"  {'tree':<7s} {'runs/s 1 core':>14s} {'2 cores':>8s} "
                  f"{'per CPU-s':>10s}")

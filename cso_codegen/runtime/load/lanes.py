@@ -22,8 +22,9 @@ the same order, so each lane's numbers are bit for bit those of the scalar code:
   x there gets what the calls give (glibc's sincos, which GCC makes of the two calls,
   equals sin and cos bit for bit); a lane that does not calls libm. In the closed loop
   many arguments recur at their site from one sample to the next: a joint that sticks
-  keeps its q exactly (and the RK4 stages then all sit at that q), and the encoder
-  reading q_m changes only when a count flips.
+  keeps its q exactly, and the encoder reading q_m changes only when a count flips. (The
+  plant's own sin and cos are not SIN/COS nodes at all: runtime/loop/plant_trig.py
+  writes them as arithmetic, which the lanes do as vector operations.)
 
 Inputs and outputs are vectors too (lane l of element j), so a sample reads and writes
 whole registers. The function also returns, per lane, whether an output is not finite

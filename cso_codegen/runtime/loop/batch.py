@@ -52,7 +52,13 @@ from ..load.artifacts import ArtifactError
 from ..load.compiled import CompiledCasadi, compiler, notice
 from ..load.lanes import LaneError, lanes_function, prelude
 from .closed_loop import ParameterLayout, controller_sample
-from .plant import friction_polish, sample_expressions, serialized_function, stiff_viscous
+from .plant import (
+    friction_polish,
+    plant_function,
+    sample_expressions,
+    serialized_function,
+    stiff_viscous,
+)
 
 FRICTION_SWEEPS = 12  # as Plant's default
 GROUP = 8  # runs a thread takes at a time (a multiple of the lanes of every unit)
@@ -77,10 +83,10 @@ def perturbed_dynamics(robot, k: int, payload, viscous_delta, gravity,
     ``with_payload`` the payload terms are left out of the graph (the same numbers as
     m = 0, 20–30 % less work)."""
     n = robot.dof
-    fd = serialized_function(robot, "forward_dynamics")
-    inertia = serialized_function(robot, "inertia")
-    jacobian = serialized_function(robot, "jacobian")
-    jacobian_dot = serialized_function(robot, "jacobian_dot")
+    fd = plant_function(robot, "forward_dynamics")
+    inertia = plant_function(robot, "inertia")
+    jacobian = plant_function(robot, "jacobian")
+    jacobian_dot = plant_function(robot, "jacobian_dot")
 
     def tool_terms(q, v):
         Jp = jacobian(q)[:k, :]

@@ -58,7 +58,10 @@ count, encoder zero at q = 0). The controller sees nothing else.
 
 **Evaluation.** The sample map (all sub-steps) is one CasADi graph built from the
 serialized ``forward_dynamics`` and ``inertia`` of ``generated/<robot>/functions.casadi``,
-so a sample costs one call.
+so a sample costs one call. Their sin and cos are the plant's own arithmetic
+(`plant_function`, plant_trig.py: the firmware's double routine as SX operations, within
+0.77 ulp), not libm calls, so the batch's vector lanes compute them as vector operations
+and a run's numbers do not depend on the platform's libm.
 - When the robot runs on its compiled backend (a C compiler is there), CasADi turns the
   graph into C, compiled once into the same cache as the robot's library.
 - Otherwise CasADi's virtual machine evaluates it. Both give the same numbers.
@@ -113,6 +116,7 @@ import numpy as np
 
 from ..load.artifacts import ArtifactError
 from ..load.compiled import CompiledCasadi
+from .plant_trig import own_trig
 
 _GRAPHS: dict[tuple, ca.Function] = {}
 _COMPILED: dict[str, CompiledCasadi] = {}
@@ -129,6 +133,19 @@ def serialized_function(robot, name: str) -> ca.Function:
         if candidate.name() == symbol:
             return candidate
     raise ArtifactError(f"{robot.name}: {symbol} not in functions.casadi")
+
+
+_OWN_TRIG: dict[tuple, ca.Function] = {}
+
+
+def plant_function(robot, name: str) -> ca.Function:
+    """`serialized_function` with its sin and cos in the plant's own arithmetic
+    (plant_trig.py: no libm call, the same bits in CasADi's C, its virtual machine and
+    the batch's lanes); built once per artifacts and name."""
+    key = (robot.artifacts.content, name)
+    if key not in _OWN_TRIG:
+        _OWN_TRIG[key] = own_trig(serialized_function(robot, name))
+    return _OWN_TRIG[key]
 
 
 #: block-pivoting rounds of `_polished`: patterns tried after the sweeps'
@@ -353,8 +370,8 @@ def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
     if key in _GRAPHS:
         return _GRAPHS[key]
     n = robot.dof
-    forward_dynamics = serialized_function(robot, "forward_dynamics")
-    inertia = serialized_function(robot, "inertia")
+    forward_dynamics = plant_function(robot, "forward_dynamics")
+    inertia = plant_function(robot, "inertia")
     x, u, p = ca.SX.sym("x", 2 * n), ca.SX.sym("u", n), ca.SX.sym("p", 3 * n)
     x_next, torques = sample_expressions(forward_dynamics, inertia, x, u, p, dt, substeps,
                                          sweeps, stiff_viscous(robot, dt / substeps),
