@@ -152,3 +152,22 @@ def test_the_plants_model_functions_against_libm(name):
             got, want = np.asarray(ours(*args)), np.asarray(original(*args))
             np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max(),
                                        err_msg=function)
+
+
+def test_the_pose_in_the_plants_arithmetic():
+    """plant_pose: compiled in chunks and in CasADi's VM the same bits, at chunk edges too;
+    the generated f(q) (libm) to rounding."""
+    from cso_codegen.runtime.load.compiled import compiler
+    from cso_codegen.runtime.load.loader import load_robot
+    from cso_codegen.runtime.loop.plant import POSE_CHUNK, plant_pose
+
+    robot = load_robot("a465", backend="compiled" if compiler() else "serialized")
+    rng = np.random.default_rng(2)
+    for rows in (1, POSE_CHUNK, POSE_CHUNK + 1, 3 * POSE_CHUNK - 7):
+        q = rng.uniform(-3, 3, (rows, robot.dof))
+        vm = plant_pose(robot, q, backend="vm")
+        assert vm.shape == (rows, 6)
+        if compiler():
+            assert np.array_equal(plant_pose(robot, q, backend="compiled").view(np.int64),
+                                  vm.view(np.int64)), rows
+        np.testing.assert_allclose(vm, robot.fk.batch(q), rtol=0, atol=1e-14)

@@ -118,7 +118,7 @@ def batch_sample_function(robot, dt: float, substeps: int, quantize: bool,
     either way)."""
     n = robot.dof
     cso_law_step = serialized_function(robot, "cso_law_step")
-    fk = serialized_function(robot, "fk")
+    fk = plant_function(robot, "fk")  # the pose, as plant_pose computes it
     k = position_count(robot.manifest)
     layout = BatchLayout(n, cso_law_step.numel_in(6), k)
     n_state = cso_law_step.numel_in(2)

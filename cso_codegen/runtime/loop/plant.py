@@ -459,6 +459,39 @@ def sample_map(robot, dt: float, substeps: int, sweeps: int, backend: str = "aut
     return _CompiledMap(_COMPILED[key])
 
 
+POSE_CHUNK = 512  # states per call of the compiled pose map
+
+
+def plant_pose(robot, q: np.ndarray, backend: str = "auto") -> np.ndarray:
+    """x = f(q) of every row of ``q`` (samples, n): the simulated robot's pose, in the
+    plant's arithmetic (`plant_function` of ``fk``), so that the tracking error of a run is
+    the same bits on every engine (the batch's C reduces f(q) − x_d with the same graph).
+    ``backend`` as `sample_map`: compiled in chunks of `POSE_CHUNK` states, or CasADi's
+    virtual machine."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    fk = plant_function(robot, "fk")
+    if backend == "auto":
+        backend = "compiled" if robot.backend == "compiled" else "vm"
+    if backend == "vm" or q.shape[0] == 0:
+        if q.shape[0] == 0:
+            return np.zeros((0, fk.nnz_out(0)))
+        return np.asarray(fk.map(q.shape[0])(q.T)).T.reshape(q.shape[0], -1)
+    key = ("pose", robot.artifacts.content)
+    if key not in _COMPILED:
+        _COMPILED[key] = CompiledCasadi(fk.map(POSE_CHUNK), f"{robot.name}_plant_pose")
+    call = _COMPILED[key].bind()
+    out = np.empty((q.shape[0], fk.nnz_out(0)))
+    block = np.zeros((POSE_CHUNK, q.shape[1]))
+    for lo in range(0, q.shape[0], POSE_CHUNK):
+        rows = min(POSE_CHUNK, q.shape[0] - lo)
+        block[:rows] = q[lo:lo + rows]
+        block[rows:] = 0.0
+        call.inputs[0][:] = block.ravel()  # column-major (n, chunk): state after state
+        call.call()
+        out[lo:lo + rows] = call.output.reshape(POSE_CHUNK, -1)[:rows]
+    return out
+
+
 class Plant:
     """The simulated arm, advanced one sample at a time under a held input u.
 

@@ -25,8 +25,9 @@ sin(âˆ’0) is +0. Accuracy, measured against mpmath (tests/test_plant_trig.py): â
 and both values are NaN (a joint 64,000 turns from zero has diverged), so a run stops there
 instead of going on with wrong numbers. inf and NaN give NaN.
 
+The plant's pose f(q) (plant.py's `plant_pose`, the batch's error row) is the plant's too.
 The controller's sin and cos are not rewritten: the closed loop runs the generated
-``cso_law_step`` and ``fk`` as they are (the firmware's arithmetic is the C's, not this).
+``cso_law_step`` as it is (the firmware's arithmetic is the C's, not this).
 """
 
 from __future__ import annotations

@@ -20,7 +20,7 @@ from ..experiment.definition import Experiment, Variant, initial_joints, paper_e
 from ..experiment.gains import Gains
 from ..experiment.task import task_angle_mask, task_names
 from .control_observer import BackwardDifferenceController, ControlObserver, ControlObserverError
-from .plant import Plant
+from .plant import Plant, plant_pose
 
 # The per-sample series the loop records (rows: samples, columns: joints/axes), in order.
 RECORDED_SERIES = ("q", "qd", "q_measured", "x_measured", "z", "xhat_dot", "s", "s1", "u",
@@ -152,7 +152,7 @@ def experiment_result(experiment: Experiment, variant: Variant, robot, plant: Pl
     x_d, xd_dot, xd_ddot = references
     u = series["u"]
     recorded = {name: series[name] for name in RECORDED_SERIES}  # one order, every engine
-    recorded.update(t=t, x=robot.fk.batch(series["q"]), x_d=x_d, xd_dot=xd_dot,
+    recorded.update(t=t, x=plant_pose(robot, series["q"]), x_d=x_d, xd_dot=xd_dot,
                     xd_ddot=xd_ddot,
                     u_applied=np.clip(u, -plant.voltage_limit, plant.voltage_limit),
                     saturated=np.abs(u) > plant.voltage_limit,
