@@ -194,8 +194,9 @@ def test_simulate_engine_compiled_writes_the_same_metrics(tmp_path):
     from cso_codegen.runtime.show.simulate import main
 
     short = tmp_path / "short.toml"
-    text = (ROOT / "cso_codegen" / "runtime" / "experiment" / "data" / "paper_experiment.toml").read_text()
-    gains = (ROOT / "cso_codegen" / "runtime" / "experiment" / "data" / "paper_gains.toml").as_posix()
+    data = ROOT / "cso_codegen" / "runtime" / "experiment" / "data"
+    text = (data / "paper_experiment.toml").read_text()
+    gains = (data / "paper_gains.toml").as_posix()
     short.write_text(text.replace("duration = 16.0", "duration = 0.5")
                      .replace('gains = "paper_gains.toml"', f'gains = "{gains}"'))
     docs = {}

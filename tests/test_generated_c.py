@@ -128,7 +128,7 @@ def test_hoisted_null_tests_keep_casadis_results_and_conventions(tmp_path, rng):
     for symbol, fn in model.items():
         for lib in libs:
             getattr(lib, symbol).restype = ctypes.c_int
-        for trial in range(4):
+        for _trial in range(4):
             args = [rng.normal(size=fn.size_in(i)) for i in range(fn.n_in())]
             cases = [((), ())] + [((i,), ()) for i in range(fn.n_in())] + [((), (0,))]
             for null_in, null_out in cases:

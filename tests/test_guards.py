@@ -146,7 +146,8 @@ def test_a_diverged_run_leaves_the_run_up_to_its_last_finite_sample(tmp_path, en
     the samples before it, every one finite."""
     if engine == "compiled" and not compiler():
         pytest.skip("no C compiler")
-    text = (ROOT / "cso_codegen" / "runtime" / "experiment" / "data" / "paper_gains.toml").read_text()
+    text = (ROOT / "cso_codegen" / "runtime" / "experiment" / "data"
+            / "paper_gains.toml").read_text()
     gains = tmp_path / "gains.toml"
     gains.write_text(re.sub(r"(?m)^Lambda_z = .*$", "Lambda_z = [3000.0, 30.0, 24.0]", text))
     out = tmp_path / "out"

@@ -134,7 +134,8 @@ int main(int argc, char **argv)
 """
 
 
-def _sincos_points() -> "np.ndarray":
+def _sincos_points():
+    """The arguments of the sin/cos tests (a numpy array)."""
     import numpy as np
 
     from cso_codegen.codegen.trig import FORMATS

@@ -196,7 +196,8 @@ def test_symmetric_eigenvalues_match_numpy():
 
 @pytest.mark.parametrize("text, name", [("UF_ROBOT", "uf_robot"), ("ur5", "ur5"),
                                         ("--Panda  Arm--", "panda_arm"), ("7dof", "robot_7dof"),
-                                        ("", "robot"), ("stdio", "stdio"), ("casadi", "casadi_robot"),
+                                        ("", "robot"), ("stdio", "stdio"),
+                                        ("casadi", "casadi_robot"),
                                         ("Stäubli TX2", "st_ubli_tx2")])
 def test_identifier(text, name):
     from derive.fields import identifier, is_name

@@ -351,7 +351,8 @@ def _best_seconds(fn, repeats: int = 3) -> float:
 def _op_counts(serialized: Path, robot: str) -> dict[str, int]:
     """Arithmetic operations (SX instructions that are neither inputs, outputs nor
     constants) of each SX function in the generated C, from the serialized CasADi
-    functions: the exported ones and the helper that MX wrappers call (``rnea``), each once, as the C holds them. MX wrappers hold calls only."""
+    functions: the exported ones and the helper that MX wrappers call (``rnea``), each once,
+    as the C holds them. MX wrappers hold calls only."""
     import casadi as ca
 
     functions = {}

@@ -195,7 +195,8 @@ def shipped_ops(fn) -> int:
     return total
 
 
-def _inputs(fn, count: int) -> "np.ndarray":
+def _inputs(fn, count: int):
+    """Random inputs of ``fn`` for ``count`` states (a numpy array)."""
     import numpy as np
 
     rng = np.random.default_rng(SEED)
@@ -409,7 +410,7 @@ def growth(count: int = STATES, build_repeats: int = 1) -> dict:
     reference = _pinocchio_reference()
     out = {"states": count, "load_average": os.getloadavg()[0], "robots": {}}
     with tempfile.TemporaryDirectory() as tmp:
-        for joints, where in GROWTH_ROBOTS:
+        for _joints, where in GROWTH_ROBOTS:
             spec = _growth_spec(where)
             if spec is None:
                 continue

@@ -187,11 +187,11 @@ def prelude(lanes: int) -> str:
         return ", ".join([text] * lanes)
 
     return _PRELUDE.format(lanes=lanes, size=8 * lanes, zero=fill("0.0"), one=fill("1.0"),
-                           any=" | ".join(f"(m)[{l}]" for l in range(lanes)),
-                           fmin=", ".join(f"lanes_libm_fmin(x[{l}], y[{l}])"
-                                          for l in range(lanes)),
-                           fmax=", ".join(f"lanes_libm_fmax(x[{l}], y[{l}])"
-                                          for l in range(lanes)),
+                           any=" | ".join(f"(m)[{lane}]" for lane in range(lanes)),
+                           fmin=", ".join(f"lanes_libm_fmin(x[{lane}], y[{lane}])"
+                                          for lane in range(lanes)),
+                           fmax=", ".join(f"lanes_libm_fmax(x[{lane}], y[{lane}])"
+                                          for lane in range(lanes)),
                            minus_one=fill("-1.0"), magnitude=fill("INT64_MAX"))
 
 

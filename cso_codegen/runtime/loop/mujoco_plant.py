@@ -158,7 +158,8 @@ class MujocoPlant:
         self.samples += 1
 
     def measure(self) -> np.ndarray:
-        """Encoder reading of q: the nearest multiple of the encoder resolution (rad or m per count)."""
+        """Encoder reading of q: the nearest multiple of the encoder resolution (rad or m
+        per count)."""
         q = self.data.qpos.copy()
         if not self.quantize:
             return q
