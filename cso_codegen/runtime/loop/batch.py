@@ -401,7 +401,14 @@ _GUARD = ("#if defined(__x86_64__) && defined(__GNUC__)\n"
 # Per feature unit: C before the prelude. AVX2: the "any lane not 0" of a mask in one
 # vptest instead of four extractions and three ORs (runtime/load/lanes.py LANES_ANY), and
 # floor in one vroundpd (toward -inf, no inexact exception: libm's floor, every double).
-_FEATURE_EXTRA = {"avx2": ("typedef long long lanes_v4di __attribute__((vector_size(32)));\n"
+# GCC also schedules the AVX2 unit before register allocation (-fschedule-insns): that
+# interleaves the sample's independent chains (the joints, the lanes), at the price of
+# spills: 1,142 -> 1,285 instructions per run-sample, 139 -> 150 runs per CPU-second on
+# the paper's experiment (bench --lanes, one run); the same operations, so the same bits.
+# The generic unit is slower with it (78 -> 76), so it is left out there.
+_SCHEDULE = ('#if !defined(__clang__)\n#pragma GCC optimize("schedule-insns")\n#endif\n')
+_FEATURE_EXTRA = {"avx2": (_SCHEDULE +
+                           "typedef long long lanes_v4di __attribute__((vector_size(32)));\n"
                            "#define LANES_ANY(m) (!__builtin_ia32_ptestz256((lanes_v4di)(m), "
                            "(lanes_v4di)(m)))\n"
                            "#define LANES_FLOOR(x) __builtin_ia32_roundpd256((x), 0x9)\n")}
