@@ -7,7 +7,7 @@ robot's serialized model functions, whose sin and cos are CasADi SIN and COS nod
 CasADi's C those are libm calls; in the batch's vector lanes (runtime/load/lanes.py) they
 are libm calls one lane at a time, since a vector sin would round differently. On the
 paper's experiment they were 1,183 of the 2,044 instructions per run-sample of the AVX2
-unit. `own_trig` rewrites a Function with every sin/cos pair of one argument replaced by
+unit (1,285 in all with this, docs/BENCHMARKS.md). `own_trig` rewrites a Function with every sin/cos pair of one argument replaced by
 `sincos`: additions, multiplications, floor and selections, which CasADi's C, CasADi's
 virtual machine and the lanes all perform as the same IEEE operations. So the three still
 agree to the last bit, lane by lane, and on any libm.
@@ -20,9 +20,10 @@ by k mod 4. Two things differ from the C, because an SX graph simplifies what C 
 literally: k is floor(x·2/π + ½), not the round-by-adding-1.5·2^52 trick (CasADi folds
 (a + M) − M to a), so k can differ from the C's only where x·2/π is within an ulp of a
 half-integer (|r| then still ≤ π/4 + 2^-50); and the quadrant is selected arithmetically, so
-sin(−0) is +0. Accuracy, measured against mpmath (tests/test_plant_trig.py): ≤ 1 ulp for
-|x| ≤ 4e5 (`BOUND`), the same as glibc there; beyond it the reduction is no longer exact,
-and both values are NaN (a joint 64,000 turns from zero has diverged), so a run stops there
+sin(−0) is +0. Accuracy (tests/test_plant_trig.py, 128,700 points against an 80-bit
+reference and mpmath, the doubles nearest k·π/2 among them): sin 0.764, cos 0.738 ulp for
+|x| ≤ 4e5 (`BOUND`; glibc 0.51 on the same points); beyond it the reduction is no longer
+exact, and both values are NaN (a joint 64,000 turns from zero has diverged), so a run stops there
 instead of going on with wrong numbers. inf and NaN give NaN.
 
 The plant's pose f(q) (plant.py's `plant_pose`, the batch's error row) is the plant's too.
