@@ -7,8 +7,8 @@ robot's serialized model functions, whose sin and cos are CasADi SIN and COS nod
 CasADi's C those are libm calls; in the batch's vector lanes (runtime/load/lanes.py) they
 are libm calls one lane at a time, since a vector sin would round differently. On the
 paper's experiment they were 1,183 of the 2,044 instructions per run-sample of the AVX2
-unit (1,285 in all with this, docs/BENCHMARKS.md). `own_trig` rewrites a Function with every sin/cos pair of one argument replaced by
-`sincos`: additions, multiplications, floor and selections, which CasADi's C, CasADi's
+unit (1,285 in all with this, docs/BENCHMARKS.md). `own_trig` rewrites a Function with
+every sin/cos pair of one argument replaced by `sincos`: additions, multiplications, floor and selections, which CasADi's C, CasADi's
 virtual machine and the lanes all perform as the same IEEE operations. So the three still
 agree to the last bit, lane by lane, and on any libm.
 
