@@ -8,9 +8,10 @@ CasADi's C those are libm calls; in the batch's vector lanes (runtime/load/lanes
 are libm calls one lane at a time, since a vector sin would round differently. On the
 paper's experiment they were 1,183 of the 2,044 instructions per run-sample of the AVX2
 unit (1,285 in all with this, docs/BENCHMARKS.md). `own_trig` rewrites a Function with
-every sin/cos pair of one argument replaced by `sincos`: additions, multiplications, floor and selections, which CasADi's C, CasADi's
-virtual machine and the lanes all perform as the same IEEE operations. So the three still
-agree to the last bit, lane by lane, and on any libm.
+every sin/cos pair of one argument replaced by `sincos`: additions, multiplications,
+floor and selections, which CasADi's C, CasADi's virtual machine and the lanes all perform
+as the same IEEE operations. So the three still agree to the last bit, lane by lane, and
+on any libm.
 
 `sincos` is the algorithm of the firmware's double routine (templates/_sincos.c.j2, whose
 constants codegen/trig.py holds): k = ⌊x·2/π + ½⌋; r + y = x − k·π/2 with π/2 in three
