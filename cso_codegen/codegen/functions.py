@@ -15,6 +15,7 @@ import casadi as ca
 from derive.model import RobotModel
 from derive.task import task_of
 
+from ..runtime.load.rebuild import rebuild
 from .bridge import SxConverter
 from .householder import conditioning as householder_conditioning
 from .householder import householder_qr
@@ -173,33 +174,14 @@ def with_trig_inputs(fn: ca.Function, name: str) -> ca.Function:
     n = fn.nnz_in(0)
     ins = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
     sin_q, cos_q = ca.SX.sym("sin_q", n), ca.SX.sym("cos_q", n)
-    outs = [ca.SX.zeros(fn.sparsity_out(i)) for i in range(fn.n_out())]
-    work: dict[int, ca.SX] = {}
-    joint: dict[int, int] = {}  # work slot -> i while it holds the input element q_i
+    joint = {ins[0].nz[i].element_hash(): i for i in range(n)}  # the node q_i -> i
     trig = {ca.OP_SIN: sin_q, ca.OP_COS: cos_q}
-    for k in range(fn.n_instructions()):
-        op, args, res = fn.instruction_id(k), fn.instruction_input(k), fn.instruction_output(k)
-        if op == ca.OP_OUTPUT:
-            outs[res[0]].nz[res[1]] = work[args[0]]
-            continue
-        if op == ca.OP_INPUT:
-            value = ins[args[0]].nz[args[1]]
-        elif op == ca.OP_CONST:
-            value = ca.SX(fn.instruction_constant(k))
-        elif op in trig and args[0] in joint:
-            value = trig[op][joint[args[0]]]
-        elif len(args) == 1:
-            value = ca.SX.unary(op, work[args[0]])
-        elif len(args) == 2:
-            value = ca.SX.binary(op, work[args[0]], work[args[1]])
-        else:
-            raise ValueError(f"{fn.name()}: operation {op} with {len(args)} arguments")
-        joint.pop(res[0], None)
-        if op == ca.OP_INPUT and args[0] == 0:
-            joint[res[0]] = args[1]
-        work[res[0]] = value
-    return ca.Function(name, [*ins, sin_q, cos_q], outs,
-                       [*fn.name_in(), "sin_q", "cos_q"], fn.name_out(), {"cse": True})
+
+    def replace(op, operands):
+        i = joint.get(operands[0].element_hash()) if op in trig else None
+        return None if i is None else trig[op][i]
+
+    return rebuild(fn, replace, ins, (sin_q, cos_q), ("sin_q", "cos_q"), name)
 
 
 def conditioning_of(J: ca.SX, J_inv: ca.SX) -> ca.SX:

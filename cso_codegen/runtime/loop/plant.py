@@ -470,26 +470,25 @@ def plant_pose(robot, q: np.ndarray, backend: str = "auto") -> np.ndarray:
     virtual machine."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     fk = plant_function(robot, "fk")
+    count = q.shape[0]
     if backend == "auto":
         backend = "compiled" if robot.backend == "compiled" else "vm"
-    if backend == "vm" or q.shape[0] == 0:
-        if q.shape[0] == 0:
-            return np.zeros((0, fk.nnz_out(0)))
-        return np.asarray(fk.map(q.shape[0])(q.T)).T.reshape(q.shape[0], -1)
+    if count == 0:
+        return np.zeros((0, fk.nnz_out(0)))
+    if backend == "vm":
+        return np.asarray(fk.map(count)(q.T)).T.reshape(count, -1)
     key = ("pose", robot.artifacts.content)
     if key not in _COMPILED:
         _COMPILED[key] = CompiledCasadi(fk.map(POSE_CHUNK), f"{robot.name}_plant_pose")
     call = _COMPILED[key].bind()
-    out = np.empty((q.shape[0], fk.nnz_out(0)))
-    block = np.zeros((POSE_CHUNK, q.shape[1]))
-    for lo in range(0, q.shape[0], POSE_CHUNK):
-        rows = min(POSE_CHUNK, q.shape[0] - lo)
-        block[:rows] = q[lo:lo + rows]
-        block[rows:] = 0.0
-        call.inputs[0][:] = block.ravel()  # column-major (n, chunk): state after state
+    padded = np.zeros((-(-count // POSE_CHUNK) * POSE_CHUNK, q.shape[1]))  # whole chunks
+    padded[:count] = q
+    out = np.empty((padded.shape[0], fk.nnz_out(0)))
+    for lo in range(0, padded.shape[0], POSE_CHUNK):
+        call.inputs[0][:] = padded[lo:lo + POSE_CHUNK].ravel()  # (n, chunk) column-major
         call.call()
-        out[lo:lo + rows] = call.output.reshape(POSE_CHUNK, -1)[:rows]
-    return out
+        out[lo:lo + POSE_CHUNK] = call.output.reshape(POSE_CHUNK, -1)
+    return out[:count]
 
 
 class Plant:

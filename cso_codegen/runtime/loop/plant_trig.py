@@ -38,10 +38,9 @@ import math
 
 import casadi as ca
 
+from ..load.rebuild import rebuild
+
 BOUND = 4.0e5  # |x| up to which `sincos` is exact in its reduction (codegen/trig.py)
-
-_NAMES = {getattr(ca, k): k for k in dir(ca) if k.startswith("OP_")}
-
 
 # The double routine's constants as codegen/trig.py computes them (sincos_constants("double"),
 # from the shipped fits in codegen/trig_fits.json), written out so that the run side does
@@ -72,16 +71,15 @@ def sincos(x):
     zr = z * r
     hz = 0.5 * z
     h = 1.0 - hz
-    s_coef, c_coef = SIN, COS
-    ps = s_coef[-1]
-    for a in reversed(s_coef[1:-1]):
+    ps = SIN[-1]
+    for a in reversed(SIN[1:-1]):
         ps = ps * z + a
-    pc = c_coef[-1]
-    for a in reversed(c_coef[:-1]):
+    pc = COS[-1]
+    for a in reversed(COS[:-1]):
         pc = pc * z + a
     # sin(r + y) = r + zr (S0 + z ps) + y (1 − z/2); cos(r + y) = h + (h's rounding error)
     # + z² pc − r y
-    sn = r - ((z * (0.5 * y - zr * ps) - y) - zr * s_coef[0])
+    sn = r - ((z * (0.5 * y - zr * ps) - y) - zr * SIN[0])
     cs = h + (((1.0 - h) - hz) + (z * z * pc - r * y))
     quadrant = k - 4.0 * floor(k * 0.25)  # k mod 4, exact
     # 0 for quadrants 0, 1; 1 for 2, 3 (a comparison: cheaper than a floor in the lanes)
@@ -106,42 +104,23 @@ def _float_floor(x: float) -> float:
 
 def own_trig(fn: ca.Function) -> ca.Function:
     """``fn`` with every SIN and COS replaced by `sincos` of the same argument (one
-    `sincos` per argument, for both); every other instruction as it is, in its order, so
-    the rest of the graph computes the same bits. An MX Function (the serialized model
-    functions call shared helpers) is expanded first, as calling it on SX would."""
+    `sincos` per argument, for both; runtime/load/rebuild.py keeps every other
+    instruction as it is, in its order, so the rest computes the same bits). An MX
+    Function (the serialized model functions call shared helpers) is expanded first, as
+    calling it on SX would."""
     if fn.is_a("MXFunction"):
         fn = fn.expand()
     if not fn.is_a("SXFunction"):
         raise TypeError(f"own_trig: {fn.name()} is not an SX or MX Function")
-    inputs = [ca.SX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
-    outputs = [[ca.SX(0)] * fn.nnz_out(i) for i in range(fn.n_out())]
-    slots: dict[int, ca.SX] = {}
-    trig: dict[int, tuple] = {}  # element hash of an argument -> (sin, cos)
-    for k in range(fn.n_instructions()):
-        op = fn.instruction_id(k)
-        ins, outs = fn.instruction_input(k), fn.instruction_output(k)
-        if op == ca.OP_OUTPUT:
-            outputs[outs[0]][outs[1]] = slots[ins[0]]
-            continue
-        if op == ca.OP_INPUT:
-            value = inputs[ins[0]].nz[ins[1]]
-        elif op == ca.OP_CONST:
-            value = ca.SX(fn.instruction_constant(k))
-        elif op in (ca.OP_SIN, ca.OP_COS):
-            arg = slots[ins[0]]
-            key = arg.element_hash()
-            if key not in trig:
-                trig[key] = (arg, *sincos(arg))  # the argument kept alive with its values
-            value = trig[key][1 if op == ca.OP_SIN else 2]
-        elif len(ins) == 1:
-            value = ca.SX.unary(op, slots[ins[0]])
-        elif len(ins) == 2:
-            value = ca.SX.binary(op, slots[ins[0]], slots[ins[1]])
-        else:
-            raise TypeError(f"own_trig: {fn.name()} instruction {k} is "
-                            f"{_NAMES.get(op, op)}, which it does not rewrite")
-        slots[outs[0]] = value
-    results = [ca.SX(fn.sparsity_out(i), ca.vertcat(*outputs[i]) if outputs[i] else ca.SX(0, 1))
-               for i in range(fn.n_out())]
-    return ca.Function(fn.name(), inputs, results, fn.name_in(), fn.name_out(),
-                       {"cse": True})
+    trig: dict[int, tuple] = {}  # element hash of an argument -> (argument, sin, cos)
+
+    def replace(op, operands):
+        if op not in (ca.OP_SIN, ca.OP_COS):
+            return None
+        arg = operands[0]
+        key = arg.element_hash()
+        if key not in trig:
+            trig[key] = (arg, *sincos(arg))  # the argument kept alive with its values
+        return trig[key][1 if op == ca.OP_SIN else 2]
+
+    return rebuild(fn, replace)
