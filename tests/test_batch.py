@@ -281,3 +281,39 @@ def test_a_stopped_lane_follows_a_live_one():
     assert live.tolist() == [1, 0]
     assert np.isfinite(x[1]).all()
     assert np.array_equal(x[1], x[0])  # a copy of the live lane's, then the same steps
+
+
+def test_runs_inputs_share_a_scenario_and_set_the_gains(setup):
+    """The inputs of many runs (the engine's path: each scenario's part built once) are row
+    by row those of one run alone, for runs that share a scenario and runs that do not;
+    each row carries its own gains, and its controller state is what `ControlObserver`
+    resets to from the same reading (the measured reading of q(0), observer started as
+    the experiment says)."""
+    from cso_codegen.runtime.experiment.scenarios import Scenario, scenario_trajectory
+    from cso_codegen.runtime.loop.batch_inputs import run_inputs, runs_inputs
+    from cso_codegen.runtime.loop.control_observer import ControlObserver
+
+    experiment, robot, gains, loop = setup
+    experiment = replace(experiment, observer_start="measured")  # s(0) depends on Λ_x
+    base = gains.vector(3, robot.manifest["controller"]["gain_layout"])
+    vectors = [base * (1.0 + 0.1 * i * np.arange(base.size) / base.size) for i in range(4)]
+    friction = Scenario("friction", coulomb_scale=2.0)
+    scenarios = [Scenario(), friction, Scenario(), friction]
+    X0, P, S, times = runs_inputs(loop, experiment, robot, vectors, scenarios)
+    n = robot.dof
+    for r, (vector, scenario) in enumerate(zip(vectors, scenarios)):
+        one = run_inputs(loop, experiment, robot, vector, scenario)
+        assert X0[r].tolist() == one.X0.tolist()
+        assert P[r].tolist() == one.P.tolist()
+        assert S[r].tolist() == one.S.tolist()
+        assert times.tolist() == one.times.tolist()
+        assert P[r][:base.size].tolist() == vector.tolist()
+        q_measured = np.rint(X0[r][:n] / P[r][loop.layout.split(np.arange(P.shape[1]))
+                                              ["resolution"]])
+        controller = ControlObserver(robot, vector, experiment.sample_period, "measured")
+        resolution = P[r][loop.layout.split(np.arange(P.shape[1]))["resolution"]]
+        controller.reset(q_measured * resolution,
+                         scenario_trajectory(experiment, scenario).sample(0.0))
+        assert X0[r][2 * n:].tolist() == controller.state.tolist()
+    assert X0[0][2 * n:].tolist() != X0[2][2 * n:].tolist()  # one scenario, other gains
+    assert P[0].tolist() != P[1].tolist()  # other friction

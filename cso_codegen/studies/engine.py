@@ -49,7 +49,7 @@ import numpy as np
 from ..runtime.experiment.definition import Experiment
 from ..runtime.experiment.scenarios import Scenario, gravity_vector
 from ..runtime.experiment.task import task_angle_mask
-from ..runtime.loop.batch_inputs import run_inputs
+from ..runtime.loop.batch_inputs import runs_inputs
 
 
 class EngineError(RuntimeError):
@@ -188,14 +188,11 @@ def evaluate_runs(study: Study, specs: Sequence[RunSpec], threads: int = 1
     results: list[tuple[int, dict] | None] = [None] * len(specs)
     for (T, payload), members in groups.items():
         loop = _loop(robot, experiment, T, payload)
-        inputs = [run_inputs(loop, experiment, robot, np.asarray(specs[i].gains),
-                             specs[i].scenario,
-                             gravity if gravity is not None else np.zeros(loop.layout.k))
-                  for i in members]
-        times = inputs[0].times
-        out = loop.run(np.array([r.X0 for r in inputs]), times,
-                       np.array([r.P for r in inputs]), np.array([r.S for r in inputs]),
-                       threads=threads)
+        X0, P, S, times = runs_inputs(
+            loop, experiment, robot, [np.asarray(specs[i].gains) for i in members],
+            [specs[i].scenario for i in members],
+            gravity if gravity is not None else np.zeros(loop.layout.k))
+        out = loop.run(X0, times, P, S, threads=threads)
         duration = times[-1] - times[0]
         for i, row in zip(members, out):
             results[i] = (specs[i].id, loop.unpack(row, duration, times.size, mask))

@@ -59,6 +59,7 @@ from .plant import (
     serialized_function,
     stiff_viscous,
 )
+from .plant_division import literal, shared_reciprocals
 
 FRICTION_SWEEPS = 12  # as Plant's default
 GROUP = 8  # runs a thread takes at a time (a multiple of the lanes of every unit)
@@ -120,6 +121,7 @@ def batch_sample_function(robot, dt: float, substeps: int, quantize: bool,
     cso_law_step = serialized_function(robot, "cso_law_step")
     fk = plant_function(robot, "fk")  # the pose, as plant_pose computes it
     k = position_count(robot.manifest)
+    plant_step = _plant_step(robot, dt, substeps, k, payload)
     layout = BatchLayout(n, cso_law_step.numel_in(6), k)
     n_state = cso_law_step.numel_in(2)
     X = ca.SX.sym("X", 2 * n + n_state)
@@ -129,18 +131,32 @@ def batch_sample_function(robot, dt: float, substeps: int, quantize: bool,
     p = layout.split(P)
     _, (x_d, _, _), (tau, state_next, _x, z, *_) = controller_sample(cso_law_step, X, t, p,
                                                                      n, quantize)
-    forward_dynamics, inertia = perturbed_dynamics(robot, k, p["payload"],
-                                                   p["viscous_delta"], p["gravity"], payload)
-    viscous = stiff_viscous(robot, dt / substeps)  # None: the branch cannot fire
-    x_next, _ = sample_expressions(forward_dynamics, inertia, ca.vertcat(q, qd), tau,
-                                   p["plant"], dt, substeps, FRICTION_SWEEPS,
-                                   None if viscous is None else viscous + p["viscous_delta"],
-                                   friction_polish(robot, FRICTION_SWEEPS))
     row = ca.vertcat(fk(q) - x_d, tau, q, z)
     name = f"{robot.name}_batch_sample" + ("" if payload else "_no_payload")
-    return ca.Function(name, [X, t, P],
-                       [ca.vertcat(x_next, state_next), row], ["X", "t", "P"],
-                       ["X_next", "row"], {"cse": True})
+    with literal():  # the plant's a·(1/d) kept (plant_division.py)
+        x_next = plant_step(ca.vertcat(q, qd), tau, p["plant"], p["payload"],
+                            p["viscous_delta"], p["gravity"])
+        return ca.Function(name, [X, t, P], [ca.vertcat(x_next, state_next), row],
+                           ["X", "t", "P"], ["X_next", "row"], {"cse": True})
+
+
+def _plant_step(robot, dt: float, substeps: int, k: int, payload: bool) -> ca.Function:
+    """The perturbed plant's sample (x, τ, [tpv; u_max; f_c], payload, δ, g) -> x⁺ as
+    one SX Function, its shared divisions made multiplications (plant_division.py), as
+    plant.py's sample graph; the controller is outside it."""
+    n = robot.dof
+    x, tau = ca.SX.sym("x", 2 * n), ca.SX.sym("tau", n)
+    plant, mass = ca.SX.sym("plant", 3 * n), ca.SX.sym("payload")
+    delta, gravity = ca.SX.sym("viscous_delta", n), ca.SX.sym("gravity", k)
+    forward_dynamics, inertia = perturbed_dynamics(robot, k, mass, delta, gravity, payload)
+    viscous = stiff_viscous(robot, dt / substeps)  # None: the branch cannot fire
+    x_next, _ = sample_expressions(forward_dynamics, inertia, x, tau, plant, dt, substeps,
+                                   FRICTION_SWEEPS,
+                                   None if viscous is None else viscous + delta,
+                                   friction_polish(robot, FRICTION_SWEEPS))
+    return shared_reciprocals(ca.Function(
+        f"{robot.name}_batch_plant", [x, tau, plant, mass, delta, gravity], [x_next],
+        {"cse": True}))
 
 
 # Per run, the numbers the C reduction writes (n: per axis or joint).

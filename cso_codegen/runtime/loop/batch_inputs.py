@@ -14,7 +14,7 @@ import numpy as np
 from ..experiment.definition import Experiment, initial_joints
 from ..experiment.scenarios import Scenario, gravity_vector, scenario_trajectory
 from ..experiment.task import task_angle_mask
-from .control_observer import ControlObserver
+from .control_observer import _check_dt, gain_vector, initial_state
 
 
 @dataclass(frozen=True)
@@ -40,9 +40,23 @@ def start_joints(robot, pose, guess) -> np.ndarray:
     return _START_JOINTS[key].copy()
 
 
-def run_inputs(loop, experiment: Experiment, robot, gain_vector: np.ndarray,
-               scenario: Scenario, gravity: np.ndarray | None = None) -> RunInputs:
-    """X0, P and the metric settings S of one run of ``loop`` (a `BatchLoop`)."""
+@dataclass(frozen=True)
+class ScenarioInputs:
+    """What every run of one scenario shares: X0's plant part and the reading q(0), the
+    reference at t = 0, P with its gain block to fill, S and the sample times."""
+
+    q0: np.ndarray
+    q_measured: np.ndarray
+    reference: tuple
+    P: np.ndarray  # the gains block is zero here (`runs_inputs` writes it per run)
+    S: np.ndarray
+    times: np.ndarray
+    dt: float
+
+
+def scenario_inputs(loop, experiment: Experiment, robot, scenario: Scenario,
+                    gravity: np.ndarray | None = None) -> ScenarioInputs:
+    """The part of a run's inputs that does not depend on its gains (`ScenarioInputs`)."""
     joints = robot.manifest["plant"]["joints"]
 
     def column(key):
@@ -51,6 +65,7 @@ def run_inputs(loop, experiment: Experiment, robot, gain_vector: np.ndarray,
     T = scenario.sample_period or experiment.sample_period
     if T != loop.dt:
         raise ValueError(f"scenario {scenario.name}: sample period {T} s, the loop's {loop.dt}")
+    T = _check_dt(T)
     trajectory = scenario_trajectory(experiment, scenario)
     start = np.asarray(trajectory.start)
     pose = np.asarray(experiment.initial_pose) + (start - np.asarray(experiment.trajectory.start))
@@ -62,8 +77,6 @@ def run_inputs(loop, experiment: Experiment, robot, gain_vector: np.ndarray,
         q_measured *= resolution
     else:
         q_measured = q0.copy()
-    controller = ControlObserver(robot, gain_vector, T, experiment.observer_start)
-    controller.reset(q_measured, trajectory.sample(0.0))
     friction = column("coulomb_friction") * scenario.coulomb_scale if experiment.coulomb \
         else np.zeros(robot.dof)
     if scenario.payload > 0 and not loop.payload:
@@ -72,7 +85,7 @@ def run_inputs(loop, experiment: Experiment, robot, gain_vector: np.ndarray,
         gravity = (gravity_vector(robot) if scenario.payload > 0
                    else np.zeros(loop.layout.k))
     P = loop.layout.pack(
-        gains=controller.gain_vector, T=controller.dt,
+        gains=np.zeros(loop.layout.n_gains), T=T,
         plant=np.concatenate([column("torque_per_volt"), column("voltage_limit"), friction]),
         resolution=resolution, start=start, delta=np.asarray(trajectory.goal) - start,
         t_final=trajectory.t_final, t_final_sq=trajectory.t_final**2,
@@ -84,5 +97,44 @@ def run_inputs(loop, experiment: Experiment, robot, gain_vector: np.ndarray,
     S = loop.pack_settings(experiment.settle_time, band, column("lower"), column("upper"),
                            column("voltage_limit"))
     samples = int(round(experiment.duration / T))
-    return RunInputs(np.concatenate([q0, np.zeros(robot.dof), controller.state]), P, S,
-                     np.arange(samples + 1) * T)
+    return ScenarioInputs(q0, q_measured, trajectory.sample(0.0), P, S,
+                          np.arange(samples + 1) * T, T)
+
+
+def runs_inputs(loop, experiment: Experiment, robot, gain_vectors, scenarios,
+                gravity: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+    """(X0, P, S, times) of many runs, one per gain vector and scenario: the scenario's
+    part (`scenario_inputs`) once per distinct scenario, the controller's initial state
+    (the generated ``cso_law_init``) per run. Row r equals `run_inputs` of run r."""
+    controller = robot.manifest["controller"]
+    if experiment.observer_start not in controller["observer_start"]:
+        raise ValueError(f"observer_start must be one of "
+                         f"{', '.join(sorted(controller['observer_start']))}, got "
+                         f"{experiment.observer_start!r}")
+    start_code = float(controller["observer_start"][experiment.observer_start])
+    shared: dict[Scenario, ScenarioInputs] = {}
+    gains_at = loop.layout.split(np.arange(loop.layout.size))["gains"]
+    X0, P, S, times = [], [], [], None
+    for vector, scenario in zip(gain_vectors, scenarios):
+        if scenario not in shared:
+            shared[scenario] = scenario_inputs(loop, experiment, robot, scenario, gravity)
+        part = shared[scenario]
+        times = part.times  # the experiment's duration at the loop's T: one for every run
+        vector = gain_vector(robot, vector)
+        state = initial_state(robot.cso_law_init, part.q_measured, part.reference, vector,
+                              start_code)
+        X0.append(np.concatenate([part.q0, np.zeros(robot.dof), state]))
+        p = part.P.copy()
+        p[gains_at] = vector
+        P.append(p)
+        S.append(part.S)
+    if times is None:
+        raise ValueError("runs_inputs: no runs")
+    return np.array(X0), np.array(P), np.array(S), times
+
+
+def run_inputs(loop, experiment: Experiment, robot, gain_vector: np.ndarray,
+               scenario: Scenario, gravity: np.ndarray | None = None) -> RunInputs:
+    """X0, P and the metric settings S of one run of ``loop`` (a `BatchLoop`)."""
+    X0, P, S, times = runs_inputs(loop, experiment, robot, [gain_vector], [scenario], gravity)
+    return RunInputs(X0[0], P[0], S[0], times)

@@ -49,6 +49,7 @@ from ..experiment.trajectory import QuinticTrajectory, quintic
 from ..load.artifacts import ArtifactError
 from ..load.compiled import CompiledCasadi, compiler
 from .plant import Plant, encoder_reading, serialized_function
+from .plant_division import literal
 from .run import ExperimentResult, experiment_result, run_defaults, setup_run
 
 BACKENDS = ("auto", "compiled", "vm")
@@ -116,6 +117,7 @@ def sample_function(robot, plant: Plant) -> ca.Function:
     """The SX Function of one sample: (X = [q; q̇; state], t, P) -> (X⁺, outputs)."""
     n = robot.dof
     cso_law_step = serialized_function(robot, "cso_law_step")
+    graph = plant.graph
     layout = ParameterLayout(n, cso_law_step.numel_in(6))
     n_state = cso_law_step.numel_in(2)
     X = ca.SX.sym("X", 2 * n + n_state)
@@ -126,12 +128,13 @@ def sample_function(robot, plant: Plant) -> ca.Function:
     q_measured, (x_d, xd_dot, xd_ddot), law = controller_sample(cso_law_step, X, t, p, n,
                                                                 plant.quantize)
     tau, state_next, x, z, xhat_dot, s, s1, conditioning = law
-    x_next, torques = plant.graph(ca.vertcat(q, qd), tau, p["plant"])
-    outputs = ca.vertcat(q, qd, q_measured, tau, x, z, xhat_dot, s, s1, conditioning,
-                         torques, x_d, xd_dot, xd_ddot)
-    return ca.Function(f"{robot.name}_closed_loop_sample", [X, t, P],
-                       [ca.vertcat(x_next, state_next), outputs], ["X", "t", "P"],
-                       ["X_next", "outputs"], {"cse": True})
+    with literal():  # the plant's a·(1/d) kept (plant_division.py)
+        x_next, torques = graph(ca.vertcat(q, qd), tau, p["plant"])
+        outputs = ca.vertcat(q, qd, q_measured, tau, x, z, xhat_dot, s, s1, conditioning,
+                             torques, x_d, xd_dot, xd_ddot)
+        return ca.Function(f"{robot.name}_closed_loop_sample", [X, t, P],
+                           [ca.vertcat(x_next, state_next), outputs], ["X", "t", "P"],
+                           ["X_next", "outputs"], {"cse": True})
 
 
 # The loop around the generated sample function, compiled into the same library.

@@ -44,7 +44,21 @@ def _first_bad(where: str, named) -> None:
                                        f"finite")
 
 
-def _gain_vector(robot, gains: Gains | np.ndarray) -> np.ndarray:
+def initial_state(init, q0, reference_at_0, gain_vector: np.ndarray, start_code: float,
+                  where: str = "ControlObserver.reset") -> np.ndarray:
+    """The law's state at t = 0 from ``init`` (the generated ``cso_law_init``), the first
+    measurement q0, (x_d(0), ẋ_d(0), …), the gains and the observer start's code; every
+    input and the result checked finite."""
+    x_d0, xd_dot0 = reference_at_0[0], reference_at_0[1]
+    _first_bad(where, [("q0", q0), ("x_d(0)", x_d0), ("xd_dot(0)", xd_dot0),
+                       ("gains", gain_vector)])
+    state = np.asarray(init(q0, x_d0, xd_dot0, gain_vector, start_code), dtype=float).ravel()
+    _first_bad(f"{where} (result)", [("state", state)])
+    return state
+
+
+def gain_vector(robot, gains: Gains | np.ndarray) -> np.ndarray:
+    """The gains as the generated law's vector (a copy), checked against its layout."""
     n = robot.dof
     layout = robot.manifest["controller"]["gain_layout"]
     if isinstance(gains, Gains):
@@ -85,7 +99,7 @@ class ControlObserver:
         self.robot = robot
         self.n = robot.dof
         self.gains = gains
-        self.gain_vector = _gain_vector(robot, gains)
+        self.gain_vector = gain_vector(robot, gains)
         _first_bad("ControlObserver", [("gains", self.gain_vector)])
         self.dt = _check_dt(dt)
         if not (math.isfinite(min_conditioning) and 0.0 <= min_conditioning < 1.0):
@@ -143,14 +157,8 @@ class ControlObserver:
 
         The gains and the sample period in force are the ones at the last reset.
         """
-        x_d0, xd_dot0 = reference_at_0[0], reference_at_0[1]
-        where = "ControlObserver.reset"
-        _first_bad(where, [("q0", q0), ("x_d(0)", x_d0), ("xd_dot(0)", xd_dot0),
-                           ("gains", self.gain_vector)])
-        state = np.asarray(self._init(q0, x_d0, xd_dot0, self.gain_vector,
-                                      self._start_code), dtype=float).ravel()
-        _first_bad(f"{where} (result)", [("state", state)])
-        self.state = state
+        self.state = initial_state(self._init, q0, reference_at_0, self.gain_vector,
+                                   self._start_code)
         if not self.with_sd:
             self.state[self._blocks["s0"]] = 0.0
         if self._binding is not None:
@@ -234,7 +242,7 @@ class BackwardDifferenceController:
         self.robot = robot
         self.n = n = robot.dof
         self.gains = gains
-        self.gain_vector = vec = _gain_vector(robot, gains)
+        self.gain_vector = vec = gain_vector(robot, gains)
         self.dt = _check_dt(dt)
         self.with_sd = bool(with_sd)
         blocks = {e["name"]: vec[e["offset"]:e["offset"] + e["size"]]

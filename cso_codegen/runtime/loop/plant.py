@@ -116,6 +116,7 @@ import numpy as np
 
 from ..load.artifacts import ArtifactError
 from ..load.compiled import CompiledCasadi
+from .plant_division import literal, shared_reciprocals
 from .plant_trig import own_trig
 
 _GRAPHS: dict[tuple, ca.Function] = {}
@@ -376,8 +377,9 @@ def _sample_graph(robot, dt: float, substeps: int, sweeps: int) -> ca.Function:
     x_next, torques = sample_expressions(forward_dynamics, inertia, x, u, p, dt, substeps,
                                          sweeps, stiff_viscous(robot, dt / substeps),
                                          friction_polish(robot, sweeps))
-    fn = ca.Function(f"{robot.name}_plant_sample", [x, u, p],
-                     [x_next, torques], ["x", "u", "p"], ["x_next", "torques"], {"cse": True})
+    fn = shared_reciprocals(ca.Function(f"{robot.name}_plant_sample", [x, u, p],
+                                        [x_next, torques], ["x", "u", "p"],
+                                        ["x_next", "torques"], {"cse": True}))
     _GRAPHS[key] = fn
     return fn
 
@@ -413,11 +415,13 @@ def _measuring_graph(fn: ca.Function, n: int) -> ca.Function:
     fourth input: (x, u, p, resolution) -> (x⁺, torques, Q(q⁺))."""
     x, u, p = (ca.SX.sym(name, fn.numel_in(k)) for k, name in enumerate("xup"))
     resolution = ca.SX.sym("resolution", n)
-    x_next, torques = fn(x, u, p)
-    return ca.Function(f"{fn.name()}_measured", [x, u, p, resolution],
-                       [x_next, torques, encoder_reading(x_next[:n], resolution)],
-                       ["x", "u", "p", "resolution"], ["x_next", "torques", "q_measured"],
-                       {"cse": True})
+    with literal():  # the plant's a·(1/d) kept (plant_division.py)
+        x_next, torques = fn(x, u, p)
+    reading = encoder_reading(x_next[:n], resolution)
+    with literal():
+        return ca.Function(f"{fn.name()}_measured", [x, u, p, resolution],
+                           [x_next, torques, reading], ["x", "u", "p", "resolution"],
+                           ["x_next", "torques", "q_measured"], {"cse": True})
 
 
 class _CompiledMap:
