@@ -702,3 +702,79 @@ def test_the_search_is_separable_cma_es():
     assert type(es.sm).__name__ != "GaussFullSampler" and np.ndim(es.C) == 0
     steps = np.asarray(es.stds)
     assert steps[2] < steps[1] < min(steps[[0, 3, 4, 5]])
+
+
+@pytest.fixture(scope="module")
+def short_six_axis(tmp_path_factory):
+    """The six-axis A465's default experiment, 0.5 s long, with its first guess as a file."""
+    from cso_codegen.runtime.load.loader import load_robot
+    from cso_codegen.studies import plan
+    from cso_codegen.studies.tune import experiment_toml, gains_toml
+
+    robot = load_robot("a465", backend="compiled")
+    experiment = replace(plan.study_experiment(robot, None), duration=0.5, settle_time=0.2)
+    seed, _ = plan.seed_gains(robot, experiment)
+    folder = tmp_path_factory.mktemp("six")
+    (folder / "seed.toml").write_text(gains_toml(seed, "first guess"))
+    path = folder / "short.toml"
+    path.write_text(experiment_toml(experiment, "seed.toml"))
+    return path
+
+
+def test_grouped_stage_then_every_gain_and_resume_replays_both(short_six_axis, tmp_path,
+                                                               monkeypatch):
+    """An arm of four joints or more is first tuned with one log-gain per gain name (θ equal
+    within a name), then over every log-gain from the best set so far. A run stopped in
+    the full search and resumed (cma rebuilt from the records: the grouped stage, its end,
+    the full search) makes the very evaluations of the run that never stopped."""
+    from cso_codegen.studies import tune as tune_module
+
+    monkeypatch.setattr(tune_module, "GROUPED_PER_GROUP", 2)  # the stage ends at 15 sets
+    argv = ["--robot", "a465", "--experiment", str(short_six_axis), "--popsize", "4",
+            "--no-progress", "--threads", "2"]
+    assert tune_module.main(argv + ["--budget", "25", "--out", str(tmp_path / "a")]) == 0
+    whole = json.loads((tmp_path / "a" / "evaluations.json").read_text())
+    for budget, extra in (("21", []), ("25", ["--resume"])):
+        assert tune_module.main(argv + ["--budget", budget, "--out", str(tmp_path / "b"),
+                                        *extra]) == 0
+    pieces = json.loads((tmp_path / "b" / "evaluations.json").read_text())
+    assert [(e["theta"], e["J"]) for e in pieces["evaluations"]] == [
+        (e["theta"], e["J"]) for e in whole["evaluations"]]
+    stages = [g.get("stage") for g in whole["generations"]]
+    assert stages == ["grouped"] * 4 + [None] * 2  # 5, 9, 13, 17 | 21, 25
+    layout = find_artifacts("a465").manifest["controller"]["gain_layout"]
+    names = [e for e in layout if e["name"] != "sign_eps"]
+    for k, e in enumerate(whole["evaluations"][1:], start=1):
+        theta = np.asarray(e["theta"])
+        runs, start = [], 0
+        for entry in names:
+            runs.append(theta[start:start + entry["size"]])
+            start += entry["size"]
+        constant = all(np.all(r == r[0]) for r in runs)
+        assert constant == (k < 17), k  # grouped: one value per name; then free
+
+
+@pytest.mark.parametrize("tune_eps", [False, True])
+def test_grouped_space_one_log_gain_per_name(tune_eps):
+    """The grouped stage's space: φ has one entry per gain name (ε last when tuned), θ =
+    expand(φ) gives every entry of a name its φ, and φ reads back from θ; its box is the
+    full one's per name. Only arms of four joints or more have the stage."""
+    from cso_codegen.runtime.load.loader import load_robot
+    from cso_codegen.studies import plan
+    from cso_codegen.studies.tune import BOUND, EPS_BOUND, Space
+
+    robot = load_robot("a465", backend="compiled")
+    seed, _ = plan.seed_gains(robot, plan.study_experiment(robot, None))
+    space = Space(robot, seed, tune_eps)
+    assert space.grouped and space.grouped_dim == 7 + tune_eps
+    phi = np.arange(1.0, space.grouped_dim + 1)
+    theta = space.expand(phi)
+    assert theta.size == space.dim == 5 * 6 + 2 + tune_eps
+    assert theta.tolist() == [1.0] * 6 + [2.0] * 6 + [3.0] * 6 + [4.0] * 6 + [5.0] * 6 + [
+        6.0, 7.0] + [8.0] * tune_eps
+    assert space.phi(theta).tolist() == phi.tolist()
+    lower, upper = space.grouped_bounds()
+    assert upper == [BOUND] * 7 + [EPS_BOUND] * tune_eps and lower == [-u for u in upper]
+    small = load_robot("a465_planar", backend="compiled")
+    small_seed, _ = plan.seed_gains(small, plan.study_experiment(small, None))
+    assert not Space(small, small_seed, False).grouped

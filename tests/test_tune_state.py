@@ -132,3 +132,34 @@ def test_a_replay_that_does_not_fit_the_population_is_refused(tmp_path):
     with pytest.raises(StateError, match=r"generations\[0\]: holds 6 evaluations, the "
                                          r"population is 5"):
         run_state.rebuild(cma, state, DIM, 0.4, lambda k: {**options(k), "popsize": 5})
+
+
+def test_each_evaluation_is_encoded_once_and_the_file_is_the_document(tmp_path, monkeypatch):
+    """A run saves after every generation: each evaluation's JSON is made once (encoding
+    all of them every time made a long run quadratic), and the file is still exactly the
+    JSON of `state_document`, generation after generation."""
+    _, state = recorded_run(generations=4)
+    evaluations = state["evaluations"]
+    reference = json.dumps(run_state.state_document(state), allow_nan=False,
+                           separators=(",", ":")) + "\n"
+    calls = []
+    encode = run_state._encode
+    monkeypatch.setattr(run_state, "_encode", lambda v: calls.append(v) or encode(v))
+
+    def encoded():  # how many evaluations were encoded
+        return sum(any(v is e for e in evaluations) for v in calls)
+
+    partial = {**state, "evaluations": evaluations[:7]}
+    run_state.save(tmp_path, partial)
+    assert encoded() == 7
+    partial["evaluations"] = evaluations  # the next generations recorded
+    run_state.save(tmp_path, partial)
+    assert encoded() == len(evaluations)
+    text = (tmp_path / run_state.STATE_FILE).read_text()
+    assert text == reference
+    run_state.save(tmp_path, partial)  # nothing new: nothing encoded again
+    assert encoded() == len(evaluations)
+    assert (tmp_path / run_state.STATE_FILE).read_text() == text
+    assert run_state.ENCODED not in json.loads(text)
+    with pytest.raises(ValueError, match="fewer evaluations"):
+        run_state.save(tmp_path, {**partial, "evaluations": evaluations[:3]})

@@ -20,6 +20,8 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -80,12 +82,36 @@ def state_document(state: dict) -> dict:
     return _encode(doc)
 
 
+# The key of a state dict that holds its evaluations' JSON texts, encoded once each: a run
+# saves after every generation, and encoding every evaluation each time made a tune run
+# quadratic (a Panda run: 5 s per save at 1,241 evaluations, about 1 s of runs per
+# generation). Recorded evaluations are never changed, so a text stays right.
+ENCODED = "_encoded_evaluations"
+# stands for the evaluations in the document's text; a control character cannot appear
+# unescaped in JSON text, so no other string of the document matches it
+_PLACEHOLDER = "\u0001evaluations\u0001"
+
+
+def document_text(state: dict) -> str:
+    """The JSON text of `state_document`, each evaluation encoded once (`ENCODED`)."""
+    evaluations = state.get("evaluations", [])
+    encoded = state.setdefault(ENCODED, [])
+    if len(encoded) > len(evaluations):
+        raise ValueError("state: fewer evaluations than were saved before")
+    for e in evaluations[len(encoded):]:
+        encoded.append(json.dumps(_encode(e), allow_nan=False, separators=(",", ":")))
+    doc = state_document({**state, "evaluations": _PLACEHOLDER})
+    text = json.dumps(doc, allow_nan=False, separators=(",", ":"))
+    head, tail = text.split(json.dumps(_PLACEHOLDER))
+    return head + "[" + ",".join(encoded) + "]" + tail
+
+
 def save(out: Path, state: dict) -> Path:
     """``state`` to out/state.json through a temporary file, fsynced and renamed (a kill
     leaves the old file); the temporary file is removed if the write fails."""
     path = Path(out) / STATE_FILE
     tmp = path.with_name(f".{STATE_FILE}.tmp-{os.getpid()}")
-    text = json.dumps(state_document(state), allow_nan=False, separators=(",", ":"))
+    text = document_text(state)
     try:
         with open(tmp, "w", encoding="utf-8") as handle:
             handle.write(text + "\n")
@@ -212,15 +238,39 @@ def load(out: Path, config: str, dim: int, n_gains: int, n_tv: int) -> dict:
     return check(doc, str(path), config, dim, n_gains, n_tv)
 
 
-def rebuild(cma, state: dict, dim: int, sigma: float, options, name: str = STATE_FILE):
+@dataclass(frozen=True)
+class GroupedStage:
+    """The grouped first stage of a run (tune's ``GROUPED_*``): CMA-ES over ``dim``
+    log-gains φ (θ's of one gain name alike, ``phi`` reads φ back from a θ) with cma's
+    ``options``, for the generations that start before evaluation ``end``; then the full
+    search from the best set so far with the step ``then_sigma``."""
+
+    dim: int
+    end: int
+    phi: Callable
+    options: dict
+    then_sigma: float
+
+
+def best_evaluation(evaluations: list[dict]) -> dict:
+    """The evaluation of least J (the first of equals): where a stage or restart starts."""
+    return min(evaluations, key=lambda e: e["J"])
+
+
+def rebuild(cma, state: dict, dim: int, sigma: float, options, name: str = STATE_FILE,
+            stage: GroupedStage | None = None):
     """CMA-ES as the run left it, replayed from its records (module docstring).
 
     ``options(restarts)`` gives cma's options of the strategy after that many restarts
-    (tune's `_cma_options`). Returns the strategy."""
+    (tune's `_cma_options`); ``stage``: the run's grouped first stage, if it has one
+    (its generations are told φ; at its end the full search starts as `tune` starts
+    it). Returns the strategy."""
     evaluations = state["evaluations"]
     restarts = {r["evaluations"]: (k, r) for k, r in enumerate(state["restarts"])}
     try:
-        es = cma.CMAEvolutionStrategy(np.zeros(dim), sigma, options(0))
+        grouped = stage is not None
+        es = (cma.CMAEvolutionStrategy(np.zeros(stage.dim), sigma, stage.options) if grouped
+              else cma.CMAEvolutionStrategy(np.zeros(dim), sigma, options(0)))
         start = 1  # evaluation 0 is the first guess, never told
         for i, g in enumerate(state["generations"]):
             end = g["evaluations"]
@@ -228,7 +278,19 @@ def rebuild(cma, state: dict, dim: int, sigma: float, options, name: str = STATE
             if len(told) != es.popsize:
                 raise StateError(f"{name}: generations[{i}]: holds {len(told)} evaluations, the "
                                  f"population is {es.popsize}")
+            if (g.get("stage") == "grouped") != grouped:
+                raise StateError(f"{name}: generations[{i}].stage: must be "
+                                 f"{'grouped' if grouped else 'absent (the full search)'}")
             es.ask()
+            if grouped:
+                es.tell([stage.phi(e["theta"]) for e in told], [float(e["J"]) for e in told])
+                if end >= stage.end:
+                    best = best_evaluation(evaluations[:end])
+                    es = cma.CMAEvolutionStrategy(np.asarray(best["theta"], dtype=float),
+                                                  stage.then_sigma, options(0))
+                    grouped = False
+                start = end
+                continue
             es.tell([np.asarray(e["theta"], dtype=float) for e in told],
                     [float(e["J"]) for e in told])
             if end in restarts:

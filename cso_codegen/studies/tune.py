@@ -27,11 +27,22 @@ With ``--hold S`` every tuning run lasts S s longer than the experiment, the goa
 a limit cycle in the hold then enters the objective (on the Panda a 1 s hold hid one of
 1.5 mm, and the tuner kept ε too small). The validation keeps the experiment's length.
 
-The step starts at ``--sigma`` (0.4 in log-gain). In a first stage, once a feasible set
-is found, a generation with fewer than a quarter of its sets feasible restarts CMA-ES
-from the best set so far with half the step (`shrunk_step`, at most 4 times); the stage
-ends at the first generation that needs no restart. So a robot whose feasible region is
-narrower than the first step still gets tuned without a hand-set ``--sigma``.
+The stages follow the arm. An arm of ``GROUPED_FROM_JOINTS`` (4) joints or more is first
+tuned with one log-gain per gain name (K_p, Λ_x, Λ_z, K_β, K_γ, k_d, k, and ε with
+``--tune-eps``): θ takes one value per name, so the first guess's ratios between joints
+and between coordinates are kept while the levels move, by CMA-ES with a full covariance
+over those 7 or 8 log-gains, for ``GROUPED_PER_GROUP`` (40) sets per grouped log-gain.
+Then every log-gain is searched from the best set so far with the step
+``GROUPED_THEN_SIGMA`` (0.15). On the Panda, the 37 log-gains from the first guess had
+reached J = 4.8 after 3,333 sets; grouped first, J = 4.6 after 919. A smaller arm searches
+every log-gain from the start.
+
+The step starts at ``--sigma`` (0.4 in log-gain). In the search over every log-gain, once
+a feasible set is found, a generation with fewer than a quarter of its sets feasible
+restarts CMA-ES from the best set so far with half the step (`shrunk_step`, at most 4
+times); this calibration ends at the first generation that needs no restart. So a robot
+whose feasible region is narrower than the first step still gets tuned without a
+hand-set ``--sigma``.
 
 Writes into ``--out``:
 - ``gains.toml``: the best feasible gains (`simulate --gains` reads them);
@@ -118,6 +129,13 @@ GOAL_MARGIN = 0.2
 # log-gains of a seven-axis arm (Panda, default budget: 94.8 % in band on the held-out
 # plants after 2,171 sets, where the full covariance had 93.2 % after 3,330)
 SEPARABLE = True
+# Stages that follow the arm (module docstring): an arm of GROUPED_FROM_JOINTS joints or
+# more is first tuned with one log-gain per gain name, for GROUPED_PER_GROUP sets per
+# grouped log-gain; then every log-gain from the best set so far with the step
+# GROUPED_THEN_SIGMA
+GROUPED_FROM_JOINTS = 4
+GROUPED_PER_GROUP = 40
+GROUPED_THEN_SIGMA = 0.15
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -190,6 +208,34 @@ class Space:
         self.eps_index = next(e["offset"] for e in self.layout if e["name"] == "sign_eps")
         self.tune_eps = tune_eps
         self.dim = len(self.tuned) + int(tune_eps)
+        # θ entries by gain name (ε last when tuned): the grouped stage's log-gains
+        names = [e["name"] for e in self.layout if e["name"] != "sign_eps"]
+        where = {i: names.index(e["name"]) for e in self.layout if e["name"] != "sign_eps"
+                 for i in range(e["offset"], e["offset"] + e["size"])}
+        self.group_of = [where[i] for i in self.tuned] + [len(names)] * int(tune_eps)
+        self.grouped_dim = len(names) + int(tune_eps)
+        self.grouped = robot.dof >= GROUPED_FROM_JOINTS
+
+    def expand(self, phi) -> np.ndarray:
+        """θ of the grouped log-gains φ: each entry takes its gain name's φ."""
+        return np.asarray(phi, dtype=float)[self.group_of]
+
+    def phi(self, theta) -> np.ndarray:
+        """φ of a θ that `expand` made (each name's first entry)."""
+        theta = np.asarray(theta, dtype=float)
+        first = [self.group_of.index(g) for g in range(self.grouped_dim)]
+        return theta[first]
+
+    def grouped_bounds(self) -> list[list[float]]:
+        """CMA-ES box of φ: as `bounds`, one entry per gain name."""
+        upper = [BOUND] * (self.grouped_dim - int(self.tune_eps)) + [EPS_BOUND] * int(
+            self.tune_eps)
+        return [[-b for b in upper], upper]
+
+    def grouped_end(self) -> int:
+        """Evaluations (the first guess's included) at which the grouped stage ends: the
+        first generation end at or after it; 0 for an arm without the stage."""
+        return 1 + GROUPED_PER_GROUP * self.grouped_dim if self.grouped else 0
 
     def bounds(self) -> list[list[float]]:
         """CMA-ES box [lower, upper] of θ: ±BOUND per gain, ±EPS_BOUND for ε."""
@@ -414,7 +460,8 @@ def _resumed_state(args, out: Path, config: str, space: Space, dof: int) -> dict
         state = run_state.load(out, config, space.dim, space.base.size, dof)
         state["strategy"] = run_state.rebuild(
             cma, state, space.dim, args.sigma,
-            lambda k: _cma_options(args, k, space.bounds()), str(out / run_state.STATE_FILE))
+            lambda k: _cma_options(args, k, space.bounds()), str(out / run_state.STATE_FILE),
+            _grouped_stage(args, space))
     except run_state.StateError as exc:
         raise _BadInput(f"--resume: {exc}") from None
     return state
@@ -604,8 +651,13 @@ def _start(cma, args, evaluator, space, scenarios, config, state, say):
     evaluator.tv_ref = np.maximum(
         np.asarray(nominal["input"]["total_variation_per_second"]), 1e-9)
     score, terms = evaluator.score(seed_runs)
-    es = cma.CMAEvolutionStrategy(np.zeros(space.dim), args.sigma,
-                                  _cma_options(args, 0, space.bounds()))
+    es = (cma.CMAEvolutionStrategy(np.zeros(space.grouped_dim), args.sigma,
+                                   _grouped_options(args, space)) if space.grouped else
+          cma.CMAEvolutionStrategy(np.zeros(space.dim), args.sigma,
+                                   _cma_options(args, 0, space.bounds())))
+    if space.grouped:
+        say(f"stage 1: one log-gain per gain name ({space.grouped_dim}), "
+            f"{space.grouped_end() - 1} sets; then all {space.dim}")
     state = {"config": config, "tv_ref": evaluator.tv_ref.tolist(), "es": None,
              "evaluations": [_record(0, np.zeros(space.dim), space.base, score, terms,
                                      seed_runs, scenarios)],
@@ -617,7 +669,9 @@ def _generation(cma, es, args, evaluator, space, scenarios, state, say):
     """One ask and tell of CMA-ES, recorded in ``state``: (the strategy to go on with,
     restarted when the generation was mostly infeasible; its size; the best J so far)."""
     evaluations = state["evaluations"]
-    thetas = es.ask()
+    grouped = space.grouped and len(evaluations) < space.grouped_end()
+    asked = es.ask()
+    thetas = [space.expand(p) for p in asked] if grouped else asked
     vectors = [space.vector(th) for th in thetas]
     scores = []
     for theta, vector, runs in zip(thetas, vectors, evaluator.metrics(vectors)):
@@ -625,12 +679,22 @@ def _generation(cma, es, args, evaluator, space, scenarios, state, say):
         evaluations.append(_record(len(evaluations), theta, vector, score, terms, runs,
                                    scenarios))
         scores.append(score["J"])
-    es.tell(thetas, scores)
+    es.tell(asked, scores)
     best = min(e["J"] for e in evaluations)
     generation = evaluations[-len(thetas):]
     state["generations"].append({"evaluations": len(evaluations), "best": best,
                                  "median": float(np.median(scores)), "sigma": float(es.sigma),
-                                 "feasible": sum(e["feasible"] for e in generation)})
+                                 "feasible": sum(e["feasible"] for e in generation),
+                                 **({"stage": "grouped"} if grouped else {})})
+    if grouped:
+        if len(evaluations) >= space.grouped_end():  # stage 2: every log-gain
+            start = run_state.best_evaluation(evaluations)
+            say(f"stage 2 after {len(evaluations)} sets: all {space.dim} log-gains from "
+                f"evaluation {start['index']} (J = {start['J']:.4g}), step "
+                f"{GROUPED_THEN_SIGMA:g}")
+            es = cma.CMAEvolutionStrategy(np.asarray(start["theta"]), GROUPED_THEN_SIGMA,
+                                          _cma_options(args, 0, space.bounds()))
+        return es, len(thetas), best
     es = _maybe_restart(cma, es, args, state, [e["feasible"] for e in generation], say,
                         space.bounds())
     return es, len(thetas), best
@@ -641,14 +705,28 @@ def _save_state(out: Path, state: dict) -> None:
     run_state.save(out, state)
 
 
-def _cma_options(args, restarts: int, bounds=(-BOUND, BOUND)) -> dict:
+def _cma_options(args, restarts: int, bounds=(-BOUND, BOUND), separable: bool = SEPARABLE
+                 ) -> dict:
     """cma's options; ``bounds`` = [lower, upper], each a number or one per θ entry."""
     options = {"bounds": [list(b) if np.ndim(b) else b for b in bounds],
                "seed": args.seed + restarts, "verbose": -9,
-               "CMA_diagonal": SEPARABLE}
+               "CMA_diagonal": separable}
     if args.popsize:
         options["popsize"] = args.popsize
     return options
+
+
+def _grouped_options(args, space: Space) -> dict:
+    """cma's options of the grouped stage: a full covariance over its few log-gains."""
+    return _cma_options(args, 0, space.grouped_bounds(), separable=False)
+
+
+def _grouped_stage(args, space: Space) -> run_state.GroupedStage | None:
+    """The grouped stage as `state.rebuild` replays it (None: the arm has none)."""
+    if not space.grouped:
+        return None
+    return run_state.GroupedStage(space.grouped_dim, space.grouped_end(), space.phi,
+                                  _grouped_options(args, space), GROUPED_THEN_SIGMA)
 
 
 def shrunk_step(feasible: list[bool], sigma: float, restarts: int, found: bool
