@@ -42,13 +42,14 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..runtime.experiment.definition import Experiment
 from ..runtime.experiment.scenarios import Scenario, gravity_vector
-from ..runtime.experiment.task import task_angle_mask
+from ..runtime.experiment.task import position_count, task_angle_mask
 from ..runtime.loop.batch_inputs import runs_inputs
 
 
@@ -186,16 +187,40 @@ def evaluate_runs(study: Study, specs: Sequence[RunSpec], threads: int = 1
     groups = _structures(study, specs)
     gravity = gravity_vector(robot) if any(payload for _, payload in groups) else None
     results: list[tuple[int, dict] | None] = [None] * len(specs)
-    for (T, payload), members in groups.items():
-        loop = _loop(robot, experiment, T, payload)
-        X0, P, S, times = runs_inputs(
-            loop, experiment, robot, [np.asarray(specs[i].gains) for i in members],
-            [specs[i].scenario for i in members],
-            gravity if gravity is not None else np.zeros(loop.layout.k))
-        out = loop.run(X0, times, P, S, threads=threads)
+    zeros = None if gravity is not None else np.zeros(position_count(robot.manifest))
+
+    def inputs(loop, members, shared):
+        return runs_inputs(loop, experiment, robot,
+                           [np.asarray(specs[i].gains) for i in members],
+                           [specs[i].scenario for i in members],
+                           gravity if gravity is not None else zeros, shared)
+
+    def keep(loop, members, out, times):
         duration = times[-1] - times[0]
         for i, row in zip(members, out):
             results[i] = (specs[i].id, loop.unpack(row, duration, times.size, mask))
+
+    if threads <= 1:
+        for (T, payload), members in groups.items():
+            loop = _loop(robot, experiment, T, payload)
+            X0, P, S, times = inputs(loop, members, {})
+            keep(loop, members, loop.run(X0, times, P, S), times)
+        return results  # type: ignore[return-value]
+    # Threads: the inputs of each group of GROUP runs are built while the threads run the
+    # groups before it (ctypes releases the GIL in the batch call), so no core waits for
+    # the Python that sets a batch up.
+    from ..runtime.loop.batch import GROUP
+
+    with ThreadPoolExecutor(threads) as pool:
+        pending = []
+        for (T, payload), members in groups.items():
+            loop, shared = _loop(robot, experiment, T, payload), {}
+            for lo in range(0, len(members), GROUP):
+                part = members[lo:lo + GROUP]
+                X0, P, S, times = inputs(loop, part, shared)
+                pending.append((loop, part, times, pool.submit(loop.run, X0, times, P, S)))
+        for loop, part, times, future in pending:
+            keep(loop, part, future.result(), times)
     return results  # type: ignore[return-value]
 
 

@@ -33,9 +33,10 @@ tuned with one log-gain per gain name (K_p, Λ_x, Λ_z, K_β, K_γ, k_d, k, and 
 and between coordinates are kept while the levels move, by CMA-ES with a full covariance
 over those 7 or 8 log-gains, for ``GROUPED_PER_GROUP`` (40) sets per grouped log-gain.
 Then every log-gain is searched from the best set so far with the step
-``GROUPED_THEN_SIGMA`` (0.15). On the Panda, the 37 log-gains from the first guess had
-reached J = 4.8 after 3,333 sets; grouped first, J = 4.6 after 919. A smaller arm searches
-every log-gain from the start.
+``GROUPED_THEN_SIGMA`` (0.15). On the Panda's 37 log-gains, searched all from the first
+guess, the best J was 6.3 after 995 sets and 5.2 after 2,087; grouped first, 4.4 after
+975, and the default run stops at 1,241 with the goal met. A smaller arm searches every
+log-gain from the start.
 
 The step starts at ``--sigma`` (0.4 in log-gain). In the search over every log-gain, once
 a feasible set is found, a generation with fewer than a quarter of its sets feasible

@@ -102,17 +102,19 @@ def scenario_inputs(loop, experiment: Experiment, robot, scenario: Scenario,
 
 
 def runs_inputs(loop, experiment: Experiment, robot, gain_vectors, scenarios,
-                gravity: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+                gravity: np.ndarray | None = None, shared: dict | None = None
+                ) -> tuple[np.ndarray, ...]:
     """(X0, P, S, times) of many runs, one per gain vector and scenario: the scenario's
-    part (`scenario_inputs`) once per distinct scenario, the controller's initial state
-    (the generated ``cso_law_init``) per run. Row r equals `run_inputs` of run r."""
+    part (`scenario_inputs`) once per distinct scenario (kept in ``shared`` across calls
+    for the same loop, experiment and gravity), the controller's initial state (the
+    generated ``cso_law_init``) per run. Row r equals `run_inputs` of run r."""
     controller = robot.manifest["controller"]
     if experiment.observer_start not in controller["observer_start"]:
         raise ValueError(f"observer_start must be one of "
                          f"{', '.join(sorted(controller['observer_start']))}, got "
                          f"{experiment.observer_start!r}")
     start_code = float(controller["observer_start"][experiment.observer_start])
-    shared: dict[Scenario, ScenarioInputs] = {}
+    shared = {} if shared is None else shared  # Scenario -> ScenarioInputs
     gains_at = loop.layout.split(np.arange(loop.layout.size))["gains"]
     X0, P, S, times = [], [], [], None
     for vector, scenario in zip(gain_vectors, scenarios):
