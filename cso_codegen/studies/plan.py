@@ -16,7 +16,7 @@ x_d); otherwise they are slowed (B to 0.8 and 1.0 t_f, C to 1.0 t_f), then shrun
 s (0.7, 0.49, … of the displacement) until they do. A trajectory the motors cannot
 follow would saturate with any gains: the two-link arm's B in 0.6 t_f needed 112 %.
 
-**Scenarios** (`tuning_scenarios`): A and B nominal; A with the payload; A with
+**Scenarios** (`tuning_scenarios`): A and B nominal; A and B with the payload; A with
 friction (Coulomb and viscous) ×0.5 and ×2; payload with friction ×2; encoder
 resolution ×2; sample period ×2. The payload defaults to 30 % of the link masses that
 the model carries as parameters (θ entries m_i). On the paper's arm that is 1.03 kg.
@@ -210,13 +210,18 @@ def default_payload(robot) -> float:
 
 def tuning_scenarios(experiment: Experiment, paths: dict[str, QuinticTrajectory],
                      payload: float) -> list[Scenario]:
-    """The eight tuning scenarios: trajectories A and B, payload, Coulomb and viscous
-    friction ×0.5 and ×2, payload with friction ×2, encoder ×2, sample period ×2."""
+    """The nine tuning scenarios: trajectories A and B, payload on A and on B, Coulomb and
+    viscous friction ×0.5 and ×2, payload with friction ×2, encoder ×2, sample period ×2.
+    The payload on B: the goal's hardest plants carry the payload on a path never tuned
+    on, and with the payload on A alone the gains could fit that one path (the Kinova
+    arm: 0.29 mm after settling with the payload on A, 1.10 mm on the held-out C; with B
+    too, 0.72 mm on C)."""
     T = experiment.sample_period
     return [
         Scenario("nominal"),
         Scenario("trajectory_B", trajectory=paths["B"]),
         Scenario("payload", payload=payload),
+        Scenario("payload_B", payload=payload, trajectory=paths["B"]),
         Scenario("friction_x0.5", coulomb_scale=0.5, viscous_scale=0.5),
         Scenario("friction_x2", coulomb_scale=2.0, viscous_scale=2.0),
         Scenario("payload_friction_x2", payload=payload, coulomb_scale=2.0, viscous_scale=2.0),

@@ -7,7 +7,7 @@ is the first guess (studies/plan.py: the experiment's gains, or a model-based gu
 the model never enters the controller). ε = 1e-2 e^θ, θ ∈ [−5, 5], when tuned.
 
 The objective and its hard constraints are in studies/objective.py. It uses the
-scenarios of `plan.tuning_scenarios`: two trajectories; payload; Coulomb and viscous
+scenarios of `plan.tuning_scenarios`: two trajectories; payload on each; Coulomb and viscous
 friction ×0.5 and ×2; encoder resolution ×2; sample period ×2. Every tuning run's input
 variation is held to ``TUNING_TV_SHARE`` (90 %) of the smoothness goal, 3 u_max per
 second per joint, so that the held-out trajectory keeps the whole of it. One generation
@@ -16,7 +16,7 @@ with ``--dask`` / ``--scheduler``. The default budget follows the arm:
 ``BUDGET_PER_GAIN`` gain sets per tuned log-gain (5n + 2 of them for n joints), then,
 while the best feasible set does not yet meet the goal's error band and in-band share on
 the tuning plants that lie inside the held-out range (`tuning_goal_unmet`: nominal,
-trajectory B, payload), more generations, up to ``EXTEND_PER_GAIN`` per gain. "Meet"
+trajectory B, payload on A and on B), more generations, up to ``EXTEND_PER_GAIN`` per gain. "Meet"
 keeps a margin here (`early_stop_share`: a fifth of the out-of-band allowance kept for
 the held-out trajectory). An arm whose gains need more (the Panda's payload) so gets the
 evaluations it needs and the others stop where they did; the held-out plants never
@@ -96,7 +96,7 @@ BUDGET_PER_GAIN = 30  # default budget: gain sets per tuned log-gain
 EXTEND_PER_GAIN = 90  # without --budget, at most this many while the tuning goal is unmet
 # the tuning scenarios whose plants lie inside the held-out range (payload 0…P, friction
 # ×0.7…×1.3): the best set's share inside the band on them decides an extension
-GOAL_SCENARIOS = ("nominal", "trajectory_B", "payload")
+GOAL_SCENARIOS = ("nominal", "trajectory_B", "payload", "payload_B")
 MAX_HOLD = 60.0  # s: --hold at most (a tuning run's series are held in memory)
 #: what a tuning run writes into --out (a folder holding one is refused without
 #: --resume or --force)
