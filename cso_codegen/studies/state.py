@@ -257,6 +257,21 @@ def best_evaluation(evaluations: list[dict]) -> dict:
     return min(evaluations, key=lambda e: e["J"])
 
 
+def first_strategy(cma, dim: int, sigma: float, options, stage: GroupedStage | None):
+    """The run's first CMA-ES, at θ = 0 (φ = 0 in the grouped stage, if the run has one)."""
+    if stage is not None:
+        return cma.CMAEvolutionStrategy(np.zeros(stage.dim), sigma, stage.options)
+    return cma.CMAEvolutionStrategy(np.zeros(dim), sigma, options(0))
+
+
+def full_search(cma, evaluations: list[dict], stage: GroupedStage, options):
+    """The CMA-ES over every log-gain that follows the grouped stage: at the best set so
+    far, with the stage's ``then_sigma``."""
+    best = best_evaluation(evaluations)
+    return cma.CMAEvolutionStrategy(np.asarray(best["theta"], dtype=float), stage.then_sigma,
+                                    options(0))
+
+
 def rebuild(cma, state: dict, dim: int, sigma: float, options, name: str = STATE_FILE,
             stage: GroupedStage | None = None):
     """CMA-ES as the run left it, replayed from its records (module docstring).
@@ -269,8 +284,7 @@ def rebuild(cma, state: dict, dim: int, sigma: float, options, name: str = STATE
     restarts = {r["evaluations"]: (k, r) for k, r in enumerate(state["restarts"])}
     try:
         grouped = stage is not None
-        es = (cma.CMAEvolutionStrategy(np.zeros(stage.dim), sigma, stage.options) if grouped
-              else cma.CMAEvolutionStrategy(np.zeros(dim), sigma, options(0)))
+        es = first_strategy(cma, dim, sigma, options, stage)
         start = 1  # evaluation 0 is the first guess, never told
         for i, g in enumerate(state["generations"]):
             end = g["evaluations"]
@@ -285,9 +299,7 @@ def rebuild(cma, state: dict, dim: int, sigma: float, options, name: str = STATE
             if grouped:
                 es.tell([stage.phi(e["theta"]) for e in told], [float(e["J"]) for e in told])
                 if end >= stage.end:
-                    best = best_evaluation(evaluations[:end])
-                    es = cma.CMAEvolutionStrategy(np.asarray(best["theta"], dtype=float),
-                                                  stage.then_sigma, options(0))
+                    es = full_search(cma, evaluations[:end], stage, options)
                     grouped = False
                 start = end
                 continue

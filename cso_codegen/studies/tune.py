@@ -215,6 +215,7 @@ class Space:
                  for i in range(e["offset"], e["offset"] + e["size"])}
         self.group_of = [where[i] for i in self.tuned] + [len(names)] * int(tune_eps)
         self.grouped_dim = len(names) + int(tune_eps)
+        self._first_of_group = [self.group_of.index(g) for g in range(self.grouped_dim)]
         self.grouped = robot.dof >= GROUPED_FROM_JOINTS
 
     def expand(self, phi) -> np.ndarray:
@@ -223,9 +224,7 @@ class Space:
 
     def phi(self, theta) -> np.ndarray:
         """φ of a θ that `expand` made (each name's first entry)."""
-        theta = np.asarray(theta, dtype=float)
-        first = [self.group_of.index(g) for g in range(self.grouped_dim)]
-        return theta[first]
+        return np.asarray(theta, dtype=float)[self._first_of_group]
 
     def grouped_bounds(self) -> list[list[float]]:
         """CMA-ES box of φ: as `bounds`, one entry per gain name."""
@@ -460,9 +459,8 @@ def _resumed_state(args, out: Path, config: str, space: Space, dof: int) -> dict
     try:
         state = run_state.load(out, config, space.dim, space.base.size, dof)
         state["strategy"] = run_state.rebuild(
-            cma, state, space.dim, args.sigma,
-            lambda k: _cma_options(args, k, space.bounds()), str(out / run_state.STATE_FILE),
-            _grouped_stage(args, space))
+            cma, state, space.dim, args.sigma, _full_options(args, space),
+            str(out / run_state.STATE_FILE), _grouped_stage(args, space))
     except run_state.StateError as exc:
         raise _BadInput(f"--resume: {exc}") from None
     return state
@@ -652,10 +650,8 @@ def _start(cma, args, evaluator, space, scenarios, config, state, say):
     evaluator.tv_ref = np.maximum(
         np.asarray(nominal["input"]["total_variation_per_second"]), 1e-9)
     score, terms = evaluator.score(seed_runs)
-    es = (cma.CMAEvolutionStrategy(np.zeros(space.grouped_dim), args.sigma,
-                                   _grouped_options(args, space)) if space.grouped else
-          cma.CMAEvolutionStrategy(np.zeros(space.dim), args.sigma,
-                                   _cma_options(args, 0, space.bounds())))
+    es = run_state.first_strategy(cma, space.dim, args.sigma, _full_options(args, space),
+                                  _grouped_stage(args, space))
     if space.grouped:
         say(f"stage 1: one log-gain per gain name ({space.grouped_dim}), "
             f"{space.grouped_end() - 1} sets; then all {space.dim}")
@@ -693,8 +689,8 @@ def _generation(cma, es, args, evaluator, space, scenarios, state, say):
             say(f"stage 2 after {len(evaluations)} sets: all {space.dim} log-gains from "
                 f"evaluation {start['index']} (J = {start['J']:.4g}), step "
                 f"{GROUPED_THEN_SIGMA:g}")
-            es = cma.CMAEvolutionStrategy(np.asarray(start["theta"]), GROUPED_THEN_SIGMA,
-                                          _cma_options(args, 0, space.bounds()))
+            es = run_state.full_search(cma, evaluations, _grouped_stage(args, space),
+                                       _full_options(args, space))
         return es, len(thetas), best
     es = _maybe_restart(cma, es, args, state, [e["feasible"] for e in generation], say,
                         space.bounds())
@@ -717,17 +713,19 @@ def _cma_options(args, restarts: int, bounds=(-BOUND, BOUND), separable: bool = 
     return options
 
 
-def _grouped_options(args, space: Space) -> dict:
-    """cma's options of the grouped stage: a full covariance over its few log-gains."""
-    return _cma_options(args, 0, space.grouped_bounds(), separable=False)
+def _full_options(args, space: Space):
+    """cma's options of the search over every log-gain, by restarts so far."""
+    return lambda restarts: _cma_options(args, restarts, space.bounds())
 
 
 def _grouped_stage(args, space: Space) -> run_state.GroupedStage | None:
-    """The grouped stage as `state.rebuild` replays it (None: the arm has none)."""
+    """The grouped stage, as the run starts, ends and replays it (None: the arm has none);
+    a full covariance over its few log-gains."""
     if not space.grouped:
         return None
     return run_state.GroupedStage(space.grouped_dim, space.grouped_end(), space.phi,
-                                  _grouped_options(args, space), GROUPED_THEN_SIGMA)
+                                  _cma_options(args, 0, space.grouped_bounds(),
+                                               separable=False), GROUPED_THEN_SIGMA)
 
 
 def shrunk_step(feasible: list[bool], sigma: float, restarts: int, found: bool
@@ -759,7 +757,7 @@ def _maybe_restart(cma, es, args, state, feasible: list[bool], say,
     restarts = state.setdefault("restarts", [])
     if state.get("calibrated"):
         return es
-    best = min(state["evaluations"], key=lambda e: e["J"])
+    best = run_state.best_evaluation(state["evaluations"])
     step = shrunk_step(feasible, es.sigma, len(restarts), bool(best["feasible"]))
     if step is None:
         state["calibrated"] = bool(best["feasible"])

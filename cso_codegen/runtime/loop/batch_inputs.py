@@ -14,7 +14,7 @@ import numpy as np
 from ..experiment.definition import Experiment, initial_joints
 from ..experiment.scenarios import Scenario, gravity_vector, scenario_trajectory
 from ..experiment.task import task_angle_mask
-from .control_observer import _check_dt, gain_vector, initial_state
+from .control_observer import _check_dt, gain_vector, initial_state, observer_start_code
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,6 @@ class ScenarioInputs:
     P: np.ndarray  # the gains block is zero here (`runs_inputs` writes it per run)
     S: np.ndarray
     times: np.ndarray
-    dt: float
 
 
 def scenario_inputs(loop, experiment: Experiment, robot, scenario: Scenario,
@@ -98,7 +97,7 @@ def scenario_inputs(loop, experiment: Experiment, robot, scenario: Scenario,
                            column("voltage_limit"))
     samples = int(round(experiment.duration / T))
     return ScenarioInputs(q0, q_measured, trajectory.sample(0.0), P, S,
-                          np.arange(samples + 1) * T, T)
+                          np.arange(samples + 1) * T)
 
 
 def runs_inputs(loop, experiment: Experiment, robot, gain_vectors, scenarios,
@@ -108,12 +107,7 @@ def runs_inputs(loop, experiment: Experiment, robot, gain_vectors, scenarios,
     part (`scenario_inputs`) once per distinct scenario (kept in ``shared`` across calls
     for the same loop, experiment and gravity), the controller's initial state (the
     generated ``cso_law_init``) per run. Row r equals `run_inputs` of run r."""
-    controller = robot.manifest["controller"]
-    if experiment.observer_start not in controller["observer_start"]:
-        raise ValueError(f"observer_start must be one of "
-                         f"{', '.join(sorted(controller['observer_start']))}, got "
-                         f"{experiment.observer_start!r}")
-    start_code = float(controller["observer_start"][experiment.observer_start])
+    start_code = observer_start_code(robot, experiment.observer_start)
     shared = {} if shared is None else shared  # Scenario -> ScenarioInputs
     gains_at = loop.layout.split(np.arange(loop.layout.size))["gains"]
     X0, P, S, times = [], [], [], None

@@ -57,6 +57,15 @@ def initial_state(init, q0, reference_at_0, gain_vector: np.ndarray, start_code:
     return state
 
 
+def observer_start_code(robot, observer_start: str) -> float:
+    """The generated law's code of an x̂(0) reading (`ControlObserver`), or ValueError."""
+    codes = robot.manifest["controller"]["observer_start"]
+    if observer_start not in codes:
+        raise ValueError(f"observer_start must be one of {', '.join(sorted(codes))}, got "
+                         f"{observer_start!r}")
+    return float(codes[observer_start])
+
+
 def gain_vector(robot, gains: Gains | np.ndarray) -> np.ndarray:
     """The gains as the generated law's vector (a copy), checked against its layout."""
     n = robot.dof
@@ -92,10 +101,7 @@ class ControlObserver:
                  observer_start: str = "desired", with_sd: bool = True,
                  min_conditioning: float = MIN_CONDITIONING):
         controller = robot.manifest["controller"]
-        if observer_start not in controller["observer_start"]:
-            raise ValueError(f"observer_start must be one of "
-                             f"{', '.join(sorted(controller['observer_start']))}, got "
-                             f"{observer_start!r}")
+        self._start_code = observer_start_code(robot, observer_start)
         self.robot = robot
         self.n = robot.dof
         self.gains = gains
@@ -107,7 +113,6 @@ class ControlObserver:
         self.min_conditioning = float(min_conditioning)
         self.observer_start = observer_start
         self.with_sd = bool(with_sd)
-        self._start_code = float(controller["observer_start"][observer_start])
         layout = controller["state_layout"]
         n = self.n
         self._blocks = {name: slice(i * n, (i + 1) * n) for i, name in enumerate(layout)}

@@ -17,8 +17,8 @@ becomes a multiplication by its reciprocal, which is exact: the same bits.
 
 CasADi folds a·(1/d) back into a/d whenever it builds that product, also when a graph
 that holds it is called on SX symbols. So the rewrite is built, and the rewritten
-Function is called into a larger graph (`call_literal`), with CasADi's on-the-fly
-simplification off (`literal`); tests/test_plant_division.py counts the divisions of
+Function is called into a larger graph, with CasADi's on-the-fly simplification off
+(`literal`); tests/test_plant_division.py counts the divisions of
 every engine's final graph.
 """
 
@@ -43,12 +43,6 @@ def literal():
         yield
     finally:
         ca.GlobalOptions.setSimplificationOnTheFly(before)
-
-
-def call_literal(fn: ca.Function, *args):
-    """fn(*args) on SX, every instruction of fn kept as it is (`literal`)."""
-    with literal():
-        return fn(*args)
 
 
 def _power_of_two(value: float) -> bool:
