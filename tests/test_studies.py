@@ -778,3 +778,25 @@ def test_grouped_space_one_log_gain_per_name(tune_eps):
     small = load_robot("a465_planar", backend="compiled")
     small_seed, _ = plan.seed_gains(small, plan.study_experiment(small, None))
     assert not Space(small, small_seed, False).grouped
+
+
+def test_the_payload_is_tuned_on_both_trajectories_and_stops_the_search_on_both():
+    """The goal's hardest plants carry the payload on a path never tuned on: the tuner
+    carries it on A and on B (the Kinova arm, with the payload on A alone: 0.29 mm there,
+    1.10 mm on the held-out C), and the early stop asks the goal of both."""
+    from cso_codegen.runtime.load.loader import load_robot
+    from cso_codegen.studies import plan
+    from cso_codegen.studies.tune import tuning_goal_unmet
+
+    robot = load_robot("a465_planar")
+    experiment = plan.study_experiment(robot, None)
+    mass = plan.default_payload(robot)
+    paths = plan.trajectories(robot, experiment, mass)
+    scenarios = {s.name: s for s in plan.tuning_scenarios(experiment, paths, mass)}
+    assert scenarios["payload"].payload == scenarios["payload_B"].payload == mass
+    assert scenarios["payload"].trajectory is None
+    assert scenarios["payload_B"].trajectory == paths["B"]
+    band = np.array([1e-3, 1e-3, math.radians(0.5)])
+    only_b_sags = {"nominal": 0.99, "trajectory_B": 0.99, "payload": 0.99, "payload_B": 0.93}
+    assert tuning_goal_unmet([_evaluation(0, 1.0, True, only_b_sags)], 0.96, band) == [
+        "payload_B: 93.0 % in band, under 96.0 %"]
